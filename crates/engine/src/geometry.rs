@@ -1,0 +1,49 @@
+//! The simulation box: lengths, periodicity, minimum-image and wrapping.
+
+/// An orthorhombic box `[0, L_x) × [0, L_y) × [0, L_z)`, periodic or not along each axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimBox {
+    /// Edge lengths.
+    pub lengths: [f64; 3],
+    /// Periodicity per axis.
+    pub periodic: [bool; 3],
+}
+
+impl SimBox {
+    /// A box with the given lengths and periodicity.
+    pub fn new(lengths: [f64; 3], periodic: [bool; 3]) -> Self {
+        Self { lengths, periodic }
+    }
+
+    /// Box volume.
+    pub fn volume(&self) -> f64 {
+        self.lengths.iter().product()
+    }
+
+    /// Wrap a position into the primary cell along periodic axes.
+    pub fn wrap(&self, mut r: [f64; 3]) -> [f64; 3] {
+        for k in 0..3 {
+            if self.periodic[k] {
+                let l = self.lengths[k];
+                r[k] -= l * (r[k] / l).floor();
+                // `x - L*floor(x/L)` can round to exactly L for tiny negative x.
+                if r[k] >= l {
+                    r[k] -= l;
+                }
+            }
+        }
+        r
+    }
+
+    /// The displacement `a − b` of its nearest periodic image (minimum image convention).
+    pub fn min_image(&self, a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+        std::array::from_fn(|k| {
+            let mut d = a[k] - b[k];
+            if self.periodic[k] {
+                let l = self.lengths[k];
+                d -= l * (d / l).round();
+            }
+            d
+        })
+    }
+}

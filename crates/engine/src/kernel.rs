@@ -1,0 +1,214 @@
+//! Smoothing kernels W(r, h) and F(r, h) = −W′(r)/r (MODEL §1, Eq. (4)).
+//!
+//! Every kernel here has **support radius 2h**, so `smoothing_length` means the same thing for all
+//! of them and the neighbour search needs only `support(h)`. For Lucy and Wendland C2 the usual
+//! cutoff H is therefore H = 2h (LAMMPS's SDPD `h` is this H).
+//!
+//! F is the quantity that enters every pair force and flux: ∇_i W_ij = −F_ij r_ij. All three F are
+//! finite at r = 0.
+
+use std::f64::consts::PI;
+
+/// Which kernel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum KernelKind {
+    /// M4 cubic spline, Eq. (4) (default).
+    #[default]
+    CubicSpline,
+    /// Lucy quartic, W = 105/(16πH³)(1+3s)(1−s)³, s = r/H, H = 2h.
+    Lucy,
+    /// Wendland C2, W = 21/(2πH³)(1−s)⁴(1+4s), s = r/H, H = 2h.
+    WendlandC2,
+}
+
+impl KernelKind {
+    /// All kernels, for tests and help texts.
+    pub const ALL: [KernelKind; 3] = [Self::CubicSpline, Self::Lucy, Self::WendlandC2];
+
+    /// Support radius: W(r, h) = 0 for r ≥ support(h) = 2h.
+    #[inline]
+    pub fn support(self, h: f64) -> f64 {
+        2.0 * h
+    }
+
+    /// Kernel value W(r, h) (MODEL §1).
+    #[inline]
+    pub fn w(self, r: f64, h: f64) -> f64 {
+        match self {
+            Self::CubicSpline => {
+                let q = r / h;
+                let norm = 1.0 / (PI * h * h * h);
+                if q < 1.0 {
+                    norm * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+                } else if q < 2.0 {
+                    let t = 2.0 - q;
+                    norm * 0.25 * t * t * t
+                } else {
+                    0.0
+                }
+            }
+            Self::Lucy => {
+                let big_h = 2.0 * h;
+                let s = r / big_h;
+                if s < 1.0 {
+                    let t = 1.0 - s;
+                    105.0 / (16.0 * PI * big_h * big_h * big_h) * (1.0 + 3.0 * s) * t * t * t
+                } else {
+                    0.0
+                }
+            }
+            Self::WendlandC2 => {
+                let big_h = 2.0 * h;
+                let s = r / big_h;
+                if s < 1.0 {
+                    let t = 1.0 - s;
+                    21.0 / (2.0 * PI * big_h * big_h * big_h) * t * t * t * t * (1.0 + 4.0 * s)
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// F(r, h) = −W′(r)/r ≥ 0 (MODEL §1), so that ∇_i W_ij = −F_ij r_ij.
+    #[inline]
+    pub fn f(self, r: f64, h: f64) -> f64 {
+        match self {
+            Self::CubicSpline => {
+                let q = r / h;
+                let h2 = h * h;
+                let norm = 1.0 / (PI * h2 * h2 * h);
+                if q < 1.0 {
+                    norm * (3.0 - 2.25 * q)
+                } else if q < 2.0 {
+                    let t = 2.0 - q;
+                    norm * 0.75 * t * t / q
+                } else {
+                    0.0
+                }
+            }
+            Self::Lucy => {
+                let big_h = 2.0 * h;
+                let s = r / big_h;
+                if s < 1.0 {
+                    let t = 1.0 - s;
+                    let h2 = big_h * big_h;
+                    315.0 / (4.0 * PI * h2 * h2 * big_h) * t * t
+                } else {
+                    0.0
+                }
+            }
+            Self::WendlandC2 => {
+                let big_h = 2.0 * h;
+                let s = r / big_h;
+                if s < 1.0 {
+                    let t = 1.0 - s;
+                    let h2 = big_h * big_h;
+                    210.0 / (PI * h2 * h2 * big_h) * t * t * t
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// The name used in configuration files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::CubicSpline => "cubic_spline",
+            Self::Lucy => "lucy",
+            Self::WendlandC2 => "wendland_c2",
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// ∫_0^R g(r) 4πr² dr by composite Simpson with n (even) intervals.
+    fn radial_integral(g: impl Fn(f64) -> f64, big_r: f64, n: usize) -> f64 {
+        let dr = big_r / n as f64;
+        let mut s = 0.0;
+        for k in 0..=n {
+            let r = k as f64 * dr;
+            let wgt = if k == 0 || k == n {
+                1.0
+            } else if k % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            s += wgt * g(r) * 4.0 * PI * r * r;
+        }
+        s * dr / 3.0
+    }
+
+    #[test]
+    fn every_kernel_is_normalised() {
+        for k in KernelKind::ALL {
+            for h in [0.7, 1.0, 6.0] {
+                let i = radial_integral(|r| k.w(r, h), k.support(h), 20_000);
+                assert!((i - 1.0).abs() < 1e-9, "{k:?} h={h}: ∫W dV = {i}");
+            }
+        }
+    }
+
+    #[test]
+    fn every_kernel_has_integral_f_r2_equal_3() {
+        // ∫ F r² dV = −∫ W′ r dV = 3 ∫ W dV = 3 (integration by parts).
+        for k in KernelKind::ALL {
+            let h = 1.3;
+            let i = radial_integral(|r| k.f(r, h) * r * r, k.support(h), 20_000);
+            assert!((i - 3.0).abs() < 1e-8, "{k:?}: ∫F r² dV = {i}");
+        }
+    }
+
+    #[test]
+    fn f_is_minus_w_prime_over_r() {
+        for k in KernelKind::ALL {
+            let h = 1.1;
+            for i in 1..200 {
+                let r = i as f64 * k.support(h) / 200.0;
+                let e = 1e-6;
+                let dw = (k.w(r + e, h) - k.w(r - e, h)) / (2.0 * e);
+                let f = k.f(r, h);
+                assert!(
+                    (f + dw / r).abs() < 1e-6 * (1.0 + f.abs()),
+                    "{k:?} r={r}: F={f}, -W'/r={}",
+                    -dw / r
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn kernels_vanish_at_and_beyond_support() {
+        for k in KernelKind::ALL {
+            let h = 2.0;
+            assert_eq!(k.w(k.support(h), h), 0.0);
+            assert_eq!(k.f(k.support(h), h), 0.0);
+            assert_eq!(k.w(10.0, h), 0.0);
+            assert!(k.w(0.0, h) > 0.0 && k.f(0.0, h).is_finite());
+        }
+    }
+
+    #[test]
+    fn cubic_lattice_with_h_1_2_a_has_56_neighbours() {
+        // MODEL §1: h = 1.2 a on a simple-cubic lattice of spacing a gives exactly 56 neighbours within 2h.
+        let a = 1.0;
+        let rc = KernelKind::CubicSpline.support(1.2 * a);
+        let mut n = 0;
+        for i in -3i32..=3 {
+            for j in -3i32..=3 {
+                for k in -3i32..=3 {
+                    let r = ((i * i + j * j + k * k) as f64).sqrt() * a;
+                    if r > 0.0 && r < rc {
+                        n += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(n, 56);
+    }
+}
