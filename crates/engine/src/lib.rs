@@ -5,7 +5,25 @@
 //! comments refer to `MODEL.md` (which follows the paper's numbering).
 //!
 //! The engine does no file I/O, printing or environment reads (ARCHITECTURE.md, invariant 1).
+//!
+//! Layout: state (`particles`, `geometry`), neighbour search (`neighbour`, `sweep`), physics
+//! (`kernel`, `density`, `entropy`, `mobility`, `diffusion`), noise (`noise`), time stepping
+//! (`integrate`, `sim`), set-up (`setup`, `spec`) and analysis (`stats`, `theory`, `hash`).
 
+pub mod density;
+pub mod diffusion;
+pub mod entropy;
 pub mod geometry;
+pub mod hash;
+pub mod integrate;
 pub mod kernel;
+pub mod mobility;
+pub mod neighbour;
+pub mod noise;
+pub mod particles;
+pub mod setup;
+pub mod sim;
 pub mod spec;
+pub mod stats;
+pub mod sweep;
+pub mod theory;

@@ -88,12 +88,22 @@ pub struct LatticeSpec {
     pub phi: f64,
     /// Smoothing length h of each particle (kernel support is 2h).
     pub smoothing_length: f64,
+    /// If set, particles with odd ix+iy+iz get this mass instead (a checkerboard of two masses).
+    pub alternate_mass: Option<f64>,
 }
 
 impl LatticeSpec {
     /// Lattice spacing along each axis, (hi − lo)/cells.
     pub fn spacing(&self) -> [f64; 3] {
         std::array::from_fn(|k| (self.hi[k] - self.lo[k]) / self.cells[k] as f64)
+    }
+
+    /// Mass of the particle at lattice cell (ix, iy, iz).
+    pub fn mass_at(&self, cell: [usize; 3]) -> f64 {
+        match self.alternate_mass {
+            Some(m) if (cell[0] + cell[1] + cell[2]) % 2 == 1 => m,
+            _ => self.mass,
+        }
     }
 
     /// Number of particles the lattice creates.

@@ -1,0 +1,205 @@
+//! Solute transport between particle pairs: SPH diffusion, GENERIC pair noise and drift
+//! (MODEL §4.1–4.3; paper Eqs. (1)–(22)).
+//!
+//! Everything is written for the pair flux J_ij: the change of the solute mass m_i φ_i of particle
+//! i caused by its partner j over one time step. J_ji = −J_ij, so Σ_i m_i φ_i is conserved to
+//! round-off by construction (Eq. (9)).
+
+use crate::entropy::chemical_potential;
+use crate::geometry::SimBox;
+use crate::kernel::KernelKind;
+use crate::mobility::mobility;
+use crate::neighbour::PairList;
+use crate::noise::{Stream, normal_pair, pair_counter};
+use crate::particles::Particles;
+use crate::spec::{Scheme, SoluteParams};
+use crate::sweep::PAIR_CHUNK;
+use rayon::prelude::*;
+
+/// Per-pair constants of the solute pass, valid while positions and densities are unchanged.
+#[derive(Debug, Clone, Default)]
+pub struct SolutePairs {
+    /// c_ij = m_i m_j F(r_ij, h_ij)/(ρ_i ρ_j), the common factor of drift and noise.
+    pub coeff: Vec<f64>,
+    /// +1 if tag_i < tag_j, else −1: the pair noise ξ_ij is +ξ on the smaller tag (Eq. (8)).
+    pub orient: Vec<f64>,
+    /// Philox counter of the pair (tags and image in the smaller tag's frame).
+    pub counter: Vec<[u32; 4]>,
+}
+
+impl SolutePairs {
+    /// Evaluate the pair constants from positions, masses, smoothing lengths and densities.
+    pub fn build(
+        particles: &Particles,
+        pairs: &PairList,
+        sim_box: &SimBox,
+        kernel: KernelKind,
+    ) -> Self {
+        let n = pairs.len();
+        let (pos, mass, h, rho, tag) = (
+            &particles.pos,
+            &particles.mass,
+            &particles.h,
+            &particles.rho,
+            &particles.tag,
+        );
+        let per_pair: Vec<(f64, f64, [u32; 4])> = (0..n)
+            .into_par_iter()
+            .with_min_len(PAIR_CHUNK)
+            .map(|p| {
+                let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
+                let d = pairs.displacement(p, pos, sim_box);
+                let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                let f = kernel.f(r, 0.5 * (h[a] + h[b]));
+                let c = mass[a] * mass[b] * f / (rho[a] * rho[b]);
+                let s = pairs.image[p];
+                if tag[a] < tag[b] {
+                    (c, 1.0, pair_counter(tag[a], tag[b], s))
+                } else {
+                    (c, -1.0, pair_counter(tag[b], tag[a], [-s[0], -s[1], -s[2]]))
+                }
+            })
+            .collect();
+        let mut out = Self {
+            coeff: Vec::with_capacity(n),
+            orient: Vec::with_capacity(n),
+            counter: Vec::with_capacity(n),
+        };
+        for (c, o, k) in per_pair {
+            out.coeff.push(c);
+            out.orient.push(o);
+            out.counter.push(k);
+        }
+        out
+    }
+}
+
+/// Wiener increments of the pair noise over a step: out_p = orient_p · √dt · ξ_p, ξ_p ~ N(0, 1)
+/// drawn from `stream` at the pair's counter (MODEL §4.2, one normal per unordered pair).
+pub fn draw_increments(stream: &Stream, sp: &SolutePairs, sqrt_dt: f64, out: &mut [f64]) {
+    let key = stream.key();
+    out.par_chunks_mut(PAIR_CHUNK)
+        .enumerate()
+        .for_each(|(c, chunk)| {
+            for (k, o) in chunk.iter_mut().enumerate() {
+                let p = c * PAIR_CHUNK + k;
+                let w = rand_philox::philox4x32_10(sp.counter[p], key);
+                *o = sp.orient[p] * sqrt_dt * normal_pair(w[0], w[1])[0];
+            }
+        });
+}
+
+/// μ_i for every particle (MODEL §4.2), with N_i = m_i/m_0. Only needed by the `generic` scheme.
+pub fn chemical_potentials(params: &SoluteParams, phi: &[f64], mass: &[f64], out: &mut [f64]) {
+    out.par_iter_mut().enumerate().for_each(|(i, mu)| {
+        *mu = chemical_potential(params.entropy, mass[i] / params.molecule_mass, phi[i]);
+    });
+}
+
+/// Pair fluxes J_ij over a step of length `dt` with pair Wiener increments `w` (MODEL §4.3):
+///
+/// - `paper` (Eq. (21), g = 0): J = −2D c_ij (φ_i − φ_j) dt + G_ij w_ij;
+/// - `generic`: J = [−2D Ψ_ij c_ij (μ_i − μ_j) + 2m_0 D c_ij (∂_iΨ/m_i − ∂_jΨ/m_j)] dt + G_ij w_ij,
+///
+/// with Eq. (18) G_ij² = 4 m_0 D Ψ_ij c_ij and the Itô drift of Eqs. (19)–(22).
+#[allow(clippy::too_many_arguments)]
+pub fn pair_fluxes(
+    params: &SoluteParams,
+    pairs: &PairList,
+    sp: &SolutePairs,
+    phi: &[f64],
+    mass: &[f64],
+    mu: &[f64],
+    w: &[f64],
+    dt: f64,
+    out: &mut [f64],
+) {
+    let d = params.diffusivity;
+    let m0 = params.molecule_mass;
+    out.par_chunks_mut(PAIR_CHUNK)
+        .enumerate()
+        .for_each(|(c, chunk)| {
+            for (k, o) in chunk.iter_mut().enumerate() {
+                let p = c * PAIR_CHUNK + k;
+                let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
+                let cij = sp.coeff[p];
+                let (psi, dpsi_i, dpsi_j) = mobility(params.mobility, phi[a], phi[b]);
+                let g = (4.0 * m0 * d * psi * cij).sqrt();
+                let drift = match params.scheme {
+                    Scheme::Paper => -2.0 * d * cij * (phi[a] - phi[b]),
+                    Scheme::Generic => {
+                        let chem = if psi > 0.0 {
+                            -2.0 * d * psi * cij * (mu[a] - mu[b])
+                        } else {
+                            0.0
+                        };
+                        chem + 2.0 * m0 * d * cij * (dpsi_i / mass[a] - dpsi_j / mass[b])
+                    }
+                };
+                *o = drift * dt + g * w[p];
+            }
+        });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::density::compute_densities;
+    use crate::neighbour::build_pairs;
+    use crate::particles::{Kind, NewParticle};
+    use crate::spec::{BoundsPolicy, Entropy, Mobility};
+    use crate::sweep::reduce_antisymmetric;
+
+    #[test]
+    fn sph_diffusion_of_a_linear_profile_is_zero_in_the_bulk_and_conserves_solute() {
+        // Deterministic SPH diffusion (paper scheme, w = 0) of φ = linear in x on a non-periodic
+        // axis: particles whose neighbours all have complete supports (4.8 < x < 7.2) see a zero
+        // Laplacian by lattice symmetry.
+        let mut ps = Particles::new();
+        let a = 1.0;
+        let n = 12;
+        for iz in 0..6 {
+            for iy in 0..6 {
+                for ix in 0..n {
+                    let x = (ix as f64 + 0.5) * a;
+                    ps.push(NewParticle {
+                        kind: Kind::Fluid,
+                        pos: [x, (iy as f64 + 0.5) * a, (iz as f64 + 0.5) * a],
+                        vel: [0.0; 3],
+                        mass: 1.0,
+                        phi: 0.3 + 0.01 * x,
+                        h: 1.2 * a,
+                    });
+                }
+            }
+        }
+        let sim_box = SimBox::new([n as f64 * a, 6.0, 6.0], [false, true, true]);
+        let kernel = KernelKind::CubicSpline;
+        let cut: Vec<f64> = ps.h.iter().map(|&h| kernel.support(h)).collect();
+        let pairs = build_pairs(&ps.pos, &cut, &sim_box).unwrap();
+        compute_densities(&mut ps, &pairs, &sim_box, kernel);
+        let sp = SolutePairs::build(&ps, &pairs, &sim_box, kernel);
+        let params = SoluteParams {
+            scheme: Scheme::Paper,
+            entropy: Entropy::Stirling,
+            mobility: Mobility::Harmonic,
+            diffusivity: 1.0,
+            molecule_mass: 1.0,
+            bounds: BoundsPolicy::Stop,
+        };
+        let mu = vec![0.0; ps.len()];
+        let w = vec![0.0; pairs.len()];
+        let mut flux = vec![0.0; pairs.len()];
+        pair_fluxes(&params, &pairs, &sp, &ps.phi, &ps.mass, &mu, &w, 1.0, &mut flux);
+        let mut dm = vec![0.0; ps.len()];
+        reduce_antisymmetric(&pairs.incidence, &flux, &mut dm);
+        for i in 0..ps.len() {
+            let x = ps.pos[i][0];
+            if x > 4.8 && x < 7.2 {
+                assert!(dm[i].abs() < 1e-14, "interior rate {} at x={x}", dm[i]);
+            }
+        }
+        let total: f64 = dm.iter().sum();
+        assert!(total.abs() < 1e-15, "solute not conserved: {total}");
+    }
+}

@@ -1,0 +1,214 @@
+//! Time integrators.
+//!
+//! For fixed particles (paper Sec. IV case 1) the solute equation is advanced by Euler–Maruyama
+//! (MODEL §7). When a step would take some φ outside [0, 1] the step is redone with sub-steps whose
+//! noise is a Brownian-bridge refinement of the same Wiener increments (MODEL §4.5, after
+//! Sotiropoulos & Kaznessis 2008), so the driving Brownian path — and with it the statistics — is
+//! unchanged; only the discretisation is refined where it failed.
+
+use crate::diffusion::{SolutePairs, chemical_potentials, draw_increments, pair_fluxes};
+use crate::neighbour::PairList;
+use crate::noise::{Purpose, Stream};
+use crate::particles::{Kind, Particles, Tag};
+use crate::spec::{BoundsPolicy, Scheme, SoluteParams};
+use crate::sweep::{PAIR_CHUNK, reduce_antisymmetric};
+use rayon::prelude::*;
+
+/// What happened during one solute step.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SoluteStepReport {
+    /// Particles whose plain Euler–Maruyama update left [0, 1] (each counted once per failed trial).
+    pub excursions: u64,
+    /// Brownian-bridge bisections performed.
+    pub refinements: u64,
+}
+
+/// Why a step could not be completed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// φ would leave [0, 1] and the bounds policy could not avoid it.
+    #[error(
+        "step {step}: solute mass fraction of particle {tag} would become {phi} (outside [0, 1]) {why}"
+    )]
+    PhiOutOfBounds {
+        /// Step number.
+        step: u64,
+        /// Tag of the first offending particle.
+        tag: Tag,
+        /// The value it would take.
+        phi: f64,
+        /// Which policy gave up.
+        why: &'static str,
+    },
+    /// A non-finite value appeared.
+    #[error("step {step}: {quantity} of particle {tag} is not finite ({value})")]
+    NonFinite {
+        /// Step number.
+        step: u64,
+        /// Tag of the first offending particle.
+        tag: Tag,
+        /// Which quantity.
+        quantity: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+/// Euler–Maruyama for the solute on fixed particles, with Brownian-bridge sub-stepping.
+#[derive(Debug, Default)]
+pub struct SoluteEulerMaruyama {
+    w: Vec<f64>,
+    flux: Vec<f64>,
+    dm: Vec<f64>,
+    mu: Vec<f64>,
+    trial: Vec<f64>,
+}
+
+/// Inputs of one solute step that do not change during it.
+pub struct SoluteStep<'a> {
+    /// Model parameters.
+    pub params: &'a SoluteParams,
+    /// Pair list.
+    pub pairs: &'a PairList,
+    /// Pair constants.
+    pub sp: &'a SolutePairs,
+    /// Run seed.
+    pub seed: u64,
+    /// Step number (keys the noise).
+    pub step: u64,
+}
+
+impl SoluteEulerMaruyama {
+    /// Advance φ of all fluid particles by `dt`.
+    pub fn step(
+        &mut self,
+        s: &SoluteStep<'_>,
+        particles: &mut Particles,
+        dt: f64,
+    ) -> Result<SoluteStepReport, StepError> {
+        let np = s.pairs.len();
+        self.w.resize(np, 0.0);
+        self.flux.resize(np, 0.0);
+        self.dm.resize(particles.len(), 0.0);
+        self.mu.resize(particles.len(), 0.0);
+        self.trial.resize(particles.len(), 0.0);
+        let stream = Stream::new(s.seed, Purpose::Solute, s.step);
+        draw_increments(&stream, s.sp, dt.sqrt(), &mut self.w);
+        let w = std::mem::take(&mut self.w);
+        let mut report = SoluteStepReport::default();
+        let result = self.advance(s, particles, dt, &w, 0, 1, &mut report);
+        self.w = w;
+        result.map(|()| report)
+    }
+
+    /// Try one Euler–Maruyama step of length `dt` with increments `w`; on an excursion, bisect
+    /// the interval with a Brownian bridge (node numbering: root 1, children 2k and 2k+1).
+    #[allow(clippy::too_many_arguments)]
+    fn advance(
+        &mut self,
+        s: &SoluteStep<'_>,
+        particles: &mut Particles,
+        dt: f64,
+        w: &[f64],
+        depth: u32,
+        node: u64,
+        report: &mut SoluteStepReport,
+    ) -> Result<(), StepError> {
+        let out = self.trial_update(s, particles, dt, w);
+        if let Some((first, count)) = out {
+            let phi = self.trial[first];
+            let tag = particles.tag[first];
+            if !phi.is_finite() {
+                return Err(StepError::NonFinite {
+                    step: s.step,
+                    tag,
+                    quantity: "solute mass fraction",
+                    value: phi,
+                });
+            }
+            report.excursions += count;
+            let max_depth = match s.params.bounds {
+                BoundsPolicy::Stop => {
+                    return Err(StepError::PhiOutOfBounds {
+                        step: s.step,
+                        tag,
+                        phi,
+                        why: "and concentration.bounds = \"stop\"",
+                    });
+                }
+                BoundsPolicy::Substep { max_depth } => max_depth,
+            };
+            if depth >= max_depth {
+                return Err(StepError::PhiOutOfBounds {
+                    step: s.step,
+                    tag,
+                    phi,
+                    why: "even after the maximum number of Brownian-bridge sub-steps (concentration.max_substep_depth); reduce run.dt",
+                });
+            }
+            report.refinements += 1;
+            // Brownian bridge: W(dt/2) | W(dt) = w  ~  N(w/2, dt/4).
+            let stream = Stream::new(s.seed, Purpose::SoluteBridge, s.step).substream(node);
+            let mut first_half = vec![0.0; w.len()];
+            draw_increments(&stream, s.sp, 0.5 * dt.sqrt(), &mut first_half);
+            first_half
+                .iter_mut()
+                .zip(w)
+                .for_each(|(m, &wt)| *m += 0.5 * wt);
+            let second_half: Vec<f64> = w.iter().zip(&first_half).map(|(a, b)| a - b).collect();
+            self.advance(s, particles, 0.5 * dt, &first_half, depth + 1, 2 * node, report)?;
+            self.advance(s, particles, 0.5 * dt, &second_half, depth + 1, 2 * node + 1, report)?;
+            return Ok(());
+        }
+        std::mem::swap(&mut particles.phi, &mut self.trial);
+        Ok(())
+    }
+
+    /// Compute φ + Δφ into `self.trial`; return the first offending index and the number of
+    /// fluid particles outside [0, 1] (or non-finite), if any.
+    fn trial_update(
+        &mut self,
+        s: &SoluteStep<'_>,
+        particles: &Particles,
+        dt: f64,
+        w: &[f64],
+    ) -> Option<(usize, u64)> {
+        if s.params.scheme == Scheme::Generic {
+            chemical_potentials(s.params, &particles.phi, &particles.mass, &mut self.mu);
+        }
+        pair_fluxes(
+            s.params,
+            s.pairs,
+            s.sp,
+            &particles.phi,
+            &particles.mass,
+            &self.mu,
+            w,
+            dt,
+            &mut self.flux,
+        );
+        reduce_antisymmetric(&s.pairs.incidence, &self.flux, &mut self.dm);
+        let (phi, mass, kind) = (&particles.phi, &particles.mass, &particles.kind);
+        let dm = &self.dm;
+        self.trial
+            .par_iter_mut()
+            .with_min_len(PAIR_CHUNK)
+            .enumerate()
+            .for_each(|(i, t)| {
+                *t = if kind[i] == Kind::Fluid {
+                    phi[i] + dm[i] / mass[i]
+                } else {
+                    phi[i]
+                };
+            });
+        let mut first = None;
+        let mut count = 0u64;
+        for (i, &t) in self.trial.iter().enumerate() {
+            if !(0.0..=1.0).contains(&t) {
+                count += 1;
+                first.get_or_insert(i);
+            }
+        }
+        first.map(|f| (f, count))
+    }
+}

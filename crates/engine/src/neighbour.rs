@@ -1,0 +1,360 @@
+//! Neighbour search: a cell list producing a half pair list with explicit periodic images.
+//!
+//! Apart from physics: this module knows positions, cutoffs and the box, nothing else.
+//!
+//! A pair (i, j) with i < j (storage indices) is listed once per periodic image of j that lies
+//! within `max(cutoff_i, cutoff_j)` of i. The displacement of a listed pair is
+//! `r_ij = pos_i − (pos_j + image ∘ L)`. Listing images explicitly makes the search correct for any
+//! box at least one cutoff wide along periodic axes — also with one or two cells per side, where a
+//! pair can interact through two images at once.
+//!
+//! Per-particle cutoffs (variable smoothing length) are handled by sizing cells for the largest one.
+//! The result does not depend on the thread count: every particle's candidate list is produced
+//! independently and concatenated in particle order.
+
+use crate::geometry::SimBox;
+use rayon::prelude::*;
+
+/// A half pair list with its incidence (particle → pairs) table.
+#[derive(Debug, Clone, Default)]
+pub struct PairList {
+    /// First particle of each pair (storage index, smaller than `j`).
+    pub i: Vec<u32>,
+    /// Second particle of each pair.
+    pub j: Vec<u32>,
+    /// Periodic image of `j` used by the pair: r_ij = pos_i − pos_j − image ∘ L.
+    pub image: Vec<[i8; 3]>,
+    /// For each particle, the pairs it belongs to, in increasing pair order.
+    pub incidence: Incidence,
+}
+
+/// Compressed particle → pair table. Entry `e` of particle `a` encodes pair `e >> 1`, with
+/// `e & 1 == 0` when `a` is the pair's `i` and `1` when it is the pair's `j`.
+#[derive(Debug, Clone, Default)]
+pub struct Incidence {
+    offsets: Vec<u32>,
+    entries: Vec<u32>,
+}
+
+impl Incidence {
+    /// Build the table for `n` particles from the pairs' endpoints.
+    pub fn build(n: usize, pi: &[u32], pj: &[u32]) -> Self {
+        let mut offsets = vec![0u32; n + 1];
+        for (&a, &b) in pi.iter().zip(pj) {
+            offsets[a as usize + 1] += 1;
+            offsets[b as usize + 1] += 1;
+        }
+        for k in 0..n {
+            offsets[k + 1] += offsets[k];
+        }
+        let mut fill: Vec<u32> = offsets[..n].to_vec();
+        let mut entries = vec![0u32; offsets[n] as usize];
+        for (p, (&a, &b)) in pi.iter().zip(pj).enumerate() {
+            let p = p as u32;
+            entries[fill[a as usize] as usize] = p << 1;
+            fill[a as usize] += 1;
+            entries[fill[b as usize] as usize] = (p << 1) | 1;
+            fill[b as usize] += 1;
+        }
+        Self { offsets, entries }
+    }
+
+    /// Encoded pair entries of particle `a` (see the type's docs).
+    #[inline]
+    pub fn of(&self, a: usize) -> &[u32] {
+        &self.entries[self.offsets[a] as usize..self.offsets[a + 1] as usize]
+    }
+
+    /// Number of pairs particle `a` belongs to.
+    pub fn degree(&self, a: usize) -> usize {
+        (self.offsets[a + 1] - self.offsets[a]) as usize
+    }
+}
+
+impl PairList {
+    /// Number of pairs.
+    pub fn len(&self) -> usize {
+        self.i.len()
+    }
+
+    /// True if there are no pairs.
+    pub fn is_empty(&self) -> bool {
+        self.i.is_empty()
+    }
+
+    /// Displacement r_ij of pair `p`.
+    #[inline]
+    pub fn displacement(&self, p: usize, pos: &[[f64; 3]], sim_box: &SimBox) -> [f64; 3] {
+        let (a, b) = (self.i[p] as usize, self.j[p] as usize);
+        let s = self.image[p];
+        std::array::from_fn(|k| pos[a][k] - pos[b][k] - f64::from(s[k]) * sim_box.lengths[k])
+    }
+}
+
+/// Errors of the neighbour search.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum NeighbourError {
+    /// A periodic axis is shorter than the largest cutoff.
+    #[error("box length {length} along axis {axis} is shorter than the cutoff {cutoff}")]
+    BoxTooSmall {
+        /// Axis (0, 1, 2).
+        axis: usize,
+        /// Box length along it.
+        length: f64,
+        /// Largest cutoff.
+        cutoff: f64,
+    },
+    /// A cutoff is not positive and finite.
+    #[error("cutoff of particle {index} is {cutoff}; it must be positive and finite")]
+    BadCutoff {
+        /// Storage index.
+        index: usize,
+        /// The offending value.
+        cutoff: f64,
+    },
+}
+
+/// Cell grid geometry.
+struct Grid {
+    n: [usize; 3],
+    size: [f64; 3],
+}
+
+impl Grid {
+    fn new(sim_box: &SimBox, rc: f64) -> Self {
+        let n = std::array::from_fn(|k| ((sim_box.lengths[k] / rc).floor() as usize).max(1));
+        let size = std::array::from_fn(|k| sim_box.lengths[k] / n[k] as f64);
+        Self { n, size }
+    }
+
+    fn coord(&self, r: [f64; 3]) -> [usize; 3] {
+        std::array::from_fn(|k| {
+            let c = (r[k] / self.size[k]).floor();
+            // Clamp: positions on the upper face (or slightly outside a non-periodic box) stay valid.
+            if c < 0.0 {
+                0
+            } else {
+                (c as usize).min(self.n[k] - 1)
+            }
+        })
+    }
+
+    fn index(&self, c: [usize; 3]) -> usize {
+        (c[2] * self.n[1] + c[1]) * self.n[0] + c[0]
+    }
+}
+
+/// Build the half pair list of all pairs closer than `max(cutoff_i, cutoff_j)`.
+pub fn build_pairs(
+    pos: &[[f64; 3]],
+    cutoff: &[f64],
+    sim_box: &SimBox,
+) -> Result<PairList, NeighbourError> {
+    let n = pos.len();
+    let mut rc: f64 = 0.0;
+    for (index, &c) in cutoff.iter().enumerate() {
+        if !(c > 0.0 && c.is_finite()) {
+            return Err(NeighbourError::BadCutoff { index, cutoff: c });
+        }
+        rc = rc.max(c);
+    }
+    if n == 0 {
+        return Ok(PairList::default());
+    }
+    for axis in 0..3 {
+        if sim_box.periodic[axis] && sim_box.lengths[axis] < rc {
+            return Err(NeighbourError::BoxTooSmall {
+                axis,
+                length: sim_box.lengths[axis],
+                cutoff: rc,
+            });
+        }
+    }
+    let grid = Grid::new(sim_box, rc);
+    let ncell = grid.n.iter().product::<usize>();
+
+    // Counting sort of particles into cells; each cell's particles in increasing index.
+    let cell_of: Vec<usize> = pos.iter().map(|&r| grid.index(grid.coord(r))).collect();
+    let mut start = vec![0usize; ncell + 1];
+    for &c in &cell_of {
+        start[c + 1] += 1;
+    }
+    for c in 0..ncell {
+        start[c + 1] += start[c];
+    }
+    let mut fill = start.clone();
+    let mut members = vec![0u32; n];
+    for (i, &c) in cell_of.iter().enumerate() {
+        members[fill[c]] = i as u32;
+        fill[c] += 1;
+    }
+
+    // Stencil per axis: (cell offset → wrapped cell, image shift) for offsets −1, 0, +1.
+    let stencil = |c: [usize; 3], k: usize| -> Vec<(usize, i8)> {
+        let nk = grid.n[k] as i64;
+        let mut out = Vec::with_capacity(3);
+        for d in -1i64..=1 {
+            let u = c[k] as i64 + d;
+            if sim_box.periodic[k] {
+                out.push((u.rem_euclid(nk) as usize, u.div_euclid(nk) as i8));
+            } else if (0..nk).contains(&u) {
+                out.push((u as usize, 0));
+            }
+        }
+        out
+    };
+
+    let per_particle: Vec<Vec<(u32, [i8; 3])>> = (0..n)
+        .into_par_iter()
+        .map(|a| {
+            let ca = grid.coord(pos[a]);
+            let (sx, sy, sz) = (stencil(ca, 0), stencil(ca, 1), stencil(ca, 2));
+            let mut found = Vec::new();
+            for &(cz, iz) in &sz {
+                for &(cy, iy) in &sy {
+                    for &(cx, ix) in &sx {
+                        let cell = grid.index([cx, cy, cz]);
+                        let image = [ix, iy, iz];
+                        let shift: [f64; 3] =
+                            std::array::from_fn(|k| f64::from(image[k]) * sim_box.lengths[k]);
+                        for &b in &members[start[cell]..start[cell + 1]] {
+                            let b_us = b as usize;
+                            if b_us <= a {
+                                continue;
+                            }
+                            let cut = cutoff[a].max(cutoff[b_us]);
+                            let mut r2 = 0.0;
+                            for k in 0..3 {
+                                let d = pos[a][k] - pos[b_us][k] - shift[k];
+                                r2 += d * d;
+                            }
+                            if r2 < cut * cut {
+                                found.push((b, image));
+                            }
+                        }
+                    }
+                }
+            }
+            // Canonical order, independent of the cell layout.
+            found.sort_unstable();
+            found
+        })
+        .collect();
+
+    let total: usize = per_particle.iter().map(Vec::len).sum();
+    let mut list = PairList {
+        i: Vec::with_capacity(total),
+        j: Vec::with_capacity(total),
+        image: Vec::with_capacity(total),
+        incidence: Incidence::default(),
+    };
+    for (a, found) in per_particle.into_iter().enumerate() {
+        for (b, image) in found {
+            list.i.push(a as u32);
+            list.j.push(b);
+            list.image.push(image);
+        }
+    }
+    list.incidence = Incidence::build(n, &list.i, &list.j);
+    Ok(list)
+}
+
+/// Reference O(N²) search over all images in {−1, 0, 1}³ (periodic axes), for tests.
+pub fn brute_force_pairs(
+    pos: &[[f64; 3]],
+    cutoff: &[f64],
+    sim_box: &SimBox,
+) -> Vec<(u32, u32, [i8; 3])> {
+    let mut out = Vec::new();
+    let range = |k: usize| if sim_box.periodic[k] { -1i8..=1 } else { 0i8..=0 };
+    for a in 0..pos.len() {
+        for b in a + 1..pos.len() {
+            let cut = cutoff[a].max(cutoff[b]);
+            for iz in range(2) {
+                for iy in range(1) {
+                    for ix in range(0) {
+                        let image = [ix, iy, iz];
+                        let r2: f64 = (0..3)
+                            .map(|k| {
+                                let d = pos[a][k]
+                                    - pos[b][k]
+                                    - f64::from(image[k]) * sim_box.lengths[k];
+                                d * d
+                            })
+                            .sum();
+                        if r2 < cut * cut {
+                            out.push((a as u32, b as u32, image));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    out.sort_unstable();
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn as_sorted(list: &PairList) -> Vec<(u32, u32, [i8; 3])> {
+        let mut v: Vec<_> = (0..list.len())
+            .map(|p| (list.i[p], list.j[p], list.image[p]))
+            .collect();
+        v.sort_unstable();
+        v
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+        /// Cell list equals brute force for random boxes (down to one cutoff wide, i.e. one cell
+        /// per side), random periodicity and per-particle cutoffs.
+        #[test]
+        fn cell_list_matches_brute_force(
+            n in 0usize..60,
+            lengths in prop::array::uniform3(1.0f64..4.0),
+            periodic in prop::array::uniform3(any::<bool>()),
+            seed in any::<u64>(),
+        ) {
+            let sim_box = SimBox::new(lengths, periodic);
+            let min_len = lengths.iter().cloned().fold(f64::INFINITY, f64::min);
+            // Deterministic pseudo-random positions and cutoffs from the seed.
+            let mut s = seed;
+            let mut next = || { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (s >> 11) as f64 / (1u64 << 53) as f64 };
+            let pos: Vec<[f64; 3]> = (0..n).map(|_| [next() * lengths[0], next() * lengths[1], next() * lengths[2]]).collect();
+            let cutoff: Vec<f64> = (0..n).map(|_| min_len * (0.2 + 0.8 * next())).collect();
+            let list = build_pairs(&pos, &cutoff, &sim_box).unwrap();
+            prop_assert_eq!(as_sorted(&list), brute_force_pairs(&pos, &cutoff, &sim_box));
+            // Incidence lists each pair exactly twice, once per end.
+            let mut seen = vec![0u8; list.len()];
+            for a in 0..n {
+                for &e in list.incidence.of(a) {
+                    let p = (e >> 1) as usize;
+                    let end = if e & 1 == 0 { list.i[p] } else { list.j[p] };
+                    prop_assert_eq!(end as usize, a);
+                    seen[p] += 1;
+                }
+            }
+            prop_assert!(seen.iter().all(|&c| c == 2));
+        }
+    }
+
+    #[test]
+    fn tiny_periodic_box_lists_both_images() {
+        // Box of 1.5 cutoffs: two particles 0.7 apart along x interact directly and through the
+        // image at distance 0.8.
+        let sim_box = SimBox::new([1.5, 5.0, 5.0], [true, false, false]);
+        let pos = vec![[0.1, 1.0, 1.0], [0.8, 1.0, 1.0]];
+        let list = build_pairs(&pos, &[1.0, 1.0], &sim_box).unwrap();
+        assert_eq!(list.len(), 2);
+    }
+
+    #[test]
+    fn box_shorter_than_cutoff_is_an_error() {
+        let sim_box = SimBox::new([1.0, 5.0, 5.0], [true; 3]);
+        let e = build_pairs(&[[0.5, 1.0, 1.0]], &[2.0], &sim_box).unwrap_err();
+        assert!(matches!(e, NeighbourError::BoxTooSmall { axis: 0, .. }));
+    }
+}
