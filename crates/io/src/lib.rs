@@ -1,1 +1,3 @@
 //! mesomix-io
+
+pub mod config;

@@ -1,0 +1,414 @@
+//! From checked section values to the engine's `SimSpec`: enum mapping, derived quantities,
+//! cross-checks between keys, and the resolved configuration text.
+
+use mesomix_engine::geometry::SimBox;
+use mesomix_engine::kernel::KernelKind;
+use mesomix_engine::spec::{
+    BoundsPolicy, Entropy, FluidParams, LatticeSpec, Mobility, Motion, RunParams, Scheme, SimSpec,
+    SoluteParams,
+};
+
+use super::OutputOptions;
+use super::reader::{Ctx, Tv, Val, Values};
+use super::schema::{self, SectionKind, fmt_number};
+use super::tree::{Origin, Table};
+
+const AXES: [&str; 3] = ["x", "y", "z"];
+
+/// Everything read from a tree, section by section.
+struct Sections {
+    root: Values,
+    boxs: Option<Values>,
+    fluid: Option<Values>,
+    conc: Option<Values>,
+    kernel: Option<Values>,
+    lattices: Option<Vec<Values>>,
+    run: Option<Values>,
+    output: Option<Values>,
+}
+
+/// Validate the whole tree. Returns the spec, the output options and the resolved text, or
+/// `None` if any problem was recorded in `ctx`.
+pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptions, String)> {
+    let sec = |name: &str| schema::section(name).expect("schema section");
+    let mut s = Sections {
+        root: ctx.read_root(root),
+        boxs: ctx.read_table_section(root, sec("box")),
+        fluid: ctx.read_table_section(root, sec("fluid")),
+        conc: ctx.read_table_section(root, sec("concentration")),
+        kernel: ctx.read_table_section(root, sec("kernel")),
+        lattices: ctx.read_tables_section(root, sec("lattice")),
+        run: ctx.read_table_section(root, sec("run")),
+        output: ctx.read_table_section(root, sec("output")),
+    };
+    let sim_box = s
+        .boxs
+        .as_ref()
+        .and_then(|b| Some(SimBox::new(b.floats3("lengths")?, b.bools3("periodic")?)));
+    let kernel = s.kernel.as_ref().and_then(|k| {
+        Some(match k.name("kind")? {
+            "lucy" => KernelKind::Lucy,
+            "wendland_c2" => KernelKind::WendlandC2,
+            _ => KernelKind::CubicSpline,
+        })
+    });
+    let fluid = s.fluid.as_ref().and_then(|f| {
+        Some(FluidParams {
+            temperature: f.float("temperature")?,
+            molecule_mass: f.float("molecule_mass")?,
+            diffusivity: f.float("diffusivity")?,
+        })
+    });
+    let solute = solute(s.conc.as_ref(), fluid.as_ref());
+    let lattices = s
+        .lattices
+        .as_mut()
+        .map(|ls| ls.iter_mut().map(|l| lattice(l, ctx)).collect::<Vec<_>>());
+    let run = s.run.as_ref().and_then(|r| run_params(r, ctx));
+    let output = s.output.as_ref().and_then(|o| {
+        Some(OutputOptions {
+            histogram_bins: usize::try_from(o.int("histogram_bins")?).ok()?,
+        })
+    });
+
+    if let (Some(b), Some(bv), Some(ls)) = (&sim_box, &s.boxs, &lattices) {
+        geometry_checks(b, bv, ls, s.lattices.as_deref().unwrap_or(&[]), ctx);
+    }
+    if let Some(ls) = &lattices {
+        count_check(ls, ctx);
+    }
+
+    if !ctx.problems.is_empty() {
+        return None;
+    }
+    let spec = SimSpec {
+        sim_box: sim_box?,
+        kernel: kernel?,
+        fluid: fluid?,
+        solute: solute?,
+        lattices: lattices?.into_iter().collect::<Option<Vec<_>>>()?,
+        run: run?,
+    };
+    let resolved = resolved_text(&s);
+    Some((spec, output?, resolved))
+}
+
+/// `Some(None)` for `scheme = "off"`, `Some(Some(..))` for a solute model, `None` if unknown.
+fn solute(c: Option<&Values>, fluid: Option<&FluidParams>) -> Option<Option<SoluteParams>> {
+    let c = c?;
+    let scheme = match c.name("scheme")? {
+        "off" => return Some(None),
+        "paper" => Scheme::Paper,
+        _ => Scheme::Generic,
+    };
+    let entropy = match c.name("entropy")? {
+        "stirling" => Entropy::Stirling,
+        _ => Entropy::Binomial,
+    };
+    let mobility = match c.name("mobility")? {
+        "arithmetic" => Mobility::Arithmetic,
+        _ => Mobility::Harmonic,
+    };
+    let bounds = match c.name("bounds")? {
+        "stop" => BoundsPolicy::Stop,
+        _ => BoundsPolicy::Substep {
+            max_depth: u32::try_from(c.int("max_substep_depth")?).ok()?,
+        },
+    };
+    let fluid = fluid?;
+    Some(Some(SoluteParams {
+        scheme,
+        entropy,
+        mobility,
+        diffusivity: fluid.diffusivity,
+        molecule_mass: fluid.molecule_mass,
+        bounds,
+    }))
+}
+
+/// One lattice, with its own consistency checks (`hi > lo`) and the derived smoothing length,
+/// which is also stored back into `l` for the resolved text.
+fn lattice(l: &mut Values, ctx: &mut Ctx) -> Option<LatticeSpec> {
+    let lo = l.floats3("lo");
+    let hi = l.floats3("hi");
+    let mut ordered = true;
+    if let (Some(lo), Some(hi), Some(hv)) = (lo, hi, l.get("hi")) {
+        for k in 0..3 {
+            if hi[k] <= lo[k] {
+                ordered = false;
+                ctx.report(
+                    l.dotted("hi"),
+                    hv.elem(k),
+                    format!(
+                        "hi[{k}] = {} is not above lo[{k}] = {}; the lattice fills [lo, hi), which would be empty along {}",
+                        fmt_number(hi[k]),
+                        fmt_number(lo[k]),
+                        AXES[k]
+                    ),
+                    Some(format!("make {} larger than {} on every axis", l.dotted("hi"), l.dotted("lo"))),
+                );
+            }
+        }
+    }
+    let (lo, hi) = (lo?, hi?);
+    let cells = l.ints3("cells")?;
+    let cells: [usize; 3] = [
+        usize::try_from(cells[0]).ok()?,
+        usize::try_from(cells[1]).ok()?,
+        usize::try_from(cells[2]).ok()?,
+    ];
+    if !ordered {
+        return None;
+    }
+    let h = match l.float("smoothing_length") {
+        Some(h) => h,
+        None if l.get("smoothing_length").is_none() => {
+            let a = (0..3)
+                .map(|k| (hi[k] - lo[k]) / cells[k] as f64)
+                .fold(0.0, f64::max);
+            let h = schema::DEFAULT_H_OVER_SPACING * a;
+            if !(h.is_finite() && h > 0.0) {
+                return None;
+            }
+            l.set(
+                "smoothing_length",
+                Val {
+                    tv: Tv::Float(h),
+                    origin: Origin::Implicit,
+                    elems: [Origin::Implicit, Origin::Implicit, Origin::Implicit],
+                },
+            );
+            h
+        }
+        None => return None,
+    };
+    Some(LatticeSpec {
+        lo,
+        hi,
+        cells,
+        mass: l.float("mass")?,
+        phi: l.float("phi")?,
+        smoothing_length: h,
+        alternate_mass: l.float("alternate_mass"),
+    })
+}
+
+fn run_params(r: &Values, ctx: &mut Ctx) -> Option<RunParams> {
+    let motion = match r.name("motion")? {
+        "moving" => Motion::Moving,
+        _ => Motion::Fixed,
+    };
+    let dt = r.float("dt");
+    let steps = r.int("steps");
+    let sample_every = r.int("sample_every");
+    match (steps, sample_every, r.get("sample_every")) {
+        (Some(steps), Some(every), Some(v)) if every > steps => {
+            ctx.report(
+                r.dotted("sample_every"),
+                &v.origin,
+                format!("sample_every = {every} is larger than steps = {steps}, so no sample would be taken"),
+                Some(format!("make {} at most {} ({steps})", r.dotted("sample_every"), r.dotted("steps"))),
+            );
+        }
+        _ => {}
+    }
+    if let (Some(steps), Some(dt), Some(v)) = (steps, dt, r.get("dt")) {
+        let t = steps as f64 * dt;
+        if !t.is_finite() {
+            ctx.report(
+                r.dotted("dt"),
+                &v.origin,
+                format!(
+                    "the run length steps × dt = {steps} × {} is not a finite time",
+                    fmt_number(dt)
+                ),
+                Some("reduce run.dt or run.steps".to_owned()),
+            );
+            return None;
+        }
+    }
+    Some(RunParams {
+        motion,
+        dt: dt?,
+        equilibration_steps: u64::try_from(r.int("equilibration_steps")?).ok()?,
+        steps: u64::try_from(steps?).ok()?,
+        sample_every: u64::try_from(sample_every?).ok()?,
+        seed: u64::try_from(r.int("seed")?).ok()?,
+    })
+}
+
+/// Lattices inside the box, not overlapping, and kernel support within periodic box lengths.
+fn geometry_checks(
+    b: &SimBox,
+    bv: &Values,
+    lattices: &[Option<LatticeSpec>],
+    lvals: &[Values],
+    ctx: &mut Ctx,
+) {
+    let tol = schema::GEOMETRY_TOLERANCE;
+    let box_text = format!(
+        "[0, {}) × [0, {}) × [0, {})",
+        fmt_number(b.lengths[0]),
+        fmt_number(b.lengths[1]),
+        fmt_number(b.lengths[2])
+    );
+    let lengths_val = bv.get("lengths");
+    for (l, lv) in lattices.iter().zip(lvals) {
+        let Some(l) = l else { continue };
+        for k in 0..3 {
+            if l.lo[k] < -tol {
+                let origin = lv.get("lo").map_or(Origin::Implicit, |v| v.elem(k).clone());
+                ctx.report(
+                    lv.dotted("lo"),
+                    &origin,
+                    format!(
+                        "lo[{k}] = {} is outside the box {box_text}",
+                        fmt_number(l.lo[k])
+                    ),
+                    Some(format!(
+                        "lattices must lie inside the box: make {}[{k}] >= 0",
+                        lv.dotted("lo")
+                    )),
+                );
+            }
+            if l.hi[k] > b.lengths[k] + tol {
+                let origin = lv.get("hi").map_or(Origin::Implicit, |v| v.elem(k).clone());
+                ctx.report(
+                    lv.dotted("hi"),
+                    &origin,
+                    format!(
+                        "hi[{k}] = {} exceeds box.lengths[{k}] = {}; the lattice must lie inside the box {box_text}",
+                        fmt_number(l.hi[k]),
+                        fmt_number(b.lengths[k])
+                    ),
+                    Some(format!("reduce {}[{k}] or enlarge box.lengths[{k}]", lv.dotted("hi"))),
+                );
+            }
+        }
+        let support = 2.0 * l.smoothing_length;
+        if let Some(k) = (0..3).find(|&k| b.periodic[k] && support > b.lengths[k] + tol) {
+            let given = lv
+                .get("smoothing_length")
+                .is_some_and(|v| v.origin != Origin::Implicit);
+            let origin = lengths_val.map_or(Origin::Implicit, |v| v.elem(k).clone());
+            ctx.report(
+                "box.lengths",
+                &origin,
+                format!(
+                    "box.lengths[{k}] = {} is shorter than the kernel support 2h = {} of {}",
+                    fmt_number(b.lengths[k]),
+                    fmt_number(support),
+                    lv.prefix
+                ),
+                Some(format!(
+                    "enlarge the box or reduce smoothing_length ({}.smoothing_length = {}{}); a periodic box must be at least 2h long",
+                    lv.prefix,
+                    fmt_number(l.smoothing_length),
+                    if given { "" } else { ", derived as 1.2 × the lattice spacing" }
+                )),
+            );
+        }
+    }
+    for j in 0..lattices.len() {
+        for i in 0..j {
+            let (Some(a), Some(c)) = (&lattices[i], &lattices[j]) else {
+                continue;
+            };
+            let lo: [f64; 3] = std::array::from_fn(|k| a.lo[k].max(c.lo[k]));
+            let hi: [f64; 3] = std::array::from_fn(|k| a.hi[k].min(c.hi[k]));
+            if (0..3).all(|k| hi[k] - lo[k] > tol) {
+                let origin = lvals[j]
+                    .get("lo")
+                    .map_or(Origin::Implicit, |v| v.origin.clone());
+                ctx.report(
+                    lvals[j].prefix.clone(),
+                    &origin,
+                    format!(
+                        "{} overlaps {}: both fill [{}, {}) × [{}, {}) × [{}, {})",
+                        lvals[j].prefix,
+                        lvals[i].prefix,
+                        fmt_number(lo[0]),
+                        fmt_number(hi[0]),
+                        fmt_number(lo[1]),
+                        fmt_number(hi[1]),
+                        fmt_number(lo[2]),
+                        fmt_number(hi[2])
+                    ),
+                    Some(format!(
+                        "lattices may touch but not share volume; move {}.lo or {}.hi",
+                        lvals[j].prefix, lvals[i].prefix
+                    )),
+                );
+            }
+        }
+    }
+}
+
+/// The total number of particles must stay within `MAX_PARTICLES`.
+fn count_check(lattices: &[Option<LatticeSpec>], ctx: &mut Ctx) {
+    let mut total: u128 = 0;
+    for l in lattices.iter().flatten() {
+        let n = l
+            .cells
+            .iter()
+            .try_fold(1u128, |acc, &c| acc.checked_mul(c as u128));
+        total = n.and_then(|n| total.checked_add(n)).unwrap_or(u128::MAX);
+    }
+    if total > u128::from(schema::MAX_PARTICLES) {
+        let shown = if total == u128::MAX {
+            "more than 10^38".to_owned()
+        } else {
+            total.to_string()
+        };
+        ctx.report(
+            "lattice",
+            &Origin::Implicit,
+            format!(
+                "the lattices hold {shown} particles; at most {} are supported",
+                schema::MAX_PARTICLES
+            ),
+            Some("reduce lattice.N.cells".to_owned()),
+        );
+    }
+}
+
+/// The effective configuration as TOML, every key of the schema with its value after defaults,
+/// derived values and overrides; loading it again gives the same run.
+fn resolved_text(s: &Sections) -> String {
+    let mut out =
+        String::from("# Effective configuration: defaults filled in, overrides applied.\n");
+    let emit = |out: &mut String, v: &Values, section: &str| {
+        for k in schema::keys_of(section) {
+            if let Some(val) = v.get(k.key) {
+                out.push_str(&format!("{} = {}\n", k.key, val.tv.to_toml()));
+            }
+        }
+    };
+    for sec in schema::SECTIONS {
+        match sec.kind {
+            SectionKind::Root => emit(&mut out, &s.root, ""),
+            SectionKind::Table { .. } => {
+                let v = match sec.name {
+                    "box" => &s.boxs,
+                    "fluid" => &s.fluid,
+                    "concentration" => &s.conc,
+                    "kernel" => &s.kernel,
+                    "run" => &s.run,
+                    "output" => &s.output,
+                    _ => &None,
+                };
+                if let Some(v) = v {
+                    out.push_str(&format!("\n[{}]\n", sec.name));
+                    emit(&mut out, v, sec.name);
+                }
+            }
+            SectionKind::Tables => {
+                for v in s.lattices.iter().flatten() {
+                    out.push_str(&format!("\n[[{}]]\n", sec.name));
+                    emit(&mut out, v, sec.name);
+                }
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,137 @@
+//! `load_str` and `parse_overrides` never panic, whatever they are given.
+
+use mesomix_io::config::{load_str, parse_overrides};
+use proptest::prelude::*;
+
+const VALID: &str = include_str!("inputs/good/paper_case1_m25.toml");
+
+/// Fragments that make mutations likely to reach the validator rather than the parser.
+const FRAGMENTS: &[&str] = &[
+    "=",
+    "[",
+    "]",
+    "[[",
+    "]]",
+    "\"",
+    "'",
+    ",",
+    ".",
+    "\n",
+    "#",
+    "{",
+    "}",
+    "-",
+    "0",
+    "1e308",
+    "-1",
+    "nan",
+    "inf",
+    "true",
+    "1979-05-27",
+    "99999999999999999999",
+    "lattice",
+    "[[lattice]]",
+    "[run]",
+    "phi = 2",
+    "dt = 0",
+    "cells = [0, 0, 0]",
+    "é",
+    "\t",
+    "0x10",
+    "1_0",
+];
+
+fn mutate(text: &str, ops: &[(u8, usize, usize)]) -> String {
+    let mut s: Vec<char> = text.chars().collect();
+    for &(op, pos, arg) in ops {
+        let pos = if s.is_empty() { 0 } else { pos % (s.len() + 1) };
+        match op % 4 {
+            0 => {
+                let end = (pos + arg % 8).min(s.len());
+                s.drain(pos..end);
+            }
+            1 => {
+                let frag = FRAGMENTS[arg % FRAGMENTS.len()];
+                for (i, c) in frag.chars().enumerate() {
+                    s.insert(pos + i, c);
+                }
+            }
+            2 => {
+                if pos < s.len() {
+                    s[pos] = char::from_u32(arg as u32 % 0x80).unwrap_or('x');
+                }
+            }
+            _ => {
+                // Duplicate a line-ish chunk.
+                let end = (pos + arg % 40).min(s.len());
+                let chunk: Vec<char> = s[pos..end].to_vec();
+                for (i, c) in chunk.into_iter().enumerate() {
+                    s.insert(pos + i, c);
+                }
+            }
+        }
+    }
+    s.into_iter().collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    #[test]
+    fn random_strings_never_panic(text in "\\PC{0,300}") {
+        let _ = load_str(&text, &[]);
+    }
+
+    #[test]
+    fn random_tomlish_strings_never_panic(text in "([a-z_\\[\\]=.,\" 0-9\\-{}\n]){0,200}") {
+        let _ = load_str(&text, &[]);
+    }
+
+    #[test]
+    fn mutations_of_a_valid_file_never_panic(
+        ops in prop::collection::vec((any::<u8>(), any::<usize>(), any::<usize>()), 1..8)
+    ) {
+        let text = mutate(VALID, &ops);
+        if let Err(e) = load_str(&text, &[]) {
+            prop_assert!(!e.problems.is_empty());
+            let _ = e.render("fuzz.toml", &text);
+            let _ = e.to_string();
+        }
+    }
+
+    #[test]
+    fn random_overrides_never_panic(
+        args in prop::collection::vec("[a-z_.0-9]{0,20}(=[\\PC]{0,20})?", 0..5)
+    ) {
+        if let Err(e) = parse_overrides(&args).and_then(|o| load_str(VALID, &o)) {
+            let _ = e.render("fuzz.toml", VALID);
+        }
+    }
+
+    #[test]
+    fn known_keys_with_random_values_never_panic(
+        key in prop::sample::select(vec![
+            "version", "box", "box.lengths", "box.lengths.1", "box.periodic", "fluid.temperature",
+            "concentration.scheme", "concentration.max_substep_depth", "kernel.kind", "lattice",
+            "lattice.0", "lattice.0.cells", "lattice.0.cells.2", "lattice.1.phi", "lattice.1",
+            "lattice.0.smoothing_length", "run.dt", "run.steps", "run.seed", "output.histogram_bins",
+        ]),
+        value in prop::sample::select(vec![
+            "0", "-1", "1e308", "-1e308", "nan", "inf", "0.5", "true", "[]", "[1, 2, 3]",
+            "[0, 0, 0]", "[1e308, 1, 1]", "{}", "{phi = 0.5}", "x", "\"lucy\"", "[[1]]",
+            "9223372036854775807", "99999999999999999999", "1979-05-27",
+        ]),
+    ) {
+        let args = vec![format!("{key}={value}")];
+        if let Ok(o) = parse_overrides(&args) {
+            match load_str(VALID, &o) {
+                Ok(c) => {
+                    // Whatever loads must reload from its resolved text to the same spec.
+                    let again = load_str(&c.resolved, &[]).expect("resolved text must load");
+                    prop_assert_eq!(again.sim, c.sim);
+                }
+                Err(e) => { let _ = e.render("fuzz.toml", VALID); }
+            }
+        }
+    }
+}

@@ -1,0 +1,331 @@
+//! Loading configurations: the values that reach `SimSpec`, defaults, derived values, overrides,
+//! the resolved text, and how problems are collected and reported.
+
+use mesomix_engine::kernel::KernelKind;
+use mesomix_engine::spec::{BoundsPolicy, Entropy, Mobility, Motion, Scheme};
+use mesomix_io::config::{ConfigError, RunConfig, load_file, load_str, parse_overrides};
+
+const MINIMAL: &str = "version = 1
+[box]
+lengths = [25, 25, 25]
+[[lattice]]
+lo = [0, 0, 0]
+hi = [25, 25, 25]
+cells = [8, 8, 8]
+mass = 25
+phi = 0.25
+[run]
+dt = 0.01
+steps = 100
+";
+
+fn load(text: &str, args: &[&str]) -> Result<RunConfig, ConfigError> {
+    let args: Vec<String> = args.iter().map(|s| (*s).to_owned()).collect();
+    load_str(text, &parse_overrides(&args)?)
+}
+
+fn problems(text: &str, args: &[&str]) -> Vec<String> {
+    load(text, args)
+        .expect_err("should fail")
+        .problems
+        .iter()
+        .map(|p| format!("{}: {}", p.key, p.message))
+        .collect()
+}
+
+#[test]
+fn defaults_fill_everything_not_given() {
+    let c = load(MINIMAL, &[]).unwrap();
+    let s = &c.sim;
+    assert_eq!(s.sim_box.lengths, [25.0; 3]);
+    assert_eq!(s.sim_box.periodic, [true; 3]);
+    assert_eq!(s.kernel, KernelKind::CubicSpline);
+    assert_eq!(s.fluid.temperature, 1.0);
+    assert_eq!(s.fluid.molecule_mass, 1.0);
+    assert_eq!(s.fluid.diffusivity, 1.0);
+    let sol = s.solute.unwrap();
+    assert_eq!(sol.scheme, Scheme::Generic);
+    assert_eq!(sol.entropy, Entropy::Binomial);
+    assert_eq!(sol.mobility, Mobility::Harmonic);
+    assert_eq!(sol.bounds, BoundsPolicy::Substep { max_depth: 12 });
+    assert_eq!(s.run.motion, Motion::Fixed);
+    assert_eq!(s.run.equilibration_steps, 0);
+    assert_eq!(s.run.sample_every, 10);
+    assert_eq!(s.run.seed, 1);
+    assert_eq!(c.output.histogram_bins, 60);
+    let l = &s.lattices[0];
+    assert_eq!(l.cells, [8, 8, 8]);
+    assert_eq!(l.mass, 25.0);
+    assert_eq!(l.alternate_mass, None);
+    // Derived h = 1.2 × spacing = 1.2 × 25/8.
+    assert!((l.smoothing_length - 3.75).abs() < 1e-12);
+}
+
+#[test]
+fn every_value_reaches_the_spec() {
+    let text = MINIMAL.replace(
+        "[run]",
+        "[run]\nmotion = \"moving\"\nseed = 7\nequilibration_steps = 5\nsample_every = 4",
+    ) + "[fluid]\ntemperature = 2.0\nmolecule_mass = 0.5\ndiffusivity = 3\n\
+           [concentration]\nscheme = \"paper\"\nentropy = \"stirling\"\nmobility = \"arithmetic\"\nbounds = \"stop\"\n\
+           [kernel]\nkind = \"wendland_c2\"\n[output]\nhistogram_bins = 7\n";
+    let c = load(&text, &[]).unwrap();
+    let s = &c.sim;
+    assert_eq!(s.kernel, KernelKind::WendlandC2);
+    assert_eq!(
+        (
+            s.fluid.temperature,
+            s.fluid.molecule_mass,
+            s.fluid.diffusivity
+        ),
+        (2.0, 0.5, 3.0)
+    );
+    let sol = s.solute.unwrap();
+    assert_eq!(sol.scheme, Scheme::Paper);
+    assert_eq!(sol.entropy, Entropy::Stirling);
+    assert_eq!(sol.mobility, Mobility::Arithmetic);
+    assert_eq!(sol.bounds, BoundsPolicy::Stop);
+    assert_eq!(sol.diffusivity, 3.0);
+    assert_eq!(sol.molecule_mass, 0.5);
+    assert_eq!(s.run.motion, Motion::Moving);
+    assert_eq!(
+        (s.run.seed, s.run.equilibration_steps, s.run.sample_every),
+        (7, 5, 4)
+    );
+    assert_eq!(c.output.histogram_bins, 7);
+}
+
+#[test]
+fn scheme_off_switches_the_solute_off() {
+    let c = load(
+        &format!("{MINIMAL}[concentration]\nscheme = \"off\"\n"),
+        &[],
+    )
+    .unwrap();
+    assert_eq!(c.sim.solute, None);
+}
+
+#[test]
+fn lattices_with_phi_zero_or_one_are_fine() {
+    load(MINIMAL, &["lattice.0.phi=0"]).unwrap();
+    load(MINIMAL, &["lattice.0.phi=1"]).unwrap();
+}
+
+#[test]
+fn overrides_apply_in_order_and_create_keys_the_schema_knows() {
+    let c = load(
+        MINIMAL,
+        &[
+            "run.steps=1000",
+            "run.steps=2000",
+            "lattice.0.phi=0.3",
+            "kernel.kind=lucy",
+            "box.lengths.2=50",
+            "box.periodic=[true, true, false]",
+            "lattice.0.smoothing_length=4",
+            "run.seed=18446744",
+        ],
+    )
+    .unwrap();
+    assert_eq!(c.sim.run.steps, 2000);
+    assert_eq!(c.sim.lattices[0].phi, 0.3);
+    assert_eq!(c.sim.kernel, KernelKind::Lucy);
+    assert_eq!(c.sim.sim_box.lengths, [25.0, 25.0, 50.0]);
+    assert_eq!(c.sim.sim_box.periodic, [true, true, false]);
+    assert_eq!(c.sim.lattices[0].smoothing_length, 4.0);
+    assert_eq!(c.sim.run.seed, 18446744);
+}
+
+#[test]
+fn an_override_can_append_a_whole_lattice() {
+    let text = MINIMAL.replace(
+        "hi = [25, 25, 25]\ncells = [8, 8, 8]",
+        "hi = [25, 25, 12.5]\ncells = [8, 8, 4]",
+    );
+    let c = load(
+        &text,
+        &["lattice.1={lo = [0, 0, 12.5], hi = [25, 25, 25], cells = [4, 4, 2], mass = 200, phi = 0.25}"],
+    )
+    .unwrap();
+    assert_eq!(c.sim.lattices.len(), 2);
+    assert_eq!(c.sim.lattices[1].mass, 200.0);
+}
+
+#[test]
+fn resolved_text_reloads_to_the_same_run() {
+    let c = load(MINIMAL, &["run.steps=1234", "lattice.0.alternate_mass=50"]).unwrap();
+    assert!(c.resolved.contains("steps = 1234"), "{}", c.resolved);
+    assert!(c.resolved.contains("histogram_bins = 60"), "{}", c.resolved);
+    assert!(
+        c.resolved.contains("smoothing_length = 3.75"),
+        "{}",
+        c.resolved
+    );
+    assert!(
+        c.resolved.contains("alternate_mass = 50.0"),
+        "{}",
+        c.resolved
+    );
+    let again = load_str(&c.resolved, &[]).unwrap();
+    assert_eq!(again.sim, c.sim);
+    assert_eq!(again.output, c.output);
+    assert_eq!(again.resolved, c.resolved);
+}
+
+#[test]
+fn all_problems_are_reported_at_once_in_source_order() {
+    let text = MINIMAL
+        .replace("dt = 0.01", "dt = -1")
+        .replace("phi = 0.25", "phi = 2")
+        .replace("[box]", "[box]\nlenghts = 1");
+    let e = load(&text, &["run.seed=-1"]).unwrap_err();
+    let keys: Vec<&str> = e.problems.iter().map(|p| p.key.as_str()).collect();
+    assert_eq!(
+        keys,
+        ["box.lenghts", "lattice.0.phi", "run.dt", "run.seed"],
+        "{e}"
+    );
+    // Located problems carry a span and a 1-based line/column; the override does not.
+    let p = &e.problems[2];
+    assert_eq!(&text[p.span.clone().unwrap()], "-1");
+    assert_eq!(p.line_col, Some((12, 6)));
+    assert!(e.problems[3].span.is_none() && e.problems[3].line_col.is_none());
+    assert!(
+        e.problems[3]
+            .message
+            .contains("from override `run.seed=-1`")
+    );
+}
+
+#[test]
+fn display_lists_every_problem_as_a_block() {
+    let e = load(&MINIMAL.replace("dt = 0.01", "dt = 0"), &[]).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "error: run.dt: must be > 0, found 0\n  --> 11:6\n  help: the paper uses 0.001 to 0.01"
+    );
+}
+
+#[test]
+fn render_points_at_the_value_like_rustc() {
+    let text = MINIMAL.replace("steps = 100", "steps = \"many\"");
+    let e = load(&text, &[]).unwrap_err();
+    let r = e.problems[0].render("case.toml", &text);
+    assert_eq!(
+        r,
+        "error: run.steps: expected an integer, found the string \"many\"\n\
+         \x20 --> case.toml:12:9\n\
+         \x20  |\n\
+         12 | steps = \"many\"\n\
+         \x20  |         ^^^^^^\n\
+         \x20  = help: for example `steps = 100000`\n"
+    );
+}
+
+#[test]
+fn unknown_keys_suggest_the_closest_known_key() {
+    let e = load(
+        &MINIMAL.replace("steps = 100", "stpes = 100\nsteps = 100"),
+        &[],
+    )
+    .unwrap_err();
+    assert_eq!(e.problems.len(), 1);
+    assert_eq!(e.problems[0].message, "unknown key `run.stpes`");
+    assert_eq!(
+        e.problems[0].help.as_deref(),
+        Some("did you mean `run.steps`?")
+    );
+}
+
+#[test]
+fn integers_are_accepted_for_floats_but_not_the_reverse() {
+    load(MINIMAL, &["run.dt=1"]).unwrap();
+    let p = problems(MINIMAL, &["run.steps=100.0"]);
+    assert_eq!(p.len(), 1);
+    assert!(
+        p[0].contains("expected an integer, found the float 100.0"),
+        "{p:?}"
+    );
+}
+
+#[test]
+fn cross_checks_name_the_keys_and_values() {
+    let p = problems(MINIMAL, &["run.sample_every=101"]);
+    assert_eq!(
+        p,
+        [
+            "run.sample_every: sample_every = 101 is larger than steps = 100, so no sample would be taken (from override `run.sample_every=101`)"
+        ]
+    );
+    // Support 2h = 7.5 > box length 5 along z (periodic) …
+    let p = problems(
+        MINIMAL,
+        &["box.lengths=[25, 25, 5]", "lattice.0.hi=[25, 25, 5]"],
+    );
+    assert!(
+        p[0].contains(
+            "box.lengths[2] = 5 is shorter than the kernel support 2h = 7.5 of lattice.0"
+        ),
+        "{p:?}"
+    );
+    // … but not along a non-periodic axis.
+    load(
+        MINIMAL,
+        &[
+            "box.lengths=[25, 25, 5]",
+            "lattice.0.hi=[25, 25, 5]",
+            "box.periodic=[true, true, false]",
+        ],
+    )
+    .unwrap();
+    // Lattices that only touch do not overlap.
+    let two = MINIMAL.replace(
+        "hi = [25, 25, 25]\ncells = [8, 8, 8]",
+        "hi = [25, 25, 12.5]\ncells = [8, 8, 4]",
+    );
+    load(&two, &["lattice.1={lo = [0, 0, 12.5], hi = [25, 25, 25], cells = [8, 8, 4], mass = 25, phi = 0.5}"]).unwrap();
+    // The tolerance on the box check is 1e-9.
+    load(MINIMAL, &["lattice.0.hi=[25.0000000001, 25, 25]"]).unwrap();
+    assert_eq!(
+        problems(MINIMAL, &["lattice.0.hi=[25.001, 25, 25]"]).len(),
+        1
+    );
+}
+
+#[test]
+fn a_syntax_error_is_one_problem_with_a_span() {
+    let e = load("version = 1\n[run\n", &[]).unwrap_err();
+    assert_eq!(e.problems.len(), 1);
+    assert!(e.problems[0].span.is_some());
+    assert_eq!(e.problems[0].line_col.map(|l| l.0), Some(2));
+}
+
+#[test]
+fn bad_override_arguments_are_reported_together() {
+    let args: Vec<String> = ["run.stpes=1", "bogus", "run.dt=1"]
+        .iter()
+        .map(|s| (*s).to_owned())
+        .collect();
+    let e = parse_overrides(&args).unwrap_err();
+    assert_eq!(e.problems.len(), 2);
+    assert_eq!(
+        e.problems[0].help.as_deref(),
+        Some("did you mean `run.steps`?")
+    );
+}
+
+#[test]
+fn an_unreadable_file_is_a_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nope.toml");
+    let e = load_file(&missing, &[]).unwrap_err();
+    assert_eq!(e.problems.len(), 1);
+    assert!(
+        e.problems[0]
+            .message
+            .contains("cannot read the configuration file")
+    );
+    let ok = dir.path().join("ok.toml");
+    std::fs::write(&ok, MINIMAL).unwrap();
+    assert_eq!(load_file(&ok, &[]).unwrap().sim.run.steps, 100);
+}

@@ -1,0 +1,47 @@
+//! `docs/config.md` is the generated configuration reference and must be current.
+//! Regenerate it with `UPDATE_DOCS=1 cargo test -p mesomix-io --test config_reference`.
+
+use std::path::Path;
+
+use mesomix_io::config::{load_str, reference_markdown};
+
+#[test]
+fn docs_config_md_is_current() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/config.md");
+    let want = reference_markdown();
+    if std::env::var("UPDATE_DOCS").is_ok_and(|v| v == "1") {
+        std::fs::write(&path, &want).unwrap_or_else(|e| panic!("writing {}: {e}", path.display()));
+        return;
+    }
+    let have = std::fs::read_to_string(&path).unwrap_or_default();
+    assert!(
+        have == want,
+        "{} is out of date; regenerate it with\n  UPDATE_DOCS=1 cargo test -p mesomix-io --test config_reference",
+        path.display()
+    );
+}
+
+#[test]
+fn the_reference_lists_every_section_and_its_example_loads() {
+    let md = reference_markdown();
+    for needle in [
+        "`[box]`",
+        "`[fluid]`",
+        "`[concentration]`",
+        "`[kernel]`",
+        "`[[lattice]]`",
+        "`[run]`",
+        "`[output]`",
+        "| `smoothing_length` |",
+        "| `histogram_bins` |",
+        "`\"generic\"`, `\"paper\"`, `\"off\"`",
+    ] {
+        assert!(md.contains(needle), "missing {needle}");
+    }
+    let example = md
+        .split("```toml\n")
+        .nth(1)
+        .and_then(|s| s.split("```").next())
+        .expect("an example block");
+    load_str(example, &[]).expect("the reference's example must load");
+}
