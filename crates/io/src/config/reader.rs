@@ -308,7 +308,7 @@ impl Ctx {
             let prefix = format!("{name}.{i}");
             match &item.node {
                 Node::Table(t) => {
-                    let where_ = format!("to {prefix} (the [[{name}]] number {i}, from 0)");
+                    let where_ = format!("to the {} [[{name}]] ({prefix})", ordinal(i + 1));
                     out.push(self.read_section(t, sec, prefix, &where_));
                 }
                 other => {
@@ -669,4 +669,35 @@ fn required_example(section: &str) -> String {
         .map(|k| format!("`{} = {}`", k.key, k.example))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// `1st`, `2nd`, `3rd`, `4th`, … `11th`, `21st`.
+fn ordinal(n: usize) -> String {
+    let suffix = match (n % 10, n % 100) {
+        (_, 11..=13) => "th",
+        (1, _) => "st",
+        (2, _) => "nd",
+        (3, _) => "rd",
+        _ => "th",
+    };
+    format!("{n}{suffix}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ordinals() {
+        let got: Vec<String> = [1, 2, 3, 4, 11, 12, 13, 21, 22, 101, 111]
+            .map(ordinal)
+            .into();
+        assert_eq!(
+            got,
+            [
+                "1st", "2nd", "3rd", "4th", "11th", "12th", "13th", "21st", "22nd", "101st",
+                "111th"
+            ]
+        );
+    }
 }

@@ -266,7 +266,7 @@ pub(crate) const SECTIONS: &[SectionDesc] = &[
         name: "lattice",
         kind: SectionKind::Tables,
         doc: "Particle lattices, one `[[lattice]]` each (at least one): a cell-centred simple-cubic \
-              lattice of identical particles filling `[lo, hi)`. Tags are assigned in file order.",
+              lattice of particles filling `[lo, hi)`. Tags are assigned in file order.",
     },
     SectionDesc {
         name: "run",
