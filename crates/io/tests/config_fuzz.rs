@@ -94,6 +94,8 @@ proptest! {
         let text = mutate(VALID, &ops);
         if let Err(e) = load_str(&text, &[]) {
             prop_assert!(!e.problems.is_empty());
+            // Every failure names a concrete problem (no silent "could not be validated").
+            prop_assert!(e.problems.iter().all(|p| p.key != "(config)"), "{}", e);
             let _ = e.render("fuzz.toml", &text);
             let _ = e.to_string();
         }
@@ -130,7 +132,10 @@ proptest! {
                     let again = load_str(&c.resolved, &[]).expect("resolved text must load");
                     prop_assert_eq!(again.sim, c.sim);
                 }
-                Err(e) => { let _ = e.render("fuzz.toml", VALID); }
+                Err(e) => {
+                    prop_assert!(e.problems.iter().all(|p| p.key != "(config)"), "{}", e);
+                    let _ = e.render("fuzz.toml", VALID);
+                }
             }
         }
     }

@@ -329,3 +329,19 @@ fn an_unreadable_file_is_a_problem() {
     std::fs::write(&ok, MINIMAL).unwrap();
     assert_eq!(load_file(&ok, &[]).unwrap().sim.run.steps, 100);
 }
+
+#[test]
+fn extreme_but_finite_numbers_give_problems_not_silence() {
+    let p = problems(
+        MINIMAL,
+        &[
+            "box.lengths=[1.7e308, 25, 25]",
+            "lattice.0.hi=[1.7e308, 25, 25]",
+            "lattice.0.cells=[1, 8, 8]",
+        ],
+    );
+    assert!(
+        p.iter().any(|m| m.contains("derived smoothing length")),
+        "{p:?}"
+    );
+}

@@ -168,6 +168,18 @@ fn lattice(l: &mut Values, ctx: &mut Ctx) -> Option<LatticeSpec> {
                 .fold(0.0, f64::max);
             let h = schema::DEFAULT_H_OVER_SPACING * a;
             if !(h.is_finite() && h > 0.0) {
+                let origin = l
+                    .get("cells")
+                    .map_or(Origin::Implicit, |v| v.origin.clone());
+                ctx.report(
+                    l.dotted("smoothing_length"),
+                    &origin,
+                    format!(
+                        "the derived smoothing length 1.2 × {} is not a usable length",
+                        fmt_number(a)
+                    ),
+                    Some(format!("set {} explicitly", l.dotted("smoothing_length"))),
+                );
                 return None;
             }
             l.set(
