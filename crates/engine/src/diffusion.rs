@@ -10,7 +10,7 @@ use crate::geometry::SimBox;
 use crate::kernel::KernelKind;
 use crate::mobility::mobility;
 use crate::neighbour::PairList;
-use crate::noise::{Stream, normal_pair, pair_counter};
+use crate::noise::{Stream, pair_counter};
 use crate::particles::Particles;
 use crate::spec::{Scheme, SoluteParams};
 use crate::sweep::PAIR_CHUNK;
@@ -24,7 +24,7 @@ pub struct SolutePairs {
     /// +1 if tag_i < tag_j, else −1: the pair noise ξ_ij is +ξ on the smaller tag (Eq. (8)).
     pub orient: Vec<f64>,
     /// Philox counter of the pair (tags and image in the smaller tag's frame).
-    pub counter: Vec<[u32; 4]>,
+    pub counter: Vec<u128>,
 }
 
 impl SolutePairs {
@@ -43,7 +43,7 @@ impl SolutePairs {
             &particles.rho,
             &particles.tag,
         );
-        let per_pair: Vec<(f64, f64, [u32; 4])> = (0..n)
+        let per_pair: Vec<(f64, f64, u128)> = (0..n)
             .into_par_iter()
             .with_min_len(PAIR_CHUNK)
             .map(|p| {
@@ -77,14 +77,12 @@ impl SolutePairs {
 /// Wiener increments of the pair noise over a step: out_p = orient_p · √dt · ξ_p, ξ_p ~ N(0, 1)
 /// drawn from `stream` at the pair's counter (MODEL §4.2, one normal per unordered pair).
 pub fn draw_increments(stream: &Stream, sp: &SolutePairs, sqrt_dt: f64, out: &mut [f64]) {
-    let key = stream.key();
     out.par_chunks_mut(PAIR_CHUNK)
         .enumerate()
         .for_each(|(c, chunk)| {
             for (k, o) in chunk.iter_mut().enumerate() {
                 let p = c * PAIR_CHUNK + k;
-                let w = rand_philox::philox4x32_10(sp.counter[p], key);
-                *o = sp.orient[p] * sqrt_dt * normal_pair(w[0], w[1])[0];
+                *o = sp.orient[p] * sqrt_dt * stream.pair(sp.counter[p]).normal();
             }
         });
 }
@@ -94,6 +92,33 @@ pub fn chemical_potentials(params: &SoluteParams, phi: &[f64], mass: &[f64], out
     out.par_iter_mut().enumerate().for_each(|(i, mu)| {
         *mu = chemical_potential(params.entropy, mass[i] / params.molecule_mass, phi[i]);
     });
+}
+
+/// Where the pair Wiener increments of a solute update come from.
+#[derive(Debug, Clone, Copy)]
+pub enum Increments<'a> {
+    /// Drawn on the fly: w_p = orient_p · √dt · ξ_p with ξ_p from the stream at the pair's counter
+    /// (the fast path: nothing is stored).
+    Draw {
+        /// The step's stream.
+        stream: Stream,
+        /// √dt.
+        sqrt_dt: f64,
+    },
+    /// Given per pair (Brownian-bridge sub-steps).
+    Given(&'a [f64]),
+}
+
+impl Increments<'_> {
+    #[inline]
+    fn get(&self, sp: &SolutePairs, p: usize) -> f64 {
+        match *self {
+            Increments::Draw { stream, sqrt_dt } => {
+                sp.orient[p] * sqrt_dt * stream.pair(sp.counter[p]).normal()
+            }
+            Increments::Given(w) => w[p],
+        }
+    }
 }
 
 /// Pair fluxes J_ij over a step of length `dt` with pair Wiener increments `w` (MODEL §4.3):
@@ -110,7 +135,7 @@ pub fn pair_fluxes(
     phi: &[f64],
     mass: &[f64],
     mu: &[f64],
-    w: &[f64],
+    w: Increments<'_>,
     dt: f64,
     out: &mut [f64],
 ) {
@@ -136,7 +161,7 @@ pub fn pair_fluxes(
                         chem + 2.0 * m0 * d * cij * (dpsi_i / mass[a] - dpsi_j / mass[b])
                     }
                 };
-                *o = drift * dt + g * w[p];
+                *o = drift * dt + g * w.get(sp, p);
             }
         });
 }
@@ -189,8 +214,9 @@ mod tests {
         };
         let mu = vec![0.0; ps.len()];
         let w = vec![0.0; pairs.len()];
+        let w = Increments::Given(&w);
         let mut flux = vec![0.0; pairs.len()];
-        pair_fluxes(&params, &pairs, &sp, &ps.phi, &ps.mass, &mu, &w, 1.0, &mut flux);
+        pair_fluxes(&params, &pairs, &sp, &ps.phi, &ps.mass, &mu, w, 1.0, &mut flux);
         let mut dm = vec![0.0; ps.len()];
         reduce_antisymmetric(&pairs.incidence, &flux, &mut dm);
         for i in 0..ps.len() {

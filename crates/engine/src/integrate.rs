@@ -6,12 +6,12 @@
 //! Sotiropoulos & Kaznessis 2008), so the driving Brownian path — and with it the statistics — is
 //! unchanged; only the discretisation is refined where it failed.
 
-use crate::diffusion::{SolutePairs, chemical_potentials, draw_increments, pair_fluxes};
+use crate::diffusion::{Increments, SolutePairs, chemical_potentials, draw_increments, pair_fluxes};
 use crate::neighbour::PairList;
 use crate::noise::{Purpose, Stream};
 use crate::particles::{Kind, Particles, Tag};
 use crate::spec::{BoundsPolicy, Scheme, SoluteParams};
-use crate::sweep::{PAIR_CHUNK, reduce_antisymmetric};
+use crate::sweep::net_flux;
 use rayon::prelude::*;
 
 /// What happened during one solute step.
@@ -57,9 +57,7 @@ pub enum StepError {
 /// Euler–Maruyama for the solute on fixed particles, with Brownian-bridge sub-stepping.
 #[derive(Debug, Default)]
 pub struct SoluteEulerMaruyama {
-    w: Vec<f64>,
     flux: Vec<f64>,
-    dm: Vec<f64>,
     mu: Vec<f64>,
     trial: Vec<f64>,
 }
@@ -87,18 +85,24 @@ impl SoluteEulerMaruyama {
         dt: f64,
     ) -> Result<SoluteStepReport, StepError> {
         let np = s.pairs.len();
-        self.w.resize(np, 0.0);
         self.flux.resize(np, 0.0);
-        self.dm.resize(particles.len(), 0.0);
         self.mu.resize(particles.len(), 0.0);
         self.trial.resize(particles.len(), 0.0);
         let stream = Stream::new(s.seed, Purpose::Solute, s.step);
-        draw_increments(&stream, s.sp, dt.sqrt(), &mut self.w);
-        let w = std::mem::take(&mut self.w);
         let mut report = SoluteStepReport::default();
-        let result = self.advance(s, particles, dt, &w, 0, 1, &mut report);
-        self.w = w;
-        result.map(|()| report)
+        let fast = Increments::Draw {
+            stream,
+            sqrt_dt: dt.sqrt(),
+        };
+        if self.trial_update(s, particles, dt, fast).is_none() {
+            std::mem::swap(&mut particles.phi, &mut self.trial);
+            return Ok(report);
+        }
+        // Rare path: materialise the increments (the same numbers) and refine.
+        let mut w = vec![0.0; np];
+        draw_increments(&stream, s.sp, dt.sqrt(), &mut w);
+        self.advance(s, particles, dt, &w, 0, 1, &mut report)?;
+        Ok(report)
     }
 
     /// Try one Euler–Maruyama step of length `dt` with increments `w`; on an excursion, bisect
@@ -114,7 +118,7 @@ impl SoluteEulerMaruyama {
         node: u64,
         report: &mut SoluteStepReport,
     ) -> Result<(), StepError> {
-        let out = self.trial_update(s, particles, dt, w);
+        let out = self.trial_update(s, particles, dt, Increments::Given(w));
         if let Some((first, count)) = out {
             let phi = self.trial[first];
             let tag = particles.tag[first];
@@ -171,7 +175,7 @@ impl SoluteEulerMaruyama {
         s: &SoluteStep<'_>,
         particles: &Particles,
         dt: f64,
-        w: &[f64],
+        w: Increments<'_>,
     ) -> Option<(usize, u64)> {
         if s.params.scheme == Scheme::Generic {
             chemical_potentials(s.params, &particles.phi, &particles.mass, &mut self.mu);
@@ -187,16 +191,16 @@ impl SoluteEulerMaruyama {
             dt,
             &mut self.flux,
         );
-        reduce_antisymmetric(&s.pairs.incidence, &self.flux, &mut self.dm);
+        // Reduce the pair fluxes onto particles and update, in one pass (fixed summation order).
         let (phi, mass, kind) = (&particles.phi, &particles.mass, &particles.kind);
-        let dm = &self.dm;
+        let (inc, flux) = (&s.pairs.incidence, &self.flux);
         self.trial
             .par_iter_mut()
-            .with_min_len(PAIR_CHUNK)
+            .with_min_len(256)
             .enumerate()
             .for_each(|(i, t)| {
                 *t = if kind[i] == Kind::Fluid {
-                    phi[i] + dm[i] / mass[i]
+                    phi[i] + net_flux(inc.of(i), flux) / mass[i]
                 } else {
                     phi[i]
                 };

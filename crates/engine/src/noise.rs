@@ -6,7 +6,9 @@
 //! on thread count, storage order or domain decomposition (ARCHITECTURE.md, invariant 3).
 
 use crate::particles::Tag;
-use rand_philox::{philox4x32_10, splitmix64};
+use rand::RngExt;
+use rand_distr::StandardNormal;
+use rand_philox::{Philox, philox4x32_10, splitmix64};
 
 /// What a noise stream is for; each purpose is an independent family of streams.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -24,8 +26,8 @@ pub enum Purpose {
     Split = 5,
 }
 
-/// Largest tag the pair counter can encode (48 bits).
-pub const MAX_TAG: Tag = (1 << 48) - 1;
+/// Largest tag the pair counter can encode (45 bits: 3.5×10¹³ particles ever created).
+pub const MAX_TAG: Tag = (1 << 45) - 1;
 
 /// One stream family: a Philox key for (seed, purpose, step[, node]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -57,12 +59,10 @@ impl Stream {
         }
     }
 
-    /// Four random words for the pair of tags `a < b` seen through periodic `image` (of b, as seen
-    /// from a; components in −1..=1).
+    /// The random stream of one pair (see [`pair_counter`]); draw normals with [`PairRng::normal`].
     #[inline]
-    pub fn pair_words(&self, a: Tag, b: Tag, image: [i8; 3]) -> [u32; 4] {
-        debug_assert!(a < b && b <= MAX_TAG);
-        philox4x32_10(pair_counter(a, b, image), self.key)
+    pub fn pair(&self, counter: u128) -> PairRng {
+        PairRng(Philox::new(self.key, counter))
     }
 
     /// Four random words for particle `tag`, block `k`.
@@ -72,16 +72,28 @@ impl Stream {
     }
 }
 
-/// Philox counter of a tag pair (a < b) and image: [a_lo, b_lo, a_hi | b_hi << 16, image code].
+/// Philox block counter of a tag pair (a < b) seen through `image` (of b, from a).
+///
+/// Little-endian words: [block index (0, incremented by the stream), a_lo, b_lo,
+/// a_hi (13 bits) | b_hi (13 bits) << 13 | image code (0..27) << 26].
 #[inline]
-pub fn pair_counter(a: Tag, b: Tag, image: [i8; 3]) -> [u32; 4] {
+pub fn pair_counter(a: Tag, b: Tag, image: [i8; 3]) -> u128 {
+    debug_assert!(a < b && b <= MAX_TAG);
     let code = (image[0] + 1) as u32 + 3 * (image[1] + 1) as u32 + 9 * (image[2] + 1) as u32;
-    [
-        a as u32,
-        b as u32,
-        ((a >> 32) as u32 & 0xFFFF) | (((b >> 32) as u32 & 0xFFFF) << 16),
-        code,
-    ]
+    let hi = ((a >> 32) as u32 & 0x1FFF) | (((b >> 32) as u32 & 0x1FFF) << 13) | (code << 26);
+    (u128::from(a as u32) << 32) | (u128::from(b as u32) << 64) | (u128::from(hi) << 96)
+}
+
+/// The private stream of one pair at one step.
+#[derive(Debug, Clone)]
+pub struct PairRng(Philox);
+
+impl PairRng {
+    /// Next standard normal (ziggurat).
+    #[inline]
+    pub fn normal(&mut self) -> f64 {
+        self.0.sample(StandardNormal)
+    }
 }
 
 /// Uniform in (0, 1) from one word: (w + ½)·2⁻³².
@@ -98,6 +110,12 @@ pub fn normal_pair(w0: u32, w1: u32) -> [f64; 2] {
     [r * c, r * s]
 }
 
+/// One standard normal from two words (the cosine branch of Box–Muller).
+#[inline]
+pub fn normal(w0: u32, w1: u32) -> f64 {
+    (-2.0 * unit(w0).ln()).sqrt() * (std::f64::consts::TAU * unit(w1)).cos()
+}
+
 /// Four independent standard normals from one Philox block.
 #[inline]
 pub fn normals4(w: [u32; 4]) -> [f64; 4] {
@@ -112,15 +130,17 @@ mod tests {
 
     #[test]
     fn streams_differ_by_seed_purpose_step_and_pair() {
+        let draw = |s: Stream, a, b, img| s.pair(pair_counter(a, b, img)).normal();
         let s = Stream::new(1, Purpose::Solute, 7);
-        let base = s.pair_words(3, 9, [0; 3]);
-        assert_ne!(base, Stream::new(2, Purpose::Solute, 7).pair_words(3, 9, [0; 3]));
-        assert_ne!(base, Stream::new(1, Purpose::Velocity, 7).pair_words(3, 9, [0; 3]));
-        assert_ne!(base, Stream::new(1, Purpose::Solute, 8).pair_words(3, 9, [0; 3]));
-        assert_ne!(base, s.pair_words(3, 10, [0; 3]));
-        assert_ne!(base, s.pair_words(3, 9, [1, 0, 0]));
-        assert_ne!(base, s.substream(1).pair_words(3, 9, [0; 3]));
-        assert_eq!(base, Stream::new(1, Purpose::Solute, 7).pair_words(3, 9, [0; 3]));
+        let base = draw(s, 3, 9, [0; 3]);
+        assert_ne!(base, draw(Stream::new(2, Purpose::Solute, 7), 3, 9, [0; 3]));
+        assert_ne!(base, draw(Stream::new(1, Purpose::Velocity, 7), 3, 9, [0; 3]));
+        assert_ne!(base, draw(Stream::new(1, Purpose::Solute, 8), 3, 9, [0; 3]));
+        assert_ne!(base, draw(s, 3, 10, [0; 3]));
+        assert_ne!(base, draw(s, 3, 9, [1, 0, 0]));
+        assert_ne!(base, draw(s.substream(1), 3, 9, [0; 3]));
+        assert_ne!(base, draw(s, 3 + (1 << 32), 9 + (1 << 33), [0; 3]));
+        assert_eq!(base, draw(Stream::new(1, Purpose::Solute, 7), 3, 9, [0; 3]));
     }
 
     #[test]
@@ -130,7 +150,10 @@ mod tests {
         let s = Stream::new(42, Purpose::Solute, 0);
         let (mut m1, mut m2, mut m4, mut n) = (0.0, 0.0, 0.0, 0.0);
         for t in 0..100_000u64 {
-            for x in normals4(s.particle_words(t, 0)) {
+            let mut rng = s.pair(pair_counter(t, t + 1, [0; 3]));
+            let zig = [rng.normal(), rng.normal()];
+            let bm = normals4(s.particle_words(t, 0));
+            for x in zig.into_iter().chain(bm.into_iter().take(2)) {
                 m1 += x;
                 m2 += x * x;
                 m4 += x * x * x * x;

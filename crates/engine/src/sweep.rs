@@ -10,6 +10,18 @@ use std::ops::{AddAssign, Neg};
 /// Pairs per parallel task: big enough to amortise scheduling, small enough to balance.
 pub const PAIR_CHUNK: usize = 4096;
 
+/// Σ over a particle's incident `entries` of ±flux (+ if it is the pair's i): the net pair flux
+/// into one particle, summed in increasing pair order.
+#[inline]
+pub fn net_flux(entries: &[u32], flux: &[f64]) -> f64 {
+    let mut s = 0.0;
+    for &e in entries {
+        let v = flux[(e >> 1) as usize];
+        s += if e & 1 == 0 { v } else { -v };
+    }
+    s
+}
+
 /// out[a] = Σ_{pairs p ∋ a} (+flux[p] if a is the pair's i, −flux[p] if it is j).
 ///
 /// For antisymmetric pair quantities (solute fluxes, pair forces).
