@@ -1,1 +1,258 @@
-fn main() {}
+//! `mesomix`: the command-line front end. Thin by design: it parses arguments, loads and
+//! validates the configuration (`mesomix-io`), sets up the thread pool, shows progress, and hands
+//! everything else to the libraries.
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use mesomix_io::config::{self, ConfigError, RunConfig};
+use mesomix_io::runner::{self, Phase, Progress};
+use mesomix_io::validate;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "mesomix",
+    version,
+    about = "Fluctuating hydrodynamics of binary mixtures with multiscale SDPD",
+    long_about = "Fluctuating hydrodynamics of binary mixtures with multiscale smoothed dissipative \
+                  particle dynamics (Petsev, Leal & Shell, J. Chem. Phys. 144, 084115 (2016)).\n\
+                  Configuration keys: docs/config.md."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a simulation from a TOML file.
+    Run {
+        /// Configuration file.
+        file: PathBuf,
+        /// Output directory (default: results/<file stem>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores). Results are bit-identical for any value.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Override a key of the file, e.g. --set run.steps=1000 --set lattice.0.phi=0.3.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// No progress output.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Validate a configuration file and list every problem in it.
+    Check {
+        /// Configuration file.
+        file: PathBuf,
+        /// Overrides, as for `run`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Reproduce one of the paper's validations and compare with theory.
+    Validate {
+        /// Which validation: fig1.
+        name: String,
+        /// Short version (minutes instead of about an hour; larger error bars).
+        #[arg(long)]
+        quick: bool,
+        /// Output directory (default: results/<name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (cases run concurrently, one thread each).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+}
+
+fn main() -> ExitCode {
+    match real_main() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn real_main() -> Result<ExitCode> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run {
+            file,
+            out,
+            threads,
+            set,
+            quiet,
+        } => {
+            let Some(cfg) = load(&file, &set)? else {
+                return Ok(ExitCode::from(2));
+            };
+            let out = out.unwrap_or_else(|| default_out(&file));
+            let threads = threads.unwrap_or_else(default_threads);
+            run(&cfg, &out, threads, quiet)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Check { file, set } => match load(&file, &set)? {
+            Some(cfg) => {
+                let n: usize = cfg.sim.lattices.iter().map(|l| l.count()).sum();
+                println!(
+                    "{}: ok ({n} particles, {} + {} steps of dt = {})",
+                    file.display(),
+                    cfg.sim.run.equilibration_steps,
+                    cfg.sim.run.steps,
+                    cfg.sim.run.dt
+                );
+                Ok(ExitCode::SUCCESS)
+            }
+            None => Ok(ExitCode::from(2)),
+        },
+        Command::Validate {
+            name,
+            quick,
+            out,
+            threads,
+        } => {
+            let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
+            let threads = threads.unwrap_or_else(default_threads);
+            match name.as_str() {
+                "fig1" => {
+                    let report =
+                        validate::fig1::run(quick, threads, &out, &mut |msg| eprintln!("{msg}"))?;
+                    println!("{}", report.table_markdown);
+                    println!("written to {}", out.display());
+                    Ok(if report.all_pass {
+                        ExitCode::SUCCESS
+                    } else {
+                        eprintln!("some cases are outside their tolerance (see the table)");
+                        ExitCode::FAILURE
+                    })
+                }
+                other => bail!("unknown validation `{other}`; available: fig1"),
+            }
+        }
+    }
+}
+
+fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+fn default_out(file: &Path) -> PathBuf {
+    let stem = file
+        .file_stem()
+        .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from("results").join(stem)
+}
+
+/// Load and validate; on problems print them all (rustc style) and return None.
+fn load(file: &Path, set: &[String]) -> Result<Option<RunConfig>> {
+    let print = |e: &ConfigError, name: &str, text: &str| eprint!("{}", e.render(name, text));
+    let overrides = match config::parse_overrides(set) {
+        Ok(o) => o,
+        Err(e) => {
+            print(&e, "--set", "");
+            return Ok(None);
+        }
+    };
+    let text = match std::fs::read_to_string(file) {
+        Ok(t) => t,
+        Err(e) => bail!("cannot read {}: {e}", file.display()),
+    };
+    match config::load_str(&text, &overrides) {
+        Ok(cfg) => Ok(Some(cfg)),
+        Err(e) => {
+            print(&e, &file.display().to_string(), &text);
+            let n = e.problems.len();
+            eprintln!(
+                "{n} problem{} in {}",
+                if n == 1 { "" } else { "s" },
+                file.display()
+            );
+            Ok(None)
+        }
+    }
+}
+
+fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start the thread pool")?;
+    mesomix_io::output::create_dir(out)?;
+    mesomix_io::output::write_text(out, "config.resolved.toml", &cfg.resolved)?;
+    let total = cfg.sim.run.equilibration_steps + cfg.sim.run.steps;
+    let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
+        let b = ProgressBar::new(total);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{msg:>13} [{elapsed_precise}] {wide_bar} {pos}/{len} steps, ETA {eta}",
+            )
+            .expect("valid template"),
+        );
+        b
+    });
+    let mut on_progress = |p: &Progress| {
+        let phase = match p.phase {
+            Phase::Equilibration => "equilibration",
+            Phase::Production => "production",
+        };
+        if let Some(b) = &bar {
+            b.set_message(phase);
+            b.set_position(p.done);
+        } else if !quiet {
+            let eta = if p.done > 0 {
+                p.elapsed * (p.total - p.done) as f64 / p.done as f64
+            } else {
+                f64::NAN
+            };
+            eprintln!(
+                "{phase}: step {}/{} ({:.0}%), {:.1} s elapsed, ETA {:.0} s",
+                p.done,
+                p.total,
+                100.0 * p.done as f64 / p.total.max(1) as f64,
+                p.elapsed,
+                eta
+            );
+        }
+    };
+    let reports = if bar.is_some() { 1000 } else { 10 };
+    let outcome = pool.install(|| runner::run(cfg, reports, &mut on_progress))?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let files = mesomix_io::output::write_run_outputs(out, &outcome, threads)?;
+    if !quiet {
+        let s = mesomix_io::summary::Summary::new(&outcome, threads);
+        eprintln!(
+            "{} particles, {} steps in {:.1} s ({:.3e} particle-steps/s, {} threads)",
+            s.particles,
+            s.equilibration_steps + s.steps,
+            s.wall_seconds,
+            s.particle_steps_per_second,
+            threads
+        );
+        for g in &s.groups {
+            eprintln!(
+                "  m = {}: <φ> = {:.5}, var = {:.4e} ± {:.1e}; vs Eq. (31) {:+.2}% ± {:.2}% (exact law {:+.2}%)",
+                g.mass,
+                g.phi_mean,
+                g.phi_variance,
+                g.phi_variance_stderr,
+                100.0 * g.variance_deviation,
+                100.0 * g.variance_deviation_stderr,
+                100.0 * g.variance_deviation_exact
+            );
+        }
+        eprintln!(
+            "φ excursions refined: {}; solute change {:.1e}; hash {}",
+            s.phi_out_of_bounds, s.solute_relative_change, s.trajectory_hash
+        );
+        eprintln!("wrote {} files to {}", files.len() + 1, out.display());
+    }
+    Ok(())
+}

@@ -216,13 +216,15 @@ mod tests {
         let w = vec![0.0; pairs.len()];
         let w = Increments::Given(&w);
         let mut flux = vec![0.0; pairs.len()];
-        pair_fluxes(&params, &pairs, &sp, &ps.phi, &ps.mass, &mu, w, 1.0, &mut flux);
+        pair_fluxes(
+            &params, &pairs, &sp, &ps.phi, &ps.mass, &mu, w, 1.0, &mut flux,
+        );
         let mut dm = vec![0.0; ps.len()];
         reduce_antisymmetric(&pairs.incidence, &flux, &mut dm);
-        for i in 0..ps.len() {
-            let x = ps.pos[i][0];
+        for (r, rate) in ps.pos.iter().zip(&dm) {
+            let x = r[0];
             if x > 4.8 && x < 7.2 {
-                assert!(dm[i].abs() < 1e-14, "interior rate {} at x={x}", dm[i]);
+                assert!(rate.abs() < 1e-14, "interior rate {rate} at x={x}");
             }
         }
         let total: f64 = dm.iter().sum();

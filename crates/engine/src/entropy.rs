@@ -43,7 +43,11 @@ mod tests {
                     let e = 1e-6;
                     let ds = (entropy(kind, n, phi + e) - entropy(kind, n, phi - e)) / (2.0 * e);
                     let mu = chemical_potential(kind, n, phi);
-                    assert!((mu + ds / n).abs() < 1e-6, "{kind:?} n={n} φ={phi}: {mu} vs {}", -ds / n);
+                    assert!(
+                        (mu + ds / n).abs() < 1e-6,
+                        "{kind:?} n={n} φ={phi}: {mu} vs {}",
+                        -ds / n
+                    );
                 }
             }
         }
@@ -52,7 +56,8 @@ mod tests {
     #[test]
     fn binomial_tends_to_stirling_for_large_n() {
         let (n, phi) = (1e6, 0.3);
-        let d = chemical_potential(Entropy::Binomial, n, phi) - chemical_potential(Entropy::Stirling, n, phi);
+        let d = chemical_potential(Entropy::Binomial, n, phi)
+            - chemical_potential(Entropy::Stirling, n, phi);
         assert!(d.abs() < 1e-5, "difference {d}");
         assert!(chemical_potential(Entropy::Binomial, 10.0, 0.5).abs() < 1e-14);
     }

@@ -21,18 +21,16 @@ impl SimBox {
     }
 
     /// Wrap a position into the primary cell along periodic axes.
-    pub fn wrap(&self, mut r: [f64; 3]) -> [f64; 3] {
-        for k in 0..3 {
-            if self.periodic[k] {
-                let l = self.lengths[k];
-                r[k] -= l * (r[k] / l).floor();
-                // `x - L*floor(x/L)` can round to exactly L for tiny negative x.
-                if r[k] >= l {
-                    r[k] -= l;
-                }
+    pub fn wrap(&self, r: [f64; 3]) -> [f64; 3] {
+        std::array::from_fn(|k| {
+            let (x, l) = (r[k], self.lengths[k]);
+            if !self.periodic[k] {
+                return x;
             }
-        }
-        r
+            let w = x - l * (x / l).floor();
+            // `x − L·floor(x/L)` can round to exactly L for tiny negative x.
+            if w >= l { w - l } else { w }
+        })
     }
 
     /// The displacement `a − b` of its nearest periodic image (minimum image convention).

@@ -6,7 +6,9 @@
 //! Sotiropoulos & Kaznessis 2008), so the driving Brownian path — and with it the statistics — is
 //! unchanged; only the discretisation is refined where it failed.
 
-use crate::diffusion::{Increments, SolutePairs, chemical_potentials, draw_increments, pair_fluxes};
+use crate::diffusion::{
+    Increments, SolutePairs, chemical_potentials, draw_increments, pair_fluxes,
+};
 use crate::neighbour::PairList;
 use crate::noise::{Purpose, Stream};
 use crate::particles::{Kind, Particles, Tag};
@@ -160,8 +162,24 @@ impl SoluteEulerMaruyama {
                 .zip(w)
                 .for_each(|(m, &wt)| *m += 0.5 * wt);
             let second_half: Vec<f64> = w.iter().zip(&first_half).map(|(a, b)| a - b).collect();
-            self.advance(s, particles, 0.5 * dt, &first_half, depth + 1, 2 * node, report)?;
-            self.advance(s, particles, 0.5 * dt, &second_half, depth + 1, 2 * node + 1, report)?;
+            self.advance(
+                s,
+                particles,
+                0.5 * dt,
+                &first_half,
+                depth + 1,
+                2 * node,
+                report,
+            )?;
+            self.advance(
+                s,
+                particles,
+                0.5 * dt,
+                &second_half,
+                depth + 1,
+                2 * node + 1,
+                report,
+            )?;
             return Ok(());
         }
         std::mem::swap(&mut particles.phi, &mut self.trial);

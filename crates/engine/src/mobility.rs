@@ -47,7 +47,10 @@ mod tests {
                 let (psi, di, dj) = mobility(kind, pi, pj);
                 let fi = (mobility(kind, pi + e, pj).0 - mobility(kind, pi - e, pj).0) / (2.0 * e);
                 let fj = (mobility(kind, pi, pj + e).0 - mobility(kind, pi, pj - e).0) / (2.0 * e);
-                assert!((di - fi).abs() < 1e-6 && (dj - fj).abs() < 1e-6, "{kind:?} {pi} {pj}");
+                assert!(
+                    (di - fi).abs() < 1e-6 && (dj - fj).abs() < 1e-6,
+                    "{kind:?} {pi} {pj}"
+                );
                 assert!(psi > 0.0);
             }
             let (psi, _, _) = mobility(kind, 0.3, 0.3);

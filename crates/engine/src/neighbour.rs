@@ -266,7 +266,13 @@ pub fn brute_force_pairs(
     sim_box: &SimBox,
 ) -> Vec<(u32, u32, [i8; 3])> {
     let mut out = Vec::new();
-    let range = |k: usize| if sim_box.periodic[k] { -1i8..=1 } else { 0i8..=0 };
+    let range = |k: usize| {
+        if sim_box.periodic[k] {
+            -1i8..=1
+        } else {
+            0i8..=0
+        }
+    };
     for a in 0..pos.len() {
         for b in a + 1..pos.len() {
             let cut = cutoff[a].max(cutoff[b]);

@@ -134,7 +134,10 @@ mod tests {
         let s = Stream::new(1, Purpose::Solute, 7);
         let base = draw(s, 3, 9, [0; 3]);
         assert_ne!(base, draw(Stream::new(2, Purpose::Solute, 7), 3, 9, [0; 3]));
-        assert_ne!(base, draw(Stream::new(1, Purpose::Velocity, 7), 3, 9, [0; 3]));
+        assert_ne!(
+            base,
+            draw(Stream::new(1, Purpose::Velocity, 7), 3, 9, [0; 3])
+        );
         assert_ne!(base, draw(Stream::new(1, Purpose::Solute, 8), 3, 9, [0; 3]));
         assert_ne!(base, draw(s, 3, 10, [0; 3]));
         assert_ne!(base, draw(s, 3, 9, [1, 0, 0]));

@@ -111,7 +111,9 @@ impl Particles {
 
     /// Total solute Σ m_i φ_i over fluid particles (walls are Dirichlet reservoirs).
     pub fn solute(&self) -> f64 {
-        self.fluid_indices().map(|i| self.mass[i] * self.phi[i]).sum()
+        self.fluid_indices()
+            .map(|i| self.mass[i] * self.phi[i])
+            .sum()
     }
 
     /// Total momentum Σ m_i v_i over fluid particles.

@@ -208,27 +208,47 @@ mod tests {
     fn mixed_lattice_stirling_means_split_as_the_model_says() {
         // MODEL §4.4: φ̄ = 0.25, m = 100 and 200 on a checkerboard: theory 0.25084 / 0.24958.
         let g = [
-            GroupSize { mass: 100.0, count: 500 },
-            GroupSize { mass: 200.0, count: 500 },
+            GroupSize {
+                mass: 100.0,
+                count: 500,
+            },
+            GroupSize {
+                mass: 200.0,
+                count: 500,
+            },
         ];
         let total = 500.0 * 0.25 * 300.0;
         let p = stationary_groups(Entropy::Stirling, 1.0, &g, total);
-        assert!((p[0].moments.mean - 0.25084).abs() < 2e-5, "{}", p[0].moments.mean);
-        assert!((p[1].moments.mean - 0.24958).abs() < 2e-5, "{}", p[1].moments.mean);
+        assert!(
+            (p[0].moments.mean - 0.25084).abs() < 2e-5,
+            "{}",
+            p[0].moments.mean
+        );
+        assert!(
+            (p[1].moments.mean - 0.24958).abs() < 2e-5,
+            "{}",
+            p[1].moments.mean
+        );
         let pb = stationary_groups(Entropy::Binomial, 1.0, &g, total);
         assert!((pb[0].moments.mean - pb[1].moments.mean).abs() < 2e-5);
     }
 
     #[test]
     fn finite_system_factor_is_one_minus_one_over_n_for_equal_masses() {
-        let g = [GroupSize { mass: 100.0, count: 1000 }];
+        let g = [GroupSize {
+            mass: 100.0,
+            count: 1000,
+        }];
         let p = stationary_groups(Entropy::Binomial, 1.0, &g, 1000.0 * 100.0 * 0.5)[0];
         assert!((p.variance_finite / p.moments.variance - (1.0 - 1e-3)).abs() < 1e-12);
     }
 
     #[test]
     fn density_is_normalised() {
-        let law = ExactLaw { entropy: Entropy::Binomial, n: 25.0 };
+        let law = ExactLaw {
+            entropy: Entropy::Binomial,
+            n: 25.0,
+        };
         let xs: Vec<f64> = (0..=4000).map(|k| k as f64 / 4000.0).collect();
         let d = law.density(-1.0, &xs);
         let integral: f64 = d.windows(2).map(|w| 0.5 * (w[0] + w[1]) / 4000.0).sum();

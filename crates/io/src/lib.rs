@@ -1,3 +1,12 @@
-//! mesomix-io
+//! # mesomix-io
+//!
+//! The edge of mesomix: configuration files (TOML → validated [`mesomix_engine::spec::SimSpec`]),
+//! the run driver with progress reporting, output files and plots, and the validation harness.
+//! The engine never reads or writes files; everything that does lives here.
 
 pub mod config;
+pub mod output;
+pub mod plot;
+pub mod runner;
+pub mod summary;
+pub mod validate;

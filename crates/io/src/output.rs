@@ -1,0 +1,134 @@
+//! Files a run writes into its output directory.
+
+use crate::plot;
+use crate::runner::RunOutcome;
+use crate::summary::Summary;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// A file-system problem, naming the path.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {path}: {source}")]
+pub struct OutputError {
+    /// The path that failed.
+    pub path: PathBuf,
+    /// The underlying error.
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// Create `dir` (and parents).
+pub fn create_dir(dir: &Path) -> Result<(), OutputError> {
+    std::fs::create_dir_all(dir).map_err(|source| OutputError {
+        path: dir.to_owned(),
+        source,
+    })
+}
+
+/// Write `text` to `dir/name`.
+pub fn write_text(dir: &Path, name: &str, text: &str) -> Result<PathBuf, OutputError> {
+    let path = dir.join(name);
+    std::fs::write(&path, text).map_err(|source| OutputError {
+        path: path.clone(),
+        source,
+    })?;
+    Ok(path)
+}
+
+/// A mass written the way file names use it: `25`, `100`, `12.5`.
+pub fn mass_label(m: f64) -> String {
+    if m.fract() == 0.0 && m.abs() < 1e15 {
+        format!("{}", m as i64)
+    } else {
+        format!("{m}")
+    }
+}
+
+/// One row per histogram bin: measured density beside Eq. (31)'s Gaussian and the exact law.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HistogramRow {
+    /// Bin centre.
+    pub phi: f64,
+    /// Samples in the bin.
+    pub count: u64,
+    /// Measured probability density.
+    pub density: f64,
+    /// Gaussian of Eq. (31) (mean φ̄, variance φ̄(1−φ̄)m_0/m).
+    pub gaussian_eq31: f64,
+    /// Exact stationary law of the scheme.
+    pub exact: f64,
+}
+
+/// Histogram rows of every group.
+pub fn histogram_rows(out: &RunOutcome) -> Vec<Vec<HistogramRow>> {
+    out.groups
+        .iter()
+        .zip(&out.predictions)
+        .zip(&out.eq31)
+        .map(|((g, p), &v31)| {
+            let h = &g.histogram;
+            let centres: Vec<f64> = (0..h.counts.len()).map(|k| h.center(k)).collect();
+            let exact = p.law.density(p.lambda, &centres);
+            centres
+                .iter()
+                .enumerate()
+                .map(|(k, &phi)| HistogramRow {
+                    phi,
+                    count: h.counts[k],
+                    density: h.density(k),
+                    gaussian_eq31: (-(phi - out.phi_bar).powi(2) / (2.0 * v31)).exp()
+                        / (2.0 * std::f64::consts::PI * v31).sqrt(),
+                    exact: exact[k],
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Write `summary.json`, `histogram_m<mass>.csv` per group and the histogram plot (SVG + PNG).
+/// Returns the paths written.
+pub fn write_run_outputs(
+    dir: &Path,
+    out: &RunOutcome,
+    threads: usize,
+) -> Result<Vec<PathBuf>, OutputError> {
+    create_dir(dir)?;
+    let mut written = Vec::new();
+    let summary = Summary::new(out, threads);
+    written.push(write_text(dir, "summary.json", &summary.to_json())?);
+    let rows = histogram_rows(out);
+    for (g, rows) in out.groups.iter().zip(&rows) {
+        let mut csv = String::from("phi,count,density,gaussian_eq31,exact_law\n");
+        for r in rows {
+            let _ = writeln!(
+                csv,
+                "{:.6},{},{:.6e},{:.6e},{:.6e}",
+                r.phi, r.count, r.density, r.gaussian_eq31, r.exact
+            );
+        }
+        let name = format!("histogram_m{}.csv", mass_label(g.mass));
+        written.push(write_text(dir, &name, &csv)?);
+    }
+    let series: Vec<plot::HistogramSeries> = out
+        .groups
+        .iter()
+        .zip(rows)
+        .map(|(g, rows)| plot::HistogramSeries {
+            label: format!("m = {}", mass_label(g.mass)),
+            rows,
+        })
+        .collect();
+    let title = format!(
+        "φ distribution, mean φ = {:.3} ({} scheme, exact law: {})",
+        out.phi_bar, summary.scheme, summary.exact_law_entropy
+    );
+    for ext in ["svg", "png"] {
+        let path = dir.join(format!("phi_histogram.{ext}"));
+        plot::histogram_plot(&path, &title, &series).map_err(|e| OutputError {
+            path: path.clone(),
+            source: std::io::Error::other(e),
+        })?;
+        written.push(path);
+    }
+    Ok(written)
+}

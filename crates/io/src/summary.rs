@@ -1,0 +1,183 @@
+//! `summary.json`: the machine-readable result of a run (contract of issue #2; keys are public
+//! interface, extend freely but never rename).
+
+use crate::runner::RunOutcome;
+use mesomix_engine::spec::{Entropy, Mobility, Scheme};
+use serde::Serialize;
+
+/// Format version of `summary.json`.
+pub const SUMMARY_VERSION: u32 = 1;
+
+/// Statistics of one mass group.
+#[derive(Debug, Clone, Serialize)]
+pub struct GroupSummary {
+    /// Particle mass.
+    pub mass: f64,
+    /// Number of particles.
+    pub count: usize,
+    /// Measured mean φ.
+    pub phi_mean: f64,
+    /// Its standard error (block averages).
+    pub phi_mean_stderr: f64,
+    /// Mean φ of the exact stationary law.
+    pub phi_mean_exact: f64,
+    /// Measured ⟨φ²⟩ − ⟨φ⟩².
+    pub phi_variance: f64,
+    /// Its standard error (block averages).
+    pub phi_variance_stderr: f64,
+    /// Eq. (31): φ̄(1−φ̄) m_0/m.
+    pub phi_variance_eq31: f64,
+    /// Exact stationary law of the scheme (MODEL §4.4) with the finite-system factor.
+    pub phi_variance_exact: f64,
+    /// phi_variance / phi_variance_eq31 − 1.
+    pub variance_deviation: f64,
+    /// phi_variance_stderr / phi_variance_eq31.
+    pub variance_deviation_stderr: f64,
+    /// phi_variance_exact / phi_variance_eq31 − 1 (the prediction for variance_deviation).
+    pub variance_deviation_exact: f64,
+}
+
+/// The whole summary.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Format version.
+    pub format_version: u32,
+    /// Number of particles.
+    pub particles: usize,
+    /// Production steps.
+    pub steps: u64,
+    /// Equilibration steps.
+    pub equilibration_steps: u64,
+    /// Time step.
+    pub dt: f64,
+    /// Seed.
+    pub seed: u64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Wall-clock seconds of the stepping loop.
+    pub wall_seconds: f64,
+    /// particles × (equilibration + production steps) / wall_seconds.
+    pub particle_steps_per_second: f64,
+    /// Pair evaluations per second in the solute pass (pairs × steps / wall_seconds).
+    pub pair_updates_per_second: f64,
+    /// Σ m φ at the start.
+    pub solute_initial: f64,
+    /// Σ m φ at the end.
+    pub solute_final: f64,
+    /// (solute_final − solute_initial) / solute_initial.
+    pub solute_relative_change: f64,
+    /// Particle updates whose plain Euler–Maruyama value left [0, 1] (refined by sub-steps).
+    pub phi_out_of_bounds: u64,
+    /// Brownian-bridge bisections done to avoid them.
+    pub bridge_refinements: u64,
+    /// FNV-1a hash of the final state (tag order), hex.
+    pub trajectory_hash: String,
+    /// Solute scheme.
+    pub scheme: &'static str,
+    /// Entropy.
+    pub entropy: &'static str,
+    /// Mobility.
+    pub mobility: &'static str,
+    /// Entropy of the exact law used for `phi_variance_exact`.
+    pub exact_law_entropy: &'static str,
+    /// Samples per particle.
+    pub samples: u64,
+    /// Per-mass statistics.
+    pub groups: Vec<GroupSummary>,
+}
+
+fn scheme_name(s: Scheme) -> &'static str {
+    match s {
+        Scheme::Generic => "generic",
+        Scheme::Paper => "paper",
+    }
+}
+
+fn entropy_name(e: Entropy) -> &'static str {
+    match e {
+        Entropy::Binomial => "binomial",
+        Entropy::Stirling => "stirling",
+    }
+}
+
+fn mobility_name(m: Mobility) -> &'static str {
+    match m {
+        Mobility::Harmonic => "harmonic",
+        Mobility::Arithmetic => "arithmetic",
+    }
+}
+
+impl Summary {
+    /// Summarise a finished run that used `threads` worker threads.
+    pub fn new(out: &RunOutcome, threads: usize) -> Self {
+        let spec = out.sim.spec();
+        let ps = out.sim.particles();
+        let n = ps.len();
+        let total_steps = spec.run.equilibration_steps + spec.run.steps;
+        let solute_final = ps.solute();
+        let groups = out
+            .groups
+            .iter()
+            .zip(&out.predictions)
+            .zip(&out.eq31)
+            .map(|((g, p), &e31)| GroupSummary {
+                mass: g.mass,
+                count: g.count,
+                phi_mean: g.phi_mean,
+                phi_mean_stderr: g.phi_mean_stderr,
+                phi_mean_exact: p.moments.mean,
+                phi_variance: g.phi_variance,
+                phi_variance_stderr: g.phi_variance_stderr,
+                phi_variance_eq31: e31,
+                phi_variance_exact: p.variance_finite,
+                variance_deviation: g.phi_variance / e31 - 1.0,
+                variance_deviation_stderr: g.phi_variance_stderr / e31,
+                variance_deviation_exact: p.variance_finite / e31 - 1.0,
+            })
+            .collect();
+        let per_s = |x: f64| {
+            if out.wall_seconds > 0.0 {
+                x / out.wall_seconds
+            } else {
+                0.0
+            }
+        };
+        let (scheme, entropy, mobility) = match spec.solute {
+            Some(s) => (
+                scheme_name(s.scheme),
+                entropy_name(s.entropy),
+                mobility_name(s.mobility),
+            ),
+            None => ("off", "none", "none"),
+        };
+        Self {
+            format_version: SUMMARY_VERSION,
+            particles: n,
+            steps: spec.run.steps,
+            equilibration_steps: spec.run.equilibration_steps,
+            dt: spec.run.dt,
+            seed: spec.run.seed,
+            threads,
+            wall_seconds: out.wall_seconds,
+            particle_steps_per_second: per_s(n as f64 * total_steps as f64),
+            pair_updates_per_second: per_s(out.sim.pairs().len() as f64 * total_steps as f64),
+            solute_initial: out.solute_initial,
+            solute_final,
+            solute_relative_change: (solute_final - out.solute_initial) / out.solute_initial,
+            phi_out_of_bounds: out.counters.phi_out_of_bounds,
+            bridge_refinements: out.counters.bridge_refinements,
+            trajectory_hash: format!("{:016x}", out.trajectory_hash),
+            scheme,
+            entropy,
+            mobility,
+            exact_law_entropy: entropy_name(out.theory_entropy),
+            samples: out.samples,
+            groups,
+        }
+    }
+
+    /// Pretty JSON text.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("summary serialises")
+    }
+}

@@ -1,0 +1,100 @@
+//! Validations: the paper's test cases run end to end and compared with theory.
+//!
+//! Each validation builds its cases as configuration text (so it goes through exactly the same
+//! validation and set-up path as a user's file), runs them concurrently on single-threaded pools,
+//! and writes a table, a CSV/JSON and a plot.
+
+pub mod fig1;
+
+use crate::config::{RunConfig, load_str};
+use crate::runner::{self, RunOutcome};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Errors of a validation run.
+#[derive(Debug, thiserror::Error)]
+pub enum ValidateError {
+    /// A generated case did not validate (a bug in the harness).
+    #[error("validation case {case}: invalid configuration:\n{message}")]
+    Config {
+        /// Case label.
+        case: String,
+        /// Rendered problems.
+        message: String,
+    },
+    /// A case failed to run.
+    #[error("validation case {case}: {source}")]
+    Run {
+        /// Case label.
+        case: String,
+        /// What went wrong.
+        #[source]
+        source: runner::RunError,
+    },
+    /// Writing results failed.
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
+    /// A plot could not be drawn.
+    #[error("plot {0}")]
+    Plot(String),
+}
+
+/// Parse a generated case.
+pub fn case_config(label: &str, text: &str) -> Result<RunConfig, ValidateError> {
+    load_str(text, &[]).map_err(|e| ValidateError::Config {
+        case: label.to_owned(),
+        message: e.render(label, text),
+    })
+}
+
+/// Run `cases` on `workers` threads, each case on its own single-threaded pool (cases are
+/// independent, so this keeps both cores busy without any parallel overhead inside a case).
+/// `log` receives one line per finished case. Results come back in case order.
+pub fn run_cases(
+    cases: &[(String, RunConfig)],
+    workers: usize,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<Vec<RunOutcome>, ValidateError> {
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<RunOutcome, ValidateError>>>> =
+        Mutex::new((0..cases.len()).map(|_| None).collect());
+    let start = std::time::Instant::now();
+    std::thread::scope(|scope| {
+        for _ in 0..workers.clamp(1, cases.len().max(1)) {
+            scope.spawn(|| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(1)
+                    .build()
+                    .expect("a one-thread pool can always be built");
+                loop {
+                    let k = next.fetch_add(1, Ordering::SeqCst);
+                    let Some((label, cfg)) = cases.get(k) else {
+                        break;
+                    };
+                    let r = pool
+                        .install(|| runner::run(cfg, 1, &mut |_| {}))
+                        .map_err(|source| ValidateError::Run {
+                            case: label.clone(),
+                            source,
+                        });
+                    if let Ok(o) = &r {
+                        log(&format!(
+                            "[{:>6.0} s] {label}: done in {:.0} s",
+                            start.elapsed().as_secs_f64(),
+                            o.wall_seconds
+                        ));
+                    }
+                    results
+                        .lock()
+                        .expect("no worker panics while holding the lock")[k] = Some(r);
+                }
+            });
+        }
+    });
+    results
+        .into_inner()
+        .expect("workers finished")
+        .into_iter()
+        .map(|r| r.expect("every case ran"))
+        .collect()
+}
