@@ -5,12 +5,74 @@
 
 use crate::particles::{Kind, Particles};
 
-/// Sums over one block of samples.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct Block {
-    n: f64,
-    s1: f64,
-    s2: f64,
+/// A time series of per-sample group averages, kept at bounded memory by merging neighbouring
+/// entries pairwise (doubling the bin width) whenever it reaches [`Series::CAP`] entries.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct Series {
+    /// Per bin: (mean φ, mean φ²) over the group, averaged over the bin's samples.
+    bins: Vec<(f64, f64)>,
+    /// Samples per bin (a power of two).
+    width: usize,
+    /// Partial bin being filled: sums and count.
+    open: (f64, f64, usize),
+}
+
+impl Series {
+    const CAP: usize = 1 << 16;
+
+    fn push(&mut self, m1: f64, m2: f64) {
+        if self.width == 0 {
+            self.width = 1;
+        }
+        self.open.0 += m1;
+        self.open.1 += m2;
+        self.open.2 += 1;
+        if self.open.2 == self.width {
+            let w = self.width as f64;
+            self.bins.push((self.open.0 / w, self.open.1 / w));
+            self.open = (0.0, 0.0, 0);
+            if self.bins.len() == Self::CAP {
+                self.bins = self
+                    .bins
+                    .chunks_exact(2)
+                    .map(|c| (0.5 * (c[0].0 + c[1].0), 0.5 * (c[0].1 + c[1].1)))
+                    .collect();
+                self.width *= 2;
+            }
+        }
+    }
+}
+
+/// Standard error of the mean of a correlated series, with its integrated autocorrelation time
+/// τ_int = 1 + 2 Σ_k ρ(k) estimated with Sokal's automatic window (sum up to the first lag
+/// M ≥ 6 τ_int(M)). Returns (standard error, τ_int in entries). For fewer than 8 entries the
+/// error is NaN.
+pub fn correlated_stderr(x: &[f64]) -> (f64, f64) {
+    let n = x.len();
+    if n < 8 {
+        return (f64::NAN, f64::NAN);
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let d: Vec<f64> = x.iter().map(|v| v - mean).collect();
+    let c0 = d.iter().map(|v| v * v).sum::<f64>() / n as f64;
+    if c0 <= 0.0 {
+        return (0.0, 1.0);
+    }
+    let mut tau = 1.0;
+    for k in 1..n / 2 {
+        let ck = d[..n - k]
+            .iter()
+            .zip(&d[k..])
+            .map(|(a, b)| a * b)
+            .sum::<f64>()
+            / n as f64;
+        tau += 2.0 * ck / c0;
+        if k as f64 >= 6.0 * tau {
+            break;
+        }
+    }
+    let tau = tau.max(1.0);
+    ((c0 * tau / n as f64).sqrt(), tau)
 }
 
 /// A fixed-range histogram.
@@ -73,7 +135,7 @@ impl Histogram {
 pub struct GroupAccumulator {
     /// Particle mass of the group.
     pub mass: f64,
-    blocks: Vec<Block>,
+    series: Series,
     /// Histogram of φ over all samples.
     pub histogram: Histogram,
     last_count: usize,
@@ -88,39 +150,30 @@ pub struct GroupResult {
     pub count: usize,
     /// Mean φ over all samples and particles.
     pub phi_mean: f64,
-    /// Standard error of the mean, from block averages.
+    /// Standard error of the mean (correlated-series estimate, see [`correlated_stderr`]).
     pub phi_mean_stderr: f64,
     /// ⟨φ²⟩ − ⟨φ⟩² over all samples and particles.
     pub phi_variance: f64,
-    /// Standard error of the variance, from block averages.
+    /// Standard error of the variance (delta method on the series of per-sample moments).
     pub phi_variance_stderr: f64,
-    /// Number of blocks that had samples.
-    pub blocks: usize,
+    /// Integrated autocorrelation time of the variance estimator, in samples.
+    pub variance_autocorrelation_samples: f64,
     /// The histogram.
     pub histogram: Histogram,
 }
 
-/// Per-group φ statistics over a run with a known number of samples.
+/// Per-group φ statistics over a run.
 #[derive(Debug, Clone)]
 pub struct PhiStats {
     /// Groups in order of first appearance of their mass (by tag order at creation).
     pub groups: Vec<GroupAccumulator>,
-    total_samples: u64,
     taken: u64,
 }
 
 impl PhiStats {
-    /// Number of blocks for the block-average error estimate.
-    pub const BLOCKS: usize = 32;
-
-    /// Accumulators for the masses present in `particles`, for `total_samples` samples; each group's
-    /// histogram range comes from `range(mass)` with `bins` bins.
-    pub fn new(
-        particles: &Particles,
-        total_samples: u64,
-        bins: usize,
-        range: impl Fn(f64) -> (f64, f64),
-    ) -> Self {
+    /// Accumulators for the masses present in `particles`; each group's histogram range comes
+    /// from `range(mass)` with `bins` bins.
+    pub fn new(particles: &Particles, bins: usize, range: impl Fn(f64) -> (f64, f64)) -> Self {
         let mut masses: Vec<f64> = Vec::new();
         for i in particles.indices_by_tag() {
             if particles.kind[i] == Kind::Fluid && !masses.contains(&particles.mass[i]) {
@@ -133,37 +186,32 @@ impl PhiStats {
                 let (lo, hi) = range(mass);
                 GroupAccumulator {
                     mass,
-                    blocks: vec![Block::default(); Self::BLOCKS],
+                    series: Series::default(),
                     histogram: Histogram::new(lo, hi, bins),
                     last_count: 0,
                 }
             })
             .collect();
-        Self {
-            groups,
-            total_samples: total_samples.max(1),
-            taken: 0,
-        }
+        Self { groups, taken: 0 }
     }
 
     /// Record one sample of every fluid particle's φ.
     pub fn sample(&mut self, particles: &Particles) {
-        let block = ((self.taken as u128 * Self::BLOCKS as u128 / self.total_samples as u128)
-            as usize)
-            .min(Self::BLOCKS - 1);
-        for g in &mut self.groups {
-            g.last_count = 0;
-        }
+        let mut sums = vec![(0.0f64, 0.0f64, 0usize); self.groups.len()];
         for i in particles.fluid_indices() {
             let m = particles.mass[i];
-            if let Some(g) = self.groups.iter_mut().find(|g| g.mass == m) {
+            if let Some(k) = self.groups.iter().position(|g| g.mass == m) {
                 let phi = particles.phi[i];
-                let b = &mut g.blocks[block];
-                b.n += 1.0;
-                b.s1 += phi;
-                b.s2 += phi * phi;
-                g.histogram.add(phi);
-                g.last_count += 1;
+                sums[k].0 += phi;
+                sums[k].1 += phi * phi;
+                sums[k].2 += 1;
+                self.groups[k].histogram.add(phi);
+            }
+        }
+        for (g, (s1, s2, n)) in self.groups.iter_mut().zip(sums) {
+            g.last_count = n;
+            if n > 0 {
+                g.series.push(s1 / n as f64, s2 / n as f64);
             }
         }
         self.taken += 1;
@@ -182,36 +230,63 @@ impl PhiStats {
 
 impl GroupAccumulator {
     fn result(&self) -> GroupResult {
-        let tot = self.blocks.iter().fold(Block::default(), |a, b| Block {
-            n: a.n + b.n,
-            s1: a.s1 + b.s1,
-            s2: a.s2 + b.s2,
-        });
-        let mean = tot.s1 / tot.n;
-        let var = tot.s2 / tot.n - mean * mean;
-        let used: Vec<&Block> = self.blocks.iter().filter(|b| b.n > 0.0).collect();
-        let nb = used.len();
-        let stderr = |f: &dyn Fn(&Block) -> f64, centre: f64| -> f64 {
-            if nb < 2 {
-                return f64::NAN;
-            }
-            let ss: f64 = used.iter().map(|b| (f(b) - centre).powi(2)).sum();
-            (ss / (nb as f64 - 1.0) / nb as f64).sqrt()
-        };
-        // Block variance about the block's own mean, compared with the pooled variance.
-        let block_var = |b: &Block| {
-            let m = b.s1 / b.n;
-            b.s2 / b.n - m * m
-        };
+        let bins = &self.series.bins;
+        let n = bins.len().max(1) as f64;
+        let mean = bins.iter().map(|b| b.0).sum::<f64>() / n;
+        let m2 = bins.iter().map(|b| b.1).sum::<f64>() / n;
+        // Delta method: V = ⟨φ²⟩ − ⟨φ⟩² is linearised as u_t = m2_t − 2⟨φ⟩ m1_t.
+        let u: Vec<f64> = bins.iter().map(|b| b.1 - 2.0 * mean * b.0).collect();
+        let m1: Vec<f64> = bins.iter().map(|b| b.0).collect();
+        let (var_err, tau) = correlated_stderr(&u);
+        let w = self.series.width as f64;
         GroupResult {
             mass: self.mass,
             count: self.last_count,
             phi_mean: mean,
-            phi_mean_stderr: stderr(&|b| b.s1 / b.n, mean),
-            phi_variance: var,
-            phi_variance_stderr: stderr(&block_var, var),
-            blocks: nb,
+            phi_mean_stderr: correlated_stderr(&m1).0,
+            phi_variance: m2 - mean * mean,
+            phi_variance_stderr: var_err,
+            variance_autocorrelation_samples: tau * w,
             histogram: self.histogram.clone(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn correlated_stderr_recovers_the_ar1_value() {
+        // AR(1) x_t = a x_{t-1} + e_t has τ_int = (1+a)/(1−a) = 9 for a = 0.8 and
+        // var(mean) = σ_x² τ/n. With n = 2×10⁵ the estimate of the error is good to ~5 %.
+        let a = 0.8;
+        let mut x = 0.0;
+        let mut s = 12345u64;
+        let mut xs = Vec::new();
+        for _ in 0..200_000 {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let u = ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 12f64.sqrt();
+            x = a * x + u;
+            xs.push(x);
+        }
+        let (err, tau) = correlated_stderr(&xs);
+        let var_x = 1.0 / (1.0 - a * a);
+        let expect = (var_x * 9.0 / xs.len() as f64).sqrt();
+        assert!((tau / 9.0 - 1.0).abs() < 0.15, "τ = {tau}");
+        assert!((err / expect - 1.0).abs() < 0.1, "err {err} vs {expect}");
+    }
+
+    #[test]
+    fn series_merges_pairs_at_capacity() {
+        let mut s = Series::default();
+        for k in 0..(Series::CAP + 10) {
+            s.push(k as f64, 0.0);
+        }
+        assert_eq!(s.width, 2);
+        assert_eq!(s.bins.len(), Series::CAP / 2 + 5);
+        assert_eq!(s.bins[0].0, 0.5);
     }
 }

@@ -38,10 +38,10 @@ pub struct Progress {
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     /// The simulation could not be built.
-    #[error("cannot set up the simulation: {0}")]
+    #[error("cannot set up the simulation")]
     Setup(#[from] SetupError),
     /// A step failed (instability, bounds).
-    #[error("the run stopped: {0}")]
+    #[error(transparent)]
     Step(#[from] StepError),
 }
 
@@ -99,8 +99,7 @@ pub fn run(
         let s = eq31_variance(phi_bar, m, m0).sqrt();
         ((phi_bar - 6.0 * s).max(0.0), (phi_bar + 6.0 * s).min(1.0))
     };
-    let total_samples = run.steps / run.sample_every;
-    let mut stats = PhiStats::new(ps, total_samples, cfg.output.histogram_bins, range);
+    let mut stats = PhiStats::new(ps, cfg.output.histogram_bins, range);
 
     let total = run.equilibration_steps + run.steps;
     let every = (total / reports.max(1)).max(1);

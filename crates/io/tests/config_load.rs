@@ -47,7 +47,7 @@ fn defaults_fill_everything_not_given() {
     assert_eq!(sol.scheme, Scheme::Generic);
     assert_eq!(sol.entropy, Entropy::Binomial);
     assert_eq!(sol.mobility, Mobility::Harmonic);
-    assert_eq!(sol.bounds, BoundsPolicy::Substep { max_depth: 12 });
+    assert_eq!(sol.bounds, BoundsPolicy::Substep { max_depth: 30 });
     assert_eq!(s.run.motion, Motion::Fixed);
     assert_eq!(s.run.equilibration_steps, 0);
     assert_eq!(s.run.sample_every, 10);

@@ -413,11 +413,13 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         section: "concentration",
         key: "max_substep_depth",
         ty: Ty::Int,
-        default: Default::Int(12),
-        range: Range::within(1.0, 30.0),
-        example: "12",
-        doc: "Most halvings of a step under `bounds = \"substep\"` (at most 2^depth sub-steps).",
-        hint: "12 (4096 sub-steps) is plenty; a run that needs more is ill-posed",
+        default: Default::Int(30),
+        range: Range::within(1.0, 50.0),
+        example: "30",
+        doc: "Most halvings of a step under `bounds = \"substep\"`. Only the failing part of a \
+              step is refined, so a deep refinement costs about 2 sweeps per level. Near φ = 0 \
+              with a few solute molecules per particle (m = 25, φ̄ = 0.1) depths above 20 occur.",
+        hint: "30 is the default; a run that needs more than 50 halvings should use a smaller run.dt",
     },
     // [kernel]
     KeyDesc {
@@ -718,7 +720,7 @@ scheme = "generic"
 entropy = "binomial"
 mobility = "harmonic"
 bounds = "substep"
-max_substep_depth = 12
+max_substep_depth = 30
 
 [kernel]
 kind = "cubic_spline"

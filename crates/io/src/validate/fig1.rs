@@ -6,14 +6,15 @@
 //! **Deviation** is measured variance / (Eq. (31) × finite-system factor) − 1, where the factor
 //! 1 − m²σ²/Σ_k m_k²σ_k² (≈ 1 − 1/N) is the exact effect of fixing the total solute in a box of N
 //! particles (MODEL §4.4); it removes a −0.2 % (N = 512) / −0.1 % (N = 1000) offset that is a
-//! property of the finite box, not of the method. Its sampling error σ is from 32 block averages.
+//! property of the finite box, not of the method. Its sampling error σ is from the integrated autocorrelation time of the per-sample
+//! variance estimate (Sokal's window), so it stays honest for short runs.
 //!
 //! **Tolerances** (MODEL §4.4): `generic` is held to its exact law within 2σ; `paper` (no closed
 //! form) to the paper's reported value within 2σ + 1 % (m = 25) or 2σ + 0.3 % (m ≥ 100), the
 //! allowance for its linearisation error.
 //!
 //! **Run lengths** are chosen so that σ ≈ 0.3 % (full) or ≈ 0.9 % (`--quick`): the relative
-//! standard error of a variance is √(2τ/(N_p T)) with τ ≈ 1/k, k the local relaxation rate
+//! standard error of a variance is √(2τ/(N_p T)) with τ ≈ 1/(2k), k the local relaxation rate
 //! (≈ 0.5, 0.2, 0.125 for m = 25, 100, 200, measured). Δt is chosen so that the Euler–Maruyama bias
 //! kΔt/2 is 0.05 % for every mass.
 
@@ -139,7 +140,14 @@ pub struct Fig1Report {
     pub all_pass: bool,
 }
 
-fn case_text(m: &MassCase, phi: f64, scheme: &str, entropy: &str, quick: bool) -> String {
+fn case_text(
+    m: &MassCase,
+    phi: f64,
+    scheme: &str,
+    entropy: &str,
+    quick: bool,
+    seed: u64,
+) -> String {
     let time = if quick { m.time / 10.0 } else { m.time };
     let steps = (time / m.dt).round() as u64;
     let eq = (m.equilibration / m.dt).round() as u64;
@@ -171,7 +179,6 @@ seed = {seed}
         mass = m.mass,
         h = m.h,
         dt = m.dt,
-        seed = 1000 + (m.mass as u64) + (phi * 100.0) as u64,
     )
 }
 
@@ -227,7 +234,10 @@ pub fn run(
         for m in &MASSES {
             for phi in PHIS {
                 let label = format!("{scheme}/{entropy} m={} φ̄={phi}", m.mass);
-                let cfg = case_config(&label, &case_text(m, phi, scheme, entropy, quick))?;
+                // Every case has its own seed, so no two cases share noise.
+                let seed = 1000 + cases.len() as u64;
+                let text = case_text(m, phi, scheme, entropy, quick, seed);
+                let cfg = case_config(&label, &text)?;
                 cases.push((label, cfg));
                 meta.push((scheme, entropy, *m, phi));
             }

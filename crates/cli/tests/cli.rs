@@ -1,0 +1,131 @@
+//! End-to-end tests of the `mesomix` binary: exit codes, messages, and the summary.json contract.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn mesomix() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_mesomix"))
+}
+
+fn example() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/fixed_lattice.toml")
+}
+
+#[test]
+fn check_accepts_the_example() {
+    let out = mesomix().arg("check").arg(example()).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("ok (512 particles"));
+}
+
+#[test]
+fn check_lists_every_problem_with_its_location_and_exits_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    let text = std::fs::read_to_string(example())
+        .unwrap()
+        .replace("dt = 0.005", "dt = -0.005")
+        .replace("phi = 0.25", "phi = 1.5")
+        .replace("steps = 60000", "stpes = 60000");
+    std::fs::write(&bad, text).unwrap();
+    let out = mesomix().arg("check").arg(&bad).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    for needle in [
+        "run.dt",
+        "lattice.0.phi",
+        "run.stpes",
+        "did you mean",
+        "bad.toml:",
+    ] {
+        assert!(err.contains(needle), "missing `{needle}` in:\n{err}");
+    }
+}
+
+#[test]
+fn bad_override_is_reported_before_any_work() {
+    let out = mesomix()
+        .arg("run")
+        .arg(example())
+        .args(["--set", "run.dt=zero", "--quiet"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("run.dt"));
+}
+
+#[test]
+fn run_writes_the_summary_contract() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("out");
+    let out = mesomix()
+        .arg("run")
+        .arg(example())
+        .args([
+            "--set",
+            "run.steps=400",
+            "--set",
+            "run.equilibration_steps=0",
+        ])
+        .args(["--threads", "2", "--out"])
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(out_dir.join("summary.json")).unwrap();
+    let s: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for key in [
+        "particles",
+        "steps",
+        "seed",
+        "threads",
+        "wall_seconds",
+        "particle_steps_per_second",
+        "solute_initial",
+        "solute_final",
+        "phi_out_of_bounds",
+        "trajectory_hash",
+        "groups",
+    ] {
+        assert!(s.get(key).is_some(), "summary.json lacks `{key}`");
+    }
+    assert_eq!(s["particles"], 512);
+    assert_eq!(s["steps"], 400);
+    assert_eq!(s["threads"], 2);
+    let g = &s["groups"][0];
+    for key in [
+        "mass",
+        "count",
+        "phi_mean",
+        "phi_variance",
+        "phi_variance_stderr",
+        "phi_variance_eq31",
+        "phi_variance_exact",
+    ] {
+        assert!(g.get(key).is_some(), "group lacks `{key}`");
+    }
+    assert_eq!(g["mass"], 25.0);
+    for f in [
+        "histogram_m25.csv",
+        "phi_histogram.svg",
+        "phi_histogram.png",
+        "config.resolved.toml",
+    ] {
+        assert!(out_dir.join(f).is_file(), "missing {f}");
+    }
+}
+
+#[test]
+fn unknown_validation_is_an_error() {
+    let out = mesomix().args(["validate", "nope"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("available: fig1"));
+}
