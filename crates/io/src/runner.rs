@@ -110,7 +110,7 @@ pub fn run(
         } else {
             Phase::Production
         };
-        if done % every == 0 {
+        if done.is_multiple_of(every) {
             progress(&Progress {
                 phase,
                 done,
@@ -121,7 +121,7 @@ pub fn run(
         sim.step()?;
         if phase == Phase::Production {
             let k = done + 1 - run.equilibration_steps;
-            if k % run.sample_every == 0 {
+            if k.is_multiple_of(run.sample_every) {
                 stats.sample(sim.particles());
             }
         }
