@@ -221,10 +221,27 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
         }
     };
     let reports = if bar.is_some() { 1000 } else { 10 };
-    let outcome = pool.install(|| runner::run(cfg, reports, &mut on_progress))?;
+    let result = pool.install(|| runner::run(cfg, reports, &mut on_progress));
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
+    let outcome = match result {
+        Ok(o) => o,
+        Err(runner::RunError::Step { error, frame }) => {
+            let path = mesomix_io::output::write_xyz_frame(
+                out,
+                "last_frame.xyz",
+                &frame,
+                cfg.sim.sim_box.lengths,
+                &error.to_string(),
+            )?;
+            bail!(
+                "the run stopped: {error}\nthe state at that point is in {}",
+                path.display()
+            );
+        }
+        Err(e) => return Err(e.into()),
+    };
     let files = mesomix_io::output::write_run_outputs(out, &outcome, threads)?;
     if !quiet {
         let s = mesomix_io::summary::Summary::new(&outcome, threads);
@@ -246,6 +263,18 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
                 100.0 * g.variance_deviation,
                 100.0 * g.variance_deviation_stderr,
                 100.0 * g.variance_deviation_exact
+            );
+        }
+        if s.motion == "moving" {
+            eprintln!(
+                "  T_kin = {:.4} (x {:.4}, y {:.4}, z {:.4}); <ρ> = {:.4}, δρ/ρ = {:.4}; <p> = {:.4}",
+                s.kinetic_temperature,
+                s.kinetic_temperature_xyz[0],
+                s.kinetic_temperature_xyz[1],
+                s.kinetic_temperature_xyz[2],
+                s.density_mean,
+                s.density_rel_std,
+                s.pressure_mean
             );
         }
         eprintln!(

@@ -32,8 +32,8 @@ use mesomix_engine::particles::Particles;
 use mesomix_engine::setup::particles_from_lattices;
 use mesomix_engine::sim::Simulation;
 use mesomix_engine::spec::{
-    BoundsPolicy, Entropy, FluidParams, LatticeSpec, Mobility, Motion, RunParams, Scheme, SimSpec,
-    SoluteParams,
+    BoundsPolicy, Entropy, Eos, EosKind, FluidParams, InitialVelocity, Integrator, LatticeSpec,
+    Mobility, Motion, NeighbourParams, RunParams, Scheme, SimSpec, SoluteParams,
 };
 use std::hint::black_box;
 use std::time::Duration;
@@ -84,6 +84,7 @@ impl Case {
             cells: [self.side; 3],
             mass: MASS,
             phi: 0.5,
+            velocity: InitialVelocity::Zero,
             smoothing_length: H,
             alternate_mass: None,
         }
@@ -98,6 +99,13 @@ impl Case {
                 temperature: 1.0,
                 molecule_mass: 1.0,
                 diffusivity: 1.0,
+                shear_viscosity: 2.0,
+                bulk_viscosity: 0.0,
+                eos: Eos {
+                    kind: EosKind::Tait,
+                    background_pressure: 0.0,
+                    ..Eos::default()
+                },
             },
             solute: Some(SoluteParams {
                 scheme,
@@ -115,13 +123,15 @@ impl Case {
                 steps: 0,
                 sample_every: 1,
                 seed: 7,
+                integrator: Integrator::default(),
             },
+            neighbour: NeighbourParams::default(),
         }
     }
 
     /// Particles on the lattice, their cutoffs (2h) and the half pair list.
     fn system(self) -> (Particles, Vec<f64>, PairList) {
-        let particles = particles_from_lattices(&[self.lattice()]);
+        let particles = particles_from_lattices(&[self.lattice()], 1.0, 7);
         let cutoff: Vec<f64> = particles.h.iter().map(|&h| KERNEL.support(h)).collect();
         let pairs = build_pairs(&particles.pos, &cutoff, &self.sim_box()).expect("pair list");
         (particles, cutoff, pairs)
@@ -234,5 +244,40 @@ fn solute_pass(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, neighbour_build, density_pass, solute_pass);
+/// The reference fluid of MODEL §10 (Tait c = 5, η = 2, ζ = 0, T = 1, Δt = 0.01, thermal start),
+/// one full Groot–Warren step of moving particles, solute off and on (generic/binomial);
+/// throughput in particle-steps. Compare with LAMMPS `sdpd/taitwater/isothermal`: 2.0×10⁵
+/// particle-steps/s per core on this machine.
+fn flow_step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("flow_step");
+    configure(&mut group);
+    for (name, solute) in [("solute_off", false), ("solute_generic", true)] {
+        for case in cases() {
+            let mut spec = case.spec(Scheme::Generic, Entropy::Binomial);
+            spec.run.motion = Motion::Moving;
+            spec.run.dt = 0.01;
+            spec.lattices[0].velocity = InitialVelocity::Thermal;
+            if !solute {
+                spec.solute = None;
+            }
+            let mut sim = Simulation::new(spec).expect("simulation set-up");
+            for threads in THREADS {
+                let pool = pool(threads);
+                group.throughput(Throughput::Elements(sim.particles().len() as u64));
+                group.bench_function(id(name, case, threads), |b| {
+                    pool.install(|| b.iter(|| sim.step().expect("flow step")))
+                });
+            }
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    neighbour_build,
+    density_pass,
+    solute_pass,
+    flow_step
+);
 criterion_main!(benches);

@@ -45,3 +45,24 @@ impl SimBox {
         })
     }
 }
+
+/// A 3-vector that can be summed and negated (for pair-force reductions).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct V3(pub [f64; 3]);
+
+impl std::ops::AddAssign for V3 {
+    #[inline]
+    fn add_assign(&mut self, o: Self) {
+        self.0[0] += o.0[0];
+        self.0[1] += o.0[1];
+        self.0[2] += o.0[2];
+    }
+}
+
+impl std::ops::Neg for V3 {
+    type Output = Self;
+    #[inline]
+    fn neg(self) -> Self {
+        Self([-self.0[0], -self.0[1], -self.0[2]])
+    }
+}

@@ -42,6 +42,16 @@ pub enum StepError {
         /// Which policy gave up.
         why: &'static str,
     },
+    /// The dynamics became unstable.
+    #[error("step {step}: particle {tag} {what}")]
+    Unstable {
+        /// Step number.
+        step: u64,
+        /// Tag of the offending particle.
+        tag: Tag,
+        /// What happened and what to do.
+        what: String,
+    },
     /// A non-finite value appeared.
     #[error("step {step}: {quantity} of particle {tag} is not finite ({value})")]
     NonFinite {

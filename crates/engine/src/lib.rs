@@ -7,17 +7,19 @@
 //! The engine does no file I/O, printing or environment reads (ARCHITECTURE.md, invariant 1).
 //!
 //! Layout: state (`particles`, `geometry`), neighbour search (`neighbour`, `sweep`), physics
-//! (`kernel`, `density`, `entropy`, `mobility`, `diffusion`), noise (`noise`), time stepping
+//! (`kernel`, `density`, `eos`, `entropy`, `mobility`, `diffusion`, `momentum`), noise (`noise`), time stepping
 //! (`integrate`, `sim`), set-up (`setup`, `spec`) and analysis (`stats`, `theory`, `hash`).
 
 pub mod density;
 pub mod diffusion;
 pub mod entropy;
+pub mod eos;
 pub mod geometry;
 pub mod hash;
 pub mod integrate;
 pub mod kernel;
 pub mod mobility;
+pub mod momentum;
 pub mod neighbour;
 pub mod noise;
 pub mod particles;

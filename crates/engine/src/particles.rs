@@ -109,6 +109,22 @@ impl Particles {
         self.nu.swap_remove(i);
     }
 
+    /// Reorder storage: new slot k holds the particle that was at `order[k]` (a permutation).
+    pub fn permute(&mut self, order: &[usize]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            *v = order.iter().map(|&k| v[k]).collect();
+        }
+        apply(&mut self.tag, order);
+        apply(&mut self.kind, order);
+        apply(&mut self.pos, order);
+        apply(&mut self.vel, order);
+        apply(&mut self.mass, order);
+        apply(&mut self.phi, order);
+        apply(&mut self.h, order);
+        apply(&mut self.rho, order);
+        apply(&mut self.nu, order);
+    }
+
     /// Total solute Σ m_i φ_i over fluid particles (walls are Dirichlet reservoirs).
     pub fn solute(&self) -> f64 {
         self.fluid_indices()

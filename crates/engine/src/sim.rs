@@ -1,19 +1,34 @@
 //! A simulation: state plus the ordered passes of one time step.
 //!
-//! One step for fixed particles (paper Sec. IV case 1):
+//! **Fixed particles** (paper Sec. IV case 1), per step:
 //! 1. (once, at set-up) neighbour list, mass and number densities, solute pair constants;
 //! 2. solute: pair noise → pair fluxes (drift + noise) → reduce onto particles → Euler–Maruyama
 //!    update, refined by Brownian-bridge sub-steps where it would leave [0, 1].
 //!
+//! **Moving particles** (Sec. III, IV case 2), Groot–Warren velocity-Verlet (MODEL §7), per step:
+//! 1. r ← r + Δt v + ½Δt² a;  ṽ = v + λΔt a;  φ̃ = φ + λΔt R;
+//! 2. neighbour list: rebuilt (positions wrapped, optionally re-sorted) when some particle has
+//!    moved more than skin/2 since the last build;
+//! 3. densities ρ, pressures p(ρ), pair forces (pressure, viscous with ṽ, random) → a′, solute
+//!    fluxes with φ̃ → R′ (noise included as increment/Δt);
+//! 4. v ← v + ½Δt (a + a′), φ ← φ + ½Δt (R + R′); keep a′, R′;
+//! 5. checks: non-finite values, φ outside [0, 1], too large a displacement, insane density.
+//!
 //! Observation (statistics, outputs) is done by the caller between steps; it only reads the state.
 
 use crate::density::compute_densities;
-use crate::diffusion::SolutePairs;
+use crate::diffusion::{Increments, SolutePairs, chemical_potentials, pair_fluxes};
+use crate::eos::pressure;
+use crate::geometry::V3;
 use crate::integrate::{SoluteEulerMaruyama, SoluteStep, SoluteStepReport, StepError};
+use crate::momentum::{ForceInputs, MomentumParams, pair_forces};
 use crate::neighbour::{NeighbourError, PairList, build_pairs};
-use crate::particles::Particles;
+use crate::noise::{Purpose, Stream};
+use crate::particles::{Kind, Particles};
 use crate::setup::particles_from_lattices;
-use crate::spec::{Motion, SimSpec};
+use crate::spec::{Integrator, Motion, Scheme, SimSpec};
+use crate::sweep::{net_flux, reduce_antisymmetric};
+use rayon::prelude::*;
 
 /// Problems found when building a simulation.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -38,6 +53,90 @@ pub struct Counters {
     pub phi_out_of_bounds: u64,
     /// Brownian-bridge bisections.
     pub bridge_refinements: u64,
+    /// Neighbour-list builds.
+    pub list_builds: u64,
+}
+
+/// Densities outside [ρ_0/4, 4ρ_0] stop a moving run (a particle has collapsed or escaped).
+pub const DENSITY_SANITY: f64 = 4.0;
+
+/// State of moving particles between steps.
+#[derive(Debug, Default)]
+struct Flow {
+    params: MomentumParams,
+    lambda: f64,
+    /// Accelerations a of the last force evaluation.
+    acc: Vec<[f64; 3]>,
+    /// Solute rates R = dφ/dt (noise included as increment/Δt) of the last evaluation.
+    rate: Vec<f64>,
+    /// Pressures p(ρ).
+    pressure: Vec<f64>,
+    /// Positions at the last list build.
+    ref_pos: Vec<[f64; 3]>,
+    /// Predicted velocities ṽ and mass fractions φ̃ (scratch).
+    vel_pred: Vec<[f64; 3]>,
+    phi_pred: Vec<f64>,
+    pair_force: Vec<V3>,
+    force: Vec<V3>,
+    flux: Vec<f64>,
+    mu: Vec<f64>,
+    /// List builds since the last spatial sort.
+    builds_since_sort: u64,
+}
+
+impl Flow {
+    /// Reorder the per-particle arrays like [`Particles::permute`].
+    fn permute(&mut self, order: &[usize]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            if v.len() == order.len() {
+                *v = order.iter().map(|&k| v[k]).collect();
+            }
+        }
+        apply(&mut self.acc, order);
+        apply(&mut self.rate, order);
+        apply(&mut self.vel_pred, order);
+        apply(&mut self.phi_pred, order);
+    }
+}
+
+/// Wrap positions, re-sort particles if due (moving runs), and build the pair list with cutoff
+/// support + skin (skin only when moving).
+fn rebuild(
+    particles: &mut Particles,
+    pairs: &mut PairList,
+    spec: &SimSpec,
+    flow: Option<&mut Flow>,
+    counters: &mut Counters,
+) -> Result<(), NeighbourError> {
+    let b = spec.sim_box;
+    particles.pos.par_iter_mut().for_each(|r| *r = b.wrap(*r));
+    let moving = flow.is_some();
+    if let Some(flow) = flow {
+        let every = spec.neighbour.sort_every;
+        if every > 0 && flow.builds_since_sort.is_multiple_of(every) {
+            let h_max = particles.h.iter().cloned().fold(0.0, f64::max);
+            let order = spatial_order(particles, spec.kernel.support(h_max), &b);
+            particles.permute(&order);
+            flow.permute(&order);
+        }
+        flow.builds_since_sort += 1;
+        flow.ref_pos = particles.pos.clone();
+    }
+    let skin = if moving { spec.neighbour.skin } else { 0.0 };
+    let cut: Vec<f64> = particles
+        .h
+        .iter()
+        .map(|&h| spec.kernel.support(h) + skin)
+        .collect();
+    *pairs = build_pairs(&particles.pos, &cut, &b)?;
+    counters.list_builds += 1;
+    Ok(())
+}
+
+impl Default for MomentumParams {
+    fn default() -> Self {
+        MomentumParams::new(0.0, 0.0, 1.0)
+    }
 }
 
 /// A running simulation.
@@ -48,61 +147,344 @@ pub struct Simulation {
     pairs: PairList,
     solute_pairs: SolutePairs,
     solute_stepper: SoluteEulerMaruyama,
+    flow: Option<Flow>,
     counters: Counters,
 }
 
 impl Simulation {
     /// Build the initial state and everything the first step needs.
     pub fn new(spec: SimSpec) -> Result<Self, SetupError> {
-        if spec.run.motion == Motion::Moving {
-            return Err(SetupError::Unsupported("run.motion = \"moving\""));
-        }
-        let mut particles = particles_from_lattices(&spec.lattices);
+        Self::new_with(spec, |_| {})
+    }
+
+    /// As [`Simulation::new`], with `init` applied to the particles made from the lattices before
+    /// anything is computed from them (e.g. an initial velocity field for a validation).
+    pub fn new_with(spec: SimSpec, init: impl FnOnce(&mut Particles)) -> Result<Self, SetupError> {
+        let mut particles =
+            particles_from_lattices(&spec.lattices, spec.fluid.temperature, spec.run.seed);
+        init(&mut particles);
         if particles.is_empty() {
             return Err(SetupError::Empty);
         }
-        let cutoff: Vec<f64> = particles
-            .h
-            .iter()
-            .map(|&h| spec.kernel.support(h))
-            .collect();
-        let pairs = build_pairs(&particles.pos, &cutoff, &spec.sim_box)?;
-        compute_densities(&mut particles, &pairs, &spec.sim_box, spec.kernel);
-        let solute_pairs = SolutePairs::build(&particles, &pairs, &spec.sim_box, spec.kernel);
-        Ok(Self {
-            spec,
-            particles,
-            pairs,
-            solute_pairs,
+        let flow = match spec.run.motion {
+            Motion::Fixed => None,
+            Motion::Moving => {
+                let Integrator::GrootWarren { lambda } = spec.run.integrator;
+                Some(Flow {
+                    params: MomentumParams::new(
+                        spec.fluid.shear_viscosity,
+                        spec.fluid.bulk_viscosity,
+                        spec.fluid.temperature,
+                    ),
+                    lambda,
+                    ..Flow::default()
+                })
+            }
+        };
+        for i in 0..particles.len() {
+            particles.pos[i] = spec.sim_box.wrap(particles.pos[i]);
+        }
+        let mut sim = Self {
+            pairs: PairList::default(),
+            solute_pairs: SolutePairs::default(),
             solute_stepper: SoluteEulerMaruyama::default(),
             counters: Counters::default(),
-        })
+            particles,
+            flow,
+            spec,
+        };
+        let mut flow = sim.flow.take();
+        rebuild(
+            &mut sim.particles,
+            &mut sim.pairs,
+            &sim.spec,
+            flow.as_mut(),
+            &mut sim.counters,
+        )?;
+        sim.flow = flow;
+        compute_densities(
+            &mut sim.particles,
+            &sim.pairs,
+            &sim.spec.sim_box,
+            sim.spec.kernel,
+        );
+        if sim.flow.is_some() {
+            let n = sim.particles.len();
+            let mut flow = sim.flow.take().expect("moving");
+            flow.phi_pred = sim.particles.phi.clone();
+            flow.vel_pred = sim.particles.vel.clone();
+            flow.acc = vec![[0.0; 3]; n];
+            flow.rate = vec![0.0; n];
+            sim.evaluate(&mut flow, 0);
+            sim.flow = Some(flow);
+        } else {
+            sim.solute_pairs = SolutePairs::build(
+                &sim.particles,
+                &sim.pairs,
+                &sim.spec.sim_box,
+                sim.spec.kernel,
+            );
+        }
+        Ok(sim)
+    }
+
+    /// Densities, pressures, forces a′ (with ṽ) and solute rates R′ (with φ̃) at the current
+    /// positions; noise keyed by `step`.
+    fn evaluate(&mut self, flow: &mut Flow, step: u64) {
+        let n = self.particles.len();
+        let spec = &self.spec;
+        compute_densities(&mut self.particles, &self.pairs, &spec.sim_box, spec.kernel);
+        let ps = &self.particles;
+        flow.pressure.resize(n, 0.0);
+        flow.pressure
+            .par_iter_mut()
+            .zip(&ps.rho)
+            .for_each(|(p, &rho)| *p = pressure(&spec.fluid.eos, rho));
+        self.solute_pairs = SolutePairs::build(ps, &self.pairs, &spec.sim_box, spec.kernel);
+        let sp = &self.solute_pairs;
+        flow.pair_force.resize(self.pairs.len(), V3::default());
+        let inputs = ForceInputs {
+            pos: &ps.pos,
+            vel: &flow.vel_pred,
+            mass: &ps.mass,
+            rho: &ps.rho,
+            p: &flow.pressure,
+            h: &ps.h,
+            orient: &sp.orient,
+            counter: &sp.counter,
+        };
+        let noise = (spec.fluid.temperature > 0.0).then(|| {
+            (
+                Stream::new(spec.run.seed, Purpose::Velocity, step),
+                spec.run.dt,
+            )
+        });
+        pair_forces(
+            &flow.params,
+            &self.pairs,
+            &spec.sim_box,
+            spec.kernel,
+            &inputs,
+            noise,
+            &mut flow.pair_force,
+        );
+        flow.force.resize(n, V3::default());
+        reduce_antisymmetric(&self.pairs.incidence, &flow.pair_force, &mut flow.force);
+        flow.acc.resize(n, [0.0; 3]);
+        for i in 0..n {
+            let m = ps.mass[i];
+            flow.acc[i] = if ps.kind[i] == Kind::Fluid {
+                let f = flow.force[i].0;
+                [f[0] / m, f[1] / m, f[2] / m]
+            } else {
+                [0.0; 3]
+            };
+        }
+        flow.rate.resize(n, 0.0);
+        if let Some(params) = &spec.solute {
+            let dt = spec.run.dt;
+            flow.mu.resize(n, 0.0);
+            flow.flux.resize(self.pairs.len(), 0.0);
+            if params.scheme == Scheme::Generic {
+                chemical_potentials(params, &flow.phi_pred, &ps.mass, &mut flow.mu);
+            }
+            let w = Increments::Draw {
+                stream: Stream::new(spec.run.seed, Purpose::Solute, step),
+                sqrt_dt: dt.sqrt(),
+            };
+            pair_fluxes(
+                params,
+                &self.pairs,
+                sp,
+                &flow.phi_pred,
+                &ps.mass,
+                &flow.mu,
+                w,
+                dt,
+                &mut flow.flux,
+            );
+            let inc = &self.pairs.incidence;
+            let flux = &flow.flux;
+            flow.rate.par_iter_mut().enumerate().for_each(|(i, r)| {
+                *r = if ps.kind[i] == Kind::Fluid {
+                    net_flux(inc.of(i), flux) / (ps.mass[i] * dt)
+                } else {
+                    0.0
+                };
+            });
+        }
     }
 
     /// Advance one time step.
     pub fn step(&mut self) -> Result<SoluteStepReport, StepError> {
-        let mut report = SoluteStepReport::default();
-        if let Some(params) = &self.spec.solute {
-            let s = SoluteStep {
-                params,
-                pairs: &self.pairs,
-                sp: &self.solute_pairs,
-                seed: self.spec.run.seed,
-                step: self.counters.steps,
-            };
-            report = self
-                .solute_stepper
-                .step(&s, &mut self.particles, self.spec.run.dt)?;
-        }
+        let report = match self.flow.take() {
+            None => self.step_fixed()?,
+            Some(mut flow) => {
+                let r = self.step_moving(&mut flow);
+                self.flow = Some(flow);
+                r?
+            }
+        };
         self.counters.steps += 1;
         self.counters.phi_out_of_bounds += report.excursions;
         self.counters.bridge_refinements += report.refinements;
         Ok(report)
     }
 
+    fn step_fixed(&mut self) -> Result<SoluteStepReport, StepError> {
+        let Some(params) = &self.spec.solute else {
+            return Ok(SoluteStepReport::default());
+        };
+        let s = SoluteStep {
+            params,
+            pairs: &self.pairs,
+            sp: &self.solute_pairs,
+            seed: self.spec.run.seed,
+            step: self.counters.steps,
+        };
+        self.solute_stepper
+            .step(&s, &mut self.particles, self.spec.run.dt)
+    }
+
+    fn step_moving(&mut self, flow: &mut Flow) -> Result<SoluteStepReport, StepError> {
+        let dt = self.spec.run.dt;
+        let lambda = flow.lambda;
+        let step = self.counters.steps;
+        let half_support = 0.5
+            * self.spec.kernel.support(
+                self.particles
+                    .h
+                    .iter()
+                    .cloned()
+                    .fold(f64::INFINITY, f64::min),
+            );
+        // 1. Positions, predicted velocities and mass fractions.
+        let ps = &mut self.particles;
+        flow.vel_pred.resize(ps.len(), [0.0; 3]);
+        flow.phi_pred.resize(ps.len(), 0.0);
+        let mut too_far: Option<(usize, f64)> = None;
+        for i in 0..ps.len() {
+            if ps.kind[i] != Kind::Fluid {
+                flow.vel_pred[i] = ps.vel[i];
+                flow.phi_pred[i] = ps.phi[i];
+                continue;
+            }
+            let (v, a) = (ps.vel[i], flow.acc[i]);
+            let mut d2 = 0.0;
+            for k in 0..3 {
+                let d = dt * v[k] + 0.5 * dt * dt * a[k];
+                ps.pos[i][k] += d;
+                d2 += d * d;
+                flow.vel_pred[i][k] = v[k] + lambda * dt * a[k];
+            }
+            if d2 > half_support * half_support && too_far.is_none() {
+                too_far = Some((i, d2.sqrt()));
+            }
+            flow.phi_pred[i] = ps.phi[i] + lambda * dt * flow.rate[i];
+        }
+        if let Some((i, d)) = too_far {
+            return Err(StepError::Unstable {
+                step,
+                tag: ps.tag[i],
+                what: format!(
+                    "moved {d:.3} in one step, more than half the smallest kernel support ({half_support:.3}); reduce run.dt"
+                ),
+            });
+        }
+        // 2. Neighbour list.
+        let max_disp2 = ps
+            .pos
+            .par_iter()
+            .zip(&flow.ref_pos)
+            .map(|(r, r0)| (0..3).map(|k| (r[k] - r0[k]).powi(2)).sum::<f64>())
+            .reduce(|| 0.0, f64::max);
+        let skin = self.spec.neighbour.skin;
+        if 4.0 * max_disp2 >= skin * skin {
+            rebuild(
+                &mut self.particles,
+                &mut self.pairs,
+                &self.spec,
+                Some(flow),
+                &mut self.counters,
+            )
+            .map_err(|e| StepError::Unstable {
+                step,
+                tag: 0,
+                what: format!("neighbour search failed: {e}"),
+            })?;
+        }
+        // 3. Forces and rates at the new positions.
+        let acc_old = flow.acc.clone();
+        let rate_old = flow.rate.clone();
+        self.evaluate(flow, step + 1);
+        // 4. Correct velocities and mass fractions.
+        let ps = &mut self.particles;
+        let mut bad: Option<(usize, &'static str, f64)> = None;
+        let mut excursions = 0u64;
+        let rho0 = self.spec.fluid.eos.density;
+        for i in 0..ps.len() {
+            if ps.kind[i] != Kind::Fluid {
+                continue;
+            }
+            for k in 0..3 {
+                ps.vel[i][k] += 0.5 * dt * (acc_old[i][k] + flow.acc[i][k]);
+            }
+            if self.spec.solute.is_some() {
+                ps.phi[i] += 0.5 * dt * (rate_old[i] + flow.rate[i]);
+                if !(0.0..=1.0).contains(&ps.phi[i]) {
+                    excursions += 1;
+                    bad.get_or_insert((i, "solute mass fraction", ps.phi[i]));
+                }
+            }
+            let v = ps.vel[i];
+            if !(v[0].is_finite() && v[1].is_finite() && v[2].is_finite()) {
+                bad = Some((i, "velocity", v[0] + v[1] + v[2]));
+            }
+            let rho = ps.rho[i];
+            if !(rho >= rho0 / DENSITY_SANITY && rho <= rho0 * DENSITY_SANITY) {
+                bad.get_or_insert((i, "mass density", rho));
+            }
+        }
+        if let Some((i, what, value)) = bad {
+            let tag = ps.tag[i];
+            return Err(match what {
+                "solute mass fraction" if value.is_finite() => StepError::PhiOutOfBounds {
+                    step,
+                    tag,
+                    phi: value,
+                    why: "with moving particles (no sub-stepping there yet); reduce run.dt",
+                },
+                "mass density" if value.is_finite() => StepError::Unstable {
+                    step,
+                    tag,
+                    what: format!(
+                        "mass density {value:.4} is outside [{:.3}, {:.3}] (ρ_0/{DENSITY_SANITY}, {DENSITY_SANITY}ρ_0); reduce run.dt or check the equation of state",
+                        rho0 / DENSITY_SANITY,
+                        rho0 * DENSITY_SANITY
+                    ),
+                },
+                _ => StepError::NonFinite {
+                    step,
+                    tag,
+                    quantity: what,
+                    value,
+                },
+            });
+        }
+        Ok(SoluteStepReport {
+            excursions,
+            refinements: 0,
+        })
+    }
+
     /// The particle state (read-only: observers never change it).
     pub fn particles(&self) -> &Particles {
         &self.particles
+    }
+
+    /// Pressures p(ρ) of the last force evaluation (moving runs; empty for fixed ones).
+    pub fn pressures(&self) -> &[f64] {
+        self.flow.as_ref().map_or(&[], |f| &f.pressure)
     }
 
     /// The specification the simulation was built from.
@@ -124,4 +506,18 @@ impl Simulation {
     pub fn time(&self) -> f64 {
         self.counters.steps as f64 * self.spec.run.dt
     }
+}
+
+/// Storage order for locality: by cell of side `cell` (z, y, x), then by tag.
+fn spatial_order(ps: &Particles, cell: f64, b: &crate::geometry::SimBox) -> Vec<usize> {
+    let n: [usize; 3] = std::array::from_fn(|k| ((b.lengths[k] / cell).floor() as usize).max(1));
+    let key = |i: usize| {
+        let c: [usize; 3] = std::array::from_fn(|k| {
+            ((ps.pos[i][k] / b.lengths[k] * n[k] as f64).floor().max(0.0) as usize).min(n[k] - 1)
+        });
+        ((c[2] * n[1] + c[1]) * n[0] + c[0], ps.tag[i])
+    };
+    let mut order: Vec<usize> = (0..ps.len()).collect();
+    order.sort_unstable_by_key(|&i| key(i));
+    order
 }

@@ -64,6 +64,90 @@ pub struct SoluteParams {
     pub bounds: BoundsPolicy,
 }
 
+/// Equation of state p(ρ) (MODEL §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum EosKind {
+    /// p = c²(ρ − ρ_0) + p_b.
+    #[default]
+    Linear,
+    /// p = (ρ_0 c²/γ)[(ρ/ρ_0)^γ − 1] + p_b.
+    Tait,
+}
+
+/// Equation of state parameters (MODEL §3). Every form has dp/dρ = c² at ρ = ρ_0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Eos {
+    /// Which form.
+    pub kind: EosKind,
+    /// Sound speed c at ρ_0.
+    pub sound_speed: f64,
+    /// Reference density ρ_0.
+    pub density: f64,
+    /// Background pressure p_b.
+    pub background_pressure: f64,
+    /// Tait exponent γ (Tait only).
+    pub exponent: f64,
+}
+
+impl Default for Eos {
+    /// The paper's cases: linear, c = 5, ρ_0 = 0.8, p_b = c²ρ_0 (Morris's p = c²ρ).
+    fn default() -> Self {
+        Self {
+            kind: EosKind::Linear,
+            sound_speed: 5.0,
+            density: 0.8,
+            background_pressure: 20.0,
+            exponent: 7.0,
+        }
+    }
+}
+
+/// Initial velocities of a lattice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum InitialVelocity {
+    /// All zero.
+    #[default]
+    Zero,
+    /// Maxwell distribution at the fluid temperature (per-tag counter streams), then the total
+    /// momentum of all fluid particles is removed.
+    Thermal,
+}
+
+/// The integrator for moving particles (MODEL §7).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Integrator {
+    /// Groot–Warren modified velocity-Verlet with parameter λ (0.5 default, 0.65 option).
+    GrootWarren {
+        /// λ.
+        lambda: f64,
+    },
+}
+
+impl Default for Integrator {
+    fn default() -> Self {
+        Self::GrootWarren { lambda: 0.5 }
+    }
+}
+
+/// Neighbour-list policy for moving particles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NeighbourParams {
+    /// Verlet skin added to the largest support; the list is rebuilt when some particle has moved
+    /// more than skin/2 since the last build.
+    pub skin: f64,
+    /// Re-sort particles in space (cell order) every this many rebuilds (0: never).
+    pub sort_every: u64,
+}
+
+impl Default for NeighbourParams {
+    fn default() -> Self {
+        Self {
+            skin: 1.0,
+            sort_every: 20,
+        }
+    }
+}
+
 /// Whether particles move.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Motion {
@@ -86,6 +170,8 @@ pub struct LatticeSpec {
     pub mass: f64,
     /// Initial solute mass fraction of each particle.
     pub phi: f64,
+    /// Initial velocities.
+    pub velocity: InitialVelocity,
     /// Smoothing length h of each particle (kernel support is 2h).
     pub smoothing_length: f64,
     /// If set, particles with odd ix+iy+iz get this mass instead (a checkerboard of two masses).
@@ -127,6 +213,8 @@ pub struct RunParams {
     pub sample_every: u64,
     /// Seed of every noise stream.
     pub seed: u64,
+    /// Integrator for moving particles.
+    pub integrator: Integrator,
 }
 
 /// Thermodynamic state and transport coefficients.
@@ -138,6 +226,12 @@ pub struct FluidParams {
     pub molecule_mass: f64,
     /// Diffusion coefficient D.
     pub diffusivity: f64,
+    /// Shear viscosity η.
+    pub shear_viscosity: f64,
+    /// Bulk viscosity ζ.
+    pub bulk_viscosity: f64,
+    /// Equation of state.
+    pub eos: Eos,
 }
 
 /// Everything the engine needs to build and advance a simulation.
@@ -155,4 +249,6 @@ pub struct SimSpec {
     pub lattices: Vec<LatticeSpec>,
     /// Time stepping.
     pub run: RunParams,
+    /// Neighbour-list policy (moving particles).
+    pub neighbour: NeighbourParams,
 }

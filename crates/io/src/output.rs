@@ -130,5 +130,84 @@ pub fn write_run_outputs(
         })?;
         written.push(path);
     }
+    if out.sim.spec().run.motion == mesomix_engine::spec::Motion::Moving {
+        written.extend(write_thermo(dir, &out.thermo)?);
+    }
     Ok(written)
+}
+
+/// Write a frame in extended XYZ (readable by OVITO and ASE): tag, position, velocity, mass, h,
+/// φ, ρ per particle, in tag order.
+pub fn write_xyz_frame(
+    dir: &Path,
+    name: &str,
+    particles: &mesomix_engine::particles::Particles,
+    lengths: [f64; 3],
+    comment: &str,
+) -> Result<PathBuf, OutputError> {
+    let mut t = String::new();
+    let _ = writeln!(t, "{}", particles.len());
+    let _ = writeln!(
+        t,
+        "Lattice=\"{} 0 0 0 {} 0 0 0 {}\" Properties=tag:I:1:pos:R:3:vel:R:3:mass:R:1:h:R:1:phi:R:1:rho:R:1 Comment=\"{}\"",
+        lengths[0],
+        lengths[1],
+        lengths[2],
+        comment.replace('"', "'")
+    );
+    for i in particles.indices_by_tag() {
+        let (r, v) = (particles.pos[i], particles.vel[i]);
+        let _ = writeln!(
+            t,
+            "{} {:.10e} {:.10e} {:.10e} {:.10e} {:.10e} {:.10e} {} {} {:.12e} {:.8e}",
+            particles.tag[i],
+            r[0],
+            r[1],
+            r[2],
+            v[0],
+            v[1],
+            v[2],
+            particles.mass[i],
+            particles.h[i],
+            particles.phi[i],
+            particles.rho[i]
+        );
+    }
+    write_text(dir, name, &t)
+}
+
+/// Write `thermo.csv` and its plot (`thermo.svg`, `thermo.png`).
+pub fn write_thermo(
+    dir: &Path,
+    rows: &[crate::runner::ThermoRow],
+) -> Result<Vec<PathBuf>, OutputError> {
+    let mut csv = String::from(
+        "step,time,temperature,temperature_x,temperature_y,temperature_z,pressure,density_mean,density_std,solute\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            csv,
+            "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6e},{:.12e}",
+            r.step,
+            r.time,
+            r.temperature,
+            r.temperature_xyz[0],
+            r.temperature_xyz[1],
+            r.temperature_xyz[2],
+            r.pressure,
+            r.density_mean,
+            r.density_std,
+            r.solute
+        );
+    }
+    let mut out = vec![write_text(dir, "thermo.csv", &csv)?];
+    for ext in ["svg", "png"] {
+        let path = dir.join(format!("thermo.{ext}"));
+        plot::thermo_plot(&path, rows).map_err(|e| OutputError {
+            path: path.clone(),
+            source: std::io::Error::other(e),
+        })?;
+        out.push(path);
+    }
+    Ok(out)
 }

@@ -156,3 +156,55 @@ pub fn histogram_plot(
 ) -> Result<(), PlotError> {
     draw_to(path, (900, 600), &HistogramFigure { title, series })
 }
+
+struct ThermoFigure<'a> {
+    rows: &'a [crate::runner::ThermoRow],
+}
+
+impl Figure for ThermoFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let panels = root.split_evenly((3, 1));
+        let t_end = self.rows.last().map_or(1.0, |r| r.time).max(1e-12);
+        type Pick = fn(&crate::runner::ThermoRow) -> f64;
+        let series: [(&str, Pick); 3] = [
+            ("kinetic temperature", |r| r.temperature),
+            ("mean pressure", |r| r.pressure),
+            ("relative density std", |r| r.density_std / r.density_mean),
+        ];
+        for (panel, (name, pick)) in panels.iter().zip(series) {
+            let ys: Vec<f64> = self.rows.iter().map(pick).collect();
+            let lo = ys.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = ys.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let (lo, hi) = if lo.is_finite() && hi > lo {
+                (lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
+            } else {
+                (lo - 1.0, lo + 1.0)
+            };
+            let mut chart = ChartBuilder::on(panel)
+                .margin(8)
+                .x_label_area_size(30)
+                .y_label_area_size(60)
+                .build_cartesian_2d(0.0..t_end, lo..hi)
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc("time")
+                .y_desc(name)
+                .label_style(("sans-serif", 12))
+                .draw()
+                .map_err(err)?;
+            chart
+                .draw_series(LineSeries::new(
+                    self.rows.iter().map(|r| (r.time, pick(r))),
+                    PALETTE[0].stroke_width(1),
+                ))
+                .map_err(err)?;
+        }
+        Ok(())
+    }
+}
+
+/// Kinetic temperature, pressure and density spread against time.
+pub fn thermo_plot(path: &Path, rows: &[crate::runner::ThermoRow]) -> Result<(), PlotError> {
+    draw_to(path, (900, 800), &ThermoFigure { rows })
+}

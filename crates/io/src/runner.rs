@@ -6,6 +6,7 @@
 use crate::config::RunConfig;
 use mesomix_engine::hash::trajectory_hash;
 use mesomix_engine::integrate::StepError;
+use mesomix_engine::particles::Particles;
 use mesomix_engine::sim::{Counters, SetupError, Simulation};
 use mesomix_engine::spec::{Entropy, Scheme};
 use mesomix_engine::stats::{GroupResult, PhiStats};
@@ -34,6 +35,63 @@ pub struct Progress {
     pub elapsed: f64,
 }
 
+/// One row of the thermodynamic log (`thermo.csv`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThermoRow {
+    /// Step.
+    pub step: u64,
+    /// Time.
+    pub time: f64,
+    /// Kinetic temperature Σ m v²/(3(N − 1)) of fluid particles.
+    pub temperature: f64,
+    /// Per component.
+    pub temperature_xyz: [f64; 3],
+    /// Mean pressure p(ρ_i) over fluid particles (0 for fixed runs).
+    pub pressure: f64,
+    /// Mean mass density.
+    pub density_mean: f64,
+    /// Standard deviation of the mass density over particles.
+    pub density_std: f64,
+    /// Total solute Σ m φ.
+    pub solute: f64,
+}
+
+/// The thermodynamic state of the fluid particles now.
+pub fn thermo_row(sim: &Simulation) -> ThermoRow {
+    let ps = sim.particles();
+    let idx: Vec<usize> = ps.fluid_indices().collect();
+    let n = idx.len() as f64;
+    let dof = (n - 1.0).max(1.0);
+    let temperature_xyz: [f64; 3] = std::array::from_fn(|k| {
+        idx.iter()
+            .map(|&i| ps.mass[i] * ps.vel[i][k].powi(2))
+            .sum::<f64>()
+            / dof
+    });
+    let density_mean = idx.iter().map(|&i| ps.rho[i]).sum::<f64>() / n;
+    let density_var = idx
+        .iter()
+        .map(|&i| (ps.rho[i] - density_mean).powi(2))
+        .sum::<f64>()
+        / n;
+    let p = sim.pressures();
+    let pressure = if p.is_empty() {
+        0.0
+    } else {
+        idx.iter().map(|&i| p[i]).sum::<f64>() / n
+    };
+    ThermoRow {
+        step: sim.counters().steps,
+        time: sim.time(),
+        temperature: temperature_xyz.iter().sum::<f64>() / 3.0,
+        temperature_xyz,
+        pressure,
+        density_mean,
+        density_std: density_var.sqrt(),
+        solute: ps.solute(),
+    }
+}
+
 /// Why a run stopped early.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
@@ -41,8 +99,13 @@ pub enum RunError {
     #[error("cannot set up the simulation")]
     Setup(#[from] SetupError),
     /// A step failed (instability, bounds).
-    #[error(transparent)]
-    Step(#[from] StepError),
+    #[error("{error}")]
+    Step {
+        /// What went wrong.
+        error: StepError,
+        /// The particle state when the failure was detected, for a last frame.
+        frame: Box<Particles>,
+    },
 }
 
 /// Everything a finished run produced.
@@ -70,6 +133,52 @@ pub struct RunOutcome {
     pub trajectory_hash: u64,
     /// Samples taken.
     pub samples: u64,
+    /// Thermodynamic log (every `thermo_every` steps, production and equilibration).
+    pub thermo: Vec<ThermoRow>,
+    /// Time averages over production samples.
+    pub averages: Averages,
+}
+
+/// Time averages of the thermodynamic state over the production samples.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Averages {
+    /// Mean kinetic temperature.
+    pub temperature: f64,
+    /// Per component.
+    pub temperature_xyz: [f64; 3],
+    /// Mean pressure.
+    pub pressure: f64,
+    /// Mean density.
+    pub density_mean: f64,
+    /// Mean of (std ρ / mean ρ).
+    pub density_rel_std: f64,
+    /// Samples averaged.
+    pub samples: u64,
+}
+
+impl Averages {
+    fn add(&mut self, r: &ThermoRow) {
+        self.temperature += r.temperature;
+        for k in 0..3 {
+            self.temperature_xyz[k] += r.temperature_xyz[k];
+        }
+        self.pressure += r.pressure;
+        self.density_mean += r.density_mean;
+        self.density_rel_std += r.density_std / r.density_mean;
+        self.samples += 1;
+    }
+
+    fn finish(mut self) -> Self {
+        let n = self.samples.max(1) as f64;
+        self.temperature /= n;
+        for t in &mut self.temperature_xyz {
+            *t /= n;
+        }
+        self.pressure /= n;
+        self.density_mean /= n;
+        self.density_rel_std /= n;
+        self
+    }
 }
 
 /// The entropy whose exp(S) law is the prediction for a scheme (MODEL §4.4): the configured one
@@ -87,7 +196,17 @@ pub fn run(
     reports: u64,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<RunOutcome, RunError> {
-    let mut sim = Simulation::new(cfg.sim.clone())?;
+    run_with(cfg, |_| {}, reports, progress)
+}
+
+/// As [`run`], with `init` applied to the initial particles (see `Simulation::new_with`).
+pub fn run_with(
+    cfg: &RunConfig,
+    init: impl FnOnce(&mut Particles),
+    reports: u64,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<RunOutcome, RunError> {
+    let mut sim = Simulation::new_with(cfg.sim.clone(), init)?;
     let run = cfg.sim.run;
     let ps = sim.particles();
     let solute_initial = ps.solute();
@@ -103,6 +222,10 @@ pub fn run(
 
     let total = run.equilibration_steps + run.steps;
     let every = (total / reports.max(1)).max(1);
+    // At most ~5000 thermo rows, on sampling steps.
+    let thermo_every = run.sample_every * (total / run.sample_every / 5000).max(1);
+    let mut thermo = vec![thermo_row(&sim)];
+    let mut averages = Averages::default();
     let start = Instant::now();
     for done in 0..total {
         let phase = if done < run.equilibration_steps {
@@ -118,11 +241,21 @@ pub fn run(
                 elapsed: start.elapsed().as_secs_f64(),
             });
         }
-        sim.step()?;
+        if let Err(error) = sim.step() {
+            return Err(RunError::Step {
+                error,
+                frame: Box::new(sim.particles().clone()),
+            });
+        }
+        let k = done + 1;
+        if k.is_multiple_of(thermo_every) {
+            thermo.push(thermo_row(&sim));
+        }
         if phase == Phase::Production {
             let k = done + 1 - run.equilibration_steps;
             if k.is_multiple_of(run.sample_every) {
                 stats.sample(sim.particles());
+                averages.add(&thermo_row(&sim));
             }
         }
     }
@@ -156,6 +289,8 @@ pub fn run(
         trajectory_hash: trajectory_hash(sim.particles()),
         counters: sim.counters(),
         samples: stats.samples(),
+        thermo,
+        averages: averages.finish(),
         sim,
         groups,
         predictions,

@@ -82,6 +82,24 @@ pub struct Summary {
     pub exact_law_entropy: &'static str,
     /// Samples per particle.
     pub samples: u64,
+    /// `fixed` or `moving`.
+    pub motion: &'static str,
+    /// Mean kinetic temperature Σ m v²/(3(N−1)) over production samples (moving runs).
+    pub kinetic_temperature: f64,
+    /// Per component.
+    pub kinetic_temperature_xyz: [f64; 3],
+    /// Σ m v at the end.
+    pub momentum_final: [f64; 3],
+    /// Σ m |v| at the end (scale for momentum_final).
+    pub momentum_scale: f64,
+    /// Mean mass density over production samples.
+    pub density_mean: f64,
+    /// Mean over samples of std(ρ)/mean(ρ) across particles.
+    pub density_rel_std: f64,
+    /// Mean over samples of the particle-averaged EOS pressure.
+    pub pressure_mean: f64,
+    /// Neighbour-list builds.
+    pub list_builds: u64,
     /// Per-mass statistics.
     pub groups: Vec<GroupSummary>,
 }
@@ -172,6 +190,21 @@ impl Summary {
             mobility,
             exact_law_entropy: entropy_name(out.theory_entropy),
             samples: out.samples,
+            motion: match spec.run.motion {
+                mesomix_engine::spec::Motion::Fixed => "fixed",
+                mesomix_engine::spec::Motion::Moving => "moving",
+            },
+            kinetic_temperature: out.averages.temperature,
+            kinetic_temperature_xyz: out.averages.temperature_xyz,
+            momentum_final: ps.momentum(),
+            momentum_scale: ps
+                .fluid_indices()
+                .map(|i| ps.mass[i] * ps.vel[i].iter().map(|v| v * v).sum::<f64>().sqrt())
+                .sum(),
+            density_mean: out.averages.density_mean,
+            density_rel_std: out.averages.density_rel_std,
+            pressure_mean: out.averages.pressure,
+            list_builds: out.counters.list_builds,
             groups,
         }
     }

@@ -5,6 +5,7 @@
 //! and writes a table, a CSV/JSON and a plot.
 
 pub mod fig1;
+pub mod flow;
 
 use crate::config::{RunConfig, load_str};
 use crate::runner::{self, RunOutcome};

@@ -1,0 +1,114 @@
+//! SDPD momentum equation: pressure, viscous and random pair forces (MODEL §5, Eqs. (23)–(29)).
+//!
+//! m_i dv_i/dt = Σ_j m_i m_j (p_i/ρ_i² + p_j/ρ_j²) F_ij r_ij
+//!             − Σ_j V_i V_j F_ij [a v_ij + b e_ij (e_ij·v_ij)] + noise,
+//! with a = 5η/3 − ζ, b = 5(ζ + η/3), V = m/ρ. The pair noise (momentum increment over Δt) is
+//! N_ij = √(2 k_B T V_iV_jF_ij Δt) [√a ξ + (√(a+b) − √a)(e·ξ) e], ξ ~ N(0, 1₃), added to i and
+//! subtracted from j — the same covariance 2k_BT V_iV_jF_ij(a1 + b ee)Δt as Eqs. (26)–(27) with 3
+//! normals per pair. Every pair force is antisymmetric, so Σ m v is conserved to round-off.
+
+use crate::geometry::{SimBox, V3};
+use crate::kernel::KernelKind;
+use crate::neighbour::PairList;
+use crate::noise::Stream;
+use crate::sweep::PAIR_CHUNK;
+use rayon::prelude::*;
+
+/// Viscous coefficients and temperature of the momentum equation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MomentumParams {
+    /// a = 5η/3 − ζ.
+    pub a: f64,
+    /// b = 5(ζ + η/3).
+    pub b: f64,
+    /// k_B T.
+    pub kt: f64,
+}
+
+impl MomentumParams {
+    /// From shear viscosity η, bulk viscosity ζ and temperature (k_B = 1).
+    pub fn new(shear: f64, bulk: f64, temperature: f64) -> Self {
+        Self {
+            a: 5.0 * shear / 3.0 - bulk,
+            b: 5.0 * (bulk + shear / 3.0),
+            kt: temperature,
+        }
+    }
+}
+
+/// Per-particle inputs of the force pass.
+pub struct ForceInputs<'a> {
+    /// Positions.
+    pub pos: &'a [[f64; 3]],
+    /// Velocities the viscous term sees (the predicted ṽ in Groot–Warren).
+    pub vel: &'a [[f64; 3]],
+    /// Masses.
+    pub mass: &'a [f64],
+    /// Mass densities.
+    pub rho: &'a [f64],
+    /// Pressures.
+    pub p: &'a [f64],
+    /// Smoothing lengths.
+    pub h: &'a [f64],
+    /// +1 where the tag of the pair's i is the smaller, else −1 (noise orientation).
+    pub orient: &'a [f64],
+    /// Philox counters of the pairs.
+    pub counter: &'a [u128],
+}
+
+/// Pair forces on particle i of every pair (j gets the negative), Eq. (23) with the random
+/// force N_ij/Δt from `stream` (`None`: no noise, the large-mass limit).
+pub fn pair_forces(
+    params: &MomentumParams,
+    pairs: &PairList,
+    sim_box: &SimBox,
+    kernel: KernelKind,
+    inp: &ForceInputs<'_>,
+    noise: Option<(Stream, f64)>,
+    out: &mut [V3],
+) {
+    let sqrt_a = params.a.max(0.0).sqrt();
+    let sqrt_ab = (params.a + params.b).max(0.0).sqrt();
+    out.par_chunks_mut(PAIR_CHUNK)
+        .enumerate()
+        .for_each(|(c, chunk)| {
+            for (k, o) in chunk.iter_mut().enumerate() {
+                let p = c * PAIR_CHUNK + k;
+                let (i, j) = (pairs.i[p] as usize, pairs.j[p] as usize);
+                let d = pairs.displacement(p, inp.pos, sim_box);
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                let r = r2.sqrt();
+                let f = kernel.f(r, 0.5 * (inp.h[i] + inp.h[j]));
+                if f == 0.0 || r == 0.0 {
+                    *o = V3::default();
+                    continue;
+                }
+                let e = [d[0] / r, d[1] / r, d[2] / r];
+                let v = [
+                    inp.vel[i][0] - inp.vel[j][0],
+                    inp.vel[i][1] - inp.vel[j][1],
+                    inp.vel[i][2] - inp.vel[j][2],
+                ];
+                let (ri, rj) = (inp.rho[i], inp.rho[j]);
+                let pres =
+                    inp.mass[i] * inp.mass[j] * (inp.p[i] / (ri * ri) + inp.p[j] / (rj * rj)) * f;
+                let vvf = inp.mass[i] / ri * inp.mass[j] / rj * f;
+                let ev = e[0] * v[0] + e[1] * v[1] + e[2] * v[2];
+                let mut force = [0.0; 3];
+                for x in 0..3 {
+                    force[x] = pres * d[x] - vvf * (params.a * v[x] + params.b * e[x] * ev);
+                }
+                if let Some((stream, dt)) = noise {
+                    let mut rng = stream.pair(inp.counter[p]);
+                    let xi = [rng.normal(), rng.normal(), rng.normal()];
+                    let ex = e[0] * xi[0] + e[1] * xi[1] + e[2] * xi[2];
+                    // Momentum increment over dt, as a force; oriented to the smaller tag.
+                    let amp = inp.orient[p] * (2.0 * params.kt * vvf * dt).sqrt() / dt;
+                    for x in 0..3 {
+                        force[x] += amp * (sqrt_a * xi[x] + (sqrt_ab - sqrt_a) * ex * e[x]);
+                    }
+                }
+                *o = V3(force);
+            }
+        });
+}
