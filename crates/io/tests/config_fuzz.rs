@@ -117,11 +117,17 @@ proptest! {
             "concentration.scheme", "concentration.max_substep_depth", "kernel.kind", "lattice",
             "lattice.0", "lattice.0.cells", "lattice.0.cells.2", "lattice.1.phi", "lattice.1",
             "lattice.0.smoothing_length", "run.dt", "run.steps", "run.seed", "output.histogram_bins",
+            "run.motion", "fluid.shear_viscosity", "fluid.bulk_viscosity", "fluid.eos",
+            "fluid.eos.kind", "fluid.eos.exponent", "fluid.eos.background_pressure",
+            "fluid.eos.sound_speed", "lattice.0.velocity", "run.integrator",
+            "run.integrator.kind", "run.integrator.lambda", "neighbour", "neighbour.skin",
+            "neighbour.sort_every",
         ]),
         value in prop::sample::select(vec![
             "0", "-1", "1e308", "-1e308", "nan", "inf", "0.5", "true", "[]", "[1, 2, 3]",
             "[0, 0, 0]", "[1e308, 1, 1]", "{}", "{phi = 0.5}", "x", "\"lucy\"", "[[1]]",
-            "9223372036854775807", "99999999999999999999", "1979-05-27",
+            "9223372036854775807", "99999999999999999999", "1979-05-27", "moving", "thermal",
+            "tait", "{kind = \"tait\"}", "{lambda = 0.65}", "{lamda = 1}", "1e-300",
         ]),
     ) {
         let args = vec![format!("{key}={value}")];

@@ -2,7 +2,10 @@
 //! the resolved text, and how problems are collected and reported.
 
 use mesomix_engine::kernel::KernelKind;
-use mesomix_engine::spec::{BoundsPolicy, Entropy, Mobility, Motion, Scheme};
+use mesomix_engine::spec::{
+    BoundsPolicy, Entropy, Eos, EosKind, InitialVelocity, Integrator, Mobility, Motion,
+    NeighbourParams, Scheme,
+};
 use mesomix_io::config::{ConfigError, RunConfig, load_file, load_str, parse_overrides};
 
 const MINIMAL: &str = "version = 1
@@ -59,6 +62,355 @@ fn defaults_fill_everything_not_given() {
     assert_eq!(l.alternate_mass, None);
     // Derived h = 1.2 × spacing = 1.2 × 25/8.
     assert!((l.smoothing_length - 3.75).abs() < 1e-12);
+    // Flow keys.
+    assert_eq!(l.velocity, InitialVelocity::Zero);
+    assert_eq!(
+        (s.fluid.shear_viscosity, s.fluid.bulk_viscosity),
+        (0.0, 0.0)
+    );
+    assert_eq!(s.fluid.eos, Eos::default());
+    assert_eq!(s.run.integrator, Integrator::GrootWarren { lambda: 0.5 });
+    // Derived skin = 2h/10 = 0.75.
+    assert_eq!(
+        s.neighbour,
+        NeighbourParams {
+            skin: 0.75,
+            sort_every: 20
+        }
+    );
+}
+
+/// The paper's Sec. IV case 2 at m = 100, with the flow keys written out.
+const FLOW: &str = "version = 1
+[box]
+lengths = [50, 50, 50]
+[fluid]
+shear_viscosity = 1.967
+bulk_viscosity = 0.966
+[fluid.eos]
+kind = \"linear\"
+sound_speed = 5
+[[lattice]]
+lo = [0, 0, 0]
+hi = [50, 50, 50]
+cells = [10, 10, 10]
+mass = 100
+phi = 0.25
+velocity = \"thermal\"
+[run]
+motion = \"moving\"
+dt = 0.001
+steps = 100
+integrator = { kind = \"groot_warren\", lambda = 0.5 }
+";
+
+#[test]
+fn flow_keys_reach_the_spec() {
+    let c = load(FLOW, &[]).unwrap();
+    let s = &c.sim;
+    assert_eq!(s.run.motion, Motion::Moving);
+    assert_eq!(s.fluid.shear_viscosity, 1.967);
+    assert_eq!(s.fluid.bulk_viscosity, 0.966);
+    assert_eq!(
+        s.fluid.eos,
+        Eos {
+            kind: EosKind::Linear,
+            sound_speed: 5.0,
+            density: 0.8,
+            background_pressure: 20.0,
+            exponent: 7.0,
+        }
+    );
+    assert_eq!(s.lattices[0].velocity, InitialVelocity::Thermal);
+    assert_eq!(s.lattices[0].smoothing_length, 6.0);
+    // Skin derived from the largest support 2h = 12.
+    assert_eq!(s.neighbour.skin, 1.2);
+    assert_eq!(s.neighbour.sort_every, 20);
+    assert!(
+        c.resolved.contains("\n[fluid.eos]\nkind = \"linear\"\nsound_speed = 5.0\ndensity = 0.8\nbackground_pressure = 20.0\n"),
+        "{}",
+        c.resolved
+    );
+    assert!(
+        !c.resolved.contains("exponent"),
+        "linear has no exponent: {}",
+        c.resolved
+    );
+    assert!(
+        c.resolved
+            .contains("integrator = { kind = \"groot_warren\", lambda = 0.5 }\n"),
+        "{}",
+        c.resolved
+    );
+    assert!(
+        c.resolved
+            .contains("[neighbour]\nskin = 1.2\nsort_every = 20\n"),
+        "{}",
+        c.resolved
+    );
+    let again = load_str(&c.resolved, &[]).unwrap();
+    assert_eq!(again.sim, c.sim);
+    assert_eq!(again.resolved, c.resolved);
+}
+
+#[test]
+fn derived_flow_defaults_follow_their_keys() {
+    // Linear: p_b = c²ρ_0.
+    let c = load(FLOW, &["fluid.eos.sound_speed=2", "fluid.eos.density=1.5"]).unwrap();
+    assert_eq!(c.sim.fluid.eos.background_pressure, 6.0);
+    // Tait: p_b = 0 and γ = 7 unless given; both written out.
+    let c = load(FLOW, &["fluid.eos.kind=tait"]).unwrap();
+    assert_eq!(c.sim.fluid.eos.kind, EosKind::Tait);
+    assert_eq!(c.sim.fluid.eos.background_pressure, 0.0);
+    assert_eq!(c.sim.fluid.eos.exponent, 7.0);
+    assert!(c.resolved.contains("exponent = 7.0"), "{}", c.resolved);
+    assert_eq!(load_str(&c.resolved, &[]).unwrap().sim, c.sim);
+    let c = load(
+        FLOW,
+        &[
+            "fluid.eos.kind=tait",
+            "fluid.eos.exponent=1",
+            "fluid.eos.background_pressure=-3",
+        ],
+    )
+    .unwrap();
+    assert_eq!(
+        (
+            c.sim.fluid.eos.exponent,
+            c.sim.fluid.eos.background_pressure
+        ),
+        (1.0, -3.0)
+    );
+    // A given background pressure is kept with a linear EOS too.
+    let c = load(FLOW, &["fluid.eos.background_pressure=0"]).unwrap();
+    assert_eq!(c.sim.fluid.eos.background_pressure, 0.0);
+    // The skin follows the largest support over all lattices, or is given.
+    let two = FLOW.replace(
+        "hi = [50, 50, 50]\ncells = [10, 10, 10]",
+        "hi = [50, 50, 25]\ncells = [10, 10, 5]",
+    );
+    let c = load(
+        &two,
+        &["lattice.1={lo = [0, 0, 25], hi = [50, 50, 50], cells = [8, 8, 4], mass = 200, phi = 0.25, velocity = \"thermal\"}"],
+    )
+    .unwrap();
+    // h = 1.2 × 6.25 = 7.5 for the coarse lattice: 2h/10 = 1.5.
+    assert_eq!(c.sim.neighbour.skin, 1.5);
+    let c = load(FLOW, &["neighbour.skin=0", "neighbour.sort_every=0"]).unwrap();
+    assert_eq!(
+        c.sim.neighbour,
+        NeighbourParams {
+            skin: 0.0,
+            sort_every: 0
+        }
+    );
+}
+
+#[test]
+fn sub_tables_accept_every_toml_form_and_overrides() {
+    // Header form for the integrator, inline form for the EOS, dotted keys.
+    let headers = FLOW
+        .replace(
+            "integrator = { kind = \"groot_warren\", lambda = 0.5 }\n",
+            "[run.integrator]\nlambda = 0.65\n",
+        )
+        .replace(
+            "[fluid.eos]\nkind = \"linear\"\nsound_speed = 5\n",
+            "eos = { kind = \"tait\", exponent = 7 }\n",
+        );
+    let c = load(&headers, &[]).unwrap();
+    assert_eq!(
+        c.sim.run.integrator,
+        Integrator::GrootWarren { lambda: 0.65 }
+    );
+    assert_eq!(c.sim.fluid.eos.kind, EosKind::Tait);
+    let dotted = MINIMAL.replace(
+        "steps = 100\n",
+        "steps = 100\nmotion = \"moving\"\nintegrator.lambda = 0.7\n",
+    ) + "[fluid]\neos.kind = \"tait\"\n";
+    let c = load(&dotted, &[]).unwrap();
+    assert_eq!(
+        c.sim.run.integrator,
+        Integrator::GrootWarren { lambda: 0.7 }
+    );
+    assert_eq!(c.sim.fluid.eos.kind, EosKind::Tait);
+    // Overrides reach into sub-tables, creating them (and their parents) when needed.
+    let c = load(
+        MINIMAL,
+        &[
+            "fluid.eos.kind=tait",
+            "run.integrator.lambda=0.65",
+            "fluid.eos.sound_speed=10",
+        ],
+    )
+    .unwrap();
+    assert_eq!(c.sim.fluid.eos.kind, EosKind::Tait);
+    assert_eq!(c.sim.fluid.eos.sound_speed, 10.0);
+    assert_eq!(
+        c.sim.run.integrator,
+        Integrator::GrootWarren { lambda: 0.65 }
+    );
+    let c = load(
+        FLOW,
+        &[
+            "run.integrator={lambda = 0.6}",
+            "fluid.eos={kind = \"tait\"}",
+            "lattice.0.velocity=zero",
+        ],
+    )
+    .unwrap();
+    assert_eq!(
+        c.sim.run.integrator,
+        Integrator::GrootWarren { lambda: 0.6 }
+    );
+    assert_eq!(c.sim.fluid.eos.sound_speed, 5.0);
+    assert_eq!(c.sim.lattices[0].velocity, InitialVelocity::Zero);
+}
+
+#[test]
+fn unknown_keys_in_sub_tables_name_their_dotted_path() {
+    let text = FLOW.replace("sound_speed = 5", "sound_sped = 5");
+    let e = load(&text, &[]).unwrap_err();
+    assert_eq!(e.problems.len(), 1, "{e}");
+    assert_eq!(e.problems[0].key, "fluid.eos.sound_sped");
+    assert_eq!(e.problems[0].message, "unknown key `fluid.eos.sound_sped`");
+    assert_eq!(
+        e.problems[0].help.as_deref(),
+        Some("did you mean `fluid.eos.sound_speed`?")
+    );
+    let text = FLOW.replace("lambda = 0.5", "lamda = 0.5");
+    let e = load(&text, &[]).unwrap_err();
+    assert_eq!(e.problems.len(), 1, "{e}");
+    assert_eq!(e.problems[0].message, "unknown key `run.integrator.lamda`");
+    assert_eq!(
+        e.problems[0].help.as_deref(),
+        Some("did you mean `run.integrator.lambda`?")
+    );
+    // A typo of the sub-table itself.
+    let text = FLOW.replace("[fluid.eos]", "[fluid.eso]");
+    let p = problems(&text, &[]);
+    assert_eq!(p, ["fluid.eso: unknown key `fluid.eso`"]);
+    assert_eq!(
+        load(&text, &[]).unwrap_err().problems[0].help.as_deref(),
+        Some("did you mean `fluid.eos`?")
+    );
+    // Overrides are checked against the sub-table's keys before loading.
+    let args = ["fluid.eos.sound_sped=4".to_owned()];
+    let e = parse_overrides(&args).unwrap_err();
+    assert_eq!(
+        e.problems[0].help.as_deref(),
+        Some("did you mean `fluid.eos.sound_speed`?")
+    );
+    let args = [
+        "run.integrator.lambda.0=1".to_owned(),
+        "fluid.eos.0=1".to_owned(),
+    ];
+    let e = parse_overrides(&args).unwrap_err();
+    assert!(e.problems[0].message.contains("has no `0`"), "{e}");
+    assert!(e.problems[1].message.contains("not an array"), "{e}");
+    let args = ["run.lambda=0.6".to_owned()];
+    let e = parse_overrides(&args).unwrap_err();
+    assert!(
+        e.problems[0]
+            .help
+            .as_deref()
+            .is_some_and(|h| h.contains("run.integrator.lambda")),
+        "{e}"
+    );
+}
+
+#[test]
+fn flow_cross_checks_name_the_keys_and_values() {
+    // 5η/3 − ζ < 0 with moving particles …
+    let p = problems(FLOW, &["fluid.bulk_viscosity=3.5"]);
+    assert_eq!(p.len(), 1, "{p:?}");
+    assert!(
+        p[0].starts_with(
+            "fluid.bulk_viscosity: fluid.bulk_viscosity = 3.5 exceeds 5/3 of fluid.shear_viscosity = 1.967; the pair noise needs 5η/3 − ζ ≥ 0"
+        ),
+        "{p:?}"
+    );
+    // … is fine for fixed particles, and the boundary 5η/3 = ζ is allowed.
+    load(
+        FLOW,
+        &[
+            "fluid.bulk_viscosity=3.5",
+            "run.motion=fixed",
+            "lattice.0.velocity=zero",
+        ],
+    )
+    .unwrap();
+    load(
+        FLOW,
+        &["fluid.shear_viscosity=0.6", "fluid.bulk_viscosity=1.0"],
+    )
+    .unwrap();
+    // No viscosity at all is allowed with moving particles.
+    load(FLOW, &["fluid.shear_viscosity=0", "fluid.bulk_viscosity=0"]).unwrap();
+    // Thermal velocities need moving particles.
+    let p = problems(FLOW, &["run.motion=fixed"]);
+    assert_eq!(
+        p,
+        [
+            "lattice.0.velocity: lattice.0.velocity = \"thermal\" has no effect with run.motion = \"fixed\": fixed particles never move, so their velocities would be ignored"
+        ]
+    );
+    // The neighbour-list cutoff 2h + skin = 12 + 1.2 must fit in every periodic length …
+    let p = problems(
+        FLOW,
+        &[
+            "box.lengths=[50, 13, 50]",
+            "lattice.0.hi=[50, 13, 50]",
+            "lattice.0.smoothing_length=6",
+        ],
+    );
+    assert_eq!(p.len(), 1, "{p:?}");
+    assert!(
+        p[0].starts_with("box.lengths.1: box.lengths.1 = 13 is shorter than the neighbour-list cutoff of moving particles, 2h + skin = 12 + 1.2 = 13.2"),
+        "{p:?}"
+    );
+    // … but not along a non-periodic axis, nor for fixed particles, nor with a smaller skin.
+    for extra in ["box.periodic=[true, false, true]", "neighbour.skin=1"] {
+        load(
+            FLOW,
+            &[
+                "box.lengths=[50, 13, 50]",
+                "lattice.0.hi=[50, 13, 50]",
+                "lattice.0.smoothing_length=6",
+                extra,
+            ],
+        )
+        .unwrap();
+    }
+    load(
+        FLOW,
+        &[
+            "box.lengths=[50, 13, 50]",
+            "lattice.0.hi=[50, 13, 50]",
+            "lattice.0.smoothing_length=6",
+            "run.motion=fixed",
+            "lattice.0.velocity=zero",
+        ],
+    )
+    .unwrap();
+    // A support longer than the box is reported once, by the support check.
+    let p = problems(
+        FLOW,
+        &[
+            "box.lengths=[50, 11, 50]",
+            "lattice.0.hi=[50, 11, 50]",
+            "lattice.0.smoothing_length=6",
+        ],
+    );
+    assert_eq!(p.len(), 1, "{p:?}");
+    assert!(p[0].contains("shorter than the kernel support"), "{p:?}");
+    // The Tait exponent is only for Tait.
+    let p = problems(FLOW, &["fluid.eos.exponent=7"]);
+    assert_eq!(p.len(), 1, "{p:?}");
+    assert!(
+        p[0].contains("exponent only applies to kind = \"tait\""),
+        "{p:?}"
+    );
 }
 
 #[test]

@@ -35,13 +35,34 @@ fn the_reference_lists_every_section_and_its_example_loads() {
         "| `smoothing_length` |",
         "| `histogram_bins` |",
         "`\"generic\"`, `\"paper\"`, `\"off\"`",
+        "`[fluid.eos]`",
+        "`run.integrator` (inline table in `[run]`)",
+        "`[neighbour]`",
+        "| `shear_viscosity` |",
+        "| `bulk_viscosity` |",
+        "| `background_pressure` |",
+        "| `exponent` |",
+        "| `velocity` |",
+        "| `lambda` |",
+        "| `skin` |",
+        "| `sort_every` |",
+        "| `eos` | table |",
+        "| `integrator` | inline table |",
+        "`\"linear\"`, `\"tait\"`",
+        "`\"zero\"`, `\"thermal\"`",
+        "in (0, 1]",
     ] {
         assert!(md.contains(needle), "missing {needle}");
     }
-    let example = md
+    let examples: Vec<&str> = md
         .split("```toml\n")
-        .nth(1)
-        .and_then(|s| s.split("```").next())
-        .expect("an example block");
-    load_str(example, &[]).expect("the reference's example must load");
+        .skip(1)
+        .filter_map(|s| s.split("```").next())
+        .collect();
+    assert_eq!(examples.len(), 2, "a fixed and a flow example");
+    for example in examples {
+        let c = load_str(example, &[]).expect("the reference's examples must load");
+        // The complete example is its own resolved form, up to the header comment and layout.
+        assert_eq!(load_str(&c.resolved, &[]).unwrap().sim, c.sim);
+    }
 }

@@ -4,8 +4,8 @@
 use mesomix_engine::geometry::SimBox;
 use mesomix_engine::kernel::KernelKind;
 use mesomix_engine::spec::{
-    BoundsPolicy, Entropy, FluidParams, LatticeSpec, Mobility, Motion, RunParams, Scheme, SimSpec,
-    SoluteParams,
+    BoundsPolicy, Entropy, Eos, EosKind, FluidParams, InitialVelocity, Integrator, LatticeSpec,
+    Mobility, Motion, NeighbourParams, RunParams, Scheme, SimSpec, SoluteParams,
 };
 
 use super::OutputOptions;
@@ -20,11 +20,32 @@ struct Sections {
     root: Values,
     boxs: Option<Values>,
     fluid: Option<Values>,
+    eos: Option<Values>,
     conc: Option<Values>,
     kernel: Option<Values>,
     lattices: Option<Vec<Values>>,
     run: Option<Values>,
+    integrator: Option<Values>,
+    neighbour: Option<Values>,
     output: Option<Values>,
+}
+
+impl Sections {
+    /// The values of the `[table]` (or sub-table) section `name`.
+    fn table(&self, name: &str) -> Option<&Values> {
+        match name {
+            "box" => self.boxs.as_ref(),
+            "fluid" => self.fluid.as_ref(),
+            "fluid.eos" => self.eos.as_ref(),
+            "concentration" => self.conc.as_ref(),
+            "kernel" => self.kernel.as_ref(),
+            "run" => self.run.as_ref(),
+            "run.integrator" => self.integrator.as_ref(),
+            "neighbour" => self.neighbour.as_ref(),
+            "output" => self.output.as_ref(),
+            _ => None,
+        }
+    }
 }
 
 /// Validate the whole tree. Returns the spec, the output options and the resolved text, or
@@ -35,10 +56,13 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
         root: ctx.read_root(root),
         boxs: ctx.read_table_section(root, sec("box")),
         fluid: ctx.read_table_section(root, sec("fluid")),
+        eos: ctx.read_table_section(root, sec("fluid.eos")),
         conc: ctx.read_table_section(root, sec("concentration")),
         kernel: ctx.read_table_section(root, sec("kernel")),
         lattices: ctx.read_tables_section(root, sec("lattice")),
         run: ctx.read_table_section(root, sec("run")),
+        integrator: ctx.read_table_section(root, sec("run.integrator")),
+        neighbour: ctx.read_table_section(root, sec("neighbour")),
         output: ctx.read_table_section(root, sec("output")),
     };
     let sim_box = s
@@ -52,11 +76,15 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
             _ => KernelKind::CubicSpline,
         })
     });
+    let eos = s.eos.as_mut().and_then(|e| eos(e, ctx));
     let fluid = s.fluid.as_ref().and_then(|f| {
         Some(FluidParams {
             temperature: f.float("temperature")?,
             molecule_mass: f.float("molecule_mass")?,
             diffusivity: f.float("diffusivity")?,
+            shear_viscosity: f.float("shear_viscosity")?,
+            bulk_viscosity: f.float("bulk_viscosity")?,
+            eos: eos?,
         })
     });
     let solute = solute(s.conc.as_ref(), fluid.as_ref());
@@ -64,7 +92,12 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
         .lattices
         .as_mut()
         .map(|ls| ls.iter_mut().map(|l| lattice(l, ctx)).collect::<Vec<_>>());
-    let run = s.run.as_ref().and_then(|r| run_params(r, ctx));
+    let integrator = s.integrator.as_ref().and_then(integrator);
+    let run = s.run.as_ref().and_then(|r| run_params(r, integrator?, ctx));
+    let neighbour = match (&mut s.neighbour, &lattices) {
+        (Some(n), Some(ls)) => neighbour(n, ls),
+        _ => None,
+    };
     let output = s.output.as_ref().and_then(|o| {
         Some(OutputOptions {
             histogram_bins: usize::try_from(o.int("histogram_bins")?).ok()?,
@@ -77,6 +110,13 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
     if let Some(ls) = &lattices {
         count_check(ls, ctx);
     }
+    flow_checks(
+        &s,
+        sim_box.as_ref(),
+        lattices.as_deref(),
+        neighbour.as_ref(),
+        ctx,
+    );
 
     if !ctx.problems.is_empty() {
         return None;
@@ -88,6 +128,7 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
         solute: solute?,
         lattices: lattices?.into_iter().collect::<Option<Vec<_>>>()?,
         run: run?,
+        neighbour: neighbour?,
     };
     let resolved = resolved_text(&s);
     Some((spec, output?, resolved))
@@ -200,12 +241,165 @@ fn lattice(l: &mut Values, ctx: &mut Ctx) -> Option<LatticeSpec> {
         cells,
         mass: l.float("mass")?,
         phi: l.float("phi")?,
+        velocity: match l.name("velocity")? {
+            "thermal" => InitialVelocity::Thermal,
+            _ => InitialVelocity::Zero,
+        },
         smoothing_length: h,
         alternate_mass: l.float("alternate_mass"),
     })
 }
 
-fn run_params(r: &Values, ctx: &mut Ctx) -> Option<RunParams> {
+/// A value derived by the configuration layer (no origin in the file or the overrides).
+fn derived(tv: Tv) -> Val {
+    Val {
+        tv,
+        origin: Origin::Implicit,
+        elems: [Origin::Implicit, Origin::Implicit, Origin::Implicit],
+    }
+}
+
+/// The equation of state, with the derived background pressure and Tait exponent stored back into
+/// `e` for the resolved text. `exponent` given with `kind = "linear"` is a problem.
+fn eos(e: &mut Values, ctx: &mut Ctx) -> Option<Eos> {
+    let kind = match e.name("kind")? {
+        "tait" => EosKind::Tait,
+        _ => EosKind::Linear,
+    };
+    let sound_speed = e.float("sound_speed");
+    let density = e.float("density");
+    let exponent = match (kind, e.get("exponent")) {
+        (EosKind::Linear, Some(v)) => {
+            ctx.report(
+                e.dotted("exponent"),
+                &v.origin,
+                "exponent only applies to kind = \"tait\"; the linear equation of state has no exponent",
+                Some(format!(
+                    "remove {} or set {} = \"tait\"",
+                    e.dotted("exponent"),
+                    e.dotted("kind")
+                )),
+            );
+            return None;
+        }
+        (EosKind::Linear, None) => schema::DEFAULT_TAIT_EXPONENT,
+        (EosKind::Tait, Some(_)) => e.float("exponent")?,
+        (EosKind::Tait, None) => {
+            e.set(
+                "exponent",
+                derived(Tv::Float(schema::DEFAULT_TAIT_EXPONENT)),
+            );
+            schema::DEFAULT_TAIT_EXPONENT
+        }
+    };
+    let (sound_speed, density) = (sound_speed?, density?);
+    let background_pressure = match e.get("background_pressure") {
+        Some(_) => e.float("background_pressure")?,
+        None => {
+            let pb = match kind {
+                EosKind::Linear => sound_speed * sound_speed * density,
+                EosKind::Tait => 0.0,
+            };
+            if !pb.is_finite() {
+                ctx.report(
+                    e.dotted("background_pressure"),
+                    &e.get("sound_speed")
+                        .map_or(Origin::Implicit, |v| v.origin.clone()),
+                    format!(
+                        "the derived background pressure c²ρ_0 = {}² × {} is not a finite number",
+                        fmt_number(sound_speed),
+                        fmt_number(density)
+                    ),
+                    Some(format!(
+                        "reduce {} or {}, or set {}",
+                        e.dotted("sound_speed"),
+                        e.dotted("density"),
+                        e.dotted("background_pressure")
+                    )),
+                );
+                return None;
+            }
+            e.set("background_pressure", derived(Tv::Float(pb)));
+            pb
+        }
+    };
+    Some(Eos {
+        kind,
+        sound_speed,
+        density,
+        background_pressure,
+        exponent,
+    })
+}
+
+fn integrator(i: &Values) -> Option<Integrator> {
+    // `groot_warren` is the only kind.
+    i.name("kind")?;
+    Some(Integrator::GrootWarren {
+        lambda: i.float("lambda")?,
+    })
+}
+
+/// A computed number for a message: at most 6 decimals, rounded down (`Round::Down`, for "at
+/// most" advice), up (`Round::Up`, for "at least") or to nearest.
+fn approx(v: f64, round: Round) -> String {
+    let scaled = v * 1e6;
+    let r = match round {
+        Round::Down => scaled.floor(),
+        Round::Up => scaled.ceil(),
+        Round::Nearest => scaled.round(),
+    } / 1e6;
+    if !r.is_finite() {
+        return fmt_number(v);
+    }
+    let s = format!("{r:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" {
+        "0".to_owned()
+    } else {
+        s.to_owned()
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Round {
+    Down,
+    Up,
+    Nearest,
+}
+
+/// The neighbour-list policy, with the derived skin (0.1 × the largest support) stored back into
+/// `n`. `None` until every lattice is valid.
+fn neighbour(n: &mut Values, lattices: &[Option<LatticeSpec>]) -> Option<NeighbourParams> {
+    let support = largest_support(lattices)?.0;
+    let skin = match n.get("skin") {
+        Some(_) => n.float("skin")?,
+        None => {
+            let skin = support / schema::SUPPORT_OVER_DEFAULT_SKIN;
+            n.set("skin", derived(Tv::Float(skin)));
+            skin
+        }
+    };
+    Some(NeighbourParams {
+        skin,
+        sort_every: u64::try_from(n.int("sort_every")?).ok()?,
+    })
+}
+
+/// The largest kernel support 2h over the lattices, and the index of the first lattice that has
+/// it; `None` if some lattice is invalid.
+fn largest_support(lattices: &[Option<LatticeSpec>]) -> Option<(f64, usize)> {
+    let mut best: Option<(f64, usize)> = None;
+    for (i, l) in lattices.iter().enumerate() {
+        let support = 2.0 * l.as_ref()?.smoothing_length;
+        if best.is_none_or(|(b, _)| support > b) {
+            best = Some((support, i));
+        }
+    }
+    best
+}
+
+fn run_params(r: &Values, integrator: Integrator, ctx: &mut Ctx) -> Option<RunParams> {
     let motion = match r.name("motion")? {
         "moving" => Motion::Moving,
         _ => Motion::Fixed,
@@ -246,7 +440,121 @@ fn run_params(r: &Values, ctx: &mut Ctx) -> Option<RunParams> {
         steps: u64::try_from(steps?).ok()?,
         sample_every: u64::try_from(sample_every?).ok()?,
         seed: u64::try_from(r.int("seed")?).ok()?,
+        integrator,
     })
+}
+
+/// The cross-checks that involve particle motion: thermal velocities need moving particles, and
+/// moving particles need a real pair noise (5η/3 − ζ ≥ 0) and a neighbour-list cutoff (largest
+/// support + skin) that fits in every periodic box length.
+fn flow_checks(
+    s: &Sections,
+    sim_box: Option<&SimBox>,
+    lattices: Option<&[Option<LatticeSpec>]>,
+    neighbour: Option<&NeighbourParams>,
+    ctx: &mut Ctx,
+) {
+    let Some(motion) = s.run.as_ref().and_then(|r| r.name("motion")) else {
+        return;
+    };
+    let motion_given = s
+        .run
+        .as_ref()
+        .and_then(|r| r.get("motion"))
+        .is_some_and(|v| v.origin != Origin::Implicit);
+    if motion == "fixed" {
+        for lv in s.lattices.iter().flatten() {
+            let Some(v) = lv
+                .get("velocity")
+                .filter(|_| lv.name("velocity") == Some("thermal"))
+            else {
+                continue;
+            };
+            ctx.report(
+                lv.dotted("velocity"),
+                &v.origin,
+                format!(
+                    "{} = \"thermal\" has no effect with run.motion = \"fixed\"{}: fixed particles \
+                     never move, so their velocities would be ignored",
+                    lv.dotted("velocity"),
+                    if motion_given { "" } else { " (the default)" }
+                ),
+                Some(format!(
+                    "set run.motion = \"moving\" for a flow, or {} = \"zero\"",
+                    lv.dotted("velocity")
+                )),
+            );
+        }
+        return;
+    }
+    if let Some(f) = &s.fluid
+        && let (Some(eta), Some(zeta), Some(zv)) = (
+            f.float("shear_viscosity"),
+            f.float("bulk_viscosity"),
+            f.get("bulk_viscosity"),
+        )
+        // The engine's a = 5η/3 − ζ, computed the same way.
+        && 5.0 * eta / 3.0 - zeta < 0.0
+    {
+        ctx.report(
+            f.dotted("bulk_viscosity"),
+            &zv.origin,
+            format!(
+                "fluid.bulk_viscosity = {} exceeds 5/3 of fluid.shear_viscosity = {}; the pair \
+                         noise needs 5η/3 − ζ ≥ 0 (MODEL §5), here 5η/3 − ζ = {}",
+                fmt_number(zeta),
+                fmt_number(eta),
+                approx(5.0 * eta / 3.0 - zeta, Round::Nearest)
+            ),
+            Some(format!(
+                "make fluid.bulk_viscosity at most {} or fluid.shear_viscosity at least {}",
+                approx(5.0 * eta / 3.0, Round::Down),
+                approx(3.0 * zeta / 5.0, Round::Up)
+            )),
+        );
+    }
+    let (Some(b), Some(ls), Some(nb), Some(bv)) = (sim_box, lattices, neighbour, &s.boxs) else {
+        return;
+    };
+    let Some((support, li)) = largest_support(ls) else {
+        return;
+    };
+    let tol = schema::GEOMETRY_TOLERANCE;
+    let cutoff = support + nb.skin;
+    let skin_given = s
+        .neighbour
+        .as_ref()
+        .and_then(|n| n.get("skin"))
+        .is_some_and(|v| v.origin != Origin::Implicit);
+    for k in 0..3 {
+        // A support longer than the box is reported by the geometry checks already.
+        if !b.periodic[k] || b.lengths[k] + tol < support || b.lengths[k] + tol >= cutoff {
+            continue;
+        }
+        let origin = bv
+            .get("lengths")
+            .map_or(Origin::Implicit, |v| v.elem(k).clone());
+        ctx.report(
+            format!("box.lengths.{k}"),
+            &origin,
+            format!(
+                "box.lengths.{k} = {} is shorter than the neighbour-list cutoff of moving particles, \
+                 2h + skin = {} + {} = {} (the largest kernel support, of lattice.{li}, plus \
+                 neighbour.skin{})",
+                fmt_number(b.lengths[k]),
+                approx(support, Round::Nearest),
+                approx(nb.skin, Round::Nearest),
+                approx(cutoff, Round::Nearest),
+                if skin_given { "" } else { ", derived as 2h/10" }
+            ),
+            Some(format!(
+                "enlarge box.lengths.{k} to at least {}, reduce neighbour.skin to at most {}, or \
+                 reduce lattice.{li}.smoothing_length",
+                approx(cutoff, Round::Up),
+                approx((b.lengths[k] - support).max(0.0), Round::Down)
+            )),
+        );
+    }
 }
 
 /// Lattices inside the box, not overlapping, and kernel support within periodic box lengths.
@@ -400,20 +708,36 @@ fn resolved_text(s: &Sections) -> String {
         match sec.kind {
             SectionKind::Root => emit(&mut out, &s.root, ""),
             SectionKind::Table { .. } => {
-                let v = match sec.name {
-                    "box" => &s.boxs,
-                    "fluid" => &s.fluid,
-                    "concentration" => &s.conc,
-                    "kernel" => &s.kernel,
-                    "run" => &s.run,
-                    "output" => &s.output,
-                    _ => &None,
-                };
-                if let Some(v) = v {
-                    out.push_str(&format!("\n[{}]\n", sec.name));
-                    emit(&mut out, v, sec.name);
+                let Some(v) = s.table(sec.name) else { continue };
+                out.push_str(&format!("\n[{}]\n", sec.name));
+                emit(&mut out, v, sec.name);
+                // Inline sub-tables belong to the parent's keys; the others follow as
+                // `[parent.child]` sections.
+                for c in schema::children_of(sec.name) {
+                    let (Some(cv), SectionKind::Sub { inline: true, .. }) =
+                        (s.table(c.name), c.kind)
+                    else {
+                        continue;
+                    };
+                    let pairs: Vec<String> = schema::keys_of(c.name)
+                        .filter_map(|k| {
+                            cv.get(k.key)
+                                .map(|v| format!("{} = {}", k.key, v.tv.to_toml()))
+                        })
+                        .collect();
+                    out.push_str(&format!("{} = {{ {} }}\n", c.local(), pairs.join(", ")));
+                }
+                for c in schema::children_of(sec.name) {
+                    let (Some(cv), SectionKind::Sub { inline: false, .. }) =
+                        (s.table(c.name), c.kind)
+                    else {
+                        continue;
+                    };
+                    out.push_str(&format!("\n[{}]\n", c.name));
+                    emit(&mut out, cv, c.name);
                 }
             }
+            SectionKind::Sub { .. } => {}
             SectionKind::Tables => {
                 for v in s.lattices.iter().flatten() {
                     out.push_str(&format!("\n[[{}]]\n", sec.name));

@@ -7,9 +7,14 @@
 //! 2. apply the overrides ([`parse_overrides`]) to that tree;
 //! 3. read every section against the key table (one definition of each key: type, default,
 //!    allowed range, documentation — also rendered by [`reference_markdown`] into
-//!    `docs/config.md`), recording unknown keys, wrong types and out-of-range values;
+//!    `docs/config.md`), recording unknown keys (with their dotted path, also inside sub-tables
+//!    such as `[fluid.eos]` and the inline `run.integrator = { … }`), wrong types and
+//!    out-of-range values;
 //! 4. cross-check the keys (lattices inside the box and disjoint, kernel support within the
-//!    periodic box, sampling within the run) and derive defaults (smoothing length).
+//!    periodic box, sampling within the run; for moving particles a real pair noise,
+//!    5η/3 − ζ ≥ 0, and a neighbour-list cutoff within the periodic box; thermal velocities only
+//!    for moving particles) and derive defaults (smoothing length, background pressure, Tait
+//!    exponent, Verlet skin).
 //!
 //! The engine only ever sees the result ([`SimSpec`]); the resolved configuration text goes into
 //! the run log so that a run can be repeated exactly.

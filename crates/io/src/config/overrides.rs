@@ -161,12 +161,7 @@ fn check_path(path: &[Seg], key: &str, arg: &str) -> Result<(), Box<Problem>> {
     };
     let top_level: Vec<&str> = schema::keys_of("")
         .map(|k| k.key)
-        .chain(
-            schema::SECTIONS
-                .iter()
-                .map(|s| s.name)
-                .filter(|n| !n.is_empty()),
-        )
+        .chain(schema::top_sections().map(|s| s.name))
         .collect();
     if let Some(k) = schema::key("", first) {
         return if path.len() == 1 {
@@ -182,7 +177,7 @@ fn check_path(path: &[Seg], key: &str, arg: &str) -> Result<(), Box<Problem>> {
             )))
         };
     }
-    let Some(sec) = schema::section(first).filter(|s| s.kind != SectionKind::Root) else {
+    let Some(mut sec) = schema::top_sections().find(|s| s.name == first) else {
         return Err(unknown(
             format!("unknown key `{key}`"),
             0,
@@ -206,29 +201,38 @@ fn check_path(path: &[Seg], key: &str, arg: &str) -> Result<(), Box<Problem>> {
             }
         }
     }
-    let Some(seg) = path.get(i) else {
-        return Ok(());
-    };
-    let names: Vec<&str> = schema::keys_of(sec.name).map(|k| k.key).collect();
-    let Seg::Key(name) = seg else {
-        return Err(unknown(
-            format!(
-                "`{}` is a table, not an array",
-                dotted_with(&path[..i], usize::MAX, "")
-            ),
-            i,
-            vec![],
-            format!("keys of [{}]: {}", sec.name, names.join(", ")),
-        ));
-    };
-    let Some(desc) = schema::key(sec.name, name) else {
-        let elsewhere = schema::KEYS
-            .iter()
-            .find(|k| k.key == name && k.section != sec.name)
-            .map(|k| format!("`{}` belongs in [{}]: {}", k.key, k.section, k.dotted()));
-        let fallback =
-            elsewhere.unwrap_or_else(|| format!("keys of [{}]: {}", sec.name, names.join(", ")));
-        return Err(unknown(format!("unknown key `{key}`"), i, names, fallback));
+    // Descend through sub-sections (`fluid.eos`, `run.integrator`) to the key.
+    let desc = loop {
+        let Some(seg) = path.get(i) else {
+            return Ok(());
+        };
+        let names = schema::entries_of(sec.name);
+        let Seg::Key(name) = seg else {
+            return Err(unknown(
+                format!(
+                    "`{}` is a table, not an array",
+                    dotted_with(&path[..i], usize::MAX, "")
+                ),
+                i,
+                vec![],
+                format!("keys of {}: {}", sec.header(), names.join(", ")),
+            ));
+        };
+        if let Some(sub) = schema::child(sec.name, name) {
+            sec = sub;
+            i += 1;
+            continue;
+        }
+        let Some(desc) = schema::key(sec.name, name) else {
+            let elsewhere = schema::home_of(name, sec.name).map(|k| {
+                let home = schema::section(k.section).map_or(String::new(), |s| s.header());
+                format!("`{}` belongs in {home}: {}", k.key, k.dotted())
+            });
+            let fallback = elsewhere
+                .unwrap_or_else(|| format!("keys of {}: {}", sec.header(), names.join(", ")));
+            return Err(unknown(format!("unknown key `{key}`"), i, names, fallback));
+        };
+        break desc;
     };
     match path.get(i + 1) {
         None => Ok(()),
@@ -258,9 +262,7 @@ fn check_path(path: &[Seg], key: &str, arg: &str) -> Result<(), Box<Problem>> {
 }
 
 fn known_sections() -> String {
-    schema::SECTIONS
-        .iter()
-        .filter(|s| !s.name.is_empty())
+    schema::top_sections()
         .map(|s| s.name)
         .collect::<Vec<_>>()
         .join(", ")

@@ -163,12 +163,7 @@ impl Ctx {
     pub(crate) fn read_root(&mut self, root: &Table) -> Values {
         let names: Vec<&str> = schema::keys_of("")
             .map(|k| k.key)
-            .chain(
-                schema::SECTIONS
-                    .iter()
-                    .map(|s| s.name)
-                    .filter(|n| !n.is_empty()),
-            )
+            .chain(schema::top_sections().map(|s| s.name))
             .collect();
         for e in &root.entries {
             if !names.contains(&e.key.as_str()) {
@@ -202,7 +197,17 @@ impl Ctx {
     pub(crate) fn read_table_section(&mut self, root: &Table, sec: &SectionDesc) -> Option<Values> {
         let required = matches!(sec.kind, SectionKind::Table { required: true });
         let empty = Table::default();
-        let table = match root.get(sec.name) {
+        // A sub-section is looked up in its parent's table; a parent that is not a table has
+        // been reported already (reading the parent).
+        let container = match sec.kind {
+            SectionKind::Sub { parent, .. } => match root.get(parent).map(|e| &e.value.node) {
+                None => &empty,
+                Some(Node::Table(t)) => t,
+                Some(_) => return None,
+            },
+            _ => root,
+        };
+        let table = match container.get(sec.local()) {
             None if required => {
                 self.report(
                     sec.name,
@@ -228,10 +233,29 @@ impl Ctx {
                             sec.name,
                             other.describe()
                         ),
-                        Some(format!(
-                            "write the keys of {} under a `[{}]` header",
-                            sec.name, sec.name
-                        )),
+                        Some(match sec.kind {
+                            SectionKind::Sub { inline: true, .. } => format!(
+                                "`{}` is a table: write `{} = {}`",
+                                sec.name,
+                                sec.local(),
+                                sec.inline_example()
+                            ),
+                            SectionKind::Sub { parent, .. } => {
+                                let first = schema::keys_of(sec.name)
+                                    .next()
+                                    .map_or(String::new(), |k| format!("{} = {}, ", k.key, k.example));
+                                format!(
+                                    "`{}` is a table: write its keys under a `[{}]` header, or `{} = {{ {first}… }}` in [{parent}]",
+                                    sec.name,
+                                    sec.name,
+                                    sec.local(),
+                                )
+                            }
+                            _ => format!(
+                                "write the keys of {} under a `[{}]` header",
+                                sec.name, sec.name
+                            ),
+                        }),
                     );
                     return None;
                 }
@@ -335,14 +359,14 @@ impl Ctx {
         prefix: String,
         where_: &str,
     ) -> Values {
-        let names: Vec<&str> = schema::keys_of(sec.name).map(|k| k.key).collect();
+        let names = schema::entries_of(sec.name);
         for e in &table.entries {
             if !names.contains(&e.key.as_str()) {
                 let dotted = format!("{prefix}.{}", e.key);
                 let help = closest(&e.key, names.iter().copied())
                     .map(|c| format!("did you mean `{prefix}.{c}`?"))
                     .or_else(|| elsewhere(&e.key, sec.name))
-                    .unwrap_or_else(|| format!("keys of [{}]: {}", sec.name, names.join(", ")));
+                    .unwrap_or_else(|| format!("keys of {}: {}", sec.header(), names.join(", ")));
                 self.report(
                     dotted.clone(),
                     &e.key_origin,
@@ -650,15 +674,29 @@ fn elsewhere(key: &str, section: &str) -> Option<String> {
             ));
         }
     }
-    let k = schema::KEYS
-        .iter()
-        .find(|k| k.key == key && k.section != section)?;
-    Some(if k.section.is_empty() {
-        format!("`{key}` belongs at the top of the file, before any section")
-    } else if schema::section(k.section).is_some_and(|s| s.kind == SectionKind::Tables) {
-        format!("`{key}` belongs in [[{}]]", k.section)
-    } else {
-        format!("`{key}` belongs in [{}]", k.section)
+    let sub = schema::SECTIONS.iter().find_map(|s| match s.kind {
+        SectionKind::Sub { parent, .. } if parent != section && s.local() == key => {
+            Some((parent, s))
+        }
+        _ => None,
+    });
+    if let Some((parent, s)) = sub {
+        return Some(format!(
+            "`{key}` is a sub-table of [{parent}]: write it as {}",
+            s.header()
+        ));
+    }
+    let k = schema::home_of(key, section)?;
+    let home = schema::section(k.section)?;
+    Some(match home.kind {
+        SectionKind::Root => format!("`{key}` belongs at the top of the file, before any section"),
+        SectionKind::Sub { inline: true, .. } => format!(
+            "`{key}` belongs in {}: {} = {}",
+            home.name,
+            home.local(),
+            home.inline_example()
+        ),
+        _ => format!("`{key}` belongs in {}", home.header()),
     })
 }
 

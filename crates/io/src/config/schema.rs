@@ -108,6 +108,20 @@ impl Range {
         }
     }
 
+    /// `(lo, hi]`.
+    const fn above_upto(lo: f64, hi: f64) -> Self {
+        Self {
+            min: Some(Limit {
+                value: lo,
+                inclusive: false,
+            }),
+            max: Some(Limit {
+                value: hi,
+                inclusive: true,
+            }),
+        }
+    }
+
     const fn within(lo: f64, hi: f64) -> Self {
         Self {
             min: Some(Limit {
@@ -190,6 +204,16 @@ pub(crate) enum SectionKind {
     },
     /// A `[[name]]` array of tables with at least one entry.
     Tables,
+    /// A table inside the `[parent]` table (never required). The section's name is the dotted
+    /// `parent.local`; the table is the value of key `local` of `[parent]`.
+    Sub {
+        /// The enclosing top-level section.
+        parent: &'static str,
+        /// Whether it is written (in the reference and the resolved text) as an inline table
+        /// `local = { … }` inside `[parent]` rather than under its own `[parent.local]` header.
+        /// Both forms are read.
+        inline: bool,
+    },
 }
 
 /// A section of the configuration.
@@ -201,6 +225,39 @@ pub(crate) struct SectionDesc {
     pub(crate) kind: SectionKind,
     /// One-line description for the reference.
     pub(crate) doc: &'static str,
+}
+
+impl SectionDesc {
+    /// The name within its parent (`eos` for `fluid.eos`); the name itself for top-level sections.
+    pub(crate) fn local(&self) -> &'static str {
+        match self.kind {
+            SectionKind::Sub { parent, .. } => &self.name[parent.len() + 1..],
+            _ => self.name,
+        }
+    }
+
+    /// How the section is written, for messages: `[run]`, `[[lattice]]`, `[fluid.eos]`, or
+    /// `integrator = { … }` in [run]`.
+    pub(crate) fn header(&self) -> String {
+        match self.kind {
+            SectionKind::Root => "the top of the file".to_owned(),
+            SectionKind::Table { .. } => format!("[{}]", self.name),
+            SectionKind::Tables => format!("[[{}]]", self.name),
+            SectionKind::Sub { inline: false, .. } => format!("[{}]", self.name),
+            SectionKind::Sub {
+                parent,
+                inline: true,
+            } => format!("`{} = {{ … }}` in [{parent}]", self.local()),
+        }
+    }
+
+    /// An inline-table example of the section's keys, e.g. `{ kind = "groot_warren", lambda = 0.5 }`.
+    pub(crate) fn inline_example(&self) -> String {
+        let keys: Vec<String> = keys_of(self.name)
+            .map(|k| format!("{} = {}", k.key, k.example))
+            .collect();
+        format!("{{ {} }}", keys.join(", "))
+    }
 }
 
 /// One configuration key.
@@ -230,7 +287,9 @@ impl KeyDesc {
         match section(self.section).map(|s| s.kind) {
             Some(SectionKind::Root) | None => self.key.to_owned(),
             Some(SectionKind::Tables) => format!("{}.N.{}", self.section, self.key),
-            Some(SectionKind::Table { .. }) => format!("{}.{}", self.section, self.key),
+            Some(SectionKind::Table { .. } | SectionKind::Sub { .. }) => {
+                format!("{}.{}", self.section, self.key)
+            }
         }
     }
 }
@@ -251,6 +310,16 @@ pub(crate) const SECTIONS: &[SectionDesc] = &[
         name: "fluid",
         kind: SectionKind::Table { required: false },
         doc: "Thermodynamic state and transport coefficients (reduced units, k_B = 1).",
+    },
+    SectionDesc {
+        name: "fluid.eos",
+        kind: SectionKind::Sub {
+            parent: "fluid",
+            inline: false,
+        },
+        doc: "The equation of state p(ρ) (MODEL.md §3), a sub-table of `[fluid]` (write it under a \
+              `[fluid.eos]` header, or as `eos = { … }` in `[fluid]`). Every form has dp/dρ = c² \
+              at ρ = ρ_0. Only moving particles feel the pressure.",
     },
     SectionDesc {
         name: "concentration",
@@ -274,6 +343,23 @@ pub(crate) const SECTIONS: &[SectionDesc] = &[
         doc: "Time stepping and sampling.",
     },
     SectionDesc {
+        name: "run.integrator",
+        kind: SectionKind::Sub {
+            parent: "run",
+            inline: true,
+        },
+        doc: "The integrator for moving particles (MODEL.md §7), an inline table in `[run]`: \
+              `integrator = { kind = \"groot_warren\", lambda = 0.5 }` (a `[run.integrator]` \
+              header works too). Fixed particles always use Euler–Maruyama.",
+    },
+    SectionDesc {
+        name: "neighbour",
+        kind: SectionKind::Table { required: false },
+        doc: "The Verlet neighbour list of moving particles: pairs within the largest kernel support \
+              plus `skin` are listed, and the list is rebuilt when some particle has moved more \
+              than skin/2 since the last build.",
+    },
+    SectionDesc {
         name: "output",
         kind: SectionKind::Table { required: false },
         doc: "What the run writes.",
@@ -292,6 +378,19 @@ pub(crate) const BOUNDS: &[&str] = &["substep", "stop"];
 pub(crate) const KERNELS: &[&str] = &["cubic_spline", "lucy", "wendland_c2"];
 /// The `[run] motion` values.
 pub(crate) const MOTIONS: &[&str] = &["fixed", "moving"];
+/// The `[fluid.eos] kind` values.
+pub(crate) const EOS_KINDS: &[&str] = &["linear", "tait"];
+/// The `[[lattice]] velocity` values.
+pub(crate) const VELOCITIES: &[&str] = &["zero", "thermal"];
+/// The `run.integrator.kind` values.
+pub(crate) const INTEGRATORS: &[&str] = &["groot_warren"];
+
+/// The Tait exponent γ when `fluid.eos.kind = "tait"` and `exponent` is not given.
+pub(crate) const DEFAULT_TAIT_EXPONENT: f64 = 7.0;
+
+/// The Verlet skin without `neighbour.skin` is the largest kernel support 2h divided by this
+/// (a division, so that 2h = 12 gives exactly 1.2).
+pub(crate) const SUPPORT_OVER_DEFAULT_SKIN: f64 = 10.0;
 
 /// The smoothing length of a lattice without `smoothing_length`, in units of its largest spacing.
 pub(crate) const DEFAULT_H_OVER_SPACING: f64 = 1.2;
@@ -365,6 +464,78 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         example: "1.0",
         doc: "Diffusion coefficient D (units M L⁻¹ t⁻¹; the Fickian diffusivity is D/ρ).",
         hint: "D = 0 switches diffusion off; the paper uses D = 1",
+    },
+    KeyDesc {
+        section: "fluid",
+        key: "shear_viscosity",
+        ty: Ty::Float,
+        default: Default::Float(0.0),
+        range: Range::ge(0.0),
+        example: "1.967",
+        doc: "Shear viscosity η (moving particles only).",
+        hint: "a viscosity cannot be negative; the paper's Sec. IV case 2 uses η = 1.967",
+    },
+    KeyDesc {
+        section: "fluid",
+        key: "bulk_viscosity",
+        ty: Ty::Float,
+        default: Default::Float(0.0),
+        range: Range::ge(0.0),
+        example: "0.966",
+        doc: "Bulk viscosity ζ (moving particles only); with `run.motion = \"moving\"` the pair \
+              noise needs 5η/3 − ζ ≥ 0.",
+        hint: "a viscosity cannot be negative; the paper's Sec. IV case 2 uses ζ = 0.966",
+    },
+    // [fluid.eos]
+    KeyDesc {
+        section: "fluid.eos",
+        key: "kind",
+        ty: Ty::Enum(EOS_KINDS),
+        default: Default::Str("linear"),
+        range: Range::ANY,
+        example: "\"linear\"",
+        doc: "`linear`: p = c²(ρ − ρ_0) + p_b; `tait`: p = (ρ_0 c²/γ)[(ρ/ρ_0)^γ − 1] + p_b.",
+        hint: "",
+    },
+    KeyDesc {
+        section: "fluid.eos",
+        key: "sound_speed",
+        ty: Ty::Float,
+        default: Default::Float(5.0),
+        range: Range::gt(0.0),
+        example: "5.0",
+        doc: "Sound speed c at ρ_0.",
+        hint: "the paper uses c = 5 (quasi-incompressible)",
+    },
+    KeyDesc {
+        section: "fluid.eos",
+        key: "density",
+        ty: Ty::Float,
+        default: Default::Float(0.8),
+        range: Range::gt(0.0),
+        example: "0.8",
+        doc: "Reference density ρ_0.",
+        hint: "the paper's fluid has ρ = 0.8",
+    },
+    KeyDesc {
+        section: "fluid.eos",
+        key: "background_pressure",
+        ty: Ty::Float,
+        default: Default::Derived("c²ρ_0 for `linear` (Morris's p = c²ρ), 0 for `tait`"),
+        range: Range::ANY,
+        example: "20.0",
+        doc: "Background pressure p_b.",
+        hint: "",
+    },
+    KeyDesc {
+        section: "fluid.eos",
+        key: "exponent",
+        ty: Ty::Float,
+        default: Default::Derived("`7.0` for `tait`; not used by `linear` (giving it is an error)"),
+        range: Range::ge(1.0),
+        example: "7.0",
+        doc: "Tait exponent γ (only with `kind = \"tait\"`).",
+        hint: "LAMMPS and Mirheo use γ = 7",
     },
     // [concentration]
     KeyDesc {
@@ -503,6 +674,17 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         doc: "Smoothing length h of each particle; the kernel support is 2h.",
         hint: "leave it out to get 1.2 × the lattice spacing (56 neighbours)",
     },
+    KeyDesc {
+        section: "lattice",
+        key: "velocity",
+        ty: Ty::Enum(VELOCITIES),
+        default: Default::Str("zero"),
+        range: Range::ANY,
+        example: "\"thermal\"",
+        doc: "Initial velocities: `zero`, or `thermal` (Maxwell at `fluid.temperature`, then the \
+              total momentum of all fluid particles is removed; needs `run.motion = \"moving\"`).",
+        hint: "",
+    },
     // [run]
     KeyDesc {
         section: "run",
@@ -564,6 +746,49 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         doc: "Seed of every noise stream (same seed and input ⇒ same trajectory).",
         hint: "seeds are non-negative integers",
     },
+    // run.integrator
+    KeyDesc {
+        section: "run.integrator",
+        key: "kind",
+        ty: Ty::Enum(INTEGRATORS),
+        default: Default::Str("groot_warren"),
+        range: Range::ANY,
+        example: "\"groot_warren\"",
+        doc: "`groot_warren`: Groot–Warren modified velocity-Verlet (the only one).",
+        hint: "",
+    },
+    KeyDesc {
+        section: "run.integrator",
+        key: "lambda",
+        ty: Ty::Float,
+        default: Default::Float(0.5),
+        range: Range::above_upto(0.0, 1.0),
+        example: "0.5",
+        doc: "The Groot–Warren λ: the predicted velocity is v + λΔt a.",
+        hint: "λ = 0.5 is plain velocity-Verlet; Groot and Warren recommend 0.65",
+    },
+    // [neighbour]
+    KeyDesc {
+        section: "neighbour",
+        key: "skin",
+        ty: Ty::Float,
+        default: Default::Derived("0.1 × the largest kernel support 2h of all lattices"),
+        range: Range::ge(0.0),
+        example: "1.0",
+        doc: "Verlet skin added to the largest support (the list cutoff); with moving particles \
+              the cutoff must fit in every periodic box length.",
+        hint: "0 rebuilds the list every step",
+    },
+    KeyDesc {
+        section: "neighbour",
+        key: "sort_every",
+        ty: Ty::Int,
+        default: Default::Int(20),
+        range: Range::ge(0.0),
+        example: "20",
+        doc: "Re-sort the particles in space (cell order) every this many list rebuilds (0: never).",
+        hint: "use 0 to never re-sort",
+    },
     // [output]
     KeyDesc {
         section: "output",
@@ -587,11 +812,61 @@ pub(crate) const CROSS_CHECKS: &[&str] = &[
     "All lattices together hold at most 10^9 particles.",
     "`concentration.scheme = \"off\"` switches the solute off; the other `[concentration]` keys \
      are still checked.",
+    "`fluid.eos.exponent` is only given with `fluid.eos.kind = \"tait\"`.",
+    "`[[lattice]] velocity = \"thermal\"` needs `run.motion = \"moving\"` (fixed particles \
+     ignore velocities).",
+    "With `run.motion = \"moving\"`: 5η/3 − ζ ≥ 0 (`fluid.bulk_viscosity` at most 5/3 of \
+     `fluid.shear_viscosity`; the pair noise needs it, MODEL.md §5), and every periodic box \
+     length is at least the neighbour-list cutoff, the largest kernel support 2h plus \
+     `neighbour.skin`.",
 ];
 
 /// The section called `name`.
 pub(crate) fn section(name: &str) -> Option<&'static SectionDesc> {
     SECTIONS.iter().find(|s| s.name == name)
+}
+
+/// The sub-sections of section `name`, in order.
+pub(crate) fn children_of(name: &str) -> impl Iterator<Item = &'static SectionDesc> + '_ {
+    SECTIONS
+        .iter()
+        .filter(move |s| matches!(s.kind, SectionKind::Sub { parent, .. } if parent == name))
+}
+
+/// The sub-section `local` of section `parent` (`fluid`, `eos` → `fluid.eos`).
+pub(crate) fn child(parent: &str, local: &str) -> Option<&'static SectionDesc> {
+    children_of(parent).find(|s| s.local() == local)
+}
+
+/// The top-level sections (not the root, not sub-sections), in order.
+pub(crate) fn top_sections() -> impl Iterator<Item = &'static SectionDesc> {
+    SECTIONS
+        .iter()
+        .filter(|s| matches!(s.kind, SectionKind::Table { .. } | SectionKind::Tables))
+}
+
+/// The names that may appear in section `name`: its keys, then its sub-sections' local names.
+pub(crate) fn entries_of(name: &str) -> Vec<&'static str> {
+    keys_of(name)
+        .map(|k| k.key)
+        .chain(children_of(name).map(|s| s.local()))
+        .collect()
+}
+
+/// Where `key` belongs if it is not a key of section `section`: a sub-section of `section`
+/// first (`sound_speed` in [fluid] belongs in [fluid.eos]), then any other section.
+pub(crate) fn home_of(key: &str, section: &str) -> Option<&'static KeyDesc> {
+    let child = KEYS.iter().find(|k| {
+        k.key == key
+            && section_of(k).is_some_and(
+                |s| matches!(s.kind, SectionKind::Sub { parent, .. } if parent == section),
+            )
+    });
+    child.or_else(|| KEYS.iter().find(|k| k.key == key && k.section != section))
+}
+
+fn section_of(k: &KeyDesc) -> Option<&'static SectionDesc> {
+    section(k.section)
 }
 
 /// The keys of section `name`, in order.
@@ -668,6 +943,21 @@ pub fn reference_markdown() -> String {
             SectionKind::Tables => {
                 out.push_str(&format!("## `[[{}]]` (at least one)\n\n", s.name));
             }
+            SectionKind::Sub {
+                inline: false,
+                parent,
+            } => {
+                out.push_str(&format!("## `[{}]` (in `[{parent}]`)\n\n", s.name));
+            }
+            SectionKind::Sub {
+                inline: true,
+                parent,
+            } => {
+                out.push_str(&format!(
+                    "## `{}` (inline table in `[{parent}]`)\n\n",
+                    s.name
+                ));
+            }
         }
         out.push_str(s.doc);
         out.push_str("\n\n| Key | Type | Default | Allowed | Description |\n");
@@ -682,6 +972,21 @@ pub fn reference_markdown() -> String {
                 cell(k.doc)
             ));
         }
+        for c in children_of(s.name) {
+            let (ty, form) = match c.kind {
+                SectionKind::Sub { inline: true, .. } => (
+                    "inline table",
+                    format!("`{} = {}`", c.local(), c.inline_example()),
+                ),
+                _ => ("table", format!("a `[{}]` header", c.name)),
+            };
+            out.push_str(&format!(
+                "| `{}` | {ty} | see `{}` below | its keys | {} |\n",
+                c.local(),
+                c.name,
+                cell(&format!("Written as {form}."))
+            ));
+        }
         out.push('\n');
     }
     out.push_str("## Cross-checks\n\n");
@@ -691,14 +996,16 @@ pub fn reference_markdown() -> String {
     out.push_str("\n## Overrides\n\n");
     out.push_str(
         "Any key can be overridden from the command line as `KEY=VALUE`, with `KEY` a dotted \
-         path: `run.steps=1000`, `kernel.kind=lucy`, `lattice.0.phi=0.3` (numeric components \
-         index arrays, from 0: `box.lengths.2=50`; `lattice.N` with N equal to the number of \
+         path: `run.steps=1000`, `kernel.kind=lucy`, `lattice.0.phi=0.3`, `fluid.eos.kind=tait`, \
+         `run.integrator.lambda=0.65` (numeric components index arrays, from 0: `box.lengths.2=50`; `lattice.N` with N equal to the number of \
          lattices appends a new one). `VALUE` is read as a TOML value (integer, float, boolean, \
          array, inline table) and otherwise taken as a plain string. Only keys listed here can \
          be set.\n\n",
     );
-    out.push_str("## Example\n\n```toml\n");
+    out.push_str("## Example\n\nThe paper's Sec. IV case 1 at m = 25 (fixed particles), every key written out:\n\n```toml\n");
     out.push_str(EXAMPLE);
+    out.push_str("```\n\n## Example with flow\n\nThe paper's Sec. IV case 2 at m = 100 (moving particles):\n\n```toml\n");
+    out.push_str(FLOW_EXAMPLE);
     out.push_str("```\n");
     out
 }
@@ -714,6 +1021,14 @@ periodic = [true, true, true]
 temperature = 1.0
 molecule_mass = 1.0
 diffusivity = 1.0
+shear_viscosity = 0.0
+bulk_viscosity = 0.0
+
+[fluid.eos]
+kind = "linear"
+sound_speed = 5.0
+density = 0.8
+background_pressure = 20.0
 
 [concentration]
 scheme = "generic"
@@ -732,6 +1047,7 @@ cells = [8, 8, 8]
 mass = 25.0
 phi = 0.25
 smoothing_length = 3.75
+velocity = "zero"
 
 [run]
 motion = "fixed"
@@ -740,9 +1056,49 @@ equilibration_steps = 5000
 steps = 100000
 sample_every = 10
 seed = 1
+integrator = { kind = "groot_warren", lambda = 0.5 }
+
+[neighbour]
+skin = 0.75
+sort_every = 20
 
 [output]
 histogram_bins = 60
+"#;
+
+/// A moving-particle configuration (the paper's Sec. IV case 2 at m = 100), defaults left out.
+pub(crate) const FLOW_EXAMPLE: &str = r#"version = 1
+
+[box]
+lengths = [50.0, 50.0, 50.0]
+
+[fluid]
+shear_viscosity = 1.967
+bulk_viscosity = 0.966
+
+[fluid.eos]
+kind = "linear"
+sound_speed = 5.0
+density = 0.8
+
+[[lattice]]
+lo = [0.0, 0.0, 0.0]
+hi = [50.0, 50.0, 50.0]
+cells = [10, 10, 10]
+mass = 100.0
+phi = 0.25
+velocity = "thermal"
+# smoothing_length: derived, 1.2 × 5 = 6
+
+[run]
+motion = "moving"
+dt = 0.001
+steps = 100000
+integrator = { kind = "groot_warren", lambda = 0.5 }
+
+[neighbour]
+# skin: derived, 0.1 × 2h = 1.2
+sort_every = 20
 "#;
 
 #[cfg(test)]
@@ -779,11 +1135,51 @@ mod tests {
     }
 
     #[test]
+    fn sub_sections_sit_in_top_level_tables() {
+        for s in SECTIONS {
+            if let SectionKind::Sub { parent, .. } = s.kind {
+                let p = section(parent).expect("parent section");
+                assert!(
+                    matches!(p.kind, SectionKind::Table { .. }),
+                    "{}: parent must be a [table]",
+                    s.name
+                );
+                assert_eq!(s.name, format!("{parent}.{}", s.local()));
+                assert!(
+                    key(parent, s.local()).is_none(),
+                    "{}: clashes with a key",
+                    s.name
+                );
+                assert!(
+                    keys_of(s.name).all(|k| k.default != Default::Required),
+                    "{}: sub-sections have no required keys",
+                    s.name
+                );
+            }
+        }
+        assert_eq!(child("fluid", "eos").unwrap().name, "fluid.eos");
+        assert_eq!(
+            section("run.integrator").unwrap().inline_example(),
+            "{ kind = \"groot_warren\", lambda = 0.5 }"
+        );
+        assert_eq!(
+            home_of("sound_speed", "fluid").unwrap().dotted(),
+            "fluid.eos.sound_speed"
+        );
+        assert_eq!(
+            home_of("kind", "run").unwrap().dotted(),
+            "run.integrator.kind"
+        );
+        assert_eq!(home_of("dt", "fluid").unwrap().dotted(), "run.dt");
+    }
+
+    #[test]
     fn ranges_describe_themselves() {
         assert_eq!(Range::gt(0.0).describe().unwrap(), "> 0");
         assert_eq!(Range::ge(1.0).describe().unwrap(), ">= 1");
         assert_eq!(Range::within(0.0, 1.0).describe().unwrap(), "in [0, 1]");
         assert_eq!(Range::within(1.0, 1.0).describe().unwrap(), "1");
+        assert_eq!(Range::above_upto(0.0, 1.0).describe().unwrap(), "in (0, 1]");
         assert!(Range::ANY.describe().is_none());
     }
 
