@@ -55,7 +55,7 @@ enum Command {
     },
     /// Reproduce one of the paper's validations and compare with theory.
     Validate {
-        /// Which validation: fig1.
+        /// Which validation: fig1, taylor-green.
         name: String,
         /// Short version (minutes instead of about an hour; larger error bars).
         #[arg(long)]
@@ -132,11 +132,24 @@ fn real_main() -> Result<ExitCode> {
                         ExitCode::FAILURE
                     })
                 }
-                other => bail!("unknown validation `{other}`; available: fig1"),
+                "taylor-green" => {
+                    let report = validate::flow::taylor_green(quick, &out)?;
+                    println!("{}", report.table_markdown);
+                    println!("written to {}", out.display());
+                    Ok(if report.pass {
+                        ExitCode::SUCCESS
+                    } else {
+                        ExitCode::FAILURE
+                    })
+                }
+                other => bail!("unknown validation `{other}`; available: {VALIDATIONS}"),
             }
         }
     }
 }
+
+/// Names accepted by `mesomix validate`.
+const VALIDATIONS: &str = "fig1, taylor-green";
 
 fn default_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())

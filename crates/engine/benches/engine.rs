@@ -33,7 +33,7 @@ use mesomix_engine::setup::particles_from_lattices;
 use mesomix_engine::sim::Simulation;
 use mesomix_engine::spec::{
     BoundsPolicy, Entropy, Eos, EosKind, FluidParams, InitialVelocity, Integrator, LatticeSpec,
-    Mobility, Motion, NeighbourParams, RunParams, Scheme, SimSpec, SoluteParams,
+    Mobility, Motion, NeighbourParams, RunParams, Scheme, SimSpec, SoluteIntegrator, SoluteParams,
 };
 use std::hint::black_box;
 use std::time::Duration;
@@ -124,6 +124,7 @@ impl Case {
                 sample_every: 1,
                 seed: 7,
                 integrator: Integrator::default(),
+                solute_integrator: SoluteIntegrator::default(),
             },
             neighbour: NeighbourParams::default(),
         }

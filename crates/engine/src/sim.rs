@@ -12,7 +12,9 @@
 //! 3. densities ρ, pressures p(ρ), pair forces (pressure, viscous with ṽ, random) → a′, solute
 //!    fluxes with φ̃ → R′ (noise included as increment/Δt);
 //! 4. v ← v + ½Δt (a + a′), φ ← φ + ½Δt (R + R′); keep a′, R′;
-//! 5. checks: non-finite values, φ outside [0, 1], too large a displacement, insane density.
+//!    checks: non-finite values, φ outside [0, 1], too large a displacement, insane density;
+//! 5. with `solute_integrator = Split` (default) φ is not touched in 1–4; instead one
+//!    Euler–Maruyama step (with Brownian-bridge sub-steps) at the new positions and densities.
 //!
 //! Observation (statistics, outputs) is done by the caller between steps; it only reads the state.
 
@@ -26,7 +28,7 @@ use crate::neighbour::{NeighbourError, PairList, build_pairs};
 use crate::noise::{Purpose, Stream};
 use crate::particles::{Kind, Particles};
 use crate::setup::particles_from_lattices;
-use crate::spec::{Integrator, Motion, Scheme, SimSpec};
+use crate::spec::{Integrator, Motion, Scheme, SimSpec, SoluteIntegrator};
 use crate::sweep::{net_flux, reduce_antisymmetric};
 use rayon::prelude::*;
 
@@ -281,7 +283,8 @@ impl Simulation {
             };
         }
         flow.rate.resize(n, 0.0);
-        if let Some(params) = &spec.solute {
+        let gw_solute = spec.run.solute_integrator == SoluteIntegrator::GrootWarren;
+        if let Some(params) = spec.solute.as_ref().filter(|_| gw_solute) {
             let dt = spec.run.dt;
             flow.mu.resize(n, 0.0);
             flow.flux.resize(self.pairs.len(), 0.0);
@@ -429,7 +432,9 @@ impl Simulation {
             for k in 0..3 {
                 ps.vel[i][k] += 0.5 * dt * (acc_old[i][k] + flow.acc[i][k]);
             }
-            if self.spec.solute.is_some() {
+            if self.spec.solute.is_some()
+                && self.spec.run.solute_integrator == SoluteIntegrator::GrootWarren
+            {
                 ps.phi[i] += 0.5 * dt * (rate_old[i] + flow.rate[i]);
                 if !(0.0..=1.0).contains(&ps.phi[i]) {
                     excursions += 1;
@@ -470,6 +475,19 @@ impl Simulation {
                     value,
                 },
             });
+        }
+        // 5. Operator-split solute step at the new positions (default).
+        if let (Some(params), SoluteIntegrator::Split) =
+            (&self.spec.solute, self.spec.run.solute_integrator)
+        {
+            let s = SoluteStep {
+                params,
+                pairs: &self.pairs,
+                sp: &self.solute_pairs,
+                seed: self.spec.run.seed,
+                step,
+            };
+            return self.solute_stepper.step(&s, &mut self.particles, dt);
         }
         Ok(SoluteStepReport {
             excursions,

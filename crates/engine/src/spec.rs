@@ -215,6 +215,20 @@ pub struct RunParams {
     pub seed: u64,
     /// Integrator for moving particles.
     pub integrator: Integrator,
+    /// How φ is advanced when particles move.
+    pub solute_integrator: SoluteIntegrator,
+}
+
+/// How the solute mass fraction is advanced when particles move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SoluteIntegrator {
+    /// Operator splitting: after each momentum step, one Euler–Maruyama step of φ at the new
+    /// positions and densities, with Brownian-bridge sub-steps (MODEL §4.5) — φ never leaves
+    /// [0, 1].
+    #[default]
+    Split,
+    /// φ at the velocity points of the Groot–Warren scheme (MODEL §7).
+    GrootWarren,
 }
 
 /// Thermodynamic state and transport coefficients.

@@ -6,6 +6,7 @@ use mesomix_engine::hash::trajectory_hash;
 use mesomix_engine::kernel::KernelKind;
 use mesomix_engine::sim::Simulation;
 use mesomix_engine::spec::*;
+use mesomix_engine::stats::correlated_stderr;
 
 /// The paper's case 2 at m = 100: 10³ particles in a periodic 50³ box, h = 6, ρ = 0.8,
 /// η = 1.967, ζ = 0.966, linear EOS c = 5 (p = c²ρ), thermal start.
@@ -47,6 +48,7 @@ fn case2(dt: f64, solute: bool, seed: u64) -> SimSpec {
             sample_every: 1,
             seed,
             integrator: Integrator::default(),
+            solute_integrator: SoluteIntegrator::default(),
         },
         neighbour: NeighbourParams::default(),
     }
@@ -66,52 +68,76 @@ fn kinetic_temperature(sim: &Simulation) -> [f64; 3] {
 
 #[test]
 fn momentum_is_conserved_and_temperature_is_equipartitioned() {
-    let mut sim = Simulation::new(case2(0.01, true, 3)).unwrap();
+    // Δt = 0.01; the lattice start releases heat (the simple-cubic lattice is not the SPH
+    // ground state under p = c²ρ) that the thermostat removes within ~50 time units, so sample
+    // after 60.
+    let dt = 0.01;
+    let mut sim = Simulation::new(case2(dt, true, 3)).unwrap();
     let p_scale: f64 = {
         let ps = sim.particles();
-        ps.fluid_indices()
-            .map(|i| ps.mass[i] * ps.vel[i][0].abs())
-            .sum()
+        ps.fluid_indices().map(|i| ps.mass[i] * ps.vel[i][0].abs()).sum()
     };
     let solute0 = sim.particles().solute();
-    for _ in 0..500 {
+    for _ in 0..6000 {
         sim.step().unwrap();
     }
-    let mut t_sum = [0.0; 3];
-    let mut samples = Vec::new();
-    for s in 0..3000 {
+    let mut series: [Vec<f64>; 3] = Default::default();
+    for _ in 0..6000 {
         sim.step().unwrap();
-        if s % 10 == 0 {
-            let t = kinetic_temperature(&sim);
-            for k in 0..3 {
-                t_sum[k] += t[k];
-            }
-            samples.push((t[0] + t[1] + t[2]) / 3.0);
+        let t = kinetic_temperature(&sim);
+        for k in 0..3 {
+            series[k].push(t[k]);
         }
     }
-    let n = samples.len() as f64;
-    let t_mean = samples.iter().sum::<f64>() / n;
-    eprintln!(
-        "T_kin = {t_mean:.4} (x {:.4}, y {:.4}, z {:.4}), list builds {}",
-        t_sum[0] / n,
-        t_sum[1] / n,
-        t_sum[2] / n,
-        sim.counters().list_builds
-    );
     let p = sim.particles().momentum();
     for k in 0..3 {
-        assert!(
-            p[k].abs() <= 1e-10 * p_scale,
-            "momentum {p:?} vs scale {p_scale}"
-        );
+        assert!(p[k].abs() <= 1e-10 * p_scale, "momentum {p:?} vs scale {p_scale}");
     }
     let ds = (sim.particles().solute() - solute0).abs() / solute0;
     assert!(ds < 1e-12, "solute drift {ds:e}");
-    // One sample of T over 999 dof per component has relative σ √(2/2997) = 2.6 %; successive
-    // samples (0.1 apart) are correlated over the velocity relaxation time (~1 time unit here),
-    // so the mean of 300 samples over 30 time units has σ ≲ 2.6 %/√15 ≈ 0.7 %. Integrator error
-    // at Δt = 0.01 is expected well below that (issue #3 asks for 0.5 % at the recommended Δt).
-    assert!((t_mean - 1.0).abs() < 0.03, "T_kin = {t_mean}");
+    // Each component's mean with its correlated standard error; tolerance 3σ plus the
+    // integrator's own error at Δt = 0.01 (+0.4 %, measured with 80-unit averages: 1.004 at
+    // Δt = 0.01, 1.013 at 0.02).
+    for (k, s) in series.iter().enumerate() {
+        let mean = s.iter().sum::<f64>() / s.len() as f64;
+        let (err, tau) = correlated_stderr(s);
+        eprintln!("T_{k} = {mean:.4} ± {err:.4} (τ = {tau:.0} steps)");
+        let tol = 3.0 * err + 0.004;
+        assert!((mean - 1.0).abs() < tol, "T_{k} = {mean} ± {err}");
+    }
+}
+
+#[test]
+fn phi_variance_with_flow_matches_the_exact_law() {
+    // Paper's case 2 at m = 25 (8³ in 25³, h = 3.75), φ̄ = 0.5, generic/binomial, φ advanced by
+    // the split Euler–Maruyama step at the moving positions. The stationary law does not depend
+    // on the motion: variance per Eq. (31) × finite-system factor (1 − 1/512).
+    let mut spec = case2(0.005, true, 8);
+    spec.sim_box = SimBox::new([25.0; 3], [true; 3]);
+    spec.lattices[0].hi = [25.0; 3];
+    spec.lattices[0].cells = [8; 3];
+    spec.lattices[0].mass = 25.0;
+    spec.lattices[0].smoothing_length = 3.75;
+    let mut sim = Simulation::new(spec).unwrap();
+    for _ in 0..8000 {
+        sim.step().unwrap();
+    }
+    let mut u = Vec::new();
+    for s in 0..20_000 {
+        sim.step().unwrap();
+        if s % 5 == 0 {
+            let ps = sim.particles();
+            let n = ps.len() as f64;
+            u.push(ps.phi.iter().map(|p| (p - 0.5).powi(2)).sum::<f64>() / n);
+        }
+    }
+    let var = u.iter().sum::<f64>() / u.len() as f64;
+    let (err, _) = correlated_stderr(&u);
+    let expect = 0.25 / 25.0 * (1.0 - 1.0 / 512.0);
+    let dev = var / expect - 1.0;
+    eprintln!("moving φ variance deviation {dev:+.4} ± {:.4}", err / expect);
+    // 3σ plus the Euler–Maruyama bias kΔt/2 ≈ 0.5 × 0.005 / 2.
+    assert!(dev.abs() < 3.0 * err / expect + 0.00125, "deviation {dev}");
 }
 
 #[test]
@@ -133,31 +159,4 @@ fn moving_trajectory_is_bit_identical_for_one_two_and_three_threads() {
     let h1 = run(1);
     assert_eq!(h1, run(2));
     assert_eq!(h1, run(3));
-}
-
-#[test]
-#[ignore]
-fn explore_temperature_vs_dt() {
-    for dt in [0.02, 0.01] {
-        let mut sim = Simulation::new(case2(dt, false, 3)).unwrap();
-        let steps = (160.0 / dt) as usize;
-        let mut line = String::new();
-        let (mut acc, mut n) = (0.0, 0.0);
-        for s in 0..steps {
-            sim.step().unwrap();
-            let t = kinetic_temperature(&sim);
-            let t = (t[0] + t[1] + t[2]) / 3.0;
-            if s > steps / 2 {
-                acc += t;
-                n += 1.0;
-            }
-            if s % (steps / 16) == 0 {
-                line += &format!(" {t:.3}");
-            }
-        }
-        eprintln!(
-            "dt {dt}: T(t) ={line}; mean over second half {:.4}",
-            acc / n
-        );
-    }
 }

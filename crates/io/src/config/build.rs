@@ -5,7 +5,7 @@ use mesomix_engine::geometry::SimBox;
 use mesomix_engine::kernel::KernelKind;
 use mesomix_engine::spec::{
     BoundsPolicy, Entropy, Eos, EosKind, FluidParams, InitialVelocity, Integrator, LatticeSpec,
-    Mobility, Motion, NeighbourParams, RunParams, Scheme, SimSpec, SoluteParams,
+    Mobility, Motion, NeighbourParams, RunParams, Scheme, SimSpec, SoluteIntegrator, SoluteParams,
 };
 
 use super::OutputOptions;
@@ -441,6 +441,10 @@ fn run_params(r: &Values, integrator: Integrator, ctx: &mut Ctx) -> Option<RunPa
         sample_every: u64::try_from(sample_every?).ok()?,
         seed: u64::try_from(r.int("seed")?).ok()?,
         integrator,
+        solute_integrator: match r.name("solute_integrator")? {
+            "groot_warren" => SoluteIntegrator::GrootWarren,
+            _ => SoluteIntegrator::Split,
+        },
     })
 }
 

@@ -378,6 +378,8 @@ pub(crate) const BOUNDS: &[&str] = &["substep", "stop"];
 pub(crate) const KERNELS: &[&str] = &["cubic_spline", "lucy", "wendland_c2"];
 /// The `[run] motion` values.
 pub(crate) const MOTIONS: &[&str] = &["fixed", "moving"];
+/// Values of `run.solute_integrator`.
+pub(crate) const SOLUTE_INTEGRATORS: &[&str] = &["split", "groot_warren"];
 /// The `[fluid.eos] kind` values.
 pub(crate) const EOS_KINDS: &[&str] = &["linear", "tait"];
 /// The `[[lattice]] velocity` values.
@@ -440,9 +442,10 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         key: "temperature",
         ty: Ty::Float,
         default: Default::Float(1.0),
-        range: Range::gt(0.0),
+        range: Range::ge(0.0),
         example: "1.0",
-        doc: "Temperature T.",
+        doc: "Temperature T (k_B = 1). 0 switches the velocity noise off: deterministic SDPD, \
+              the large-mass limit (moving runs).",
         hint: "the paper's cases all use T = 1",
     },
     KeyDesc {
@@ -694,6 +697,19 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         range: Range::ANY,
         example: "\"fixed\"",
         doc: "`fixed` (particles stay on their lattice) or `moving` (SDPD with flow).",
+        hint: "",
+    },
+    KeyDesc {
+        section: "run",
+        key: "solute_integrator",
+        ty: Ty::Enum(SOLUTE_INTEGRATORS),
+        default: Default::Str("split"),
+        range: Range::ANY,
+        example: "\"split\"",
+        doc: "How φ is advanced when particles move: `split` (after each momentum step, \
+              Euler–Maruyama at the new positions, with the Brownian-bridge sub-steps of \
+              `concentration.bounds`) or `groot_warren` (φ at the velocity points, MODEL §7; \
+              a φ outside [0, 1] stops the run).",
         hint: "",
     },
     KeyDesc {

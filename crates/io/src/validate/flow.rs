@@ -52,6 +52,7 @@ bulk_viscosity = 0.966
 kind = "linear"
 sound_speed = 5.0
 density = 0.8
+background_pressure = 0.0
 [concentration]
 scheme = "off"
 [[lattice]]
