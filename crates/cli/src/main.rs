@@ -55,7 +55,7 @@ enum Command {
     },
     /// Reproduce one of the paper's validations and compare with theory.
     Validate {
-        /// Which validation: fig1, taylor-green.
+        /// Which validation: fig1, flow-equilibrium, taylor-green, viscosity.
         name: String,
         /// Short version (minutes instead of about an hour; larger error bars).
         #[arg(long)]
@@ -132,6 +132,29 @@ fn real_main() -> Result<ExitCode> {
                         ExitCode::FAILURE
                     })
                 }
+                "flow-equilibrium" => {
+                    let report = validate::flow::flow_equilibrium(quick, threads, &out, &|m| {
+                        eprintln!("{m}")
+                    })?;
+                    println!("{}", report.table_markdown);
+                    println!("written to {}", out.display());
+                    Ok(if report.pass {
+                        ExitCode::SUCCESS
+                    } else {
+                        ExitCode::FAILURE
+                    })
+                }
+                "viscosity" => {
+                    let report =
+                        validate::flow::viscosity(quick, threads, &out, &|m| eprintln!("{m}"))?;
+                    println!("{}", report.table_markdown);
+                    println!("written to {}", out.display());
+                    Ok(if report.pass {
+                        ExitCode::SUCCESS
+                    } else {
+                        ExitCode::FAILURE
+                    })
+                }
                 "taylor-green" => {
                     let report = validate::flow::taylor_green(quick, &out)?;
                     println!("{}", report.table_markdown);
@@ -149,7 +172,7 @@ fn real_main() -> Result<ExitCode> {
 }
 
 /// Names accepted by `mesomix validate`.
-const VALIDATIONS: &str = "fig1, taylor-green";
+const VALIDATIONS: &str = "fig1, flow-equilibrium, taylor-green, viscosity";
 
 fn default_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())

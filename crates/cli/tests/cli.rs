@@ -127,5 +127,8 @@ fn run_writes_the_summary_contract() {
 fn unknown_validation_is_an_error() {
     let out = mesomix().args(["validate", "nope"]).output().unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("available: fig1, taylor-green"));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("available: fig1, flow-equilibrium, taylor-green, viscosity")
+    );
 }

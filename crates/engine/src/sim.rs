@@ -429,8 +429,9 @@ impl Simulation {
             if ps.kind[i] != Kind::Fluid {
                 continue;
             }
-            for k in 0..3 {
-                ps.vel[i][k] += 0.5 * dt * (acc_old[i][k] + flow.acc[i][k]);
+            let (a0, a1) = (acc_old[i], flow.acc[i]);
+            for (k, v) in ps.vel[i].iter_mut().enumerate() {
+                *v += 0.5 * dt * (a0[k] + a1[k]);
             }
             if self.spec.solute.is_some()
                 && self.spec.run.solute_integrator == SoluteIntegrator::GrootWarren
@@ -493,6 +494,21 @@ impl Simulation {
             excursions,
             refinements: 0,
         })
+    }
+
+    /// Add the velocity field `f(position)` to every fluid particle: an impulse between steps, for
+    /// validations that watch a perturbation relax (Onsager regression). The forces of the last
+    /// evaluation are kept, so the first step after the impulse sees slightly stale viscous forces.
+    pub fn add_velocity_field(&mut self, f: impl Fn([f64; 3]) -> [f64; 3]) {
+        let ps = &mut self.particles;
+        for i in 0..ps.len() {
+            if ps.kind[i] == Kind::Fluid {
+                let dv = f(ps.pos[i]);
+                for (v, d) in ps.vel[i].iter_mut().zip(dv) {
+                    *v += d;
+                }
+            }
+        }
     }
 
     /// The particle state (read-only: observers never change it).

@@ -75,7 +75,9 @@ fn momentum_is_conserved_and_temperature_is_equipartitioned() {
     let mut sim = Simulation::new(case2(dt, true, 3)).unwrap();
     let p_scale: f64 = {
         let ps = sim.particles();
-        ps.fluid_indices().map(|i| ps.mass[i] * ps.vel[i][0].abs()).sum()
+        ps.fluid_indices()
+            .map(|i| ps.mass[i] * ps.vel[i][0].abs())
+            .sum()
     };
     let solute0 = sim.particles().solute();
     for _ in 0..6000 {
@@ -91,7 +93,10 @@ fn momentum_is_conserved_and_temperature_is_equipartitioned() {
     }
     let p = sim.particles().momentum();
     for k in 0..3 {
-        assert!(p[k].abs() <= 1e-10 * p_scale, "momentum {p:?} vs scale {p_scale}");
+        assert!(
+            p[k].abs() <= 1e-10 * p_scale,
+            "momentum {p:?} vs scale {p_scale}"
+        );
     }
     let ds = (sim.particles().solute() - solute0).abs() / solute0;
     assert!(ds < 1e-12, "solute drift {ds:e}");
@@ -135,7 +140,10 @@ fn phi_variance_with_flow_matches_the_exact_law() {
     let (err, _) = correlated_stderr(&u);
     let expect = 0.25 / 25.0 * (1.0 - 1.0 / 512.0);
     let dev = var / expect - 1.0;
-    eprintln!("moving φ variance deviation {dev:+.4} ± {:.4}", err / expect);
+    eprintln!(
+        "moving φ variance deviation {dev:+.4} ± {:.4}",
+        err / expect
+    );
     // 3σ plus the Euler–Maruyama bias kΔt/2 ≈ 0.5 × 0.005 / 2.
     assert!(dev.abs() < 3.0 * err / expect + 0.00125, "deviation {dev}");
 }

@@ -48,20 +48,19 @@ pub fn case_config(label: &str, text: &str) -> Result<RunConfig, ValidateError> 
     })
 }
 
-/// Run `cases` on `workers` threads, each case on its own single-threaded pool (cases are
-/// independent, so this keeps both cores busy without any parallel overhead inside a case).
-/// `log` receives one line per finished case. Results come back in case order.
-pub fn run_cases(
-    cases: &[(String, RunConfig)],
+/// Run `jobs` on `workers` threads, each job on the worker's own single-threaded pool (jobs are
+/// independent, so this keeps every core busy without parallel overhead inside a job). Results
+/// come back in job order; the first error (in job order) is returned.
+pub fn run_jobs<J: Sync, T: Send>(
+    jobs: &[J],
     workers: usize,
-    log: &(dyn Fn(&str) + Sync),
-) -> Result<Vec<RunOutcome>, ValidateError> {
+    f: &(dyn Fn(&J) -> Result<T, ValidateError> + Sync),
+) -> Result<Vec<T>, ValidateError> {
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<RunOutcome, ValidateError>>>> =
-        Mutex::new((0..cases.len()).map(|_| None).collect());
-    let start = std::time::Instant::now();
+    let results: Mutex<Vec<Option<Result<T, ValidateError>>>> =
+        Mutex::new((0..jobs.len()).map(|_| None).collect());
     std::thread::scope(|scope| {
-        for _ in 0..workers.clamp(1, cases.len().max(1)) {
+        for _ in 0..workers.clamp(1, jobs.len().max(1)) {
             scope.spawn(|| {
                 let pool = rayon::ThreadPoolBuilder::new()
                     .num_threads(1)
@@ -69,22 +68,10 @@ pub fn run_cases(
                     .expect("a one-thread pool can always be built");
                 loop {
                     let k = next.fetch_add(1, Ordering::SeqCst);
-                    let Some((label, cfg)) = cases.get(k) else {
+                    let Some(job) = jobs.get(k) else {
                         break;
                     };
-                    let r = pool
-                        .install(|| runner::run(cfg, 1, &mut |_| {}))
-                        .map_err(|source| ValidateError::Run {
-                            case: label.clone(),
-                            source,
-                        });
-                    if let Ok(o) = &r {
-                        log(&format!(
-                            "[{:>6.0} s] {label}: done in {:.0} s",
-                            start.elapsed().as_secs_f64(),
-                            o.wall_seconds
-                        ));
-                    }
+                    let r = pool.install(|| f(job));
                     results
                         .lock()
                         .expect("no worker panics while holding the lock")[k] = Some(r);
@@ -96,6 +83,27 @@ pub fn run_cases(
         .into_inner()
         .expect("workers finished")
         .into_iter()
-        .map(|r| r.expect("every case ran"))
+        .map(|r| r.expect("every job ran"))
         .collect()
+}
+
+/// Run configured cases with [`run_jobs`]; `log` receives one line per finished case.
+pub fn run_cases(
+    cases: &[(String, RunConfig)],
+    workers: usize,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<Vec<RunOutcome>, ValidateError> {
+    let start = std::time::Instant::now();
+    run_jobs(cases, workers, &|(label, cfg)| {
+        let o = runner::run(cfg, 1, &mut |_| {}).map_err(|source| ValidateError::Run {
+            case: label.clone(),
+            source,
+        })?;
+        log(&format!(
+            "[{:>6.0} s] {label}: done in {:.0} s",
+            start.elapsed().as_secs_f64(),
+            o.wall_seconds
+        ));
+        Ok(o)
+    })
 }
