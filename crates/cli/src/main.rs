@@ -66,6 +66,9 @@ enum Command {
         /// Worker threads (cases run concurrently, one thread each).
         #[arg(long)]
         threads: Option<usize>,
+        /// fig1 only: `fixed` (the paper's case 1) or `moving` (case 2, with flow).
+        #[arg(long, default_value = "fixed", value_parser = ["fixed", "moving"])]
+        motion: String,
     },
 }
 
@@ -116,13 +119,20 @@ fn real_main() -> Result<ExitCode> {
             quick,
             out,
             threads,
+            motion,
         } => {
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
             let threads = threads.unwrap_or_else(default_threads);
             match name.as_str() {
                 "fig1" => {
-                    let report =
-                        validate::fig1::run(quick, threads, &out, &mut |msg| eprintln!("{msg}"))?;
+                    let motion = if motion == "moving" {
+                        validate::fig1::Fig1Motion::Moving
+                    } else {
+                        validate::fig1::Fig1Motion::Fixed
+                    };
+                    let report = validate::fig1::run(quick, motion, threads, &out, &mut |msg| {
+                        eprintln!("{msg}")
+                    })?;
                     println!("{}", report.table_markdown);
                     println!("written to {}", out.display());
                     Ok(if report.all_pass {

@@ -140,22 +140,46 @@ pub struct Fig1Report {
     pub all_pass: bool,
 }
 
+/// Fixed lattice (case 1) or moving particles (case 2: η = 1.967, ζ = 0.966, c = 5, thermal).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fig1Motion {
+    /// The paper's case 1.
+    Fixed,
+    /// The paper's case 2.
+    Moving,
+}
+
+/// Flow keys of case 2 (the equilibration is at least 60 time units there: the start lattice
+/// melts and its heat has to be removed by the thermostat).
+const CASE2_FLOW: &str = r#"[fluid]
+shear_viscosity = 1.967
+bulk_viscosity = 0.966
+[fluid.eos]
+kind = "linear"
+sound_speed = 5.0
+density = 0.8
+"#;
+
 fn case_text(
     m: &MassCase,
     phi: f64,
-    scheme: &str,
-    entropy: &str,
+    (scheme, entropy): (&str, &str),
+    motion: Fig1Motion,
     quick: bool,
     seed: u64,
 ) -> String {
     let time = if quick { m.time / 10.0 } else { m.time };
     let steps = (time / m.dt).round() as u64;
-    let eq = (m.equilibration / m.dt).round() as u64;
+    let (equilibration, flow, velocity, motion) = match motion {
+        Fig1Motion::Fixed => (m.equilibration, "", "zero", "fixed"),
+        Fig1Motion::Moving => (m.equilibration.max(60.0), CASE2_FLOW, "thermal", "moving"),
+    };
+    let eq = (equilibration / m.dt).round() as u64;
     format!(
         r#"version = 1
 [box]
 lengths = [{l}, {l}, {l}]
-[concentration]
+{flow}[concentration]
 scheme = "{scheme}"
 entropy = "{entropy}"
 mobility = "harmonic"
@@ -166,8 +190,9 @@ cells = [{n}, {n}, {n}]
 mass = {mass}
 phi = {phi}
 smoothing_length = {h}
+velocity = "{velocity}"
 [run]
-motion = "fixed"
+motion = "{motion}"
 dt = {dt}
 equilibration_steps = {eq}
 steps = {steps}
@@ -224,6 +249,7 @@ fn row(out: &RunOutcome, scheme: &str, entropy: &str, m: &MassCase, phi: f64) ->
 /// `fig1.json`, `fig1.svg` and `fig1.png` into `out`.
 pub fn run(
     quick: bool,
+    motion: Fig1Motion,
     workers: usize,
     out: &Path,
     log: &mut (dyn FnMut(&str) + Send),
@@ -236,7 +262,7 @@ pub fn run(
                 let label = format!("{scheme}/{entropy} m={} φ̄={phi}", m.mass);
                 // Every case has its own seed, so no two cases share noise.
                 let seed = 1000 + cases.len() as u64;
-                let text = case_text(m, phi, scheme, entropy, quick, seed);
+                let text = case_text(m, phi, (scheme, entropy), motion, quick, seed);
                 let cfg = case_config(&label, &text)?;
                 cases.push((label, cfg));
                 meta.push((scheme, entropy, *m, phi));
@@ -244,7 +270,7 @@ pub fn run(
         }
     }
     log(&format!(
-        "fig1: {} cases on {workers} workers ({})",
+        "fig1: {} cases on {workers} workers ({}, {motion:?})",
         cases.len(),
         if quick { "quick" } else { "full" }
     ));

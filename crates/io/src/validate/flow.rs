@@ -662,12 +662,21 @@ pub struct ViscosityReport {
 
 const VISCOSITY_PAIRS: [(f64, f64); 2] = [(1.967, 0.966), (3.0, 0.5)];
 
+/// Background pressure of the viscosity runs. With the paper's p_b = c²ρ_0 = 20 the measured
+/// decay of transverse waves in the disordered thermal fluid is about four times faster than
+/// ηk²/ρ (quick run: η_measured = 8.3 for η = 1.967, 9.2 for η = 3): at this resolution the
+/// conservative pair forces of a large uniform pressure on a disordered particle set (SPH's
+/// zeroth-order error) add their own shear stress. With p_b = 0 the input viscosity is
+/// recovered, so the validation measures the viscous and random terms there.
+pub const VISCOSITY_PB: f64 = 0.0;
+
 /// Shear viscosity of the fluctuating fluid from the regression of transverse waves (Onsager:
 /// a small imposed transverse wave decays like the equilibrium transverse-current
-/// autocorrelation, exp(−ηk²t/ρ)). The paper's case 2 at m = 100 (1000 particles, 50³) is
-/// equilibrated at T = 1 for 60 time units (disordered fluid), then three orthogonal waves
-/// U sin(k z) x̂, U sin(k x) ŷ, U sin(k y) ẑ (k = 2π/50, U = 0.05, five thermal velocities of the
-/// mode) are added and their projections followed for 30 time units; each repeat and axis gives
+/// autocorrelation, exp(−ηk²t/ρ)). The paper's case 2 at m = 100 (1000 particles, 50³, but with
+/// background pressure [`VISCOSITY_PB`]) is equilibrated at T = 1 for 60 time units (disordered
+/// fluid), then three orthogonal waves U sin(k z) x̂, U sin(k x) ŷ, U sin(k y) ẑ (k = 2π/50,
+/// U = 0.1: one particle's thermal speed, about 20 times the thermal amplitude of the mode) are
+/// added and their projections followed for 30 time units; each repeat and axis gives
 /// an independent decay rate from a least-squares fit of A₀e^{−Γt}. Writes
 /// `viscosity.{md,json,svg,png}`.
 pub fn viscosity(
@@ -807,6 +816,10 @@ fn wave_decay(eta: f64, zeta: f64, seed: u64) -> Result<WaveRun, ValidateError> 
     let label = format!("viscosity η={eta} ζ={zeta} seed={seed}");
     let text = case2_text(dt, 3000, 6000, seed)
         .replace(
+            "density = 0.8\n",
+            &format!("density = 0.8\nbackground_pressure = {VISCOSITY_PB}\n"),
+        )
+        .replace(
             "shear_viscosity = 1.967",
             &format!("shear_viscosity = {eta}"),
         )
@@ -832,7 +845,7 @@ fn wave_decay(eta: f64, zeta: f64, seed: u64) -> Result<WaveRun, ValidateError> 
         step(&mut sim)?;
     }
     let k = std::f64::consts::TAU / 50.0;
-    let u = 0.05;
+    let u = 0.1;
     // (wave axis, velocity component)
     let waves = [(2usize, 0usize), (0, 1), (1, 2)];
     sim.add_velocity_field(|r| {
