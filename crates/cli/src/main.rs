@@ -133,51 +133,38 @@ fn real_main() -> Result<ExitCode> {
                     let report = validate::fig1::run(quick, motion, threads, &out, &mut |msg| {
                         eprintln!("{msg}")
                     })?;
-                    println!("{}", report.table_markdown);
-                    println!("written to {}", out.display());
-                    Ok(if report.all_pass {
-                        ExitCode::SUCCESS
-                    } else {
-                        eprintln!("some cases are outside their tolerance (see the table)");
-                        ExitCode::FAILURE
-                    })
+                    Ok(finish(&report.table_markdown, report.all_pass, &out))
                 }
                 "flow-equilibrium" => {
                     let report = validate::flow::flow_equilibrium(quick, threads, &out, &|m| {
                         eprintln!("{m}")
                     })?;
-                    println!("{}", report.table_markdown);
-                    println!("written to {}", out.display());
-                    Ok(if report.pass {
-                        ExitCode::SUCCESS
-                    } else {
-                        ExitCode::FAILURE
-                    })
+                    Ok(finish(&report.table_markdown, report.pass, &out))
                 }
                 "viscosity" => {
                     let report =
                         validate::flow::viscosity(quick, threads, &out, &|m| eprintln!("{m}"))?;
-                    println!("{}", report.table_markdown);
-                    println!("written to {}", out.display());
-                    Ok(if report.pass {
-                        ExitCode::SUCCESS
-                    } else {
-                        ExitCode::FAILURE
-                    })
+                    Ok(finish(&report.table_markdown, report.pass, &out))
                 }
                 "taylor-green" => {
                     let report = validate::flow::taylor_green(quick, &out)?;
-                    println!("{}", report.table_markdown);
-                    println!("written to {}", out.display());
-                    Ok(if report.pass {
-                        ExitCode::SUCCESS
-                    } else {
-                        ExitCode::FAILURE
-                    })
+                    Ok(finish(&report.table_markdown, report.pass, &out))
                 }
                 other => bail!("unknown validation `{other}`; available: {VALIDATIONS}"),
             }
         }
+    }
+}
+
+/// Print a validation's table and where it was written; exit code by whether it passed.
+fn finish(table: &str, pass: bool, out: &Path) -> ExitCode {
+    println!("{table}");
+    println!("written to {}", out.display());
+    if pass {
+        ExitCode::SUCCESS
+    } else {
+        eprintln!("some cases are outside their tolerance (see the table)");
+        ExitCode::FAILURE
     }
 }
 

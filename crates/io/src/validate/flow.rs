@@ -17,7 +17,7 @@
 //! plane waves through the lattice that the single-wave sum leaves out). The default case uses h = 1.5a at 20³
 //! particles per wavelength.
 
-use super::{ValidateError, case_config, run_jobs};
+use super::{ValidateError, case_config, run_jobs, start, step, write_report};
 use crate::output::{create_dir, write_text};
 use crate::plot::{Figure, PlotError, draw_to};
 use mesomix_engine::sim::Simulation;
@@ -144,7 +144,7 @@ pub fn taylor_green(quick: bool, out: &Path) -> Result<TaylorGreenReport, Valida
     let steps = (t_end / dt) as u64;
     let cfg = case_config("taylor-green", &config_text(cells, h_over_a, dt, steps))?;
     let k = 2.0 * std::f64::consts::PI / L;
-    let mut sim = Simulation::new_with(cfg.sim.clone(), |ps| {
+    let mut sim = start("taylor-green", &cfg, |ps| {
         for i in 0..ps.len() {
             let (x, y) = (ps.pos[i][0], ps.pos[i][1]);
             ps.vel[i] = [
@@ -153,22 +153,12 @@ pub fn taylor_green(quick: bool, out: &Path) -> Result<TaylorGreenReport, Valida
                 0.0,
             ];
         }
-    })
-    .map_err(|e| ValidateError::Run {
-        case: "taylor-green".into(),
-        source: e.into(),
     })?;
     let mut samples = vec![(0.0, amplitude(&sim, k))];
     let mut rho_sum = 0.0;
     let mut rho_n = 0.0;
     for s in 1..=steps {
-        sim.step().map_err(|error| ValidateError::Run {
-            case: "taylor-green".into(),
-            source: crate::runner::RunError::Step {
-                error,
-                frame: Box::new(sim.particles().clone()),
-            },
-        })?;
+        step(&mut sim, "taylor-green")?;
         if s % 10 == 0 {
             samples.push((sim.time(), amplitude(&sim, k)));
             let ps = sim.particles();
@@ -430,21 +420,15 @@ pub fn flow_equilibrium(
         table_markdown: table,
         pass,
     };
-    create_dir(out)?;
-    write_text(out, "flow_equilibrium.md", &report.table_markdown)?;
-    write_text(
+    write_report(
         out,
-        "flow_equilibrium.json",
-        &serde_json::to_string_pretty(&report.rows).expect("rows serialise"),
+        "flow_equilibrium",
+        &report.table_markdown,
+        &report.rows,
+        "maxwell",
+        (800, 500),
+        &MaxwellFigure { report: &report },
     )?;
-    for ext in ["svg", "png"] {
-        draw_to(
-            &out.join(format!("maxwell.{ext}")),
-            (800, 500),
-            &MaxwellFigure { report: &report },
-        )
-        .map_err(ValidateError::Plot)?;
-    }
     Ok(report)
 }
 
@@ -458,21 +442,9 @@ fn equilibrium_case(
     let steps = (production / dt).round() as u64;
     let eq = (equilibration / dt).round() as u64;
     let cfg = case_config(&label, &case2_text(dt, steps, eq, seed))?;
-    let run_err = |e: crate::runner::RunError| ValidateError::Run {
-        case: label.clone(),
-        source: e,
-    };
-    let mut sim = Simulation::new(cfg.sim.clone()).map_err(|e| run_err(e.into()))?;
-    let step = |sim: &mut Simulation| {
-        sim.step().map_err(|error| {
-            run_err(crate::runner::RunError::Step {
-                error,
-                frame: Box::new(sim.particles().clone()),
-            })
-        })
-    };
+    let mut sim = start(&label, &cfg, |_| {})?;
     for _ in 0..eq {
-        step(&mut sim)?;
+        step(&mut sim, &label)?;
     }
     let mass = 100.0;
     let sigma_v = (1.0f64 / mass).sqrt();
@@ -484,7 +456,7 @@ fn equilibrium_case(
     let (mut rel_std, mut rho_mean, mut samples) = (0.0, 0.0, 0.0);
     let every = ((0.1 / dt).round() as u64).max(1);
     for s in 0..steps {
-        step(&mut sim)?;
+        step(&mut sim, &label)?;
         if s % every != 0 {
             continue;
         }
@@ -761,21 +733,15 @@ pub fn viscosity(
         curves,
         table_markdown: table,
     };
-    create_dir(out)?;
-    write_text(out, "viscosity.md", &report.table_markdown)?;
-    write_text(
+    write_report(
         out,
-        "viscosity.json",
-        &serde_json::to_string_pretty(&report.rows).expect("rows serialise"),
+        "viscosity",
+        &report.table_markdown,
+        &report.rows,
+        "viscosity",
+        (800, 500),
+        &ViscosityFigure { report: &report },
     )?;
-    for ext in ["svg", "png"] {
-        draw_to(
-            &out.join(format!("viscosity.{ext}")),
-            (800, 500),
-            &ViscosityFigure { report: &report },
-        )
-        .map_err(ValidateError::Plot)?;
-    }
     Ok(report)
 }
 
@@ -828,21 +794,9 @@ fn wave_decay(eta: f64, zeta: f64, seed: u64) -> Result<WaveRun, ValidateError> 
             &format!("bulk_viscosity = {zeta}"),
         );
     let cfg = case_config(&label, &text)?;
-    let run_err = |e: crate::runner::RunError| ValidateError::Run {
-        case: label.clone(),
-        source: e,
-    };
-    let mut sim = Simulation::new(cfg.sim.clone()).map_err(|e| run_err(e.into()))?;
-    let step = |sim: &mut Simulation| {
-        sim.step().map_err(|error| {
-            run_err(crate::runner::RunError::Step {
-                error,
-                frame: Box::new(sim.particles().clone()),
-            })
-        })
-    };
+    let mut sim = start(&label, &cfg, |_| {})?;
     for _ in 0..cfg.sim.run.equilibration_steps {
-        step(&mut sim)?;
+        step(&mut sim, &label)?;
     }
     let k = std::f64::consts::TAU / 50.0;
     let u = 0.1;
@@ -871,7 +825,7 @@ fn wave_decay(eta: f64, zeta: f64, seed: u64) -> Result<WaveRun, ValidateError> 
         .collect();
     let (mut rho, mut n) = (0.0, 0.0);
     for s in 1..=cfg.sim.run.steps {
-        step(&mut sim)?;
+        step(&mut sim, &label)?;
         if s % 10 == 0 {
             for (w, &(a, c)) in waves.iter().enumerate() {
                 curves[w].push((

@@ -40,6 +40,56 @@ pub enum ValidateError {
     Plot(String),
 }
 
+/// Write a validation's results: `<stem>.md` (the table), `<stem>.json` (the rows) and the
+/// figure as `<plot>.svg` and `<plot>.png`.
+pub fn write_report(
+    out: &std::path::Path,
+    stem: &str,
+    table: &str,
+    rows: &impl serde::Serialize,
+    plot: &str,
+    size: (u32, u32),
+    figure: &impl crate::plot::Figure,
+) -> Result<(), ValidateError> {
+    crate::output::create_dir(out)?;
+    crate::output::write_text(out, &format!("{stem}.md"), table)?;
+    crate::output::write_text(
+        out,
+        &format!("{stem}.json"),
+        &serde_json::to_string_pretty(rows).expect("rows serialise"),
+    )?;
+    for ext in ["svg", "png"] {
+        crate::plot::draw_to(&out.join(format!("{plot}.{ext}")), size, figure)
+            .map_err(ValidateError::Plot)?;
+    }
+    Ok(())
+}
+
+/// One step of a validation's own loop; a failure becomes a [`ValidateError::Run`] for `case`.
+pub fn step(sim: &mut mesomix_engine::sim::Simulation, case: &str) -> Result<(), ValidateError> {
+    sim.step().map(|_| ()).map_err(|error| ValidateError::Run {
+        case: case.to_owned(),
+        source: runner::RunError::Step {
+            error,
+            frame: Box::new(sim.particles().clone()),
+        },
+    })
+}
+
+/// Build the simulation of a validation case (with `init` applied to the initial particles).
+pub fn start(
+    case: &str,
+    cfg: &RunConfig,
+    init: impl FnOnce(&mut mesomix_engine::particles::Particles),
+) -> Result<mesomix_engine::sim::Simulation, ValidateError> {
+    mesomix_engine::sim::Simulation::new_with(cfg.sim.clone(), init).map_err(|e| {
+        ValidateError::Run {
+            case: case.to_owned(),
+            source: e.into(),
+        }
+    })
+}
+
 /// Parse a generated case.
 pub fn case_config(label: &str, text: &str) -> Result<RunConfig, ValidateError> {
     load_str(text, &[]).map_err(|e| ValidateError::Config {
