@@ -66,6 +66,9 @@ enum Command {
         /// Worker threads (cases run concurrently, one thread each).
         #[arg(long)]
         threads: Option<usize>,
+        /// fig1 only: redraw table and plot from OUT/fig1.json without running anything.
+        #[arg(long)]
+        replot: bool,
         /// fig1 only: `fixed` (the paper's case 1) or `moving` (case 2, with flow).
         #[arg(long, default_value = "fixed", value_parser = ["fixed", "moving"])]
         motion: String,
@@ -120,6 +123,7 @@ fn real_main() -> Result<ExitCode> {
             out,
             threads,
             motion,
+            replot,
         } => {
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
             let threads = threads.unwrap_or_else(default_threads);
@@ -130,9 +134,13 @@ fn real_main() -> Result<ExitCode> {
                     } else {
                         validate::fig1::Fig1Motion::Fixed
                     };
-                    let report = validate::fig1::run(quick, motion, threads, &out, &mut |msg| {
-                        eprintln!("{msg}")
-                    })?;
+                    let report = if replot {
+                        validate::fig1::replot(&out)?
+                    } else {
+                        validate::fig1::run(quick, motion, threads, &out, &mut |msg| {
+                            eprintln!("{msg}")
+                        })?
+                    };
                     Ok(finish(&report.table_markdown, report.all_pass, &out))
                 }
                 "flow-equilibrium" => {

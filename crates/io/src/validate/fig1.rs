@@ -91,7 +91,7 @@ pub fn paper_reported(mass: f64, phi: f64) -> f64 {
 }
 
 /// One row of the Fig. 1 table.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct Fig1Row {
     /// Scheme.
     pub scheme: String,
@@ -294,6 +294,30 @@ pub fn run(
     Ok(report)
 }
 
+/// Redraw the table and the plot from an earlier run's `fig1.json` in `out` (no simulation).
+pub fn replot(out: &Path) -> Result<Fig1Report, ValidateError> {
+    let path = out.join("fig1.json");
+    let text = std::fs::read_to_string(&path).map_err(|source| {
+        ValidateError::Output(crate::output::OutputError {
+            path: path.clone(),
+            source,
+        })
+    })?;
+    let rows: Vec<Fig1Row> = serde_json::from_str(&text).map_err(|e| {
+        ValidateError::Output(crate::output::OutputError {
+            path: path.clone(),
+            source: std::io::Error::other(e),
+        })
+    })?;
+    let report = Fig1Report {
+        table_markdown: table(&rows),
+        all_pass: rows.iter().all(|r| r.pass),
+        rows,
+    };
+    write(out, &report)?;
+    Ok(report)
+}
+
 /// The Markdown table.
 pub fn table(rows: &[Fig1Row]) -> String {
     let mut t = String::from(
@@ -392,6 +416,7 @@ impl Figure for Fig1Figure<'_> {
                 .iter()
                 .map(|r| (r.deviation + 2.0 * r.deviation_stderr).max(r.exact))
                 .fold(0.0f64, f64::max);
+            // Extra room below the data for the legend.
             let pad = 0.1 * (hi - lo).max(0.01);
             let mut chart = ChartBuilder::on(panel)
                 .caption(
@@ -401,7 +426,7 @@ impl Figure for Fig1Figure<'_> {
                 .margin(10)
                 .x_label_area_size(40)
                 .y_label_area_size(60)
-                .build_cartesian_2d(0.15f64..0.85, 100.0 * (lo - pad)..100.0 * (hi + pad))
+                .build_cartesian_2d(0.15f64..0.85, 100.0 * (lo - 8.0 * pad)..100.0 * (hi + pad))
                 .map_err(|x| e(&x))?;
             chart
                 .configure_mesh()
@@ -448,7 +473,7 @@ impl Figure for Fig1Figure<'_> {
             }
             chart
                 .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
+                .position(SeriesLabelPosition::LowerMiddle)
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 11))
