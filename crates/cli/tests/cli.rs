@@ -132,3 +132,25 @@ fn unknown_validation_is_an_error() {
             .contains("available: fig1, flow-equilibrium, taylor-green, viscosity")
     );
 }
+
+#[test]
+fn unstable_run_stops_with_a_diagnosis_and_a_last_frame() {
+    // Δt = 20 moves thermal particles (v ≈ 0.1) by ~2 in the first steps and the SPH pressure
+    // forces blow up: the run must stop with the step, the particle and what happened, and
+    // leave the state in last_frame.xyz.
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("out");
+    let flow = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/flow_case2.toml");
+    let out = mesomix()
+        .arg("run")
+        .arg(flow)
+        .args(["--set", "run.dt=20", "--set", "run.equilibration_steps=0", "--quiet"])
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("step ") && err.contains("particle "), "{err}");
+    assert!(out_dir.join("last_frame.xyz").is_file(), "{err}");
+}

@@ -69,8 +69,9 @@ fn kinetic_temperature(sim: &Simulation) -> [f64; 3] {
 #[test]
 fn momentum_is_conserved_and_temperature_is_equipartitioned() {
     // Δt = 0.01; the lattice start releases heat (the simple-cubic lattice is not the SPH
-    // ground state under p = c²ρ) that the thermostat removes within ~50 time units, so sample
-    // after 60.
+    // ground state under p = c²ρ): T_kin peaks at 1.4 and is back near 1 after ~50 time units,
+    // but a slow structural relaxation keeps it +0.9 % high for a few hundred more (measured:
+    // 1.009 averaged over 60–260, 1.0005 over 300–400). This test samples 60–120.
     let dt = 0.01;
     let mut sim = Simulation::new(case2(dt, true, 3)).unwrap();
     let p_scale: f64 = {
@@ -100,14 +101,13 @@ fn momentum_is_conserved_and_temperature_is_equipartitioned() {
     }
     let ds = (sim.particles().solute() - solute0).abs() / solute0;
     assert!(ds < 1e-12, "solute drift {ds:e}");
-    // Each component's mean with its correlated standard error; tolerance 3σ plus the
-    // integrator's own error at Δt = 0.01 (+0.4 %, measured with 80-unit averages: 1.004 at
-    // Δt = 0.01, 1.013 at 0.02).
+    // Each component's mean with its correlated standard error; tolerance 3σ plus that
+    // relaxation offset (1 %). `mesomix validate flow-equilibrium` checks the equilibrated value.
     for (k, s) in series.iter().enumerate() {
         let mean = s.iter().sum::<f64>() / s.len() as f64;
         let (err, tau) = correlated_stderr(s);
         eprintln!("T_{k} = {mean:.4} ± {err:.4} (τ = {tau:.0} steps)");
-        let tol = 3.0 * err + 0.004;
+        let tol = 3.0 * err + 0.01;
         assert!((mean - 1.0).abs() < tol, "T_{k} = {mean} ± {err}");
     }
 }
@@ -167,4 +167,31 @@ fn moving_trajectory_is_bit_identical_for_one_two_and_three_threads() {
     let h1 = run(1);
     assert_eq!(h1, run(2));
     assert_eq!(h1, run(3));
+}
+
+#[test]
+fn verlet_list_never_misses_a_pair_inside_the_support() {
+    // After every step of a moving run, every pair closer than its kernel support (brute force
+    // over all images) must be in the list, however many steps since the last rebuild.
+    let mut spec = case2(0.02, false, 4);
+    spec.sim_box = SimBox::new([30.0; 3], [true; 3]);
+    spec.lattices[0].hi = [30.0; 3];
+    spec.lattices[0].cells = [6; 3];
+    let mut sim = Simulation::new(spec).unwrap();
+    let kernel = KernelKind::CubicSpline;
+    for _ in 0..400 {
+        sim.step().unwrap();
+        let ps = sim.particles();
+        let cut: Vec<f64> = ps.h.iter().map(|&h| kernel.support(h)).collect();
+        let needed = mesomix_engine::neighbour::brute_force_pairs(&ps.pos, &cut, &sim.spec().sim_box);
+        let list = sim.pairs();
+        let mut have: Vec<(u32, u32, [i8; 3])> = (0..list.len())
+            .map(|p| (list.i[p], list.j[p], list.image[p]))
+            .collect();
+        have.sort_unstable();
+        for pair in needed {
+            assert!(have.binary_search(&pair).is_ok(), "pair {pair:?} missing at step {}", sim.counters().steps);
+        }
+    }
+    assert!(sim.counters().list_builds > 3, "too few rebuilds: {}", sim.counters().list_builds);
 }

@@ -368,7 +368,8 @@ seed = {seed}
 }
 
 /// The paper's case 2 at m = 100 (1000 particles, periodic 50³, η = 1.967, ζ = 0.966, c = 5)
-/// at Δt = 0.02, 0.01, 0.005: kinetic temperature per component with its sampling error, the
+/// at Δt = 0.02, 0.01, 0.005, after 300 time units of equilibration: kinetic temperature per
+/// component with its sampling error, the
 /// velocity distribution against Maxwell, and the density fluctuation. Writes
 /// `flow_equilibrium.{md,json}` and `maxwell.{svg,png}`.
 pub fn flow_equilibrium(
@@ -379,7 +380,9 @@ pub fn flow_equilibrium(
 ) -> Result<EquilibriumReport, ValidateError> {
     let dts = [0.02, 0.01, 0.005];
     let production = if quick { 40.0 } else { 200.0 };
-    let equilibration = 60.0;
+    // The start lattice melts and then relaxes structurally for a few hundred time units: T_kin
+    // is still +0.9 % high averaged over 60–260, 1.0005 over 300–400 (measured, Δt = 0.01).
+    let equilibration = 300.0;
     let seeds: Vec<(f64, u64)> = dts.iter().zip(40..).map(|(&dt, s)| (dt, s)).collect();
     let outs = run_jobs(&seeds, workers, &|&(dt, seed)| {
         let r = equilibrium_case(dt, production, equilibration, seed)?;
