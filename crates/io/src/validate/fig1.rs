@@ -256,7 +256,13 @@ pub fn run(
 ) -> Result<Fig1Report, ValidateError> {
     let mut cases = Vec::new();
     let mut meta = Vec::new();
-    for (scheme, entropy) in SCHEMES {
+    // With flow, the exact GENERIC scheme only: the paper's scheme differs in the solute drift,
+    // which the motion does not touch, and case 2 costs three times case 1.
+    let schemes: &[(&str, &str)] = match motion {
+        Fig1Motion::Fixed => &SCHEMES,
+        Fig1Motion::Moving => &SCHEMES[1..],
+    };
+    for &(scheme, entropy) in schemes {
         for m in &MASSES {
             for phi in PHIS {
                 let label = format!("{scheme}/{entropy} m={} φ̄={phi}", m.mass);
@@ -401,8 +407,12 @@ const COLORS: [RGBColor; 3] = [
 impl Figure for Fig1Figure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
         let e = |e: &dyn std::fmt::Display| e.to_string();
-        let panels = root.split_evenly((1, 2));
-        for (panel, (scheme, entropy)) in panels.iter().zip(SCHEMES) {
+        let present: Vec<(&str, &str)> = SCHEMES
+            .into_iter()
+            .filter(|(s, _)| self.rows.iter().any(|r| r.scheme == *s))
+            .collect();
+        let panels = root.split_evenly((1, present.len().max(1)));
+        for (panel, (scheme, entropy)) in panels.iter().zip(present) {
             let rows: Vec<&Fig1Row> = self.rows.iter().filter(|r| r.scheme == scheme).collect();
             let lo = rows
                 .iter()
