@@ -144,7 +144,13 @@ fn unstable_run_stops_with_a_diagnosis_and_a_last_frame() {
     let out = mesomix()
         .arg("run")
         .arg(flow)
-        .args(["--set", "run.dt=20", "--set", "run.equilibration_steps=0", "--quiet"])
+        .args([
+            "--set",
+            "run.dt=20",
+            "--set",
+            "run.equilibration_steps=0",
+            "--quiet",
+        ])
         .arg("--out")
         .arg(&out_dir)
         .output()

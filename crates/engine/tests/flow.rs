@@ -183,15 +183,24 @@ fn verlet_list_never_misses_a_pair_inside_the_support() {
         sim.step().unwrap();
         let ps = sim.particles();
         let cut: Vec<f64> = ps.h.iter().map(|&h| kernel.support(h)).collect();
-        let needed = mesomix_engine::neighbour::brute_force_pairs(&ps.pos, &cut, &sim.spec().sim_box);
+        let needed =
+            mesomix_engine::neighbour::brute_force_pairs(&ps.pos, &cut, &sim.spec().sim_box);
         let list = sim.pairs();
         let mut have: Vec<(u32, u32, [i8; 3])> = (0..list.len())
             .map(|p| (list.i[p], list.j[p], list.image[p]))
             .collect();
         have.sort_unstable();
         for pair in needed {
-            assert!(have.binary_search(&pair).is_ok(), "pair {pair:?} missing at step {}", sim.counters().steps);
+            assert!(
+                have.binary_search(&pair).is_ok(),
+                "pair {pair:?} missing at step {}",
+                sim.counters().steps
+            );
         }
     }
-    assert!(sim.counters().list_builds > 3, "too few rebuilds: {}", sim.counters().list_builds);
+    assert!(
+        sim.counters().list_builds > 3,
+        "too few rebuilds: {}",
+        sim.counters().list_builds
+    );
 }
