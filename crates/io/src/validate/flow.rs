@@ -637,12 +637,13 @@ pub struct ViscosityReport {
 
 const VISCOSITY_PAIRS: [(f64, f64); 2] = [(1.967, 0.966), (3.0, 0.5)];
 
-/// Background pressure of the viscosity runs. With the paper's p_b = c²ρ_0 = 20 the measured
-/// decay of transverse waves in the disordered thermal fluid is about four times faster than
-/// ηk²/ρ (quick run: η_measured = 8.3 for η = 1.967, 9.2 for η = 3): at this resolution the
-/// conservative pair forces of a large uniform pressure on a disordered particle set (SPH's
-/// zeroth-order error) add their own shear stress. With p_b = 0 the input viscosity is
-/// recovered, so the validation measures the viscous and random terms there.
+/// Background pressure of the viscosity runs. With the paper's p_b = c²ρ_0 = 20 the imposed
+/// waves do not decay exponentially at all: the amplitude falls like a cosine, crosses zero near
+/// t ≈ 15 and turns negative (docs/img/viscosity_pb20.png) — an elastic response with a shear
+/// modulus G ≈ ρ(ω/k)² ≈ 0.5, i.e. at m = 100, T = 1 (k_BT ≪ p_b V) the particles under that
+/// pressure form a jammed, solid-like arrangement on these time scales (an exponential fit then
+/// reads η ≈ 8). With p_b = 0 the waves decay as exp(−ηk²t/ρ) with the input η, so the
+/// validation measures the viscous and random terms there.
 pub const VISCOSITY_PB: f64 = 0.0;
 
 /// Shear viscosity of the fluctuating fluid from the regression of transverse waves (Onsager:
