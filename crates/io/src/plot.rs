@@ -49,6 +49,19 @@ pub fn draw_to(path: &Path, size: (u32, u32), fig: &impl Figure) -> Result<(), P
     }
 }
 
+/// Draw the series legend in the plain style the validation figures share (upper right, white
+/// translucent box, black border).
+pub fn draw_legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> Result<(), PlotError> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)
+}
+
 /// One group's histogram.
 #[derive(Debug, Clone)]
 pub struct HistogramSeries {

@@ -19,7 +19,7 @@
 
 use super::{ValidateError, case_config, run_jobs, start, step, write_report};
 use crate::output::{create_dir, write_text};
-use crate::plot::{Figure, PlotError, draw_to};
+use crate::plot::{Figure, PlotError, draw_legend, draw_to};
 use mesomix_engine::sim::Simulation;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -285,12 +285,7 @@ impl Figure for DecayFigure<'_> {
             .map_err(|x| e(&x))?
             .label("SDPD, k_BT = 0")
             .legend(|(x, y)| Circle::new((x + 10, y), 3, RGBColor(214, 39, 40).filled()));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(&x))?;
+        draw_legend(&mut chart)?;
         Ok(())
     }
 }
@@ -557,12 +552,7 @@ impl Figure for MaxwellFigure<'_> {
             .map_err(|x| e(&x))?
             .label("SDPD")
             .legend(|(x, y)| Circle::new((x + 10, y), 3, RGBColor(31, 119, 180).filled()));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(&x))?;
+        draw_legend(&mut chart)?;
         Ok(())
     }
 }
@@ -901,12 +891,7 @@ impl Figure for ViscosityFigure<'_> {
                 .label(format!("SDPD, η = {}, ζ = {}", row.eta, row.zeta))
                 .legend(move |(x, y)| Circle::new((x + 10, y), 3, c.filled()));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(&x))?;
+        draw_legend(&mut chart)?;
         Ok(())
     }
 }
