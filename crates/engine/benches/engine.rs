@@ -87,6 +87,7 @@ impl Case {
             velocity: InitialVelocity::Zero,
             smoothing_length: H,
             alternate_mass: None,
+            wall: None,
         }
     }
 
@@ -106,6 +107,7 @@ impl Case {
                     background_pressure: 0.0,
                     ..Eos::default()
                 },
+                body_force: [0.0; 3],
             },
             solute: Some(SoluteParams {
                 scheme,
@@ -127,6 +129,8 @@ impl Case {
                 solute_integrator: SoluteIntegrator::default(),
             },
             neighbour: NeighbourParams::default(),
+            walls: Default::default(),
+            events: Vec::new(),
         }
     }
 

@@ -98,6 +98,7 @@ mod tests {
                         mass: m,
                         phi: 0.5,
                         h: 1.2 * a,
+                        group: 0,
                     });
                 }
             }

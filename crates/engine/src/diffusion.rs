@@ -194,6 +194,7 @@ mod tests {
                         mass: 1.0,
                         phi: 0.3 + 0.01 * x,
                         h: 1.2 * a,
+                        group: 0,
                     });
                 }
             }

@@ -39,6 +39,8 @@ pub struct Particles {
     pub rho: Vec<f64>,
     /// Number densities ν_i (Eq. (34)), filled by the density pass.
     pub nu: Vec<f64>,
+    /// Index of the lattice the particle came from (its wall, for wall particles).
+    pub group: Vec<u32>,
     next_tag: Tag,
 }
 
@@ -57,6 +59,8 @@ pub struct NewParticle {
     pub phi: f64,
     /// Smoothing length.
     pub h: f64,
+    /// Lattice (group) index.
+    pub group: u32,
 }
 
 impl Particles {
@@ -93,6 +97,7 @@ impl Particles {
         self.h.push(p.h);
         self.rho.push(0.0);
         self.nu.push(0.0);
+        self.group.push(p.group);
         tag
     }
 
@@ -107,6 +112,7 @@ impl Particles {
         self.h.swap_remove(i);
         self.rho.swap_remove(i);
         self.nu.swap_remove(i);
+        self.group.swap_remove(i);
     }
 
     /// Reorder storage: new slot k holds the particle that was at `order[k]` (a permutation).
@@ -123,6 +129,7 @@ impl Particles {
         apply(&mut self.h, order);
         apply(&mut self.rho, order);
         apply(&mut self.nu, order);
+        apply(&mut self.group, order);
     }
 
     /// Total solute Σ m_i φ_i over fluid particles (walls are Dirichlet reservoirs).
@@ -168,6 +175,7 @@ mod tests {
             mass: 1.0,
             phi: 0.5,
             h: 1.0,
+            group: 0,
         }
     }
 

@@ -15,7 +15,7 @@ pub fn particles_from_lattices(lattices: &[LatticeSpec], temperature: f64, seed:
     let stream = Stream::new(seed, Purpose::InitialVelocity, 0);
     let mut ps = Particles::new();
     let mut thermal = Vec::new();
-    for lat in lattices {
+    for (group, lat) in lattices.iter().enumerate() {
         let a = lat.spacing();
         for iz in 0..lat.cells[2] {
             for iy in 0..lat.cells[1] {
@@ -23,9 +23,10 @@ pub fn particles_from_lattices(lattices: &[LatticeSpec], temperature: f64, seed:
                     let c = [ix, iy, iz];
                     let mass = lat.mass_at(c);
                     let tag = ps.next_tag();
-                    let vel = match lat.velocity {
-                        InitialVelocity::Zero => [0.0; 3],
-                        InitialVelocity::Thermal => {
+                    let vel = match (lat.wall, lat.velocity) {
+                        (Some(w), _) => w.velocity,
+                        (None, InitialVelocity::Zero) => [0.0; 3],
+                        (None, InitialVelocity::Thermal) => {
                             let xi = normals4(stream.particle_words(tag, 0));
                             let s = (temperature / mass).sqrt();
                             [s * xi[0], s * xi[1], s * xi[2]]
@@ -33,14 +34,19 @@ pub fn particles_from_lattices(lattices: &[LatticeSpec], temperature: f64, seed:
                     };
                     let i = ps.len();
                     ps.push(NewParticle {
-                        kind: Kind::Fluid,
+                        kind: if lat.wall.is_some() {
+                            Kind::Wall
+                        } else {
+                            Kind::Fluid
+                        },
                         pos: std::array::from_fn(|k| lat.lo[k] + (c[k] as f64 + 0.5) * a[k]),
                         vel,
                         mass,
                         phi: lat.phi,
                         h: lat.smoothing_length,
+                        group: group as u32,
                     });
-                    if lat.velocity == InitialVelocity::Thermal {
+                    if lat.wall.is_none() && lat.velocity == InitialVelocity::Thermal {
                         thermal.push(i);
                     }
                 }

@@ -176,6 +176,103 @@ pub struct LatticeSpec {
     pub smoothing_length: f64,
     /// If set, particles with odd ix+iy+iz get this mass instead (a checkerboard of two masses).
     pub alternate_mass: Option<f64>,
+    /// `Some`: the lattice is a wall of frozen particles (MODEL §6); `phi` is then its Dirichlet
+    /// value.
+    pub wall: Option<WallSpec>,
+}
+
+/// A wall: a lattice of frozen particles with a plane where the boundary conditions hold
+/// (MODEL §6).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WallSpec {
+    /// Axis normal to the wall plane (0, 1, 2 for x, y, z); never periodic.
+    pub axis: usize,
+    /// Position of the wall plane along `axis`.
+    pub plane: f64,
+    /// +1 if the fluid lies at larger coordinates than the plane, −1 if at smaller ones.
+    pub fluid_side: f64,
+    /// Velocity of the wall (no-slip value; Couette flow), also the wall particles' velocity.
+    pub velocity: [f64; 3],
+}
+
+impl WallSpec {
+    /// Signed distance of `x` (a position along `axis`) from the plane, positive on the fluid
+    /// side.
+    #[inline]
+    pub fn fluid_distance(&self, x: f64) -> f64 {
+        self.fluid_side * (x - self.plane)
+    }
+}
+
+/// What to do when a fluid particle crosses a wall plane.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WallGuard {
+    /// Mirror the particle back across the plane and reverse its normal velocity relative to
+    /// the wall (counted as a wall crossing).
+    #[default]
+    Reflect,
+    /// Stop the run with a diagnosis.
+    Stop,
+}
+
+/// Parameters of the Morris wall treatment (MODEL §6).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WallParams {
+    /// β_max of the velocity condition (Morris: 1.5).
+    pub beta_max_velocity: f64,
+    /// β_max of the φ (Dirichlet) condition (MODEL §6: 3).
+    pub beta_max_phi: f64,
+    /// Crossing policy.
+    pub guard: WallGuard,
+}
+
+impl Default for WallParams {
+    fn default() -> Self {
+        Self {
+            beta_max_velocity: 1.5,
+            beta_max_phi: 3.0,
+            guard: WallGuard::Reflect,
+        }
+    }
+}
+
+/// When an [`Event`] fires.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EventTime {
+    /// Before step `n` (counted from the start of the run, equilibration included).
+    Step(u64),
+    /// Before the first step whose start time is at or after `t` (t = 0 at the start of the run).
+    Time(f64),
+}
+
+/// A change made during a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Action {
+    /// Set the Dirichlet φ of wall lattice `lattice` (index in input order).
+    WallPhi {
+        /// Lattice index.
+        lattice: usize,
+        /// New value.
+        phi: f64,
+    },
+    /// Set the velocity of wall lattice `lattice`.
+    WallVelocity {
+        /// Lattice index.
+        lattice: usize,
+        /// New wall velocity.
+        velocity: [f64; 3],
+    },
+    /// Set the body force (acceleration) on fluid particles.
+    BodyForce([f64; 3]),
+}
+
+/// A scheduled change of values during a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// When.
+    pub at: EventTime,
+    /// What (applied in order).
+    pub actions: Vec<Action>,
 }
 
 impl LatticeSpec {
@@ -246,6 +343,8 @@ pub struct FluidParams {
     pub bulk_viscosity: f64,
     /// Equation of state.
     pub eos: Eos,
+    /// Body force per unit mass g on every fluid particle (Poiseuille flow); zero by default.
+    pub body_force: [f64; 3],
 }
 
 /// Everything the engine needs to build and advance a simulation.
@@ -265,4 +364,8 @@ pub struct SimSpec {
     pub run: RunParams,
     /// Neighbour-list policy (moving particles).
     pub neighbour: NeighbourParams,
+    /// Wall treatment (used when some lattice is a wall).
+    pub walls: WallParams,
+    /// Changes scheduled during the run, in input order (the runner applies them).
+    pub events: Vec<Event>,
 }

@@ -21,6 +21,7 @@ fn case2(dt: f64, solute: bool, seed: u64) -> SimSpec {
             shear_viscosity: 1.967,
             bulk_viscosity: 0.966,
             eos: Eos::default(),
+            body_force: [0.0; 3],
         },
         solute: solute.then_some(SoluteParams {
             scheme: Scheme::Generic,
@@ -39,6 +40,7 @@ fn case2(dt: f64, solute: bool, seed: u64) -> SimSpec {
             velocity: InitialVelocity::Thermal,
             smoothing_length: 6.0,
             alternate_mass: None,
+            wall: None,
         }],
         run: RunParams {
             motion: Motion::Moving,
@@ -51,6 +53,8 @@ fn case2(dt: f64, solute: bool, seed: u64) -> SimSpec {
             solute_integrator: SoluteIntegrator::default(),
         },
         neighbour: NeighbourParams::default(),
+        walls: Default::default(),
+        events: Vec::new(),
     }
 }
 

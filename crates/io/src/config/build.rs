@@ -85,6 +85,7 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
             shear_viscosity: f.float("shear_viscosity")?,
             bulk_viscosity: f.float("bulk_viscosity")?,
             eos: eos?,
+            body_force: [0.0; 3],
         })
     });
     let solute = solute(s.conc.as_ref(), fluid.as_ref());
@@ -129,6 +130,8 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
         lattices: lattices?.into_iter().collect::<Option<Vec<_>>>()?,
         run: run?,
         neighbour: neighbour?,
+        walls: Default::default(),
+        events: Vec::new(),
     };
     let resolved = resolved_text(&s);
     Some((spec, output?, resolved))
@@ -247,6 +250,7 @@ fn lattice(l: &mut Values, ctx: &mut Ctx) -> Option<LatticeSpec> {
         },
         smoothing_length: h,
         alternate_mass: l.float("alternate_mass"),
+        wall: None,
     })
 }
 
