@@ -28,7 +28,7 @@ use crate::neighbour::{NeighbourError, PairList, build_pairs};
 use crate::noise::{Purpose, Stream};
 use crate::particles::{Kind, Particles};
 use crate::setup::particles_from_lattices;
-use crate::spec::{Integrator, Motion, Scheme, SimSpec, SoluteIntegrator};
+use crate::spec::{Action, Integrator, Motion, Scheme, SimSpec, SoluteIntegrator};
 use crate::sweep::{net_flux, reduce_antisymmetric};
 use rayon::prelude::*;
 
@@ -57,6 +57,8 @@ pub struct Counters {
     pub bridge_refinements: u64,
     /// Neighbour-list builds.
     pub list_builds: u64,
+    /// Fluid particles found across a wall plane (and reflected back, or the run stopped).
+    pub wall_crossings: u64,
 }
 
 /// Densities outside [ρ_0/4, 4ρ_0] stop a moving run (a particle has collapsed or escaped).
@@ -151,6 +153,7 @@ pub struct Simulation {
     solute_stepper: SoluteEulerMaruyama,
     flow: Option<Flow>,
     counters: Counters,
+    solute_through_walls: f64,
 }
 
 impl Simulation {
@@ -191,6 +194,7 @@ impl Simulation {
             solute_pairs: SolutePairs::default(),
             solute_stepper: SoluteEulerMaruyama::default(),
             counters: Counters::default(),
+            solute_through_walls: 0.0,
             particles,
             flow,
             spec,
@@ -509,6 +513,43 @@ impl Simulation {
                 }
             }
         }
+    }
+
+    /// Apply a scheduled change (an [`Event`](crate::spec::Event) action) between steps.
+    pub fn apply(&mut self, action: &Action) {
+        match *action {
+            Action::WallPhi { lattice, phi } => {
+                let ps = &mut self.particles;
+                for i in 0..ps.len() {
+                    if ps.kind[i] == Kind::Wall && ps.group[i] as usize == lattice {
+                        ps.phi[i] = phi;
+                    }
+                }
+            }
+            Action::WallVelocity { lattice, velocity } => {
+                if let Some(w) = self
+                    .spec
+                    .lattices
+                    .get_mut(lattice)
+                    .and_then(|l| l.wall.as_mut())
+                {
+                    w.velocity = velocity;
+                }
+                let ps = &mut self.particles;
+                for i in 0..ps.len() {
+                    if ps.kind[i] == Kind::Wall && ps.group[i] as usize == lattice {
+                        ps.vel[i] = velocity;
+                    }
+                }
+            }
+            Action::BodyForce(g) => self.spec.fluid.body_force = g,
+        }
+    }
+
+    /// Solute that has entered the fluid through the walls since the start (Σ over fluid–wall
+    /// pair fluxes); Σ m φ(t) − Σ m φ(0) equals it to round-off.
+    pub fn solute_through_walls(&self) -> f64 {
+        self.solute_through_walls
     }
 
     /// The particle state (read-only: observers never change it).

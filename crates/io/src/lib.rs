@@ -7,6 +7,7 @@
 pub mod config;
 pub mod output;
 pub mod plot;
+pub mod profile;
 pub mod runner;
 pub mod summary;
 pub mod validate;

@@ -102,6 +102,7 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
     let output = s.output.as_ref().and_then(|o| {
         Some(OutputOptions {
             histogram_bins: usize::try_from(o.int("histogram_bins")?).ok()?,
+            profiles: Vec::new(),
         })
     });
 

@@ -74,15 +74,20 @@ pub struct RunConfig {
 }
 
 /// What a run writes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct OutputOptions {
     /// Number of bins of the φ histograms (`output.histogram_bins`, default 60).
     pub histogram_bins: usize,
+    /// Binned time-averaged profiles (`[[profile]]`), in input order.
+    pub profiles: Vec<crate::profile::ProfileSpec>,
 }
 
 impl Default for OutputOptions {
     fn default() -> Self {
-        Self { histogram_bins: 60 }
+        Self {
+            histogram_bins: 60,
+            profiles: Vec::new(),
+        }
     }
 }
 
