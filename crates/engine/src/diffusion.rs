@@ -14,6 +14,7 @@ use crate::noise::{Stream, pair_counter};
 use crate::particles::Particles;
 use crate::spec::{Scheme, SoluteParams};
 use crate::sweep::PAIR_CHUNK;
+use crate::walls::{PairBoundary, WallEnd};
 use rayon::prelude::*;
 
 /// Per-pair constants of the solute pass, valid while positions and densities are unchanged.
@@ -127,11 +128,18 @@ impl Increments<'_> {
 /// - `generic`: J = [−2D Ψ_ij c_ij (μ_i − μ_j) + 2m_0 D c_ij (∂_iΨ/m_i − ∂_jΨ/m_j)] dt + G_ij w_ij,
 ///
 /// with Eq. (18) G_ij² = 4 m_0 D Ψ_ij c_ij and the Itô drift of Eqs. (19)–(22).
+///
+/// Fluid–wall pairs (`boundary`, MODEL §6, Eq. (30)): the wall particle holds the Dirichlet value
+/// φ_wall and is a reservoir. In both schemes the drift takes the linear form
+/// J = −2D c_ij β (φ_f − φ_wall) dt (oriented into the pair's i), the noise is × √β with
+/// Ψ(φ_f, φ_wall), and `generic` keeps the Itô drift of the fluid end, × β (the wall end's φ does
+/// not move). Wall–wall pairs exchange nothing.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_fluxes(
     params: &SoluteParams,
     pairs: &PairList,
     sp: &SolutePairs,
+    boundary: Option<&PairBoundary>,
     phi: &[f64],
     mass: &[f64],
     mu: &[f64],
@@ -149,6 +157,24 @@ pub fn pair_fluxes(
                 let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
                 let cij = sp.coeff[p];
                 let (psi, dpsi_i, dpsi_j) = mobility(params.mobility, phi[a], phi[b]);
+                let end = boundary.map_or(WallEnd::None, |bd| bd.wall_end[p]);
+                if end != WallEnd::None {
+                    let beta = boundary.map_or(0.0, |bd| bd.phi[p]);
+                    if end == WallEnd::Both || beta == 0.0 {
+                        *o = 0.0;
+                        continue;
+                    }
+                    let ito = match (params.scheme, end) {
+                        (Scheme::Paper, _) => 0.0,
+                        (Scheme::Generic, WallEnd::J) => dpsi_i / mass[a],
+                        (Scheme::Generic, _) => -dpsi_j / mass[b],
+                    };
+                    let drift =
+                        beta * (-2.0 * d * cij * (phi[a] - phi[b]) + 2.0 * m0 * d * cij * ito);
+                    let g = (4.0 * m0 * d * psi * cij * beta).sqrt();
+                    *o = drift * dt + g * w.get(sp, p);
+                    continue;
+                }
                 let g = (4.0 * m0 * d * psi * cij).sqrt();
                 let drift = match params.scheme {
                     Scheme::Paper => -2.0 * d * cij * (phi[a] - phi[b]),
@@ -218,7 +244,7 @@ mod tests {
         let w = Increments::Given(&w);
         let mut flux = vec![0.0; pairs.len()];
         pair_fluxes(
-            &params, &pairs, &sp, &ps.phi, &ps.mass, &mu, w, 1.0, &mut flux,
+            &params, &pairs, &sp, None, &ps.phi, &ps.mass, &mu, w, 1.0, &mut flux,
         );
         let mut dm = vec![0.0; ps.len()];
         reduce_antisymmetric(&pairs.incidence, &flux, &mut dm);

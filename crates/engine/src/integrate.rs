@@ -14,15 +14,18 @@ use crate::noise::{Purpose, Stream};
 use crate::particles::{Kind, Particles, Tag};
 use crate::spec::{BoundsPolicy, Scheme, SoluteParams};
 use crate::sweep::net_flux;
+use crate::walls::PairBoundary;
 use rayon::prelude::*;
 
 /// What happened during one solute step.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct SoluteStepReport {
     /// Particles whose plain Euler–Maruyama update left [0, 1] (each counted once per failed trial).
     pub excursions: u64,
     /// Brownian-bridge bisections performed.
     pub refinements: u64,
+    /// Solute that entered the fluid through the walls during the step (MODEL §6).
+    pub wall_solute: f64,
 }
 
 /// Why a step could not be completed.
@@ -82,6 +85,8 @@ pub struct SoluteStep<'a> {
     pub pairs: &'a PairList,
     /// Pair constants.
     pub sp: &'a SolutePairs,
+    /// Wall factors per pair (`None` without walls).
+    pub boundary: Option<&'a PairBoundary>,
     /// Run seed.
     pub seed: u64,
     /// Step number (keys the noise).
@@ -108,6 +113,7 @@ impl SoluteEulerMaruyama {
         };
         if self.trial_update(s, particles, dt, fast).is_none() {
             std::mem::swap(&mut particles.phi, &mut self.trial);
+            report.wall_solute = self.wall_influx(s);
             return Ok(report);
         }
         // Rare path: materialise the increments (the same numbers) and refine.
@@ -193,7 +199,13 @@ impl SoluteEulerMaruyama {
             return Ok(());
         }
         std::mem::swap(&mut particles.phi, &mut self.trial);
+        report.wall_solute += self.wall_influx(s);
         Ok(())
+    }
+
+    /// Solute into the fluid through the walls in the last accepted trial.
+    fn wall_influx(&self, s: &SoluteStep<'_>) -> f64 {
+        s.boundary.map_or(0.0, |b| b.wall_influx(&self.flux))
     }
 
     /// Compute φ + Δφ into `self.trial`; return the first offending index and the number of
@@ -212,6 +224,7 @@ impl SoluteEulerMaruyama {
             s.params,
             s.pairs,
             s.sp,
+            s.boundary,
             &particles.phi,
             &particles.mass,
             &self.mu,

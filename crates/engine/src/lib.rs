@@ -29,3 +29,4 @@ pub mod spec;
 pub mod stats;
 pub mod sweep;
 pub mod theory;
+pub mod walls;

@@ -54,10 +54,14 @@ pub struct ForceInputs<'a> {
     pub orient: &'a [f64],
     /// Philox counters of the pairs.
     pub counter: &'a [u128],
+    /// Wall factors per pair (MODEL §6): the viscous velocity difference is multiplied by β and the
+    /// noise by √β (`walls::PairBoundary::velocity`); `None` without walls.
+    pub beta: Option<&'a [f64]>,
 }
 
 /// Pair forces on particle i of every pair (j gets the negative), Eq. (23) with the random
-/// force N_ij/Δt from `stream` (`None`: no noise, the large-mass limit).
+/// force N_ij/Δt from `stream` (`None`: no noise, the large-mass limit); for fluid–wall pairs
+/// Eq. (30): v_ij → β v_ij (the wall particle moves with the wall) and noise × √β.
 pub fn pair_forces(
     params: &MomentumParams,
     pairs: &PairList,
@@ -84,10 +88,11 @@ pub fn pair_forces(
                     continue;
                 }
                 let e = [d[0] / r, d[1] / r, d[2] / r];
+                let beta = inp.beta.map_or(1.0, |b| b[p]);
                 let v = [
-                    inp.vel[i][0] - inp.vel[j][0],
-                    inp.vel[i][1] - inp.vel[j][1],
-                    inp.vel[i][2] - inp.vel[j][2],
+                    beta * (inp.vel[i][0] - inp.vel[j][0]),
+                    beta * (inp.vel[i][1] - inp.vel[j][1]),
+                    beta * (inp.vel[i][2] - inp.vel[j][2]),
                 ];
                 let (ri, rj) = (inp.rho[i], inp.rho[j]);
                 let pres =
@@ -98,12 +103,12 @@ pub fn pair_forces(
                 for x in 0..3 {
                     force[x] = pres * d[x] - vvf * (params.a * v[x] + params.b * e[x] * ev);
                 }
-                if let Some((stream, dt)) = noise {
+                if let Some((stream, dt)) = noise.filter(|_| beta > 0.0) {
                     let mut rng = stream.pair(inp.counter[p]);
                     let xi = [rng.normal(), rng.normal(), rng.normal()];
                     let ex = e[0] * xi[0] + e[1] * xi[1] + e[2] * xi[2];
                     // Momentum increment over dt, as a force; oriented to the smaller tag.
-                    let amp = inp.orient[p] * (2.0 * params.kt * vvf * dt).sqrt() / dt;
+                    let amp = inp.orient[p] * (2.0 * params.kt * beta * vvf * dt).sqrt() / dt;
                     for x in 0..3 {
                         force[x] += amp * (sqrt_a * xi[x] + (sqrt_ab - sqrt_a) * ex * e[x]);
                     }

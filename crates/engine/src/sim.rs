@@ -28,8 +28,9 @@ use crate::neighbour::{NeighbourError, PairList, build_pairs};
 use crate::noise::{Purpose, Stream};
 use crate::particles::{Kind, Particles};
 use crate::setup::particles_from_lattices;
-use crate::spec::{Action, Integrator, Motion, Scheme, SimSpec, SoluteIntegrator};
+use crate::spec::{Action, Integrator, Motion, Scheme, SimSpec, SoluteIntegrator, WallGuard};
 use crate::sweep::{net_flux, reduce_antisymmetric};
+use crate::walls::{PairBoundary, Walls, crossings, reflect};
 use rayon::prelude::*;
 
 /// Problems found when building a simulation.
@@ -73,6 +74,8 @@ struct Flow {
     acc: Vec<[f64; 3]>,
     /// Solute rates R = dφ/dt (noise included as increment/Δt) of the last evaluation.
     rate: Vec<f64>,
+    /// Rate of solute entering the fluid through the walls at the last evaluation.
+    wall_rate: f64,
     /// Pressures p(ρ).
     pressure: Vec<f64>,
     /// Positions at the last list build.
@@ -154,6 +157,9 @@ pub struct Simulation {
     flow: Option<Flow>,
     counters: Counters,
     solute_through_walls: f64,
+    walls: Walls,
+    /// Wall factors of the current pairs (`None` without walls).
+    boundary: Option<PairBoundary>,
 }
 
 impl Simulation {
@@ -195,6 +201,8 @@ impl Simulation {
             solute_stepper: SoluteEulerMaruyama::default(),
             counters: Counters::default(),
             solute_through_walls: 0.0,
+            walls: Walls::from_lattices(&spec.lattices, spec.walls),
+            boundary: None,
             particles,
             flow,
             spec,
@@ -230,16 +238,32 @@ impl Simulation {
                 &sim.spec.sim_box,
                 sim.spec.kernel,
             );
+            sim.update_boundary();
         }
         Ok(sim)
+    }
+
+    /// Recompute the per-pair wall factors (after the pairs or positions changed).
+    fn update_boundary(&mut self) {
+        self.boundary = self
+            .walls
+            .any()
+            .then(|| PairBoundary::build(&self.particles, &self.pairs, &self.walls));
     }
 
     /// Densities, pressures, forces a′ (with ṽ) and solute rates R′ (with φ̃) at the current
     /// positions; noise keyed by `step`.
     fn evaluate(&mut self, flow: &mut Flow, step: u64) {
         let n = self.particles.len();
+        compute_densities(
+            &mut self.particles,
+            &self.pairs,
+            &self.spec.sim_box,
+            self.spec.kernel,
+        );
+        self.update_boundary();
         let spec = &self.spec;
-        compute_densities(&mut self.particles, &self.pairs, &spec.sim_box, spec.kernel);
+        let boundary = self.boundary.as_ref();
         let ps = &self.particles;
         flow.pressure.resize(n, 0.0);
         flow.pressure
@@ -258,6 +282,7 @@ impl Simulation {
             h: &ps.h,
             orient: &sp.orient,
             counter: &sp.counter,
+            beta: boundary.map(|b| b.velocity.as_slice()),
         };
         let noise = (spec.fluid.temperature > 0.0).then(|| {
             (
@@ -277,11 +302,12 @@ impl Simulation {
         flow.force.resize(n, V3::default());
         reduce_antisymmetric(&self.pairs.incidence, &flow.pair_force, &mut flow.force);
         flow.acc.resize(n, [0.0; 3]);
+        let g = spec.fluid.body_force;
         for i in 0..n {
             let m = ps.mass[i];
             flow.acc[i] = if ps.kind[i] == Kind::Fluid {
                 let f = flow.force[i].0;
-                [f[0] / m, f[1] / m, f[2] / m]
+                [f[0] / m + g[0], f[1] / m + g[1], f[2] / m + g[2]]
             } else {
                 [0.0; 3]
             };
@@ -303,6 +329,7 @@ impl Simulation {
                 params,
                 &self.pairs,
                 sp,
+                boundary,
                 &flow.phi_pred,
                 &ps.mass,
                 &flow.mu,
@@ -310,6 +337,7 @@ impl Simulation {
                 dt,
                 &mut flow.flux,
             );
+            flow.wall_rate = boundary.map_or(0.0, |b| b.wall_influx(&flow.flux)) / dt;
             let inc = &self.pairs.incidence;
             let flux = &flow.flux;
             flow.rate.par_iter_mut().enumerate().for_each(|(i, r)| {
@@ -335,6 +363,7 @@ impl Simulation {
         self.counters.steps += 1;
         self.counters.phi_out_of_bounds += report.excursions;
         self.counters.bridge_refinements += report.refinements;
+        self.solute_through_walls += report.wall_solute;
         Ok(report)
     }
 
@@ -346,6 +375,7 @@ impl Simulation {
             params,
             pairs: &self.pairs,
             sp: &self.solute_pairs,
+            boundary: self.boundary.as_ref(),
             seed: self.spec.run.seed,
             step: self.counters.steps,
         };
@@ -398,6 +428,31 @@ impl Simulation {
                 ),
             });
         }
+        // No penetration (MODEL §6): a fluid particle across a wall plane is reflected back (or
+        // the run stops), and counted.
+        for c in crossings(ps, &self.walls) {
+            self.counters.wall_crossings += 1;
+            let Some(wall) = self.walls.by_group[c.wall] else {
+                continue;
+            };
+            if self.walls.params.guard == WallGuard::Stop {
+                return Err(StepError::Unstable {
+                    step,
+                    tag: c.tag,
+                    what: format!(
+                        "crossed the plane of the wall of lattice.{} by {:.4} (walls.guard = \"stop\"); reduce run.dt, or raise the wall pressure (eos.background_pressure)",
+                        c.wall, c.depth
+                    ),
+                });
+            }
+            let i = c.index;
+            reflect(
+                &mut ps.pos[i],
+                &mut [&mut ps.vel[i], &mut flow.vel_pred[i]],
+                &wall.spec,
+                &self.spec.sim_box,
+            );
+        }
         // 2. Neighbour list.
         let max_disp2 = ps
             .pos
@@ -423,6 +478,7 @@ impl Simulation {
         // 3. Forces and rates at the new positions.
         let acc_old = flow.acc.clone();
         let rate_old = flow.rate.clone();
+        let wall_rate_old = flow.wall_rate;
         self.evaluate(flow, step + 1);
         // 4. Correct velocities and mass fractions.
         let ps = &mut self.particles;
@@ -489,6 +545,7 @@ impl Simulation {
                 params,
                 pairs: &self.pairs,
                 sp: &self.solute_pairs,
+                boundary: self.boundary.as_ref(),
                 seed: self.spec.run.seed,
                 step,
             };
@@ -497,6 +554,7 @@ impl Simulation {
         Ok(SoluteStepReport {
             excursions,
             refinements: 0,
+            wall_solute: 0.5 * dt * (wall_rate_old + flow.wall_rate),
         })
     }
 

@@ -229,7 +229,7 @@ pub struct WallParams {
 impl Default for WallParams {
     fn default() -> Self {
         Self {
-            beta_max_velocity: 1.5,
+            beta_max_velocity: 3.0,
             beta_max_phi: 3.0,
             guard: WallGuard::Reflect,
         }
