@@ -219,6 +219,43 @@ fn load(file: &Path, set: &[String]) -> Result<Option<RunConfig>> {
     }
 }
 
+/// One line per profile naming its files relative to `out`: the window CSVs (first and last when
+/// there are more than three) and the plots.
+fn profile_listing(
+    out: &Path,
+    profiles: &[mesomix_io::profile::Profile],
+    files: &[PathBuf],
+) -> Vec<String> {
+    let rel = |p: &Path| p.strip_prefix(out).unwrap_or(p).display().to_string();
+    profiles
+        .iter()
+        .map(|p| {
+            let csvs: Vec<String> = p
+                .windows
+                .iter()
+                .map(|w| rel(&out.join("profiles").join(p.csv_name(w))))
+                .collect();
+            let csv_text = match csvs.len() {
+                0 => "no windows (no production samples)".to_owned(),
+                1..=3 => csvs.join(", "),
+                n => format!("{} … {} ({n} windows)", csvs[0], csvs[n - 1]),
+            };
+            let plots: Vec<String> = ["svg", "png"]
+                .iter()
+                .map(|ext| out.join("profiles").join(format!("{}.{ext}", p.name)))
+                .filter(|f| files.contains(f))
+                .map(|f| rel(&f))
+                .collect();
+            let mut line = format!("profile {}: {csv_text}", p.name);
+            if !plots.is_empty() {
+                line.push_str(", ");
+                line.push_str(&plots.join(", "));
+            }
+            line
+        })
+        .collect()
+}
+
 fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -237,7 +274,21 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
         );
         b
     });
+    let dt = cfg.sim.run.dt;
     let mut on_progress = |p: &Progress| {
+        if let Some(i) = p.event {
+            let msg = format!(
+                "event {i} applied before step {} (t = {})",
+                p.done,
+                p.done as f64 * dt
+            );
+            if let Some(b) = &bar {
+                b.println(msg);
+            } else if !quiet {
+                eprintln!("{msg}");
+            }
+            return;
+        }
         let phase = match p.phase {
             Phase::Equilibration => "equilibration",
             Phase::Production => "production",
@@ -322,7 +373,19 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
             "φ excursions refined: {}; solute change {:.1e}; hash {}",
             s.phi_out_of_bounds, s.solute_relative_change, s.trajectory_hash
         );
+        if cfg.sim.lattices.iter().any(|l| l.wall.is_some()) {
+            eprintln!(
+                "  walls: {} crossings; solute through walls {:.6e}; solute balance error {:.1e}",
+                s.wall_crossings, s.solute_through_walls, s.solute_balance_error
+            );
+        }
+        if !s.events_fired.is_empty() {
+            eprintln!("  {} events fired", s.events_fired.len());
+        }
         eprintln!("wrote {} files to {}", files.len() + 1, out.display());
+        for line in profile_listing(out, &outcome.profiles, &files) {
+            eprintln!("  {line}");
+        }
     }
     Ok(())
 }

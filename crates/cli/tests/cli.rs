@@ -94,9 +94,19 @@ fn run_writes_the_summary_contract() {
         "phi_out_of_bounds",
         "trajectory_hash",
         "groups",
+        "wall_crossings",
+        "solute_through_walls",
+        "solute_balance_error",
+        "events_fired",
     ] {
         assert!(s.get(key).is_some(), "summary.json lacks `{key}`");
     }
+    assert_eq!(s["wall_crossings"], 0);
+    assert_eq!(s["solute_through_walls"], 0.0);
+    assert!(s["solute_balance_error"].as_f64().unwrap().abs() < 1e-12);
+    assert_eq!(s["events_fired"], serde_json::json!([]));
+    // No [[profile]]: no profiles directory.
+    assert!(!out_dir.join("profiles").exists());
     assert_eq!(s["particles"], 512);
     assert_eq!(s["steps"], 400);
     assert_eq!(s["threads"], 2);

@@ -85,8 +85,9 @@ pub fn histogram_rows(out: &RunOutcome) -> Vec<Vec<HistogramRow>> {
         .collect()
 }
 
-/// Write `summary.json`, `histogram_m<mass>.csv` per group and the histogram plot (SVG + PNG).
-/// Returns the paths written.
+/// Write `summary.json`, `histogram_m<mass>.csv` per group, the histogram plot (SVG + PNG), the
+/// thermodynamic log of moving runs and the profiles (`profiles/`, see
+/// [`crate::profile::write_profiles`]). Returns the paths written.
 pub fn write_run_outputs(
     dir: &Path,
     out: &RunOutcome,
@@ -133,6 +134,7 @@ pub fn write_run_outputs(
     if out.sim.spec().run.motion == mesomix_engine::spec::Motion::Moving {
         written.extend(write_thermo(dir, &out.thermo)?);
     }
+    written.extend(crate::profile::write_profiles(dir, &out.profiles)?);
     Ok(written)
 }
 

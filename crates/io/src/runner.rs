@@ -4,11 +4,12 @@
 //! progress is reported through a callback the caller turns into a bar or log lines.
 
 use crate::config::RunConfig;
+use crate::profile::{Profile, ProfileAccumulator, profile_names};
 use mesomix_engine::hash::trajectory_hash;
 use mesomix_engine::integrate::StepError;
 use mesomix_engine::particles::Particles;
 use mesomix_engine::sim::{Counters, SetupError, Simulation};
-use mesomix_engine::spec::{Entropy, Scheme};
+use mesomix_engine::spec::{Entropy, EventTime, Scheme};
 use mesomix_engine::stats::{GroupResult, PhiStats};
 use mesomix_engine::theory::{GroupPrediction, GroupSize, eq31_variance, stationary_groups};
 use std::time::Instant;
@@ -33,6 +34,9 @@ pub struct Progress {
     pub total: u64,
     /// Seconds since the run started.
     pub elapsed: f64,
+    /// `Some(i)`: this report says that event `i` (index into `SimSpec::events`) has just been
+    /// applied, before step `done`; `None` for the regular progress reports.
+    pub event: Option<usize>,
 }
 
 /// One row of the thermodynamic log (`thermo.csv`).
@@ -137,6 +141,15 @@ pub struct RunOutcome {
     pub thermo: Vec<ThermoRow>,
     /// Time averages over production samples.
     pub averages: Averages,
+    /// Events that fired: (index into `SimSpec::events`, step before which it was applied), in
+    /// firing order.
+    pub events_fired: Vec<(usize, u64)>,
+    /// The binned profiles (`RunConfig::output.profiles`, same order).
+    pub profiles: Vec<Profile>,
+    /// Solute that entered the fluid through walls over the run (`Simulation::solute_through_walls`).
+    pub solute_through_walls: f64,
+    /// Fluid particles found across a wall plane over the run (`Counters::wall_crossings`).
+    pub wall_crossings: u64,
 }
 
 /// Time averages of the thermodynamic state over the production samples.
@@ -191,6 +204,15 @@ pub fn theory_entropy(scheme: Scheme, entropy: Entropy) -> Entropy {
 }
 
 /// Run `cfg` to completion, reporting progress about `reports` times.
+///
+/// Events (`cfg.sim.events`) are applied between steps, each once, in input order among those
+/// due at the same step: `EventTime::Step(n)` right before step n (counted from the start of the
+/// run, equilibration included; 0 is before the first step), `EventTime::Time(t)` before the
+/// first step whose start time `sim.time()` is ≥ t − 10⁻⁹Δt. An event due after the last step
+/// never fires. Each firing is also reported through `progress` (with `event: Some(i)`).
+///
+/// The profiles (`cfg.output.profiles`) are sampled at every production sample, with the time
+/// since the start of production (k·Δt after production step k).
 pub fn run(
     cfg: &RunConfig,
     reports: u64,
@@ -226,6 +248,16 @@ pub fn run_with(
     let thermo_every = run.sample_every * (total / run.sample_every / 5000).max(1);
     let mut thermo = vec![thermo_row(&sim)];
     let mut averages = Averages::default();
+    let mut profiles: Vec<ProfileAccumulator> = cfg
+        .output
+        .profiles
+        .iter()
+        .zip(profile_names(&cfg.output.profiles))
+        .map(|(s, name)| ProfileAccumulator::new(*s, name, cfg.sim.sim_box.lengths[s.axis]))
+        .collect();
+    let events = &cfg.sim.events;
+    let mut pending: Vec<usize> = (0..events.len()).collect();
+    let mut events_fired = Vec::new();
     let start = Instant::now();
     for done in 0..total {
         let phase = if done < run.equilibration_steps {
@@ -239,7 +271,35 @@ pub fn run_with(
                 done,
                 total,
                 elapsed: start.elapsed().as_secs_f64(),
+                event: None,
             });
+        }
+        if !pending.is_empty() {
+            let now = sim.time();
+            let mut k = 0;
+            while k < pending.len() {
+                let i = pending[k];
+                let due = match events[i].at {
+                    EventTime::Step(n) => done >= n,
+                    EventTime::Time(t) => now >= t - 1e-9 * run.dt,
+                };
+                if !due {
+                    k += 1;
+                    continue;
+                }
+                pending.remove(k);
+                for a in &events[i].actions {
+                    sim.apply(a);
+                }
+                events_fired.push((i, done));
+                progress(&Progress {
+                    phase,
+                    done,
+                    total,
+                    elapsed: start.elapsed().as_secs_f64(),
+                    event: Some(i),
+                });
+            }
         }
         if let Err(error) = sim.step() {
             return Err(RunError::Step {
@@ -256,6 +316,10 @@ pub fn run_with(
             if k.is_multiple_of(run.sample_every) {
                 stats.sample(sim.particles());
                 averages.add(&thermo_row(&sim));
+                let t = k as f64 * run.dt;
+                for p in &mut profiles {
+                    p.sample(sim.particles(), t);
+                }
             }
         }
     }
@@ -265,7 +329,10 @@ pub fn run_with(
         done: total,
         total,
         elapsed: wall_seconds,
+        event: None,
     });
+    let t_end = run.steps as f64 * run.dt;
+    let profiles = profiles.into_iter().map(|p| p.finish(t_end)).collect();
 
     let groups = stats.results();
     let sizes: Vec<GroupSize> = groups
@@ -288,6 +355,10 @@ pub fn run_with(
     Ok(RunOutcome {
         trajectory_hash: trajectory_hash(sim.particles()),
         counters: sim.counters(),
+        events_fired,
+        profiles,
+        solute_through_walls: sim.solute_through_walls(),
+        wall_crossings: sim.counters().wall_crossings,
         samples: stats.samples(),
         thermo,
         averages: averages.finish(),

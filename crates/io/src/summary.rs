@@ -37,6 +37,17 @@ pub struct GroupSummary {
     pub variance_deviation_exact: f64,
 }
 
+/// One event that fired during the run.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct FiredEvent {
+    /// Index of the event in the configuration's `[[event]]` list (0-based).
+    pub event: usize,
+    /// Step before which it was applied (from the run start, equilibration included).
+    pub step: u64,
+    /// Simulated time at that point, step × dt.
+    pub time: f64,
+}
+
 /// The whole summary.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -100,6 +111,15 @@ pub struct Summary {
     pub pressure_mean: f64,
     /// Neighbour-list builds.
     pub list_builds: u64,
+    /// Fluid particles found across a wall plane (reflected back) over the run.
+    pub wall_crossings: u64,
+    /// Solute that entered the fluid through the walls over the run (Σ of fluid–wall fluxes).
+    pub solute_through_walls: f64,
+    /// (solute_final − solute_initial − solute_through_walls) / solute_initial: the solute
+    /// balance, zero to round-off.
+    pub solute_balance_error: f64,
+    /// Events that fired, in firing order.
+    pub events_fired: Vec<FiredEvent>,
     /// Per-mass statistics.
     pub groups: Vec<GroupSummary>,
 }
@@ -205,6 +225,19 @@ impl Summary {
             density_rel_std: out.averages.density_rel_std,
             pressure_mean: out.averages.pressure,
             list_builds: out.counters.list_builds,
+            wall_crossings: out.wall_crossings,
+            solute_through_walls: out.solute_through_walls,
+            solute_balance_error: (solute_final - out.solute_initial - out.solute_through_walls)
+                / out.solute_initial,
+            events_fired: out
+                .events_fired
+                .iter()
+                .map(|&(event, step)| FiredEvent {
+                    event,
+                    step,
+                    time: step as f64 * spec.run.dt,
+                })
+                .collect(),
             groups,
         }
     }
