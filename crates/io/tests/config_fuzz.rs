@@ -4,6 +4,8 @@ use mesomix_io::config::{load_str, parse_overrides};
 use proptest::prelude::*;
 
 const VALID: &str = include_str!("inputs/good/paper_case1_m25.toml");
+/// Walls, events and profiles.
+const WALLS: &str = include_str!("inputs/good/walls_sec6.toml");
 
 /// Fragments that make mutations likely to reach the validator rather than the parser.
 const FRAGMENTS: &[&str] = &[
@@ -39,6 +41,13 @@ const FRAGMENTS: &[&str] = &[
     "\t",
     "0x10",
     "1_0",
+    "kind = \"wall\"",
+    "[[event]]",
+    "[[profile]]",
+    "set = {",
+    "\"lattice.0.phi\"",
+    "wall_plane = 7",
+    "at_step = 1",
 ];
 
 fn mutate(text: &str, ops: &[(u8, usize, usize)]) -> String {
@@ -121,13 +130,19 @@ proptest! {
             "fluid.eos.kind", "fluid.eos.exponent", "fluid.eos.background_pressure",
             "fluid.eos.sound_speed", "lattice.0.velocity", "run.integrator",
             "run.integrator.kind", "run.integrator.lambda", "neighbour", "neighbour.skin",
-            "neighbour.sort_every",
+            "neighbour.sort_every", "lattice.0.kind", "lattice.0.wall_axis",
+            "lattice.0.wall_plane", "lattice.0.wall_velocity", "fluid.body_force", "walls",
+            "walls.beta_max_phi", "walls.guard", "event", "event.0", "event.0.at_time",
+            "event.0.at_step", "event.0.set", "event.0.set.lattice.0.phi", "profile",
+            "profile.0", "profile.0.axis", "profile.0.bins", "profile.0.window",
         ]),
         value in prop::sample::select(vec![
             "0", "-1", "1e308", "-1e308", "nan", "inf", "0.5", "true", "[]", "[1, 2, 3]",
             "[0, 0, 0]", "[1e308, 1, 1]", "{}", "{phi = 0.5}", "x", "\"lucy\"", "[[1]]",
             "9223372036854775807", "99999999999999999999", "1979-05-27", "moving", "thermal",
             "tait", "{kind = \"tait\"}", "{lambda = 0.65}", "{lamda = 1}", "1e-300",
+            "wall", "z", "reflect", "{ \"lattice.0.phi\" = 0.5 }", "{at_step = 3, set = {}}",
+            "{axis = \"y\"}",
         ]),
     ) {
         let args = vec![format!("{key}={value}")];
@@ -141,6 +156,63 @@ proptest! {
                 Err(e) => {
                     prop_assert!(e.problems.iter().all(|p| p.key != "(config)"), "{}", e);
                     let _ = e.render("fuzz.toml", VALID);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn mutations_of_a_wall_file_never_panic(
+        ops in prop::collection::vec((any::<u8>(), any::<usize>(), any::<usize>()), 1..8)
+    ) {
+        let text = mutate(WALLS, &ops);
+        match load_str(&text, &[]) {
+            Ok(c) => {
+                let again = load_str(&c.resolved, &[]).expect("resolved text must load");
+                prop_assert_eq!(again.sim, c.sim);
+                prop_assert_eq!(again.output, c.output);
+            }
+            Err(e) => {
+                prop_assert!(e.problems.iter().all(|p| p.key != "(config)"), "{}", e);
+                let _ = e.render("fuzz.toml", &text);
+            }
+        }
+    }
+
+    #[test]
+    fn wall_keys_with_random_values_never_panic(
+        pairs in prop::collection::vec((
+            prop::sample::select(vec![
+                "lattice.0.kind", "lattice.1.kind", "lattice.3.kind", "lattice.0.wall_axis",
+                "lattice.3.wall_plane", "lattice.0.wall_velocity", "lattice.1.wall_plane",
+                "fluid.body_force", "walls.beta_max_velocity", "walls.guard", "event.0.at_time",
+                "event.0.at_step", "event.0.set", "event.1", "event.0.set.lattice.3.phi",
+                "event.0.set.fluid.body_force", "event.0.set.lattice.7.wall_velocity",
+                "profile.0.window", "profile.2", "profile.1.bins", "box.periodic", "run.motion",
+                "run.steps", "lattice.0.hi", "lattice.3.lo",
+            ]),
+            prop::sample::select(vec![
+                "0", "-1", "1e308", "nan", "inf", "0.5", "1", "100", "true", "[]", "[0, 0, 0]",
+                "[1, 0, 0]", "[0, 0, 1]", "[1, 2]", "{}", "wall", "fluid", "x", "z", "stop",
+                "moving", "[true, true, true]", "[false, true, false]", "[50, 50, 20]",
+                "[0, 0, 200]", "{ \"lattice.0.phi\" = 0.5 }", "{ \"lattice.3.phi\" = 2 }",
+                "{ fluid.body_force = [1, 0, 0] }", "{ run.dt = 1 }",
+                "{at_step = 3, set = { \"lattice.3.phi\" = 0.1 }}", "{axis = \"y\"}",
+                "99999999999999999999",
+            ]),
+        ), 1..4),
+    ) {
+        let args: Vec<String> = pairs.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        if let Ok(o) = parse_overrides(&args) {
+            match load_str(WALLS, &o) {
+                Ok(c) => {
+                    let again = load_str(&c.resolved, &[]).expect("resolved text must load");
+                    prop_assert_eq!(again.sim, c.sim);
+                    prop_assert_eq!(again.output, c.output);
+                }
+                Err(e) => {
+                    prop_assert!(e.problems.iter().all(|p| p.key != "(config)"), "{}", e);
+                    let _ = e.render("fuzz.toml", WALLS);
                 }
             }
         }

@@ -3,10 +3,11 @@
 
 use mesomix_engine::kernel::KernelKind;
 use mesomix_engine::spec::{
-    BoundsPolicy, Entropy, Eos, EosKind, InitialVelocity, Integrator, Mobility, Motion,
-    NeighbourParams, Scheme,
+    Action, BoundsPolicy, Entropy, Eos, EosKind, Event, EventTime, InitialVelocity, Integrator,
+    Mobility, Motion, NeighbourParams, Scheme, WallGuard, WallSpec,
 };
 use mesomix_io::config::{ConfigError, RunConfig, load_file, load_str, parse_overrides};
+use mesomix_io::profile::ProfileSpec;
 
 const MINIMAL: &str = "version = 1
 [box]
@@ -695,5 +696,460 @@ fn extreme_but_finite_numbers_give_problems_not_silence() {
     assert!(
         p.iter().any(|m| m.contains("derived smoothing length")),
         "{p:?}"
+    );
+}
+
+/// Load `text`, check that its resolved text reloads to the same run, and return it.
+fn load_and_reload(text: &str, args: &[&str]) -> RunConfig {
+    let c = load(text, args).unwrap_or_else(|e| panic!("{}", e.render("t.toml", text)));
+    let again = load_str(&c.resolved, &[]).unwrap_or_else(|e| panic!("{e}\n{}", c.resolved));
+    assert_eq!(again.sim, c.sim);
+    assert_eq!(again.output, c.output);
+    assert_eq!(again.resolved, c.resolved);
+    c
+}
+
+const WALLS_SEC6: &str = include_str!("inputs/good/walls_sec6.toml");
+const COUETTE: &str = include_str!("inputs/good/couette_poiseuille.toml");
+
+#[test]
+fn walls_events_and_profiles_reach_the_spec() {
+    let c = load_and_reload(WALLS_SEC6, &[]);
+    let s = &c.sim;
+    let walls: Vec<Option<WallSpec>> = s.lattices.iter().map(|l| l.wall).collect();
+    // Axis and planes derived: z is the only non-periodic axis; each wall touches a box face.
+    assert_eq!(
+        walls,
+        [
+            Some(WallSpec {
+                axis: 2,
+                plane: 15.0,
+                fluid_side: 1.0,
+                velocity: [0.0; 3],
+            }),
+            None,
+            None,
+            Some(WallSpec {
+                axis: 2,
+                plane: 215.0,
+                fluid_side: -1.0,
+                velocity: [0.0; 3],
+            }),
+        ]
+    );
+    // A wall's phi is its Dirichlet value; walls have lattice smoothing lengths like fluid.
+    assert_eq!(s.lattices[3].phi, 0.4);
+    assert_eq!(s.lattices[3].smoothing_length, 6.0);
+    assert_eq!(
+        (
+            s.walls.beta_max_velocity,
+            s.walls.beta_max_phi,
+            s.walls.guard
+        ),
+        (1.5, 3.0, WallGuard::Reflect)
+    );
+    assert_eq!(
+        s.events,
+        [Event {
+            at: EventTime::Time(1.0),
+            actions: vec![Action::WallPhi {
+                lattice: 3,
+                phi: 0.6
+            }],
+        }]
+    );
+    assert_eq!(s.fluid.body_force, [0.0; 3]);
+    assert_eq!(
+        c.output.profiles,
+        [
+            ProfileSpec {
+                axis: 2,
+                bins: 43,
+                window: Some(10.0),
+            },
+            ProfileSpec {
+                axis: 0,
+                bins: 5,
+                window: None,
+            },
+        ]
+    );
+    // Derived wall keys are written out; fluid lattices get none.
+    assert!(
+        c.resolved.contains(
+            "[[lattice]]\nkind = \"wall\"\nlo = [0.0, 0.0, 0.0]\nhi = [50.0, 50.0, 15.0]\n\
+             cells = [10, 10, 3]\nmass = 100.0\nphi = 0.4\nsmoothing_length = 6.0\n\
+             velocity = \"zero\"\nwall_axis = \"z\"\nwall_plane = 15.0\n\
+             wall_velocity = [0.0, 0.0, 0.0]\n"
+        ),
+        "{}",
+        c.resolved
+    );
+    assert!(
+        c.resolved.contains("wall_plane = 215.0\n"),
+        "{}",
+        c.resolved
+    );
+    assert_eq!(c.resolved.matches("wall_axis").count(), 2, "{}", c.resolved);
+    assert!(
+        c.resolved
+            .contains("\n[[event]]\nat_time = 1.0\nset = { \"lattice.3.phi\" = 0.6 }\n"),
+        "{}",
+        c.resolved
+    );
+    assert!(
+        c.resolved.contains(
+            "\n[[profile]]\naxis = \"z\"\nbins = 43\nwindow = 10.0\n\n[[profile]]\naxis = \"x\"\nbins = 5\n"
+        ),
+        "{}",
+        c.resolved
+    );
+}
+
+#[test]
+fn moving_walls_body_force_and_events_in_order() {
+    let c = load_and_reload(COUETTE, &[]);
+    let s = &c.sim;
+    assert_eq!(s.run.motion, Motion::Moving);
+    assert_eq!(s.fluid.body_force, [0.001, 0.0, 0.0]);
+    let w0 = s.lattices[0].wall.unwrap();
+    let w2 = s.lattices[2].wall.unwrap();
+    assert_eq!((w0.axis, w0.plane, w0.fluid_side), (2, 15.0, 1.0));
+    assert_eq!(w0.velocity, [-0.5, 0.0, 0.0]);
+    assert_eq!((w2.axis, w2.plane, w2.fluid_side), (2, 75.0, -1.0));
+    assert_eq!(w2.velocity, [0.5, 0.0, 0.0]);
+    assert_eq!(
+        (
+            s.walls.beta_max_velocity,
+            s.walls.beta_max_phi,
+            s.walls.guard
+        ),
+        (1.5, 1.5, WallGuard::Stop)
+    );
+    // Unquoted dotted keys in `set` are nested tables; the actions keep the source order.
+    assert_eq!(
+        s.events,
+        [Event {
+            at: EventTime::Step(500),
+            actions: vec![
+                Action::BodyForce([0.0; 3]),
+                Action::WallVelocity {
+                    lattice: 2,
+                    velocity: [1.0, 0.0, 0.0]
+                },
+            ],
+        }]
+    );
+    assert!(
+        c.resolved.contains(
+            "set = { \"fluid.body_force\" = [0.0, 0.0, 0.0], \"lattice.2.wall_velocity\" = [1.0, 0.0, 0.0] }\n"
+        ),
+        "{}",
+        c.resolved
+    );
+}
+
+#[test]
+fn without_walls_events_or_profiles_the_new_keys_have_defaults() {
+    let c = load_and_reload(MINIMAL, &[]);
+    assert_eq!(c.sim.lattices[0].wall, None);
+    assert_eq!(
+        (
+            c.sim.walls.beta_max_velocity,
+            c.sim.walls.beta_max_phi,
+            c.sim.walls.guard
+        ),
+        (1.5, 3.0, WallGuard::Reflect)
+    );
+    assert!(c.sim.events.is_empty());
+    assert!(c.output.profiles.is_empty());
+    assert_eq!(c.sim.fluid.body_force, [0.0; 3]);
+    assert!(
+        c.resolved.contains(
+            "\n[walls]\nbeta_max_velocity = 1.5\nbeta_max_phi = 3.0\nguard = \"reflect\"\n"
+        ),
+        "{}",
+        c.resolved
+    );
+    assert!(c.resolved.contains("body_force = [0.0, 0.0, 0.0]\n"));
+    assert!(c.resolved.contains("[[lattice]]\nkind = \"fluid\"\n"));
+    assert!(!c.resolved.contains("wall_"), "{}", c.resolved);
+    assert!(!c.resolved.contains("[[event]]") && !c.resolved.contains("[[profile]]"));
+    // Empty arrays of events and profiles are fine too.
+    let c = load_and_reload(&format!("event = []\nprofile = []\n{MINIMAL}"), &[]);
+    assert!(c.sim.events.is_empty() && c.output.profiles.is_empty());
+}
+
+/// MINIMAL split in two lattices along a non-periodic z, meeting at z = 12.5.
+fn two_layers() -> String {
+    MINIMAL
+        .replace(
+            "lengths = [25, 25, 25]",
+            "lengths = [25, 25, 25]\nperiodic = [true, true, false]",
+        )
+        .replace(
+            "hi = [25, 25, 25]\ncells = [8, 8, 8]",
+            "hi = [25, 25, 12.5]\ncells = [8, 8, 4]",
+        )
+        + "[[lattice]]\nlo = [0, 0, 12.5]\nhi = [25, 25, 25]\ncells = [8, 8, 4]\nmass = 25\nphi = 0.5\n"
+}
+
+#[test]
+fn overrides_reach_walls_events_and_profiles() {
+    let c = load_and_reload(
+        &two_layers(),
+        &[
+            "lattice.0.kind=wall",
+            "lattice.0.phi=0.75",
+            "walls.beta_max_phi=1.5",
+            "walls.guard=stop",
+            "event.0.at_step=10",
+            "event.0.set.lattice.0.phi=0.9",
+            "event.1={at_time = 0.5, set = { \"lattice.0.phi\" = 0.1 }}",
+            "profile.0.axis=z",
+            "profile.0.bins=4",
+            "profile.1={axis = \"y\", window = 0.1}",
+        ],
+    );
+    let s = &c.sim;
+    assert_eq!(
+        s.lattices[0].wall,
+        Some(WallSpec {
+            axis: 2,
+            plane: 12.5,
+            fluid_side: 1.0,
+            velocity: [0.0; 3],
+        })
+    );
+    assert_eq!(s.lattices[0].phi, 0.75);
+    assert_eq!(s.lattices[1].wall, None);
+    assert_eq!(
+        (
+            s.walls.beta_max_velocity,
+            s.walls.beta_max_phi,
+            s.walls.guard
+        ),
+        (1.5, 1.5, WallGuard::Stop)
+    );
+    assert_eq!(
+        s.events,
+        [
+            Event {
+                at: EventTime::Step(10),
+                actions: vec![Action::WallPhi {
+                    lattice: 0,
+                    phi: 0.9
+                }],
+            },
+            Event {
+                at: EventTime::Time(0.5),
+                actions: vec![Action::WallPhi {
+                    lattice: 0,
+                    phi: 0.1
+                }],
+            },
+        ]
+    );
+    assert_eq!(
+        c.output.profiles,
+        [
+            ProfileSpec {
+                axis: 2,
+                bins: 4,
+                window: None,
+            },
+            ProfileSpec {
+                axis: 1,
+                bins: 32,
+                window: Some(0.1),
+            },
+        ]
+    );
+    // The lattice can be turned back into fluid, and a moving run takes a body force.
+    let c = load_and_reload(
+        &two_layers(),
+        &[
+            "run.motion=moving",
+            "fluid.body_force=[0, 0.5, 0]",
+            "lattice.1.kind=wall",
+            "lattice.1.wall_velocity=[1, 2, 0]",
+        ],
+    );
+    assert_eq!(c.sim.fluid.body_force, [0.0, 0.5, 0.0]);
+    let w = c.sim.lattices[1].wall.unwrap();
+    assert_eq!(
+        (w.plane, w.fluid_side, w.velocity),
+        (12.5, -1.0, [1.0, 2.0, 0.0])
+    );
+}
+
+#[test]
+fn wall_axis_and_plane_can_be_given() {
+    // Non-periodic along x and z: the axis must be given; the wall touches x = L, so its plane
+    // is derived as its lo face, with the fluid below.
+    let text = "version = 1
+[box]
+lengths = [40, 20, 20]
+periodic = [false, true, false]
+[[lattice]]
+lo = [0, 0, 0]
+hi = [25, 20, 20]
+cells = [10, 8, 8]
+mass = 25
+phi = 0.25
+[[lattice]]
+kind = \"wall\"
+wall_axis = \"x\"
+lo = [25, 0, 0]
+hi = [40, 20, 20]
+cells = [6, 8, 8]
+mass = 25
+phi = 1
+[run]
+dt = 0.01
+steps = 100
+";
+    let c = load_and_reload(text, &[]);
+    let w = c.sim.lattices[1].wall.unwrap();
+    assert_eq!((w.axis, w.plane, w.fluid_side), (0, 25.0, -1.0));
+    assert!(c.resolved.contains("wall_plane = 25.0\n"), "{}", c.resolved);
+    // A given plane beyond the wall's face (a gap to the fluid) is accepted.
+    let c = load_and_reload(
+        &text.replace("lo = [25, 0, 0]", "lo = [26, 0, 0]"),
+        &["lattice.1.wall_plane=25.5", "lattice.1.cells=[6, 8, 8]"],
+    );
+    let w = c.sim.lattices[1].wall.unwrap();
+    assert_eq!((w.plane, w.fluid_side), (25.5, -1.0));
+    // Normal to z, the wall spans the box from z = 0, so its plane is its hi face; the fluid lies
+    // beside it in x (no overlap in the other axes), so it is not on the wall's side.
+    let c = load_and_reload(text, &["lattice.1.wall_axis=z"]);
+    let w = c.sim.lattices[1].wall.unwrap();
+    assert_eq!((w.axis, w.plane, w.fluid_side), (2, 20.0, 1.0));
+    // A fluid above the wall (overlapping it in x and y) must not reach below its plane.
+    let above = [
+        "lattice.1.wall_axis=z",
+        "box.lengths=[40, 20, 40]",
+        "lattice.0={lo = [0, 0, 20], hi = [40, 20, 40], cells = [16, 8, 8], mass = 25, phi = 0.25}",
+        "lattice.1.lo=[0, 0, 0]",
+        "lattice.1.cells=[16, 8, 8]",
+    ];
+    let c = load_and_reload(text, &above);
+    let w = c.sim.lattices[1].wall.unwrap();
+    assert_eq!((w.axis, w.plane, w.fluid_side), (2, 20.0, 1.0));
+    let p = problems(
+        text,
+        &[above.as_slice(), &["lattice.1.wall_plane=25"]].concat(),
+    );
+    assert_eq!(p.len(), 1, "{p:?}");
+    assert!(
+        p[0].starts_with(
+            "lattice.0: the fluid lattice.0 reaches z = 20, past the plane z = 25 of the wall lattice.1"
+        ),
+        "{p:?}"
+    );
+    let p = problems(
+        text,
+        &[above.as_slice(), &["lattice.1.wall_plane=10"]].concat(),
+    );
+    assert_eq!(p.len(), 1, "{p:?}");
+    assert!(
+        p[0].starts_with(
+            "lattice.1.wall_plane: lattice.1.wall_plane = 10 lies inside the wall lattice.1"
+        ),
+        "{p:?}"
+    );
+}
+
+#[test]
+fn events_fire_only_within_the_run() {
+    let base = two_layers();
+    let wall = ["lattice.0.kind=wall", "run.equilibration_steps=50"];
+    // The run lasts (50 + 100) steps × 0.01 = 1.5.
+    let ok = |extra: &[&str]| {
+        let args: Vec<&str> = wall.iter().chain(extra).copied().collect();
+        load_and_reload(&base, &args)
+    };
+    let bad = |extra: &[&str]| {
+        let args: Vec<&str> = wall.iter().chain(extra).copied().collect();
+        problems(&base, &args)
+    };
+    ok(&["event.0.at_step=149", "event.0.set.lattice.0.phi=0.5"]);
+    ok(&["event.0.at_time=1.49", "event.0.set.lattice.0.phi=0.5"]);
+    ok(&["event.0.at_time=0", "event.0.set.lattice.0.phi=0"]);
+    let p = bad(&["event.0.at_step=150", "event.0.set.lattice.0.phi=0.5"]);
+    assert_eq!(p.len(), 1, "{p:?}");
+    assert!(
+        p[0].contains("step equilibration_steps + steps = 50 + 100 = 150"),
+        "{p:?}"
+    );
+    let p = bad(&["event.0.at_time=1.5", "event.0.set.lattice.0.phi=0.5"]);
+    assert!(p[0].contains("(50 + 100) × 0.01 = 1.5"), "{p:?}");
+    let p = bad(&["event.0.at_step=1.5", "event.0.set.lattice.0.phi=0.5"]);
+    assert!(p[0].contains("expected an integer"), "{p:?}");
+    // Event values are checked like the keys they name.
+    let p = bad(&[
+        "event.0.at_step=1",
+        "event.0.set={\"lattice.0.phi\" = \"high\"}",
+    ]);
+    assert_eq!(
+        p,
+        [
+            "event.0.set.lattice.0.phi: expected a float, found the string \"high\" (from override `event.0.set={\"lattice.0.phi\" = \"high\"}`)"
+        ]
+    );
+    let p = bad(&["event.0.at_step=1", "event.0.set={}"]);
+    assert!(p[0].contains("event.0.set changes nothing"), "{p:?}");
+    let p = bad(&[
+        "event.0.at_step=1",
+        "event.0.set.lattice.0.wall_velocity=[1, 0, 0]",
+    ]);
+    assert!(
+        p[0].contains("has no effect with run.motion = \"fixed\""),
+        "{p:?}"
+    );
+}
+
+#[test]
+fn profile_windows_hold_at_least_one_sample() {
+    // dt × sample_every = 0.01 × 10 = 0.1.
+    load_and_reload(MINIMAL, &["profile.0.axis=x", "profile.0.window=0.1"]);
+    let p = problems(MINIMAL, &["profile.0.axis=x", "profile.0.window=0.099"]);
+    assert_eq!(p.len(), 1, "{p:?}");
+    assert!(p[0].contains("shorter than the sampling interval"), "{p:?}");
+    let p = problems(MINIMAL, &["profile.0.window=1"]);
+    assert_eq!(p, ["profile.0.axis: missing required key `profile.0.axis`"]);
+}
+
+#[test]
+fn wall_problems_are_all_reported_at_once() {
+    let text = two_layers();
+    let p = problems(
+        &text,
+        &[
+            "lattice.0.kind=wall",
+            "lattice.0.wall_velocity=[0, 0, 1]",
+            "lattice.1.wall_plane=3",
+            "fluid.body_force=[1, 0, 0]",
+            "walls.beta_max_velocity=0",
+            "event.0.at_time=0.1",
+            "event.0.set.lattice.1.phi=0.5",
+            "profile.0.axis=w",
+        ],
+    );
+    let keys: Vec<&str> = p.iter().map(|m| m.split(':').next().unwrap()).collect();
+    let mut sorted = keys.clone();
+    sorted.sort();
+    assert_eq!(
+        sorted,
+        [
+            "event.0.set.lattice.1.phi",
+            "fluid.body_force",
+            "lattice.0.wall_velocity",
+            "lattice.0.wall_velocity",
+            "lattice.1.wall_plane",
+            "profile.0.axis",
+            "walls.beta_max_velocity",
+        ],
+        "{p:#?}"
     );
 }

@@ -51,6 +51,25 @@ fn the_reference_lists_every_section_and_its_example_loads() {
         "`\"linear\"`, `\"tait\"`",
         "`\"zero\"`, `\"thermal\"`",
         "in (0, 1]",
+        "`[walls]`",
+        "`[[event]]` (any number)",
+        "`[[profile]]` (any number)",
+        "`[[lattice]]` (at least one)",
+        "| `kind` | string | `\"fluid\"` | `\"fluid\"`, `\"wall\"` |",
+        "| `wall_plane` |",
+        "| `wall_axis` |",
+        "| `wall_velocity` |",
+        "| `body_force` | array of 3 floats | `[0.0, 0.0, 0.0]` |",
+        "| `beta_max_velocity` | float | `1.5` | >= 1 |",
+        "| `beta_max_phi` | float | `3.0` | >= 1 |",
+        "| `guard` | string | `\"reflect\"` | `\"reflect\"`, `\"stop\"` |",
+        "| `at_time` |",
+        "| `at_step` |",
+        "| `set` | inline table | **required** |",
+        "| `axis` | string | **required** | `\"x\"`, `\"y\"`, `\"z\"` |",
+        "| `bins` | integer | `32` | >= 1 |",
+        "| `window` | float |",
+        "`event.0.set.lattice.2.phi=0.6`",
     ] {
         assert!(md.contains(needle), "missing {needle}");
     }
@@ -59,7 +78,7 @@ fn the_reference_lists_every_section_and_its_example_loads() {
         .skip(1)
         .filter_map(|s| s.split("```").next())
         .collect();
-    assert_eq!(examples.len(), 2, "a fixed and a flow example");
+    assert_eq!(examples.len(), 3, "a fixed, a flow and a wall example");
     for example in examples {
         let c = load_str(example, &[]).expect("the reference's examples must load");
         // The complete example is its own resolved form, up to the header comment and layout.

@@ -9,11 +9,13 @@ use mesomix_engine::spec::{
 };
 
 use super::OutputOptions;
+use super::events::{events, profiles};
 use super::reader::{Ctx, Tv, Val, Values};
 use super::schema::{self, SectionKind, fmt_number};
 use super::tree::{Origin, Table};
+use super::walls::{lattice_kind_checks, wall_params, wall_specs};
 
-const AXES: [&str; 3] = ["x", "y", "z"];
+pub(super) const AXES: [&str; 3] = ["x", "y", "z"];
 
 /// Everything read from a tree, section by section.
 struct Sections {
@@ -24,10 +26,13 @@ struct Sections {
     conc: Option<Values>,
     kernel: Option<Values>,
     lattices: Option<Vec<Values>>,
+    walls: Option<Values>,
     run: Option<Values>,
     integrator: Option<Values>,
     neighbour: Option<Values>,
+    events: Option<Vec<Values>>,
     output: Option<Values>,
+    profiles: Option<Vec<Values>>,
 }
 
 impl Sections {
@@ -43,8 +48,29 @@ impl Sections {
             "run.integrator" => self.integrator.as_ref(),
             "neighbour" => self.neighbour.as_ref(),
             "output" => self.output.as_ref(),
+            "walls" => self.walls.as_ref(),
             _ => None,
         }
+    }
+
+    /// The entries of the `[[tables]]` section `name`.
+    fn tables(&self, name: &str) -> Option<&[Values]> {
+        match name {
+            "lattice" => self.lattices.as_deref(),
+            "event" => self.events.as_deref(),
+            "profile" => self.profiles.as_deref(),
+            _ => None,
+        }
+    }
+
+    /// `run.motion`, if valid.
+    fn motion(&self) -> Option<&'static str> {
+        self.run.as_ref().and_then(|r| r.name("motion"))
+    }
+
+    /// Whether `run.motion` was written (not the default).
+    fn motion_given(&self) -> bool {
+        self.run.as_ref().is_some_and(|r| r.given("motion"))
     }
 }
 
@@ -60,10 +86,13 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
         conc: ctx.read_table_section(root, sec("concentration")),
         kernel: ctx.read_table_section(root, sec("kernel")),
         lattices: ctx.read_tables_section(root, sec("lattice")),
+        walls: ctx.read_table_section(root, sec("walls")),
         run: ctx.read_table_section(root, sec("run")),
         integrator: ctx.read_table_section(root, sec("run.integrator")),
         neighbour: ctx.read_table_section(root, sec("neighbour")),
+        events: ctx.read_tables_section(root, sec("event")),
         output: ctx.read_table_section(root, sec("output")),
+        profiles: ctx.read_tables_section(root, sec("profile")),
     };
     let sim_box = s
         .boxs
@@ -85,24 +114,45 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
             shear_viscosity: f.float("shear_viscosity")?,
             bulk_viscosity: f.float("bulk_viscosity")?,
             eos: eos?,
-            body_force: [0.0; 3],
+            body_force: f.floats3("body_force")?,
         })
     });
     let solute = solute(s.conc.as_ref(), fluid.as_ref());
-    let lattices = s
+    let mut lattices = s
         .lattices
         .as_mut()
         .map(|ls| ls.iter_mut().map(|l| lattice(l, ctx)).collect::<Vec<_>>());
+    if let Some(lv) = &s.lattices {
+        lattice_kind_checks(lv, ctx);
+    }
+    if let (Some(b), Some(ls), Some(lv)) = (&sim_box, &mut lattices, &mut s.lattices) {
+        wall_specs(b, ls, lv, ctx);
+    }
+    let walls = s.walls.as_ref().and_then(wall_params);
     let integrator = s.integrator.as_ref().and_then(integrator);
     let run = s.run.as_ref().and_then(|r| run_params(r, integrator?, ctx));
     let neighbour = match (&mut s.neighbour, &lattices) {
         (Some(n), Some(ls)) => neighbour(n, ls),
         _ => None,
     };
+    let events = s.events.as_deref().and_then(|evs| {
+        events(
+            evs,
+            s.lattices.as_deref(),
+            lattices.as_deref(),
+            run.as_ref(),
+            s.motion().map(|m| (m, s.motion_given())),
+            ctx,
+        )
+    });
+    let profiles = s
+        .profiles
+        .as_deref()
+        .and_then(|ps| profiles(ps, run.as_ref(), ctx));
     let output = s.output.as_ref().and_then(|o| {
         Some(OutputOptions {
             histogram_bins: usize::try_from(o.int("histogram_bins")?).ok()?,
-            profiles: Vec::new(),
+            profiles: profiles?,
         })
     });
 
@@ -131,8 +181,8 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
         lattices: lattices?.into_iter().collect::<Option<Vec<_>>>()?,
         run: run?,
         neighbour: neighbour?,
-        walls: Default::default(),
-        events: Vec::new(),
+        walls: walls?,
+        events: events?,
     };
     let resolved = resolved_text(&s);
     Some((spec, output?, resolved))
@@ -256,7 +306,7 @@ fn lattice(l: &mut Values, ctx: &mut Ctx) -> Option<LatticeSpec> {
 }
 
 /// A value derived by the configuration layer (no origin in the file or the overrides).
-fn derived(tv: Tv) -> Val {
+pub(super) fn derived(tv: Tv) -> Val {
     Val {
         tv,
         origin: Origin::Implicit,
@@ -347,7 +397,7 @@ fn integrator(i: &Values) -> Option<Integrator> {
 
 /// A computed number for a message: at most 6 decimals, rounded down (`Round::Down`, for "at
 /// most" advice), up (`Round::Up`, for "at least") or to nearest.
-fn approx(v: f64, round: Round) -> String {
+pub(super) fn approx(v: f64, round: Round) -> String {
     let scaled = v * 1e6;
     let r = match round {
         Round::Down => scaled.floor(),
@@ -367,7 +417,7 @@ fn approx(v: f64, round: Round) -> String {
 }
 
 #[derive(Clone, Copy)]
-enum Round {
+pub(super) enum Round {
     Down,
     Up,
     Nearest,
@@ -393,7 +443,7 @@ fn neighbour(n: &mut Values, lattices: &[Option<LatticeSpec>]) -> Option<Neighbo
 
 /// The largest kernel support 2h over the lattices, and the index of the first lattice that has
 /// it; `None` if some lattice is invalid.
-fn largest_support(lattices: &[Option<LatticeSpec>]) -> Option<(f64, usize)> {
+pub(super) fn largest_support(lattices: &[Option<LatticeSpec>]) -> Option<(f64, usize)> {
     let mut best: Option<(f64, usize)> = None;
     for (i, l) in lattices.iter().enumerate() {
         let support = 2.0 * l.as_ref()?.smoothing_length;
@@ -463,16 +513,30 @@ fn flow_checks(
     neighbour: Option<&NeighbourParams>,
     ctx: &mut Ctx,
 ) {
-    let Some(motion) = s.run.as_ref().and_then(|r| r.name("motion")) else {
+    let Some(motion) = s.motion() else {
         return;
     };
-    let motion_given = s
-        .run
-        .as_ref()
-        .and_then(|r| r.get("motion"))
-        .is_some_and(|v| v.origin != Origin::Implicit);
+    let motion_given = s.motion_given();
     if motion == "fixed" {
+        if let Some(f) = &s.fluid
+            && let (Some(g), Some(v)) = (f.floats3("body_force"), f.get("body_force"))
+        {
+            no_effect_when_fixed(&f.dotted("body_force"), g, &v.origin, motion_given, ctx);
+        }
         for lv in s.lattices.iter().flatten() {
+            // Walls: thermal velocities are reported as not allowed at all (walls::).
+            if lv.name("kind") == Some("wall") {
+                if let (Some(u), Some(v)) = (lv.floats3("wall_velocity"), lv.get("wall_velocity")) {
+                    no_effect_when_fixed(
+                        &lv.dotted("wall_velocity"),
+                        u,
+                        &v.origin,
+                        motion_given,
+                        ctx,
+                    );
+                }
+                continue;
+            }
             let Some(v) = lv
                 .get("velocity")
                 .filter(|_| lv.name("velocity") == Some("thermal"))
@@ -564,6 +628,32 @@ fn flow_checks(
             )),
         );
     }
+}
+
+/// A nonzero body force or wall velocity (`key = value`) with fixed particles: it would have no
+/// effect, which is reported.
+pub(super) fn no_effect_when_fixed(
+    key: &str,
+    value: [f64; 3],
+    origin: &Origin,
+    motion_given: bool,
+    ctx: &mut Ctx,
+) {
+    if value.iter().all(|&x| x == 0.0) {
+        return;
+    }
+    ctx.report(
+        key,
+        origin,
+        format!(
+            "{key} = {} has no effect with run.motion = \"fixed\"{}: fixed particles never move",
+            Tv::Floats3(value).to_toml(),
+            if motion_given { "" } else { " (the default)" }
+        ),
+        Some(format!(
+            "set run.motion = \"moving\" for a flow, or make {key} zero"
+        )),
+    );
 }
 
 /// Lattices inside the box, not overlapping, and kernel support within periodic box lengths.
@@ -747,8 +837,8 @@ fn resolved_text(s: &Sections) -> String {
                 }
             }
             SectionKind::Sub { .. } => {}
-            SectionKind::Tables => {
-                for v in s.lattices.iter().flatten() {
+            SectionKind::Tables { .. } => {
+                for v in s.tables(sec.name).into_iter().flatten() {
                     out.push_str(&format!("\n[[{}]]\n", sec.name));
                     emit(&mut out, v, sec.name);
                 }

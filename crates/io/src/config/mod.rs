@@ -13,8 +13,8 @@
 //! 4. cross-check the keys (lattices inside the box and disjoint, kernel support within the
 //!    periodic box, sampling within the run; for moving particles a real pair noise,
 //!    5η/3 − ζ ≥ 0, and a neighbour-list cutoff within the periodic box; thermal velocities only
-//!    for moving particles) and derive defaults (smoothing length, background pressure, Tait
-//!    exponent, Verlet skin).
+//!    for moving particles; walls, events and profiles) and derive defaults (smoothing length,
+//!    background pressure, Tait exponent, Verlet skin, a wall's axis, plane and velocity).
 //!
 //! The engine only ever sees the result ([`SimSpec`]); the resolved configuration text goes into
 //! the run log so that a run can be repeated exactly.
@@ -46,12 +46,14 @@
 //! ```
 
 mod build;
+mod events;
 mod overrides;
 mod problem;
 mod reader;
 mod schema;
 mod suggest;
 mod tree;
+mod walls;
 
 use std::path::Path;
 

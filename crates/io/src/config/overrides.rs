@@ -5,7 +5,7 @@ use std::sync::Arc;
 use toml::de::DeValue;
 
 use super::problem::{ConfigError, Problem};
-use super::schema::{self, SectionKind};
+use super::schema::{self, SectionKind, Ty};
 use super::suggest::closest;
 use super::tree::{Item, Node, Origin, Table, convert_value};
 
@@ -70,8 +70,14 @@ fn parse_one(arg: &str) -> Result<Override, Box<Problem>> {
         ));
     };
     let key = key.trim();
-    let path = parse_path(key, arg)?;
-    check_path(&path, key, arg)?;
+    let mut path = parse_path(key, arg)?;
+    if let Some(i) = check_path(&path, key, arg)? {
+        // The rest of the path names a value inside an `[[event]] set`: keep it as one dotted key
+        // of that table (`event.0.set.lattice.2.phi` → key `lattice.2.phi` of `set`).
+        let tail = dotted_with(&path[i + 1..], usize::MAX, "");
+        path.truncate(i + 1);
+        path.push(Seg::Key(tail));
+    }
     let raw: Arc<str> = Arc::from(arg);
     let value_text = value.trim();
     let origin = Origin::Override(raw.clone());
@@ -139,8 +145,9 @@ fn dotted_with(path: &[Seg], at: usize, with: &str) -> String {
         .join(".")
 }
 
-/// Check that `path` names something the schema knows.
-fn check_path(path: &[Seg], key: &str, arg: &str) -> Result<(), Box<Problem>> {
+/// Check that `path` names something the schema knows. Returns the index of an `[[event]] set`
+/// key followed by more components (the dotted path of a value to change, checked on loading).
+fn check_path(path: &[Seg], key: &str, arg: &str) -> Result<Option<usize>, Box<Problem>> {
     let unknown = |what: String, at: usize, candidates: Vec<&str>, fallback: String| {
         let word = match &path[at] {
             Seg::Key(k) => k.clone(),
@@ -165,7 +172,7 @@ fn check_path(path: &[Seg], key: &str, arg: &str) -> Result<(), Box<Problem>> {
         .collect();
     if let Some(k) = schema::key("", first) {
         return if path.len() == 1 {
-            Ok(())
+            Ok(None)
         } else {
             Err(Box::new(Problem::new(
                 key,
@@ -186,9 +193,9 @@ fn check_path(path: &[Seg], key: &str, arg: &str) -> Result<(), Box<Problem>> {
         ));
     };
     let mut i = 1;
-    if sec.kind == SectionKind::Tables {
+    if matches!(sec.kind, SectionKind::Tables { .. }) {
         match path.get(1) {
-            None => return Ok(()),
+            None => return Ok(None),
             Some(Seg::Index(_)) => i = 2,
             Some(Seg::Key(k)) => {
                 return Err(Box::new(
@@ -204,7 +211,7 @@ fn check_path(path: &[Seg], key: &str, arg: &str) -> Result<(), Box<Problem>> {
     // Descend through sub-sections (`fluid.eos`, `run.integrator`) to the key.
     let desc = loop {
         let Some(seg) = path.get(i) else {
-            return Ok(());
+            return Ok(None);
         };
         let names = schema::entries_of(sec.name);
         let Seg::Key(name) = seg else {
@@ -235,10 +242,11 @@ fn check_path(path: &[Seg], key: &str, arg: &str) -> Result<(), Box<Problem>> {
         break desc;
     };
     match path.get(i + 1) {
-        None => Ok(()),
+        None => Ok(None),
+        Some(_) if desc.ty == Ty::Sets => Ok(Some(i)),
         Some(Seg::Index(n)) if desc.ty.is_vec3() && path.len() == i + 2 => {
             if *n < 3 {
-                Ok(())
+                Ok(None)
             } else {
                 Err(Box::new(Problem::new(
                     key,

@@ -15,6 +15,67 @@ pub(crate) enum Tv {
     Floats3([f64; 3]),
     Ints3([i64; 3]),
     Bools3([bool; 3]),
+    /// The values of an `[[event]] set`, in source order.
+    Sets(Vec<Assign>),
+}
+
+/// What an `[[event]] set` entry changes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Target {
+    /// `lattice.N.phi`.
+    Phi(usize),
+    /// `lattice.N.wall_velocity`.
+    WallVelocity(usize),
+    /// `fluid.body_force`.
+    BodyForce,
+}
+
+impl Target {
+    /// The dotted path, e.g. `lattice.2.phi`.
+    pub(crate) fn path(self) -> String {
+        match self {
+            Self::Phi(n) => format!("lattice.{n}.phi"),
+            Self::WallVelocity(n) => format!("lattice.{n}.wall_velocity"),
+            Self::BodyForce => "fluid.body_force".to_owned(),
+        }
+    }
+
+    /// The key descriptor whose type and range the value must satisfy.
+    fn desc(self) -> Option<&'static KeyDesc> {
+        match self {
+            Self::Phi(_) => schema::key("lattice", "phi"),
+            Self::WallVelocity(_) => schema::key("lattice", "wall_velocity"),
+            Self::BodyForce => schema::key("fluid", "body_force"),
+        }
+    }
+
+    /// Parse a dotted path (`lattice.2.phi`, `fluid.body_force`).
+    fn parse(path: &str) -> Option<Self> {
+        let segs: Vec<&str> = path.split('.').collect();
+        match segs.as_slice() {
+            ["fluid", "body_force"] => Some(Self::BodyForce),
+            ["lattice", n, key] if !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()) => {
+                let n: usize = n.parse().ok()?;
+                match *key {
+                    "phi" => Some(Self::Phi(n)),
+                    "wall_velocity" => Some(Self::WallVelocity(n)),
+                    _ => None,
+                }
+            }
+            _ => None,
+        }
+    }
+}
+
+/// One checked entry of an `[[event]] set`.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Assign {
+    /// What it changes.
+    pub(crate) target: Target,
+    /// Where its key was written.
+    pub(crate) key_origin: Origin,
+    /// The checked value (a float for `phi`, three floats otherwise).
+    pub(crate) val: Val,
 }
 
 impl Tv {
@@ -32,6 +93,13 @@ impl Tv {
             ),
             Self::Ints3(a) => format!("[{}, {}, {}]", a[0], a[1], a[2]),
             Self::Bools3(a) => format!("[{}, {}, {}]", a[0], a[1], a[2]),
+            Self::Sets(sets) => {
+                let pairs: Vec<String> = sets
+                    .iter()
+                    .map(|a| format!("\"{}\" = {}", a.target.path(), a.val.tv.to_toml()))
+                    .collect();
+                format!("{{ {} }}", pairs.join(", "))
+            }
         }
     }
 }
@@ -131,6 +199,24 @@ impl Values {
             _ => None,
         }
     }
+
+    /// The entries of an `[[event]] set`.
+    pub(crate) fn sets(&self, key: &str) -> Option<&[Assign]> {
+        match &self.get(key)?.tv {
+            Tv::Sets(a) => Some(a),
+            _ => None,
+        }
+    }
+
+    /// Where `key` came from (`Implicit` if absent).
+    pub(crate) fn origin(&self, key: &str) -> Origin {
+        self.get(key).map_or(Origin::Implicit, |v| v.origin.clone())
+    }
+
+    /// Whether `key` was written in the file or an override (not a default or derived value).
+    pub(crate) fn given(&self, key: &str) -> bool {
+        self.get(key).is_some_and(|v| v.origin != Origin::Implicit)
+    }
 }
 
 /// Collects problems while reading.
@@ -157,6 +243,12 @@ impl Ctx {
                 .with_help_opt(help)
                 .with_span(origin.span()),
         );
+    }
+
+    /// Whether a problem about `key` has been recorded (its value was unusable, so a check or a
+    /// derived default that needs it is skipped rather than reported twice).
+    pub(crate) fn reported(&self, key: &str) -> bool {
+        self.problems.iter().any(|p| p.key == key)
     }
 
     /// Read the top-level keys of `root` and report unknown top-level entries.
@@ -276,11 +368,15 @@ impl Ctx {
         sec: &SectionDesc,
     ) -> Option<Vec<Values>> {
         let name = sec.name;
+        let required = matches!(sec.kind, SectionKind::Tables { required: true });
         let help_add = Some(format!(
             "add at least one `[[{name}]]` with {}",
             required_example(name)
         ));
         let Some(e) = root.get(name) else {
+            if !required {
+                return Some(Vec::new());
+            }
             self.report(
                 name,
                 &Origin::Implicit,
@@ -317,7 +413,7 @@ impl Ctx {
                 return None;
             }
         };
-        if items.is_empty() {
+        if items.is_empty() && required {
             self.report(
                 name,
                 &e.value.origin,
@@ -416,6 +512,7 @@ impl Ctx {
                 Default::Float(f) => Tv::Float(f),
                 Default::Str(s) => Tv::Enum(s),
                 Default::Bools3(b) => Tv::Bools3(b),
+                Default::Floats3(f) => Tv::Floats3(f),
             };
             return Some(Val {
                 tv,
@@ -520,6 +617,7 @@ impl Ctx {
                     elems: origins,
                 });
             }
+            Ty::Sets => self.sets(desc, item, &dotted)?,
             scalar => self.scalar(desc, scalar, item, &dotted, "")?,
         };
         Some(Val {
@@ -531,6 +629,85 @@ impl Ctx {
                 item.origin.clone(),
             ],
         })
+    }
+
+    /// Read an `[[event]] set` table: every dotted path must be settable and its value must
+    /// satisfy the key it names. Nested tables (`set = { lattice.2.phi = 0.6 }`) and quoted dotted
+    /// keys (`set = { "lattice.2.phi" = 0.6 }`) are the same thing.
+    fn sets(&mut self, desc: &KeyDesc, item: &Item, dotted: &str) -> Option<Tv> {
+        let example = format!("for example `{} = {}`", desc.key, desc.example);
+        let Node::Table(t) = &item.node else {
+            self.report(
+                dotted,
+                &item.origin,
+                format!(
+                    "expected {} naming the values to change, found {}",
+                    desc.ty.a_name(),
+                    item.node.describe()
+                ),
+                Some(example),
+            );
+            return None;
+        };
+        let mut leaves = Vec::new();
+        flatten(t, "", &mut leaves);
+        if leaves.is_empty() {
+            self.report(
+                dotted,
+                &item.origin,
+                format!("{dotted} changes nothing; settable: {}", schema::SETTABLE),
+                Some(example),
+            );
+            return None;
+        }
+        // The entries that check out are kept even if others do not, so that the cross-checks
+        // of the event still run on them (the problems recorded here fail the load anyway).
+        let mut out = Vec::new();
+        for (path, key_origin, value) in leaves {
+            let Some((target, kd)) = Target::parse(&path).and_then(|t| Some((t, t.desc()?))) else {
+                let n = path
+                    .split('.')
+                    .nth(1)
+                    .filter(|n| n.chars().all(|c| c.is_ascii_digit()) && !n.is_empty())
+                    .unwrap_or("N");
+                let candidates = [
+                    format!("lattice.{n}.phi"),
+                    format!("lattice.{n}.wall_velocity"),
+                    "fluid.body_force".to_owned(),
+                ];
+                let help = closest(&path, candidates.iter().map(String::as_str))
+                    .map(|c| format!("did you mean `{c}`?"))
+                    .unwrap_or(example.clone());
+                self.report(
+                    format!("{dotted}.{path}"),
+                    &key_origin,
+                    format!(
+                        "`{path}` cannot be changed by an event; settable: {}",
+                        schema::SETTABLE
+                    ),
+                    Some(help),
+                );
+                continue;
+            };
+            let canonical = target.path();
+            let prefix = match canonical.rsplit_once('.') {
+                Some((head, _)) => format!("{dotted}.{head}"),
+                None => dotted.to_owned(),
+            };
+            let entry = Entry {
+                key: kd.key.to_owned(),
+                key_origin: key_origin.clone(),
+                value: value.clone(),
+            };
+            if let Some(val) = self.read_key(kd, Some(&entry), &prefix, "") {
+                out.push(Assign {
+                    target,
+                    key_origin,
+                    val,
+                });
+            }
+        }
+        Some(Tv::Sets(out))
     }
 
     /// Check one scalar (or array element, `what` = "element [k] ") of type `ty`.
@@ -663,7 +840,7 @@ fn elsewhere(key: &str, section: &str) -> Option<String> {
     {
         if let Some(s) = schema::section(key).filter(|s| !s.name.is_empty() && !section.is_empty())
         {
-            let header = if s.kind == SectionKind::Tables {
+            let header = if matches!(s.kind, SectionKind::Tables { .. }) {
                 format!("[[{key}]]")
             } else {
                 format!("[{key}]")
@@ -698,6 +875,21 @@ fn elsewhere(key: &str, section: &str) -> Option<String> {
         ),
         _ => format!("`{key}` belongs in {}", home.header()),
     })
+}
+
+/// The leaves of a table as dotted paths (nested tables joined with `.`), in source order.
+fn flatten<'a>(t: &'a Table, prefix: &str, out: &mut Vec<(String, Origin, &'a Item)>) {
+    for e in &t.entries {
+        let path = if prefix.is_empty() {
+            e.key.clone()
+        } else {
+            format!("{prefix}.{}", e.key)
+        };
+        match &e.value.node {
+            Node::Table(sub) => flatten(sub, &path, out),
+            _ => out.push((path, e.key_origin.clone(), &e.value)),
+        }
+    }
 }
 
 /// The required keys of a section with example values, one per line.

@@ -18,6 +18,9 @@ pub(crate) enum Ty {
     Ints3,
     /// An array of exactly three booleans.
     Bools3,
+    /// An inline table of dotted keys naming values to change, each checked against its own
+    /// key (`[[event]] set`).
+    Sets,
 }
 
 impl Ty {
@@ -30,6 +33,7 @@ impl Ty {
             Self::Floats3 => "array of 3 floats",
             Self::Ints3 => "array of 3 integers",
             Self::Bools3 => "array of 3 booleans",
+            Self::Sets => "inline table",
         }
     }
 
@@ -39,6 +43,7 @@ impl Ty {
             Self::Int => "an integer".to_owned(),
             Self::Enum(_) => "a string".to_owned(),
             Self::Float => "a float".to_owned(),
+            Self::Sets => "an inline table of dotted keys".to_owned(),
             t => format!("an {}", t.name()),
         }
     }
@@ -62,6 +67,8 @@ pub(crate) enum Default {
     Str(&'static str),
     /// Three booleans.
     Bools3([bool; 3]),
+    /// Three floats.
+    Floats3([f64; 3]),
     /// Computed from other keys; the text says how.
     Derived(&'static str),
     /// Optional, no value when absent; the text says what absence means.
@@ -202,8 +209,11 @@ pub(crate) enum SectionKind {
         /// Whether the section must be present (it must if it has required keys).
         required: bool,
     },
-    /// A `[[name]]` array of tables with at least one entry.
-    Tables,
+    /// A `[[name]]` array of tables.
+    Tables {
+        /// Whether at least one entry is required (otherwise there may be none).
+        required: bool,
+    },
     /// A table inside the `[parent]` table (never required). The section's name is the dotted
     /// `parent.local`; the table is the value of key `local` of `[parent]`.
     Sub {
@@ -242,7 +252,7 @@ impl SectionDesc {
         match self.kind {
             SectionKind::Root => "the top of the file".to_owned(),
             SectionKind::Table { .. } => format!("[{}]", self.name),
-            SectionKind::Tables => format!("[[{}]]", self.name),
+            SectionKind::Tables { .. } => format!("[[{}]]", self.name),
             SectionKind::Sub { inline: false, .. } => format!("[{}]", self.name),
             SectionKind::Sub {
                 parent,
@@ -286,7 +296,7 @@ impl KeyDesc {
     pub(crate) fn dotted(&self) -> String {
         match section(self.section).map(|s| s.kind) {
             Some(SectionKind::Root) | None => self.key.to_owned(),
-            Some(SectionKind::Tables) => format!("{}.N.{}", self.section, self.key),
+            Some(SectionKind::Tables { .. }) => format!("{}.N.{}", self.section, self.key),
             Some(SectionKind::Table { .. } | SectionKind::Sub { .. }) => {
                 format!("{}.{}", self.section, self.key)
             }
@@ -333,9 +343,19 @@ pub(crate) const SECTIONS: &[SectionDesc] = &[
     },
     SectionDesc {
         name: "lattice",
-        kind: SectionKind::Tables,
+        kind: SectionKind::Tables { required: true },
         doc: "Particle lattices, one `[[lattice]]` each (at least one): a cell-centred simple-cubic \
-              lattice of particles filling `[lo, hi)`. Tags are assigned in file order.",
+              lattice of particles filling `[lo, hi)`. Tags are assigned in file order. A lattice \
+              with `kind = \"wall\"` is a wall of frozen particles (MODEL.md §6): it takes part \
+              in the density sums, its `phi` is a Dirichlet value (never integrated) and the \
+              boundary conditions hold on its plane `wall_plane`, normal to `wall_axis`.",
+    },
+    SectionDesc {
+        name: "walls",
+        kind: SectionKind::Table { required: false },
+        doc: "The Morris wall treatment (MODEL.md §6), used when some lattice is a wall: for a \
+              fluid–wall pair β = min(β_max, 1 + d_w/d_f), with one β_max for the velocity and one \
+              for the φ condition.",
     },
     SectionDesc {
         name: "run",
@@ -360,9 +380,26 @@ pub(crate) const SECTIONS: &[SectionDesc] = &[
               than skin/2 since the last build.",
     },
     SectionDesc {
+        name: "event",
+        kind: SectionKind::Tables { required: false },
+        doc: "Changes of values during the run, one `[[event]]` each (any number, applied in file \
+              order): at a time (`at_time`) or a step (`at_step`, counted from the start of the \
+              run, equilibration included), the values in `set` take effect before that step. \
+              Settable: `lattice.N.phi` and `lattice.N.wall_velocity` of a wall lattice N (0-based, \
+              as in `--set`), and `fluid.body_force`.",
+    },
+    SectionDesc {
         name: "output",
         kind: SectionKind::Table { required: false },
         doc: "What the run writes.",
+    },
+    SectionDesc {
+        name: "profile",
+        kind: SectionKind::Tables { required: false },
+        doc: "Binned, time-averaged profiles along an axis, one `[[profile]]` each (any number): \
+              particle count, density, φ (with its standard error), velocity and smoothing length \
+              per bin, averaged over consecutive windows of production time and written as \
+              `profiles/<axis>_<k>.csv`.",
     },
 ];
 
@@ -386,6 +423,16 @@ pub(crate) const EOS_KINDS: &[&str] = &["linear", "tait"];
 pub(crate) const VELOCITIES: &[&str] = &["zero", "thermal"];
 /// The `run.integrator.kind` values.
 pub(crate) const INTEGRATORS: &[&str] = &["groot_warren"];
+/// The `[[lattice]] kind` values.
+pub(crate) const LATTICE_KINDS: &[&str] = &["fluid", "wall"];
+/// Axis names (`[[lattice]] wall_axis`, `[[profile]] axis`), in index order.
+pub(crate) const AXIS_NAMES: &[&str] = &["x", "y", "z"];
+/// The `[walls] guard` values.
+pub(crate) const GUARDS: &[&str] = &["reflect", "stop"];
+
+/// What an `[[event]] set` may change, for messages and the reference.
+pub(crate) const SETTABLE: &str =
+    "`lattice.N.phi`, `lattice.N.wall_velocity` (N a wall lattice) and `fluid.body_force`";
 
 /// The Tait exponent γ when `fluid.eos.kind = "tait"` and `exponent` is not given.
 pub(crate) const DEFAULT_TAIT_EXPONENT: f64 = 7.0;
@@ -488,6 +535,18 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         doc: "Bulk viscosity ζ (moving particles only); with `run.motion = \"moving\"` the pair \
               noise needs 5η/3 − ζ ≥ 0.",
         hint: "a viscosity cannot be negative; the paper's Sec. IV case 2 uses ζ = 0.966",
+    },
+    KeyDesc {
+        section: "fluid",
+        key: "body_force",
+        ty: Ty::Floats3,
+        default: Default::Floats3([0.0, 0.0, 0.0]),
+        range: Range::ANY,
+        example: "[0.0, 0.0, 0.001]",
+        doc: "Body force per unit mass g (an acceleration) on every fluid particle, e.g. to drive \
+              a Poiseuille flow; nonzero needs `run.motion = \"moving\"`. An `[[event]]` can \
+              change it.",
+        hint: "",
     },
     // [fluid.eos]
     KeyDesc {
@@ -609,6 +668,19 @@ pub(crate) const KEYS: &[KeyDesc] = &[
     // [[lattice]]
     KeyDesc {
         section: "lattice",
+        key: "kind",
+        ty: Ty::Enum(LATTICE_KINDS),
+        default: Default::Str("fluid"),
+        range: Range::ANY,
+        example: "\"wall\"",
+        doc: "`fluid`, or `wall`: frozen particles on the continuation of the fluid lattice, at \
+              least one kernel support 2h thick along `wall_axis` (the largest 2h of all \
+              lattices); walls need at least one fluid lattice, and no fluid lattice may reach \
+              past a wall plane into the wall's side.",
+        hint: "",
+    },
+    KeyDesc {
+        section: "lattice",
         key: "lo",
         ty: Ty::Floats3,
         default: Default::Required,
@@ -654,7 +726,8 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         default: Default::Required,
         range: Range::within(0.0, 1.0),
         example: "0.25",
-        doc: "Initial solute mass fraction φ of each particle.",
+        doc: "Initial solute mass fraction φ of each particle; for a wall, its Dirichlet value \
+              (an `[[event]]` can change it).",
         hint: "φ is a mass fraction",
     },
     KeyDesc {
@@ -685,7 +758,80 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         range: Range::ANY,
         example: "\"thermal\"",
         doc: "Initial velocities: `zero`, or `thermal` (Maxwell at `fluid.temperature`, then the \
-              total momentum of all fluid particles is removed; needs `run.motion = \"moving\"`).",
+              total momentum of all fluid particles is removed; needs `run.motion = \"moving\"`; \
+              not for walls, whose particles are frozen).",
+        hint: "",
+    },
+    KeyDesc {
+        section: "lattice",
+        key: "wall_axis",
+        ty: Ty::Enum(AXIS_NAMES),
+        default: Default::Derived(
+            "the only non-periodic box axis if exactly one is non-periodic; otherwise required \
+             (walls only)",
+        ),
+        range: Range::ANY,
+        example: "\"z\"",
+        doc: "Axis normal to the wall plane (only for `kind = \"wall\"`); must be non-periodic.",
+        hint: "",
+    },
+    KeyDesc {
+        section: "lattice",
+        key: "wall_plane",
+        ty: Ty::Float,
+        default: Default::Derived(
+            "the lattice face away from the box boundary: `hi` along `wall_axis` if `lo` is 0 \
+             there, `lo` if `hi` is the box length; otherwise required (walls only)",
+        ),
+        range: Range::ANY,
+        example: "20.0",
+        doc: "Position of the wall plane along `wall_axis` (only for `kind = \"wall\"`), in \
+              [0, box length]; the wall lattice lies on one side of it (at or below: the fluid is \
+              above; at or above: the fluid is below), never across it.",
+        hint: "",
+    },
+    KeyDesc {
+        section: "lattice",
+        key: "wall_velocity",
+        ty: Ty::Floats3,
+        default: Default::Derived("`[0.0, 0.0, 0.0]` for walls (walls only)"),
+        range: Range::ANY,
+        example: "[1.0, 0.0, 0.0]",
+        doc: "Velocity of the wall (no-slip value, e.g. Couette flow; only for \
+              `kind = \"wall\"`), along the plane: its component along `wall_axis` must be 0. \
+              Nonzero needs `run.motion = \"moving\"`. An `[[event]]` can change it.",
+        hint: "",
+    },
+    // [walls]
+    KeyDesc {
+        section: "walls",
+        key: "beta_max_velocity",
+        ty: Ty::Float,
+        default: Default::Float(1.5),
+        range: Range::ge(1.0),
+        example: "1.5",
+        doc: "β_max of the velocity condition (Morris's 1.5, for stability).",
+        hint: "β = min(β_max, 1 + d_w/d_f) is at least 1; Morris uses 1.5",
+    },
+    KeyDesc {
+        section: "walls",
+        key: "beta_max_phi",
+        ty: Ty::Float,
+        default: Default::Float(3.0),
+        range: Range::ge(1.0),
+        example: "3.0",
+        doc: "β_max of the φ (Dirichlet) condition (MODEL.md §6: 3 is more accurate than 1.5).",
+        hint: "β = min(β_max, 1 + d_w/d_f) is at least 1; MODEL.md §6 recommends 3",
+    },
+    KeyDesc {
+        section: "walls",
+        key: "guard",
+        ty: Ty::Enum(GUARDS),
+        default: Default::Str("reflect"),
+        range: Range::ANY,
+        example: "\"reflect\"",
+        doc: "When a fluid particle crosses a wall plane: `reflect` (mirror it back and reverse \
+              its normal velocity relative to the wall; counted) or `stop` (stop the run).",
         hint: "",
     },
     // [run]
@@ -805,6 +951,42 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         doc: "Re-sort the particles in space (cell order) every this many list rebuilds (0: never).",
         hint: "use 0 to never re-sort",
     },
+    // [[event]]
+    KeyDesc {
+        section: "event",
+        key: "at_time",
+        ty: Ty::Float,
+        default: Default::Optional("give exactly one of `at_time` and `at_step`"),
+        range: Range::ge(0.0),
+        example: "100.0",
+        doc: "Time of the change (t = 0 at the start of the run, equilibration included): before \
+              the first step starting at or after it; before the end of the run, \
+              (equilibration_steps + steps) × dt.",
+        hint: "times are counted from the start of the run",
+    },
+    KeyDesc {
+        section: "event",
+        key: "at_step",
+        ty: Ty::Int,
+        default: Default::Optional("give exactly one of `at_time` and `at_step`"),
+        range: Range::ge(0.0),
+        example: "10000",
+        doc: "Step of the change (before step `at_step`, counted from 0 at the start of the run, \
+              equilibration included); below equilibration_steps + steps.",
+        hint: "steps are counted from 0 at the start of the run",
+    },
+    KeyDesc {
+        section: "event",
+        key: "set",
+        ty: Ty::Sets,
+        default: Default::Required,
+        range: Range::ANY,
+        example: "{ \"lattice.1.phi\" = 0.6 }",
+        doc: "The new values, keyed by dotted path (quoted, or as nested tables): \
+              `lattice.N.phi` (in [0, 1]) and `lattice.N.wall_velocity` of a wall lattice N, \
+              `fluid.body_force`; each is checked like the key itself.",
+        hint: "",
+    },
     // [output]
     KeyDesc {
         section: "output",
@@ -815,6 +997,38 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         example: "60",
         doc: "Number of bins of the φ histograms.",
         hint: "60 bins resolve the distributions of the paper's Fig. 4b",
+    },
+    // [[profile]]
+    KeyDesc {
+        section: "profile",
+        key: "axis",
+        ty: Ty::Enum(AXIS_NAMES),
+        default: Default::Required,
+        range: Range::ANY,
+        example: "\"z\"",
+        doc: "Axis the bins run along.",
+        hint: "",
+    },
+    KeyDesc {
+        section: "profile",
+        key: "bins",
+        ty: Ty::Int,
+        default: Default::Int(32),
+        range: Range::ge(1.0),
+        example: "32",
+        doc: "Number of equal bins spanning the box along `axis`.",
+        hint: "a profile needs at least one bin",
+    },
+    KeyDesc {
+        section: "profile",
+        key: "window",
+        ty: Ty::Float,
+        default: Default::Optional("not set: one window spanning the whole production"),
+        range: Range::gt(0.0),
+        example: "500.0",
+        doc: "Average over consecutive windows of this length (time units); at least \
+              `run.dt × run.sample_every`, so that every window holds a sample.",
+        hint: "a window is a positive length of time",
     },
 ];
 
@@ -835,6 +1049,19 @@ pub(crate) const CROSS_CHECKS: &[&str] = &[
      `fluid.shear_viscosity`; the pair noise needs it, MODEL.md §5), and every periodic box \
      length is at least the neighbour-list cutoff, the largest kernel support 2h plus \
      `neighbour.skin`.",
+    "Walls (`kind = \"wall\"`): `wall_axis`, `wall_plane` and `wall_velocity` only on walls; \
+     `wall_axis` non-periodic (derived when exactly one box axis is non-periodic); `wall_plane` \
+     in [0, box length] and not strictly inside the wall lattice (derived when the wall touches \
+     a box face); the wall at least as thick along its axis as the largest kernel support 2h; \
+     no `velocity = \"thermal\"`; `wall_velocity` along the plane; at least one fluid lattice, \
+     and no fluid lattice overlapping a wall's side of its plane (where their extents in the \
+     other two axes overlap).",
+    "Nonzero `fluid.body_force` or `wall_velocity` (also set by an event) needs \
+     `run.motion = \"moving\"`.",
+    "Every `[[event]]` has exactly one of `at_time` and `at_step`, before the end of the run \
+     ((equilibration_steps + steps) × dt, or step equilibration_steps + steps), and sets at \
+     least one value; its lattice indices name existing wall lattices.",
+    "`[[profile]] window` is at least `run.dt × run.sample_every`.",
 ];
 
 /// The section called `name`.
@@ -856,9 +1083,12 @@ pub(crate) fn child(parent: &str, local: &str) -> Option<&'static SectionDesc> {
 
 /// The top-level sections (not the root, not sub-sections), in order.
 pub(crate) fn top_sections() -> impl Iterator<Item = &'static SectionDesc> {
-    SECTIONS
-        .iter()
-        .filter(|s| matches!(s.kind, SectionKind::Table { .. } | SectionKind::Tables))
+    SECTIONS.iter().filter(|s| {
+        matches!(
+            s.kind,
+            SectionKind::Table { .. } | SectionKind::Tables { .. }
+        )
+    })
 }
 
 /// The names that may appear in section `name`: its keys, then its sub-sections' local names.
@@ -908,6 +1138,12 @@ fn default_text(k: &KeyDesc) -> String {
         Default::Float(f) => format!("`{}`", fmt_float(f)),
         Default::Str(s) => format!("`\"{s}\"`"),
         Default::Bools3(b) => format!("`[{}, {}, {}]`", b[0], b[1], b[2]),
+        Default::Floats3(f) => format!(
+            "`[{}, {}, {}]`",
+            fmt_float(f[0]),
+            fmt_float(f[1]),
+            fmt_float(f[2])
+        ),
         Default::Derived(how) | Default::Optional(how) => how.to_owned(),
     }
 }
@@ -921,6 +1157,7 @@ fn allowed_text(k: &KeyDesc) -> String {
             .collect::<Vec<_>>()
             .join(", "),
         Ty::Bools3 => "any".to_owned(),
+        Ty::Sets => format!("settable: {SETTABLE}"),
         _ => {
             let r = k.range.describe().unwrap_or_else(|| "any".to_owned());
             if k.ty.is_vec3() && k.range.describe().is_some() {
@@ -956,8 +1193,16 @@ pub fn reference_markdown() -> String {
                     if required { " (required)" } else { "" }
                 ));
             }
-            SectionKind::Tables => {
-                out.push_str(&format!("## `[[{}]]` (at least one)\n\n", s.name));
+            SectionKind::Tables { required } => {
+                out.push_str(&format!(
+                    "## `[[{}]]` ({})\n\n",
+                    s.name,
+                    if required {
+                        "at least one"
+                    } else {
+                        "any number"
+                    }
+                ));
             }
             SectionKind::Sub {
                 inline: false,
@@ -1014,14 +1259,18 @@ pub fn reference_markdown() -> String {
         "Any key can be overridden from the command line as `KEY=VALUE`, with `KEY` a dotted \
          path: `run.steps=1000`, `kernel.kind=lucy`, `lattice.0.phi=0.3`, `fluid.eos.kind=tait`, \
          `run.integrator.lambda=0.65` (numeric components index arrays, from 0: `box.lengths.2=50`; `lattice.N` with N equal to the number of \
-         lattices appends a new one). `VALUE` is read as a TOML value (integer, float, boolean, \
-         array, inline table) and otherwise taken as a plain string. Only keys listed here can \
-         be set.\n\n",
+         lattices appends a new one, and so for `event.N` and `profile.N`; \
+         `lattice.0.kind=wall`, `walls.beta_max_phi=1.5`, `event.0.at_time=100`; the values of \
+         an event after `set.`: `event.0.set.lattice.2.phi=0.6`). `VALUE` is read as a TOML \
+         value (integer, float, boolean, array, inline table) and otherwise taken as a plain \
+         string. Only keys listed here can be set.\n\n",
     );
     out.push_str("## Example\n\nThe paper's Sec. IV case 1 at m = 25 (fixed particles), every key written out:\n\n```toml\n");
     out.push_str(EXAMPLE);
     out.push_str("```\n\n## Example with flow\n\nThe paper's Sec. IV case 2 at m = 100 (moving particles):\n\n```toml\n");
     out.push_str(FLOW_EXAMPLE);
+    out.push_str("```\n\n## Example with walls\n\nThe paper's Sec. VI geometry in short: fluid between two walls along z, the upper wall's φ switched during the run, with a φ profile:\n\n```toml\n");
+    out.push_str(WALL_EXAMPLE);
     out.push_str("```\n");
     out
 }
@@ -1039,6 +1288,7 @@ molecule_mass = 1.0
 diffusivity = 1.0
 shear_viscosity = 0.0
 bulk_viscosity = 0.0
+body_force = [0.0, 0.0, 0.0]
 
 [fluid.eos]
 kind = "linear"
@@ -1057,6 +1307,7 @@ max_substep_depth = 30
 kind = "cubic_spline"
 
 [[lattice]]
+kind = "fluid"
 lo = [0.0, 0.0, 0.0]
 hi = [25.0, 25.0, 25.0]
 cells = [8, 8, 8]
@@ -1064,6 +1315,11 @@ mass = 25.0
 phi = 0.25
 smoothing_length = 3.75
 velocity = "zero"
+
+[walls]
+beta_max_velocity = 1.5
+beta_max_phi = 3.0
+guard = "reflect"
 
 [run]
 motion = "fixed"
@@ -1115,6 +1371,64 @@ integrator = { kind = "groot_warren", lambda = 0.5 }
 [neighbour]
 # skin: derived, 0.1 × 2h = 1.2
 sort_every = 20
+"#;
+
+/// Walls, an event and a profile (the paper's Sec. VI geometry, shortened).
+pub(crate) const WALL_EXAMPLE: &str = r#"version = 1
+
+[box]
+lengths = [50.0, 50.0, 140.0]
+periodic = [true, true, false]
+
+[concentration]
+scheme = "paper"
+
+[[lattice]]
+kind = "wall"
+lo = [0.0, 0.0, 0.0]
+hi = [50.0, 50.0, 15.0]
+cells = [10, 10, 3]
+mass = 100.0
+phi = 0.4
+wall_axis = "z"
+wall_plane = 15.0
+
+[[lattice]]
+lo = [0.0, 0.0, 15.0]
+hi = [50.0, 50.0, 125.0]
+cells = [10, 10, 22]
+mass = 100.0
+phi = 0.4
+
+[[lattice]]
+kind = "wall"
+lo = [0.0, 0.0, 125.0]
+hi = [50.0, 50.0, 140.0]
+cells = [10, 10, 3]
+mass = 100.0
+phi = 0.4
+# wall_axis: derived, "z" (the only non-periodic axis)
+# wall_plane: derived, 125.0 (the face away from the box boundary)
+
+[walls]
+beta_max_velocity = 1.5
+beta_max_phi = 3.0
+guard = "reflect"
+
+[run]
+motion = "fixed"
+dt = 0.01
+steps = 100000
+sample_every = 100
+
+[[event]]
+at_time = 100.0
+set = { "lattice.2.phi" = 0.6 }
+
+[[profile]]
+axis = "z"
+bins = 28
+window = 500.0
 "#;
 
 #[cfg(test)]
