@@ -30,7 +30,7 @@ use crate::particles::{Kind, Particles};
 use crate::setup::particles_from_lattices;
 use crate::spec::{Action, Integrator, Motion, Scheme, SimSpec, SoluteIntegrator, WallGuard};
 use crate::sweep::{net_flux, reduce_antisymmetric};
-use crate::walls::{PairBoundary, Walls, crossings, reflect};
+use crate::walls::{PairBoundary, Walls, crossings, reflect, repulsion};
 use rayon::prelude::*;
 
 /// Problems found when building a simulation.
@@ -303,10 +303,15 @@ impl Simulation {
         reduce_antisymmetric(&self.pairs.incidence, &flow.pair_force, &mut flow.force);
         flow.acc.resize(n, [0.0; 3]);
         let g = spec.fluid.body_force;
+        let walls = self.walls.any().then_some(&self.walls);
         for i in 0..n {
             let m = ps.mass[i];
             flow.acc[i] = if ps.kind[i] == Kind::Fluid {
-                let f = flow.force[i].0;
+                let mut f = flow.force[i].0;
+                if let Some(walls) = walls {
+                    let fw = repulsion(ps.pos[i], walls);
+                    f = [f[0] + fw[0], f[1] + fw[1], f[2] + fw[2]];
+                }
                 [f[0] / m + g[0], f[1] / m + g[1], f[2] / m + g[2]]
             } else {
                 [0.0; 3]

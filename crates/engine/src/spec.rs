@@ -224,14 +224,20 @@ pub struct WallParams {
     pub beta_max_phi: f64,
     /// Crossing policy.
     pub guard: WallGuard,
+    /// Range δ of the soft repulsion of each wall plane on fluid particles (0: none).
+    pub repulsion_range: f64,
+    /// Height ε of the repulsion at the plane: U(d) = ε (1 − d/δ)² for d < δ.
+    pub repulsion_energy: f64,
 }
 
 impl Default for WallParams {
     fn default() -> Self {
         Self {
-            beta_max_velocity: 3.0,
+            beta_max_velocity: 10.0,
             beta_max_phi: 3.0,
             guard: WallGuard::Reflect,
+            repulsion_range: 0.0,
+            repulsion_energy: 0.0,
         }
     }
 }

@@ -189,6 +189,26 @@ impl PairBoundary {
     }
 }
 
+/// Soft repulsion of the wall planes on a fluid particle at `r` (MODEL §6, no penetration; a
+/// choice of this implementation): U(d) = ε (1 − d/δ)² for distances d < δ from a plane the
+/// particle faces, so the force ε·2(1 − d/δ)/δ points away from the wall. It is conservative and
+/// short-ranged (δ a fraction of the lattice spacing), so it only touches the rare particle that
+/// comes close to the plane; with the reflective guard behind it. Returns the force.
+pub fn repulsion(r: [f64; 3], walls: &Walls) -> [f64; 3] {
+    let (range, energy) = (walls.params.repulsion_range, walls.params.repulsion_energy);
+    let mut f = [0.0; 3];
+    if range <= 0.0 || energy <= 0.0 {
+        return f;
+    }
+    for w in walls.by_group.iter().flatten() {
+        let d = w.spec.fluid_distance(r[w.spec.axis]).max(0.0);
+        if d < range && w.faces(r) {
+            f[w.spec.axis] += w.spec.fluid_side * 2.0 * energy * (1.0 - d / range) / range;
+        }
+    }
+    f
+}
+
 /// A fluid particle found across a wall plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Crossing {

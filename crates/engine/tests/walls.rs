@@ -202,38 +202,65 @@ fn poiseuille_flow_is_parabolic_with_no_slip() {
 }
 
 fn poiseuille(beta_max: f64, tol: f64) {
-    // Body force g along x between resting walls: u(z) = g/(2ν) (z − 20)(20 + L − z), ν = η/ρ.
-    // L = 40, ν = 2.375: τ = L²/(ν π²) = 68; run 900 time units.
+    // Body force g along x between resting walls, with fluctuations (k_BT = 1, m = 100):
+    // u(z) = g/(2ν) (z − 20)(20 + L − z), ν = η/ρ = 2.375, L = 40, u_max = 0.84 (Mach 0.17).
+    // (In the large-mass limit on the simple-cubic lattice the SDPD viscosity is 4–6 % off the
+    // continuum one, see `validate::flow`; the melted, fluctuating fluid has the continuum η.)
+    // τ = L²/(ν π²) = 68: develop 300, average 600. Slabs 5 wide; per-slab standard error from
+    // the autocorrelation of the slab mean; held to tol + 3σ.
     let l = 40.0;
-    let g = 1e-3;
-    let mut spec = channel(15.0, l, 0.5, 0.5, 0.0, Motion::Moving);
+    let g = 1e-2;
+    let mut spec = channel(25.0, l, 0.5, 0.5, 0.0, Motion::Moving);
     spec.solute = None;
     spec.run.dt = 0.05;
-    // p_b = 0: with Morris's p = c²ρ (p_b = c²ρ_0) the particle arrangement is elastic under
-    // shear (docs/validation.md, viscosity) and a T = 0 lattice between walls rings instead of
-    // flowing.
+    spec.fluid.temperature = 1.0;
     spec.fluid.eos.background_pressure = 0.0;
     spec.walls.beta_max_velocity = beta_max;
+    spec.walls.repulsion_range = 1.25;
+    spec.walls.repulsion_energy = 10.0;
     spec.fluid.body_force = [g, 0.0, 0.0];
+    for lat in spec.lattices.iter_mut().filter(|l| l.wall.is_none()) {
+        lat.velocity = InitialVelocity::Thermal;
+    }
     let nu = spec.fluid.shear_viscosity / 0.8;
+    let u_max = g / (2.0 * nu) * (l / 2.0).powi(2);
     let mut sim = Simulation::new(spec).unwrap();
-    for _ in 0..18000 {
+    for _ in 0..6000 {
         sim.step().unwrap();
     }
-    assert_eq!(sim.counters().wall_crossings, 0);
-    let ps = sim.particles();
-    let u_max = g / (2.0 * nu) * (l / 2.0).powi(2);
-    let mut worst: f64 = 0.0;
-    for i in ps.fluid_indices() {
-        let z = ps.pos[i][2];
-        let want = g / (2.0 * nu) * (z - WALL) * (WALL + l - z);
-        worst = worst.max((ps.vel[i][0] - want).abs() / u_max);
+    let mut series: Vec<Vec<f64>> = vec![Vec::new(); 8];
+    for k in 0..12000 {
+        sim.step().unwrap();
+        if k % 20 != 0 {
+            continue;
+        }
+        let ps = sim.particles();
+        let mut bins = [(0.0f64, 0.0f64); 8];
+        for i in ps.fluid_indices() {
+            let z = ps.pos[i][2];
+            let want = g / (2.0 * nu) * (z - WALL) * (WALL + l - z);
+            let b = (((z - WALL) / 5.0).floor().max(0.0) as usize).min(7);
+            bins[b].0 += ps.vel[i][0] - want;
+            bins[b].1 += 1.0;
+        }
+        for (s, b) in series.iter_mut().zip(bins) {
+            s.push(b.0 / b.1.max(1.0));
+        }
     }
-    eprintln!(
-        "Poiseuille: worst |u − u_exact|/u_max = {:.3} %",
-        100.0 * worst
-    );
-    assert!(worst < tol, "Poiseuille deviation {worst}");
+    assert_eq!(sim.counters().wall_crossings, 0);
+    for (b, s) in series.iter().enumerate() {
+        let mean = s.iter().sum::<f64>() / s.len() as f64;
+        let (err, _) = mesomix_engine::stats::correlated_stderr(s);
+        eprintln!(
+            "Poiseuille slab {b}: (u − u_exact)/u_max = {:+.2} % ± {:.2} %",
+            100.0 * mean / u_max,
+            100.0 * err / u_max
+        );
+        assert!(
+            mean.abs() / u_max < tol + 3.0 * err / u_max,
+            "Poiseuille slab {b}: {mean} ± {err}"
+        );
+    }
 }
 
 #[test]
