@@ -746,7 +746,7 @@ fn walls_events_and_profiles_reach_the_spec() {
             s.walls.beta_max_phi,
             s.walls.guard
         ),
-        (1.5, 3.0, WallGuard::Reflect)
+        (10.0, 3.0, WallGuard::Reflect)
     );
     assert_eq!(
         s.events,
@@ -859,14 +859,14 @@ fn without_walls_events_or_profiles_the_new_keys_have_defaults() {
             c.sim.walls.beta_max_phi,
             c.sim.walls.guard
         ),
-        (1.5, 3.0, WallGuard::Reflect)
+        (10.0, 3.0, WallGuard::Reflect)
     );
     assert!(c.sim.events.is_empty());
     assert!(c.output.profiles.is_empty());
     assert_eq!(c.sim.fluid.body_force, [0.0; 3]);
     assert!(
         c.resolved.contains(
-            "\n[walls]\nbeta_max_velocity = 1.5\nbeta_max_phi = 3.0\nguard = \"reflect\"\n"
+            "\n[walls]\nbeta_max_velocity = 10.0\nbeta_max_phi = 3.0\nrepulsion_range = 0.0\nrepulsion_energy = 10.0\nguard = \"reflect\"\n"
         ),
         "{}",
         c.resolved
@@ -929,7 +929,7 @@ fn overrides_reach_walls_events_and_profiles() {
             s.walls.beta_max_phi,
             s.walls.guard
         ),
-        (1.5, 1.5, WallGuard::Stop)
+        (10.0, 1.5, WallGuard::Stop)
     );
     assert_eq!(
         s.events,

@@ -128,7 +128,13 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
     if let (Some(b), Some(ls), Some(lv)) = (&sim_box, &mut lattices, &mut s.lattices) {
         wall_specs(b, ls, lv, ctx);
     }
-    let walls = s.walls.as_ref().and_then(wall_params);
+    let walls = match (&mut s.walls, &lattices, &fluid) {
+        (Some(w), Some(ls), Some(f)) => {
+            let ls: Vec<LatticeSpec> = ls.iter().flatten().cloned().collect();
+            wall_params(w, &ls, f.temperature)
+        }
+        _ => None,
+    };
     let integrator = s.integrator.as_ref().and_then(integrator);
     let run = s.run.as_ref().and_then(|r| run_params(r, integrator?, ctx));
     let neighbour = match (&mut s.neighbour, &lattices) {

@@ -807,10 +807,13 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         section: "walls",
         key: "beta_max_velocity",
         ty: Ty::Float,
-        default: Default::Float(1.5),
+        default: Default::Float(10.0),
         range: Range::ge(1.0),
-        example: "1.5",
-        doc: "β_max of the velocity condition (Morris's 1.5, for stability).",
+        example: "10.0",
+        doc: "β_max of the velocity condition. Morris uses 1.5 for stability; measured here \
+              (docs/validation.md, walls) it lets the fluid slip at the wall (Poiseuille, m = 100, \
+              L = 40: +4 % of u_max next to the wall at 3, 2 % at 10; Couette on the lattice \
+              2 % at 1.5, 0.4 % at 3), and 10 is stable at Δt = 0.05.",
         hint: "β = min(β_max, 1 + d_w/d_f) is at least 1; Morris uses 1.5",
     },
     KeyDesc {
@@ -822,6 +825,30 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         example: "3.0",
         doc: "β_max of the φ (Dirichlet) condition (MODEL.md §6: 3 is more accurate than 1.5).",
         hint: "β = min(β_max, 1 + d_w/d_f) is at least 1; MODEL.md §6 recommends 3",
+    },
+    KeyDesc {
+        section: "walls",
+        key: "repulsion_range",
+        ty: Ty::Float,
+        default: Default::Derived("0.25 × the smallest wall lattice spacing along its wall axis"),
+        range: Range::ge(0.0),
+        example: "1.25",
+        doc: "Range δ of a soft repulsion U(d) = ε (1 − d/δ)² of every wall plane on fluid \
+              particles closer than δ to it (no penetration; conservative, so it leaves the \
+              equilibrium statistics alone beyond δ). 0 switches it off.",
+        hint: "",
+    },
+    KeyDesc {
+        section: "walls",
+        key: "repulsion_energy",
+        ty: Ty::Float,
+        default: Default::Derived("10 k_BT (`fluid.temperature`)"),
+        range: Range::ge(0.0),
+        example: "10.0",
+        doc: "Height ε of the wall repulsion at the plane (energy units). With the defaults a \
+              thermal particle reaches the plane with probability ~e⁻¹⁰; the reflective guard \
+              behind it counts every crossing.",
+        hint: "",
     },
     KeyDesc {
         section: "walls",
@@ -1317,7 +1344,7 @@ smoothing_length = 3.75
 velocity = "zero"
 
 [walls]
-beta_max_velocity = 1.5
+beta_max_velocity = 10.0
 beta_max_phi = 3.0
 guard = "reflect"
 
@@ -1411,7 +1438,7 @@ phi = 0.4
 # wall_plane: derived, 125.0 (the face away from the box boundary)
 
 [walls]
-beta_max_velocity = 1.5
+beta_max_velocity = 10.0
 beta_max_phi = 3.0
 guard = "reflect"
 

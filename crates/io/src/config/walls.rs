@@ -28,9 +28,34 @@ fn axis_list(axes: &[usize]) -> String {
     }
 }
 
-/// The `[walls]` parameters (any engine parameter without a key keeps its default).
-pub(super) fn wall_params(w: &Values) -> Option<WallParams> {
-    #[allow(clippy::needless_update)]
+/// The `[walls]` parameters; the repulsion defaults are derived from the wall lattices (range:
+/// a quarter of the smallest wall spacing along its axis) and the temperature (10 k_BT), and
+/// written back into the resolved configuration.
+pub(super) fn wall_params(
+    w: &mut Values,
+    lattices: &[LatticeSpec],
+    temperature: f64,
+) -> Option<WallParams> {
+    let range = match w.float("repulsion_range") {
+        Some(r) => r,
+        None => {
+            let r = lattices
+                .iter()
+                .filter_map(|l| l.wall.map(|s| 0.25 * l.spacing()[s.axis]))
+                .fold(f64::INFINITY, f64::min);
+            let r = if r.is_finite() { r } else { 0.0 };
+            w.set("repulsion_range", derived(Tv::Float(r)));
+            r
+        }
+    };
+    let energy = match w.float("repulsion_energy") {
+        Some(e) => e,
+        None => {
+            let e = (10.0 * temperature).min(f64::MAX);
+            w.set("repulsion_energy", derived(Tv::Float(e)));
+            e
+        }
+    };
     Some(WallParams {
         beta_max_velocity: w.float("beta_max_velocity")?,
         beta_max_phi: w.float("beta_max_phi")?,
@@ -38,7 +63,8 @@ pub(super) fn wall_params(w: &Values) -> Option<WallParams> {
             "stop" => WallGuard::Stop,
             _ => WallGuard::Reflect,
         },
-        ..WallParams::default()
+        repulsion_range: range,
+        repulsion_energy: energy,
     })
 }
 

@@ -6,6 +6,7 @@
 
 pub mod fig1;
 pub mod flow;
+pub mod walls;
 
 use crate::config::{RunConfig, load_str};
 use crate::runner::{self, RunOutcome};
