@@ -55,7 +55,8 @@ enum Command {
     },
     /// Reproduce one of the paper's validations and compare with theory.
     Validate {
-        /// Which validation: fig1, flow-equilibrium, taylor-green, viscosity.
+        /// Which validation: fig1, flow-equilibrium, taylor-green, viscosity, diffusion-walls,
+        /// couette, poiseuille.
         name: String,
         /// Short version (minutes instead of about an hour; larger error bars).
         #[arg(long)]
@@ -69,9 +70,15 @@ enum Command {
         /// fig1 only: redraw table and plot from OUT/fig1.json without running anything.
         #[arg(long)]
         replot: bool,
-        /// fig1 only: `fixed` (the paper's case 1) or `moving` (case 2, with flow).
+        /// fig1, diffusion-walls: `fixed` (particles on their lattice) or `moving` (SDPD).
         #[arg(long, default_value = "fixed", value_parser = ["fixed", "moving"])]
         motion: String,
+        /// diffusion-walls only: transverse box size (the paper's 50).
+        #[arg(long, default_value_t = 50.0)]
+        width: f64,
+        /// diffusion-walls only: independent replicas (their scatter is the sampling error).
+        #[arg(long, default_value_t = 4)]
+        replicas: usize,
     },
 }
 
@@ -124,6 +131,8 @@ fn real_main() -> Result<ExitCode> {
             threads,
             motion,
             replot,
+            width,
+            replicas,
         } => {
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
             let threads = threads.unwrap_or_else(default_threads);
@@ -154,6 +163,28 @@ fn real_main() -> Result<ExitCode> {
                         validate::flow::viscosity(quick, threads, &out, &|m| eprintln!("{m}"))?;
                     Ok(finish(&report.table_markdown, report.pass, &out))
                 }
+                "diffusion-walls" => {
+                    let o = validate::walls::DiffusionOptions {
+                        moving: motion == "moving",
+                        width,
+                        replicas,
+                        quick,
+                    };
+                    let report =
+                        validate::walls::diffusion_walls(&o, threads, &out, &|m| eprintln!("{m}"))?;
+                    Ok(finish(&report.table_markdown, report.pass, &out))
+                }
+                "couette" | "poiseuille" => {
+                    let flow = if name == "couette" {
+                        validate::walls::Shear::Couette
+                    } else {
+                        validate::walls::Shear::Poiseuille
+                    };
+                    let report = validate::walls::shear_flow(flow, quick, threads, &out, &|m| {
+                        eprintln!("{m}")
+                    })?;
+                    Ok(finish(&report.table_markdown, report.pass, &out))
+                }
                 "taylor-green" => {
                     let report = validate::flow::taylor_green(quick, &out)?;
                     Ok(finish(&report.table_markdown, report.pass, &out))
@@ -177,7 +208,8 @@ fn finish(table: &str, pass: bool, out: &Path) -> ExitCode {
 }
 
 /// Names accepted by `mesomix validate`.
-const VALIDATIONS: &str = "fig1, flow-equilibrium, taylor-green, viscosity";
+const VALIDATIONS: &str =
+    "fig1, flow-equilibrium, taylor-green, viscosity, diffusion-walls, couette, poiseuille";
 
 fn default_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())

@@ -170,3 +170,49 @@ fn unstable_run_stops_with_a_diagnosis_and_a_last_frame() {
     assert!(err.contains("step ") && err.contains("particle "), "{err}");
     assert!(out_dir.join("last_frame.xyz").is_file(), "{err}");
 }
+
+#[test]
+fn wall_examples_run_and_write_profiles_events_and_the_wall_summary() {
+    // The Couette example, shortened, with an event that changes the wall velocity: the profile
+    // windows, the event record and the wall keys of summary.json all appear.
+    let dir = tempfile::tempdir().unwrap();
+    let ex = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/couette.toml");
+    let out = mesomix()
+        .arg("run")
+        .arg(&ex)
+        .arg("--out")
+        .arg(dir.path())
+        .arg("--quiet")
+        .args([
+            "--set",
+            "run.equilibration_steps=10",
+            "--set",
+            "run.steps=40",
+            "--set",
+            "profile.0.window=1.0",
+            "--set",
+            "event=[{at_step = 20, set = { \"lattice.2.wall_velocity\" = [0.5, 0.0, 0.0] }}]",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.path().join("profiles/z_0.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert!(lines.next().unwrap().starts_with("# window 0"));
+    assert_eq!(
+        lines.next().unwrap(),
+        "x,count,density,phi,phi_stderr,vx,vy,vz,h"
+    );
+    assert_eq!(lines.count(), 16);
+    assert!(dir.path().join("profiles/z_1.csv").exists());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["wall_crossings"], 0);
+    assert!(summary["solute_through_walls"].is_number());
+    assert_eq!(summary["events_fired"][0]["step"], 20);
+}

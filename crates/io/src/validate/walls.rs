@@ -13,9 +13,10 @@
 //!
 //! `couette` and `poiseuille`: channel 20 < z < 20 + L between walls, L = 40, W = 25, moving
 //! upper wall (U along x) or body force g along x. Two cases each: the large-mass limit
-//! (k_BT = 0: no noise, started from a particle arrangement melted at k_BT = 1, because the
-//! simple-cubic lattice has a viscosity 4–6 % off the continuum one, see `flow`), and with
-//! fluctuations (k_BT = 1, m = 100, time averaged). Background pressure p_b = 0: at the paper's
+//! (k_BT = 0: no noise, on the simple-cubic start lattice, whose SDPD viscosity is 4–6 % above
+//! the continuum one (see `flow`), so Poiseuille there is expected 4–6 % slow; Couette does not
+//! depend on η), and with fluctuations (k_BT = 1, m = 100, melted, time averaged), where η is
+//! the continuum one. Background pressure p_b = 0: at the paper's
 //! p_b = c²ρ_0 the particles are elastic under shear (docs/validation.md, viscosity).
 
 use super::{ValidateError, case_config, run_jobs, start, step, write_report};
@@ -355,8 +356,8 @@ fn diffusion_replica(o: &DiffusionOptions, dt: f64, seed: u64) -> Result<Replica
             }
         }
     }
-    let mut balance = (sim.particles().solute() - solute0 - sim.solute_through_walls()).abs()
-        / solute0;
+    let mut balance =
+        (sim.particles().solute() - solute0 - sim.solute_through_walls()).abs() / solute0;
     crossings += sim.counters().wall_crossings;
     // Steady state: start from the linear profile, relax 200, average.
     let t_ss = if o.quick { 400.0 } else { 1000.0 };
@@ -420,8 +421,8 @@ fn profile_row(time: f64, win: (f64, f64), reps: &[&Vec<(f64, f64, f64)>]) -> Pr
         stderr[b] = (var / r).sqrt();
     }
     let dphi = 0.2;
-    let rms = ((0..BINS).map(|b| (phi[b] - exact[b]).powi(2)).sum::<f64>() / BINS as f64).sqrt()
-        / dphi;
+    let rms =
+        ((0..BINS).map(|b| (phi[b] - exact[b]).powi(2)).sum::<f64>() / BINS as f64).sqrt() / dphi;
     let sampling = (stderr.iter().map(|s| s * s).sum::<f64>() / BINS as f64).sqrt() / dphi;
     let excess = (rms * rms - sampling * sampling).max(0.0).sqrt();
     ProfileRow {
@@ -487,10 +488,8 @@ pub fn diffusion_walls(
         .collect();
     let nr = slopes.len() as f64;
     let mean_slope = slopes.iter().sum::<f64>() / nr;
-    let slope_err = (slopes.iter().map(|s| (s - mean_slope).powi(2)).sum::<f64>()
-        / (nr - 1.0)
-        / nr)
-        .sqrt();
+    let slope_err =
+        (slopes.iter().map(|s| (s - mean_slope).powi(2)).sum::<f64>() / (nr - 1.0) / nr).sqrt();
     // Equilibrium per bin.
     let eq31 = eq31_variance(0.4, 100.0, 1.0);
     let mut eqb = EquilibriumBins {
@@ -546,7 +545,11 @@ pub fn diffusion_walls(
     let mut table = format!(
         "{} particles, box {w}×{w}×200, m = 100, {} replicas, Δt = {dt}\n\n\
          | t after switch | window | RMS(φ − exact)/Δφ | sampling | excess | pass |\n|---|---|---|---|---|---|\n",
-        if o.moving { "Moving (SDPD)" } else { "Fixed-lattice" },
+        if o.moving {
+            "Moving (SDPD)"
+        } else {
+            "Fixed-lattice"
+        },
         seeds.len(),
         w = o.width
     );
@@ -748,12 +751,15 @@ impl Figure for DiffusionFigure<'_> {
                 c.stroke_width(1),
             ))
             .map_err(|x| e(&x))?;
-            dev.draw_series(r.z.iter().zip(&r.stderr).zip(r.phi.iter().zip(&r.exact)).map(
-                |((&z, &s), (p, x))| {
-                    let y = 100.0 * (p - x) / 0.2;
-                    ErrorBar::new_vertical(z, y - 100.0 * s / 0.2, y, y + 100.0 * s / 0.2, c, 4)
-                },
-            ))
+            dev.draw_series(
+                r.z.iter()
+                    .zip(&r.stderr)
+                    .zip(r.phi.iter().zip(&r.exact))
+                    .map(|((&z, &s), (p, x))| {
+                        let y = 100.0 * (p - x) / 0.2;
+                        ErrorBar::new_vertical(z, y - 100.0 * s / 0.2, y, y + 100.0 * s / 0.2, c, 4)
+                    }),
+            )
             .map_err(|x| e(&x))?;
         }
         Ok(())
@@ -875,7 +881,13 @@ fn shear_case(
         ),
     )?;
     let mut sim = start(&label, &melt, |_| {})?;
-    let n_melt = (100.0 / dt).round() as u64;
+    // The large-mass limit starts on the lattice (a melted arrangement frozen at k_BT = 0
+    // reorders under shear: measured 2.8 % (Couette) and 8.6 % (Poiseuille) off).
+    let n_melt = if fluctuating {
+        (100.0 / dt).round() as u64
+    } else {
+        0
+    };
     for _ in 0..n_melt {
         step(&mut sim, &label)?;
     }
@@ -1122,8 +1134,10 @@ impl Figure for ShearFigure<'_> {
                 .max(1e-30);
             // Normalise by the analytic u_max (not the bin maximum).
             let scale = match flow {
-                Shear::Couette => r.analytic.last().copied().unwrap_or(1.0)
-                    / analytic(flow, *r.z.last().unwrap_or(&60.0), 1.0),
+                Shear::Couette => {
+                    r.analytic.last().copied().unwrap_or(1.0)
+                        / analytic(flow, *r.z.last().unwrap_or(&60.0), 1.0)
+                }
                 Shear::Poiseuille => um / (analytic(flow, r.z[SHEAR_BINS / 2], 1.0)),
             };
             let norm = u_max(flow, scale);
