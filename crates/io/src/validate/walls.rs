@@ -502,7 +502,7 @@ pub fn diffusion_walls(
         temperature_pass: true,
     };
     let support = 12.0;
-    for b in 0..BINS {
+    for (b, &zb) in zc.iter().enumerate() {
         let (mut m, mut e2, mut tm, mut te2) = (0.0, 0.0, 0.0, 0.0);
         for r in &reps {
             let s = &r.var_series[b];
@@ -518,8 +518,7 @@ pub fn diffusion_walls(
         }
         let dev = m / eq31 - 1.0;
         let err = e2.sqrt() / eq31;
-        if zc[b] - WALL > support && WALL + L_DIFF - zc[b] > support && dev.abs() > 0.01 + 3.0 * err
-        {
+        if zb - WALL > support && WALL + L_DIFF - zb > support && dev.abs() > 0.01 + 3.0 * err {
             eqb.variance_pass = false;
         }
         eqb.variance_dev.push(dev);
@@ -799,6 +798,8 @@ pub struct ShearRow {
     pub slip: (f64, f64),
     /// Kinetic temperature (y, z components) averaged.
     pub temperature: f64,
+    /// Analytic maximum velocity (the normalisation).
+    pub u_max: f64,
     /// Wall crossings.
     pub wall_crossings: u64,
     /// bulk_dev ≤ 2 % (+ 2σ for fluctuating), |slip| < 2 %, no crossings.
@@ -968,8 +969,16 @@ fn shear_case(
     let z: Vec<f64> = (0..SHEAR_BINS)
         .map(|b| WALL + (b as f64 + 0.5) * L_SHEAR / SHEAR_BINS as f64)
         .collect();
-    let dev: Vec<f64> = sums.iter().map(|s| s.0 / s.2.max(1.0)).collect();
-    let an: Vec<f64> = sums.iter().map(|s| s.1 / s.2.max(1.0)).collect();
+    // Bins no particle visited (the lattice layers of the large-mass limit are 5 apart, the bins
+    // 2.5 wide) are NaN and left out of every statistic.
+    let dev: Vec<f64> = sums
+        .iter()
+        .map(|s| if s.2 > 0.0 { s.0 / s.2 } else { f64::NAN })
+        .collect();
+    let an: Vec<f64> = sums
+        .iter()
+        .map(|s| if s.2 > 0.0 { s.1 / s.2 } else { f64::NAN })
+        .collect();
     let u: Vec<f64> = dev.iter().zip(&an).map(|(d, a)| d + a).collect();
     let stderr: Vec<f64> = series
         .iter()
@@ -981,12 +990,16 @@ fn shear_case(
             }
         })
         .collect();
-    let bulk = |b: usize| z[b] - WALL > 12.0 && WALL + L_SHEAR - z[b] > 12.0;
+    let bulk = |b: usize| z[b] - WALL > 12.0 && WALL + L_SHEAR - z[b] > 12.0 && dev[b].is_finite();
     let bulk_dev = (0..SHEAR_BINS)
         .filter(|&b| bulk(b))
         .map(|b| dev[b].abs() / um)
         .fold(0.0, f64::max);
-    let worst_dev = dev.iter().map(|d| d.abs() / um).fold(0.0, f64::max);
+    let worst_dev = dev
+        .iter()
+        .filter(|d| d.is_finite())
+        .map(|d| d.abs() / um)
+        .fold(0.0, f64::max);
     let bulk_err = (0..SHEAR_BINS)
         .filter(|&b| bulk(b))
         .map(|b| stderr[b] / um)
@@ -995,7 +1008,15 @@ fn shear_case(
     // evaluated at the wall plane. The deviation is relative to a no-slip analytic profile, so
     // its value at the plane is the slip velocity.
     let fit_at = |bins: &[usize], z0: f64| {
+        let bins: Vec<usize> = bins
+            .iter()
+            .copied()
+            .filter(|&b| dev[b].is_finite())
+            .collect();
         let n = bins.len() as f64;
+        if bins.len() < 2 {
+            return bins.first().map_or(f64::NAN, |&b| dev[b] / um);
+        }
         let mz = bins.iter().map(|&b| z[b]).sum::<f64>() / n;
         let md = bins.iter().map(|&b| dev[b]).sum::<f64>() / n;
         let sxy: f64 = bins.iter().map(|&b| (z[b] - mz) * (dev[b] - md)).sum();
@@ -1028,6 +1049,7 @@ fn shear_case(
         worst_dev,
         slip,
         temperature: tsum / tn.max(1.0),
+        u_max: um,
         wall_crossings: crossings,
         pass,
     })
@@ -1125,31 +1147,30 @@ impl Figure for ShearFigure<'_> {
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
         for (k, r) in self.report.rows.iter().enumerate() {
             let c = COLORS[k % COLORS.len()];
-            let um = r
-                .analytic
-                .iter()
-                .zip(&r.z)
-                .map(|(a, _)| *a)
-                .fold(0.0, f64::max)
-                .max(1e-30);
-            // Normalise by the analytic u_max (not the bin maximum).
-            let scale = match flow {
-                Shear::Couette => {
-                    r.analytic.last().copied().unwrap_or(1.0)
-                        / analytic(flow, *r.z.last().unwrap_or(&60.0), 1.0)
-                }
-                Shear::Poiseuille => um / (analytic(flow, r.z[SHEAR_BINS / 2], 1.0)),
-            };
-            let norm = u_max(flow, scale);
+            let norm = r.u_max;
             chart
-                .draw_series(r.z.iter().zip(&r.u).zip(&r.stderr).map(|((&z, &u), &s)| {
-                    ErrorBar::new_vertical(z, (u - s) / norm, u / norm, (u + s) / norm, c, 5)
-                }))
+                .draw_series(
+                    r.z.iter()
+                        .zip(&r.u)
+                        .zip(&r.stderr)
+                        .filter(|((_, u), _)| u.is_finite())
+                        .map(|((&z, &u), &s)| {
+                            ErrorBar::new_vertical(
+                                z,
+                                (u - s) / norm,
+                                u / norm,
+                                (u + s) / norm,
+                                c,
+                                5,
+                            )
+                        }),
+                )
                 .map_err(|x| e(&x))?;
             chart
                 .draw_series(
                     r.z.iter()
                         .zip(&r.u)
+                        .filter(|(_, u)| u.is_finite())
                         .map(|(&z, &u)| Circle::new((z, u / norm), 3, c.filled())),
                 )
                 .map_err(|x| e(&x))?
