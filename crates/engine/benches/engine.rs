@@ -131,6 +131,8 @@ impl Case {
             neighbour: NeighbourParams::default(),
             walls: Default::default(),
             events: Vec::new(),
+            smoothing: Default::default(),
+            interfaces: Vec::new(),
         }
     }
 

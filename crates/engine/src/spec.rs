@@ -242,6 +242,49 @@ impl Default for WallParams {
     }
 }
 
+/// Smoothing-length policy (MODEL §2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmoothingParams {
+    /// If true, h_i = h_0 ν_i^(−1/3) every step (moving fluid particles; walls keep their h).
+    pub variable: bool,
+    /// h_0 (MODEL §2: 1.2).
+    pub h0: f64,
+}
+
+impl Default for SmoothingParams {
+    fn default() -> Self {
+        Self {
+            variable: false,
+            h0: 1.2,
+        }
+    }
+}
+
+/// A planar resolution interface (MODEL §8): zones fine bulk | refining | overlap | coarsening |
+/// coarse bulk along `axis`, the overlap centred on `center`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InterfaceSpec {
+    /// Normal axis (0, 1, 2).
+    pub axis: usize,
+    /// Centre of the overlap zone.
+    pub center: f64,
+    /// Widths of the refining, overlap and coarsening zones.
+    pub widths: [f64; 3],
+    /// True if the fine side is at coordinates below `center`.
+    pub fine_below: bool,
+    /// Mass of fine particles m_1.
+    pub fine_mass: f64,
+    /// Split factor n: coarse particles have mass n m_1 and split into n fine ones.
+    pub split: u32,
+}
+
+impl InterfaceSpec {
+    /// Mass of coarse particles, n m_1.
+    pub fn coarse_mass(&self) -> f64 {
+        f64::from(self.split) * self.fine_mass
+    }
+}
+
 /// When an [`Event`] fires.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum EventTime {
@@ -374,4 +417,8 @@ pub struct SimSpec {
     pub walls: WallParams,
     /// Changes scheduled during the run, in input order (the runner applies them).
     pub events: Vec<Event>,
+    /// Smoothing-length policy.
+    pub smoothing: SmoothingParams,
+    /// Resolution interfaces (split/merge), empty for single-resolution runs.
+    pub interfaces: Vec<InterfaceSpec>,
 }

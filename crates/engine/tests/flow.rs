@@ -55,6 +55,8 @@ fn case2(dt: f64, solute: bool, seed: u64) -> SimSpec {
         neighbour: NeighbourParams::default(),
         walls: Default::default(),
         events: Vec::new(),
+        smoothing: Default::default(),
+        interfaces: Vec::new(),
     }
 }
 

@@ -78,6 +78,8 @@ fn channel(w: f64, l: f64, phi_lo: f64, phi_hi: f64, u_hi: f64, motion: Motion) 
         neighbour: NeighbourParams::default(),
         walls: WallParams::default(),
         events: Vec::new(),
+        smoothing: Default::default(),
+        interfaces: Vec::new(),
     }
 }
 

@@ -189,6 +189,8 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
         neighbour: neighbour?,
         walls: walls?,
         events: events?,
+        smoothing: Default::default(),
+        interfaces: Vec::new(),
     };
     let resolved = resolved_text(&s);
     Some((spec, output?, resolved))
