@@ -20,6 +20,7 @@ pub mod integrate;
 pub mod kernel;
 pub mod mobility;
 pub mod momentum;
+pub mod multiscale;
 pub mod neighbour;
 pub mod noise;
 pub mod particles;

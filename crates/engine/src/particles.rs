@@ -115,6 +115,33 @@ impl Particles {
         self.group.swap_remove(i);
     }
 
+    /// Keep the particles with `keep[i]` (in their storage order), drop the others.
+    pub fn retain_mask(&mut self, keep: &[bool]) {
+        fn apply<T>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut k = 0;
+            v.retain(|_| {
+                let r = keep[k];
+                k += 1;
+                r
+            });
+        }
+        apply(&mut self.tag, keep);
+        apply(&mut self.kind, keep);
+        apply(&mut self.pos, keep);
+        apply(&mut self.vel, keep);
+        apply(&mut self.mass, keep);
+        apply(&mut self.phi, keep);
+        apply(&mut self.h, keep);
+        apply(&mut self.rho, keep);
+        apply(&mut self.nu, keep);
+        apply(&mut self.group, keep);
+    }
+
+    /// Total mass of fluid particles.
+    pub fn fluid_mass(&self) -> f64 {
+        self.fluid_indices().map(|i| self.mass[i]).sum()
+    }
+
     /// Reorder storage: new slot k holds the particle that was at `order[k]` (a permutation).
     pub fn permute(&mut self, order: &[usize]) {
         fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {

@@ -24,6 +24,7 @@ use crate::eos::pressure;
 use crate::geometry::V3;
 use crate::integrate::{SoluteEulerMaruyama, SoluteStep, SoluteStepReport, StepError};
 use crate::momentum::{ForceInputs, MomentumParams, pair_forces};
+use crate::multiscale;
 use crate::neighbour::{NeighbourError, PairList, build_pairs};
 use crate::noise::{Purpose, Stream};
 use crate::particles::{Kind, Particles};
@@ -60,6 +61,14 @@ pub struct Counters {
     pub list_builds: u64,
     /// Fluid particles found across a wall plane (and reflected back, or the run stopped).
     pub wall_crossings: u64,
+    /// Coarse particles split (Eq. (32)).
+    pub splits: u64,
+    /// Merges (Eq. (33)).
+    pub merges: u64,
+    /// Splits whose daughters' normal displacements were shortened (MODEL §8).
+    pub split_clips: u64,
+    /// Merge candidates that waited for partners.
+    pub merge_waits: u64,
 }
 
 /// Densities outside [ρ_0/4, 4ρ_0] stop a moving run (a particle has collapsed or escaped).
@@ -80,6 +89,8 @@ struct Flow {
     pressure: Vec<f64>,
     /// Positions at the last list build.
     ref_pos: Vec<[f64; 3]>,
+    /// Smoothing lengths at the last list build.
+    ref_h: Vec<f64>,
     /// Predicted velocities ṽ and mass fractions φ̃ (scratch).
     vel_pred: Vec<[f64; 3]>,
     phi_pred: Vec<f64>,
@@ -128,6 +139,7 @@ fn rebuild(
         }
         flow.builds_since_sort += 1;
         flow.ref_pos = particles.pos.clone();
+        flow.ref_h = particles.h.clone();
     }
     let skin = if moving { spec.neighbour.skin } else { 0.0 };
     let cut: Vec<f64> = particles
@@ -317,6 +329,17 @@ impl Simulation {
                 [0.0; 3]
             };
         }
+        if spec.smoothing.variable {
+            // MODEL §2: h_i = h_0 ν_i^(−1/3) from this density pass, used from the next step on.
+            let h0 = spec.smoothing.h0;
+            let ps = &mut self.particles;
+            for i in 0..n {
+                if ps.kind[i] == Kind::Fluid {
+                    ps.h[i] = h0 * ps.nu[i].cbrt().recip();
+                }
+            }
+        }
+        let ps = &self.particles;
         flow.rate.resize(n, 0.0);
         let gw_solute = spec.run.solute_integrator == SoluteIntegrator::GrootWarren;
         if let Some(params) = spec.solute.as_ref().filter(|_| gw_solute) {
@@ -361,6 +384,10 @@ impl Simulation {
             None => self.step_fixed()?,
             Some(mut flow) => {
                 let r = self.step_moving(&mut flow);
+                let r = r.and_then(|rep| {
+                    self.split_merge(&mut flow)?;
+                    Ok(rep)
+                });
                 self.flow = Some(flow);
                 r?
             }
@@ -458,15 +485,22 @@ impl Simulation {
                 &self.spec.sim_box,
             );
         }
-        // 2. Neighbour list.
+        // 2. Neighbour list: every pair within max(2h_i, 2h_j) now must have been within
+        // max(2h_i, 2h_j) + skin at the build: rebuild when 2·max displacement + the largest growth
+        // of a support reaches the skin.
         let max_disp2 = ps
             .pos
             .par_iter()
             .zip(&flow.ref_pos)
             .map(|(r, r0)| (0..3).map(|k| (r[k] - r0[k]).powi(2)).sum::<f64>())
             .reduce(|| 0.0, f64::max);
+        let growth =
+            ps.h.iter()
+                .zip(&flow.ref_h)
+                .map(|(&h, &h0)| self.spec.kernel.support(h) - self.spec.kernel.support(h0))
+                .fold(0.0, f64::max);
         let skin = self.spec.neighbour.skin;
-        if 4.0 * max_disp2 >= skin * skin {
+        if 2.0 * max_disp2.sqrt() + growth >= skin {
             rebuild(
                 &mut self.particles,
                 &mut self.pairs,
@@ -576,6 +610,88 @@ impl Simulation {
                 }
             }
         }
+    }
+
+    /// Split and merge across the interfaces (MODEL §8) between steps; when the particle set
+    /// changes, rebuild the pair list and refresh densities and pressures (so observers see a
+    /// consistent state). Accelerations and rates are carried: daughters inherit them, merged
+    /// particles take mass-weighted averages (MODEL §7).
+    fn split_merge(&mut self, flow: &mut Flow) -> Result<(), StepError> {
+        if self.spec.interfaces.is_empty() {
+            return Ok(());
+        }
+        let step = self.counters.steps;
+        let (changes, report) = multiscale::plan(
+            &self.particles,
+            &self.pairs,
+            &self.spec.interfaces,
+            &self.spec.sim_box,
+            self.spec.kernel,
+            self.spec.run.seed,
+            step,
+        );
+        self.counters.splits += report.splits;
+        self.counters.merges += report.merges;
+        self.counters.split_clips += report.clipped;
+        self.counters.merge_waits += report.waiting;
+        if changes.is_empty() {
+            return Ok(());
+        }
+        #[cfg(debug_assertions)]
+        let before = (
+            self.particles.fluid_mass(),
+            self.particles.momentum(),
+            self.particles.solute(),
+        );
+        multiscale::apply_changes(
+            &mut self.particles,
+            &mut [&mut flow.acc],
+            &mut [&mut flow.rate],
+            &changes,
+        );
+        #[cfg(debug_assertions)]
+        {
+            let ps = &self.particles;
+            let tol = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-10 * scale.max(1e-300);
+            debug_assert!(
+                tol(ps.fluid_mass(), before.0, before.0),
+                "split/merge: mass"
+            );
+            debug_assert!(tol(ps.solute(), before.2, before.0), "split/merge: solute");
+            let pscale = before.0 * 1e3;
+            for k in 0..3 {
+                debug_assert!(
+                    tol(ps.momentum()[k], before.1[k], pscale),
+                    "split/merge: momentum"
+                );
+            }
+        }
+        rebuild(
+            &mut self.particles,
+            &mut self.pairs,
+            &self.spec,
+            Some(flow),
+            &mut self.counters,
+        )
+        .map_err(|e| StepError::Unstable {
+            step,
+            tag: 0,
+            what: format!("neighbour search after split/merge failed: {e}"),
+        })?;
+        compute_densities(
+            &mut self.particles,
+            &self.pairs,
+            &self.spec.sim_box,
+            self.spec.kernel,
+        );
+        let eos = self.spec.fluid.eos;
+        flow.pressure = self
+            .particles
+            .rho
+            .iter()
+            .map(|&r| pressure(&eos, r))
+            .collect();
+        Ok(())
     }
 
     /// Apply a scheduled change (an [`Event`](crate::spec::Event) action) between steps.

@@ -1,0 +1,172 @@
+//! Multiscale (MODEL §8): split/merge across two interfaces in a periodic box conserves mass,
+//! momentum and solute to round-off, keeps the trajectory independent of the thread count, and
+//! the variable smoothing length settles at h = h_0 ν^(−1/3) (6.0 fine, 7.5 coarse).
+
+use mesomix_engine::geometry::SimBox;
+use mesomix_engine::hash::trajectory_hash;
+use mesomix_engine::kernel::KernelKind;
+use mesomix_engine::sim::Simulation;
+use mesomix_engine::spec::*;
+
+/// The paper's Sec. V set-up, 25 wide: fine m = 100 (a = 5) in z < 50, coarse m = 200 (a = 6.25)
+/// above, interfaces centred at 54.5 (fine below) and 4.5 (fine above, through the periodic
+/// boundary), variable h.
+fn sec5(width: f64, background_pressure: f64, seed: u64) -> SimSpec {
+    let lat = |z0: f64, z1: f64, a: f64, m: f64, h: f64| LatticeSpec {
+        lo: [0.0, 0.0, z0],
+        hi: [width, width, z1],
+        cells: [
+            (width / a).round() as usize,
+            (width / a).round() as usize,
+            ((z1 - z0) / a).round() as usize,
+        ],
+        mass: m,
+        phi: 0.4,
+        velocity: InitialVelocity::Thermal,
+        smoothing_length: h,
+        alternate_mass: None,
+        wall: None,
+    };
+    let iface = |center: f64, fine_below: bool| InterfaceSpec {
+        axis: 2,
+        center,
+        widths: [3.0, 3.0, 3.0],
+        fine_below,
+        fine_mass: 100.0,
+        split: 2,
+    };
+    SimSpec {
+        sim_box: SimBox::new([width, width, 100.0], [true; 3]),
+        kernel: KernelKind::CubicSpline,
+        fluid: FluidParams {
+            temperature: 1.0,
+            molecule_mass: 1.0,
+            diffusivity: 1.0,
+            shear_viscosity: 1.9,
+            bulk_viscosity: 0.9,
+            eos: Eos {
+                background_pressure,
+                ..Eos::default()
+            },
+            body_force: [0.0; 3],
+        },
+        solute: Some(SoluteParams {
+            scheme: Scheme::Generic,
+            entropy: Entropy::Binomial,
+            mobility: Mobility::Harmonic,
+            diffusivity: 1.0,
+            molecule_mass: 1.0,
+            bounds: BoundsPolicy::Substep { max_depth: 30 },
+        }),
+        lattices: vec![
+            lat(0.0, 50.0, 5.0, 100.0, 6.0),
+            lat(50.0, 100.0, 6.25, 200.0, 7.5),
+        ],
+        run: RunParams {
+            motion: Motion::Moving,
+            dt: 0.02,
+            equilibration_steps: 0,
+            steps: 0,
+            sample_every: 1,
+            seed,
+            integrator: Integrator::default(),
+            solute_integrator: SoluteIntegrator::default(),
+        },
+        neighbour: NeighbourParams::default(),
+        walls: WallParams::default(),
+        events: Vec::new(),
+        smoothing: SmoothingParams {
+            variable: true,
+            h0: 1.2,
+        },
+        interfaces: vec![iface(54.5, true), iface(4.5, false)],
+    }
+}
+
+#[test]
+fn split_and_merge_conserve_mass_momentum_and_solute() {
+    let mut sim = Simulation::new(sec5(25.0, 0.0, 5)).unwrap();
+    let ps = sim.particles();
+    let (m0, s0) = (ps.fluid_mass(), ps.solute());
+    let p_scale: f64 = ps
+        .fluid_indices()
+        .map(|i| ps.mass[i] * ps.vel[i][0].abs())
+        .sum();
+    let p0 = ps.momentum();
+    for _ in 0..4000 {
+        sim.step().unwrap();
+    }
+    let c = sim.counters();
+    eprintln!(
+        "splits {} merges {} clipped {} waiting {}; N = {}",
+        c.splits,
+        c.merges,
+        c.split_clips,
+        c.merge_waits,
+        sim.particles().len()
+    );
+    assert!(c.splits > 10 && c.merges > 10, "{c:?}");
+    let ps = sim.particles();
+    assert!((ps.fluid_mass() - m0).abs() <= 1e-12 * m0);
+    assert!((ps.solute() - s0).abs() <= 1e-12 * s0, "solute");
+    let p = ps.momentum();
+    for k in 0..3 {
+        assert!((p[k] - p0[k]).abs() <= 1e-10 * p_scale, "momentum {p:?}");
+    }
+    // Tags are unique.
+    let mut tags = ps.tag.clone();
+    tags.sort_unstable();
+    tags.dedup();
+    assert_eq!(tags.len(), ps.len());
+}
+
+#[test]
+fn variable_smoothing_length_settles_at_the_paper_values() {
+    // MODEL §2: h = 1.2 ν^(−1/3) with the self term gives 6.0 (m = 100) and 7.5 (m = 200) in the
+    // bulk of each region (±2 %: density fluctuations of the melted fluid).
+    let mut sim = Simulation::new(sec5(25.0, 0.0, 6)).unwrap();
+    for _ in 0..500 {
+        sim.step().unwrap();
+    }
+    let ps = sim.particles();
+    for (m, want) in [(100.0, 6.0), (200.0, 7.5)] {
+        let hs: Vec<f64> = ps
+            .fluid_indices()
+            .filter(|&i| ps.mass[i] == m)
+            .filter(|&i| {
+                let z = ps.pos[i][2];
+                if m == 100.0 {
+                    z > 15.0 && z < 40.0
+                } else {
+                    z > 65.0 && z < 90.0
+                }
+            })
+            .map(|i| ps.h[i])
+            .collect();
+        let mean = hs.iter().sum::<f64>() / hs.len() as f64;
+        eprintln!("m = {m}: ⟨h⟩ = {mean:.4} over {}", hs.len());
+        assert!((mean / want - 1.0).abs() < 0.02, "m = {m}: h = {mean}");
+    }
+}
+
+#[test]
+fn multiscale_trajectory_is_independent_of_thread_count() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut sim = Simulation::new(sec5(25.0, 0.0, 7)).unwrap();
+            for _ in 0..400 {
+                sim.step().unwrap();
+            }
+            let c = sim.counters();
+            (trajectory_hash(sim.particles()), c.splits, c.merges)
+        })
+    };
+    let one = run(1);
+    assert!(one.1 > 0 && one.2 > 0, "{one:?}");
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(3));
+}
