@@ -6,6 +6,7 @@
 
 pub mod fig1;
 pub mod flow;
+pub mod multiscale;
 pub mod walls;
 
 use crate::config::{RunConfig, load_str};

@@ -1,0 +1,593 @@
+//! Multiscale equilibrium (paper Sec. V; issue #5): `mesomix validate multiscale-equilibrium`.
+//!
+//! Periodic box W × W × 100 with a fine region (m = 100, a = 5) for z < 50 and a coarse region
+//! (m = n·100) above; interfaces centred at z = 54.5 (fine below) and z = 4.5 (fine above, through
+//! the periodic boundary), each 3 + 3 + 3 wide; variable smoothing length (h = 1.2 ν^(−1/3));
+//! moving particles at k_BT = 1. For n = 2 the coarse region starts as the paper's 8×8×8 lattice
+//! (a = 6.25); for other n the whole box starts fine and the coarse side is made by merging.
+//! After equilibration, along z: density, h, φ, kinetic temperature and the particle counts per
+//! mass in bins; per region (fine bulk, coarse bulk: particles whose nearest interface puts them
+//! in that zone) the mean and variance of φ, compared with the exact stationary law (`generic`:
+//! its entropy; `paper`: Stirling) including the finite-system factor, and with Eq. (31).
+//! Background pressure p_b = 0 (at p_b = c²ρ_0 the particles are jammed: docs/validation.md).
+
+use super::{ValidateError, case_config, run_jobs, start, step, write_report};
+use crate::plot::{Figure, PlotError, draw_legend};
+use mesomix_engine::multiscale::{Zone, nearest_interface, zone};
+use mesomix_engine::spec::Entropy;
+use mesomix_engine::stats::correlated_stderr;
+use mesomix_engine::theory::{GroupSize, eq31_variance, stationary_groups};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Options of `validate multiscale-equilibrium`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EquilibriumOptions {
+    /// Split factor n (coarse mass n × 100).
+    pub split: u32,
+    /// Transverse box size (the paper: 50).
+    pub width: f64,
+    /// Fewer and shorter cases.
+    pub quick: bool,
+}
+
+/// Statistics of one region.
+#[derive(Debug, Clone, Serialize)]
+pub struct RegionStats {
+    /// Particle mass of the region.
+    pub mass: f64,
+    /// Mean number of particles.
+    pub count: f64,
+    /// Mean φ and its standard error.
+    pub phi_mean: (f64, f64),
+    /// Prediction of the stationary law for the mean.
+    pub phi_mean_theory: f64,
+    /// ⟨(φ − φ̄)²⟩ and its standard error.
+    pub variance: (f64, f64),
+    /// Prediction (exact law with the finite-system factor).
+    pub variance_theory: f64,
+    /// Eq. (31).
+    pub variance_eq31: f64,
+}
+
+/// One case.
+#[derive(Debug, Clone, Serialize)]
+pub struct MultiscaleRow {
+    /// "paper/stirling" or "generic/binomial".
+    pub scheme: String,
+    /// Overall φ̄.
+    pub phi_bar: f64,
+    /// Fine bulk.
+    pub fine: RegionStats,
+    /// Coarse bulk.
+    pub coarse: RegionStats,
+    /// Fine minus coarse mean φ, its standard error, and the theory's difference.
+    pub offset: (f64, f64, f64),
+    /// Bin centres along z.
+    pub z: Vec<f64>,
+    /// Mean density per bin / overall mean − 1.
+    pub density_dev: Vec<f64>,
+    /// Mean h per bin.
+    pub h: Vec<f64>,
+    /// Mean φ per bin.
+    pub phi: Vec<f64>,
+    /// Kinetic temperature per bin and its standard error.
+    pub temperature: Vec<(f64, f64)>,
+    /// Mean fine and coarse counts per bin.
+    pub counts: Vec<(f64, f64)>,
+    /// Splits and merges per unit time.
+    pub splits_per_time: f64,
+    /// Merges per unit time.
+    pub merges_per_time: f64,
+    /// Relative change of mass, |momentum| / Σ m|v|, relative change of solute.
+    pub conservation: (f64, f64, f64),
+    /// Largest |density dev| over bins, and whether within 1 % (+ 2σ).
+    pub density_pass: bool,
+    /// Every bin's T within 1 % + 2σ.
+    pub temperature_pass: bool,
+    /// Region variances within 1 % + 2σ of the prediction.
+    pub variance_pass: bool,
+    /// generic/binomial: fine and coarse means equal within 2σ; stirling: the offset within 2σ of
+    /// the theory's.
+    pub mean_pass: bool,
+}
+
+/// Result.
+#[derive(Debug, Clone, Serialize)]
+pub struct MultiscaleReport {
+    /// Split factor.
+    pub split: u32,
+    /// Cases.
+    pub rows: Vec<MultiscaleRow>,
+    /// All pass.
+    pub pass: bool,
+    /// Markdown.
+    #[serde(skip)]
+    pub table_markdown: String,
+}
+
+const LZ: f64 = 100.0;
+const BINS: usize = 20;
+const DT: f64 = 0.02;
+
+fn case_text(o: &EquilibriumOptions, scheme: &str, entropy: &str, phi: f64, seed: u64) -> String {
+    let w = o.width;
+    let n = (w / 5.0).round() as usize;
+    let coarse_mass = 100.0 * f64::from(o.split);
+    let lattices = if o.split == 2 {
+        let nc = (w / 6.25).round() as usize;
+        format!(
+            "[[lattice]]\nlo = [0.0, 0.0, 0.0]\nhi = [{w}, {w}, 50.0]\ncells = [{n}, {n}, 10]\nmass = 100.0\nphi = {phi}\nvelocity = \"thermal\"\n\
+             [[lattice]]\nlo = [0.0, 0.0, 50.0]\nhi = [{w}, {w}, 100.0]\ncells = [{nc}, {nc}, 8]\nmass = 200.0\nphi = {phi}\nvelocity = \"thermal\"\n"
+        )
+    } else {
+        format!(
+            "[[lattice]]\nlo = [0.0, 0.0, 0.0]\nhi = [{w}, {w}, 100.0]\ncells = [{n}, {n}, 20]\nmass = 100.0\nphi = {phi}\nvelocity = \"thermal\"\n"
+        )
+    };
+    let _ = coarse_mass;
+    format!(
+        r#"version = 1
+[box]
+lengths = [{w}, {w}, {LZ}]
+[fluid]
+temperature = 1.0
+diffusivity = 1.0
+shear_viscosity = 1.9
+bulk_viscosity = 0.9
+[fluid.eos]
+kind = "linear"
+sound_speed = 5.0
+density = 0.8
+background_pressure = 0.0
+[concentration]
+scheme = "{scheme}"
+entropy = "{entropy}"
+[smoothing]
+variable = true
+h0 = 1.2
+[[interface]]
+axis = "z"
+center = 54.5
+fine_side = "below"
+fine_mass = 100.0
+split = {split}
+[[interface]]
+axis = "z"
+center = 4.5
+fine_side = "above"
+fine_mass = 100.0
+split = {split}
+{lattices}
+[run]
+motion = "moving"
+dt = {DT}
+equilibration_steps = 0
+steps = 1
+sample_every = 1
+seed = {seed}
+"#,
+        split = o.split
+    )
+}
+
+struct Series {
+    mean: Vec<f64>,
+    var: Vec<f64>,
+    count: Vec<f64>,
+}
+
+fn stats_of(s: &[f64]) -> (f64, f64) {
+    let m = s.iter().sum::<f64>() / s.len().max(1) as f64;
+    (m, correlated_stderr(s).0)
+}
+
+fn equilibrium_case(
+    o: &EquilibriumOptions,
+    scheme: &str,
+    entropy: &str,
+    phi_bar: f64,
+    seed: u64,
+) -> Result<MultiscaleRow, ValidateError> {
+    let label = format!("multiscale {scheme}/{entropy} φ̄ = {phi_bar}");
+    let cfg = case_config(&label, &case_text(o, scheme, entropy, phi_bar, seed))?;
+    let mut sim = start(&label, &cfg, |_| {})?;
+    let ps = sim.particles();
+    let (m0, s0) = (ps.fluid_mass(), ps.solute());
+    let p_scale: f64 = ps
+        .fluid_indices()
+        .map(|i| ps.mass[i] * ps.vel[i].iter().map(|v| v.abs()).sum::<f64>())
+        .sum();
+    let (t_eq, t_prod) = if o.quick {
+        (150.0, 250.0)
+    } else {
+        (200.0, 800.0)
+    };
+    for _ in 0..(t_eq / DT).round() as u64 {
+        step(&mut sim, &label)?;
+    }
+    let c0 = sim.counters();
+    let interfaces = cfg.sim.interfaces.clone();
+    let b = cfg.sim.sim_box;
+    let coarse_mass = interfaces[0].coarse_mass();
+    let mut fine = Series {
+        mean: vec![],
+        var: vec![],
+        count: vec![],
+    };
+    let mut coarse = Series {
+        mean: vec![],
+        var: vec![],
+        count: vec![],
+    };
+    let mut bins_rho = vec![0.0; BINS];
+    let mut bins_h = vec![0.0; BINS];
+    let mut bins_phi = vec![0.0; BINS];
+    let mut bins_n = vec![0.0; BINS];
+    let mut bins_counts = vec![(0.0, 0.0); BINS];
+    let mut bins_t: Vec<Vec<f64>> = vec![Vec::new(); BINS];
+    let every = (0.5 / DT).round() as u64;
+    let n_prod = (t_prod / DT).round() as u64;
+    let mut samples = 0.0;
+    for k in 0..n_prod {
+        step(&mut sim, &label)?;
+        if k % every != 0 {
+            continue;
+        }
+        samples += 1.0;
+        let ps = sim.particles();
+        let (mut fs, mut fs2, mut fnn) = (0.0, 0.0, 0.0);
+        let (mut cs, mut cs2, mut cn) = (0.0, 0.0, 0.0);
+        let mut t_bin = vec![(0.0, 0.0); BINS];
+        for i in ps.fluid_indices() {
+            let r = ps.pos[i];
+            let bin = ((r[2] / LZ * BINS as f64).floor() as usize).min(BINS - 1);
+            bins_rho[bin] += ps.rho[i];
+            bins_h[bin] += ps.h[i];
+            bins_phi[bin] += ps.phi[i];
+            bins_n[bin] += 1.0;
+            if ps.mass[i] == 100.0 {
+                bins_counts[bin].0 += 1.0;
+            } else {
+                bins_counts[bin].1 += 1.0;
+            }
+            let v = ps.vel[i];
+            t_bin[bin].0 += ps.mass[i] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) / 3.0;
+            t_bin[bin].1 += 1.0;
+            let Some((f, u)) = nearest_interface(&interfaces, r, &b) else {
+                continue;
+            };
+            let d = ps.phi[i] - phi_bar;
+            match zone(&interfaces[f], u) {
+                Zone::FineBulk if ps.mass[i] == 100.0 => {
+                    fs += ps.phi[i];
+                    fs2 += d * d;
+                    fnn += 1.0;
+                }
+                Zone::CoarseBulk if ps.mass[i] == coarse_mass => {
+                    cs += ps.phi[i];
+                    cs2 += d * d;
+                    cn += 1.0;
+                }
+                _ => {}
+            }
+        }
+        for (s, (sum, n)) in [(&mut fine, (fs, fnn)), (&mut coarse, (cs, cn))] {
+            if n > 0.0 {
+                s.mean.push(sum / n);
+                s.count.push(n);
+            }
+        }
+        if fnn > 0.0 {
+            fine.var.push(fs2 / fnn);
+        }
+        if cn > 0.0 {
+            coarse.var.push(cs2 / cn);
+        }
+        for (b, t) in t_bin.iter().enumerate() {
+            if t.1 > 0.0 {
+                bins_t[b].push(t.0 / t.1);
+            }
+        }
+    }
+    let c1 = sim.counters();
+    let ps = sim.particles();
+    let p = ps.momentum();
+    let conservation = (
+        (ps.fluid_mass() - m0).abs() / m0,
+        p.iter().map(|x| x.abs()).fold(0.0, f64::max) / p_scale,
+        (ps.solute() - s0).abs() / s0,
+    );
+    // Theory: the stationary law of the scheme's entropy for the two groups with their mean
+    // counts over the whole box (finite-system factor included).
+    let th_entropy = if entropy == "binomial" && scheme == "generic" {
+        Entropy::Binomial
+    } else {
+        Entropy::Stirling
+    };
+    let n_fine = ps.fluid_indices().filter(|&i| ps.mass[i] == 100.0).count();
+    let n_coarse = ps.fluid_indices().count() - n_fine;
+    let pred = stationary_groups(
+        th_entropy,
+        1.0,
+        &[
+            GroupSize {
+                mass: 100.0,
+                count: n_fine,
+            },
+            GroupSize {
+                mass: coarse_mass,
+                count: n_coarse,
+            },
+        ],
+        s0,
+    );
+    let region = |s: &Series, mass: f64, k: usize| {
+        let pm = &pred[k];
+        RegionStats {
+            mass,
+            count: s.count.iter().sum::<f64>() / s.count.len().max(1) as f64,
+            phi_mean: stats_of(&s.mean),
+            phi_mean_theory: pm.moments.mean,
+            variance: stats_of(&s.var),
+            variance_theory: pm.variance_finite + (pm.moments.mean - phi_bar).powi(2),
+            variance_eq31: eq31_variance(phi_bar, mass, 1.0),
+        }
+    };
+    let fine_r = region(&fine, 100.0, 0);
+    let coarse_r = region(&coarse, coarse_mass, 1);
+    // Offset fine − coarse: the two series are sampled together; its error from the difference
+    // series.
+    let diff: Vec<f64> = fine
+        .mean
+        .iter()
+        .zip(&coarse.mean)
+        .map(|(a, b)| a - b)
+        .collect();
+    let (off, off_err) = stats_of(&diff);
+    let off_theory = fine_r.phi_mean_theory - coarse_r.phi_mean_theory;
+    let z: Vec<f64> = (0..BINS)
+        .map(|b| (b as f64 + 0.5) * LZ / BINS as f64)
+        .collect();
+    let rho_all: f64 = bins_rho.iter().sum::<f64>() / bins_n.iter().sum::<f64>();
+    let density_dev: Vec<f64> = (0..BINS)
+        .map(|b| bins_rho[b] / bins_n[b].max(1.0) / rho_all - 1.0)
+        .collect();
+    let temperature: Vec<(f64, f64)> = bins_t.iter().map(|s| stats_of(s)).collect();
+    let density_pass = density_dev.iter().all(|d| d.abs() <= 0.01);
+    let temperature_pass = temperature
+        .iter()
+        .all(|&(t, e)| (t - 1.0).abs() <= 0.01 + 2.0 * e);
+    let var_ok = |r: &RegionStats| {
+        (r.variance.0 / r.variance_theory - 1.0).abs()
+            <= 0.01 + 2.0 * r.variance.1 / r.variance_theory
+    };
+    let variance_pass = var_ok(&fine_r) && var_ok(&coarse_r);
+    let mean_pass = (off - off_theory).abs() <= 2.0 * off_err;
+    let time = t_prod;
+    Ok(MultiscaleRow {
+        scheme: format!("{scheme}/{entropy}"),
+        phi_bar,
+        offset: (off, off_err, off_theory),
+        fine: fine_r,
+        coarse: coarse_r,
+        z,
+        density_dev,
+        h: (0..BINS).map(|b| bins_h[b] / bins_n[b].max(1.0)).collect(),
+        phi: (0..BINS)
+            .map(|b| bins_phi[b] / bins_n[b].max(1.0))
+            .collect(),
+        temperature,
+        counts: bins_counts
+            .iter()
+            .map(|c| (c.0 / samples, c.1 / samples))
+            .collect(),
+        splits_per_time: (c1.splits - c0.splits) as f64 / time,
+        merges_per_time: (c1.merges - c0.merges) as f64 / time,
+        conservation,
+        density_pass,
+        temperature_pass,
+        variance_pass,
+        mean_pass,
+    })
+}
+
+/// `mesomix validate multiscale-equilibrium`: writes `multiscale_equilibrium.{md,json,svg,png}`.
+pub fn multiscale_equilibrium(
+    o: &EquilibriumOptions,
+    workers: usize,
+    out: &Path,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<MultiscaleReport, ValidateError> {
+    let phis: &[f64] = if o.quick {
+        &[0.25, 0.5]
+    } else {
+        &[0.25, 0.4, 0.5, 0.6, 0.75]
+    };
+    let mut cases = Vec::new();
+    for (k, &phi) in phis.iter().enumerate() {
+        cases.push(("generic", "binomial", phi, 100 + k as u64));
+        cases.push(("paper", "stirling", phi, 200 + k as u64));
+    }
+    let t0 = std::time::Instant::now();
+    let rows = run_jobs(&cases, workers, &|&(s, e, phi, seed)| {
+        let r = equilibrium_case(o, s, e, phi, seed)?;
+        log(&format!(
+            "[{:>6.0} s] multiscale {s}/{e} φ̄ = {phi} done",
+            t0.elapsed().as_secs_f64()
+        ));
+        Ok(r)
+    })?;
+    let pass = rows
+        .iter()
+        .all(|r| r.density_pass && r.temperature_pass && r.variance_pass && r.mean_pass);
+    let mut t = format!(
+        "Multiscale equilibrium (paper Sec. V), box {w}×{w}×100, fine m = 100 | coarse m = {}, split n = {}, variable h, p_b = 0, Δt = {DT}\n\n\
+         | scheme | φ̄ | fine ⟨φ⟩ | coarse ⟨φ⟩ | fine − coarse (theory) | var fine / theory − 1 | var coarse / theory − 1 | (Eq. 31: fine, coarse) | max \\|ρ dev\\| | T range | splits, merges per t | pass |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        100 * o.split,
+        o.split,
+        w = o.width
+    );
+    for r in &rows {
+        let dv = |s: &RegionStats| {
+            (
+                s.variance.0 / s.variance_theory - 1.0,
+                s.variance.1 / s.variance_theory,
+                s.variance.0 / s.variance_eq31 - 1.0,
+            )
+        };
+        let (f, c) = (dv(&r.fine), dv(&r.coarse));
+        let max_rho = r.density_dev.iter().map(|d| d.abs()).fold(0.0, f64::max);
+        let tmin = r.temperature.iter().map(|t| t.0).fold(f64::MAX, f64::min);
+        let tmax = r.temperature.iter().map(|t| t.0).fold(f64::MIN, f64::max);
+        let pass = r.density_pass && r.temperature_pass && r.variance_pass && r.mean_pass;
+        let _ = writeln!(
+            t,
+            "| {} | {} | {:.5} ± {:.5} | {:.5} ± {:.5} | {:+.5} ± {:.5} ({:+.5}) | {:+.2} % ± {:.2} | {:+.2} % ± {:.2} | {:+.2} %, {:+.2} % | {:.2} % | {:.3}–{:.3} | {:.2}, {:.2} | {} |",
+            r.scheme,
+            r.phi_bar,
+            r.fine.phi_mean.0,
+            r.fine.phi_mean.1,
+            r.coarse.phi_mean.0,
+            r.coarse.phi_mean.1,
+            r.offset.0,
+            r.offset.1,
+            r.offset.2,
+            100.0 * f.0,
+            100.0 * f.1,
+            100.0 * c.0,
+            100.0 * c.1,
+            100.0 * f.2,
+            100.0 * c.2,
+            100.0 * max_rho,
+            tmin,
+            tmax,
+            r.splits_per_time,
+            r.merges_per_time,
+            if pass { "yes" } else { "NO" }
+        );
+    }
+    let worst_cons = rows.iter().fold((0.0f64, 0.0f64, 0.0f64), |a, r| {
+        (
+            a.0.max(r.conservation.0),
+            a.1.max(r.conservation.1),
+            a.2.max(r.conservation.2),
+        )
+    });
+    let _ = writeln!(
+        t,
+        "\nConservation over each run (worst case): mass {:.1e}, momentum {:.1e} (of Σm|v|), solute {:.1e}.",
+        worst_cons.0, worst_cons.1, worst_cons.2
+    );
+    let report = MultiscaleReport {
+        split: o.split,
+        rows,
+        pass,
+        table_markdown: t,
+    };
+    write_report(
+        out,
+        "multiscale_equilibrium",
+        &report.table_markdown,
+        &report,
+        "multiscale_equilibrium",
+        (900, 900),
+        &MultiscaleFigure { report: &report },
+    )?;
+    Ok(report)
+}
+
+struct MultiscaleFigure<'a> {
+    report: &'a MultiscaleReport,
+}
+
+const COLORS: [RGBColor; 5] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+];
+
+impl Figure for MultiscaleFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let e = |x: &dyn std::fmt::Display| x.to_string();
+        let panels = root.split_evenly((3, 1));
+        let rows: Vec<&MultiscaleRow> = self
+            .report
+            .rows
+            .iter()
+            .filter(|r| r.scheme == "generic/binomial")
+            .collect();
+        // (a) h(z) (paper Fig. 3b).
+        let mut c = ChartBuilder::on(&panels[0])
+            .caption("h(z) (Fig. 3b)", ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..LZ, 5.5..8.0)
+            .map_err(|x| e(&x))?;
+        c.configure_mesh().y_desc("h").draw().map_err(|x| e(&x))?;
+        if let Some(r) = rows.first() {
+            c.draw_series(LineSeries::new(
+                r.z.iter().zip(&r.h).map(|(&z, &h)| (z, h)),
+                BLACK.stroke_width(2),
+            ))
+            .map_err(|x| e(&x))?;
+        }
+        // (b) φ(z) for each φ̄ (Fig. 4a).
+        let mut c = ChartBuilder::on(&panels[1])
+            .caption("φ(z), generic/binomial (Fig. 4a)", ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..LZ, 0.2..0.8)
+            .map_err(|x| e(&x))?;
+        c.configure_mesh().y_desc("φ").draw().map_err(|x| e(&x))?;
+        for (k, r) in rows.iter().enumerate() {
+            let col = COLORS[k % COLORS.len()];
+            c.draw_series(LineSeries::new(
+                r.z.iter().zip(&r.phi).map(|(&z, &p)| (z, p)),
+                col.stroke_width(2),
+            ))
+            .map_err(|x| e(&x))?
+            .label(format!("φ̄ = {}", r.phi_bar))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
+        }
+        draw_legend(&mut c)?;
+        // (c) density deviation and temperature.
+        let mut c = ChartBuilder::on(&panels[2])
+            .caption(
+                "density / mean − 1 and k_BT − 1 per bin",
+                ("sans-serif", 16),
+            )
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..LZ, -0.04..0.04)
+            .map_err(|x| e(&x))?;
+        c.configure_mesh().x_desc("z").draw().map_err(|x| e(&x))?;
+        if let Some(r) = rows.first() {
+            c.draw_series(LineSeries::new(
+                r.z.iter().zip(&r.density_dev).map(|(&z, &d)| (z, d)),
+                BLUE.stroke_width(2),
+            ))
+            .map_err(|x| e(&x))?
+            .label("ρ/⟨ρ⟩ − 1")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+            c.draw_series(LineSeries::new(
+                r.z.iter().zip(&r.temperature).map(|(&z, t)| (z, t.0 - 1.0)),
+                RED.stroke_width(2),
+            ))
+            .map_err(|x| e(&x))?
+            .label("T − 1")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        }
+        draw_legend(&mut c)?;
+        Ok(())
+    }
+}
