@@ -6,6 +6,8 @@ use proptest::prelude::*;
 const VALID: &str = include_str!("inputs/good/paper_case1_m25.toml");
 /// Walls, events and profiles.
 const WALLS: &str = include_str!("inputs/good/walls_sec6.toml");
+/// Two resolutions: variable smoothing length and two interfaces.
+const MULTISCALE: &str = include_str!("inputs/good/sec5_multiscale.toml");
 
 /// Fragments that make mutations likely to reach the validator rather than the parser.
 const FRAGMENTS: &[&str] = &[
@@ -48,6 +50,11 @@ const FRAGMENTS: &[&str] = &[
     "\"lattice.0.phi\"",
     "wall_plane = 7",
     "at_step = 1",
+    "[smoothing]",
+    "variable = true",
+    "[[interface]]",
+    "fine_side = \"above\"",
+    "split = 3",
 ];
 
 fn mutate(text: &str, ops: &[(u8, usize, usize)]) -> String {
@@ -135,6 +142,10 @@ proptest! {
             "walls.beta_max_phi", "walls.guard", "event", "event.0", "event.0.at_time",
             "event.0.at_step", "event.0.set", "event.0.set.lattice.0.phi", "profile",
             "profile.0", "profile.0.axis", "profile.0.bins", "profile.0.window",
+            "smoothing", "smoothing.variable", "smoothing.h0", "interface", "interface.0",
+            "interface.0.axis", "interface.0.center", "interface.0.widths",
+            "interface.0.widths.1", "interface.0.fine_side", "interface.0.fine_mass",
+            "interface.0.split",
         ]),
         value in prop::sample::select(vec![
             "0", "-1", "1e308", "-1e308", "nan", "inf", "0.5", "true", "[]", "[1, 2, 3]",
@@ -142,7 +153,8 @@ proptest! {
             "9223372036854775807", "99999999999999999999", "1979-05-27", "moving", "thermal",
             "tait", "{kind = \"tait\"}", "{lambda = 0.65}", "{lamda = 1}", "1e-300",
             "wall", "z", "reflect", "{ \"lattice.0.phi\" = 0.5 }", "{at_step = 3, set = {}}",
-            "{axis = \"y\"}",
+            "{axis = \"y\"}", "false", "below", "above", "1.2", "25", "12.5",
+            "{axis = \"z\", center = 12.5, fine_side = \"below\", fine_mass = 25}",
         ]),
     ) {
         let args = vec![format!("{key}={value}")];
@@ -213,6 +225,62 @@ proptest! {
                 Err(e) => {
                     prop_assert!(e.problems.iter().all(|p| p.key != "(config)"), "{}", e);
                     let _ = e.render("fuzz.toml", WALLS);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn mutations_of_a_multiscale_file_never_panic(
+        ops in prop::collection::vec((any::<u8>(), any::<usize>(), any::<usize>()), 1..8)
+    ) {
+        let text = mutate(MULTISCALE, &ops);
+        match load_str(&text, &[]) {
+            Ok(c) => {
+                let again = load_str(&c.resolved, &[]).expect("resolved text must load");
+                prop_assert_eq!(again.sim, c.sim);
+                prop_assert_eq!(again.output, c.output);
+            }
+            Err(e) => {
+                prop_assert!(e.problems.iter().all(|p| p.key != "(config)"), "{}", e);
+                let _ = e.render("fuzz.toml", &text);
+            }
+        }
+    }
+
+    #[test]
+    fn multiscale_keys_with_random_values_never_panic(
+        pairs in prop::collection::vec((
+            prop::sample::select(vec![
+                "smoothing", "smoothing.variable", "smoothing.h0", "interface", "interface.0",
+                "interface.1", "interface.2", "interface.0.axis", "interface.1.center",
+                "interface.0.center", "interface.0.widths", "interface.1.widths.0",
+                "interface.0.fine_side", "interface.1.fine_mass", "interface.0.split",
+                "interface.1.split", "lattice.1.mass", "lattice.0.alternate_mass",
+                "lattice.0.kind", "run.motion", "box.periodic", "box.lengths.2",
+            ]),
+            prop::sample::select(vec![
+                "0", "-1", "1e308", "nan", "inf", "0.5", "1", "2", "3", "64", "65", "4.5",
+                "54.5", "95.5", "100", "200", "300", "true", "false", "\"true\"", "[]",
+                "[3, 3, 3]", "[0, 3, 3]", "[1e308, 1e308, 1e308]", "[1, 2]", "{}", "x", "z",
+                "below", "above", "left", "fixed", "moving", "wall", "[true, true, false]",
+                "{axis = \"z\", center = 30, fine_side = \"above\", fine_mass = 100}",
+                "{axis = \"x\", center = 25, fine_side = \"below\", fine_mass = 100, split = 2}",
+                "{variable = false}", "99999999999999999999",
+            ]),
+        ), 1..4),
+    ) {
+        let args: Vec<String> = pairs.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        if let Ok(o) = parse_overrides(&args) {
+            match load_str(MULTISCALE, &o) {
+                Ok(c) => {
+                    let again = load_str(&c.resolved, &[]).expect("resolved text must load");
+                    prop_assert_eq!(again.sim, c.sim);
+                    prop_assert_eq!(again.output, c.output);
+                }
+                Err(e) => {
+                    prop_assert!(e.problems.iter().all(|p| p.key != "(config)"), "{}", e);
+                    let _ = e.render("fuzz.toml", MULTISCALE);
                 }
             }
         }

@@ -1153,3 +1153,216 @@ fn wall_problems_are_all_reported_at_once() {
         "{p:#?}"
     );
 }
+
+const SEC5_MULTISCALE: &str = include_str!("inputs/good/sec5_multiscale.toml");
+
+#[test]
+fn multiscale_keys_reach_the_spec() {
+    use mesomix_engine::spec::{InterfaceSpec, SmoothingParams};
+    let c = load_and_reload(SEC5_MULTISCALE, &[]);
+    let s = &c.sim;
+    assert_eq!(s.sim_box.lengths, [50.0, 50.0, 100.0]);
+    assert_eq!(s.sim_box.periodic, [true; 3]);
+    assert_eq!(s.run.motion, Motion::Moving);
+    assert_eq!(
+        s.smoothing,
+        SmoothingParams {
+            variable: true,
+            h0: 1.2
+        }
+    );
+    // Fine m = 100 at spacing 5 (h = 6) below z = 50, coarse m = 200 at spacing 6.25 (h = 7.5).
+    let l: Vec<(f64, [usize; 3], f64)> = s
+        .lattices
+        .iter()
+        .map(|l| (l.mass, l.cells, l.smoothing_length))
+        .collect();
+    assert_eq!(l, [(100.0, [10; 3], 6.0), (200.0, [8; 3], 7.5)]);
+    assert_eq!(
+        s.interfaces,
+        [
+            InterfaceSpec {
+                axis: 2,
+                center: 54.5,
+                widths: [3.0; 3],
+                fine_below: true,
+                fine_mass: 100.0,
+                split: 2,
+            },
+            // Defaults: widths [3, 3, 3], split 2.
+            InterfaceSpec {
+                axis: 2,
+                center: 4.5,
+                widths: [3.0; 3],
+                fine_below: false,
+                fine_mass: 100.0,
+                split: 2,
+            },
+        ]
+    );
+    assert!(s.interfaces.iter().all(|f| f.coarse_mass() == 200.0));
+    assert!(
+        c.resolved
+            .contains("\n[smoothing]\nvariable = true\nh0 = 1.2\n"),
+        "{}",
+        c.resolved
+    );
+    assert!(
+        c.resolved.contains(
+            "\n[[interface]]\naxis = \"z\"\ncenter = 4.5\nwidths = [3.0, 3.0, 3.0]\nfine_side = \"above\"\nfine_mass = 100.0\nsplit = 2\n"
+        ),
+        "{}",
+        c.resolved
+    );
+}
+
+#[test]
+fn multiscale_defaults_and_overrides() {
+    use mesomix_engine::spec::SmoothingParams;
+    // No [smoothing], no [[interface]]: fixed h, a single resolution.
+    let c = load_and_reload(MINIMAL, &[]);
+    assert_eq!(c.sim.smoothing, SmoothingParams::default());
+    assert_eq!((c.sim.smoothing.variable, c.sim.smoothing.h0), (false, 1.2));
+    assert!(c.sim.interfaces.is_empty());
+    assert!(
+        c.resolved
+            .contains("\n[smoothing]\nvariable = false\nh0 = 1.2\n")
+    );
+    assert!(!c.resolved.contains("[[interface]]"));
+
+    let c = load_and_reload(
+        MINIMAL,
+        &[
+            "run.motion=moving",
+            "smoothing.variable=true",
+            "smoothing.h0=1.3",
+        ],
+    );
+    assert_eq!(
+        c.sim.smoothing,
+        SmoothingParams {
+            variable: true,
+            h0: 1.3
+        }
+    );
+    // Split factor 3: the coarse lattice must then hold 3 × 100.
+    let c = load_and_reload(
+        SEC5_MULTISCALE,
+        &[
+            "interface.0.split=3",
+            "interface.1.split=3",
+            "lattice.1.mass=300",
+        ],
+    );
+    assert_eq!(
+        c.sim.interfaces.iter().map(|f| f.split).collect::<Vec<_>>(),
+        [3, 3]
+    );
+    assert_eq!(c.sim.interfaces[0].coarse_mass(), 300.0);
+    let c = load_and_reload(
+        SEC5_MULTISCALE,
+        &[
+            "interface.0.widths.1=2",
+            "interface.1.fine_side=above",
+            "interface.0.center=55",
+        ],
+    );
+    assert_eq!(c.sim.interfaces[0].widths, [3.0, 2.0, 3.0]);
+    assert_eq!(c.sim.interfaces[0].center, 55.0);
+    // An override can append a whole interface.
+    let c = load_and_reload(
+        &MINIMAL.replace("mass = 25", "mass = 50"),
+        &[
+            "run.motion=moving",
+            "interface.0={axis = \"x\", center = 12.5, fine_side = \"above\", fine_mass = 25}",
+        ],
+    );
+    assert_eq!(c.sim.interfaces.len(), 1);
+    assert_eq!(
+        (c.sim.interfaces[0].axis, c.sim.interfaces[0].fine_below),
+        (0, false)
+    );
+    // Split 3 without the matching mass names the lattice and both allowed masses.
+    let p = problems(SEC5_MULTISCALE, &["interface.0.split=3"]);
+    assert_eq!(p.len(), 1, "{p:?}");
+    assert!(
+        p[0].starts_with("lattice.1.mass: lattice.1.mass = 200 is neither the fine mass interface.0.fine_mass = 100 nor the coarse mass split × fine_mass = 3 × 100 = 300 of interface.0"),
+        "{p:?}"
+    );
+}
+
+#[test]
+fn multiscale_problems_are_all_reported_at_once() {
+    let p = problems(
+        SEC5_MULTISCALE,
+        &[
+            "run.motion=fixed",
+            "lattice.0.velocity=zero",
+            "lattice.1.velocity=zero",
+            "smoothing.h0=-1",
+            "interface.0.widths=[3, 3, 0]",
+            "interface.1.center=-1",
+            "interface.1.fine_mass=50",
+        ],
+    );
+    let keys: Vec<&str> = p.iter().map(|m| m.split(':').next().unwrap()).collect();
+    let mut sorted = keys.clone();
+    sorted.sort();
+    assert_eq!(
+        sorted,
+        [
+            "interface",
+            "interface.0.widths.2",
+            "interface.1.center",
+            // lattice.0 (m = 100) is coarse for interface.1 (2 × 50).
+            "lattice.1.mass",
+            "smoothing.h0",
+            "smoothing.variable",
+        ],
+        "{p:#?}"
+    );
+    // Walls are exempt from the mass rule.
+    let walls = "version = 1
+[box]
+lengths = [25, 25, 50]
+periodic = [true, true, false]
+[[lattice]]
+kind = \"wall\"
+lo = [0, 0, 0]
+hi = [25, 25, 15]
+cells = [5, 5, 3]
+mass = 125
+phi = 0.5
+[[lattice]]
+lo = [0, 0, 15]
+hi = [25, 25, 50]
+cells = [5, 5, 7]
+mass = 100
+phi = 0.5
+[[interface]]
+axis = \"z\"
+center = 30
+fine_side = \"above\"
+fine_mass = 50
+[run]
+motion = \"moving\"
+dt = 0.01
+steps = 10
+";
+    let c = load_and_reload(walls, &[]);
+    assert_eq!(c.sim.interfaces[0].coarse_mass(), 100.0);
+    // Zones that touch are fine; zones on different axes never clash.
+    // interface.0 (fine below) spans [c − 4.5, c + 4.5]; interface.1 spans [0, 9].
+    load_and_reload(SEC5_MULTISCALE, &["interface.0.center=95.5"]);
+    load_and_reload(SEC5_MULTISCALE, &["interface.0.center=13.5"]);
+    let p = problems(SEC5_MULTISCALE, &["interface.0.center=95.6"]);
+    assert_eq!(p.len(), 1, "{p:?}");
+    assert!(
+        p[0].contains("through the periodic boundary along z"),
+        "{p:?}"
+    );
+    load_and_reload(
+        SEC5_MULTISCALE,
+        &["interface.1.axis=x", "interface.1.center=25"],
+    );
+}

@@ -72,6 +72,16 @@ fn the_reference_lists_every_section_and_its_example_loads() {
         "| `bins` | integer | `32` | >= 1 |",
         "| `window` | float |",
         "`event.0.set.lattice.2.phi=0.6`",
+        "`[smoothing]`",
+        "| `variable` | boolean | `false` | `true`, `false` |",
+        "| `h0` | float | `1.2` | > 0 |",
+        "`[[interface]]` (any number)",
+        "| `center` | float | **required** |",
+        "| `widths` | array of 3 floats | `[3.0, 3.0, 3.0]` | each > 0 |",
+        "| `fine_side` | string | **required** | `\"below\"`, `\"above\"` |",
+        "| `fine_mass` | float | **required** | > 0 |",
+        "| `split` | integer | `2` | in [2, 64] |",
+        "`smoothing.variable = true` needs `run.motion = \"moving\"`",
     ] {
         assert!(md.contains(needle), "missing {needle}");
     }
@@ -80,7 +90,14 @@ fn the_reference_lists_every_section_and_its_example_loads() {
         .skip(1)
         .filter_map(|s| s.split("```").next())
         .collect();
-    assert_eq!(examples.len(), 3, "a fixed, a flow and a wall example");
+    assert_eq!(
+        examples.len(),
+        4,
+        "a fixed, a flow, a wall and a multiscale example"
+    );
+    let multiscale = load_str(examples[3], &[]).expect("the multiscale example loads");
+    assert_eq!(multiscale.sim.interfaces.len(), 2);
+    assert!(multiscale.sim.smoothing.variable);
     for example in examples {
         let c = load_str(example, &[]).expect("the reference's examples must load");
         // The complete example is its own resolved form, up to the header comment and layout.

@@ -10,6 +10,7 @@ use mesomix_engine::spec::{
 
 use super::OutputOptions;
 use super::events::{events, profiles};
+use super::multiscale::{interfaces, smoothing};
 use super::reader::{Ctx, Tv, Val, Values};
 use super::schema::{self, SectionKind, fmt_number};
 use super::tree::{Origin, Table};
@@ -25,8 +26,10 @@ struct Sections {
     eos: Option<Values>,
     conc: Option<Values>,
     kernel: Option<Values>,
+    smoothing: Option<Values>,
     lattices: Option<Vec<Values>>,
     walls: Option<Values>,
+    interfaces: Option<Vec<Values>>,
     run: Option<Values>,
     integrator: Option<Values>,
     neighbour: Option<Values>,
@@ -44,6 +47,7 @@ impl Sections {
             "fluid.eos" => self.eos.as_ref(),
             "concentration" => self.conc.as_ref(),
             "kernel" => self.kernel.as_ref(),
+            "smoothing" => self.smoothing.as_ref(),
             "run" => self.run.as_ref(),
             "run.integrator" => self.integrator.as_ref(),
             "neighbour" => self.neighbour.as_ref(),
@@ -57,6 +61,7 @@ impl Sections {
     fn tables(&self, name: &str) -> Option<&[Values]> {
         match name {
             "lattice" => self.lattices.as_deref(),
+            "interface" => self.interfaces.as_deref(),
             "event" => self.events.as_deref(),
             "profile" => self.profiles.as_deref(),
             _ => None,
@@ -85,8 +90,10 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
         eos: ctx.read_table_section(root, sec("fluid.eos")),
         conc: ctx.read_table_section(root, sec("concentration")),
         kernel: ctx.read_table_section(root, sec("kernel")),
+        smoothing: ctx.read_table_section(root, sec("smoothing")),
         lattices: ctx.read_tables_section(root, sec("lattice")),
         walls: ctx.read_table_section(root, sec("walls")),
+        interfaces: ctx.read_tables_section(root, sec("interface")),
         run: ctx.read_table_section(root, sec("run")),
         integrator: ctx.read_table_section(root, sec("run.integrator")),
         neighbour: ctx.read_table_section(root, sec("neighbour")),
@@ -151,6 +158,15 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
             ctx,
         )
     });
+    let motion = s.motion().map(|m| (m, s.motion_given()));
+    let smoothing = s
+        .smoothing
+        .as_ref()
+        .and_then(|sv| smoothing(sv, motion, ctx));
+    let interfaces = s
+        .interfaces
+        .as_deref()
+        .and_then(|ivs| interfaces(ivs, sim_box.as_ref(), s.lattices.as_deref(), motion, ctx));
     let profiles = s
         .profiles
         .as_deref()
@@ -189,8 +205,8 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
         neighbour: neighbour?,
         walls: walls?,
         events: events?,
-        smoothing: Default::default(),
-        interfaces: Vec::new(),
+        smoothing: smoothing?,
+        interfaces: interfaces?,
     };
     let resolved = resolved_text(&s);
     Some((spec, output?, resolved))

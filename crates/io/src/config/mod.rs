@@ -13,8 +13,10 @@
 //! 4. cross-check the keys (lattices inside the box and disjoint, kernel support within the
 //!    periodic box, sampling within the run; for moving particles a real pair noise,
 //!    5η/3 − ζ ≥ 0, and a neighbour-list cutoff within the periodic box; thermal velocities only
-//!    for moving particles; walls, events and profiles) and derive defaults (smoothing length,
-//!    background pressure, Tait exponent, Verlet skin, a wall's axis, plane and velocity).
+//!    for moving particles; walls, events and profiles; a variable smoothing length and
+//!    resolution interfaces: moving particles, zones inside the box and apart, every fluid mass
+//!    fine or coarse) and derive defaults (smoothing length, background pressure, Tait
+//!    exponent, Verlet skin, a wall's axis, plane and velocity).
 //!
 //! The engine only ever sees the result ([`SimSpec`]); the resolved configuration text goes into
 //! the run log so that a run can be repeated exactly.
@@ -47,6 +49,7 @@
 
 mod build;
 mod events;
+mod multiscale;
 mod overrides;
 mod problem;
 mod reader;

@@ -11,6 +11,7 @@ use super::tree::{Entry, Item, Node, Origin, Table, fmt_float, quote};
 pub(crate) enum Tv {
     Int(i64),
     Float(f64),
+    Bool(bool),
     Enum(&'static str),
     Floats3([f64; 3]),
     Ints3([i64; 3]),
@@ -84,6 +85,7 @@ impl Tv {
         match self {
             Self::Int(i) => i.to_string(),
             Self::Float(f) => fmt_float(*f),
+            Self::Bool(b) => b.to_string(),
             Self::Enum(s) => format!("\"{s}\""),
             Self::Floats3(a) => format!(
                 "[{}, {}, {}]",
@@ -164,6 +166,14 @@ impl Values {
     pub(crate) fn float(&self, key: &str) -> Option<f64> {
         match self.get(key)?.tv {
             Tv::Float(f) => Some(f),
+            _ => None,
+        }
+    }
+
+    /// Boolean value.
+    pub(crate) fn bool(&self, key: &str) -> Option<bool> {
+        match self.get(key)?.tv {
+            Tv::Bool(b) => Some(b),
             _ => None,
         }
     }
@@ -511,6 +521,7 @@ impl Ctx {
                 Default::Int(i) => Tv::Int(i),
                 Default::Float(f) => Tv::Float(f),
                 Default::Str(s) => Tv::Enum(s),
+                Default::Bool(b) => Tv::Bool(b),
                 Default::Bools3(b) => Tv::Bools3(b),
                 Default::Floats3(f) => Tv::Floats3(f),
             };
@@ -761,6 +772,16 @@ impl Ctx {
                     .then_some(Tv::Float(v));
             }
             (Ty::Float, Node::Float(f)) => *f,
+            (Ty::Bool, Node::Bool(b)) => return Some(Tv::Bool(*b)),
+            (Ty::Bool, Node::Str(s)) if matches!(s.as_str(), "true" | "false") => {
+                return wrong(
+                    self,
+                    Some(format!(
+                        "write {s} without quotes, e.g. `{} = {s}`",
+                        desc.key
+                    )),
+                );
+            }
             (Ty::Enum(values), Node::Str(s)) => {
                 if let Some(v) = values.iter().find(|v| **v == s.as_str()) {
                     return Some(Tv::Enum(v));

@@ -10,6 +10,8 @@ pub(crate) enum Ty {
     Int,
     /// A TOML float (integers are accepted too).
     Float,
+    /// A TOML boolean.
+    Bool,
     /// A string from a fixed list.
     Enum(&'static [&'static str]),
     /// An array of exactly three floats (integers accepted).
@@ -29,6 +31,7 @@ impl Ty {
         match self {
             Self::Int => "integer",
             Self::Float => "float",
+            Self::Bool => "boolean",
             Self::Enum(_) => "string",
             Self::Floats3 => "array of 3 floats",
             Self::Ints3 => "array of 3 integers",
@@ -43,6 +46,7 @@ impl Ty {
             Self::Int => "an integer".to_owned(),
             Self::Enum(_) => "a string".to_owned(),
             Self::Float => "a float".to_owned(),
+            Self::Bool => "a boolean".to_owned(),
             Self::Sets => "an inline table of dotted keys".to_owned(),
             t => format!("an {}", t.name()),
         }
@@ -65,6 +69,8 @@ pub(crate) enum Default {
     Float(f64),
     /// Enumerated string default.
     Str(&'static str),
+    /// Boolean default.
+    Bool(bool),
     /// Three booleans.
     Bools3([bool; 3]),
     /// Three floats.
@@ -342,6 +348,14 @@ pub(crate) const SECTIONS: &[SectionDesc] = &[
         doc: "The smoothing kernel (MODEL.md §1); every kernel has support radius 2h.",
     },
     SectionDesc {
+        name: "smoothing",
+        kind: SectionKind::Table { required: false },
+        doc: "The smoothing-length policy of fluid particles (MODEL.md §2). By default every \
+              particle keeps the `smoothing_length` of its lattice; with `variable = true` (moving \
+              particles only) h_i = h_0 ν_i^(−1/3) is updated from each density pass, as in the \
+              paper's multiscale runs (walls keep their lattice h).",
+    },
+    SectionDesc {
         name: "lattice",
         kind: SectionKind::Tables { required: true },
         doc: "Particle lattices, one `[[lattice]]` each (at least one): a cell-centred simple-cubic \
@@ -356,6 +370,17 @@ pub(crate) const SECTIONS: &[SectionDesc] = &[
         doc: "The Morris wall treatment (MODEL.md §6), used when some lattice is a wall: for a \
               fluid–wall pair β = min(β_max, 1 + d_w/d_f), with one β_max for the velocity and one \
               for the φ condition.",
+    },
+    SectionDesc {
+        name: "interface",
+        kind: SectionKind::Tables { required: false },
+        doc: "Planar resolution interfaces (MODEL.md §8), one `[[interface]]` each (any number; \
+              moving particles only): along `axis` the zones fine bulk | refining | overlap | \
+              coarsening | coarse bulk, the overlap centred on `center`. Coarse particles (mass \
+              `split` × `fine_mass`) split into `split` fine ones in the refining zone and beyond \
+              on the fine side; fine particles merge in the coarsening zone and beyond. Every \
+              fluid lattice holds fine or coarse particles of every interface. The paper's runs \
+              also set `smoothing.variable = true` (not required).",
     },
     SectionDesc {
         name: "run",
@@ -425,6 +450,8 @@ pub(crate) const VELOCITIES: &[&str] = &["zero", "thermal"];
 pub(crate) const INTEGRATORS: &[&str] = &["groot_warren"];
 /// The `[[lattice]] kind` values.
 pub(crate) const LATTICE_KINDS: &[&str] = &["fluid", "wall"];
+/// The `[[interface]] fine_side` values.
+pub(crate) const FINE_SIDES: &[&str] = &["below", "above"];
 /// Axis names (`[[lattice]] wall_axis`, `[[profile]] axis`), in index order.
 pub(crate) const AXIS_NAMES: &[&str] = &["x", "y", "z"];
 /// The `[walls] guard` values.
@@ -668,6 +695,30 @@ pub(crate) const KEYS: &[KeyDesc] = &[
     // [[lattice]]
     KeyDesc {
         section: "lattice",
+    // [smoothing]
+    KeyDesc {
+        section: "smoothing",
+        key: "variable",
+        ty: Ty::Bool,
+        default: Default::Bool(false),
+        range: Range::ANY,
+        example: "true",
+        doc: "If true, h_i = h_0 ν_i^(−1/3) for every fluid particle, from the number density ν_i \
+              of each density pass (used from the next step on; the lattice `smoothing_length` \
+              is the start value); needs `run.motion = \"moving\"`. False: h stays the lattice's.",
+        hint: "",
+    },
+    KeyDesc {
+        section: "smoothing",
+        key: "h0",
+        ty: Ty::Float,
+        default: Default::Float(1.2),
+        range: Range::gt(0.0),
+        example: "1.2",
+        doc: "h_0 of h_i = h_0 ν_i^(−1/3) (only with `variable = true`); 1.2 gives h = 1.2 × the \
+              lattice spacing in the bulk (6.0 at m = 100, 7.5 at m = 200).",
+        hint: "MODEL.md §2 uses h_0 = 1.2",
+    },
         key: "kind",
         ty: Ty::Enum(LATTICE_KINDS),
         default: Default::Str("fluid"),
@@ -864,6 +915,75 @@ pub(crate) const KEYS: &[KeyDesc] = &[
     // [run]
     KeyDesc {
         section: "run",
+    // [[interface]]
+    KeyDesc {
+        section: "interface",
+        key: "axis",
+        ty: Ty::Enum(AXIS_NAMES),
+        default: Default::Required,
+        range: Range::ANY,
+        example: "\"z\"",
+        doc: "Axis normal to the interface plane.",
+        hint: "",
+    },
+    KeyDesc {
+        section: "interface",
+        key: "center",
+        ty: Ty::Float,
+        default: Default::Required,
+        range: Range::ANY,
+        example: "100.0",
+        doc: "Position of the centre of the overlap zone along `axis`, in [0, box length]; on a \
+              non-periodic axis the whole zone must lie inside the box. The zones of two \
+              interfaces along the same axis must not overlap (minimum image along a periodic \
+              axis); they may touch.",
+        hint: "",
+    },
+    KeyDesc {
+        section: "interface",
+        key: "widths",
+        ty: Ty::Floats3,
+        default: Default::Floats3([3.0, 3.0, 3.0]),
+        range: Range::gt(0.0),
+        example: "[3.0, 3.0, 3.0]",
+        doc: "Widths of the refining, overlap and coarsening zones (in this order, from the fine \
+              side); the zone spans [center − w_r − w_o/2, center + w_o/2 + w_c] with the fine \
+              side below (mirrored above).",
+        hint: "every zone needs a positive width; the paper uses 3 each",
+    },
+    KeyDesc {
+        section: "interface",
+        key: "fine_side",
+        ty: Ty::Enum(FINE_SIDES),
+        default: Default::Required,
+        range: Range::ANY,
+        example: "\"below\"",
+        doc: "Which side of `center` is fine: `below` (smaller coordinates) or `above`.",
+        hint: "",
+    },
+    KeyDesc {
+        section: "interface",
+        key: "fine_mass",
+        ty: Ty::Float,
+        default: Default::Required,
+        range: Range::gt(0.0),
+        example: "100.0",
+        doc: "Mass m_1 of the fine particles. Every fluid lattice's `mass` (and \
+              `alternate_mass`) must equal `fine_mass` or `split` × `fine_mass` exactly; walls \
+              are exempt.",
+        hint: "a particle mass is positive; the paper uses 100 (fine) and 200 (coarse)",
+    },
+    KeyDesc {
+        section: "interface",
+        key: "split",
+        ty: Ty::Int,
+        default: Default::Int(2),
+        range: Range::within(2.0, 64.0),
+        example: "2",
+        doc: "Split factor n: coarse particles have mass n m_1 and split into n fine ones; n fine \
+              particles merge into one coarse one.",
+        hint: "a coarse particle splits into 2 to 64 fine ones; the paper uses 2",
+    },
         key: "motion",
         ty: Ty::Enum(MOTIONS),
         default: Default::Str("fixed"),
@@ -1129,6 +1249,14 @@ pub(crate) fn entries_of(name: &str) -> Vec<&'static str> {
 /// Where `key` belongs if it is not a key of section `section`: a sub-section of `section`
 /// first (`sound_speed` in [fluid] belongs in [fluid.eos]), then any other section.
 pub(crate) fn home_of(key: &str, section: &str) -> Option<&'static KeyDesc> {
+    "`smoothing.variable = true` needs `run.motion = \"moving\"` (fixed particles keep their \
+     lattice h).",
+    "`[[interface]]` needs `run.motion = \"moving\"`; each has `center` in [0, box length] \
+     along its `axis`, its whole zone span inside the box along a non-periodic axis (and no \
+     wider than the box along a periodic one); the zone spans of two interfaces along the same \
+     axis do not overlap (minimum image along a periodic axis); every fluid lattice's `mass` \
+     and `alternate_mass` equal `fine_mass` or `split × fine_mass` of every interface (exactly; \
+     walls are exempt). `smoothing.variable = true` is not required, but the paper uses it.",
     let child = KEYS.iter().find(|k| {
         k.key == key
             && section_of(k).is_some_and(
@@ -1204,6 +1332,7 @@ pub fn reference_markdown() -> String {
         "<!-- Generated by mesomix_io::config::reference_markdown(); do not edit by hand.\n     \
          Regenerate with: UPDATE_DOCS=1 cargo test -p mesomix-io --test config_reference -->\n\n",
     );
+        Default::Bool(b) => format!("`{b}`"),
     out.push_str("# Configuration reference\n\n");
     out.push_str(
         "A run is described by one TOML file. Unknown keys and sections are errors; every \
@@ -1223,6 +1352,7 @@ pub fn reference_markdown() -> String {
             SectionKind::Tables { required } => {
                 out.push_str(&format!(
                     "## `[[{}]]` ({})\n\n",
+        Ty::Bool => "`true`, `false`".to_owned(),
                     s.name,
                     if required {
                         "at least one"
@@ -1338,6 +1468,8 @@ kind = "fluid"
 lo = [0.0, 0.0, 0.0]
 hi = [25.0, 25.0, 25.0]
 cells = [8, 8, 8]
+    out.push_str("```\n\n## Example with two resolutions\n\nThe paper's Sec. V: fine particles (m = 100) in z < 50, coarse ones (m = 200) above, two interfaces centred at 54.5 (fine below, zones [50, 59]) and 4.5 (fine above, zones [0, 9], next to the periodic boundary); variable smoothing length:\n\n```toml\n");
+    out.push_str(MULTISCALE_EXAMPLE);
 mass = 25.0
 phi = 0.25
 smoothing_length = 3.75
@@ -1373,6 +1505,10 @@ lengths = [50.0, 50.0, 50.0]
 
 [fluid]
 shear_viscosity = 1.967
+[smoothing]
+variable = false
+h0 = 1.2
+
 bulk_viscosity = 0.966
 
 [fluid.eos]
@@ -1501,6 +1637,57 @@ mod tests {
                     "{}: parent must be a [table]",
                     s.name
                 );
+/// Two resolutions in one periodic box (the paper's Sec. V), defaults left out.
+pub(crate) const MULTISCALE_EXAMPLE: &str = r#"version = 1
+
+[box]
+lengths = [50.0, 50.0, 100.0]
+
+[fluid]
+shear_viscosity = 1.967
+bulk_viscosity = 0.966
+
+[smoothing]
+variable = true
+h0 = 1.2
+
+[[lattice]]
+lo = [0.0, 0.0, 0.0]
+hi = [50.0, 50.0, 50.0]
+cells = [10, 10, 10]
+mass = 100.0
+phi = 0.25
+velocity = "thermal"
+
+[[lattice]]
+lo = [0.0, 0.0, 50.0]
+hi = [50.0, 50.0, 100.0]
+cells = [8, 8, 8]
+mass = 200.0
+phi = 0.25
+velocity = "thermal"
+
+[[interface]]
+axis = "z"
+center = 54.5
+widths = [3.0, 3.0, 3.0]
+fine_side = "below"
+fine_mass = 100.0
+split = 2
+
+[[interface]]
+axis = "z"
+center = 4.5
+fine_side = "above"
+fine_mass = 100.0
+# widths = [3.0, 3.0, 3.0], split = 2: the defaults
+
+[run]
+motion = "moving"
+dt = 0.001
+steps = 100000
+"#;
+
                 assert_eq!(s.name, format!("{parent}.{}", s.local()));
                 assert!(
                     key(parent, s.local()).is_none(),

@@ -32,6 +32,9 @@ pub struct EquilibriumOptions {
     pub width: f64,
     /// Fewer and shorter cases.
     pub quick: bool,
+    /// Independent runs per case (the fine − coarse difference relaxes on the region diffusion
+    /// time L²/(π² D_F) ≈ 200, comparable to a run, so its error comes from the seed scatter).
+    pub replicas: usize,
 }
 
 /// Statistics of one region.
@@ -395,6 +398,65 @@ fn equilibrium_case(
     })
 }
 
+/// Mean and standard error over replicas (seed scatter).
+fn over_seeds(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let v = x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (m, (v / n).sqrt())
+}
+
+/// Combine the replicas of one case: means over seeds, errors from the seed scatter; the pass
+/// flags are re-evaluated on the combined values.
+fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
+    let mut out = reps[0].clone();
+    let pick = |f: &dyn Fn(&MultiscaleRow) -> f64| over_seeds(&reps.iter().map(f).collect::<Vec<_>>());
+    let region = |sel: &dyn Fn(&MultiscaleRow) -> &RegionStats| {
+        let r0 = sel(&reps[0]).clone();
+        RegionStats {
+            count: pick(&|r| sel(r).count).0,
+            phi_mean: pick(&|r| sel(r).phi_mean.0),
+            variance: pick(&|r| sel(r).variance.0),
+            phi_mean_theory: pick(&|r| sel(r).phi_mean_theory).0,
+            variance_theory: pick(&|r| sel(r).variance_theory).0,
+            ..r0
+        }
+    };
+    out.fine = region(&|r| &r.fine);
+    out.coarse = region(&|r| &r.coarse);
+    let off = pick(&|r| r.offset.0);
+    out.offset = (off.0, off.1, pick(&|r| r.offset.2).0);
+    let nb = out.z.len();
+    out.density_dev = (0..nb).map(|b| pick(&|r| r.density_dev[b]).0).collect();
+    out.h = (0..nb).map(|b| pick(&|r| r.h[b]).0).collect();
+    out.phi = (0..nb).map(|b| pick(&|r| r.phi[b]).0).collect();
+    out.temperature = (0..nb).map(|b| pick(&|r| r.temperature[b].0)).collect();
+    out.counts = (0..nb)
+        .map(|b| (pick(&|r| r.counts[b].0).0, pick(&|r| r.counts[b].1).0))
+        .collect();
+    out.splits_per_time = pick(&|r| r.splits_per_time).0;
+    out.merges_per_time = pick(&|r| r.merges_per_time).0;
+    out.conservation = reps.iter().fold((0.0, 0.0, 0.0), |a, r| {
+        (
+            f64::max(a.0, r.conservation.0),
+            f64::max(a.1, r.conservation.1),
+            f64::max(a.2, r.conservation.2),
+        )
+    });
+    out.density_pass = out.density_dev.iter().all(|d| d.abs() <= 0.01);
+    out.temperature_pass = out
+        .temperature
+        .iter()
+        .all(|&(t, e)| (t - 1.0).abs() <= 0.01 + 2.0 * e);
+    let var_ok = |r: &RegionStats| {
+        (r.variance.0 / r.variance_theory - 1.0).abs()
+            <= 0.01 + 2.0 * r.variance.1 / r.variance_theory
+    };
+    out.variance_pass = var_ok(&out.fine) && var_ok(&out.coarse);
+    out.mean_pass = (out.offset.0 - out.offset.2).abs() <= 2.0 * out.offset.1;
+    out
+}
+
 /// `mesomix validate multiscale-equilibrium`: writes `multiscale_equilibrium.{md,json,svg,png}`.
 pub fn multiscale_equilibrium(
     o: &EquilibriumOptions,
@@ -408,12 +470,15 @@ pub fn multiscale_equilibrium(
         &[0.25, 0.4, 0.5, 0.6, 0.75]
     };
     let mut cases = Vec::new();
+    let reps = o.replicas.max(2) as u64;
     for (k, &phi) in phis.iter().enumerate() {
-        cases.push(("generic", "binomial", phi, 100 + k as u64));
-        cases.push(("paper", "stirling", phi, 200 + k as u64));
+        for r in 0..reps {
+            cases.push(("generic", "binomial", phi, 1000 * r + 100 + k as u64));
+            cases.push(("paper", "stirling", phi, 1000 * r + 200 + k as u64));
+        }
     }
     let t0 = std::time::Instant::now();
-    let rows = run_jobs(&cases, workers, &|&(s, e, phi, seed)| {
+    let runs = run_jobs(&cases, workers, &|&(s, e, phi, seed)| {
         let r = equilibrium_case(o, s, e, phi, seed)?;
         log(&format!(
             "[{:>6.0} s] multiscale {s}/{e} φ̄ = {phi} done",
@@ -421,15 +486,28 @@ pub fn multiscale_equilibrium(
         ));
         Ok(r)
     })?;
+    let mut rows: Vec<MultiscaleRow> = Vec::new();
+    for (k, &phi) in phis.iter().enumerate() {
+        let _ = k;
+        for scheme in ["generic/binomial", "paper/stirling"] {
+            let group: Vec<MultiscaleRow> = runs
+                .iter()
+                .filter(|r| r.phi_bar == phi && r.scheme == scheme)
+                .cloned()
+                .collect();
+            rows.push(combine(&group));
+        }
+    }
     let pass = rows
         .iter()
         .all(|r| r.density_pass && r.temperature_pass && r.variance_pass && r.mean_pass);
     let mut t = format!(
-        "Multiscale equilibrium (paper Sec. V), box {w}×{w}×100, fine m = 100 | coarse m = {}, split n = {}, variable h, p_b = 0, Δt = {DT}\n\n\
+        "Multiscale equilibrium (paper Sec. V), box {w}×{w}×100, fine m = 100 | coarse m = {}, split n = {}, variable h, p_b = 0, Δt = {DT}, {} replicas per row (errors from their scatter)\n\n\
          | scheme | φ̄ | fine ⟨φ⟩ | coarse ⟨φ⟩ | fine − coarse (theory) | var fine / theory − 1 | var coarse / theory − 1 | (Eq. 31: fine, coarse) | max \\|ρ dev\\| | T range | splits, merges per t | pass |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|\n",
         100 * o.split,
         o.split,
+        reps,
         w = o.width
     );
     for r in &rows {
