@@ -86,10 +86,27 @@ fn main() -> ExitCode {
     match real_main() {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_chain(&e));
             ExitCode::FAILURE
         }
     }
+}
+
+/// The error and its causes joined by `: `, leaving out a cause whose text its parent already
+/// ends with (e.g. `cannot write PATH: Is a directory` over the I/O error itself).
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut msg = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if msg.ends_with(&text) {
+            continue;
+        }
+        if !msg.is_empty() {
+            msg.push_str(": ");
+        }
+        msg.push_str(&text);
+    }
+    msg
 }
 
 fn real_main() -> Result<ExitCode> {
@@ -288,6 +305,20 @@ fn profile_listing(
         .collect()
 }
 
+/// One line naming the trajectory files and their frame counts (`None` when both are off).
+fn trajectory_listing(cfg: &RunConfig, (xyz, vtk): (u64, usize)) -> Option<String> {
+    let mut parts = Vec::new();
+    if cfg.output.xyz_every > 0 {
+        parts.push(format!("trajectory.xyz ({xyz} frames)"));
+    }
+    if cfg.output.vtk_every > 0 {
+        parts.push(format!(
+            "trajectory.pvd + vtk/frame_<step>.vtp ({vtk} frames)"
+        ));
+    }
+    (!parts.is_empty()).then(|| format!("trajectory: {}", parts.join(", ")))
+}
+
 fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -295,6 +326,8 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
         .context("cannot start the thread pool")?;
     mesomix_io::output::create_dir(out)?;
     mesomix_io::output::write_text(out, "config.resolved.toml", &cfg.resolved)?;
+    let mut trajectory =
+        mesomix_io::trajectory::TrajectoryWriter::new(out, &cfg.output, &cfg.sim.sim_box)?;
     let total = cfg.sim.run.equilibration_steps + cfg.sim.run.steps;
     let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
         let b = ProgressBar::new(total);
@@ -345,7 +378,17 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
         }
     };
     let reports = if bar.is_some() { 1000 } else { 10 };
-    let result = pool.install(|| runner::run(cfg, reports, &mut on_progress));
+    let result = pool.install(|| {
+        runner::run_with_observer(
+            cfg,
+            |_| {},
+            reports,
+            &mut on_progress,
+            &mut |sim, step, phase| trajectory.maybe_write(sim, step, phase).map(|_| ()),
+        )
+    });
+    let frames = trajectory.frames();
+    let trajectory_files = trajectory.finish()?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -356,7 +399,7 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
                 out,
                 "last_frame.xyz",
                 &frame,
-                cfg.sim.sim_box.lengths,
+                &cfg.sim.sim_box,
                 &error.to_string(),
             )?;
             bail!(
@@ -366,7 +409,8 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
         }
         Err(e) => return Err(e.into()),
     };
-    let files = mesomix_io::output::write_run_outputs(out, &outcome, threads)?;
+    let mut files = mesomix_io::output::write_run_outputs(out, &outcome, threads)?;
+    files.extend(trajectory_files);
     if !quiet {
         let s = mesomix_io::summary::Summary::new(&outcome, threads);
         eprintln!(
@@ -416,6 +460,9 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
         }
         eprintln!("wrote {} files to {}", files.len() + 1, out.display());
         for line in profile_listing(out, &outcome.profiles, &files) {
+            eprintln!("  {line}");
+        }
+        if let Some(line) = trajectory_listing(cfg, frames) {
             eprintln!("  {line}");
         }
     }

@@ -216,3 +216,65 @@ fn wall_examples_run_and_write_profiles_events_and_the_wall_summary() {
     assert!(summary["solute_through_walls"].is_number());
     assert_eq!(summary["events_fired"][0]["step"], 20);
 }
+
+#[test]
+fn run_writes_trajectories_and_reports_an_unwritable_one_by_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let ex = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/couette.toml");
+    let sets = [
+        "--set",
+        "run.equilibration_steps=10",
+        "--set",
+        "run.steps=20",
+        "--set",
+        "output.xyz_every=10",
+        "--set",
+        "output.vtk_every=10",
+    ];
+    let out = mesomix()
+        .arg("run")
+        .arg(&ex)
+        .arg("--out")
+        .arg(dir.path())
+        .args(sets)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains(
+            "trajectory: trajectory.xyz (3 frames), trajectory.pvd + vtk/frame_<step>.vtp (3 frames)"
+        ),
+        "{err}"
+    );
+    let xyz = std::fs::read_to_string(dir.path().join("trajectory.xyz")).unwrap();
+    assert_eq!(xyz.matches("pbc=\"T T F\"").count(), 3);
+    assert!(xyz.contains(" Step=10\n") && xyz.contains(" Step=30\n"));
+    for f in ["trajectory.pvd", "vtk/frame_10.vtp", "vtk/frame_30.vtp"] {
+        assert!(dir.path().join(f).is_file(), "missing {f}");
+    }
+
+    // A directory where trajectory.xyz should go: a clear error naming it, before any step.
+    let dir = tempfile::tempdir().unwrap();
+    let blocked = dir.path().join("trajectory.xyz");
+    std::fs::create_dir(&blocked).unwrap();
+    let out = mesomix()
+        .arg("run")
+        .arg(&ex)
+        .arg("--out")
+        .arg(dir.path())
+        .args(sets)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        err.trim(),
+        format!(
+            "error: cannot write {}: Is a directory (os error 21)",
+            blocked.display()
+        )
+    );
+    assert!(!dir.path().join("summary.json").exists());
+}

@@ -10,4 +10,5 @@ pub mod plot;
 pub mod profile;
 pub mod runner;
 pub mod summary;
+pub mod trajectory;
 pub mod validate;

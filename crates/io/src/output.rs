@@ -138,44 +138,25 @@ pub fn write_run_outputs(
     Ok(written)
 }
 
-/// Write a frame in extended XYZ (readable by OVITO and ASE): tag, position, velocity, mass, h,
-/// φ, ρ per particle, in tag order.
+/// Write one frame in extended XYZ (readable by OVITO and ASE; the format of
+/// `trajectory.xyz`, see [`crate::trajectory::xyz_frame`]) with `comment` as its `Comment`, to
+/// `dir/name`.
 pub fn write_xyz_frame(
     dir: &Path,
     name: &str,
     particles: &mesomix_engine::particles::Particles,
-    lengths: [f64; 3],
+    sim_box: &mesomix_engine::geometry::SimBox,
     comment: &str,
 ) -> Result<PathBuf, OutputError> {
-    let mut t = String::new();
-    let _ = writeln!(t, "{}", particles.len());
-    let _ = writeln!(
-        t,
-        "Lattice=\"{} 0 0 0 {} 0 0 0 {}\" Properties=tag:I:1:pos:R:3:vel:R:3:mass:R:1:h:R:1:phi:R:1:rho:R:1 Comment=\"{}\"",
-        lengths[0],
-        lengths[1],
-        lengths[2],
-        comment.replace('"', "'")
+    let extra = format!(
+        "Comment=\"{}\"",
+        comment.replace('"', "'").replace(['\n', '\r'], " ")
     );
-    for i in particles.indices_by_tag() {
-        let (r, v) = (particles.pos[i], particles.vel[i]);
-        let _ = writeln!(
-            t,
-            "{} {:.10e} {:.10e} {:.10e} {:.10e} {:.10e} {:.10e} {} {} {:.12e} {:.8e}",
-            particles.tag[i],
-            r[0],
-            r[1],
-            r[2],
-            v[0],
-            v[1],
-            v[2],
-            particles.mass[i],
-            particles.h[i],
-            particles.phi[i],
-            particles.rho[i]
-        );
-    }
-    write_text(dir, name, &t)
+    write_text(
+        dir,
+        name,
+        &crate::trajectory::xyz_frame(particles, sim_box, &extra),
+    )
 }
 
 /// Write `thermo.csv` and its plot (`thermo.svg`, `thermo.png`).

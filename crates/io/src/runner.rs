@@ -102,6 +102,9 @@ pub enum RunError {
     /// The simulation could not be built.
     #[error("cannot set up the simulation")]
     Setup(#[from] SetupError),
+    /// An observer (e.g. a trajectory writer) could not write its output.
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
     /// A step failed (instability, bounds).
     #[error("{error}")]
     Step {
@@ -228,6 +231,26 @@ pub fn run_with(
     reports: u64,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<RunOutcome, RunError> {
+    run_with_observer(cfg, init, reports, progress, &mut |_, _, _| Ok(()))
+}
+
+/// What [`run_with_observer`] shows each state to: `(simulation, step, phase)`, where `step` is
+/// the number of steps done since the start of the run (0 for the initial state) and `phase`
+/// is the phase of the state (`Production` from step `equilibration_steps` on). An error stops
+/// the run ([`RunError::Output`]).
+pub type Observer<'a> =
+    dyn FnMut(&Simulation, u64, Phase) -> Result<(), crate::output::OutputError> + 'a;
+
+/// As [`run_with`], showing `observer` the initial state and the state after every step
+/// (before the events due at that step are applied). Observers only read the state, so the
+/// trajectory is the same with or without them.
+pub fn run_with_observer(
+    cfg: &RunConfig,
+    init: impl FnOnce(&mut Particles),
+    reports: u64,
+    progress: &mut dyn FnMut(&Progress),
+    observer: &mut Observer<'_>,
+) -> Result<RunOutcome, RunError> {
     let mut sim = Simulation::new_with(cfg.sim.clone(), init)?;
     let run = cfg.sim.run;
     let ps = sim.particles();
@@ -255,6 +278,14 @@ pub fn run_with(
         .zip(profile_names(&cfg.output.profiles))
         .map(|(s, name)| ProfileAccumulator::new(*s, name, cfg.sim.sim_box.lengths[s.axis]))
         .collect();
+    let phase_of = |step: u64| {
+        if step < run.equilibration_steps {
+            Phase::Equilibration
+        } else {
+            Phase::Production
+        }
+    };
+    observer(&sim, 0, phase_of(0))?;
     let events = &cfg.sim.events;
     let mut pending: Vec<usize> = (0..events.len()).collect();
     let mut events_fired = Vec::new();
@@ -308,6 +339,7 @@ pub fn run_with(
             });
         }
         let k = done + 1;
+        observer(&sim, k, phase_of(k))?;
         if k.is_multiple_of(thermo_every) {
             thermo.push(thermo_row(&sim));
         }

@@ -226,10 +226,10 @@ fn equilibrium_case(
         var: vec![],
         count: vec![],
     };
-    let mut bins_rho = vec![0.0; BINS];
-    let mut bins_h = vec![0.0; BINS];
-    let mut bins_phi = vec![0.0; BINS];
-    let mut bins_n = vec![0.0; BINS];
+    let mut bins_rho = [0.0; BINS];
+    let mut bins_h = [0.0; BINS];
+    let mut bins_phi = [0.0; BINS];
+    let mut bins_n = [0.0; BINS];
     let mut bins_counts = vec![(0.0, 0.0); BINS];
     let mut bins_t: Vec<Vec<f64>> = vec![Vec::new(); BINS];
     let every = (0.5 / DT).round() as u64;
