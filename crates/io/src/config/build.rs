@@ -175,6 +175,12 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
         Some(OutputOptions {
             histogram_bins: usize::try_from(o.int("histogram_bins")?).ok()?,
             profiles: profiles?,
+            xyz_every: u64::try_from(o.int("xyz_every")?).ok()?,
+            vtk_every: u64::try_from(o.int("vtk_every")?).ok()?,
+            trajectory_phase: match o.name("trajectory_phase")? {
+                "all" => super::TrajectoryPhase::All,
+                _ => super::TrajectoryPhase::Production,
+            },
         })
     });
 

@@ -85,6 +85,24 @@ pub struct OutputOptions {
     pub histogram_bins: usize,
     /// Binned time-averaged profiles (`[[profile]]`), in input order.
     pub profiles: Vec<crate::profile::ProfileSpec>,
+    /// Steps between frames of `trajectory.xyz` (`output.xyz_every`; 0, the default: none).
+    pub xyz_every: u64,
+    /// Steps between VTK frames `vtk/frame_<step>.vtp` (`output.vtk_every`; 0, the default:
+    /// none).
+    pub vtk_every: u64,
+    /// Which states the trajectory writers see (`output.trajectory_phase`).
+    pub trajectory_phase: TrajectoryPhase,
+}
+
+/// When trajectory frames are written (`output.trajectory_phase`); frames fall on the steps
+/// that are multiples of `xyz_every` (`vtk_every`), counted from the start of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TrajectoryPhase {
+    /// Only production states: after `equilibration_steps` steps and later (the default).
+    #[default]
+    Production,
+    /// Every state from the initial one (step 0), equilibration included.
+    All,
 }
 
 impl Default for OutputOptions {
@@ -92,6 +110,9 @@ impl Default for OutputOptions {
         Self {
             histogram_bins: 60,
             profiles: Vec::new(),
+            xyz_every: 0,
+            vtk_every: 0,
+            trajectory_phase: TrajectoryPhase::Production,
         }
     }
 }

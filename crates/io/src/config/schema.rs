@@ -457,6 +457,9 @@ pub(crate) const AXIS_NAMES: &[&str] = &["x", "y", "z"];
 /// The `[walls] guard` values.
 pub(crate) const GUARDS: &[&str] = &["reflect", "stop"];
 
+/// `output.trajectory_phase`.
+pub(crate) const TRAJECTORY_PHASES: &[&str] = &["production", "all"];
+
 /// What an `[[event]] set` may change, for messages and the reference.
 pub(crate) const SETTABLE: &str =
     "`lattice.N.phi`, `lattice.N.wall_velocity` (N a wall lattice) and `fluid.body_force`";
@@ -1145,6 +1148,43 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         doc: "Number of bins of the φ histograms.",
         hint: "60 bins resolve the distributions of the paper's Fig. 4b",
     },
+    KeyDesc {
+        section: "output",
+        key: "xyz_every",
+        ty: Ty::Int,
+        default: Default::Int(0),
+        range: Range::ge(0.0),
+        example: "100",
+        doc: "Append a frame to `OUT/trajectory.xyz` (extended XYZ, read by OVITO and ASE: \
+              lattice, pbc, species `F`/`W`, tag, position, mass, h, φ, velocity, ρ per particle, \
+              in tag order) every this many steps (0: no XYZ trajectory).",
+        hint: "0 turns the XYZ trajectory off",
+    },
+    KeyDesc {
+        section: "output",
+        key: "vtk_every",
+        ty: Ty::Int,
+        default: Default::Int(0),
+        range: Range::ge(0.0),
+        example: "100",
+        doc: "Write `OUT/vtk/frame_<step>.vtp` (VTK XML PolyData for ParaView: points with tag, \
+              kind, mass, h, φ, ρ and velocity) every this many steps, listed with their times in \
+              `OUT/trajectory.pvd` (0: no VTK frames).",
+        hint: "0 turns the VTK frames off",
+    },
+    KeyDesc {
+        section: "output",
+        key: "trajectory_phase",
+        ty: Ty::Enum(TRAJECTORY_PHASES),
+        default: Default::Str("production"),
+        range: Range::ANY,
+        example: "\"production\"",
+        doc: "Which states the trajectory writers see: `production` (the states after \
+              `equilibration_steps` steps and later) or `all` (from the initial state, step 0, \
+              on). A frame is written at every step that is a multiple of `xyz_every` \
+              (`vtk_every`), counted from the start of the run, equilibration included.",
+        hint: "",
+    },
     // [[profile]]
     KeyDesc {
         section: "profile",
@@ -1499,6 +1539,9 @@ sort_every = 20
 
 [output]
 histogram_bins = 60
+xyz_every = 0
+vtk_every = 0
+trajectory_phase = "production"
 "#;
 
 /// A moving-particle configuration (the paper's Sec. IV case 2 at m = 100), defaults left out.
