@@ -56,7 +56,7 @@ enum Command {
     /// Reproduce one of the paper's validations and compare with theory.
     Validate {
         /// Which validation: fig1, flow-equilibrium, taylor-green, viscosity, diffusion-walls,
-        /// couette, poiseuille.
+        /// couette, poiseuille, multiscale-equilibrium.
         name: String,
         /// Short version (minutes instead of about an hour; larger error bars).
         #[arg(long)]
@@ -76,9 +76,13 @@ enum Command {
         /// diffusion-walls only: transverse box size (the paper's 50).
         #[arg(long, default_value_t = 50.0)]
         width: f64,
-        /// diffusion-walls only: independent replicas (their scatter is the sampling error).
+        /// diffusion-walls, multiscale-equilibrium: independent replicas (their scatter is the
+        /// sampling error).
         #[arg(long, default_value_t = 4)]
         replicas: usize,
+        /// multiscale-equilibrium only: split factor n (coarse mass n × 100).
+        #[arg(long, default_value_t = 2)]
+        split: u32,
     },
 }
 
@@ -150,6 +154,7 @@ fn real_main() -> Result<ExitCode> {
             replot,
             width,
             replicas,
+            split,
         } => {
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
             let threads = threads.unwrap_or_else(default_threads);
@@ -191,6 +196,19 @@ fn real_main() -> Result<ExitCode> {
                         validate::walls::diffusion_walls(&o, threads, &out, &|m| eprintln!("{m}"))?;
                     Ok(finish(&report.table_markdown, report.pass, &out))
                 }
+                "multiscale-equilibrium" => {
+                    let o = validate::multiscale::EquilibriumOptions {
+                        split,
+                        width,
+                        quick,
+                        replicas,
+                    };
+                    let report =
+                        validate::multiscale::multiscale_equilibrium(&o, threads, &out, &|m| {
+                            eprintln!("{m}")
+                        })?;
+                    Ok(finish(&report.table_markdown, report.pass, &out))
+                }
                 "couette" | "poiseuille" => {
                     let flow = if name == "couette" {
                         validate::walls::Shear::Couette
@@ -225,8 +243,8 @@ fn finish(table: &str, pass: bool, out: &Path) -> ExitCode {
 }
 
 /// Names accepted by `mesomix validate`.
-const VALIDATIONS: &str =
-    "fig1, flow-equilibrium, taylor-green, viscosity, diffusion-walls, couette, poiseuille";
+const VALIDATIONS: &str = "fig1, flow-equilibrium, taylor-green, viscosity, diffusion-walls, couette, poiseuille, \
+     multiscale-equilibrium";
 
 fn default_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())

@@ -278,3 +278,43 @@ fn run_writes_trajectories_and_reports_an_unwritable_one_by_path() {
     );
     assert!(!dir.path().join("summary.json").exists());
 }
+
+#[test]
+fn multiscale_example_splits_merges_and_reports_conservation() {
+    let dir = tempfile::tempdir().unwrap();
+    let ex = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/multiscale_sec5.toml");
+    let out = mesomix()
+        .arg("run")
+        .arg(&ex)
+        .arg("--out")
+        .arg(dir.path())
+        .arg("--quiet")
+        .args([
+            "--set",
+            "run.equilibration_steps=0",
+            "--set",
+            "run.steps=30",
+            "--set",
+            "profile.0.window=0.1",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
+            .unwrap();
+    // The start lattice puts the first fine layer (z = 2.5) in the coarsening zone of the
+    // z = 4.5 interface: those particles merge in the first step.
+    assert!(summary["merges"].as_u64().unwrap() > 0, "{summary}");
+    assert!(summary["splits"].is_u64());
+    let (m0, m1) = (
+        summary["mass_initial"].as_f64().unwrap(),
+        summary["mass_final"].as_f64().unwrap(),
+    );
+    assert!((m1 - m0).abs() <= 1e-12 * m0);
+    assert!(summary["momentum_initial"].is_array());
+}

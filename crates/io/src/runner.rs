@@ -130,6 +130,10 @@ pub struct RunOutcome {
     pub theory_entropy: Entropy,
     /// Total solute Σ m φ at the start.
     pub solute_initial: f64,
+    /// Total fluid mass at the start.
+    pub mass_initial: f64,
+    /// Total fluid momentum at the start.
+    pub momentum_initial: [f64; 3],
     /// Overall mass-weighted φ̄.
     pub phi_bar: f64,
     /// Wall-clock seconds of the stepping loop.
@@ -255,6 +259,8 @@ pub fn run_with_observer(
     let run = cfg.sim.run;
     let ps = sim.particles();
     let solute_initial = ps.solute();
+    let mass_initial = ps.fluid_mass();
+    let momentum_initial = ps.momentum();
     let total_mass: f64 = ps.fluid_indices().map(|i| ps.mass[i]).sum();
     let phi_bar = solute_initial / total_mass;
     let m0 = cfg.sim.fluid.molecule_mass;
@@ -400,6 +406,8 @@ pub fn run_with_observer(
         eq31,
         theory_entropy: th_entropy,
         solute_initial,
+        mass_initial,
+        momentum_initial,
         phi_bar,
         wall_seconds,
     })

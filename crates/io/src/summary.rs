@@ -120,6 +120,23 @@ pub struct Summary {
     pub solute_balance_error: f64,
     /// Events that fired, in firing order.
     pub events_fired: Vec<FiredEvent>,
+    /// Coarse particles split (Eq. (32)).
+    pub splits: u64,
+    /// Merges (Eq. (33)).
+    pub merges: u64,
+    /// Splits whose daughters' normal displacements were shortened to keep them out of the
+    /// coarsening zone.
+    pub split_clips: u64,
+    /// Merge candidates that had to wait for partners.
+    pub merge_waits: u64,
+    /// Total fluid mass at the start.
+    pub mass_initial: f64,
+    /// Total fluid mass at the end.
+    pub mass_final: f64,
+    /// Total fluid momentum at the start.
+    pub momentum_initial: [f64; 3],
+    /// Fluid particles at the end.
+    pub particles_final: usize,
     /// Per-mass statistics.
     pub groups: Vec<GroupSummary>,
 }
@@ -226,6 +243,14 @@ impl Summary {
             pressure_mean: out.averages.pressure,
             list_builds: out.counters.list_builds,
             wall_crossings: out.wall_crossings,
+            splits: out.counters.splits,
+            merges: out.counters.merges,
+            split_clips: out.counters.split_clips,
+            merge_waits: out.counters.merge_waits,
+            mass_initial: out.mass_initial,
+            mass_final: ps.fluid_mass(),
+            momentum_initial: out.momentum_initial,
+            particles_final: ps.fluid_indices().count(),
             solute_through_walls: out.solute_through_walls,
             solute_balance_error: (solute_final - out.solute_initial - out.solute_through_walls)
                 / out.solute_initial,
