@@ -410,7 +410,8 @@ fn over_seeds(x: &[f64]) -> (f64, f64) {
 /// flags are re-evaluated on the combined values.
 fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
     let mut out = reps[0].clone();
-    let pick = |f: &dyn Fn(&MultiscaleRow) -> f64| over_seeds(&reps.iter().map(f).collect::<Vec<_>>());
+    let pick =
+        |f: &dyn Fn(&MultiscaleRow) -> f64| over_seeds(&reps.iter().map(f).collect::<Vec<_>>());
     let region = |sel: &dyn Fn(&MultiscaleRow) -> &RegionStats| {
         let r0 = sel(&reps[0]).clone();
         RegionStats {
