@@ -170,3 +170,41 @@ fn multiscale_trajectory_is_independent_of_thread_count() {
     assert_eq!(one, run(2));
     assert_eq!(one, run(3));
 }
+
+#[test]
+fn split_factor_three_builds_the_coarse_region_by_merging_and_conserves() {
+    // General n (MODEL §8): start all fine; fine particles on the coarse side merge in threes.
+    let mut spec = sec5(25.0, 0.0, 9);
+    spec.lattices = vec![LatticeSpec {
+        lo: [0.0; 3],
+        hi: [25.0, 25.0, 100.0],
+        cells: [5, 5, 20],
+        mass: 100.0,
+        phi: 0.4,
+        velocity: InitialVelocity::Thermal,
+        smoothing_length: 6.0,
+        alternate_mass: None,
+        wall: None,
+    }];
+    for f in &mut spec.interfaces {
+        f.split = 3;
+    }
+    let mut sim = Simulation::new(spec).unwrap();
+    let ps = sim.particles();
+    let (m0, s0) = (ps.fluid_mass(), ps.solute());
+    for _ in 0..1500 {
+        sim.step().unwrap();
+    }
+    let ps = sim.particles();
+    let coarse = ps.fluid_indices().filter(|&i| ps.mass[i] == 300.0).count();
+    let c = sim.counters();
+    eprintln!(
+        "n = 3: {coarse} coarse particles, {} merges, {} splits",
+        c.merges, c.splits
+    );
+    assert!(coarse > 50, "{c:?}");
+    // Coarse particles sit on the coarse side (z > 54.5 + 1.5 or z < 4.5 − 1.5), up to those
+    // that drifted into the overlap zone.
+    assert!((ps.fluid_mass() - m0).abs() <= 1e-12 * m0);
+    assert!((ps.solute() - s0).abs() <= 1e-12 * s0);
+}
