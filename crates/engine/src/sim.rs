@@ -501,18 +501,7 @@ impl Simulation {
                 .fold(0.0, f64::max);
         let skin = self.spec.neighbour.skin;
         if 2.0 * max_disp2.sqrt() + growth >= skin {
-            rebuild(
-                &mut self.particles,
-                &mut self.pairs,
-                &self.spec,
-                Some(flow),
-                &mut self.counters,
-            )
-            .map_err(|e| StepError::Unstable {
-                step,
-                tag: 0,
-                what: format!("neighbour search failed: {e}"),
-            })?;
+            self.rebuild_moving(flow, step, "")?;
         }
         // 3. Forces and rates at the new positions.
         let acc_old = flow.acc.clone();
@@ -612,6 +601,22 @@ impl Simulation {
         }
     }
 
+    /// Rebuild the pair list of a moving run; a failure stops the run at `step`.
+    fn rebuild_moving(&mut self, flow: &mut Flow, step: u64, when: &str) -> Result<(), StepError> {
+        rebuild(
+            &mut self.particles,
+            &mut self.pairs,
+            &self.spec,
+            Some(flow),
+            &mut self.counters,
+        )
+        .map_err(|e| StepError::Unstable {
+            step,
+            tag: 0,
+            what: format!("neighbour search{when} failed: {e}"),
+        })
+    }
+
     /// Split and merge across the interfaces (MODEL §8) between steps; when the particle set
     /// changes, rebuild the pair list and refresh densities and pressures (so observers see a
     /// consistent state). Accelerations and rates are carried: daughters inherit them, merged
@@ -666,18 +671,7 @@ impl Simulation {
                 );
             }
         }
-        rebuild(
-            &mut self.particles,
-            &mut self.pairs,
-            &self.spec,
-            Some(flow),
-            &mut self.counters,
-        )
-        .map_err(|e| StepError::Unstable {
-            step,
-            tag: 0,
-            what: format!("neighbour search after split/merge failed: {e}"),
-        })?;
+        self.rebuild_moving(flow, step, " after split/merge")?;
         compute_densities(
             &mut self.particles,
             &self.pairs,
