@@ -80,6 +80,9 @@ enum Command {
         /// sampling error).
         #[arg(long, default_value_t = 4)]
         replicas: usize,
+        /// couette, poiseuille only: channel width L between the wall planes.
+        #[arg(long, default_value_t = validate::walls::L_SHEAR)]
+        length: f64,
         /// multiscale-equilibrium only: split factor n (coarse mass n × 100).
         #[arg(long, default_value_t = 2)]
         split: u32,
@@ -155,6 +158,7 @@ fn real_main() -> Result<ExitCode> {
             width,
             replicas,
             split,
+            length,
         } => {
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
             let threads = threads.unwrap_or_else(default_threads);
@@ -215,9 +219,10 @@ fn real_main() -> Result<ExitCode> {
                     } else {
                         validate::walls::Shear::Poiseuille
                     };
-                    let report = validate::walls::shear_flow(flow, quick, threads, &out, &|m| {
-                        eprintln!("{m}")
-                    })?;
+                    let report =
+                        validate::walls::shear_flow(flow, quick, length, threads, &out, &|m| {
+                            eprintln!("{m}")
+                        })?;
                     Ok(finish(&report.table_markdown, report.pass, &out))
                 }
                 "taylor-green" => {

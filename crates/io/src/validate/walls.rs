@@ -811,6 +811,8 @@ pub struct ShearRow {
 pub struct ShearReport {
     /// Which flow.
     pub flow: Shear,
+    /// Channel width L.
+    pub length: f64,
     /// Cases.
     pub rows: Vec<ShearRow>,
     /// All pass.
@@ -820,22 +822,23 @@ pub struct ShearReport {
     pub table_markdown: String,
 }
 
-const L_SHEAR: f64 = 40.0;
+/// Default channel width L.
+pub const L_SHEAR: f64 = 40.0;
 const SHEAR_BINS: usize = 16;
 const NU: f64 = 1.9 / RHO;
 
-fn analytic(flow: Shear, z: f64, drive: f64) -> f64 {
-    let s = (z - WALL).clamp(0.0, L_SHEAR);
+fn analytic(flow: Shear, z: f64, drive: f64, l: f64) -> f64 {
+    let s = (z - WALL).clamp(0.0, l);
     match flow {
-        Shear::Couette => drive * s / L_SHEAR,
-        Shear::Poiseuille => drive / (2.0 * NU) * s * (L_SHEAR - s),
+        Shear::Couette => drive * s / l,
+        Shear::Poiseuille => drive / (2.0 * NU) * s * (l - s),
     }
 }
 
-fn u_max(flow: Shear, drive: f64) -> f64 {
+fn u_max(flow: Shear, drive: f64, l: f64) -> f64 {
     match flow {
         Shear::Couette => drive,
-        Shear::Poiseuille => drive / (2.0 * NU) * (L_SHEAR / 2.0).powi(2),
+        Shear::Poiseuille => drive / (2.0 * NU) * (l / 2.0).powi(2),
     }
 }
 
@@ -843,8 +846,10 @@ fn shear_case(
     flow: Shear,
     fluctuating: bool,
     quick: bool,
+    l: f64,
     seed: u64,
 ) -> Result<ShearRow, ValidateError> {
+    let bins = ((l / L_SHEAR * SHEAR_BINS as f64).round() as usize).max(4);
     let label = format!(
         "{flow:?} {}",
         if fluctuating {
@@ -859,8 +864,8 @@ fn shear_case(
     let drive = match (flow, fluctuating) {
         (Shear::Couette, true) => 1.0,
         (Shear::Couette, false) => 0.1,
-        (Shear::Poiseuille, true) => 1e-2,
-        (Shear::Poiseuille, false) => 1e-3,
+        (Shear::Poiseuille, true) => 1e-2 * (L_SHEAR / l).powi(2),
+        (Shear::Poiseuille, false) => 1e-3 * (L_SHEAR / l).powi(2),
     };
     let (u_wall, g) = match flow {
         Shear::Couette => (drive, 0.0),
@@ -871,7 +876,7 @@ fn shear_case(
         &label,
         &channel_text(
             width,
-            L_SHEAR,
+            l,
             1.0,
             (0.5, 0.5),
             0.0,
@@ -906,7 +911,7 @@ fn shear_case(
         &label,
         &channel_text(
             width,
-            L_SHEAR,
+            l,
             temperature,
             (0.5, 0.5),
             u_wall,
@@ -927,7 +932,7 @@ fn shear_case(
         }
     })?;
     // Develop: slowest viscous mode τ = L²/(ν π²) = 68 (Couette) or L²/(4... ) ≤ 68: 8τ.
-    let n_dev = (550.0 / dt).round() as u64;
+    let n_dev = (550.0 * (l / L_SHEAR).powi(2) / dt).round() as u64;
     let t_avg = if fluctuating {
         if quick { 400.0 } else { 1500.0 }
     } else {
@@ -935,8 +940,8 @@ fn shear_case(
     };
     let n_avg = (t_avg / dt).round() as u64;
     let every = ((1.0 / dt).round() as u64).max(1);
-    let mut series: Vec<Vec<f64>> = vec![Vec::new(); SHEAR_BINS];
-    let mut sums = vec![(0.0f64, 0.0f64, 0.0f64); SHEAR_BINS];
+    let mut series: Vec<Vec<f64>> = vec![Vec::new(); bins];
+    let mut sums = vec![(0.0f64, 0.0f64, 0.0f64); bins];
     let (mut tsum, mut tn) = (0.0f64, 0.0f64);
     for k in 0..n_dev + n_avg {
         step(&mut sim, &label)?;
@@ -944,12 +949,11 @@ fn shear_case(
             continue;
         }
         let ps = sim.particles();
-        let mut per = vec![(0.0, 0.0); SHEAR_BINS];
+        let mut per = vec![(0.0, 0.0); bins];
         for i in ps.fluid_indices() {
             let z = ps.pos[i][2];
-            let b = (((z - WALL) / L_SHEAR * SHEAR_BINS as f64).floor().max(0.0) as usize)
-                .min(SHEAR_BINS - 1);
-            let want = analytic(flow, z, drive);
+            let b = (((z - WALL) / l * bins as f64).floor().max(0.0) as usize).min(bins - 1);
+            let want = analytic(flow, z, drive, l);
             per[b].0 += ps.vel[i][0] - want;
             per[b].1 += 1.0;
             sums[b].0 += ps.vel[i][0] - want;
@@ -965,9 +969,9 @@ fn shear_case(
         }
     }
     crossings += sim.counters().wall_crossings;
-    let um = u_max(flow, drive);
-    let z: Vec<f64> = (0..SHEAR_BINS)
-        .map(|b| WALL + (b as f64 + 0.5) * L_SHEAR / SHEAR_BINS as f64)
+    let um = u_max(flow, drive, l);
+    let z: Vec<f64> = (0..bins)
+        .map(|b| WALL + (b as f64 + 0.5) * l / bins as f64)
         .collect();
     // Bins no particle visited (the lattice layers of the large-mass limit are 5 apart, the bins
     // 2.5 wide) are NaN and left out of every statistic.
@@ -990,8 +994,8 @@ fn shear_case(
             }
         })
         .collect();
-    let bulk = |b: usize| z[b] - WALL > 12.0 && WALL + L_SHEAR - z[b] > 12.0 && dev[b].is_finite();
-    let bulk_dev = (0..SHEAR_BINS)
+    let bulk = |b: usize| z[b] - WALL > 12.0 && WALL + l - z[b] > 12.0 && dev[b].is_finite();
+    let bulk_dev = (0..bins)
         .filter(|&b| bulk(b))
         .map(|b| dev[b].abs() / um)
         .fold(0.0, f64::max);
@@ -1000,7 +1004,7 @@ fn shear_case(
         .filter(|d| d.is_finite())
         .map(|d| d.abs() / um)
         .fold(0.0, f64::max);
-    let bulk_err = (0..SHEAR_BINS)
+    let bulk_err = (0..bins)
         .filter(|&b| bulk(b))
         .map(|b| stderr[b] / um)
         .fold(0.0, f64::max);
@@ -1025,10 +1029,7 @@ fn shear_case(
     };
     let slip = (
         fit_at(&[0, 1, 2], WALL),
-        fit_at(
-            &[SHEAR_BINS - 3, SHEAR_BINS - 2, SHEAR_BINS - 1],
-            WALL + L_SHEAR,
-        ),
+        fit_at(&[bins - 3, bins - 2, bins - 1], WALL + l),
     );
     let tol = 0.02 + if fluctuating { 2.0 * bulk_err } else { 0.0 };
     let pass = bulk_dev <= tol
@@ -1059,19 +1060,20 @@ fn shear_case(
 pub fn shear_flow(
     flow: Shear,
     quick: bool,
+    length: f64,
     workers: usize,
     out: &Path,
     log: &(dyn Fn(&str) + Sync),
 ) -> Result<ShearReport, ValidateError> {
     let cases = [(false, 21u64), (true, 31u64)];
     let rows = run_jobs(&cases, workers, &|&(fluct, seed)| {
-        let r = shear_case(flow, fluct, quick, seed)?;
+        let r = shear_case(flow, fluct, quick, length, seed)?;
         log(&format!("{flow:?}: {} done", r.case));
         Ok(r)
     })?;
     let pass = rows.iter().all(|r| r.pass);
     let mut table = format!(
-        "{flow:?} flow, channel L = {L_SHEAR} between walls (β_max default), 25×25 cross-section, m = 100, p_b = 0, Δt = 0.05\n\n\
+        "{flow:?} flow, channel L = {length} between walls (β_max default), 25×25 cross-section, m = 100, p_b = 0, Δt = 0.05\n\n\
          | case | bulk max \\|u − analytic\\|/u_max | all bins | slip lower | slip upper | T (y,z) | crossings | pass |\n|---|---|---|---|---|---|---|---|\n"
     );
     for r in &rows {
@@ -1090,6 +1092,7 @@ pub fn shear_flow(
     }
     let report = ShearReport {
         flow,
+        length,
         rows,
         pass,
         table_markdown: table,
@@ -1125,7 +1128,7 @@ impl Figure for ShearFigure<'_> {
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(WALL..WALL + L_SHEAR, -0.05..1.1)
+            .build_cartesian_2d(WALL..WALL + self.report.length, -0.05..1.1)
             .map_err(|x| e(&x))?;
         chart
             .configure_mesh()
@@ -1137,8 +1140,9 @@ impl Figure for ShearFigure<'_> {
         chart
             .draw_series(LineSeries::new(
                 (0..=200).map(|i| {
-                    let z = WALL + L_SHEAR * i as f64 / 200.0;
-                    (z, analytic(flow, z, 1.0) / u_max(flow, 1.0))
+                    let l = self.report.length;
+                    let z = WALL + l * i as f64 / 200.0;
+                    (z, analytic(flow, z, 1.0, l) / u_max(flow, 1.0, l))
                 }),
                 BLACK.stroke_width(2),
             ))
