@@ -7,6 +7,34 @@ fn mesomix() -> Command {
     Command::new(env!("CARGO_BIN_EXE_mesomix"))
 }
 
+/// Run `examples/NAME` quietly with `--set` overrides into a fresh directory; the directory and
+/// the parsed summary.json.
+fn run_example(name: &str, sets: &[&str]) -> (tempfile::TempDir, serde_json::Value) {
+    let dir = tempfile::tempdir().unwrap();
+    let ex = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples")
+        .join(name);
+    let mut cmd = mesomix();
+    cmd.arg("run")
+        .arg(&ex)
+        .arg("--out")
+        .arg(dir.path())
+        .arg("--quiet");
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
+            .unwrap();
+    (dir, summary)
+}
+
 fn example() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/fixed_lattice.toml")
 }
@@ -175,30 +203,14 @@ fn unstable_run_stops_with_a_diagnosis_and_a_last_frame() {
 fn wall_examples_run_and_write_profiles_events_and_the_wall_summary() {
     // The Couette example, shortened, with an event that changes the wall velocity: the profile
     // windows, the event record and the wall keys of summary.json all appear.
-    let dir = tempfile::tempdir().unwrap();
-    let ex = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/couette.toml");
-    let out = mesomix()
-        .arg("run")
-        .arg(&ex)
-        .arg("--out")
-        .arg(dir.path())
-        .arg("--quiet")
-        .args([
-            "--set",
+    let (dir, summary) = run_example(
+        "couette.toml",
+        &[
             "run.equilibration_steps=10",
-            "--set",
             "run.steps=40",
-            "--set",
             "profile.0.window=1.0",
-            "--set",
             "event=[{at_step = 20, set = { \"lattice.2.wall_velocity\" = [0.5, 0.0, 0.0] }}]",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+        ],
     );
     let csv = std::fs::read_to_string(dir.path().join("profiles/z_0.csv")).unwrap();
     let mut lines = csv.lines();
@@ -209,9 +221,6 @@ fn wall_examples_run_and_write_profiles_events_and_the_wall_summary() {
     );
     assert_eq!(lines.count(), 16);
     assert!(dir.path().join("profiles/z_1.csv").exists());
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
-            .unwrap();
     assert_eq!(summary["wall_crossings"], 0);
     assert!(summary["solute_through_walls"].is_number());
     assert_eq!(summary["events_fired"][0]["step"], 20);
@@ -281,32 +290,14 @@ fn run_writes_trajectories_and_reports_an_unwritable_one_by_path() {
 
 #[test]
 fn multiscale_example_splits_merges_and_reports_conservation() {
-    let dir = tempfile::tempdir().unwrap();
-    let ex = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/multiscale_sec5.toml");
-    let out = mesomix()
-        .arg("run")
-        .arg(&ex)
-        .arg("--out")
-        .arg(dir.path())
-        .arg("--quiet")
-        .args([
-            "--set",
+    let (_dir, summary) = run_example(
+        "multiscale_sec5.toml",
+        &[
             "run.equilibration_steps=0",
-            "--set",
             "run.steps=30",
-            "--set",
             "profile.0.window=0.1",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+        ],
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
-            .unwrap();
     // The start lattice puts the first fine layer (z = 2.5) in the coarsening zone of the
     // z = 4.5 interface: those particles merge in the first step.
     assert!(summary["merges"].as_u64().unwrap() > 0, "{summary}");
