@@ -11,6 +11,7 @@ use mesomix_io::validate;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Parser)]
 #[command(
@@ -44,6 +45,13 @@ enum Command {
         /// No progress output.
         #[arg(long, short)]
         quiet: bool,
+        /// Continue from a checkpoint (OUT/checkpoint.mmx of an earlier run of the same FILE) up
+        /// to run.steps, which counts the whole run. Only run.steps and [output] may differ.
+        #[arg(long, value_name = "CHECKPOINT")]
+        restart: Option<PathBuf>,
+        /// Replace the outputs of an earlier run in the output directory (refused otherwise).
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Validate a configuration file and list every problem in it.
     Check {
@@ -125,14 +133,26 @@ fn real_main() -> Result<ExitCode> {
             threads,
             set,
             quiet,
+            restart,
+            overwrite,
         } => {
             let Some(cfg) = load(&file, &set)? else {
                 return Ok(ExitCode::from(2));
             };
             let out = out.unwrap_or_else(|| default_out(&file));
             let threads = threads.unwrap_or_else(default_threads);
-            run(&cfg, &out, threads, quiet)?;
-            Ok(ExitCode::SUCCESS)
+            // Everything that can refuse the run does so before anything is written.
+            let restart = match restart {
+                Some(path) => {
+                    let c = mesomix_io::checkpoint::read(&path)?;
+                    runner::check_restart(&cfg, &c)
+                        .with_context(|| format!("cannot restart from {}", path.display()))?;
+                    Some(c)
+                }
+                None => None,
+            };
+            refuse_existing_output(&out, overwrite)?;
+            run(&cfg, &out, threads, quiet, restart)
         }
         Command::Check { file, set } => match load(&file, &set)? {
             Some(cfg) => {
@@ -342,7 +362,61 @@ fn trajectory_listing(cfg: &RunConfig, (xyz, vtk): (u64, usize)) -> Option<Strin
     (!parts.is_empty()).then(|| format!("trajectory: {}", parts.join(", ")))
 }
 
-fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
+/// Files whose presence marks a directory as holding a run's outputs.
+const RUN_OUTPUTS: [&str; 4] = [
+    "summary.json",
+    "config.resolved.toml",
+    mesomix_io::checkpoint::FILE_NAME,
+    "trajectory.xyz",
+];
+
+/// Refuse to write into a directory that holds an earlier run's outputs, unless `overwrite`.
+fn refuse_existing_output(out: &Path, overwrite: bool) -> Result<()> {
+    if overwrite {
+        return Ok(());
+    }
+    let found: Vec<&str> = RUN_OUTPUTS
+        .iter()
+        .copied()
+        .filter(|f| out.join(f).exists())
+        .collect();
+    if !found.is_empty() {
+        bail!(
+            "{} already holds the outputs of a run ({}); choose another directory with --out, \
+             or pass --overwrite to replace them",
+            out.display(),
+            found.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// Set by Ctrl-C / SIGTERM: the run writes a checkpoint and stops between two steps.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Install the Ctrl-C / SIGTERM handler: the first signal asks the run to stop after the current
+/// step (with a checkpoint); a second one exits at once.
+fn install_stop_handler() {
+    let result = ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
+            eprintln!("\nsecond interrupt: exiting without a checkpoint");
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupt: writing a checkpoint and stopping after this step");
+    });
+    if let Err(e) = result {
+        eprintln!("warning: cannot install the Ctrl-C handler ({e}); Ctrl-C will not checkpoint");
+    }
+}
+
+fn run(
+    cfg: &RunConfig,
+    out: &Path,
+    threads: usize,
+    quiet: bool,
+    restart: Option<mesomix_io::checkpoint::Checkpoint>,
+) -> Result<ExitCode> {
+    install_stop_handler();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -401,11 +475,20 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
         }
     };
     let reports = if bar.is_some() { 1000 } else { 10 };
+    let opts = runner::RunOptions {
+        reports,
+        checkpoint: Some(runner::CheckpointPlan {
+            path: out.join(mesomix_io::checkpoint::FILE_NAME),
+            every: cfg.output.checkpoint_every,
+        }),
+        restart,
+        stop: Some(&STOP),
+    };
     let result = pool.install(|| {
-        runner::run_with_observer(
+        runner::run_session(
             cfg,
             |_| {},
-            reports,
+            opts,
             &mut on_progress,
             &mut |sim, step, phase| trajectory.maybe_write(sim, step, phase).map(|_| ()),
         )
@@ -425,10 +508,23 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
                 &cfg.sim.sim_box,
                 &error.to_string(),
             )?;
+            let ckpt = out.join(mesomix_io::checkpoint::FILE_NAME);
+            let resume = if ckpt.exists() {
+                format!(
+                    "\nthe last good checkpoint is {} (continue from it with --restart after the fix)",
+                    ckpt.display()
+                )
+            } else {
+                String::new()
+            };
             bail!(
-                "the run stopped: {error}\nthe state at that point is in {}",
+                "the run stopped: {error}\nthe state at that point is in {}{resume}",
                 path.display()
             );
+        }
+        Err(e @ runner::RunError::Interrupted { .. }) => {
+            eprintln!("{e}");
+            return Ok(ExitCode::from(130));
         }
         Err(e) => return Err(e.into()),
     };
@@ -489,5 +585,5 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
             eprintln!("  {line}");
         }
     }
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }

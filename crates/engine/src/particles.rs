@@ -10,6 +10,7 @@ pub type Tag = u64;
 
 /// What a particle is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Kind {
     /// Fluid particle: integrated.
     #[default]
@@ -19,7 +20,8 @@ pub enum Kind {
 }
 
 /// The particle store.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Particles {
     /// Unique tags.
     pub tag: Vec<Tag>,

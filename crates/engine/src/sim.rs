@@ -46,10 +46,14 @@ pub enum SetupError {
     /// There are no particles.
     #[error("the lattices define no particles")]
     Empty,
+    /// A saved state that does not fit the specification it is restored with.
+    #[error("the saved state does not fit this run: {0}")]
+    Restore(String),
 }
 
 /// Counters accumulated over a run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Counters {
     /// Steps taken.
     pub steps: u64,
@@ -141,15 +145,58 @@ fn rebuild(
         flow.ref_pos = particles.pos.clone();
         flow.ref_h = particles.h.clone();
     }
-    let skin = if moving { spec.neighbour.skin } else { 0.0 };
-    let cut: Vec<f64> = particles
-        .h
-        .iter()
-        .map(|&h| spec.kernel.support(h) + skin)
-        .collect();
-    *pairs = build_pairs(&particles.pos, &cut, &b)?;
+    *pairs = pair_list(&particles.pos, &particles.h, spec, moving)?;
     counters.list_builds += 1;
     Ok(())
+}
+
+/// The pair list of positions `pos` with smoothing lengths `h`: cutoff support(h) + skin (skin
+/// only for moving particles). A pure function of its inputs, so a restored run rebuilds the list
+/// of the checkpointed step exactly.
+fn pair_list(
+    pos: &[[f64; 3]],
+    h: &[f64],
+    spec: &SimSpec,
+    moving: bool,
+) -> Result<PairList, NeighbourError> {
+    let skin = if moving { spec.neighbour.skin } else { 0.0 };
+    let cut: Vec<f64> = h.iter().map(|&h| spec.kernel.support(h) + skin).collect();
+    build_pairs(pos, &cut, &spec.sim_box)
+}
+
+/// Everything a simulation needs to continue bit for bit from between two steps (the engine's
+/// part of a checkpoint). Derived quantities (pair list, densities' pair constants, wall factors,
+/// pressures) are not stored: [`Simulation::restore`] recomputes them from these fields exactly
+/// as the uninterrupted run computed them.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct SimState {
+    /// The particles (all fields, storage order included).
+    pub particles: Particles,
+    /// Run counters (the step count keys the noise).
+    pub counters: Counters,
+    /// Solute that entered through the walls so far.
+    pub solute_through_walls: f64,
+    /// The integrator's memory for moving particles (`None` for fixed ones).
+    pub flow: Option<FlowState>,
+}
+
+/// The velocity-Verlet memory of a moving run (MODEL §7) and the neighbour-list bookkeeping.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct FlowState {
+    /// Accelerations a of the last force evaluation.
+    pub acc: Vec<[f64; 3]>,
+    /// Solute rates R of the last evaluation.
+    pub rate: Vec<f64>,
+    /// Rate of solute entering through the walls at the last evaluation.
+    pub wall_rate: f64,
+    /// Positions at the last list build (the list is rebuilt from them on restore).
+    pub ref_pos: Vec<[f64; 3]>,
+    /// Smoothing lengths at the last list build.
+    pub ref_h: Vec<f64>,
+    /// List builds since the last spatial sort.
+    pub builds_since_sort: u64,
 }
 
 impl Default for MomentumParams {
@@ -251,6 +298,141 @@ impl Simulation {
                 sim.spec.kernel,
             );
             sim.update_boundary();
+        }
+        Ok(sim)
+    }
+
+    /// The state to save for a bit-identical continuation (see [`SimState`]).
+    pub fn state(&self) -> SimState {
+        SimState {
+            particles: self.particles.clone(),
+            counters: self.counters,
+            solute_through_walls: self.solute_through_walls,
+            flow: self.flow.as_ref().map(|f| FlowState {
+                acc: f.acc.clone(),
+                rate: f.rate.clone(),
+                wall_rate: f.wall_rate,
+                ref_pos: f.ref_pos.clone(),
+                ref_h: f.ref_h.clone(),
+                builds_since_sort: f.builds_since_sort,
+            }),
+        }
+    }
+
+    /// Continue from a saved `state` with the specification `spec` it was saved from (events
+    /// already fired are the caller's to re-apply with [`Simulation::apply`]). The next
+    /// [`step`](Self::step) gives bit for bit what the saved simulation's next step gave.
+    pub fn restore(spec: SimSpec, state: SimState) -> Result<Self, SetupError> {
+        let SimState {
+            particles,
+            counters,
+            solute_through_walls,
+            flow: saved,
+        } = state;
+        let n = particles.len();
+        if n == 0 {
+            return Err(SetupError::Empty);
+        }
+        let moving = spec.run.motion == Motion::Moving;
+        let fields = [
+            particles.kind.len(),
+            particles.pos.len(),
+            particles.vel.len(),
+            particles.mass.len(),
+            particles.phi.len(),
+            particles.h.len(),
+            particles.rho.len(),
+            particles.nu.len(),
+            particles.group.len(),
+        ];
+        if fields.iter().any(|&l| l != n) {
+            return Err(SetupError::Restore(format!(
+                "particle fields of unequal length ({n} tags, {fields:?})"
+            )));
+        }
+        let flow = match (moving, saved) {
+            (false, None) => None,
+            (true, Some(f)) => {
+                let lens = [f.acc.len(), f.rate.len(), f.ref_pos.len(), f.ref_h.len()];
+                if lens.iter().any(|&l| l != n) {
+                    return Err(SetupError::Restore(format!(
+                        "integrator arrays of length {lens:?} for {n} particles"
+                    )));
+                }
+                let Integrator::GrootWarren { lambda } = spec.run.integrator;
+                Some(Flow {
+                    params: MomentumParams::new(
+                        spec.fluid.shear_viscosity,
+                        spec.fluid.bulk_viscosity,
+                        spec.fluid.temperature,
+                    ),
+                    lambda,
+                    acc: f.acc,
+                    rate: f.rate,
+                    wall_rate: f.wall_rate,
+                    ref_pos: f.ref_pos,
+                    ref_h: f.ref_h,
+                    vel_pred: particles.vel.clone(),
+                    phi_pred: particles.phi.clone(),
+                    builds_since_sort: f.builds_since_sort,
+                    ..Flow::default()
+                })
+            }
+            (true, None) => {
+                return Err(SetupError::Restore(
+                    "saved with fixed particles, restored with run.motion = \"moving\"".into(),
+                ));
+            }
+            (false, Some(_)) => {
+                return Err(SetupError::Restore(
+                    "saved with moving particles, restored with run.motion = \"fixed\"".into(),
+                ));
+            }
+        };
+        // The list of the last build: from its reference positions for moving particles, from
+        // the (never changing) positions for fixed ones.
+        let pairs = match &flow {
+            Some(f) => pair_list(&f.ref_pos, &f.ref_h, &spec, true)?,
+            None => pair_list(&particles.pos, &particles.h, &spec, false)?,
+        };
+        let mut sim = Self {
+            pairs,
+            solute_pairs: SolutePairs::default(),
+            solute_stepper: SoluteEulerMaruyama::default(),
+            counters,
+            solute_through_walls,
+            walls: Walls::from_lattices(&spec.lattices, spec.walls),
+            boundary: None,
+            particles,
+            flow,
+            spec,
+        };
+        match sim.flow.as_mut() {
+            Some(f) => {
+                // ρ was saved; p(ρ) as the last evaluation (or split/merge) computed it.
+                let eos = sim.spec.fluid.eos;
+                f.pressure = sim
+                    .particles
+                    .rho
+                    .iter()
+                    .map(|&r| pressure(&eos, r))
+                    .collect();
+            }
+            None => {
+                compute_densities(
+                    &mut sim.particles,
+                    &sim.pairs,
+                    &sim.spec.sim_box,
+                    sim.spec.kernel,
+                );
+                sim.solute_pairs = SolutePairs::build(
+                    &sim.particles,
+                    &sim.pairs,
+                    &sim.spec.sim_box,
+                    sim.spec.kernel,
+                );
+                sim.update_boundary();
+            }
         }
         Ok(sim)
     }

@@ -8,6 +8,7 @@ use crate::particles::{Kind, Particles};
 /// A time series of per-sample group averages, kept at bounded memory by merging neighbouring
 /// entries pairwise (doubling the bin width) whenever it reaches [`Series::CAP`] entries.
 #[derive(Debug, Clone, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 struct Series {
     /// Per bin: (mean φ, mean φ²) over the group, averaged over the bin's samples.
     bins: Vec<(f64, f64)>,
@@ -77,6 +78,7 @@ pub fn correlated_stderr(x: &[f64]) -> (f64, f64) {
 
 /// A fixed-range histogram.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Histogram {
     /// Lower edge.
     pub lo: f64,
@@ -132,6 +134,7 @@ impl Histogram {
 
 /// φ statistics of one mass group.
 #[derive(Debug, Clone)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct GroupAccumulator {
     /// Particle mass of the group.
     pub mass: f64,
@@ -164,6 +167,7 @@ pub struct GroupResult {
 
 /// Per-group φ statistics over a run.
 #[derive(Debug, Clone)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct PhiStats {
     /// Groups in order of first appearance of their mass (by tag order at creation).
     pub groups: Vec<GroupAccumulator>,

@@ -4,6 +4,7 @@
 //! the run driver with progress reporting, output files and plots, and the validation harness.
 //! The engine never reads or writes files; everything that does lives here.
 
+pub mod checkpoint;
 pub mod config;
 pub mod output;
 pub mod plot;

@@ -70,7 +70,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// One `[[profile]]` request (validated).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ProfileSpec {
     /// Axis the bins run along (0, 1, 2 for x, y, z).
     pub axis: usize,
@@ -93,7 +93,7 @@ const MIN_BATCHES: usize = 10;
 const WINDOW_TOL: f64 = 1e-9;
 
 /// Time-averaged values of one bin over one window (see the module docs for the definitions).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ProfileBin {
     /// Bin centre along the axis.
     pub x: f64,
@@ -112,7 +112,7 @@ pub struct ProfileBin {
 }
 
 /// One closed averaging window of a profile.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ProfileWindow {
     /// Window index k (window k spans (kW, (k+1)W] of production time; 0 without a window).
     pub index: usize,
@@ -216,7 +216,7 @@ impl Profile {
 }
 
 /// Per-bin sums over particle-samples.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 struct BinSums {
     count: u64,
     mass: f64,
@@ -240,7 +240,7 @@ impl BinSums {
 }
 
 /// Accumulates one [`ProfileSpec`] over a run (see the module docs).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct ProfileAccumulator {
     spec: ProfileSpec,
     name: String,
@@ -280,6 +280,11 @@ impl ProfileAccumulator {
             scratch: vec![BinSums::default(); bins],
             windows: Vec::new(),
         }
+    }
+
+    /// What it accumulates.
+    pub fn spec(&self) -> &ProfileSpec {
+        &self.spec
     }
 
     /// The windows closed so far.

@@ -3,6 +3,7 @@
 //! The loop lives here, not in the engine, so that the engine stays free of I/O and of clocks;
 //! progress is reported through a callback the caller turns into a bar or log lines.
 
+use crate::checkpoint::{self, Checkpoint, CheckpointError};
 use crate::config::RunConfig;
 use crate::profile::{Profile, ProfileAccumulator, profile_names};
 use mesomix_engine::hash::trajectory_hash;
@@ -12,6 +13,9 @@ use mesomix_engine::sim::{Counters, SetupError, Simulation};
 use mesomix_engine::spec::{Entropy, EventTime, Scheme};
 use mesomix_engine::stats::{GroupResult, PhiStats};
 use mesomix_engine::theory::{GroupPrediction, GroupSize, eq31_variance, stationary_groups};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Which part of the run a progress report is about.
@@ -40,7 +44,7 @@ pub struct Progress {
 }
 
 /// One row of the thermodynamic log (`thermo.csv`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ThermoRow {
     /// Step.
     pub step: u64,
@@ -105,6 +109,20 @@ pub enum RunError {
     /// An observer (e.g. a trajectory writer) could not write its output.
     #[error(transparent)]
     Output(#[from] crate::output::OutputError),
+    /// A checkpoint could not be written or read.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// A restart that does not fit its checkpoint (different physics, nothing left to run).
+    #[error("{0}")]
+    Restart(String),
+    /// Stopped on request (Ctrl-C / SIGTERM) before step `step`.
+    #[error("stopped before step {step}{}", checkpoint.as_ref().map(|p| format!("; continue with --restart {}", p.display())).unwrap_or_default())]
+    Interrupted {
+        /// Steps done.
+        step: u64,
+        /// The checkpoint written, if any.
+        checkpoint: Option<PathBuf>,
+    },
     /// A step failed (instability, bounds).
     #[error("{error}")]
     Step {
@@ -160,7 +178,7 @@ pub struct RunOutcome {
 }
 
 /// Time averages of the thermodynamic state over the production samples.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Averages {
     /// Mean kinetic temperature.
     pub temperature: f64,
@@ -199,6 +217,100 @@ impl Averages {
         self.density_rel_std /= n;
         self
     }
+}
+
+/// The runner's state at the start of a fresh run.
+fn fresh_state(cfg: &RunConfig, sim: &Simulation) -> RunState {
+    let ps = sim.particles();
+    let solute_initial = ps.solute();
+    let mass_initial = ps.fluid_mass();
+    let phi_bar = solute_initial / mass_initial;
+    let m0 = cfg.sim.fluid.molecule_mass;
+    // Histogram range: φ̄ ± 6σ of Eq. (31), inside [0, 1].
+    let range = |m: f64| {
+        let s = eq31_variance(phi_bar, m, m0).sqrt();
+        ((phi_bar - 6.0 * s).max(0.0), (phi_bar + 6.0 * s).min(1.0))
+    };
+    RunState {
+        stats: PhiStats::new(ps, cfg.output.histogram_bins, range),
+        thermo: vec![thermo_row(sim)],
+        averages: Averages::default(),
+        profiles: cfg
+            .output
+            .profiles
+            .iter()
+            .zip(profile_names(&cfg.output.profiles))
+            .map(|(s, name)| ProfileAccumulator::new(*s, name, cfg.sim.sim_box.lengths[s.axis]))
+            .collect(),
+        pending: (0..cfg.sim.events.len()).collect(),
+        events_fired: Vec::new(),
+        solute_initial,
+        mass_initial,
+        momentum_initial: ps.momentum(),
+        phi_bar,
+        wall_seconds: 0.0,
+    }
+}
+
+/// Whether `cfg` may continue from checkpoint `c`: the same physics (only `run.steps` and
+/// `[output]` may differ), the same `[[profile]]` tables (their accumulators continue), and the checkpoint not past the
+/// run's end. Errors name the differing keys with both values.
+pub fn check_restart(cfg: &RunConfig, c: &Checkpoint) -> Result<(), RunError> {
+    let total = cfg.sim.run.equilibration_steps + cfg.sim.run.steps;
+    let diffs = checkpoint::physics_differences(&c.resolved_config, &cfg.resolved);
+    if !diffs.is_empty() {
+        let list: Vec<String> = diffs
+            .iter()
+            .map(|(k, a, b)| format!("  {k}: {a} in the checkpoint, {b} now"))
+            .collect();
+        return Err(RunError::Restart(format!(
+            "the configuration's physics differs from the checkpoint's (only run.steps and \
+             [output] may change on restart):\n{}\nrun with the configuration the \
+             checkpoint was written with",
+            list.join("\n")
+        )));
+    }
+    let specs: Vec<_> = c.run.profiles.iter().map(|p| *p.spec()).collect();
+    if specs != cfg.output.profiles {
+        return Err(RunError::Restart(
+            "the [[profile]] tables differ from the checkpoint's (their accumulators continue); \
+             keep the profiles of the run that wrote the checkpoint"
+                .into(),
+        ));
+    }
+    if c.step > total {
+        return Err(RunError::Restart(format!(
+            "the checkpoint is at step {}, beyond run.equilibration_steps + run.steps = {total}; \
+             run.steps counts the whole run, so raise it above {} to continue",
+            c.step,
+            c.step.saturating_sub(cfg.sim.run.equilibration_steps)
+        )));
+    }
+    if c.sim.counters.steps != c.step {
+        return Err(RunError::Restart(format!(
+            "the checkpoint's header says step {} but its state is at step {}",
+            c.step, c.sim.counters.steps
+        )));
+    }
+    Ok(())
+}
+
+/// The simulation and runner state of checkpoint `c`, checked against `cfg` ([`check_restart`]);
+/// fired events are re-applied.
+fn restore(cfg: &RunConfig, c: Checkpoint) -> Result<(Simulation, RunState), RunError> {
+    check_restart(cfg, &c)?;
+    let mut sim = Simulation::restore(cfg.sim.clone(), c.sim)?;
+    for &(i, _) in &c.run.events_fired {
+        let Some(event) = cfg.sim.events.get(i) else {
+            return Err(RunError::Restart(format!(
+                "the checkpoint fired event {i}, which the configuration does not have"
+            )));
+        };
+        for a in &event.actions {
+            sim.apply(a);
+        }
+    }
+    Ok((sim, c.run))
 }
 
 /// The entropy whose exp(S) law is the prediction for a scheme (MODEL §4.4): the configured one
@@ -255,35 +367,91 @@ pub fn run_with_observer(
     progress: &mut dyn FnMut(&Progress),
     observer: &mut Observer<'_>,
 ) -> Result<RunOutcome, RunError> {
-    let mut sim = Simulation::new_with(cfg.sim.clone(), init)?;
-    let run = cfg.sim.run;
-    let ps = sim.particles();
-    let solute_initial = ps.solute();
-    let mass_initial = ps.fluid_mass();
-    let momentum_initial = ps.momentum();
-    let total_mass: f64 = ps.fluid_indices().map(|i| ps.mass[i]).sum();
-    let phi_bar = solute_initial / total_mass;
-    let m0 = cfg.sim.fluid.molecule_mass;
-    // Histogram range: φ̄ ± 6σ of Eq. (31), inside [0, 1].
-    let range = |m: f64| {
-        let s = eq31_variance(phi_bar, m, m0).sqrt();
-        ((phi_bar - 6.0 * s).max(0.0), (phi_bar + 6.0 * s).min(1.0))
+    let opts = RunOptions {
+        reports,
+        ..RunOptions::default()
     };
-    let mut stats = PhiStats::new(ps, cfg.output.histogram_bins, range);
+    run_session(cfg, init, opts, progress, observer)
+}
 
+/// Where and how often a run writes its checkpoint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckpointPlan {
+    /// The checkpoint file (replaced atomically each time).
+    pub path: PathBuf,
+    /// Steps between checkpoints (0: only at the end and when stopped).
+    pub every: u64,
+}
+
+/// How [`run_session`] runs: progress, checkpoints, restart, stop request.
+#[derive(Debug, Default)]
+pub struct RunOptions<'a> {
+    /// About how many progress reports over the run.
+    pub reports: u64,
+    /// Write checkpoints (every `every` steps, at the end, and when stopped).
+    pub checkpoint: Option<CheckpointPlan>,
+    /// Continue from this checkpoint instead of the initial state (`init` is then not used).
+    pub restart: Option<Checkpoint>,
+    /// Checked between steps: when set, the run writes a checkpoint (if planned) and stops with
+    /// [`RunError::Interrupted`] (Ctrl-C / SIGTERM).
+    pub stop: Option<&'a AtomicBool>,
+}
+
+/// The runner's accumulators between steps: what a checkpoint needs, beside the engine's state,
+/// for the restarted run's outputs to equal an uninterrupted run's.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunState {
+    /// φ statistics per mass group.
+    pub stats: PhiStats,
+    /// Thermodynamic log so far.
+    pub thermo: Vec<ThermoRow>,
+    /// Sums of the production averages.
+    pub averages: Averages,
+    /// Profile accumulators (`cfg.output.profiles`, same order).
+    pub profiles: Vec<ProfileAccumulator>,
+    /// Events not yet fired (indices into `SimSpec::events`).
+    pub pending: Vec<usize>,
+    /// Events fired: (index, step before which it was applied).
+    pub events_fired: Vec<(usize, u64)>,
+    /// Σ m φ at the start of the run.
+    pub solute_initial: f64,
+    /// Fluid mass at the start.
+    pub mass_initial: f64,
+    /// Fluid momentum at the start.
+    pub momentum_initial: [f64; 3],
+    /// Mass-weighted φ̄ at the start.
+    pub phi_bar: f64,
+    /// Wall-clock seconds of stepping before this session.
+    pub wall_seconds: f64,
+}
+
+/// The general runner: [`run_with_observer`] plus checkpoints, restart and a stop request
+/// (see [`RunOptions`]). A restarted run continues at the checkpoint's step up to
+/// `equilibration_steps + steps` of `cfg`, which must fit the checkpoint ([`check_restart`]); the observer is not shown the restored state (the run that
+/// wrote the checkpoint showed it), so trajectories of the two runs concatenate exactly.
+pub fn run_session(
+    cfg: &RunConfig,
+    init: impl FnOnce(&mut Particles),
+    opts: RunOptions<'_>,
+    progress: &mut dyn FnMut(&Progress),
+    observer: &mut Observer<'_>,
+) -> Result<RunOutcome, RunError> {
+    let run = cfg.sim.run;
     let total = run.equilibration_steps + run.steps;
-    let every = (total / reports.max(1)).max(1);
+    let m0 = cfg.sim.fluid.molecule_mass;
+    let restarted = opts.restart.is_some();
+    let (mut sim, mut st) = match opts.restart {
+        Some(c) => restore(cfg, c)?,
+        None => {
+            let sim = Simulation::new_with(cfg.sim.clone(), init)?;
+            let st = fresh_state(cfg, &sim);
+            (sim, st)
+        }
+    };
+    let first = sim.counters().steps;
+    let every = (total / opts.reports.max(1)).max(1);
     // At most ~5000 thermo rows, on sampling steps.
     let thermo_every = run.sample_every * (total / run.sample_every / 5000).max(1);
-    let mut thermo = vec![thermo_row(&sim)];
-    let mut averages = Averages::default();
-    let mut profiles: Vec<ProfileAccumulator> = cfg
-        .output
-        .profiles
-        .iter()
-        .zip(profile_names(&cfg.output.profiles))
-        .map(|(s, name)| ProfileAccumulator::new(*s, name, cfg.sim.sim_box.lengths[s.axis]))
-        .collect();
     let phase_of = |step: u64| {
         if step < run.equilibration_steps {
             Phase::Equilibration
@@ -291,17 +459,37 @@ pub fn run_with_observer(
             Phase::Production
         }
     };
-    observer(&sim, 0, phase_of(0))?;
+    if !restarted {
+        observer(&sim, 0, phase_of(0))?;
+    }
+    let save = |sim: &Simulation, st: &RunState, elapsed: f64| -> Result<(), RunError> {
+        if let Some(plan) = &opts.checkpoint {
+            let mut run = st.clone();
+            run.wall_seconds += elapsed;
+            checkpoint::write_atomic(
+                &plan.path,
+                &Checkpoint {
+                    program_version: env!("CARGO_PKG_VERSION").to_owned(),
+                    resolved_config: cfg.resolved.clone(),
+                    step: sim.counters().steps,
+                    sim: sim.state(),
+                    run,
+                },
+            )?;
+        }
+        Ok(())
+    };
     let events = &cfg.sim.events;
-    let mut pending: Vec<usize> = (0..events.len()).collect();
-    let mut events_fired = Vec::new();
     let start = Instant::now();
-    for done in 0..total {
-        let phase = if done < run.equilibration_steps {
-            Phase::Equilibration
-        } else {
-            Phase::Production
-        };
+    for done in first..total {
+        if opts.stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+            save(&sim, &st, start.elapsed().as_secs_f64())?;
+            return Err(RunError::Interrupted {
+                step: done,
+                checkpoint: opts.checkpoint.as_ref().map(|p| p.path.clone()),
+            });
+        }
+        let phase = phase_of(done);
         if done.is_multiple_of(every) {
             progress(&Progress {
                 phase,
@@ -311,11 +499,11 @@ pub fn run_with_observer(
                 event: None,
             });
         }
-        if !pending.is_empty() {
+        if !st.pending.is_empty() {
             let now = sim.time();
             let mut k = 0;
-            while k < pending.len() {
-                let i = pending[k];
+            while k < st.pending.len() {
+                let i = st.pending[k];
                 let due = match events[i].at {
                     EventTime::Step(n) => done >= n,
                     EventTime::Time(t) => now >= t - 1e-9 * run.dt,
@@ -324,11 +512,11 @@ pub fn run_with_observer(
                     k += 1;
                     continue;
                 }
-                pending.remove(k);
+                st.pending.remove(k);
                 for a in &events[i].actions {
                     sim.apply(a);
                 }
-                events_fired.push((i, done));
+                st.events_fired.push((i, done));
                 progress(&Progress {
                     phase,
                     done,
@@ -347,21 +535,42 @@ pub fn run_with_observer(
         let k = done + 1;
         observer(&sim, k, phase_of(k))?;
         if k.is_multiple_of(thermo_every) {
-            thermo.push(thermo_row(&sim));
+            st.thermo.push(thermo_row(&sim));
         }
         if phase == Phase::Production {
             let k = done + 1 - run.equilibration_steps;
             if k.is_multiple_of(run.sample_every) {
-                stats.sample(sim.particles());
-                averages.add(&thermo_row(&sim));
+                st.stats.sample(sim.particles());
+                st.averages.add(&thermo_row(&sim));
                 let t = k as f64 * run.dt;
-                for p in &mut profiles {
+                for p in &mut st.profiles {
                     p.sample(sim.particles(), t);
                 }
             }
         }
+        if let Some(plan) = &opts.checkpoint
+            && plan.every > 0
+            && k.is_multiple_of(plan.every)
+            && k < total
+        {
+            save(&sim, &st, start.elapsed().as_secs_f64())?;
+        }
     }
-    let wall_seconds = start.elapsed().as_secs_f64();
+    save(&sim, &st, start.elapsed().as_secs_f64())?;
+    let RunState {
+        stats,
+        thermo,
+        averages,
+        profiles,
+        events_fired,
+        solute_initial,
+        mass_initial,
+        momentum_initial,
+        phi_bar,
+        wall_seconds: wall_before,
+        ..
+    } = st;
+    let wall_seconds = wall_before + start.elapsed().as_secs_f64();
     progress(&Progress {
         phase: Phase::Production,
         done: total,

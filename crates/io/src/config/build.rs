@@ -177,6 +177,7 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
             profiles: profiles?,
             xyz_every: u64::try_from(o.int("xyz_every")?).ok()?,
             vtk_every: u64::try_from(o.int("vtk_every")?).ok()?,
+            checkpoint_every: u64::try_from(o.int("checkpoint_every")?).ok()?,
             trajectory_phase: match o.name("trajectory_phase")? {
                 "all" => super::TrajectoryPhase::All,
                 _ => super::TrajectoryPhase::Production,

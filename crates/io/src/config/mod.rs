@@ -92,6 +92,9 @@ pub struct OutputOptions {
     pub vtk_every: u64,
     /// Which states the trajectory writers see (`output.trajectory_phase`).
     pub trajectory_phase: TrajectoryPhase,
+    /// Steps between checkpoints `checkpoint.mmx` (`output.checkpoint_every`; 0, the default:
+    /// only at the end and on Ctrl-C / SIGTERM).
+    pub checkpoint_every: u64,
 }
 
 /// When trajectory frames are written (`output.trajectory_phase`); frames fall on the steps
@@ -111,6 +114,7 @@ impl Default for OutputOptions {
             histogram_bins: 60,
             profiles: Vec::new(),
             xyz_every: 0,
+            checkpoint_every: 0,
             vtk_every: 0,
             trajectory_phase: TrajectoryPhase::Production,
         }

@@ -1174,6 +1174,19 @@ pub(crate) const KEYS: &[KeyDesc] = &[
     },
     KeyDesc {
         section: "output",
+        key: "checkpoint_every",
+        ty: Ty::Int,
+        default: Default::Int(0),
+        range: Range::ge(0.0),
+        example: "1000",
+        doc: "Replace `OUT/checkpoint.mmx` (the full state, for `mesomix run FILE --restart \
+              OUT/checkpoint.mmx`) every this many steps, atomically (written to a temporary \
+              file, then renamed). A checkpoint is also written at the end of every run and when \
+              the run is stopped by Ctrl-C or SIGTERM (0: only then).",
+        hint: "0 writes a checkpoint only at the end and on Ctrl-C / SIGTERM",
+    },
+    KeyDesc {
+        section: "output",
         key: "trajectory_phase",
         ty: Ty::Enum(TRAJECTORY_PHASES),
         default: Default::Str("production"),
@@ -1541,6 +1554,7 @@ sort_every = 20
 histogram_bins = 60
 xyz_every = 0
 vtk_every = 0
+checkpoint_every = 0
 trajectory_phase = "production"
 "#;
 
