@@ -2,6 +2,8 @@
 //! validates the configuration (`mesomix-io`), sets up the thread pool, shows progress, and hands
 //! everything else to the libraries.
 
+mod logging;
+
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -126,6 +128,7 @@ fn error_chain(e: &anyhow::Error) -> String {
 
 fn real_main() -> Result<ExitCode> {
     let cli = Cli::parse();
+    logging::init();
     match cli.command {
         Command::Run {
             file,
@@ -378,7 +381,7 @@ fn refuse_existing_output(out: &Path, overwrite: bool) -> Result<()> {
     let found: Vec<&str> = RUN_OUTPUTS
         .iter()
         .copied()
-        .filter(|f| out.join(f).exists())
+        .filter(|f| out.join(f).is_file())
         .collect();
     if !found.is_empty() {
         bail!(
@@ -423,6 +426,24 @@ fn run(
         .context("cannot start the thread pool")?;
     mesomix_io::output::create_dir(out)?;
     mesomix_io::output::write_text(out, "config.resolved.toml", &cfg.resolved)?;
+    let log_path = logging::open_run_log(out, &cfg.resolved)
+        .with_context(|| format!("cannot write {}", out.join("log.txt").display()))?;
+    let n: usize = cfg.sim.lattices.iter().map(|l| l.count()).sum();
+    log::info!(
+        "{} particles at the start, {} + {} steps of dt = {}, {threads} threads, output in {}",
+        n,
+        cfg.sim.run.equilibration_steps,
+        cfg.sim.run.steps,
+        cfg.sim.run.dt,
+        out.display()
+    );
+    if let Some(c) = &restart {
+        log::info!(
+            "continuing from a checkpoint at step {} (written by mesomix {})",
+            c.step,
+            c.program_version
+        );
+    }
     let mut trajectory =
         mesomix_io::trajectory::TrajectoryWriter::new(out, &cfg.output, &cfg.sim.sim_box)?;
     let total = cfg.sim.run.equilibration_steps + cfg.sim.run.steps;
@@ -444,6 +465,7 @@ fn run(
                 p.done,
                 p.done as f64 * dt
             );
+            log::info!("{msg}");
             if let Some(b) = &bar {
                 b.println(msg);
             } else if !quiet {
@@ -517,12 +539,15 @@ fn run(
             } else {
                 String::new()
             };
-            bail!(
+            let msg = format!(
                 "the run stopped: {error}\nthe state at that point is in {}{resume}",
                 path.display()
             );
+            log::error!("{msg}");
+            bail!(msg);
         }
         Err(e @ runner::RunError::Interrupted { .. }) => {
+            log::warn!("{e}");
             eprintln!("{e}");
             return Ok(ExitCode::from(130));
         }
@@ -530,18 +555,19 @@ fn run(
     };
     let mut files = mesomix_io::output::write_run_outputs(out, &outcome, threads)?;
     files.extend(trajectory_files);
-    if !quiet {
+    let mut said: Vec<String> = Vec::new();
+    {
         let s = mesomix_io::summary::Summary::new(&outcome, threads);
-        eprintln!(
+        said.push(format!(
             "{} particles, {} steps in {:.1} s ({:.3e} particle-steps/s, {} threads)",
             s.particles,
             s.equilibration_steps + s.steps,
             s.wall_seconds,
             s.particle_steps_per_second,
             threads
-        );
+        ));
         for g in &s.groups {
-            eprintln!(
+            said.push(format!(
                 "  m = {}: <φ> = {:.5}, var = {:.4e} ± {:.1e}; vs Eq. (31) {:+.2}% ± {:.2}% (exact law {:+.2}%)",
                 g.mass,
                 g.phi_mean,
@@ -550,10 +576,10 @@ fn run(
                 100.0 * g.variance_deviation,
                 100.0 * g.variance_deviation_stderr,
                 100.0 * g.variance_deviation_exact
-            );
+            ));
         }
         if s.motion == "moving" {
-            eprintln!(
+            said.push(format!(
                 "  T_kin = {:.4} (x {:.4}, y {:.4}, z {:.4}); <ρ> = {:.4}, δρ/ρ = {:.4}; <p> = {:.4}",
                 s.kinetic_temperature,
                 s.kinetic_temperature_xyz[0],
@@ -562,27 +588,43 @@ fn run(
                 s.density_mean,
                 s.density_rel_std,
                 s.pressure_mean
-            );
+            ));
         }
-        eprintln!(
+        said.push(format!(
             "φ excursions refined: {}; solute change {:.1e}; hash {}",
             s.phi_out_of_bounds, s.solute_relative_change, s.trajectory_hash
-        );
+        ));
         if cfg.sim.lattices.iter().any(|l| l.wall.is_some()) {
-            eprintln!(
+            said.push(format!(
                 "  walls: {} crossings; solute through walls {:.6e}; solute balance error {:.1e}",
                 s.wall_crossings, s.solute_through_walls, s.solute_balance_error
-            );
+            ));
         }
         if !s.events_fired.is_empty() {
-            eprintln!("  {} events fired", s.events_fired.len());
+            said.push(format!("  {} events fired", s.events_fired.len()));
         }
-        eprintln!("wrote {} files to {}", files.len() + 1, out.display());
+        // + config.resolved.toml, log.txt, checkpoint.mmx
+        said.push(format!(
+            "wrote {} files to {}",
+            files.len() + 3,
+            out.display()
+        ));
+        said.push(format!(
+            "  run log {}, checkpoint {}",
+            log_path.display(),
+            out.join(mesomix_io::checkpoint::FILE_NAME).display()
+        ));
         for line in profile_listing(out, &outcome.profiles, &files) {
-            eprintln!("  {line}");
+            said.push(format!("  {line}"));
         }
         if let Some(line) = trajectory_listing(cfg, frames) {
-            eprintln!("  {line}");
+            said.push(format!("  {line}"));
+        }
+    }
+    for line in &said {
+        log::info!("{line}");
+        if !quiet {
+            eprintln!("{line}");
         }
     }
     Ok(ExitCode::SUCCESS)

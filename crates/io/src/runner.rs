@@ -175,6 +175,8 @@ pub struct RunOutcome {
     pub solute_through_walls: f64,
     /// Fluid particles found across a wall plane over the run (`Counters::wall_crossings`).
     pub wall_crossings: u64,
+    /// Step of the checkpoint the run continued from (`None`: a fresh run).
+    pub restarted_from_step: Option<u64>,
 }
 
 /// Time averages of the thermodynamic state over the production samples.
@@ -439,7 +441,8 @@ pub fn run_session(
     let run = cfg.sim.run;
     let total = run.equilibration_steps + run.steps;
     let m0 = cfg.sim.fluid.molecule_mass;
-    let restarted = opts.restart.is_some();
+    let restarted_from_step = opts.restart.as_ref().map(|c| c.step);
+    let restarted = restarted_from_step.is_some();
     let (mut sim, mut st) = match opts.restart {
         Some(c) => restore(cfg, c)?,
         None => {
@@ -464,6 +467,11 @@ pub fn run_session(
     }
     let save = |sim: &Simulation, st: &RunState, elapsed: f64| -> Result<(), RunError> {
         if let Some(plan) = &opts.checkpoint {
+            log::debug!(
+                "checkpoint at step {} → {}",
+                sim.counters().steps,
+                plan.path.display()
+            );
             let mut run = st.clone();
             run.wall_seconds += elapsed;
             checkpoint::write_atomic(
@@ -606,6 +614,7 @@ pub fn run_session(
         profiles,
         solute_through_walls: sim.solute_through_walls(),
         wall_crossings: sim.counters().wall_crossings,
+        restarted_from_step,
         samples: stats.samples(),
         thermo,
         averages: averages.finish(),

@@ -137,6 +137,9 @@ pub struct Summary {
     pub momentum_initial: [f64; 3],
     /// Fluid particles at the end.
     pub particles_final: usize,
+    /// Step of the checkpoint this run continued from (`null`: started from the lattices). The
+    /// statistics cover the whole run, before and after the restart.
+    pub restarted_from_step: Option<u64>,
     /// Per-mass statistics.
     pub groups: Vec<GroupSummary>,
 }
@@ -251,6 +254,7 @@ impl Summary {
             mass_final: ps.fluid_mass(),
             momentum_initial: out.momentum_initial,
             particles_final: ps.fluid_indices().count(),
+            restarted_from_step: out.restarted_from_step,
             solute_through_walls: out.solute_through_walls,
             solute_balance_error: (solute_final - out.solute_initial - out.solute_through_walls)
                 / out.solute_initial,
