@@ -90,8 +90,17 @@ fn mutate(text: &str, ops: &[(u8, usize, usize)]) -> String {
     s.into_iter().collect()
 }
 
+/// Cases per property: 2000, or `MESOMIX_FUZZ_CASES` for a long fuzzing session, e.g.
+/// `MESOMIX_FUZZ_CASES=200000 cargo test --release -p mesomix-io --test config_fuzz`.
+fn cases() -> u32 {
+    std::env::var("MESOMIX_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(2000)
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(2000))]
+    #![proptest_config(ProptestConfig::with_cases(cases()))]
 
     #[test]
     fn random_strings_never_panic(text in "\\PC{0,300}") {

@@ -219,3 +219,50 @@ fn truncated_or_corrupted_checkpoints_are_refused() {
     // No temporary file is left behind.
     assert!(!dir.path().join(format!("{FILE_NAME}.tmp")).exists());
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
+
+    /// Corrupted bodies whose checksum was fixed up (so they reach the decoder) are refused with
+    /// an error, never a panic or a huge allocation.
+    #[test]
+    fn mutated_checkpoint_bodies_never_panic(
+        edits in proptest::collection::vec((0usize..1 << 20, proptest::prelude::any::<u8>()), 1..6),
+        cut in 0usize..1 << 20,
+    ) {
+        use std::hash::Hasher;
+        let bytes = small_checkpoint();
+        let mut body = bytes[28..].to_vec();
+        for (at, b) in edits {
+            let k = at % body.len();
+            body[k] = b;
+        }
+        body.truncate(body.len() - cut % body.len().max(1));
+        let mut h = fnv::FnvHasher::default();
+        h.write(&body);
+        let mut file = bytes[..12].to_vec();
+        file.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        file.extend_from_slice(&h.finish().to_le_bytes());
+        file.extend_from_slice(&body);
+        let _ = checkpoint::decode(&file, Path::new("fuzz.mmx"));
+    }
+}
+
+/// The bytes of a 5-step fixed-lattice checkpoint (made once).
+fn small_checkpoint() -> &'static [u8] {
+    static BYTES: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    BYTES.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let ckpt = dir.path().join(FILE_NAME);
+        let cfg = example(
+            "fixed_lattice",
+            &[
+                "run.equilibration_steps=0".into(),
+                "run.steps=5".into(),
+                "run.sample_every=1".into(),
+            ],
+        );
+        session(&cfg, 1, Some(&ckpt), None).unwrap();
+        std::fs::read(&ckpt).unwrap()
+    })
+}
