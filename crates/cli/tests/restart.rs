@@ -1,7 +1,7 @@
 //! Crash safety end to end: SIGKILL at a random moment leaves a valid checkpoint from which the run
 //! continues to the same trajectory as an uninterrupted run; SIGTERM writes a checkpoint and stops
 //! with exit code 130; outputs are never overwritten without `--overwrite`; a restart with other
-//! physics is refused before anything is written.
+//! physics is refused before anything is written; a full disk stops the run naming the file.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -190,4 +190,48 @@ fn a_restart_with_other_physics_is_refused_before_writing_anything() {
         "{stderr}"
     );
     assert!(!second.exists(), "nothing may be written");
+}
+
+#[test]
+fn a_full_disk_stops_the_run_with_the_path_and_the_reason() {
+    // /dev/full fails every write with ENOSPC, as a full disk does.
+    if !Path::new("/dev/full").exists() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // The checkpoint's temporary file lands on the "full disk".
+    let out = dir.path().join("ckpt");
+    std::fs::create_dir(&out).unwrap();
+    std::os::unix::fs::symlink("/dev/full", out.join("checkpoint.mmx.tmp")).unwrap();
+    let r = run_cmd(
+        &out,
+        &["run.steps=40".into(), "output.checkpoint_every=20".into()],
+    )
+    .output()
+    .unwrap();
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "cannot write {}: No space left on device",
+            out.join("checkpoint.mmx").display()
+        )),
+        "{stderr}"
+    );
+    // A trajectory on the full disk.
+    let out = dir.path().join("xyz");
+    std::fs::create_dir(&out).unwrap();
+    std::os::unix::fs::symlink("/dev/full", out.join("trajectory.xyz")).unwrap();
+    let r = run_cmd(&out, &["run.steps=40".into(), "output.xyz_every=10".into()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "cannot write {}: No space left on device",
+            out.join("trajectory.xyz").display()
+        )),
+        "{stderr}"
+    );
 }
