@@ -352,7 +352,7 @@ fn profile_listing(
 }
 
 /// One line naming the trajectory files and their frame counts (`None` when both are off).
-fn trajectory_listing(cfg: &RunConfig, (xyz, vtk): (u64, usize)) -> Option<String> {
+fn trajectory_listing(cfg: &RunConfig, (xyz, vtk, h5md): (u64, usize, usize)) -> Option<String> {
     let mut parts = Vec::new();
     if cfg.output.xyz_every > 0 {
         parts.push(format!("trajectory.xyz ({xyz} frames)"));
@@ -362,15 +362,19 @@ fn trajectory_listing(cfg: &RunConfig, (xyz, vtk): (u64, usize)) -> Option<Strin
             "trajectory.pvd + vtk/frame_<step>.vtp ({vtk} frames)"
         ));
     }
+    if cfg.output.h5md_every > 0 {
+        parts.push(format!("trajectory.h5md ({h5md} frames)"));
+    }
     (!parts.is_empty()).then(|| format!("trajectory: {}", parts.join(", ")))
 }
 
 /// Files whose presence marks a directory as holding a run's outputs.
-const RUN_OUTPUTS: [&str; 4] = [
+const RUN_OUTPUTS: [&str; 5] = [
     "summary.json",
     "config.resolved.toml",
     mesomix_io::checkpoint::FILE_NAME,
     "trajectory.xyz",
+    "trajectory.h5md",
 ];
 
 /// Refuse to write into a directory that holds an earlier run's outputs, unless `overwrite`.
@@ -515,7 +519,10 @@ fn run(
             &mut |sim, step, phase| trajectory.maybe_write(sim, step, phase).map(|_| ()),
         )
     });
-    let frames = trajectory.frames();
+    let frames = {
+        let (xyz, vtk) = trajectory.frames();
+        (xyz, vtk, trajectory.h5md_frames())
+    };
     let trajectory_files = trajectory.finish()?;
     if let Some(b) = &bar {
         b.finish_and_clear();

@@ -309,3 +309,21 @@ fn multiscale_example_splits_merges_and_reports_conservation() {
     assert!((m1 - m0).abs() <= 1e-12 * m0);
     assert!(summary["momentum_initial"].is_array());
 }
+
+#[cfg(not(feature = "h5md"))]
+#[test]
+fn h5md_output_without_the_feature_is_refused_with_the_rebuild_command() {
+    let out = mesomix()
+        .arg("check")
+        .arg(example())
+        .args(["--set", "output.h5md_every=10"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("h5md_every = 10, but this mesomix was built without H5MD support")
+            && err.contains("--features h5md"),
+        "{err}"
+    );
+}

@@ -251,6 +251,11 @@ pub struct TrajectoryWriter {
     xyz_frames: u64,
     /// The VTK frames written so far: (time, path relative to `dir`).
     vtk_frames: Vec<(f64, String)>,
+    /// Steps between H5MD frames (0: none; config validation refuses > 0 without the feature).
+    h5md_every: u64,
+    /// `trajectory.h5md` (feature `h5md`, when `h5md_every > 0`).
+    #[cfg(feature = "h5md")]
+    h5md: Option<crate::h5md::H5mdWriter>,
     last_step: Option<u64>,
 }
 
@@ -269,10 +274,20 @@ impl TrajectoryWriter {
             xyz: None,
             xyz_frames: 0,
             vtk_frames: Vec::new(),
+            h5md_every: opts.h5md_every,
+            #[cfg(feature = "h5md")]
+            h5md: None,
             last_step: None,
         };
-        if w.xyz_every > 0 || w.vtk_every > 0 {
+        if w.is_active() {
             create_dir(dir)?;
+        }
+        #[cfg(feature = "h5md")]
+        if w.h5md_every > 0 {
+            w.h5md = Some(crate::h5md::H5mdWriter::create(
+                &dir.join("trajectory.h5md"),
+                sim_box,
+            )?);
         }
         if w.xyz_every > 0 {
             let path = dir.join("trajectory.xyz");
@@ -291,7 +306,7 @@ impl TrajectoryWriter {
 
     /// Whether a writer with these options writes anything at all.
     pub fn is_active(&self) -> bool {
-        self.xyz_every > 0 || self.vtk_every > 0
+        self.xyz_every > 0 || self.vtk_every > 0 || self.h5md_every > 0
     }
 
     /// Write the frames due for the state `sim` after `step` steps (counted from the start of
@@ -313,8 +328,12 @@ impl TrajectoryWriter {
             return Ok(false);
         }
         let due = |every: u64| every > 0 && step.is_multiple_of(every);
-        let (xyz, vtk) = (due(self.xyz_every), due(self.vtk_every));
-        if !(xyz || vtk) {
+        let (xyz, vtk, h5md) = (
+            due(self.xyz_every),
+            due(self.vtk_every),
+            due(self.h5md_every),
+        );
+        if !(xyz || vtk || h5md) {
             return Ok(false);
         }
         self.last_step = Some(step);
@@ -325,6 +344,12 @@ impl TrajectoryWriter {
         if vtk {
             self.write_vtk(sim.particles(), time, step)?;
         }
+        #[cfg(feature = "h5md")]
+        if let (true, Some(w)) = (h5md, self.h5md.as_mut()) {
+            w.write_frame(sim.particles(), time, step)?;
+        }
+        #[cfg(not(feature = "h5md"))]
+        let _ = h5md;
         Ok(true)
     }
 
@@ -362,6 +387,18 @@ impl TrajectoryWriter {
         (self.xyz_frames, self.vtk_frames.len())
     }
 
+    /// H5MD frames written so far (0 without the `h5md` feature).
+    pub fn h5md_frames(&self) -> usize {
+        #[cfg(feature = "h5md")]
+        {
+            self.h5md.as_ref().map_or(0, |w| w.frames())
+        }
+        #[cfg(not(feature = "h5md"))]
+        {
+            0
+        }
+    }
+
     /// Flush and close; returns the files written (`trajectory.xyz`, `trajectory.pvd`, then the
     /// `.vtp` frames in order).
     pub fn finish(mut self) -> Result<Vec<PathBuf>, OutputError> {
@@ -376,6 +413,10 @@ impl TrajectoryWriter {
         if self.vtk_every > 0 {
             files.push(self.dir.join("trajectory.pvd"));
             files.extend(self.vtk_frames.iter().map(|(_, f)| self.dir.join(f)));
+        }
+        #[cfg(feature = "h5md")]
+        if let Some(w) = self.h5md.take() {
+            files.push(w.path().to_owned());
         }
         Ok(files)
     }

@@ -4,7 +4,8 @@
 //! failure that says how to install it, never a silent pass.
 //!
 //! A short Couette run with walls and a solute (moving fluid particles between two wall
-//! lattices, `pbc = T T F`) writes both formats; every frame's positions, velocities, φ, tags,
+//! lattices, `pbc = T T F`) writes both formats (and H5MD, read with h5py, with the `h5md`
+//! feature); every frame's positions, velocities, φ, tags,
 //! masses, h, ρ, species, cell, pbc and time must come back bit for bit.
 
 use mesomix_engine::particles::{Kind, NewParticle, Particles};
@@ -17,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// How the readers are installed (the step in `.ci/run`).
-const INSTALL: &str = "python3 -m pip install --user 'ase>=3.22' 'vtk>=9.2'";
+const INSTALL: &str = "python3 -m pip install --user 'ase>=3.22' 'vtk>=9.2' 'h5py>=3.8'";
 
 const ASE_READER: &str = r#"
 import json, sys
@@ -386,4 +387,152 @@ fn xyz_frames_with_a_changing_particle_count_read_back() {
     }
     assert_ne!(back[0]["n"], back[1]["n"]);
     assert_ne!(back[1]["n"], back[2]["n"]);
+}
+
+/// H5MD through h5py: per frame, the rows with id ≥ 0 (the rest must be fill values), the step
+/// and time of every element, and the header and box.
+#[cfg(feature = "h5md")]
+const H5PY_READER: &str = r#"
+import json, sys
+try:
+    import numpy as np
+    import h5py
+except ImportError as e:
+    print(f"MISSING {e}")
+    sys.exit(3)
+
+def bits(a):
+    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1).view(np.uint64).tolist()
+
+def text(v):
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+f = h5py.File(sys.argv[1], "r")
+all_ = f["particles/all"]
+elements = ["position", "velocity", "id", "species", "mass", "phi", "h", "density"]
+steps = {e: all_[e]["step"][:].tolist() for e in elements}
+times = {e: bits(all_[e]["time"][:]) for e in elements}
+frames = []
+for k in range(all_["id/value"].shape[0]):
+    ids = all_["id/value"][k]
+    n = int((ids >= 0).sum())
+    assert (ids[:n] >= 0).all() and (ids[n:] == -1).all(), ids
+    pad = all_["position/value"][k][n:]
+    assert np.isnan(pad).all(), pad
+    assert (all_["species/value"][k][n:] == -1).all()
+    frames.append({
+        "n": n,
+        "tag": ids[:n].tolist(),
+        "species": all_["species/value"][k][:n].tolist(),
+        "pos": bits(all_["position/value"][k][:n]),
+        "vel": bits(all_["velocity/value"][k][:n]),
+        "phi": bits(all_["phi/value"][k][:n]),
+        "mass": bits(all_["mass/value"][k][:n]),
+        "h": bits(all_["h/value"][k][:n]),
+        "rho": bits(all_["density/value"][k][:n]),
+    })
+out = {
+    "version": f["h5md"].attrs["version"].tolist(),
+    "creator": text(f["h5md/creator"].attrs["name"]),
+    "dimension": int(all_["box"].attrs["dimension"]),
+    "boundary": [text(b) for b in all_["box"].attrs["boundary"]],
+    "edges": bits(all_["box/edges"][:]),
+    "steps": steps,
+    "times": times,
+    "frames": frames,
+}
+json.dump([out], sys.stdout)
+"#;
+
+#[cfg(feature = "h5md")]
+#[test]
+fn h5md_frames_read_back_bit_for_bit_with_h5py() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = config(&["output.h5md_every=10", "output.trajectory_phase=all"]);
+    let written = run_writing(&cfg, dir.path());
+    let back = read_back(
+        H5PY_READER,
+        &dir.path().join("trajectory.h5md"),
+        "trajectory.h5md with h5py (pip install h5py)",
+    );
+    let h = &back[0];
+    assert_eq!(h["version"], serde_json::json!([1, 1]));
+    assert_eq!(h["creator"], "mesomix");
+    assert_eq!(h["dimension"], 3);
+    assert_eq!(
+        h["boundary"],
+        serde_json::json!(["periodic", "periodic", "none"])
+    );
+    let edges: Vec<u64> = cfg
+        .sim
+        .sim_box
+        .lengths
+        .iter()
+        .map(|l| l.to_bits())
+        .collect();
+    assert_eq!(u64s(&h["edges"]), edges);
+    let frames = h["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), written.len());
+    assert_eq!(frames.len(), 4, "steps 0, 10, 20, 30");
+    for el in [
+        "position", "velocity", "id", "species", "mass", "phi", "h", "density",
+    ] {
+        let steps: Vec<u64> = written.iter().map(|w| w.0).collect();
+        let times: Vec<u64> = written.iter().map(|w| w.1.to_bits()).collect();
+        assert_eq!(u64s(&h["steps"][el]), steps, "{el}/step");
+        assert_eq!(u64s(&h["times"][el]), times, "{el}/time");
+    }
+    for (k, (frame, (_, _, ps))) in frames.iter().zip(&written).enumerate() {
+        let label = format!("H5MD frame {k}");
+        let kinds: Vec<i64> = ps
+            .indices_by_tag()
+            .into_iter()
+            .map(|i| i64::from(ps.kind[i] == Kind::Wall))
+            .collect();
+        assert_eq!(i64s(&frame["species"]), kinds, "{label}: species");
+        check_particles(frame, ps, &label);
+    }
+}
+
+#[cfg(feature = "h5md")]
+#[test]
+fn h5md_with_a_changing_particle_count_reads_back() {
+    use mesomix_io::h5md::H5mdWriter;
+    // Particles vanish, then more appear than there were at first (the particle dimension
+    // grows); rows past each frame's count must hold the fill values.
+    let cfg = config(&[]);
+    let sim = Simulation::new(cfg.sim.clone()).unwrap();
+    let mut ps = sim.particles().clone();
+    let mut frames: Vec<Particles> = vec![ps.clone()];
+    for i in (0..ps.len()).rev().step_by(3) {
+        ps.swap_remove(i);
+    }
+    frames.push(ps.clone());
+    let extra = frames[0].len() - ps.len() + 7;
+    for k in 0..extra {
+        ps.push(NewParticle {
+            kind: Kind::Fluid,
+            pos: [1.0 + k as f64 / 7.0, 2.0, 30.0],
+            vel: [0.1, -0.2, 1e-9],
+            mass: 12.5,
+            phi: 1.0 / 3.0,
+            h: 4.25,
+            group: 1,
+        });
+    }
+    frames.push(ps);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("variable.h5md");
+    let mut w = H5mdWriter::create(&path, &cfg.sim.sim_box).unwrap();
+    for (k, f) in frames.iter().enumerate() {
+        w.write_frame(f, k as f64 * 0.5, k as u64).unwrap();
+    }
+    drop(w);
+    let back = read_back(H5PY_READER, &path, "variable.h5md with h5py");
+    let got = back[0]["frames"].as_array().unwrap();
+    assert_eq!(got.len(), 3);
+    for (k, (frame, ps)) in got.iter().zip(&frames).enumerate() {
+        check_particles(frame, ps, &format!("frame {k}"));
+    }
+    assert!(frames[2].len() > frames[0].len());
 }

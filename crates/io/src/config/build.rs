@@ -177,6 +177,7 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
             profiles: profiles?,
             xyz_every: u64::try_from(o.int("xyz_every")?).ok()?,
             vtk_every: u64::try_from(o.int("vtk_every")?).ok()?,
+            h5md_every: u64::try_from(o.int("h5md_every")?).ok()?,
             checkpoint_every: u64::try_from(o.int("checkpoint_every")?).ok()?,
             trajectory_phase: match o.name("trajectory_phase")? {
                 "all" => super::TrajectoryPhase::All,
@@ -185,6 +186,22 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
         })
     });
 
+    if let Some(o) = &s.output
+        && let Some(every) = o.int("h5md_every").filter(|&v| v > 0)
+        && !cfg!(feature = "h5md")
+    {
+        ctx.report(
+            "output.h5md_every",
+            &o.origin("h5md_every"),
+            format!("h5md_every = {every}, but this mesomix was built without H5MD support"),
+            Some(
+                "rebuild with `cargo install --path crates/cli --features h5md` (needs the HDF5 \
+                 library; Debian: libhdf5-dev), or write extended XYZ or VTK frames instead \
+                 (output.xyz_every, output.vtk_every)"
+                    .to_owned(),
+            ),
+        );
+    }
     if let (Some(b), Some(bv), Some(ls)) = (&sim_box, &s.boxs, &lattices) {
         geometry_checks(b, bv, ls, s.lattices.as_deref().unwrap_or(&[]), ctx);
     }

@@ -90,6 +90,9 @@ pub struct OutputOptions {
     /// Steps between VTK frames `vtk/frame_<step>.vtp` (`output.vtk_every`; 0, the default:
     /// none).
     pub vtk_every: u64,
+    /// Steps between frames of `trajectory.h5md` (`output.h5md_every`; 0, the default: none;
+    /// needs the `h5md` feature).
+    pub h5md_every: u64,
     /// Which states the trajectory writers see (`output.trajectory_phase`).
     pub trajectory_phase: TrajectoryPhase,
     /// Steps between checkpoints `checkpoint.mmx` (`output.checkpoint_every`; 0, the default:
@@ -115,6 +118,7 @@ impl Default for OutputOptions {
             profiles: Vec::new(),
             xyz_every: 0,
             checkpoint_every: 0,
+            h5md_every: 0,
             vtk_every: 0,
             trajectory_phase: TrajectoryPhase::Production,
         }

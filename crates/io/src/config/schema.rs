@@ -1174,6 +1174,21 @@ pub(crate) const KEYS: &[KeyDesc] = &[
     },
     KeyDesc {
         section: "output",
+        key: "h5md_every",
+        ty: Ty::Int,
+        default: Default::Int(0),
+        range: Range::ge(0.0),
+        example: "100",
+        doc: "Append a frame to `OUT/trajectory.h5md` (H5MD 1.1 in HDF5: position, velocity, id \
+              (tag), species (0 fluid, 1 wall), mass, φ, h, ρ under `/particles/all`, in tag \
+              order; rows past a frame's particle count hold fill values) every this many steps \
+              (0: none). Needs a mesomix built with the `h5md` feature (`cargo install --path \
+              crates/cli --features h5md`, with the HDF5 library installed: Debian's \
+              `libhdf5-dev`).",
+        hint: "0 turns the H5MD trajectory off",
+    },
+    KeyDesc {
+        section: "output",
         key: "checkpoint_every",
         ty: Ty::Int,
         default: Default::Int(0),
@@ -1554,6 +1569,7 @@ sort_every = 20
 histogram_bins = 60
 xyz_every = 0
 vtk_every = 0
+h5md_every = 0
 checkpoint_every = 0
 trajectory_phase = "production"
 "#;
