@@ -327,3 +327,26 @@ fn h5md_output_without_the_feature_is_refused_with_the_rebuild_command() {
         "{err}"
     );
 }
+
+#[test]
+fn an_output_directory_that_cannot_be_created_is_an_error_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("a_file");
+    std::fs::write(&file, "not a directory").unwrap();
+    let out_dir = file.join("out");
+    let out = mesomix()
+        .arg("run")
+        .arg(example())
+        .arg("--out")
+        .arg(&out_dir)
+        .args(["--set", "run.steps=10", "--quiet"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!("cannot write {}", out_dir.display()))
+            && err.contains("Not a directory"),
+        "{err}"
+    );
+}
