@@ -59,7 +59,9 @@
 //! starts with a `#` comment line giving the window and its production-time span, e.g.
 //! `# window 0: t = 0 .. 500 (production time), 500 samples, axis z, 32 bins` (a partial window
 //! says `(production time, partial window)`), then the column line [`CSV_COLUMNS`], then one row
-//! per bin (x = bin centre).
+//! per bin (x = bin centre). When the fluid has more than one particle mass (multiscale runs),
+//! `<name>_<k>_by_mass.csv` beside it has the columns `x,count,count_m<mass>…` (mean number of
+//! particles of each mass in the bin per sample, masses in order of first appearance).
 
 use crate::output::{OutputError, create_dir, write_text};
 use crate::plot::{Figure, PlotError, draw_legend, draw_to};
@@ -126,6 +128,11 @@ pub struct ProfileWindow {
     pub partial: bool,
     /// One entry per bin, in increasing x.
     pub bins: Vec<ProfileBin>,
+    /// The particle masses seen so far in the run, in order of first appearance.
+    pub masses: Vec<f64>,
+    /// Per bin, per mass (`masses` order): mean number of fluid particles of that mass in the bin
+    /// per sample (fine and coarse particles across a multiscale interface).
+    pub count_by_mass: Vec<Vec<f64>>,
 }
 
 /// A finished profile: every window of one `[[profile]]` entry.
@@ -197,7 +204,7 @@ impl Profile {
         s.push_str(CSV_COLUMNS);
         s.push('\n');
         for b in &w.bins {
-            let _ = writeln!(
+            let _ = write!(
                 s,
                 "{},{},{},{},{},{},{},{},{}",
                 fmt_time(b.x),
@@ -210,8 +217,48 @@ impl Profile {
                 fmt_value(b.velocity[2]),
                 fmt_value(b.h)
             );
+            s.push('\n');
         }
         s
+    }
+
+    /// File name of a window's per-mass counts: `<name>_<k>_by_mass.csv`.
+    pub fn counts_csv_name(&self, w: &ProfileWindow) -> String {
+        format!("{}_{}_by_mass.csv", self.name, w.index)
+    }
+
+    /// The per-mass counts of one window when the fluid has more than one particle mass
+    /// (multiscale): the header comment, then `x,count,count_m<mass>…` (mean particles per
+    /// sample, masses in order of first appearance); `None` for a single mass.
+    pub fn counts_csv(&self, w: &ProfileWindow) -> Option<String> {
+        if w.masses.len() < 2 {
+            return None;
+        }
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "# window {}: t = {} .. {} (production time{}), {} samples, axis {}: fluid \
+             particles of each mass per bin",
+            w.index,
+            fmt_time(w.start),
+            fmt_time(w.end),
+            if w.partial { ", partial window" } else { "" },
+            w.samples,
+            AXIS_NAMES[self.spec.axis.min(2)],
+        );
+        s.push_str("x,count");
+        for &m in &w.masses {
+            let _ = write!(s, ",count_m{}", crate::output::mass_label(m));
+        }
+        s.push('\n');
+        for (b, counts) in w.bins.iter().zip(&w.count_by_mass) {
+            let _ = write!(s, "{},{}", fmt_time(b.x), fmt_time(b.count));
+            for c in counts {
+                let _ = write!(s, ",{}", fmt_time(*c));
+            }
+            s.push('\n');
+        }
+        Some(s)
     }
 }
 
@@ -259,6 +306,10 @@ pub struct ProfileAccumulator {
     batches: Vec<Vec<[f64; 2]>>,
     scratch: Vec<BinSums>,
     windows: Vec<ProfileWindow>,
+    /// Masses seen so far, in order of first appearance.
+    masses: Vec<f64>,
+    /// Per bin, per mass: particle-samples in the current window.
+    mass_counts: Vec<Vec<u64>>,
 }
 
 impl ProfileAccumulator {
@@ -278,6 +329,8 @@ impl ProfileAccumulator {
             batch: vec![[0.0; 2]; bins],
             batches: Vec::new(),
             scratch: vec![BinSums::default(); bins],
+            masses: Vec::new(),
+            mass_counts: vec![Vec::new(); bins],
             windows: Vec::new(),
         }
     }
@@ -338,6 +391,18 @@ impl ProfileAccumulator {
             }
             let b = self.bin_of(ps.pos[i][self.spec.axis]);
             let m = ps.mass[i];
+            let g = match self.masses.iter().position(|&x| x == m) {
+                Some(g) => g,
+                None => {
+                    self.masses.push(m);
+                    self.masses.len() - 1
+                }
+            };
+            let counts = &mut self.mass_counts[b];
+            if counts.len() <= g {
+                counts.resize(g + 1, 0);
+            }
+            counts[g] += 1;
             let s = &mut self.scratch[b];
             s.count += 1;
             s.mass += m;
@@ -422,6 +487,16 @@ impl ProfileAccumulator {
                 }
             })
             .collect();
+        let nm = self.masses.len();
+        let count_by_mass = self
+            .mass_counts
+            .iter()
+            .map(|c| {
+                (0..nm)
+                    .map(|g| c.get(g).copied().unwrap_or(0) as f64 / samples.max(1) as f64)
+                    .collect()
+            })
+            .collect();
         if samples > 0 {
             self.windows.push(ProfileWindow {
                 index,
@@ -430,7 +505,12 @@ impl ProfileAccumulator {
                 samples,
                 partial,
                 bins,
+                masses: self.masses.clone(),
+                count_by_mass,
             });
+        }
+        for c in &mut self.mass_counts {
+            c.clear();
         }
         self.samples = 0;
         for s in &mut self.sums {
@@ -496,6 +576,9 @@ pub fn write_profiles(dir: &Path, profiles: &[Profile]) -> Result<Vec<PathBuf>, 
     for p in profiles {
         for w in &p.windows {
             written.push(write_text(&sub, &p.csv_name(w), &p.window_csv(w))?);
+            if let Some(text) = p.counts_csv(w) {
+                written.push(write_text(&sub, &p.counts_csv_name(w), &text)?);
+            }
         }
         if p.windows.is_empty() {
             continue;
@@ -840,6 +923,39 @@ mod tests {
     }
 
     #[test]
+    fn counts_per_mass_and_their_csv_columns() {
+        // particles(): masses 1 and 3 in bin 0, mass 2 in bin 2 (the wall's mass 5 is ignored).
+        let mut acc = ProfileAccumulator::new(spec(None), "z", 4.0);
+        let ps = particles();
+        acc.sample(&ps, 1.0);
+        let mut fewer = ps.clone();
+        fewer.swap_remove(1); // drop the mass-3 particle for the second sample
+        acc.sample(&fewer, 2.0);
+        let p = acc.finish(2.0);
+        let w = &p.windows[0];
+        assert_eq!(w.masses, [1.0, 3.0, 2.0]);
+        assert_eq!(w.count_by_mass[0], [1.0, 0.5, 0.0]);
+        assert_eq!(w.count_by_mass[2], [0.0, 0.0, 1.0]);
+        for (b, c) in w.bins.iter().zip(&w.count_by_mass) {
+            assert_eq!(b.count, c.iter().sum::<f64>());
+        }
+        assert_eq!(p.counts_csv_name(w), "z_0_by_mass.csv");
+        let csv = p.counts_csv(w).unwrap();
+        let mut lines = csv.lines().skip(1);
+        assert_eq!(lines.next(), Some("x,count,count_m1,count_m3,count_m2"));
+        assert_eq!(lines.next(), Some("0.5,1.5,1,0.5,0"));
+        // The contract CSV keeps its columns.
+        assert_eq!(p.window_csv(w).lines().nth(1), Some(CSV_COLUMNS));
+        // One mass: no per-mass file.
+        let mut acc = ProfileAccumulator::new(spec(None), "z", 4.0);
+        let mut one = Particles::new();
+        one.push(particle(Kind::Fluid, 0.25, 1.0, 0.2));
+        acc.sample(&one, 1.0);
+        let p = acc.finish(1.0);
+        assert!(p.counts_csv(&p.windows[0]).is_none());
+    }
+
+    #[test]
     fn positions_at_the_box_edges_go_to_the_end_bins() {
         let mut ps = Particles::new();
         ps.push(particle(Kind::Fluid, 0.0, 1.0, 0.5));
@@ -1028,13 +1144,18 @@ mod tests {
             .collect();
         assert_eq!(
             names,
+            // particles() has three masses: per-mass counts beside every window.
             [
                 "z_0.csv",
+                "z_0_by_mass.csv",
                 "z_1.csv",
+                "z_1_by_mass.csv",
                 "z_2.csv",
+                "z_2_by_mass.csv",
                 "z.svg",
                 "z.png",
                 "z_p1_0.csv",
+                "z_p1_0_by_mass.csv",
                 "z_p1.svg",
                 "z_p1.png"
             ]
