@@ -455,7 +455,7 @@ fn run(
         let b = ProgressBar::new(total);
         b.set_style(
             ProgressStyle::with_template(
-                "{msg:>13} [{elapsed_precise}] {wide_bar} {pos}/{len} steps, ETA {eta}",
+                "{msg:>13} [{elapsed_precise}] {wide_bar} {pos}/{len} steps, ETA {eta}\n{prefix}",
             )
             .expect("valid template"),
         );
@@ -481,22 +481,37 @@ fn run(
             Phase::Equilibration => "equilibration",
             Phase::Production => "production",
         };
+        let thermo = p.thermo.map(|t| {
+            format!(
+                "step {} t = {:.6}: T_kin = {:.4}  <p> = {:.4}  <ρ> = {:.4} (δρ {:.4})  Σmφ = {:.8e}",
+                t.step, t.time, t.temperature, t.pressure, t.density_mean, t.density_std, t.solute
+            )
+        });
         if let Some(b) = &bar {
+            if p.done == p.first {
+                b.set_position(p.done);
+                b.reset_eta();
+            }
             b.set_message(phase);
             b.set_position(p.done);
+            if let Some(line) = &thermo {
+                b.set_prefix(line.clone());
+            }
         } else if !quiet {
-            let eta = if p.done > 0 {
-                p.elapsed * (p.total - p.done) as f64 / p.done as f64
+            let ran = p.done.saturating_sub(p.first);
+            let eta = if ran > 0 {
+                p.elapsed * (p.total - p.done) as f64 / ran as f64
             } else {
                 f64::NAN
             };
             eprintln!(
-                "{phase}: step {}/{} ({:.0}%), {:.1} s elapsed, ETA {:.0} s",
+                "{phase}: step {}/{} ({:.0}%), {:.1} s elapsed, ETA {:.0} s{}",
                 p.done,
                 p.total,
                 100.0 * p.done as f64 / p.total.max(1) as f64,
                 p.elapsed,
-                eta
+                eta,
+                thermo.map(|l| format!("\n  {l}")).unwrap_or_default()
             );
         }
     };

@@ -36,11 +36,16 @@ pub struct Progress {
     pub done: u64,
     /// Total steps of the run.
     pub total: u64,
+    /// Steps done when this session started (the checkpoint's step for a restarted run, else
+    /// 0): rates and ETAs are over `done − first` steps in `elapsed` seconds.
+    pub first: u64,
     /// Seconds since the run started.
     pub elapsed: f64,
     /// `Some(i)`: this report says that event `i` (index into `SimSpec::events`) has just been
     /// applied, before step `done`; `None` for the regular progress reports.
     pub event: Option<usize>,
+    /// The latest row of the thermodynamic log (for a live thermo line).
+    pub thermo: Option<ThermoRow>,
 }
 
 /// One row of the thermodynamic log (`thermo.csv`).
@@ -503,8 +508,10 @@ pub fn run_session(
                 phase,
                 done,
                 total,
+                first,
                 elapsed: start.elapsed().as_secs_f64(),
                 event: None,
+                thermo: st.thermo.last().copied(),
             });
         }
         if !st.pending.is_empty() {
@@ -529,8 +536,10 @@ pub fn run_session(
                     phase,
                     done,
                     total,
+                    first,
                     elapsed: start.elapsed().as_secs_f64(),
                     event: Some(i),
+                    thermo: st.thermo.last().copied(),
                 });
             }
         }
@@ -583,8 +592,10 @@ pub fn run_session(
         phase: Phase::Production,
         done: total,
         total,
+        first,
         elapsed: wall_seconds,
         event: None,
+        thermo: thermo.last().copied(),
     });
     let t_end = run.steps as f64 * run.dt;
     let profiles = profiles.into_iter().map(|p| p.finish(t_end)).collect();
