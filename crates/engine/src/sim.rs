@@ -107,6 +107,20 @@ struct Flow {
 }
 
 impl Flow {
+    /// Empty integrator state with the momentum parameters and λ of `spec`.
+    fn for_spec(spec: &SimSpec) -> Self {
+        let Integrator::GrootWarren { lambda } = spec.run.integrator;
+        Flow {
+            params: MomentumParams::new(
+                spec.fluid.shear_viscosity,
+                spec.fluid.bulk_viscosity,
+                spec.fluid.temperature,
+            ),
+            lambda,
+            ..Flow::default()
+        }
+    }
+
     /// Reorder the per-particle arrays like [`Particles::permute`].
     fn permute(&mut self, order: &[usize]) {
         fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
@@ -238,18 +252,7 @@ impl Simulation {
         }
         let flow = match spec.run.motion {
             Motion::Fixed => None,
-            Motion::Moving => {
-                let Integrator::GrootWarren { lambda } = spec.run.integrator;
-                Some(Flow {
-                    params: MomentumParams::new(
-                        spec.fluid.shear_viscosity,
-                        spec.fluid.bulk_viscosity,
-                        spec.fluid.temperature,
-                    ),
-                    lambda,
-                    ..Flow::default()
-                })
-            }
+            Motion::Moving => Some(Flow::for_spec(&spec)),
         };
         for i in 0..particles.len() {
             particles.pos[i] = spec.sim_box.wrap(particles.pos[i]);
@@ -291,13 +294,7 @@ impl Simulation {
             sim.evaluate(&mut flow, 0);
             sim.flow = Some(flow);
         } else {
-            sim.solute_pairs = SolutePairs::build(
-                &sim.particles,
-                &sim.pairs,
-                &sim.spec.sim_box,
-                sim.spec.kernel,
-            );
-            sim.update_boundary();
+            sim.fixed_pair_constants();
         }
         Ok(sim)
     }
@@ -359,14 +356,7 @@ impl Simulation {
                         "integrator arrays of length {lens:?} for {n} particles"
                     )));
                 }
-                let Integrator::GrootWarren { lambda } = spec.run.integrator;
                 Some(Flow {
-                    params: MomentumParams::new(
-                        spec.fluid.shear_viscosity,
-                        spec.fluid.bulk_viscosity,
-                        spec.fluid.temperature,
-                    ),
-                    lambda,
                     acc: f.acc,
                     rate: f.rate,
                     wall_rate: f.wall_rate,
@@ -375,7 +365,7 @@ impl Simulation {
                     vel_pred: particles.vel.clone(),
                     phi_pred: particles.phi.clone(),
                     builds_since_sort: f.builds_since_sort,
-                    ..Flow::default()
+                    ..Flow::for_spec(&spec)
                 })
             }
             (true, None) => {
@@ -425,16 +415,22 @@ impl Simulation {
                     &sim.spec.sim_box,
                     sim.spec.kernel,
                 );
-                sim.solute_pairs = SolutePairs::build(
-                    &sim.particles,
-                    &sim.pairs,
-                    &sim.spec.sim_box,
-                    sim.spec.kernel,
-                );
-                sim.update_boundary();
+                sim.fixed_pair_constants();
             }
         }
         Ok(sim)
+    }
+
+    /// Fixed particles: the solute pair constants and wall factors, computed once (positions and
+    /// densities never change).
+    fn fixed_pair_constants(&mut self) {
+        self.solute_pairs = SolutePairs::build(
+            &self.particles,
+            &self.pairs,
+            &self.spec.sim_box,
+            self.spec.kernel,
+        );
+        self.update_boundary();
     }
 
     /// Recompute the per-pair wall factors (after the pairs or positions changed).

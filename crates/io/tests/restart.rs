@@ -196,16 +196,7 @@ fn a_restart_with_different_physics_is_refused_naming_the_keys() {
 fn truncated_or_corrupted_checkpoints_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let ckpt = dir.path().join(FILE_NAME);
-    let cfg = example(
-        "fixed_lattice",
-        &[
-            "run.equilibration_steps=0".into(),
-            "run.steps=5".into(),
-            "run.sample_every=1".into(),
-        ],
-    );
-    session(&cfg, 1, Some(&ckpt), None).unwrap();
-    let bytes = std::fs::read(&ckpt).unwrap();
+    let bytes = small_checkpoint_in(&ckpt);
     checkpoint::decode(&bytes, &ckpt).unwrap();
     let cut = checkpoint::decode(&bytes[..bytes.len() - 7], &ckpt).unwrap_err();
     assert!(cut.to_string().contains("truncated"), "{cut}");
@@ -253,16 +244,20 @@ fn small_checkpoint() -> &'static [u8] {
     static BYTES: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
     BYTES.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
-        let ckpt = dir.path().join(FILE_NAME);
-        let cfg = example(
-            "fixed_lattice",
-            &[
-                "run.equilibration_steps=0".into(),
-                "run.steps=5".into(),
-                "run.sample_every=1".into(),
-            ],
-        );
-        session(&cfg, 1, Some(&ckpt), None).unwrap();
-        std::fs::read(&ckpt).unwrap()
+        small_checkpoint_in(&dir.path().join(FILE_NAME))
     })
+}
+
+/// Write the checkpoint of a 5-step fixed-lattice run to `ckpt`; its bytes.
+fn small_checkpoint_in(ckpt: &Path) -> Vec<u8> {
+    let cfg = example(
+        "fixed_lattice",
+        &[
+            "run.equilibration_steps=0".into(),
+            "run.steps=5".into(),
+            "run.sample_every=1".into(),
+        ],
+    );
+    session(&cfg, 1, Some(ckpt), None).unwrap();
+    std::fs::read(ckpt).unwrap()
 }

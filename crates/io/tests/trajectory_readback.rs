@@ -349,10 +349,9 @@ fn xyz_and_vtk_frames_read_back_bit_for_bit() {
     }
 }
 
-#[test]
-fn xyz_frames_with_a_changing_particle_count_read_back() {
-    // Particles vanish and appear between frames (as split/merge will do); tags are kept.
-    let cfg = config(&[]);
+/// Three frames of `cfg`'s initial particles: all of them, every third one removed, then `extra`
+/// new particles added (fresh tags).
+fn changing_frames(cfg: &RunConfig, extra: usize) -> Vec<Particles> {
     let sim = Simulation::new(cfg.sim.clone()).unwrap();
     let mut ps = sim.particles().clone();
     let mut frames: Vec<Particles> = vec![ps.clone()];
@@ -360,7 +359,7 @@ fn xyz_frames_with_a_changing_particle_count_read_back() {
         ps.swap_remove(i);
     }
     frames.push(ps.clone());
-    for k in 0..5 {
+    for k in 0..extra {
         ps.push(NewParticle {
             kind: Kind::Fluid,
             pos: [1.0 + k as f64 / 7.0, 2.0, 30.0],
@@ -372,6 +371,14 @@ fn xyz_frames_with_a_changing_particle_count_read_back() {
         });
     }
     frames.push(ps);
+    frames
+}
+
+#[test]
+fn xyz_frames_with_a_changing_particle_count_read_back() {
+    // Particles vanish and appear between frames (as split/merge will do); tags are kept.
+    let cfg = config(&[]);
+    let frames = changing_frames(&cfg, 5);
     let dir = tempfile::tempdir().unwrap();
     let path: PathBuf = dir.path().join("variable.xyz");
     let text: String = frames
@@ -501,26 +508,9 @@ fn h5md_with_a_changing_particle_count_reads_back() {
     // Particles vanish, then more appear than there were at first (the particle dimension
     // grows); rows past each frame's count must hold the fill values.
     let cfg = config(&[]);
-    let sim = Simulation::new(cfg.sim.clone()).unwrap();
-    let mut ps = sim.particles().clone();
-    let mut frames: Vec<Particles> = vec![ps.clone()];
-    for i in (0..ps.len()).rev().step_by(3) {
-        ps.swap_remove(i);
-    }
-    frames.push(ps.clone());
-    let extra = frames[0].len() - ps.len() + 7;
-    for k in 0..extra {
-        ps.push(NewParticle {
-            kind: Kind::Fluid,
-            pos: [1.0 + k as f64 / 7.0, 2.0, 30.0],
-            vel: [0.1, -0.2, 1e-9],
-            mass: 12.5,
-            phi: 1.0 / 3.0,
-            h: 4.25,
-            group: 1,
-        });
-    }
-    frames.push(ps);
+    // A third of the particles go, then that many + 7 come: the last frame is the largest.
+    let n = Simulation::new(cfg.sim.clone()).unwrap().particles().len();
+    let frames = changing_frames(&cfg, n.div_ceil(3) + 7);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("variable.h5md");
     let mut w = H5mdWriter::create(&path, &cfg.sim.sim_box).unwrap();
