@@ -208,3 +208,75 @@ fn split_factor_three_builds_the_coarse_region_by_merging_and_conserves() {
     assert!((ps.fluid_mass() - m0).abs() <= 1e-12 * m0);
     assert!((ps.solute() - s0).abs() <= 1e-12 * s0);
 }
+
+/// The Sec. V box with every fluid particle given an extra velocity `u` along z: the fluid streams
+/// through both interfaces (fine → coarse merges at z = 54.5, coarse → fine splits at z = 4.5), so
+/// splits and merges go on at a steady rate: u W² ν_c splits and u W² ν_f / 2 merges per unit
+/// time (ν_f = 1/125, ν_c = 1/244 the fine and coarse number densities), beside the thermal ones.
+/// Mass, solute and momentum (now M u along z) must stay constant to round-off.
+fn streaming_conservation(width: f64, u: f64, steps: u64, seed: u64) -> (u64, u64, f64) {
+    let mut sim = Simulation::new_with(sec5(width, 0.0, seed), |ps| {
+        for i in 0..ps.len() {
+            ps.vel[i][2] += u;
+        }
+    })
+    .unwrap();
+    let ps = sim.particles();
+    let (m0, s0, p0) = (ps.fluid_mass(), ps.solute(), ps.momentum());
+    let p_scale: f64 = ps
+        .fluid_indices()
+        .map(|i| ps.mass[i] * ps.vel[i].iter().map(|v| v.abs()).sum::<f64>())
+        .sum();
+    let mut worst = 0.0f64;
+    for k in 0..steps {
+        sim.step().unwrap();
+        if k % 100 == 99 || k + 1 == steps {
+            let ps = sim.particles();
+            let p = ps.momentum();
+            let dev = [
+                (ps.fluid_mass() - m0).abs() / m0,
+                (ps.solute() - s0).abs() / s0,
+                (0..3).map(|d| (p[d] - p0[d]).abs()).fold(0.0, f64::max) / p_scale,
+            ];
+            worst = dev.iter().fold(worst, |a, &b| a.max(b));
+        }
+    }
+    let c = sim.counters();
+    eprintln!(
+        "W = {width}, u = {u}, {steps} steps: splits {} merges {} clipped {} waiting {}; N = {}; \
+         worst relative drift of mass, solute, momentum {worst:.2e}",
+        c.splits,
+        c.merges,
+        c.split_clips,
+        c.merge_waits,
+        sim.particles().len()
+    );
+    (c.splits, c.merges, worst)
+}
+
+#[test]
+fn a_fluid_streaming_through_the_interfaces_splits_merges_and_conserves() {
+    // W = 25, u = 0.5, 3000 steps of 0.02 (60 time units): ≈ 77 splits and 75 merges from the
+    // stream alone.
+    let (splits, merges, worst) = streaming_conservation(25.0, 0.5, 3000, 11);
+    assert!(
+        splits > 50 && merges > 50,
+        "{splits} splits, {merges} merges"
+    );
+    assert!(worst <= 1e-12, "relative drift {worst:e}");
+}
+
+/// The acceptance measurement (issue: ≤ 1e-12 over 10⁵ steps with thousands of splits/merges):
+/// `cargo test --release -p mesomix-engine --test multiscale -- --ignored streaming --nocapture`
+/// (about 15 minutes on 2 cores). W = 50, u = 0.1, 2000 time units: ≈ 2050 splits and 2000
+/// merges from the stream.
+#[test]
+#[ignore]
+fn streaming_for_1e5_steps_conserves_to_round_off() {
+    let (splits, merges, worst) = streaming_conservation(50.0, 0.1, 100_000, 12);
+    assert!(
+        splits > 1500 && merges > 1500,
+        "{splits} splits, {merges} merges"
+    );
+    assert!(worst <= 1e-12, "relative drift {worst:e}");
+}
