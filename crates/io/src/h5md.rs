@@ -19,7 +19,9 @@
 //! Rows are in tag order, like `trajectory.xyz`. The particle dimension grows when a frame has
 //! more particles than any before (multiscale runs), and rows past a frame's particle count hold
 //! the fill values, as H5MD prescribes for a varying number of particles. The file is flushed
-//! after every frame, so a killed run leaves every complete frame readable.
+//! after every frame, so a run killed between frames leaves a readable file; HDF5 itself does not
+//! promise that for a kill in the middle of a write (the plain-text XYZ and the per-frame VTK
+//! files are the crash-proof formats).
 
 use crate::output::OutputError;
 use hdf5::types::VarLenUnicode;
