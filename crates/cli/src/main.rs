@@ -12,6 +12,8 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+mod bench;
+
 #[derive(Parser)]
 #[command(
     name = "mesomix",
@@ -87,6 +89,8 @@ enum Command {
         #[arg(long, default_value_t = 2)]
         split: u32,
     },
+    /// Measure throughput of the reference systems (issue #6, MODEL §10).
+    Bench(bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -119,6 +123,7 @@ fn error_chain(e: &anyhow::Error) -> String {
 fn real_main() -> Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Bench(args) => bench::main(args).map(|()| ExitCode::SUCCESS),
         Command::Run {
             file,
             out,
