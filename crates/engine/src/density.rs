@@ -4,74 +4,99 @@ use crate::geometry::SimBox;
 use crate::kernel::KernelKind;
 use crate::neighbour::PairList;
 use crate::particles::Particles;
-use crate::sweep::{PAIR_CHUNK, reduce_pairwise};
+use crate::sweep::PARTICLE_CHUNK;
 use rayon::prelude::*;
-use std::ops::AddAssign;
-
-/// Contribution of one neighbour to a particle's mass and number density.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct Sums {
-    rho: f64,
-    nu: f64,
-}
-
-impl AddAssign for Sums {
-    fn add_assign(&mut self, o: Self) {
-        self.rho += o.rho;
-        self.nu += o.nu;
-    }
-}
 
 /// Eq. (3) and (34): fill `ρ_i = Σ_j m_j W(r_ij, h_ij)` and `ν_i = Σ_j W(r_ij, h_i)`, self terms and
 /// wall particles included, h_ij = (h_i + h_j)/2.
 ///
 /// (Not m_i Σ_j W: in a mixed-mass region that is off by up to a factor 2, MODEL §2.)
+///
+/// Gather form: every particle walks its incident pairs in increasing pair order and evaluates
+/// each pair's kernel itself, so nothing is stored per pair, each particle writes only its own
+/// sums, and the summation order (self term, then the pairs in order) is a property of the pair
+/// list alone — the same for any thread count.
 pub fn compute_densities(
     particles: &mut Particles,
     pairs: &PairList,
     sim_box: &SimBox,
     kernel: KernelKind,
 ) {
-    let n = pairs.len();
-    // Per pair: contribution [to ρ, to ν] of the other end, for end i and end j.
-    let mut to_i = vec![Sums::default(); n];
-    let mut to_j = vec![Sums::default(); n];
-    {
-        let (pos, mass, h) = (&particles.pos, &particles.mass, &particles.h);
-        to_i.par_chunks_mut(PAIR_CHUNK)
-            .zip(to_j.par_chunks_mut(PAIR_CHUNK))
+    let n = particles.len();
+    let (pos, mass, h) = (&particles.pos, &particles.mass, &particles.h);
+    let inc = &pairs.incidence;
+    let mut sums = vec![[0.0f64; 2]; n];
+    let uniform = h.first().filter(|&&h0| h.iter().all(|&x| x == h0));
+    if let Some(&h0) = uniform {
+        // One smoothing length: h_ij = h_i = h_j, one kernel value per pair end.
+        let kp = kernel.prepared(h0);
+        let w0 = kp.w(0.0);
+        sums.par_chunks_mut(PARTICLE_CHUNK)
             .enumerate()
-            .for_each(|(c, (ti, tj))| {
-                for k in 0..ti.len() {
-                    let p = c * PAIR_CHUNK + k;
-                    let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
-                    let d = pairs.displacement(p, pos, sim_box);
-                    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                    let w_ij = kernel.w(r, 0.5 * (h[a] + h[b]));
-                    ti[k] = Sums {
-                        rho: mass[b] * w_ij,
-                        nu: kernel.w(r, h[a]),
-                    };
-                    tj[k] = Sums {
-                        rho: mass[a] * w_ij,
-                        nu: kernel.w(r, h[b]),
-                    };
+            .for_each(|(c, chunk)| {
+                for (k, out) in chunk.iter_mut().enumerate() {
+                    let a = c * PARTICLE_CHUNK + k;
+                    let (mut rho, mut nu) = (mass[a] * w0, w0);
+                    for &e in inc.of(a) {
+                        let p = (e >> 1) as usize;
+                        let b = if e & 1 == 0 { pairs.j[p] } else { pairs.i[p] } as usize;
+                        let d = pairs.displacement(p, pos, sim_box);
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        if r2 >= kp.support2 {
+                            continue;
+                        }
+                        let w = kp.w(r2.sqrt());
+                        rho += mass[b] * w;
+                        nu += w;
+                    }
+                    *out = [rho, nu];
                 }
             });
+        for (a, [rho, nu]) in sums.into_iter().enumerate() {
+            particles.rho[a] = rho;
+            particles.nu[a] = nu;
+        }
+        return;
     }
-    let mut acc: Vec<Sums> = (0..particles.len())
-        .map(|a| {
-            let w0 = kernel.w(0.0, particles.h[a]);
-            Sums {
-                rho: particles.mass[a] * w0,
-                nu: w0,
+    sums.par_chunks_mut(PARTICLE_CHUNK)
+        .enumerate()
+        .for_each(|(c, chunk)| {
+            for (k, out) in chunk.iter_mut().enumerate() {
+                let a = c * PARTICLE_CHUNK + k;
+                let ha = h[a];
+                let w0 = kernel.w(0.0, ha);
+                let (mut rho, mut nu) = (mass[a] * w0, w0);
+                for &e in inc.of(a) {
+                    let p = (e >> 1) as usize;
+                    let (i, j) = (pairs.i[p] as usize, pairs.j[p] as usize);
+                    let b = if e & 1 == 0 { j } else { i };
+                    let d = pairs.displacement(p, pos, sim_box);
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    let hb = h[b];
+                    // h_ij as (h_i + h_j)/2 with the pair's own i and j (the same bits from both
+                    // ends); W = 0 at and beyond the support 2 max(h_i, h_j).
+                    let hij = 0.5 * (h[i] + h[j]);
+                    let reach = kernel.support(ha.max(hb));
+                    if r2 >= reach * reach {
+                        continue;
+                    }
+                    let r = r2.sqrt();
+                    if ha == hb {
+                        // h_ij = h_a exactly: one kernel value serves both sums.
+                        let w = kernel.w(r, ha);
+                        rho += mass[b] * w;
+                        nu += w;
+                    } else {
+                        rho += mass[b] * kernel.w(r, hij);
+                        nu += kernel.w(r, ha);
+                    }
+                }
+                *out = [rho, nu];
             }
-        })
-        .collect();
-    reduce_pairwise(&pairs.incidence, &to_i, &to_j, &mut acc);
-    for (a, s) in acc.into_iter().enumerate() {
-        particles.rho[a] = s.rho;
-        particles.nu[a] = s.nu;
+        });
+    for (a, [rho, nu]) in sums.into_iter().enumerate() {
+        particles.rho[a] = rho;
+        particles.nu[a] = nu;
     }
 }
 

@@ -10,7 +10,7 @@ use crate::geometry::SimBox;
 use crate::kernel::KernelKind;
 use crate::mobility::mobility;
 use crate::neighbour::PairList;
-use crate::noise::{Stream, pair_counter};
+use crate::noise::{LANES, PairWords, Stream, oriented_pair_counter};
 use crate::particles::Particles;
 use crate::spec::{Scheme, SoluteParams};
 use crate::sweep::PAIR_CHUNK;
@@ -26,6 +26,9 @@ pub struct SolutePairs {
     pub orient: Vec<f64>,
     /// Philox counter of the pair (tags and image in the smaller tag's frame).
     pub counter: Vec<u128>,
+    /// The neighbour-list build (`Counters::list_builds`) that `orient` and `counter` belong to;
+    /// `None` when unknown (they are then rebuilt before use in a moving step).
+    pub keys_of_build: Option<u64>,
 }
 
 impl SolutePairs {
@@ -37,41 +40,52 @@ impl SolutePairs {
         kernel: KernelKind,
     ) -> Self {
         let n = pairs.len();
-        let (pos, mass, h, rho, tag) = (
+        let (pos, mass, h, rho) = (
             &particles.pos,
             &particles.mass,
             &particles.h,
             &particles.rho,
-            &particles.tag,
         );
-        let per_pair: Vec<(f64, f64, u128)> = (0..n)
-            .into_par_iter()
-            .with_min_len(PAIR_CHUNK)
-            .map(|p| {
-                let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
-                let d = pairs.displacement(p, pos, sim_box);
-                let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                let f = kernel.f(r, 0.5 * (h[a] + h[b]));
-                let c = mass[a] * mass[b] * f / (rho[a] * rho[b]);
-                let s = pairs.image[p];
-                if tag[a] < tag[b] {
-                    (c, 1.0, pair_counter(tag[a], tag[b], s))
-                } else {
-                    (c, -1.0, pair_counter(tag[b], tag[a], [-s[0], -s[1], -s[2]]))
-                }
-            })
-            .collect();
         let mut out = Self {
-            coeff: Vec::with_capacity(n),
-            orient: Vec::with_capacity(n),
-            counter: Vec::with_capacity(n),
+            coeff: vec![0.0; n],
+            keys_of_build: None,
+            ..Self::default()
         };
-        for (c, o, k) in per_pair {
-            out.coeff.push(c);
-            out.orient.push(o);
-            out.counter.push(k);
-        }
+        out.build_keys(particles, pairs);
+        out.coeff
+            .par_chunks_mut(PAIR_CHUNK)
+            .enumerate()
+            .for_each(|(c, chunk)| {
+                for (k, o) in chunk.iter_mut().enumerate() {
+                    let p = c * PAIR_CHUNK + k;
+                    let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
+                    let d = pairs.displacement(p, pos, sim_box);
+                    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    let f = kernel.f(r, 0.5 * (h[a] + h[b]));
+                    *o = mass[a] * mass[b] * f / (rho[a] * rho[b]);
+                }
+            });
         out
+    }
+
+    /// Fill `orient` and `counter` (functions of the tags and images only, so valid until the
+    /// pair list changes); `coeff` is left as it is.
+    pub fn build_keys(&mut self, particles: &Particles, pairs: &PairList) {
+        let n = pairs.len();
+        let tag = &particles.tag;
+        self.orient.resize(n, 0.0);
+        self.counter.resize(n, 0);
+        self.orient
+            .par_chunks_mut(PAIR_CHUNK)
+            .zip(self.counter.par_chunks_mut(PAIR_CHUNK))
+            .enumerate()
+            .for_each(|(c, (oc, cc))| {
+                for (k, (o, ctr)) in oc.iter_mut().zip(cc.iter_mut()).enumerate() {
+                    let p = c * PAIR_CHUNK + k;
+                    let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
+                    (*o, *ctr) = oriented_pair_counter(tag[a], tag[b], pairs.image[p]);
+                }
+            });
     }
 }
 
@@ -81,9 +95,14 @@ pub fn draw_increments(stream: &Stream, sp: &SolutePairs, sqrt_dt: f64, out: &mu
     out.par_chunks_mut(PAIR_CHUNK)
         .enumerate()
         .for_each(|(c, chunk)| {
-            for (k, o) in chunk.iter_mut().enumerate() {
-                let p = c * PAIR_CHUNK + k;
-                *o = sp.orient[p] * sqrt_dt * stream.pair(sp.counter[p]).normal();
+            let p0 = c * PAIR_CHUNK;
+            let mut words = PairWords::default();
+            for (l, lanes) in chunk.chunks_mut(LANES).enumerate() {
+                let q = p0 + l * LANES;
+                words.fill(stream, &sp.counter[q..q + lanes.len()], 1);
+                for (k, o) in lanes.iter_mut().enumerate() {
+                    *o = sp.orient[q + k] * sqrt_dt * words.rng(k).normal();
+                }
             }
         });
 }
@@ -111,13 +130,17 @@ pub enum Increments<'a> {
 }
 
 impl Increments<'_> {
+    /// The increments of pairs `q..q + out.len()` (at most [`LANES`]).
     #[inline]
-    fn get(&self, sp: &SolutePairs, p: usize) -> f64 {
+    fn fill(&self, sp: &SolutePairs, q: usize, words: &mut PairWords, out: &mut [f64]) {
         match *self {
             Increments::Draw { stream, sqrt_dt } => {
-                sp.orient[p] * sqrt_dt * stream.pair(sp.counter[p]).normal()
+                words.fill(&stream, &sp.counter[q..q + out.len()], 1);
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o = sp.orient[q + k] * sqrt_dt * words.rng(k).normal();
+                }
             }
-            Increments::Given(w) => w[p],
+            Increments::Given(w) => out.copy_from_slice(&w[q..q + out.len()]),
         }
     }
 }
@@ -152,8 +175,16 @@ pub fn pair_fluxes(
     out.par_chunks_mut(PAIR_CHUNK)
         .enumerate()
         .for_each(|(c, chunk)| {
+            let chunk_len = chunk.len();
+            let mut wk = [0.0; LANES];
+            let mut words = PairWords::default();
             for (k, o) in chunk.iter_mut().enumerate() {
                 let p = c * PAIR_CHUNK + k;
+                if k % LANES == 0 {
+                    let m = LANES.min(chunk_len - k);
+                    w.fill(sp, p, &mut words, &mut wk[..m]);
+                }
+                let wp = wk[k % LANES];
                 let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
                 let cij = sp.coeff[p];
                 let (psi, dpsi_i, dpsi_j) = mobility(params.mobility, phi[a], phi[b]);
@@ -172,7 +203,7 @@ pub fn pair_fluxes(
                     let drift =
                         beta * (-2.0 * d * cij * (phi[a] - phi[b]) + 2.0 * m0 * d * cij * ito);
                     let g = (4.0 * m0 * d * psi * cij * beta).sqrt();
-                    *o = drift * dt + g * w.get(sp, p);
+                    *o = drift * dt + g * wp;
                     continue;
                 }
                 let g = (4.0 * m0 * d * psi * cij).sqrt();
@@ -187,7 +218,7 @@ pub fn pair_fluxes(
                         chem + 2.0 * m0 * d * cij * (dpsi_i / mass[a] - dpsi_j / mass[b])
                     }
                 };
-                *o = drift * dt + g * w.get(sp, p);
+                *o = drift * dt + g * wp;
             }
         });
 }

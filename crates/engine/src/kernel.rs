@@ -112,6 +112,47 @@ impl KernelKind {
         }
     }
 
+    /// The kernel at one smoothing length with its normalisations evaluated once
+    /// ([`Prepared::w`] and [`Prepared::f`] give the same bits as [`KernelKind::w`] and
+    /// [`KernelKind::f`] at that h).
+    #[inline]
+    pub fn prepared(self, h: f64) -> Prepared {
+        let (norm_w, norm_f) = match self {
+            Self::CubicSpline => {
+                let h2 = h * h;
+                (1.0 / (PI * h * h * h), 1.0 / (PI * h2 * h2 * h))
+            }
+            Self::Lucy => {
+                let big_h = 2.0 * h;
+                let h2 = big_h * big_h;
+                (
+                    105.0 / (16.0 * PI * big_h * big_h * big_h),
+                    315.0 / (4.0 * PI * h2 * h2 * big_h),
+                )
+            }
+            Self::WendlandC2 => {
+                let big_h = 2.0 * h;
+                let h2 = big_h * big_h;
+                (
+                    21.0 / (2.0 * PI * big_h * big_h * big_h),
+                    210.0 / (PI * h2 * h2 * big_h),
+                )
+            }
+        };
+        let support = self.support(h);
+        Prepared {
+            kind: self,
+            h,
+            scale: match self {
+                Self::CubicSpline => h,
+                Self::Lucy | Self::WendlandC2 => 2.0 * h,
+            },
+            norm_w,
+            norm_f,
+            support2: support * support,
+        }
+    }
+
     /// The name used in configuration files.
     pub fn name(self) -> &'static str {
         match self {
@@ -122,9 +163,109 @@ impl KernelKind {
     }
 }
 
+/// A kernel at a fixed smoothing length, normalisations precomputed (hot loops with uniform h).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Prepared {
+    kind: KernelKind,
+    /// The smoothing length.
+    pub h: f64,
+    /// h (cubic spline) or H = 2h (Lucy, Wendland C2): the divisor of r in the kernel's argument.
+    scale: f64,
+    norm_w: f64,
+    norm_f: f64,
+    /// Squared support (2h)².
+    pub support2: f64,
+}
+
+impl Prepared {
+    /// W(r, h), bit-identical to [`KernelKind::w`].
+    #[inline]
+    pub fn w(&self, r: f64) -> f64 {
+        let s = r / self.scale;
+        match self.kind {
+            KernelKind::CubicSpline => {
+                let q = s;
+                if q < 1.0 {
+                    self.norm_w * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+                } else if q < 2.0 {
+                    let t = 2.0 - q;
+                    self.norm_w * 0.25 * t * t * t
+                } else {
+                    0.0
+                }
+            }
+            KernelKind::Lucy => {
+                if s < 1.0 {
+                    let t = 1.0 - s;
+                    self.norm_w * (1.0 + 3.0 * s) * t * t * t
+                } else {
+                    0.0
+                }
+            }
+            KernelKind::WendlandC2 => {
+                if s < 1.0 {
+                    let t = 1.0 - s;
+                    self.norm_w * t * t * t * t * (1.0 + 4.0 * s)
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// F(r, h) = −W′(r)/r, bit-identical to [`KernelKind::f`].
+    #[inline]
+    pub fn f(&self, r: f64) -> f64 {
+        let s = r / self.scale;
+        match self.kind {
+            KernelKind::CubicSpline => {
+                let q = s;
+                if q < 1.0 {
+                    self.norm_f * (3.0 - 2.25 * q)
+                } else if q < 2.0 {
+                    let t = 2.0 - q;
+                    self.norm_f * 0.75 * t * t / q
+                } else {
+                    0.0
+                }
+            }
+            KernelKind::Lucy => {
+                if s < 1.0 {
+                    let t = 1.0 - s;
+                    self.norm_f * t * t
+                } else {
+                    0.0
+                }
+            }
+            KernelKind::WendlandC2 => {
+                if s < 1.0 {
+                    let t = 1.0 - s;
+                    self.norm_f * t * t * t
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn prepared_kernels_give_the_same_bits() {
+        for k in KernelKind::ALL {
+            for h in [0.7, 1.0, 1.3, 6.0, 7.37] {
+                let p = k.prepared(h);
+                for i in 0..=300 {
+                    let r = i as f64 * 2.1 * h / 300.0 + 1e-3 * (i % 7) as f64;
+                    assert_eq!(p.w(r).to_bits(), k.w(r, h).to_bits(), "{k:?} w h={h} r={r}");
+                    assert_eq!(p.f(r).to_bits(), k.f(r, h).to_bits(), "{k:?} f h={h} r={r}");
+                }
+            }
+        }
+    }
 
     /// ∫_0^R g(r) 4πr² dr by composite Simpson with n (even) intervals.
     fn radial_integral(g: impl Fn(f64) -> f64, big_r: f64, n: usize) -> f64 {

@@ -10,7 +10,8 @@
 use crate::geometry::{SimBox, V3};
 use crate::kernel::KernelKind;
 use crate::neighbour::PairList;
-use crate::noise::Stream;
+use crate::noise::{LANES, PairWords, Stream, oriented_pair_counter};
+use crate::particles::Tag;
 use crate::sweep::PAIR_CHUNK;
 use rayon::prelude::*;
 
@@ -50,10 +51,8 @@ pub struct ForceInputs<'a> {
     pub p: &'a [f64],
     /// Smoothing lengths.
     pub h: &'a [f64],
-    /// +1 where the tag of the pair's i is the smaller, else −1 (noise orientation).
-    pub orient: &'a [f64],
-    /// Philox counters of the pairs.
-    pub counter: &'a [u128],
+    /// Tags (they key the pair noise: orientation to the smaller tag and the Philox counter).
+    pub tag: &'a [Tag],
     /// Wall factors per pair (MODEL §6): the viscous velocity difference is multiplied by β and the
     /// noise by √β (`walls::PairBoundary::velocity`); `None` without walls.
     pub beta: Option<&'a [f64]>,
@@ -62,6 +61,10 @@ pub struct ForceInputs<'a> {
 /// Pair forces on particle i of every pair (j gets the negative), Eq. (23) with the random
 /// force N_ij/Δt from `stream` (`None`: no noise, the large-mass limit); for fluid–wall pairs
 /// Eq. (30): v_ij → β v_ij (the wall particle moves with the wall) and noise × √β.
+///
+/// With `coeff`, also c_ij = m_i m_j F_ij/(ρ_i ρ_j) of every pair (the solute pair constant,
+/// `diffusion::SolutePairs::coeff`), from the same F.
+#[allow(clippy::too_many_arguments)]
 pub fn pair_forces(
     params: &MomentumParams,
     pairs: &PairList,
@@ -70,50 +73,112 @@ pub fn pair_forces(
     inp: &ForceInputs<'_>,
     noise: Option<(Stream, f64)>,
     out: &mut [V3],
+    coeff: Option<&mut [f64]>,
 ) {
     let sqrt_a = params.a.max(0.0).sqrt();
     let sqrt_ab = (params.a + params.b).max(0.0).sqrt();
-    out.par_chunks_mut(PAIR_CHUNK)
-        .enumerate()
-        .for_each(|(c, chunk)| {
-            for (k, o) in chunk.iter_mut().enumerate() {
-                let p = c * PAIR_CHUNK + k;
-                let (i, j) = (pairs.i[p] as usize, pairs.j[p] as usize);
-                let d = pairs.displacement(p, inp.pos, sim_box);
-                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                let r = r2.sqrt();
-                let f = kernel.f(r, 0.5 * (inp.h[i] + inp.h[j]));
-                if f == 0.0 || r == 0.0 {
-                    *o = V3::default();
-                    continue;
-                }
-                let e = [d[0] / r, d[1] / r, d[2] / r];
-                let beta = inp.beta.map_or(1.0, |b| b[p]);
-                let v = [
-                    beta * (inp.vel[i][0] - inp.vel[j][0]),
-                    beta * (inp.vel[i][1] - inp.vel[j][1]),
-                    beta * (inp.vel[i][2] - inp.vel[j][2]),
-                ];
-                let (ri, rj) = (inp.rho[i], inp.rho[j]);
-                let pres =
-                    inp.mass[i] * inp.mass[j] * (inp.p[i] / (ri * ri) + inp.p[j] / (rj * rj)) * f;
-                let vvf = inp.mass[i] / ri * inp.mass[j] / rj * f;
-                let ev = e[0] * v[0] + e[1] * v[1] + e[2] * v[2];
-                let mut force = [0.0; 3];
+    let want_coeff = coeff.is_some();
+    // One smoothing length everywhere (no multiscale): h_ij = h, normalisations once.
+    let uniform = inp
+        .h
+        .first()
+        .filter(|&&h0| inp.h.iter().all(|&x| x == h0))
+        .map(|&h0| kernel.prepared(h0));
+    let body = |c: usize, chunk: &mut [V3], cchunk: &mut [f64]| {
+        // Pairs of the chunk waiting for their noise: (slot, e, amplitude) and the counters; drawn
+        // [`LANES`] streams at a time.
+        let mut noisy = [(0usize, [0.0f64; 3], 0.0f64); LANES];
+        let mut counters = [0u128; LANES];
+        let mut n_noisy = 0;
+        let mut words = PairWords::default();
+        let mut flush = |chunk: &mut [V3], noisy: &[(usize, [f64; 3], f64)], counters: &[u128]| {
+            let Some((stream, _)) = noise.filter(|_| !noisy.is_empty()) else {
+                return;
+            };
+            words.fill(&stream, counters, 2);
+            for (l, &(k, e, amp)) in noisy.iter().enumerate() {
+                let mut rng = words.rng(l);
+                let xi = [rng.normal(), rng.normal(), rng.normal()];
+                let ex = e[0] * xi[0] + e[1] * xi[1] + e[2] * xi[2];
+                let force = &mut chunk[k].0;
                 for x in 0..3 {
-                    force[x] = pres * d[x] - vvf * (params.a * v[x] + params.b * e[x] * ev);
+                    force[x] += amp * (sqrt_a * xi[x] + (sqrt_ab - sqrt_a) * ex * e[x]);
                 }
-                if let Some((stream, dt)) = noise.filter(|_| beta > 0.0) {
-                    let mut rng = stream.pair(inp.counter[p]);
-                    let xi = [rng.normal(), rng.normal(), rng.normal()];
-                    let ex = e[0] * xi[0] + e[1] * xi[1] + e[2] * xi[2];
-                    // Momentum increment over dt, as a force; oriented to the smaller tag.
-                    let amp = inp.orient[p] * (2.0 * params.kt * beta * vvf * dt).sqrt() / dt;
-                    for x in 0..3 {
-                        force[x] += amp * (sqrt_a * xi[x] + (sqrt_ab - sqrt_a) * ex * e[x]);
-                    }
-                }
-                *o = V3(force);
             }
-        });
+        };
+        for k in 0..chunk.len() {
+            let p = c * PAIR_CHUNK + k;
+            let (i, j) = (pairs.i[p] as usize, pairs.j[p] as usize);
+            let d = pairs.displacement(p, inp.pos, sim_box);
+            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            let (hij, support2) = match uniform {
+                Some(kp) => (kp.h, kp.support2),
+                None => {
+                    let hij = 0.5 * (inp.h[i] + inp.h[j]);
+                    (hij, kernel.support(hij).powi(2))
+                }
+            };
+            if r2 >= support2 {
+                // F = 0 at and beyond the support.
+                chunk[k] = V3::default();
+                if want_coeff {
+                    cchunk[k] = 0.0;
+                }
+                continue;
+            }
+            let r = r2.sqrt();
+            let f = match uniform {
+                Some(kp) => kp.f(r),
+                None => kernel.f(r, hij),
+            };
+            let (ri, rj) = (inp.rho[i], inp.rho[j]);
+            if want_coeff {
+                cchunk[k] = inp.mass[i] * inp.mass[j] * f / (ri * rj);
+            }
+            if f == 0.0 || r == 0.0 {
+                chunk[k] = V3::default();
+                continue;
+            }
+            let e = [d[0] / r, d[1] / r, d[2] / r];
+            let beta = inp.beta.map_or(1.0, |b| b[p]);
+            let v = [
+                beta * (inp.vel[i][0] - inp.vel[j][0]),
+                beta * (inp.vel[i][1] - inp.vel[j][1]),
+                beta * (inp.vel[i][2] - inp.vel[j][2]),
+            ];
+            let pres =
+                inp.mass[i] * inp.mass[j] * (inp.p[i] / (ri * ri) + inp.p[j] / (rj * rj)) * f;
+            let vvf = inp.mass[i] / ri * inp.mass[j] / rj * f;
+            let ev = e[0] * v[0] + e[1] * v[1] + e[2] * v[2];
+            let mut force = [0.0; 3];
+            for x in 0..3 {
+                force[x] = pres * d[x] - vvf * (params.a * v[x] + params.b * e[x] * ev);
+            }
+            chunk[k] = V3(force);
+            if let Some((_, dt)) = noise.filter(|_| beta > 0.0) {
+                let (orient, counter) =
+                    oriented_pair_counter(inp.tag[i], inp.tag[j], pairs.image[p]);
+                // Momentum increment over dt, as a force; oriented to the smaller tag.
+                let amp = orient * (2.0 * params.kt * beta * vvf * dt).sqrt() / dt;
+                noisy[n_noisy] = (k, e, amp);
+                counters[n_noisy] = counter;
+                n_noisy += 1;
+                if n_noisy == LANES {
+                    flush(chunk, &noisy, &counters);
+                    n_noisy = 0;
+                }
+            }
+        }
+        flush(chunk, &noisy[..n_noisy], &counters[..n_noisy]);
+    };
+    if let Some(coeff) = coeff {
+        out.par_chunks_mut(PAIR_CHUNK)
+            .zip(coeff.par_chunks_mut(PAIR_CHUNK))
+            .enumerate()
+            .for_each(|(c, (chunk, cc))| body(c, chunk, cc));
+    } else {
+        out.par_chunks_mut(PAIR_CHUNK)
+            .enumerate()
+            .for_each(|(c, chunk)| body(c, chunk, &mut []));
+    }
 }

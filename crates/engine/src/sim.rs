@@ -282,8 +282,15 @@ impl Simulation {
             .par_iter_mut()
             .zip(&ps.rho)
             .for_each(|(p, &rho)| *p = pressure(&spec.fluid.eos, rho));
-        self.solute_pairs = SolutePairs::build(ps, &self.pairs, &spec.sim_box, spec.kernel);
-        let sp = &self.solute_pairs;
+        // Solute pair constants: keys once per list build, c_ij from the force pass's F.
+        let sp = &mut self.solute_pairs;
+        if spec.solute.is_some() {
+            if sp.keys_of_build != Some(self.counters.list_builds) {
+                sp.build_keys(ps, &self.pairs);
+                sp.keys_of_build = Some(self.counters.list_builds);
+            }
+            sp.coeff.resize(self.pairs.len(), 0.0);
+        }
         flow.pair_force.resize(self.pairs.len(), V3::default());
         let inputs = ForceInputs {
             pos: &ps.pos,
@@ -292,8 +299,7 @@ impl Simulation {
             rho: &ps.rho,
             p: &flow.pressure,
             h: &ps.h,
-            orient: &sp.orient,
-            counter: &sp.counter,
+            tag: &ps.tag,
             beta: boundary.map(|b| b.velocity.as_slice()),
         };
         let noise = (spec.fluid.temperature > 0.0).then(|| {
@@ -310,7 +316,9 @@ impl Simulation {
             &inputs,
             noise,
             &mut flow.pair_force,
+            spec.solute.is_some().then_some(sp.coeff.as_mut_slice()),
         );
+        let sp = &self.solute_pairs;
         flow.force.resize(n, V3::default());
         reduce_antisymmetric(&self.pairs.incidence, &flow.pair_force, &mut flow.force);
         flow.acc.resize(n, [0.0; 3]);

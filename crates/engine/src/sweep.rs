@@ -10,6 +10,9 @@ use std::ops::{AddAssign, Neg};
 /// Pairs per parallel task: big enough to amortise scheduling, small enough to balance.
 pub const PAIR_CHUNK: usize = 4096;
 
+/// Particles per parallel task of the gather passes (a particle carries ~30–80 pairs).
+pub const PARTICLE_CHUNK: usize = 128;
+
 /// Σ over a particle's incident `entries` of ±flux (+ if it is the pair's i): the net pair flux
 /// into one particle, summed in increasing pair order.
 #[inline]
