@@ -2,7 +2,7 @@
 
 use crate::geometry::SimBox;
 use crate::kernel::KernelKind;
-use crate::neighbour::PairList;
+use crate::neighbour::{PairList, Shifts};
 use crate::particles::Particles;
 use crate::sweep::PARTICLE_CHUNK;
 use rayon::prelude::*;
@@ -31,16 +31,26 @@ pub fn compute_densities(
         // One smoothing length: h_ij = h_i = h_j, one kernel value per pair end.
         let kp = kernel.prepared(h0);
         let w0 = kp.w(0.0);
+        let shifts = Shifts::new(sim_box);
         sums.par_chunks_mut(PARTICLE_CHUNK)
             .enumerate()
             .for_each(|(c, chunk)| {
                 for (k, out) in chunk.iter_mut().enumerate() {
                     let a = c * PARTICLE_CHUNK + k;
+                    let pa = pos[a];
                     let (mut rho, mut nu) = (mass[a] * w0, w0);
                     for &e in inc.of(a) {
                         let p = (e >> 1) as usize;
-                        let b = if e & 1 == 0 { pairs.j[p] } else { pairs.i[p] } as usize;
-                        let d = pairs.displacement(p, pos, sim_box);
+                        let s = pairs.image[p];
+                        // From the j end, −r_ij: pos_j − pos_i + s∘L, the exact negative of
+                        // r_ij (IEEE subtraction is antisymmetric), so r² has the same bits.
+                        let (b, s) = if e & 1 == 0 {
+                            (pairs.j[p], s)
+                        } else {
+                            (pairs.i[p], [-s[0], -s[1], -s[2]])
+                        };
+                        let d = shifts.displacement(pa, pos[b as usize], s);
+                        let b = b as usize;
                         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
                         if r2 >= kp.support2 {
                             continue;

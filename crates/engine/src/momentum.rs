@@ -9,7 +9,7 @@
 
 use crate::geometry::{SimBox, V3};
 use crate::kernel::KernelKind;
-use crate::neighbour::PairList;
+use crate::neighbour::{PairList, Shifts};
 use crate::noise::{LANES, PairWords, Stream, oriented_pair_counter};
 use crate::particles::Tag;
 use crate::sweep::PAIR_CHUNK;
@@ -78,6 +78,7 @@ pub fn pair_forces(
     let sqrt_a = params.a.max(0.0).sqrt();
     let sqrt_ab = (params.a + params.b).max(0.0).sqrt();
     let want_coeff = coeff.is_some();
+    let shifts = Shifts::new(sim_box);
     // One smoothing length everywhere (no multiscale): h_ij = h, normalisations once.
     let uniform = inp
         .h
@@ -109,7 +110,7 @@ pub fn pair_forces(
         for k in 0..chunk.len() {
             let p = c * PAIR_CHUNK + k;
             let (i, j) = (pairs.i[p] as usize, pairs.j[p] as usize);
-            let d = pairs.displacement(p, inp.pos, sim_box);
+            let d = shifts.displacement(inp.pos[i], inp.pos[j], pairs.image[p]);
             let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             let (hij, support2) = match uniform {
                 Some(kp) => (kp.h, kp.support2),

@@ -91,6 +91,34 @@ impl PairList {
     }
 }
 
+/// Image shifts s·L of a box (s ∈ {−1, 0, 1} per axis) as a table, for hot pair loops:
+/// [`Shifts::displacement`] gives the same bits as [`PairList::displacement`] (s·L is exact).
+#[derive(Debug, Clone, Copy)]
+pub struct Shifts([[f64; 4]; 3]);
+
+impl Shifts {
+    /// The table of `sim_box`.
+    pub fn new(sim_box: &SimBox) -> Self {
+        Self(std::array::from_fn(|k| {
+            let l = sim_box.lengths[k];
+            [-l, 0.0, l, 0.0]
+        }))
+    }
+
+    /// s_k·L_k.
+    #[inline(always)]
+    pub fn shift(&self, s: [i8; 3]) -> [f64; 3] {
+        std::array::from_fn(|k| self.0[k][(s[k] + 1) as usize & 3])
+    }
+
+    /// r = a − b − s∘L.
+    #[inline(always)]
+    pub fn displacement(&self, a: [f64; 3], b: [f64; 3], s: [i8; 3]) -> [f64; 3] {
+        let t = self.shift(s);
+        [a[0] - b[0] - t[0], a[1] - b[1] - t[1], a[2] - b[2] - t[2]]
+    }
+}
+
 /// Errors of the neighbour search.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum NeighbourError {
