@@ -4,8 +4,12 @@ use crate::geometry::SimBox;
 use crate::kernel::KernelKind;
 use crate::neighbour::{PairList, Shifts};
 use crate::particles::Particles;
-use crate::sweep::PARTICLE_CHUNK;
+use crate::sweep::{PAIR_CHUNK, PARTICLE_CHUNK};
 use rayon::prelude::*;
+
+/// Largest pair list for which the uniform-h density pass keeps one kernel value per pair
+/// (16 M pairs, 128 MiB); above it the gather pass evaluates the kernel from both ends instead.
+pub const MAX_BUFFERED_PAIRS: usize = 1 << 24;
 
 /// Eq. (3) and (34): fill `ρ_i = Σ_j m_j W(r_ij, h_ij)` and `ν_i = Σ_j W(r_ij, h_i)`, self terms and
 /// wall particles included, h_ij = (h_i + h_j)/2.
@@ -22,13 +26,78 @@ pub fn compute_densities(
     sim_box: &SimBox,
     kernel: KernelKind,
 ) {
+    densities(particles, pairs, sim_box, kernel, MAX_BUFFERED_PAIRS);
+}
+
+/// [`compute_densities`] with the buffer limit as an argument (tests use 0).
+fn densities(
+    particles: &mut Particles,
+    pairs: &PairList,
+    sim_box: &SimBox,
+    kernel: KernelKind,
+    max_buffered: usize,
+) {
     let n = particles.len();
     let (pos, mass, h) = (&particles.pos, &particles.mass, &particles.h);
     let inc = &pairs.incidence;
     let mut sums = vec![[0.0f64; 2]; n];
     let uniform = h.first().filter(|&&h0| h.iter().all(|&x| x == h0));
+    // The per-pair buffer of the uniform path costs 8 bytes a pair; for very large lists the
+    // general path (same bits, no buffer) keeps the peak memory down.
+    let buffer_ok = pairs.len() <= max_buffered;
+    if let Some(&h0) = uniform.filter(|_| buffer_ok) {
+        // One smoothing length: h_ij = h_i = h_j, so one kernel value W_p per pair serves both
+        // ends and both sums. W_p is evaluated once per pair (in pair order, in parallel), then
+        // each particle sums over its incident pairs exactly as the general path does (adding a
+        // zero W beyond the support changes nothing), so the bits are the same.
+        let kp = kernel.prepared(h0);
+        let w0 = kp.w(0.0);
+        let shifts = Shifts::new(sim_box);
+        let mut wp = vec![0.0f64; pairs.len()];
+        wp.par_chunks_mut(PAIR_CHUNK)
+            .enumerate()
+            .for_each(|(c, chunk)| {
+                let p0 = c * PAIR_CHUNK;
+                let range = p0..p0 + chunk.len();
+                let (pi, pj, img) = (
+                    &pairs.i[range.clone()],
+                    &pairs.j[range.clone()],
+                    &pairs.image[range],
+                );
+                for (k, w) in chunk.iter_mut().enumerate() {
+                    let d = shifts.displacement(pos[pi[k] as usize], pos[pj[k] as usize], img[k]);
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    *w = if r2 < kp.support2 {
+                        kp.w(r2.sqrt())
+                    } else {
+                        0.0
+                    };
+                }
+            });
+        sums.par_chunks_mut(PARTICLE_CHUNK)
+            .enumerate()
+            .for_each(|(c, chunk)| {
+                for (k, out) in chunk.iter_mut().enumerate() {
+                    let a = c * PARTICLE_CHUNK + k;
+                    let (mut rho, mut nu) = (mass[a] * w0, w0);
+                    for &e in inc.of(a) {
+                        let p = (e >> 1) as usize;
+                        let b = if e & 1 == 0 { pairs.j[p] } else { pairs.i[p] } as usize;
+                        let w = wp[p];
+                        rho += mass[b] * w;
+                        nu += w;
+                    }
+                    *out = [rho, nu];
+                }
+            });
+        for (a, [rho, nu]) in sums.into_iter().enumerate() {
+            particles.rho[a] = rho;
+            particles.nu[a] = nu;
+        }
+        return;
+    }
     if let Some(&h0) = uniform {
-        // One smoothing length: h_ij = h_i = h_j, one kernel value per pair end.
+        // Uniform h, list too large for the buffer: each end evaluates the kernel itself.
         let kp = kernel.prepared(h0);
         let w0 = kp.w(0.0);
         let shifts = Shifts::new(sim_box);
@@ -45,12 +114,11 @@ pub fn compute_densities(
                         // From the j end, −r_ij: pos_j − pos_i + s∘L, the exact negative of
                         // r_ij (IEEE subtraction is antisymmetric), so r² has the same bits.
                         let (b, s) = if e & 1 == 0 {
-                            (pairs.j[p], s)
+                            (pairs.j[p] as usize, s)
                         } else {
-                            (pairs.i[p], [-s[0], -s[1], -s[2]])
+                            (pairs.i[p] as usize, [-s[0], -s[1], -s[2]])
                         };
-                        let d = shifts.displacement(pa, pos[b as usize], s);
-                        let b = b as usize;
+                        let d = shifts.displacement(pa, pos[b], s);
                         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
                         if r2 >= kp.support2 {
                             continue;
@@ -114,6 +182,27 @@ pub fn compute_densities(
 mod tests {
     use super::*;
     use crate::neighbour::build_pairs;
+
+    #[test]
+    fn density_paths_give_the_same_bits() {
+        // The buffered uniform-h pass, the unbuffered uniform-h pass and the general pass agree
+        // bit for bit (a jittered lattice, so that distances vary).
+        let (mut ps, sim_box) = lattice(6, 5.0, 100.0);
+        for (i, r) in ps.pos.iter_mut().enumerate() {
+            for (k, x) in r.iter_mut().enumerate() {
+                *x += 0.37 * (((i * 7 + k * 13) % 11) as f64 / 11.0 - 0.5);
+            }
+        }
+        let kernel = KernelKind::CubicSpline;
+        let cut: Vec<f64> = ps.h.iter().map(|&h| kernel.support(h) + 1.0).collect();
+        let pairs = build_pairs(&ps.pos, &cut, &sim_box).unwrap();
+        compute_densities(&mut ps, &pairs, &sim_box, kernel);
+        let buffered = (ps.rho.clone(), ps.nu.clone());
+        densities(&mut ps, &pairs, &sim_box, kernel, 0);
+        assert_eq!(ps.rho, buffered.0);
+        assert_eq!(ps.nu, buffered.1);
+    }
+
     use crate::particles::{Kind, NewParticle};
 
     /// Simple-cubic lattice of spacing a, mass m, h = 1.2 a in a periodic box of n³ cells.

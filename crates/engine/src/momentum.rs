@@ -79,6 +79,13 @@ pub fn pair_forces(
     let sqrt_ab = (params.a + params.b).max(0.0).sqrt();
     let want_coeff = coeff.is_some();
     let shifts = Shifts::new(sim_box);
+    // p/ρ² per particle (the same bits as evaluating it in every pair).
+    let p_rho2: Vec<f64> = inp
+        .p
+        .par_iter()
+        .zip(inp.rho)
+        .map(|(&p, &rho)| p / (rho * rho))
+        .collect();
     // One smoothing length everywhere (no multiscale): h_ij = h, normalisations once.
     let uniform = inp
         .h
@@ -147,8 +154,7 @@ pub fn pair_forces(
                 beta * (inp.vel[i][1] - inp.vel[j][1]),
                 beta * (inp.vel[i][2] - inp.vel[j][2]),
             ];
-            let pres =
-                inp.mass[i] * inp.mass[j] * (inp.p[i] / (ri * ri) + inp.p[j] / (rj * rj)) * f;
+            let pres = inp.mass[i] * inp.mass[j] * (p_rho2[i] + p_rho2[j]) * f;
             let vvf = inp.mass[i] / ri * inp.mass[j] / rj * f;
             let ev = e[0] * v[0] + e[1] * v[1] + e[2] * v[2];
             let mut force = [0.0; 3];

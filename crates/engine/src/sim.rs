@@ -129,7 +129,11 @@ fn rebuild(
     let b = spec.sim_box;
     particles.pos.par_iter_mut().for_each(|r| *r = b.wrap(*r));
     let moving = flow.is_some();
+    // Free the old list and the per-pair scratch before building the new list (peak memory).
+    *pairs = PairList::default();
     if let Some(flow) = flow {
+        flow.pair_force = Vec::new();
+        flow.flux = Vec::new();
         let every = spec.neighbour.sort_every;
         if every > 0 && flow.builds_since_sort.is_multiple_of(every) {
             let h_max = particles.h.iter().cloned().fold(0.0, f64::max);
