@@ -82,6 +82,9 @@ pub struct BenchArgs {
     /// Untimed warm-up steps per case.
     #[arg(long, default_value_t = 5)]
     warmup: u64,
+    /// Verlet skin of the moving cases (default: the engine's `neighbour.skin` default).
+    #[arg(long)]
+    skin: Option<f64>,
     /// Also print the trajectory hash after the timed steps (bit-identity across thread counts).
     /// Use with `--seconds 0` so that every case runs exactly `--steps` steps.
     #[arg(long)]
@@ -111,6 +114,7 @@ pub fn main(args: BenchArgs) -> Result<()> {
         seconds: args.seconds,
         warmup: args.warmup,
         hash: args.hash,
+        skin: args.skin,
     };
     run(&o)?;
     Ok(())
@@ -133,6 +137,8 @@ pub struct Options {
     pub warmup: u64,
     /// Record the trajectory hash at the end of each case.
     pub hash: bool,
+    /// Verlet skin (`None`: the default).
+    pub skin: Option<f64>,
 }
 
 /// One measured case.
@@ -158,6 +164,8 @@ pub struct Row {
     pub peak_bytes: Option<u64>,
     /// Trajectory hash after the timed steps (with `--hash`).
     pub hash: Option<u64>,
+    /// Timed steps per neighbour-list build.
+    pub steps_per_build: f64,
 }
 
 /// The simulation specification of a case.
@@ -246,10 +254,15 @@ pub fn run_case(kind: Kind, side: usize, threads: usize, o: &Options) -> Result<
         .context("cannot start the thread pool")?;
     let reset = reset_peak();
     pool.install(|| {
-        let mut sim = Simulation::new(spec(kind, side)).context("bench set-up")?;
+        let mut spec = spec(kind, side);
+        if let Some(skin) = o.skin {
+            spec.neighbour.skin = skin;
+        }
+        let mut sim = Simulation::new(spec).context("bench set-up")?;
         for _ in 0..o.warmup {
             sim.step().context("bench warm-up step")?;
         }
+        let builds0 = sim.counters().list_builds;
         let t0 = Instant::now();
         let mut steps = 0u64;
         let mut pair_sum = 0usize;
@@ -273,12 +286,13 @@ pub fn run_case(kind: Kind, side: usize, threads: usize, o: &Options) -> Result<
             pairs_per_s: steps_per_s * pairs,
             peak_bytes: if reset { peak_bytes() } else { None },
             hash: o.hash.then(|| trajectory_hash(sim.particles())),
+            steps_per_build: steps as f64 / (sim.counters().list_builds - builds0).max(1) as f64,
         })
     })
 }
 
 /// The markdown table header.
-pub const HEADER: &str = "| case | particles | neighbours/particle | threads | steps | steps/s | particle-steps/s | pair evaluations/s | peak memory (MiB) |\n|---|---|---|---|---|---|---|---|---|";
+pub const HEADER: &str = "| case | particles | neighbours/particle | threads | steps | steps/build | steps/s | particle-steps/s | pair evaluations/s | peak memory (MiB) |\n|---|---|---|---|---|---|---|---|---|---|";
 
 /// One markdown table row.
 pub fn format_row(r: &Row) -> String {
@@ -290,12 +304,13 @@ pub fn format_row(r: &Row) -> String {
         .hash
         .map_or_else(String::new, |h| format!(" hash {h:016x} |"));
     format!(
-        "| {} | {} | {:.1} | {} | {} | {:.3e} | {:.3e} | {:.3e} | {mem} |{hash}",
+        "| {} | {} | {:.1} | {} | {} | {:.0} | {:.3e} | {:.3e} | {:.3e} | {mem} |{hash}",
         r.kind.name(),
         r.particles,
         r.neighbours,
         r.threads,
         r.steps,
+        r.steps_per_build,
         r.steps_per_s,
         r.particle_steps_per_s,
         r.pairs_per_s

@@ -150,6 +150,11 @@ impl KernelKind {
             norm_w,
             norm_f,
             support2: support * support,
+            inv_scale: 1.0
+                / match self {
+                    Self::CubicSpline => h,
+                    Self::Lucy | Self::WendlandC2 => 2.0 * h,
+                },
         }
     }
 
@@ -175,6 +180,8 @@ pub struct Prepared {
     norm_f: f64,
     /// Squared support (2h)².
     pub support2: f64,
+    /// 1/scale.
+    inv_scale: f64,
 }
 
 impl Prepared {
@@ -206,6 +213,41 @@ impl Prepared {
                 if s < 1.0 {
                     let t = 1.0 - s;
                     self.norm_w * t * t * t * t * (1.0 + 4.0 * s)
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// F(r, h) = −W′(r)/r given `inv_r` = 1/r, without divisions (rounding differs from
+    /// [`Prepared::f`] in the last bits).
+    #[inline]
+    pub fn f_recip(&self, r: f64, inv_r: f64) -> f64 {
+        let s = r * self.inv_scale;
+        match self.kind {
+            KernelKind::CubicSpline => {
+                if s < 1.0 {
+                    self.norm_f * (3.0 - 2.25 * s)
+                } else if s < 2.0 {
+                    let t = 2.0 - s;
+                    self.norm_f * 0.75 * t * t * (self.scale * inv_r)
+                } else {
+                    0.0
+                }
+            }
+            KernelKind::Lucy => {
+                if s < 1.0 {
+                    let t = 1.0 - s;
+                    self.norm_f * t * t
+                } else {
+                    0.0
+                }
+            }
+            KernelKind::WendlandC2 => {
+                if s < 1.0 {
+                    let t = 1.0 - s;
+                    self.norm_f * t * t * t
                 } else {
                     0.0
                 }
@@ -252,6 +294,23 @@ impl Prepared {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn division_free_f_matches_f() {
+        for k in KernelKind::ALL {
+            for h in [0.7, 1.0, 6.0] {
+                let p = k.prepared(h);
+                for i in 1..=300 {
+                    let r = i as f64 * 2.0 * h / 300.0 - 1e-9;
+                    let (a, b) = (p.f_recip(r, 1.0 / r), k.f(r, h));
+                    assert!(
+                        (a - b).abs() <= 1e-14 * b.abs().max(1e-300),
+                        "{k:?} h={h} r={r}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn prepared_kernels_give_the_same_bits() {

@@ -79,13 +79,17 @@ pub fn pair_forces(
     let sqrt_ab = (params.a + params.b).max(0.0).sqrt();
     let want_coeff = coeff.is_some();
     let shifts = Shifts::new(sim_box);
-    // p/ρ² per particle (the same bits as evaluating it in every pair).
-    let p_rho2: Vec<f64> = inp
-        .p
-        .par_iter()
-        .zip(inp.rho)
-        .map(|(&p, &rho)| p / (rho * rho))
-        .collect();
+    // Per particle: p/ρ² and the volume V = m/ρ.
+    let (p_rho2, vol): (Vec<f64>, Vec<f64>) = (0..inp.p.len())
+        .into_par_iter()
+        .with_min_len(1024)
+        .map(|i| {
+            let rho = inp.rho[i];
+            (inp.p[i] / (rho * rho), inp.mass[i] / rho)
+        })
+        .unzip();
+    // √(2 k_B T Δt)/Δt: the noise amplitude is √(β V_iV_jF_ij) times this.
+    let noise_scale = noise.map_or(0.0, |(_, dt)| (2.0 * params.kt * dt).sqrt() / dt);
     // One smoothing length everywhere (no multiscale): h_ij = h, normalisations once.
     let uniform = inp
         .h
@@ -135,8 +139,9 @@ pub fn pair_forces(
                 continue;
             }
             let r = r2.sqrt();
+            let inv_r = 1.0 / r;
             let f = match uniform {
-                Some(kp) => kp.f(r),
+                Some(kp) => kp.f_recip(r, inv_r),
                 None => kernel.f(r, hij),
             };
             let (ri, rj) = (inp.rho[i], inp.rho[j]);
@@ -147,7 +152,7 @@ pub fn pair_forces(
                 chunk[k] = V3::default();
                 continue;
             }
-            let e = [d[0] / r, d[1] / r, d[2] / r];
+            let e = [d[0] * inv_r, d[1] * inv_r, d[2] * inv_r];
             let beta = inp.beta.map_or(1.0, |b| b[p]);
             let v = [
                 beta * (inp.vel[i][0] - inp.vel[j][0]),
@@ -155,18 +160,18 @@ pub fn pair_forces(
                 beta * (inp.vel[i][2] - inp.vel[j][2]),
             ];
             let pres = inp.mass[i] * inp.mass[j] * (p_rho2[i] + p_rho2[j]) * f;
-            let vvf = inp.mass[i] / ri * inp.mass[j] / rj * f;
+            let vvf = vol[i] * vol[j] * f;
             let ev = e[0] * v[0] + e[1] * v[1] + e[2] * v[2];
             let mut force = [0.0; 3];
             for x in 0..3 {
                 force[x] = pres * d[x] - vvf * (params.a * v[x] + params.b * e[x] * ev);
             }
             chunk[k] = V3(force);
-            if let Some((_, dt)) = noise.filter(|_| beta > 0.0) {
+            if noise.is_some() && beta > 0.0 {
                 let (orient, counter) =
                     oriented_pair_counter(inp.tag[i], inp.tag[j], pairs.image[p]);
                 // Momentum increment over dt, as a force; oriented to the smaller tag.
-                let amp = orient * (2.0 * params.kt * beta * vvf * dt).sqrt() / dt;
+                let amp = orient * (beta * vvf).sqrt() * noise_scale;
                 noisy[n_noisy] = (k, e, amp);
                 counters[n_noisy] = counter;
                 n_noisy += 1;

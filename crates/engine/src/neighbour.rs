@@ -172,6 +172,9 @@ impl Grid {
     }
 }
 
+/// Particles per parallel task of the list build.
+const BUILD_CHUNK: usize = 256;
+
 /// Build the half pair list of all pairs closer than `max(cutoff_i, cutoff_j)`.
 pub fn build_pairs(
     pos: &[[f64; 3]],
@@ -232,57 +235,93 @@ pub fn build_pairs(
         out
     };
 
-    let per_particle: Vec<Vec<(u32, [i8; 3])>> = (0..n)
-        .into_par_iter()
-        .map(|a| {
-            let ca = grid.coord(pos[a]);
-            let (sx, sy, sz) = (stencil(ca, 0), stencil(ca, 1), stencil(ca, 2));
-            let mut found = Vec::new();
-            for &(cz, iz) in &sz {
-                for &(cy, iy) in &sy {
-                    for &(cx, ix) in &sx {
-                        let cell = grid.index([cx, cy, cz]);
-                        let image = [ix, iy, iz];
-                        let shift: [f64; 3] =
-                            std::array::from_fn(|k| f64::from(image[k]) * sim_box.lengths[k]);
-                        for &b in &members[start[cell]..start[cell + 1]] {
-                            let b_us = b as usize;
-                            if b_us <= a {
-                                continue;
-                            }
-                            let cut = cutoff[a].max(cutoff[b_us]);
-                            let mut r2 = 0.0;
-                            for k in 0..3 {
-                                let d = pos[a][k] - pos[b_us][k] - shift[k];
-                                r2 += d * d;
-                            }
-                            if r2 < cut * cut {
-                                found.push((b, image));
-                            }
+    // The candidates of particle a (b > a within the cutoff), in cell order.
+    let visit = |a: usize, found: &mut dyn FnMut(u32, [i8; 3])| {
+        let ca = grid.coord(pos[a]);
+        let (sx, sy, sz) = (stencil(ca, 0), stencil(ca, 1), stencil(ca, 2));
+        for &(cz, iz) in &sz {
+            for &(cy, iy) in &sy {
+                for &(cx, ix) in &sx {
+                    let cell = grid.index([cx, cy, cz]);
+                    let image = [ix, iy, iz];
+                    let shift: [f64; 3] =
+                        std::array::from_fn(|k| f64::from(image[k]) * sim_box.lengths[k]);
+                    for &b in &members[start[cell]..start[cell + 1]] {
+                        let b_us = b as usize;
+                        if b_us <= a {
+                            continue;
+                        }
+                        let cut = cutoff[a].max(cutoff[b_us]);
+                        let mut r2 = 0.0;
+                        for k in 0..3 {
+                            let d = pos[a][k] - pos[b_us][k] - shift[k];
+                            r2 += d * d;
+                        }
+                        if r2 < cut * cut {
+                            found(b, image);
                         }
                     }
                 }
             }
-            // Canonical order, independent of the cell layout.
-            found.sort_unstable();
-            found
+        }
+    };
+    // Two passes, count then fill, straight into the final arrays: no per-particle vectors, so
+    // the peak memory of a build is the list itself (large N).
+    let counts: Vec<usize> = (0..n)
+        .into_par_iter()
+        .with_min_len(BUILD_CHUNK)
+        .map(|a| {
+            let mut c = 0;
+            visit(a, &mut |_, _| c += 1);
+            c
         })
         .collect();
-
-    let total: usize = per_particle.iter().map(Vec::len).sum();
+    let mut offsets = Vec::with_capacity(n + 1);
+    offsets.push(0usize);
+    for &c in &counts {
+        offsets.push(offsets.last().copied().unwrap_or(0) + c);
+    }
+    let total = offsets[n];
     let mut list = PairList {
-        i: Vec::with_capacity(total),
-        j: Vec::with_capacity(total),
-        image: Vec::with_capacity(total),
+        i: vec![0; total],
+        j: vec![0; total],
+        image: vec![[0; 3]; total],
         incidence: Incidence::default(),
     };
-    for (a, found) in per_particle.into_iter().enumerate() {
-        for (b, image) in found {
-            list.i.push(a as u32);
-            list.j.push(b);
-            list.image.push(image);
+    // Split the arrays at particle-chunk boundaries; each chunk fills its own slices.
+    let mut tasks = Vec::with_capacity(n.div_ceil(BUILD_CHUNK));
+    {
+        let (mut ri, mut rj, mut rs) = (
+            list.i.as_mut_slice(),
+            list.j.as_mut_slice(),
+            list.image.as_mut_slice(),
+        );
+        for a0 in (0..n).step_by(BUILD_CHUNK) {
+            let a1 = (a0 + BUILD_CHUNK).min(n);
+            let len = offsets[a1] - offsets[a0];
+            let (ci, ti) = std::mem::take(&mut ri).split_at_mut(len);
+            let (cj, tj) = std::mem::take(&mut rj).split_at_mut(len);
+            let (cs, ts) = std::mem::take(&mut rs).split_at_mut(len);
+            (ri, rj, rs) = (ti, tj, ts);
+            tasks.push((a0, a1, ci, cj, cs));
         }
     }
+    tasks.into_par_iter().for_each(|(a0, a1, ci, cj, cs)| {
+        let mut found: Vec<(u32, [i8; 3])> = Vec::new();
+        let base = offsets[a0];
+        for (a, &off) in (a0..a1).zip(&offsets[a0..a1]) {
+            found.clear();
+            visit(a, &mut |b, image| found.push((b, image)));
+            // Canonical order, independent of the cell layout.
+            found.sort_unstable();
+            let o = off - base;
+            for (k, &(b, image)) in found.iter().enumerate() {
+                ci[o + k] = a as u32;
+                cj[o + k] = b;
+                cs[o + k] = image;
+            }
+        }
+    });
     list.incidence = Incidence::build(n, &list.i, &list.j);
     Ok(list)
 }
