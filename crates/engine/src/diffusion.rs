@@ -129,22 +129,6 @@ pub enum Increments<'a> {
     Given(&'a [f64]),
 }
 
-impl Increments<'_> {
-    /// The increments of pairs `q..q + out.len()` (at most [`LANES`]).
-    #[inline]
-    fn fill(&self, sp: &SolutePairs, q: usize, words: &mut PairWords, out: &mut [f64]) {
-        match *self {
-            Increments::Draw { stream, sqrt_dt } => {
-                words.fill(&stream, &sp.counter[q..q + out.len()], 1);
-                for (k, o) in out.iter_mut().enumerate() {
-                    *o = sp.orient[q + k] * sqrt_dt * words.rng(k).normal();
-                }
-            }
-            Increments::Given(w) => out.copy_from_slice(&w[q..q + out.len()]),
-        }
-    }
-}
-
 /// Pair fluxes J_ij over a step of length `dt` with pair Wiener increments `w` (MODEL §4.3):
 ///
 /// - `paper` (Eq. (21), g = 0): J = −2D c_ij (φ_i − φ_j) dt + G_ij w_ij;
@@ -175,24 +159,41 @@ pub fn pair_fluxes(
     out.par_chunks_mut(PAIR_CHUNK)
         .enumerate()
         .for_each(|(c, chunk)| {
-            let chunk_len = chunk.len();
-            let mut wk = [0.0; LANES];
+            let p0 = c * PAIR_CHUNK;
+            // Pairs waiting for their drawn increment: (slot, G_ij) and the pair's counter;
+            // drawn [`LANES`] streams at a time. Pairs with c_ij = 0 (beyond the support, in a
+            // Verlet list with skin) carry no flux and draw nothing.
+            let mut waiting = [(0usize, 0.0f64); LANES];
+            let mut counters = [0u128; LANES];
+            let mut n_waiting = 0;
             let mut words = PairWords::default();
-            for (k, o) in chunk.iter_mut().enumerate() {
-                let p = c * PAIR_CHUNK + k;
-                if k % LANES == 0 {
-                    let m = LANES.min(chunk_len - k);
-                    w.fill(sp, p, &mut words, &mut wk[..m]);
+            let mut flush = |chunk: &mut [f64], waiting: &[(usize, f64)], counters: &[u128]| {
+                let Increments::Draw { stream, sqrt_dt } = w else {
+                    return;
+                };
+                if waiting.is_empty() {
+                    return;
                 }
-                let wp = wk[k % LANES];
-                let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
+                words.fill(&stream, counters, 1);
+                for (l, &(k, g)) in waiting.iter().enumerate() {
+                    let wp = sp.orient[p0 + k] * sqrt_dt * words.rng(l).normal();
+                    chunk[k] += g * wp;
+                }
+            };
+            for k in 0..chunk.len() {
+                let p = p0 + k;
                 let cij = sp.coeff[p];
+                if cij == 0.0 {
+                    chunk[k] = 0.0;
+                    continue;
+                }
+                let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
                 let (psi, dpsi_i, dpsi_j) = mobility(params.mobility, phi[a], phi[b]);
                 let end = boundary.map_or(WallEnd::None, |bd| bd.wall_end[p]);
-                if end != WallEnd::None {
+                let (drift, g) = if end != WallEnd::None {
                     let beta = boundary.map_or(0.0, |bd| bd.phi[p]);
                     if end == WallEnd::Both || beta == 0.0 {
-                        *o = 0.0;
+                        chunk[k] = 0.0;
                         continue;
                     }
                     let ito = match (params.scheme, end) {
@@ -202,24 +203,38 @@ pub fn pair_fluxes(
                     };
                     let drift =
                         beta * (-2.0 * d * cij * (phi[a] - phi[b]) + 2.0 * m0 * d * cij * ito);
-                    let g = (4.0 * m0 * d * psi * cij * beta).sqrt();
-                    *o = drift * dt + g * wp;
-                    continue;
-                }
-                let g = (4.0 * m0 * d * psi * cij).sqrt();
-                let drift = match params.scheme {
-                    Scheme::Paper => -2.0 * d * cij * (phi[a] - phi[b]),
-                    Scheme::Generic => {
-                        let chem = if psi > 0.0 {
-                            -2.0 * d * psi * cij * (mu[a] - mu[b])
-                        } else {
-                            0.0
-                        };
-                        chem + 2.0 * m0 * d * cij * (dpsi_i / mass[a] - dpsi_j / mass[b])
-                    }
+                    (drift, (4.0 * m0 * d * psi * cij * beta).sqrt())
+                } else {
+                    let g = (4.0 * m0 * d * psi * cij).sqrt();
+                    let drift = match params.scheme {
+                        Scheme::Paper => -2.0 * d * cij * (phi[a] - phi[b]),
+                        Scheme::Generic => {
+                            let chem = if psi > 0.0 {
+                                -2.0 * d * psi * cij * (mu[a] - mu[b])
+                            } else {
+                                0.0
+                            };
+                            chem + 2.0 * m0 * d * cij * (dpsi_i / mass[a] - dpsi_j / mass[b])
+                        }
+                    };
+                    (drift, g)
                 };
-                *o = drift * dt + g * wp;
+                // J = drift·dt + G·w (the increment added by `flush` for drawn noise).
+                match w {
+                    Increments::Given(wv) => chunk[k] = drift * dt + g * wv[p],
+                    Increments::Draw { .. } => {
+                        chunk[k] = drift * dt;
+                        waiting[n_waiting] = (k, g);
+                        counters[n_waiting] = sp.counter[p];
+                        n_waiting += 1;
+                        if n_waiting == LANES {
+                            flush(chunk, &waiting, &counters);
+                            n_waiting = 0;
+                        }
+                    }
+                }
             }
+            flush(chunk, &waiting[..n_waiting], &counters[..n_waiting]);
         });
 }
 

@@ -300,12 +300,14 @@ mod tests {
         for k in KernelKind::ALL {
             for h in [0.7, 1.0, 6.0] {
                 let p = k.prepared(h);
+                // Near the support F vanishes like (2 − q)², so compare on the scale of F(0).
+                let scale = k.f(0.0, h);
                 for i in 1..=300 {
                     let r = i as f64 * 2.0 * h / 300.0 - 1e-9;
                     let (a, b) = (p.f_recip(r, 1.0 / r), k.f(r, h));
                     assert!(
-                        (a - b).abs() <= 1e-14 * b.abs().max(1e-300),
-                        "{k:?} h={h} r={r}"
+                        (a - b).abs() <= 1e-14 * scale,
+                        "{k:?} h={h} r={r}: {a} vs {b}"
                     );
                 }
             }
