@@ -164,8 +164,8 @@ pub struct Row {
     pub peak_bytes: Option<u64>,
     /// Trajectory hash after the timed steps (with `--hash`).
     pub hash: Option<u64>,
-    /// Timed steps per neighbour-list build.
-    pub steps_per_build: f64,
+    /// Timed steps per neighbour-list build (`None`: no build while timing).
+    pub steps_per_build: Option<f64>,
 }
 
 /// The simulation specification of a case.
@@ -286,7 +286,9 @@ pub fn run_case(kind: Kind, side: usize, threads: usize, o: &Options) -> Result<
             pairs_per_s: steps_per_s * pairs,
             peak_bytes: if reset { peak_bytes() } else { None },
             hash: o.hash.then(|| trajectory_hash(sim.particles())),
-            steps_per_build: steps as f64 / (sim.counters().list_builds - builds0).max(1) as f64,
+            steps_per_build: Some(sim.counters().list_builds - builds0)
+                .filter(|&b| b > 0)
+                .map(|b| steps as f64 / b as f64),
         })
     })
 }
@@ -303,14 +305,16 @@ pub fn format_row(r: &Row) -> String {
     let hash = r
         .hash
         .map_or_else(String::new, |h| format!(" hash {h:016x} |"));
+    let per_build = r
+        .steps_per_build
+        .map_or_else(|| "–".to_owned(), |s| format!("{s:.0}"));
     format!(
-        "| {} | {} | {:.1} | {} | {} | {:.0} | {:.3e} | {:.3e} | {:.3e} | {mem} |{hash}",
+        "| {} | {} | {:.1} | {} | {} | {per_build} | {:.3e} | {:.3e} | {:.3e} | {mem} |{hash}",
         r.kind.name(),
         r.particles,
         r.neighbours,
         r.threads,
         r.steps,
-        r.steps_per_build,
         r.steps_per_s,
         r.particle_steps_per_s,
         r.pairs_per_s
