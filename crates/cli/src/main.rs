@@ -2,6 +2,8 @@
 //! validates the configuration (`mesomix-io`), sets up the thread pool, shows progress, and hands
 //! everything else to the libraries.
 
+mod logging;
+
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -11,6 +13,7 @@ use mesomix_io::validate;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 mod bench;
 
@@ -46,6 +49,13 @@ enum Command {
         /// No progress output.
         #[arg(long, short)]
         quiet: bool,
+        /// Continue from a checkpoint (OUT/checkpoint.mmx of an earlier run of the same FILE) up
+        /// to run.steps, which counts the whole run. Only run.steps and [output] may differ.
+        #[arg(long, value_name = "CHECKPOINT")]
+        restart: Option<PathBuf>,
+        /// Replace the outputs of an earlier run in the output directory (refused otherwise).
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Validate a configuration file and list every problem in it.
     Check {
@@ -122,6 +132,7 @@ fn error_chain(e: &anyhow::Error) -> String {
 
 fn real_main() -> Result<ExitCode> {
     let cli = Cli::parse();
+    logging::init();
     match cli.command {
         Command::Bench(args) => bench::main(args).map(|()| ExitCode::SUCCESS),
         Command::Run {
@@ -130,14 +141,26 @@ fn real_main() -> Result<ExitCode> {
             threads,
             set,
             quiet,
+            restart,
+            overwrite,
         } => {
             let Some(cfg) = load(&file, &set)? else {
                 return Ok(ExitCode::from(2));
             };
             let out = out.unwrap_or_else(|| default_out(&file));
             let threads = threads.unwrap_or_else(default_threads);
-            run(&cfg, &out, threads, quiet)?;
-            Ok(ExitCode::SUCCESS)
+            // Everything that can refuse the run does so before anything is written.
+            let restart = match restart {
+                Some(path) => {
+                    let c = mesomix_io::checkpoint::read(&path)?;
+                    runner::check_restart(&cfg, &c)
+                        .with_context(|| format!("cannot restart from {}", path.display()))?;
+                    Some(c)
+                }
+                None => None,
+            };
+            refuse_existing_output(&out, overwrite)?;
+            run(&cfg, &out, threads, quiet, restart)
         }
         Command::Check { file, set } => match load(&file, &set)? {
             Some(cfg) => {
@@ -334,7 +357,7 @@ fn profile_listing(
 }
 
 /// One line naming the trajectory files and their frame counts (`None` when both are off).
-fn trajectory_listing(cfg: &RunConfig, (xyz, vtk): (u64, usize)) -> Option<String> {
+fn trajectory_listing(cfg: &RunConfig, (xyz, vtk, h5md): (u64, usize, usize)) -> Option<String> {
     let mut parts = Vec::new();
     if cfg.output.xyz_every > 0 {
         parts.push(format!("trajectory.xyz ({xyz} frames)"));
@@ -344,16 +367,92 @@ fn trajectory_listing(cfg: &RunConfig, (xyz, vtk): (u64, usize)) -> Option<Strin
             "trajectory.pvd + vtk/frame_<step>.vtp ({vtk} frames)"
         ));
     }
+    if cfg.output.h5md_every > 0 {
+        parts.push(format!("trajectory.h5md ({h5md} frames)"));
+    }
     (!parts.is_empty()).then(|| format!("trajectory: {}", parts.join(", ")))
 }
 
-fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
+/// Files whose presence marks a directory as holding a run's outputs.
+const RUN_OUTPUTS: [&str; 5] = [
+    "summary.json",
+    "config.resolved.toml",
+    mesomix_io::checkpoint::FILE_NAME,
+    "trajectory.xyz",
+    "trajectory.h5md",
+];
+
+/// Refuse to write into a directory that holds an earlier run's outputs, unless `overwrite`.
+fn refuse_existing_output(out: &Path, overwrite: bool) -> Result<()> {
+    if overwrite {
+        return Ok(());
+    }
+    let found: Vec<&str> = RUN_OUTPUTS
+        .iter()
+        .copied()
+        .filter(|f| out.join(f).is_file())
+        .collect();
+    if !found.is_empty() {
+        bail!(
+            "{} already holds the outputs of a run ({}); choose another directory with --out, \
+             or pass --overwrite to replace them",
+            out.display(),
+            found.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// Set by Ctrl-C / SIGTERM: the run writes a checkpoint and stops between two steps.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Install the Ctrl-C / SIGTERM handler: the first signal asks the run to stop after the current
+/// step (with a checkpoint); a second one exits at once.
+fn install_stop_handler() {
+    let result = ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
+            eprintln!("\nsecond interrupt: exiting without a checkpoint");
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupt: writing a checkpoint and stopping after this step");
+    });
+    if let Err(e) = result {
+        eprintln!("warning: cannot install the Ctrl-C handler ({e}); Ctrl-C will not checkpoint");
+    }
+}
+
+fn run(
+    cfg: &RunConfig,
+    out: &Path,
+    threads: usize,
+    quiet: bool,
+    restart: Option<mesomix_io::checkpoint::Checkpoint>,
+) -> Result<ExitCode> {
+    install_stop_handler();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .context("cannot start the thread pool")?;
     mesomix_io::output::create_dir(out)?;
     mesomix_io::output::write_text(out, "config.resolved.toml", &cfg.resolved)?;
+    let log_path = logging::open_run_log(out, &cfg.resolved)
+        .with_context(|| format!("cannot write {}", out.join("log.txt").display()))?;
+    let n: usize = cfg.sim.lattices.iter().map(|l| l.count()).sum();
+    log::info!(
+        "{} particles at the start, {} + {} steps of dt = {}, {threads} threads, output in {}",
+        n,
+        cfg.sim.run.equilibration_steps,
+        cfg.sim.run.steps,
+        cfg.sim.run.dt,
+        out.display()
+    );
+    if let Some(c) = &restart {
+        log::info!(
+            "continuing from a checkpoint at step {} (written by mesomix {})",
+            c.step,
+            c.program_version
+        );
+    }
     let mut trajectory =
         mesomix_io::trajectory::TrajectoryWriter::new(out, &cfg.output, &cfg.sim.sim_box)?;
     let total = cfg.sim.run.equilibration_steps + cfg.sim.run.steps;
@@ -361,7 +460,7 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
         let b = ProgressBar::new(total);
         b.set_style(
             ProgressStyle::with_template(
-                "{msg:>13} [{elapsed_precise}] {wide_bar} {pos}/{len} steps, ETA {eta}",
+                "{msg:>13} [{elapsed_precise}] {wide_bar} {pos}/{len} steps, ETA {eta}\n{prefix}",
             )
             .expect("valid template"),
         );
@@ -375,6 +474,7 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
                 p.done,
                 p.done as f64 * dt
             );
+            log::info!("{msg}");
             if let Some(b) = &bar {
                 b.println(msg);
             } else if !quiet {
@@ -386,36 +486,63 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
             Phase::Equilibration => "equilibration",
             Phase::Production => "production",
         };
+        let thermo = p.thermo.map(|t| {
+            format!(
+                "step {} t = {:.6}: T_kin = {:.4}  <p> = {:.4}  <ρ> = {:.4} (δρ {:.4})  Σmφ = {:.8e}",
+                t.step, t.time, t.temperature, t.pressure, t.density_mean, t.density_std, t.solute
+            )
+        });
         if let Some(b) = &bar {
+            if p.done == p.first {
+                b.set_position(p.done);
+                b.reset_eta();
+            }
             b.set_message(phase);
             b.set_position(p.done);
+            if let Some(line) = &thermo {
+                b.set_prefix(line.clone());
+            }
         } else if !quiet {
-            let eta = if p.done > 0 {
-                p.elapsed * (p.total - p.done) as f64 / p.done as f64
+            let ran = p.done.saturating_sub(p.first);
+            let eta = if ran > 0 {
+                p.elapsed * (p.total - p.done) as f64 / ran as f64
             } else {
                 f64::NAN
             };
             eprintln!(
-                "{phase}: step {}/{} ({:.0}%), {:.1} s elapsed, ETA {:.0} s",
+                "{phase}: step {}/{} ({:.0}%), {:.1} s elapsed, ETA {:.0} s{}",
                 p.done,
                 p.total,
                 100.0 * p.done as f64 / p.total.max(1) as f64,
                 p.elapsed,
-                eta
+                eta,
+                thermo.map(|l| format!("\n  {l}")).unwrap_or_default()
             );
         }
     };
     let reports = if bar.is_some() { 1000 } else { 10 };
+    let opts = runner::RunOptions {
+        reports,
+        checkpoint: Some(runner::CheckpointPlan {
+            path: out.join(mesomix_io::checkpoint::FILE_NAME),
+            every: cfg.output.checkpoint_every,
+        }),
+        restart,
+        stop: Some(&STOP),
+    };
     let result = pool.install(|| {
-        runner::run_with_observer(
+        runner::run_session(
             cfg,
             |_| {},
-            reports,
+            opts,
             &mut on_progress,
             &mut |sim, step, phase| trajectory.maybe_write(sim, step, phase).map(|_| ()),
         )
     });
-    let frames = trajectory.frames();
+    let frames = {
+        let (xyz, vtk) = trajectory.frames();
+        (xyz, vtk, trajectory.h5md_frames())
+    };
     let trajectory_files = trajectory.finish()?;
     if let Some(b) = &bar {
         b.finish_and_clear();
@@ -430,27 +557,44 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
                 &cfg.sim.sim_box,
                 &error.to_string(),
             )?;
-            bail!(
-                "the run stopped: {error}\nthe state at that point is in {}",
+            let ckpt = out.join(mesomix_io::checkpoint::FILE_NAME);
+            let resume = if ckpt.exists() {
+                format!(
+                    "\nthe last good checkpoint is {} (continue from it with --restart after the fix)",
+                    ckpt.display()
+                )
+            } else {
+                String::new()
+            };
+            let msg = format!(
+                "the run stopped: {error}\nthe state at that point is in {}{resume}",
                 path.display()
             );
+            log::error!("{msg}");
+            bail!(msg);
+        }
+        Err(e @ runner::RunError::Interrupted { .. }) => {
+            log::warn!("{e}");
+            eprintln!("{e}");
+            return Ok(ExitCode::from(130));
         }
         Err(e) => return Err(e.into()),
     };
     let mut files = mesomix_io::output::write_run_outputs(out, &outcome, threads)?;
     files.extend(trajectory_files);
-    if !quiet {
+    let mut said: Vec<String> = Vec::new();
+    {
         let s = mesomix_io::summary::Summary::new(&outcome, threads);
-        eprintln!(
+        said.push(format!(
             "{} particles, {} steps in {:.1} s ({:.3e} particle-steps/s, {} threads)",
             s.particles,
             s.equilibration_steps + s.steps,
             s.wall_seconds,
             s.particle_steps_per_second,
             threads
-        );
+        ));
         for g in &s.groups {
-            eprintln!(
+            said.push(format!(
                 "  m = {}: <φ> = {:.5}, var = {:.4e} ± {:.1e}; vs Eq. (31) {:+.2}% ± {:.2}% (exact law {:+.2}%)",
                 g.mass,
                 g.phi_mean,
@@ -459,10 +603,10 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
                 100.0 * g.variance_deviation,
                 100.0 * g.variance_deviation_stderr,
                 100.0 * g.variance_deviation_exact
-            );
+            ));
         }
         if s.motion == "moving" {
-            eprintln!(
+            said.push(format!(
                 "  T_kin = {:.4} (x {:.4}, y {:.4}, z {:.4}); <ρ> = {:.4}, δρ/ρ = {:.4}; <p> = {:.4}",
                 s.kinetic_temperature,
                 s.kinetic_temperature_xyz[0],
@@ -471,28 +615,44 @@ fn run(cfg: &RunConfig, out: &Path, threads: usize, quiet: bool) -> Result<()> {
                 s.density_mean,
                 s.density_rel_std,
                 s.pressure_mean
-            );
+            ));
         }
-        eprintln!(
+        said.push(format!(
             "φ excursions refined: {}; solute change {:.1e}; hash {}",
             s.phi_out_of_bounds, s.solute_relative_change, s.trajectory_hash
-        );
+        ));
         if cfg.sim.lattices.iter().any(|l| l.wall.is_some()) {
-            eprintln!(
+            said.push(format!(
                 "  walls: {} crossings; solute through walls {:.6e}; solute balance error {:.1e}",
                 s.wall_crossings, s.solute_through_walls, s.solute_balance_error
-            );
+            ));
         }
         if !s.events_fired.is_empty() {
-            eprintln!("  {} events fired", s.events_fired.len());
+            said.push(format!("  {} events fired", s.events_fired.len()));
         }
-        eprintln!("wrote {} files to {}", files.len() + 1, out.display());
+        // + config.resolved.toml, log.txt, checkpoint.mmx
+        said.push(format!(
+            "wrote {} files to {}",
+            files.len() + 3,
+            out.display()
+        ));
+        said.push(format!(
+            "  run log {}, checkpoint {}",
+            log_path.display(),
+            out.join(mesomix_io::checkpoint::FILE_NAME).display()
+        ));
         for line in profile_listing(out, &outcome.profiles, &files) {
-            eprintln!("  {line}");
+            said.push(format!("  {line}"));
         }
         if let Some(line) = trajectory_listing(cfg, frames) {
-            eprintln!("  {line}");
+            said.push(format!("  {line}"));
         }
     }
-    Ok(())
+    for line in &said {
+        log::info!("{line}");
+        if !quiet {
+            eprintln!("{line}");
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -309,3 +309,44 @@ fn multiscale_example_splits_merges_and_reports_conservation() {
     assert!((m1 - m0).abs() <= 1e-12 * m0);
     assert!(summary["momentum_initial"].is_array());
 }
+
+#[cfg(not(feature = "h5md"))]
+#[test]
+fn h5md_output_without_the_feature_is_refused_with_the_rebuild_command() {
+    let out = mesomix()
+        .arg("check")
+        .arg(example())
+        .args(["--set", "output.h5md_every=10"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("h5md_every = 10, but this mesomix was built without H5MD support")
+            && err.contains("--features h5md"),
+        "{err}"
+    );
+}
+
+#[test]
+fn an_output_directory_that_cannot_be_created_is_an_error_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("a_file");
+    std::fs::write(&file, "not a directory").unwrap();
+    let out_dir = file.join("out");
+    let out = mesomix()
+        .arg("run")
+        .arg(example())
+        .arg("--out")
+        .arg(&out_dir)
+        .args(["--set", "run.steps=10", "--quiet"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!("cannot write {}", out_dir.display()))
+            && err.contains("Not a directory"),
+        "{err}"
+    );
+}

@@ -4,7 +4,10 @@
 //! the run driver with progress reporting, output files and plots, and the validation harness.
 //! The engine never reads or writes files; everything that does lives here.
 
+pub mod checkpoint;
 pub mod config;
+#[cfg(feature = "h5md")]
+pub mod h5md;
 pub mod output;
 pub mod plot;
 pub mod profile;
