@@ -15,6 +15,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+mod bench;
+
 #[derive(Parser)]
 #[command(
     name = "mesomix",
@@ -97,6 +99,8 @@ enum Command {
         #[arg(long, default_value_t = 2)]
         split: u32,
     },
+    /// Measure throughput of the reference systems (issue #6, MODEL §10).
+    Bench(bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -130,6 +134,7 @@ fn real_main() -> Result<ExitCode> {
     let cli = Cli::parse();
     logging::init();
     match cli.command {
+        Command::Bench(args) => bench::main(args).map(|()| ExitCode::SUCCESS),
         Command::Run {
             file,
             out,

@@ -10,7 +10,7 @@ use crate::geometry::SimBox;
 use crate::kernel::KernelKind;
 use crate::mobility::mobility;
 use crate::neighbour::PairList;
-use crate::noise::{Stream, pair_counter};
+use crate::noise::{LANES, PairWords, Stream, oriented_pair_counter};
 use crate::particles::Particles;
 use crate::spec::{Scheme, SoluteParams};
 use crate::sweep::PAIR_CHUNK;
@@ -26,6 +26,9 @@ pub struct SolutePairs {
     pub orient: Vec<f64>,
     /// Philox counter of the pair (tags and image in the smaller tag's frame).
     pub counter: Vec<u128>,
+    /// The neighbour-list build (`Counters::list_builds`) that `orient` and `counter` belong to;
+    /// `None` when unknown (they are then rebuilt before use in a moving step).
+    pub keys_of_build: Option<u64>,
 }
 
 impl SolutePairs {
@@ -37,41 +40,52 @@ impl SolutePairs {
         kernel: KernelKind,
     ) -> Self {
         let n = pairs.len();
-        let (pos, mass, h, rho, tag) = (
+        let (pos, mass, h, rho) = (
             &particles.pos,
             &particles.mass,
             &particles.h,
             &particles.rho,
-            &particles.tag,
         );
-        let per_pair: Vec<(f64, f64, u128)> = (0..n)
-            .into_par_iter()
-            .with_min_len(PAIR_CHUNK)
-            .map(|p| {
-                let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
-                let d = pairs.displacement(p, pos, sim_box);
-                let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                let f = kernel.f(r, 0.5 * (h[a] + h[b]));
-                let c = mass[a] * mass[b] * f / (rho[a] * rho[b]);
-                let s = pairs.image[p];
-                if tag[a] < tag[b] {
-                    (c, 1.0, pair_counter(tag[a], tag[b], s))
-                } else {
-                    (c, -1.0, pair_counter(tag[b], tag[a], [-s[0], -s[1], -s[2]]))
-                }
-            })
-            .collect();
         let mut out = Self {
-            coeff: Vec::with_capacity(n),
-            orient: Vec::with_capacity(n),
-            counter: Vec::with_capacity(n),
+            coeff: vec![0.0; n],
+            keys_of_build: None,
+            ..Self::default()
         };
-        for (c, o, k) in per_pair {
-            out.coeff.push(c);
-            out.orient.push(o);
-            out.counter.push(k);
-        }
+        out.build_keys(particles, pairs);
+        out.coeff
+            .par_chunks_mut(PAIR_CHUNK)
+            .enumerate()
+            .for_each(|(c, chunk)| {
+                for (k, o) in chunk.iter_mut().enumerate() {
+                    let p = c * PAIR_CHUNK + k;
+                    let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
+                    let d = pairs.displacement(p, pos, sim_box);
+                    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    let f = kernel.f(r, 0.5 * (h[a] + h[b]));
+                    *o = mass[a] * mass[b] * f / (rho[a] * rho[b]);
+                }
+            });
         out
+    }
+
+    /// Fill `orient` and `counter` (functions of the tags and images only, so valid until the
+    /// pair list changes); `coeff` is left as it is.
+    pub fn build_keys(&mut self, particles: &Particles, pairs: &PairList) {
+        let n = pairs.len();
+        let tag = &particles.tag;
+        self.orient.resize(n, 0.0);
+        self.counter.resize(n, 0);
+        self.orient
+            .par_chunks_mut(PAIR_CHUNK)
+            .zip(self.counter.par_chunks_mut(PAIR_CHUNK))
+            .enumerate()
+            .for_each(|(c, (oc, cc))| {
+                for (k, (o, ctr)) in oc.iter_mut().zip(cc.iter_mut()).enumerate() {
+                    let p = c * PAIR_CHUNK + k;
+                    let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
+                    (*o, *ctr) = oriented_pair_counter(tag[a], tag[b], pairs.image[p]);
+                }
+            });
     }
 }
 
@@ -81,9 +95,14 @@ pub fn draw_increments(stream: &Stream, sp: &SolutePairs, sqrt_dt: f64, out: &mu
     out.par_chunks_mut(PAIR_CHUNK)
         .enumerate()
         .for_each(|(c, chunk)| {
-            for (k, o) in chunk.iter_mut().enumerate() {
-                let p = c * PAIR_CHUNK + k;
-                *o = sp.orient[p] * sqrt_dt * stream.pair(sp.counter[p]).normal();
+            let p0 = c * PAIR_CHUNK;
+            let mut words = PairWords::default();
+            for (l, lanes) in chunk.chunks_mut(LANES).enumerate() {
+                let q = p0 + l * LANES;
+                words.fill(stream, &sp.counter[q..q + lanes.len()], 1);
+                for (k, o) in lanes.iter_mut().enumerate() {
+                    *o = sp.orient[q + k] * sqrt_dt * words.rng(k).normal();
+                }
             }
         });
 }
@@ -108,18 +127,6 @@ pub enum Increments<'a> {
     },
     /// Given per pair (Brownian-bridge sub-steps).
     Given(&'a [f64]),
-}
-
-impl Increments<'_> {
-    #[inline]
-    fn get(&self, sp: &SolutePairs, p: usize) -> f64 {
-        match *self {
-            Increments::Draw { stream, sqrt_dt } => {
-                sp.orient[p] * sqrt_dt * stream.pair(sp.counter[p]).normal()
-            }
-            Increments::Given(w) => w[p],
-        }
-    }
 }
 
 /// Pair fluxes J_ij over a step of length `dt` with pair Wiener increments `w` (MODEL §4.3):
@@ -152,16 +159,41 @@ pub fn pair_fluxes(
     out.par_chunks_mut(PAIR_CHUNK)
         .enumerate()
         .for_each(|(c, chunk)| {
-            for (k, o) in chunk.iter_mut().enumerate() {
-                let p = c * PAIR_CHUNK + k;
-                let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
+            let p0 = c * PAIR_CHUNK;
+            // Pairs waiting for their drawn increment: (slot, G_ij) and the pair's counter;
+            // drawn [`LANES`] streams at a time. Pairs with c_ij = 0 (beyond the support, in a
+            // Verlet list with skin) carry no flux and draw nothing.
+            let mut waiting = [(0usize, 0.0f64); LANES];
+            let mut counters = [0u128; LANES];
+            let mut n_waiting = 0;
+            let mut words = PairWords::default();
+            let mut flush = |chunk: &mut [f64], waiting: &[(usize, f64)], counters: &[u128]| {
+                let Increments::Draw { stream, sqrt_dt } = w else {
+                    return;
+                };
+                if waiting.is_empty() {
+                    return;
+                }
+                words.fill(&stream, counters, 1);
+                for (l, &(k, g)) in waiting.iter().enumerate() {
+                    let wp = sp.orient[p0 + k] * sqrt_dt * words.rng(l).normal();
+                    chunk[k] += g * wp;
+                }
+            };
+            for k in 0..chunk.len() {
+                let p = p0 + k;
                 let cij = sp.coeff[p];
+                if cij == 0.0 {
+                    chunk[k] = 0.0;
+                    continue;
+                }
+                let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
                 let (psi, dpsi_i, dpsi_j) = mobility(params.mobility, phi[a], phi[b]);
                 let end = boundary.map_or(WallEnd::None, |bd| bd.wall_end[p]);
-                if end != WallEnd::None {
+                let (drift, g) = if end != WallEnd::None {
                     let beta = boundary.map_or(0.0, |bd| bd.phi[p]);
                     if end == WallEnd::Both || beta == 0.0 {
-                        *o = 0.0;
+                        chunk[k] = 0.0;
                         continue;
                     }
                     let ito = match (params.scheme, end) {
@@ -171,24 +203,38 @@ pub fn pair_fluxes(
                     };
                     let drift =
                         beta * (-2.0 * d * cij * (phi[a] - phi[b]) + 2.0 * m0 * d * cij * ito);
-                    let g = (4.0 * m0 * d * psi * cij * beta).sqrt();
-                    *o = drift * dt + g * w.get(sp, p);
-                    continue;
-                }
-                let g = (4.0 * m0 * d * psi * cij).sqrt();
-                let drift = match params.scheme {
-                    Scheme::Paper => -2.0 * d * cij * (phi[a] - phi[b]),
-                    Scheme::Generic => {
-                        let chem = if psi > 0.0 {
-                            -2.0 * d * psi * cij * (mu[a] - mu[b])
-                        } else {
-                            0.0
-                        };
-                        chem + 2.0 * m0 * d * cij * (dpsi_i / mass[a] - dpsi_j / mass[b])
-                    }
+                    (drift, (4.0 * m0 * d * psi * cij * beta).sqrt())
+                } else {
+                    let g = (4.0 * m0 * d * psi * cij).sqrt();
+                    let drift = match params.scheme {
+                        Scheme::Paper => -2.0 * d * cij * (phi[a] - phi[b]),
+                        Scheme::Generic => {
+                            let chem = if psi > 0.0 {
+                                -2.0 * d * psi * cij * (mu[a] - mu[b])
+                            } else {
+                                0.0
+                            };
+                            chem + 2.0 * m0 * d * cij * (dpsi_i / mass[a] - dpsi_j / mass[b])
+                        }
+                    };
+                    (drift, g)
                 };
-                *o = drift * dt + g * w.get(sp, p);
+                // J = drift·dt + G·w (the increment added by `flush` for drawn noise).
+                match w {
+                    Increments::Given(wv) => chunk[k] = drift * dt + g * wv[p],
+                    Increments::Draw { .. } => {
+                        chunk[k] = drift * dt;
+                        waiting[n_waiting] = (k, g);
+                        counters[n_waiting] = sp.counter[p];
+                        n_waiting += 1;
+                        if n_waiting == LANES {
+                            flush(chunk, &waiting, &counters);
+                            n_waiting = 0;
+                        }
+                    }
+                }
             }
+            flush(chunk, &waiting[..n_waiting], &counters[..n_waiting]);
         });
 }
 
