@@ -56,7 +56,7 @@ enum Command {
     /// Reproduce one of the paper's validations and compare with theory.
     Validate {
         /// Which validation: fig1, flow-equilibrium, taylor-green, viscosity, diffusion-walls,
-        /// couette, poiseuille, multiscale-equilibrium.
+        /// couette, poiseuille, multiscale-equilibrium, multiscale-diffusion.
         name: String,
         /// Short version (minutes instead of about an hour; larger error bars).
         #[arg(long)]
@@ -73,11 +73,12 @@ enum Command {
         /// fig1, diffusion-walls: `fixed` (particles on their lattice) or `moving` (SDPD).
         #[arg(long, default_value = "fixed", value_parser = ["fixed", "moving"])]
         motion: String,
-        /// diffusion-walls only: transverse box size (the paper's 50).
+        /// diffusion-walls, multiscale-equilibrium, multiscale-diffusion: transverse box size (the
+        /// paper's 50; a multiple of 25 for multiscale-diffusion).
         #[arg(long, default_value_t = 50.0)]
         width: f64,
-        /// diffusion-walls, multiscale-equilibrium: independent replicas (their scatter is the
-        /// sampling error).
+        /// diffusion-walls, multiscale-equilibrium, multiscale-diffusion: independent replicas
+        /// (their scatter is the sampling error).
         #[arg(long, default_value_t = 4)]
         replicas: usize,
         /// couette, poiseuille only: channel width L between the wall planes.
@@ -86,6 +87,10 @@ enum Command {
         /// multiscale-equilibrium only: split factor n (coarse mass n × 100).
         #[arg(long, default_value_t = 2)]
         split: u32,
+        /// multiscale-diffusion only: a run of seconds (target t = 20 only) that checks the
+        /// plumbing, not the acceptance (used by the tests).
+        #[arg(long, conflicts_with = "quick")]
+        smoke: bool,
     },
 }
 
@@ -159,6 +164,7 @@ fn real_main() -> Result<ExitCode> {
             replicas,
             split,
             length,
+            smoke,
         } => {
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
             let threads = threads.unwrap_or_else(default_threads);
@@ -213,6 +219,22 @@ fn real_main() -> Result<ExitCode> {
                         })?;
                     Ok(finish(&report.table_markdown, report.pass, &out))
                 }
+                "multiscale-diffusion" => {
+                    use validate::multiscale_diffusion::{
+                        Length, MultiscaleDiffusionOptions, multiscale_diffusion,
+                    };
+                    let o = MultiscaleDiffusionOptions {
+                        width,
+                        replicas,
+                        length: match (smoke, quick) {
+                            (true, _) => Length::Smoke,
+                            (false, true) => Length::Quick,
+                            (false, false) => Length::Full,
+                        },
+                    };
+                    let report = multiscale_diffusion(&o, threads, &out, &|m| eprintln!("{m}"))?;
+                    Ok(finish(&report.table_markdown, report.pass, &out))
+                }
                 "couette" | "poiseuille" => {
                     let flow = if name == "couette" {
                         validate::walls::Shear::Couette
@@ -249,7 +271,7 @@ fn finish(table: &str, pass: bool, out: &Path) -> ExitCode {
 
 /// Names accepted by `mesomix validate`.
 const VALIDATIONS: &str = "fig1, flow-equilibrium, taylor-green, viscosity, diffusion-walls, couette, poiseuille, \
-     multiscale-equilibrium";
+     multiscale-equilibrium, multiscale-diffusion";
 
 fn default_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())

@@ -4,9 +4,11 @@
 //! validation and set-up path as a user's file), runs them concurrently on single-threaded pools,
 //! and writes a table, a CSV/JSON and a plot.
 
+pub mod diffusion;
 pub mod fig1;
 pub mod flow;
 pub mod multiscale;
+pub mod multiscale_diffusion;
 pub mod walls;
 
 use crate::config::{RunConfig, load_str};

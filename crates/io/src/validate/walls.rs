@@ -1,15 +1,10 @@
 //! Wall validations (paper Sec. VI at one resolution; issue #4).
 //!
 //! `diffusion-walls`: fluid between two walls (z < 20, z > 180; box W × W × 200, periodic x, y),
-//! all fine particles (m = 100, h = 6, a = 5), φ = 0.4 everywhere; after equilibration the upper
-//! wall is switched to φ = 0.6. The binned φ(z) is compared, at t = 500 … 10000 after the switch,
-//! with the exact series of MODEL §9 (D_F = D/ρ), averaged over the same time window and at the
-//! same particle positions (each particle's deviation φ_i − φ_exact(z_i, t) is binned). Several
-//! independent replicas (seeds) give the sampling error: the reported *excess* is
-//! √(max(0, RMS² − σ²_sampling)), the part of the RMS difference that noise does not explain.
-//! A separate steady-state run starts from the linear profile and measures its slope. During
-//! equilibration (both walls at 0.4) the φ variance per bin is compared with Eq. (31) and, for
-//! moving particles, the kinetic temperature per bin with k_BT = 1.
+//! all fine particles (m = 100, h = 6, a = 5), `paper`/`stirling`, φ = 0.4 everywhere; after
+//! equilibration the upper wall is switched to φ = 0.6 and φ(z) is compared with the exact series
+//! at t = 500 … 10000 and at steady state. The harness (binning, replicas, sampling error,
+//! equilibrium check, figure) is [`super::diffusion`].
 //!
 //! `couette` and `poiseuille`: channel 20 < z < 20 + L between walls, L = 40, W = 25, moving
 //! upper wall (U along x) or body force g along x. Two cases each: the large-mass limit
@@ -19,30 +14,33 @@
 //! the continuum one. Background pressure p_b = 0: at the paper's
 //! p_b = c²ρ_0 the particles are elastic under shear (docs/validation.md, viscosity).
 
+use super::diffusion::{COLORS, DiffusionFigure, Setup, WALL};
+pub use super::diffusion::{DiffusionReport, EquilibriumBins, ProfileRow, exact_profile};
 use super::{ValidateError, case_config, run_jobs, start, step, write_report};
 use crate::plot::{Figure, PlotError, draw_legend};
-use mesomix_engine::particles::{Kind, Particles};
-use mesomix_engine::spec::Action;
+use mesomix_engine::particles::Kind;
 use mesomix_engine::stats::correlated_stderr;
-use mesomix_engine::theory::eq31_variance;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
-use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::Path;
-
-/// Wall thickness (four layers of the m = 100 lattice).
-const WALL: f64 = 20.0;
 /// Lattice spacing of m = 100 particles at ρ = 0.8.
 const A: f64 = 5.0;
 /// Reference density ρ_0.
 const RHO: f64 = 0.8;
 
-/// Config text of a channel along z: walls [0, 20) and [20 + l, 40 + l), fluid between;
-/// `extra` is appended (a `[run]` table and anything else).
+/// The `paper`/`stirling` solute model of `diffusion-walls`.
+pub(super) const PAPER_SOLUTE: &str =
+    "[concentration]\nscheme = \"paper\"\nentropy = \"stirling\"\n";
+/// No solute (the shear flows).
+const NO_SOLUTE: &str = "[concentration]\nscheme = \"off\"\n";
+
+/// Config text of a channel along z: walls [0, 20) and [20 + l, 40 + l), fluid between, all
+/// m = 100 particles; `solute` is the `[concentration]` table (and anything else that goes before
+/// the lattices), `run` is appended (a `[run]` table and anything else).
 #[allow(clippy::too_many_arguments)]
-fn channel_text(
+pub(super) fn channel_text(
     width: f64,
     l: f64,
     temperature: f64,
@@ -50,17 +48,13 @@ fn channel_text(
     u_wall: f64,
     body_force: f64,
     background_pressure: f64,
-    solute: bool,
+    solute: &str,
     run: &str,
 ) -> String {
     let n = (width / A).round() as usize;
     let nz = (l / A).round() as usize;
     let top = WALL + l;
-    let conc = if solute {
-        "[concentration]\nscheme = \"paper\"\nentropy = \"stirling\"\n"
-    } else {
-        "[concentration]\nscheme = \"off\"\n"
-    };
+    let conc = solute;
     let velocity = if temperature > 0.0 { "thermal" } else { "zero" };
     format!(
         r#"version = 1
@@ -111,32 +105,11 @@ wall_velocity = [{u_wall}, 0.0, 0.0]
     )
 }
 
-fn run_text(motion: &str, dt: f64, steps: u64, seed: u64) -> String {
+/// A `[run]` table with no equilibration (the validations step the simulation themselves).
+pub(super) fn run_text(motion: &str, dt: f64, steps: u64, seed: u64) -> String {
     format!(
         "[run]\nmotion = \"{motion}\"\ndt = {dt}\nequilibration_steps = 0\nsteps = {steps}\nsample_every = 1\nseed = {seed}\n"
     )
-}
-
-/// MODEL §9: φ(ξ, t) for the fluid at φ_0 = 0.4 with the upper wall raised to 0.6 at t = 0,
-/// ξ = (z − 20)/L, averaged over t ∈ [t0, t1] (t0 = t1: the instantaneous value).
-pub fn exact_profile(xi: f64, t0: f64, t1: f64, l: f64) -> f64 {
-    let d_f = 1.0 / RHO;
-    let mut s = 0.0;
-    for n in 1..10_000 {
-        let nf = n as f64;
-        let lam = (nf * PI).powi(2) * d_f / (l * l);
-        let decay = if t1 > t0 {
-            ((-lam * t0).exp() - (-lam * t1).exp()) / (lam * (t1 - t0))
-        } else {
-            (-lam * t0).exp()
-        };
-        if decay < 1e-16 && n > 3 {
-            break;
-        }
-        let sign = if n % 2 == 0 { 1.0 } else { -1.0 };
-        s += sign / nf * (nf * PI * xi).sin() * decay;
-    }
-    0.4 + 0.2 * xi + 0.4 / PI * s
 }
 
 /// Options of `validate diffusion-walls`.
@@ -152,292 +125,8 @@ pub struct DiffusionOptions {
     pub quick: bool,
 }
 
-/// One comparison time.
-#[derive(Debug, Clone, Serialize)]
-pub struct ProfileRow {
-    /// Target time after the switch (the window is centred on it).
-    pub time: f64,
-    /// Averaging window [t0, t1].
-    pub window: (f64, f64),
-    /// Bin centres z.
-    pub z: Vec<f64>,
-    /// Mean measured φ per bin (over replicas).
-    pub phi: Vec<f64>,
-    /// Mean of the exact solution at the particles' positions and times, per bin.
-    pub exact: Vec<f64>,
-    /// Standard error per bin (replica scatter).
-    pub stderr: Vec<f64>,
-    /// RMS(measured − exact)/Δφ.
-    pub rms: f64,
-    /// RMS sampling error/Δφ.
-    pub sampling: f64,
-    /// √(max(0, rms² − sampling²)).
-    pub excess: f64,
-    /// excess ≤ 1 % of Δφ.
-    pub pass: bool,
-}
-
-/// Per-bin equilibrium statistics next to the walls (before the switch).
-#[derive(Debug, Clone, Serialize)]
-pub struct EquilibriumBins {
-    /// Bin centres.
-    pub z: Vec<f64>,
-    /// φ variance / Eq. (31) − 1 per bin.
-    pub variance_dev: Vec<f64>,
-    /// Its standard error.
-    pub variance_err: Vec<f64>,
-    /// Kinetic temperature per bin (moving particles; empty otherwise).
-    pub temperature: Vec<f64>,
-    /// Its standard error.
-    pub temperature_err: Vec<f64>,
-    /// Every bin beyond one support (12) from the walls has |variance dev| within 3σ + 1 %.
-    pub variance_pass: bool,
-    /// Every bin has |T − 1| within 1 % + 3σ (moving).
-    pub temperature_pass: bool,
-}
-
-/// Result of `validate diffusion-walls`.
-#[derive(Debug, Clone, Serialize)]
-pub struct DiffusionReport {
-    /// Options echo.
-    pub moving: bool,
-    /// Transverse width.
-    pub width: f64,
-    /// Replicas.
-    pub replicas: usize,
-    /// Time step.
-    pub dt: f64,
-    /// Comparisons with the transient.
-    pub rows: Vec<ProfileRow>,
-    /// Steady state: measured slope / (Δφ/L) − 1 and its standard error.
-    pub steady_slope_dev: (f64, f64),
-    /// Steady-state profile comparison.
-    pub steady: ProfileRow,
-    /// Equilibrium next to the walls.
-    pub equilibrium: EquilibriumBins,
-    /// Wall crossings (all runs together).
-    pub wall_crossings: u64,
-    /// Worst |Σmφ − Σmφ_0 − solute through walls| / Σmφ_0 over the runs.
-    pub solute_balance: f64,
-    /// Everything passes.
-    pub pass: bool,
-    /// Markdown table.
-    #[serde(skip)]
-    pub table_markdown: String,
-}
-
+/// Fluid span of `diffusion-walls` (MODEL §9).
 const L_DIFF: f64 = 160.0;
-const BINS: usize = 32;
-
-/// Bin index of fluid coordinate z in [20, 180).
-fn bin_of(z: f64) -> usize {
-    (((z - WALL) / (L_DIFF / BINS as f64)).floor().max(0.0) as usize).min(BINS - 1)
-}
-
-fn bin_centres() -> Vec<f64> {
-    (0..BINS)
-        .map(|b| WALL + (b as f64 + 0.5) * L_DIFF / BINS as f64)
-        .collect()
-}
-
-/// What one replica measured.
-struct Replica {
-    /// Per target: per-bin (Σ φ, Σ φ_exact, count).
-    targets: Vec<Vec<(f64, f64, f64)>>,
-    steady: Vec<(f64, f64, f64)>,
-    /// Per-bin time series of the bin's φ variance (equilibration), and of T per bin.
-    var_series: Vec<Vec<f64>>,
-    temp_series: Vec<Vec<f64>>,
-    crossings: u64,
-    balance: f64,
-}
-
-fn accumulate(ps: &Particles, t0: f64, t1: f64, into: &mut [(f64, f64, f64)]) {
-    // The window-averaged exact value is a function of z only: tabulate it per particle.
-    for i in ps.fluid_indices() {
-        let z = ps.pos[i][2];
-        let b = bin_of(z);
-        let e = exact_profile((z - WALL) / L_DIFF, t0, t1, L_DIFF);
-        into[b].0 += ps.phi[i];
-        into[b].1 += e;
-        into[b].2 += 1.0;
-    }
-}
-
-fn targets(quick: bool) -> Vec<f64> {
-    if quick {
-        vec![500.0, 1000.0, 2000.0]
-    } else {
-        vec![500.0, 1000.0, 2000.0, 5000.0, 10000.0]
-    }
-}
-
-/// Window around target t: ±min(0.1 t, 100).
-fn window(t: f64) -> (f64, f64) {
-    let h = (0.1 * t).min(100.0);
-    (t - h, t + h)
-}
-
-fn diffusion_replica(o: &DiffusionOptions, dt: f64, seed: u64) -> Result<Replica, ValidateError> {
-    let label = format!("diffusion-walls seed {seed}");
-    let motion = if o.moving { "moving" } else { "fixed" };
-    let temperature = if o.moving { 1.0 } else { 0.0 };
-    let text = channel_text(
-        o.width,
-        L_DIFF,
-        temperature,
-        (0.4, 0.4),
-        0.0,
-        0.0,
-        if o.moving { 0.0 } else { 20.0 },
-        true,
-        &run_text(motion, dt, 1, seed),
-    );
-    // Equilibrium next to the walls (both at 0.4): its own run at Δt ≤ 0.05, so that the
-    // Euler–Maruyama bias of the variance (≈ λΔt/2 with a particle relaxation rate λ ≈ 0.25) is
-    // well below the 1 % asked; sampled over the second half.
-    let dt_eq = dt.min(0.05);
-    let t_eq = if o.quick { 200.0 } else { 400.0 };
-    let eq_text = text.replace(&format!("dt = {dt}\n"), &format!("dt = {dt_eq}\n"));
-    let cfg = case_config(&label, &eq_text)?;
-    let mut sim = start(&label, &cfg, |_| {})?;
-    let n_eq = (t_eq / dt_eq).round() as u64;
-    let every_eq = ((1.0 / dt_eq).round() as u64).max(1);
-    let mut var_series = vec![Vec::new(); BINS];
-    let mut temp_series = vec![Vec::new(); BINS];
-    for k in 0..n_eq {
-        step(&mut sim, &label)?;
-        if k >= n_eq / 2 && k % every_eq == 0 {
-            let ps = sim.particles();
-            let mut acc = vec![(0.0, 0.0, 0.0); BINS];
-            for i in ps.fluid_indices() {
-                let b = bin_of(ps.pos[i][2]);
-                let v = ps.vel[i];
-                acc[b].0 += (ps.phi[i] - 0.4).powi(2);
-                acc[b].1 += ps.mass[i] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) / 3.0;
-                acc[b].2 += 1.0;
-            }
-            for (b, a) in acc.iter().enumerate() {
-                if a.2 > 0.0 {
-                    var_series[b].push(a.0 / a.2);
-                    temp_series[b].push(a.1 / a.2);
-                }
-            }
-        }
-    }
-    let mut crossings = sim.counters().wall_crossings;
-    // Transient: 100 time units at φ = 0.4 (the lattice melts when moving), then the switch.
-    let cfg = case_config(&label, &text)?;
-    let mut sim = start(&label, &cfg, |_| {})?;
-    let solute0 = sim.particles().solute();
-    let every = ((1.0 / dt).round() as u64).max(1);
-    for _ in 0..(100.0 / dt).round() as u64 {
-        step(&mut sim, &label)?;
-    }
-    // Switch the upper wall; t counts from here.
-    sim.apply(&Action::WallPhi {
-        lattice: 2,
-        phi: 0.6,
-    });
-    let ts = targets(o.quick);
-    let mut acc: Vec<Vec<(f64, f64, f64)>> = vec![vec![(0.0, 0.0, 0.0); BINS]; ts.len()];
-    let t_end = window(*ts.last().expect("targets")).1;
-    let n = (t_end / dt).round() as u64;
-    for k in 1..=n {
-        step(&mut sim, &label)?;
-        if k % every != 0 {
-            continue;
-        }
-        let t = k as f64 * dt;
-        for (j, &target) in ts.iter().enumerate() {
-            let (t0, t1) = window(target);
-            if t >= t0 && t <= t1 {
-                accumulate(sim.particles(), t, t, &mut acc[j]);
-            }
-        }
-    }
-    let mut balance =
-        (sim.particles().solute() - solute0 - sim.solute_through_walls()).abs() / solute0;
-    crossings += sim.counters().wall_crossings;
-    // Steady state: start from the linear profile, relax 200, average.
-    let t_ss = if o.quick { 400.0 } else { 1000.0 };
-    let text = channel_text(
-        o.width,
-        L_DIFF,
-        temperature,
-        (0.4, 0.6),
-        0.0,
-        0.0,
-        if o.moving { 0.0 } else { 20.0 },
-        true,
-        &run_text(motion, dt, 1, seed + 1000),
-    );
-    let cfg = case_config(&label, &text)?;
-    let mut sim = start(&label, &cfg, |ps| {
-        for i in 0..ps.len() {
-            if ps.kind[i] == Kind::Fluid {
-                ps.phi[i] = 0.4 + 0.2 * (ps.pos[i][2] - WALL) / L_DIFF;
-            }
-        }
-    })?;
-    let solute0 = sim.particles().solute();
-    let mut steady = vec![(0.0, 0.0, 0.0); BINS];
-    let n_relax = (200.0 / dt).round() as u64;
-    let n_ss = (t_ss / dt).round() as u64;
-    for k in 0..n_relax + n_ss {
-        step(&mut sim, &label)?;
-        if k >= n_relax && k % every == 0 {
-            accumulate(sim.particles(), f64::INFINITY, f64::INFINITY, &mut steady);
-        }
-    }
-    balance = balance
-        .max((sim.particles().solute() - solute0 - sim.solute_through_walls()).abs() / solute0);
-    crossings += sim.counters().wall_crossings;
-    Ok(Replica {
-        targets: acc,
-        steady,
-        var_series,
-        temp_series,
-        crossings,
-        balance,
-    })
-}
-
-/// Combine per-replica bin sums into a [`ProfileRow`].
-fn profile_row(time: f64, win: (f64, f64), reps: &[&Vec<(f64, f64, f64)>]) -> ProfileRow {
-    let r = reps.len() as f64;
-    let mut phi = vec![0.0; BINS];
-    let mut exact = vec![0.0; BINS];
-    let mut stderr = vec![0.0; BINS];
-    for b in 0..BINS {
-        let devs: Vec<f64> = reps
-            .iter()
-            .map(|a| (a[b].0 - a[b].1) / a[b].2.max(1.0))
-            .collect();
-        let mean_dev = devs.iter().sum::<f64>() / r;
-        exact[b] = reps.iter().map(|a| a[b].1 / a[b].2.max(1.0)).sum::<f64>() / r;
-        phi[b] = exact[b] + mean_dev;
-        let var = devs.iter().map(|d| (d - mean_dev).powi(2)).sum::<f64>() / (r - 1.0).max(1.0);
-        stderr[b] = (var / r).sqrt();
-    }
-    let dphi = 0.2;
-    let rms =
-        ((0..BINS).map(|b| (phi[b] - exact[b]).powi(2)).sum::<f64>() / BINS as f64).sqrt() / dphi;
-    let sampling = (stderr.iter().map(|s| s * s).sum::<f64>() / BINS as f64).sqrt() / dphi;
-    let excess = (rms * rms - sampling * sampling).max(0.0).sqrt();
-    ProfileRow {
-        time,
-        window: win,
-        z: bin_centres(),
-        phi,
-        exact,
-        stderr,
-        rms,
-        sampling,
-        excess,
-        pass: excess <= 0.01,
-    }
-}
 
 /// `mesomix validate diffusion-walls`: writes `diffusion_walls.{md,json}` and
 /// `diffusion_walls.{svg,png}`.
@@ -450,185 +139,59 @@ pub fn diffusion_walls(
     // Fixed lattice: explicit SPH diffusion is accurate at Δt = 0.5 (MODEL §6's numbers are at
     // Δt = 1); moving: Δt = 0.05 (c Δt/h = 0.04).
     let dt = if o.moving { 0.05 } else { 0.5 };
-    let seeds: Vec<u64> = (1..=o.replicas.max(2) as u64).collect();
-    let start_time = std::time::Instant::now();
-    let reps = run_jobs(&seeds, workers, &|&seed| {
-        let r = diffusion_replica(o, dt, seed)?;
-        log(&format!(
-            "[{:>6.0} s] diffusion-walls: replica {seed} done",
-            start_time.elapsed().as_secs_f64()
-        ));
-        Ok(r)
-    })?;
-    let ts = targets(o.quick);
-    let rows: Vec<ProfileRow> = ts
-        .iter()
-        .enumerate()
-        .map(|(j, &t)| {
-            let per: Vec<&Vec<(f64, f64, f64)>> = reps.iter().map(|r| &r.targets[j]).collect();
-            profile_row(t, window(t), &per)
-        })
-        .collect();
-    let per: Vec<&Vec<(f64, f64, f64)>> = reps.iter().map(|r| &r.steady).collect();
-    let steady = profile_row(f64::INFINITY, (200.0, f64::INFINITY), &per);
-    // Slope per replica by least squares over the bins, then mean and standard error.
-    let zc = bin_centres();
-    let slopes: Vec<f64> = reps
-        .iter()
-        .map(|r| {
-            let y: Vec<f64> = r.steady.iter().map(|a| a.0 / a.2.max(1.0)).collect();
-            let (mz, my) = (
-                zc.iter().sum::<f64>() / BINS as f64,
-                y.iter().sum::<f64>() / BINS as f64,
-            );
-            let sxy: f64 = zc.iter().zip(&y).map(|(z, y)| (z - mz) * (y - my)).sum();
-            let sxx: f64 = zc.iter().map(|z| (z - mz).powi(2)).sum();
-            sxy / sxx / (0.2 / L_DIFF) - 1.0
-        })
-        .collect();
-    let nr = slopes.len() as f64;
-    let mean_slope = slopes.iter().sum::<f64>() / nr;
-    let slope_err =
-        (slopes.iter().map(|s| (s - mean_slope).powi(2)).sum::<f64>() / (nr - 1.0) / nr).sqrt();
-    // Equilibrium per bin.
-    let eq31 = eq31_variance(0.4, 100.0, 1.0);
-    let mut eqb = EquilibriumBins {
-        z: zc.clone(),
-        variance_dev: vec![],
-        variance_err: vec![],
-        temperature: vec![],
-        temperature_err: vec![],
-        variance_pass: true,
-        temperature_pass: true,
+    let temperature = if o.moving { 1.0 } else { 0.0 };
+    let background_pressure = if o.moving { 0.0 } else { 20.0 };
+    let text = |walls: (f64, f64), run: &str| {
+        channel_text(
+            o.width,
+            L_DIFF,
+            temperature,
+            walls,
+            0.0,
+            0.0,
+            background_pressure,
+            PAPER_SOLUTE,
+            run,
+        )
     };
-    let support = 12.0;
-    for (b, &zb) in zc.iter().enumerate() {
-        let (mut m, mut e2, mut tm, mut te2) = (0.0, 0.0, 0.0, 0.0);
-        for r in &reps {
-            let s = &r.var_series[b];
-            let mean = s.iter().sum::<f64>() / s.len().max(1) as f64;
-            let (err, _) = correlated_stderr(s);
-            m += mean / nr;
-            e2 += err * err / (nr * nr);
-            let t = &r.temp_series[b];
-            let tmean = t.iter().sum::<f64>() / t.len().max(1) as f64;
-            let (terr, _) = correlated_stderr(t);
-            tm += tmean / nr;
-            te2 += terr * terr / (nr * nr);
-        }
-        let dev = m / eq31 - 1.0;
-        let err = e2.sqrt() / eq31;
-        if zb - WALL > support && WALL + L_DIFF - zb > support && dev.abs() > 0.01 + 3.0 * err {
-            eqb.variance_pass = false;
-        }
-        eqb.variance_dev.push(dev);
-        eqb.variance_err.push(err);
-        if o.moving {
-            if (tm - 1.0).abs() > 0.01 + 3.0 * te2.sqrt() {
-                eqb.temperature_pass = false;
-            }
-            eqb.temperature.push(tm);
-            eqb.temperature_err.push(te2.sqrt());
-        }
-    }
-    let wall_crossings: u64 = reps.iter().map(|r| r.crossings).sum();
-    let solute_balance = reps.iter().map(|r| r.balance).fold(0.0, f64::max);
-    let slope_pass = mean_slope.abs() <= 0.01 + 2.0 * slope_err;
-    let pass = rows.iter().all(|r| r.pass)
-        && steady.pass
-        && slope_pass
-        && eqb.variance_pass
-        && eqb.temperature_pass
-        && wall_crossings == 0
-        && solute_balance < 1e-10;
-    let mut table = format!(
-        "{} particles, box {w}×{w}×200, m = 100, {} replicas, Δt = {dt}\n\n\
-         | t after switch | window | RMS(φ − exact)/Δφ | sampling | excess | pass |\n|---|---|---|---|---|---|\n",
-        if o.moving {
-            "Moving (SDPD)"
-        } else {
-            "Fixed-lattice"
-        },
-        seeds.len(),
-        w = o.width
-    );
-    for r in rows.iter().chain(std::iter::once(&steady)) {
-        let _ = writeln!(
-            table,
-            "| {} | {:.0}–{:.0} | {:.3} % | {:.3} % | {:.3} % | {} |",
-            if r.time.is_finite() {
-                format!("{}", r.time)
+    let setup = Setup {
+        name: "diffusion-walls".into(),
+        title: format!(
+            "{} particles, box {w}×{w}×200, m = 100, {} replicas, Δt = {dt}",
+            if o.moving {
+                "Moving (SDPD)"
             } else {
-                "steady".into()
+                "Fixed-lattice"
             },
-            r.window.0,
-            r.window.1,
-            100.0 * r.rms,
-            100.0 * r.sampling,
-            100.0 * r.excess,
-            if r.pass { "yes" } else { "NO" }
-        );
-    }
-    let _ = writeln!(
-        table,
-        "\nSteady-state slope / (Δφ/L) − 1 = {:+.3} % ± {:.3} % ({})",
-        100.0 * mean_slope,
-        100.0 * slope_err,
-        if slope_pass { "pass" } else { "FAIL" }
-    );
-    let inner: Vec<usize> = (0..BINS)
-        .filter(|&b| zc[b] - WALL > support && WALL + L_DIFF - zc[b] > support)
-        .collect();
-    let worst_var = inner
-        .iter()
-        .map(|&b| eqb.variance_dev[b].abs())
-        .fold(0.0, f64::max);
-    let worst_z = inner
-        .iter()
-        .map(|&b| eqb.variance_dev[b].abs() / eqb.variance_err[b])
-        .fold(0.0, f64::max);
-    let mean_dev = inner.iter().map(|&b| eqb.variance_dev[b]).sum::<f64>() / inner.len() as f64;
-    let _ = writeln!(
-        table,
-        "Equilibrium (both walls 0.4): φ variance vs Eq. (31) per bin beyond one support from the walls: mean {:+.2} %, worst |dev| = {:.2} %, worst |dev|/σ = {:.1} (pass: {}); nearest bins {:+.2} % and {:+.2} %",
-        100.0 * mean_dev,
-        100.0 * worst_var,
-        worst_z,
-        eqb.variance_pass,
-        100.0 * eqb.variance_dev[0],
-        100.0 * eqb.variance_dev[BINS - 1]
-    );
-    if o.moving {
-        let worst_t = eqb
-            .temperature
-            .iter()
-            .map(|t| (t - 1.0).abs())
-            .fold(0.0, f64::max);
-        let _ = writeln!(
-            table,
-            "Kinetic temperature per bin: worst |T − 1| = {:.2} % (pass: {})",
-            100.0 * worst_t,
-            eqb.temperature_pass
-        );
-    }
-    let _ = writeln!(
-        table,
-        "Wall crossings: {wall_crossings}; solute balance (Σmφ − Σmφ₀ − through walls)/Σmφ₀ ≤ {solute_balance:.1e}"
-    );
-    let report = DiffusionReport {
+            o.replicas.max(2),
+            w = o.width
+        ),
+        text: &text,
+        upper_wall: 2,
+        l: L_DIFF,
+        edges: (0..=32).map(|k| WALL + 5.0 * f64::from(k)).collect(),
         moving: o.moving,
-        width: o.width,
-        replicas: seeds.len(),
         dt,
-        rows,
-        steady_slope_dev: (mean_slope, slope_err),
-        steady,
-        equilibrium: eqb,
-        wall_crossings,
-        solute_balance,
-        pass,
-        table_markdown: table,
+        // The equilibrium run at Δt ≤ 0.05, so that the Euler–Maruyama bias of the variance
+        // (≈ λΔt/2 with a particle relaxation rate λ ≈ 0.25) is well below the 1 % asked.
+        dt_eq: dt.min(0.05),
+        t_eq: if o.quick { 200.0 } else { 400.0 },
+        t_pre: 100.0,
+        targets: if o.quick {
+            vec![500.0, 1000.0, 2000.0]
+        } else {
+            vec![500.0, 1000.0, 2000.0, 5000.0, 10000.0]
+        },
+        t_relax: 200.0,
+        t_steady: if o.quick { 400.0 } else { 1000.0 },
+        support: 12.0,
+        band: None,
     };
+    let report = setup.run(o.width, o.replicas, workers, log)?;
+    let caption = format!(
+        "φ(z) between walls (0.4 | 0.6), {}, m = 100",
+        if o.moving { "SDPD" } else { "fixed lattice" }
+    );
     write_report(
         out,
         "diffusion_walls",
@@ -636,133 +199,12 @@ pub fn diffusion_walls(
         &report,
         "diffusion_walls",
         (900, 900),
-        &DiffusionFigure { report: &report },
+        &DiffusionFigure {
+            report: &report,
+            caption,
+        },
     )?;
     Ok(report)
-}
-
-const COLORS: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(0, 0, 0),
-];
-
-struct DiffusionFigure<'a> {
-    report: &'a DiffusionReport,
-}
-
-impl Figure for DiffusionFigure<'_> {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
-        let e = |x: &dyn std::fmt::Display| x.to_string();
-        let (top, bottom) = root.split_vertically(560);
-        let rows: Vec<&ProfileRow> = self
-            .report
-            .rows
-            .iter()
-            .chain(std::iter::once(&self.report.steady))
-            .collect();
-        let mut chart = ChartBuilder::on(&top)
-            .caption(
-                format!(
-                    "φ(z) between walls (0.4 | 0.6), {}, m = 100",
-                    if self.report.moving {
-                        "SDPD"
-                    } else {
-                        "fixed lattice"
-                    }
-                ),
-                ("sans-serif", 18),
-            )
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(20.0..180.0, 0.39..0.61)
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc("z")
-            .y_desc("φ")
-            .draw()
-            .map_err(|x| e(&x))?;
-        for (k, r) in rows.iter().enumerate() {
-            let c = COLORS[k % COLORS.len()];
-            let label = if r.time.is_finite() {
-                format!("t = {}", r.time)
-            } else {
-                "steady".to_owned()
-            };
-            let exact: Vec<(f64, f64)> = (0..=160)
-                .map(|i| {
-                    let z = 20.0 + i as f64;
-                    let xi = (z - 20.0) / L_DIFF;
-                    let v = if r.time.is_finite() {
-                        exact_profile(xi, r.window.0, r.window.1, L_DIFF)
-                    } else {
-                        0.4 + 0.2 * xi
-                    };
-                    (z, v)
-                })
-                .collect();
-            chart
-                .draw_series(LineSeries::new(exact, c.stroke_width(1)))
-                .map_err(|x| e(&x))?
-                .label(label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
-            chart
-                .draw_series(
-                    r.z.iter()
-                        .zip(&r.phi)
-                        .map(|(&z, &p)| Circle::new((z, p), 3, c.filled())),
-                )
-                .map_err(|x| e(&x))?;
-        }
-        draw_legend(&mut chart)?;
-        let ymax = rows
-            .iter()
-            .flat_map(|r| {
-                r.phi
-                    .iter()
-                    .zip(&r.exact)
-                    .map(|(p, x)| ((p - x) / 0.2).abs() * 100.0)
-            })
-            .fold(0.5, f64::max)
-            * 1.1;
-        let mut dev = ChartBuilder::on(&bottom)
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(20.0..180.0, -ymax..ymax)
-            .map_err(|x| e(&x))?;
-        dev.configure_mesh()
-            .x_desc("z")
-            .y_desc("(φ − exact)/Δφ  [%]")
-            .draw()
-            .map_err(|x| e(&x))?;
-        for (k, r) in rows.iter().enumerate() {
-            let c = COLORS[k % COLORS.len()];
-            dev.draw_series(LineSeries::new(
-                r.z.iter()
-                    .zip(r.phi.iter().zip(&r.exact))
-                    .map(|(&z, (p, x))| (z, 100.0 * (p - x) / 0.2)),
-                c.stroke_width(1),
-            ))
-            .map_err(|x| e(&x))?;
-            dev.draw_series(
-                r.z.iter()
-                    .zip(&r.stderr)
-                    .zip(r.phi.iter().zip(&r.exact))
-                    .map(|((&z, &s), (p, x))| {
-                        let y = 100.0 * (p - x) / 0.2;
-                        ErrorBar::new_vertical(z, y - 100.0 * s / 0.2, y, y + 100.0 * s / 0.2, c, 4)
-                    }),
-            )
-            .map_err(|x| e(&x))?;
-        }
-        Ok(())
-    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -882,7 +324,7 @@ fn shear_case(
             0.0,
             0.0,
             0.0,
-            false,
+            NO_SOLUTE,
             &run_text("moving", dt, 1, seed),
         ),
     )?;
@@ -917,7 +359,7 @@ fn shear_case(
             u_wall,
             g,
             0.0,
-            false,
+            NO_SOLUTE,
             &run_text("moving", dt, 1, seed + 1),
         ),
     )?;
@@ -1183,27 +625,5 @@ impl Figure for ShearFigure<'_> {
         }
         draw_legend(&mut chart)?;
         Ok(())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn exact_series_matches_the_tabulated_values_of_model_9() {
-        // MODEL §9: z = 20, 60, 100, 140, 160, 170, 180 at t = 1000 and 5000.
-        let z = [20.0, 60.0, 100.0, 140.0, 160.0, 170.0, 180.0];
-        let t1000 = [0.400, 0.403, 0.422, 0.485, 0.538, 0.568, 0.600];
-        let t5000 = [0.400, 0.442, 0.489, 0.542, 0.571, 0.585, 0.600];
-        for (k, &zk) in z.iter().enumerate() {
-            let xi = (zk - 20.0) / 160.0;
-            assert!((exact_profile(xi, 1000.0, 1000.0, 160.0) - t1000[k]).abs() < 6e-4);
-            assert!((exact_profile(xi, 5000.0, 5000.0, 160.0) - t5000[k]).abs() < 6e-4);
-        }
-        // A window average lies between the end values and tends to the point value.
-        let a = exact_profile(0.5, 900.0, 1100.0, 160.0);
-        let p = exact_profile(0.5, 1000.0, 1000.0, 160.0);
-        assert!((a - p).abs() < 1e-3);
     }
 }
