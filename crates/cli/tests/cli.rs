@@ -309,3 +309,107 @@ fn multiscale_example_splits_merges_and_reports_conservation() {
     assert!((m1 - m0).abs() <= 1e-12 * m0);
     assert!(summary["momentum_initial"].is_array());
 }
+
+#[test]
+fn multiscale_diffusion_smoke_run_writes_its_outputs_and_follows_the_exact_series() {
+    // `--smoke`: W = 25, 2 replicas, target t = 20 after the switch, a short steady-state run,
+    // the cost comparison (≈ 10 s on 2 cores). It checks the plumbing and the early profile, not
+    // the acceptance, so the exit code may be 1 (some tolerance of the table missed) but the run
+    // must finish and write its files.
+    let dir = tempfile::tempdir().unwrap();
+    let out = mesomix()
+        .args([
+            "validate",
+            "multiscale-diffusion",
+            "--smoke",
+            "--width",
+            "25",
+            "--replicas",
+            "2",
+            "--threads",
+            "2",
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{stderr}");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("Speed-up"));
+    for ext in ["md", "json", "svg", "png"] {
+        let f = dir.path().join(format!("multiscale_diffusion.{ext}"));
+        assert!(f.is_file(), "missing {}", f.display());
+    }
+    let r: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("multiscale_diffusion.json")).unwrap(),
+    )
+    .unwrap();
+    let d = &r["diffusion"];
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    // The fluid spans 20 < z < 181.25 (the coarse lattice's wall plane), binned by 5 on the fine
+    // side and 6.25 on the coarse side: 16 + 13 bins.
+    assert_eq!(f(&d["length"]), 161.25);
+    let steady = &d["steady"];
+    let z = steady["z"].as_array().unwrap();
+    assert_eq!(z.len(), 29);
+    assert_eq!(f(&z[15]), 97.5);
+    assert_eq!(f(&z[16]), 103.125);
+    // The steady exact value is the line 0.4 + 0.2 (z − 20)/161.25 at the particles' mean
+    // position in each bin, which lies within half a bin (≤ 3.125) of the centre: ≤ 0.0039.
+    for (zb, e) in z.iter().zip(steady["exact"].as_array().unwrap()) {
+        let line = 0.4 + 0.2 * (f(zb) - 20.0) / 161.25;
+        assert!((f(e) - line).abs() <= 0.004, "z = {zb}: {e} vs {line}");
+    }
+    // Profiles against the exact series: for pure noise RMS²/σ² (29 bins, 2 replicas: mean and
+    // difference of two normals are independent) follows F(29, 29), whose 99.9 % quantile is
+    // 3.29, i.e. RMS ≤ 1.81 σ; on top of that the 1 % of Δφ the acceptance allows.
+    for row in [&d["rows"][0], steady] {
+        let (rms, sampling) = (f(&row["rms"]), f(&row["sampling"]));
+        assert!(sampling > 0.0 && sampling < 0.1, "{row}");
+        assert!(
+            rms <= 1.9 * sampling + 0.01,
+            "rms {rms} vs sampling {sampling}"
+        );
+    }
+    // Step across the interface (t = 20: still the equilibrium at 0.4 there). Each side of the
+    // band holds about one bin's worth of particles, so the step's standard error is about
+    // √2 × the RMS bin error; 4 of those (the replica scatter itself has one degree of freedom).
+    let sigma = 2f64.sqrt() * f(&d["rows"][0]["sampling"]);
+    for s in d["interface_steps"].as_array().unwrap() {
+        let step = f(&s["step"]) / 0.2;
+        assert!(step.abs() <= 4.0 * sigma, "step {step} vs σ {sigma}");
+    }
+    // Walls: no crossing, the solute that entered through them accounts for the change.
+    assert_eq!(d["wall_crossings"].as_u64(), Some(0));
+    assert!(f(&d["solute_balance"]) < 1e-12);
+    // Cost: 400 + 208 fluid particles (± a split or merge) against 800 all fine.
+    let c = &r["cost"];
+    let ms = f(&c["multiscale"]["fluid_particles"]);
+    assert!((600.0..=616.0).contains(&ms), "{c}");
+    assert_eq!(f(&c["all_fine"]["fluid_particles"]), 800.0);
+    assert_eq!(c["multiscale"]["wall_particles"].as_u64(), Some(148));
+    assert!(f(&c["speedup"]).is_finite() && f(&c["speedup"]) > 0.0);
+}
+
+#[test]
+fn multiscale_sec6_example_switches_the_coarse_wall_and_keeps_the_balances() {
+    // The paper's Sec. VI across a resolution interface, shortened: the event switches lattice 3
+    // (the coarse upper wall) at t = 1 (step 20); mass is conserved exactly by splits and merges,
+    // and the solute that entered through the walls accounts for the change.
+    let (_dir, summary) = run_example(
+        "multiscale_sec6.toml",
+        &[
+            "run.equilibration_steps=10",
+            "run.steps=30",
+            "event.0.at_time=1.0",
+            "run.sample_every=5",
+            "profile.0.window=0.5",
+        ],
+    );
+    // Fluid: 10·10·16 fine (m = 100) and 8·8·13 coarse (m = 200) particles.
+    assert_eq!(summary["mass_initial"], 1600.0 * 100.0 + 832.0 * 200.0);
+    assert_eq!(summary["events_fired"][0]["step"], 20);
+    assert_eq!(summary["wall_crossings"], 0);
+    assert!(summary["solute_balance_error"].as_f64().unwrap() < 1e-12);
+    assert_eq!(summary["mass_initial"], summary["mass_final"]);
+}

@@ -19,7 +19,7 @@
 //! particles, wall time per step, and the speed-up.
 
 use super::diffusion::{Band, DiffusionFigure, DiffusionReport, Setup, WALL};
-use super::walls::{channel_text, run_text};
+use super::walls::{channel_text, run_text, wall_case_head};
 use super::{ValidateError, run_jobs, start, step, write_report};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -108,22 +108,9 @@ fn sec6_text(w: f64, walls: (f64, f64), run: &str) -> String {
     let n = (w / A_FINE).round() as usize;
     let nc = (w / A_COARSE).round() as usize;
     let (lo, hi) = walls;
+    let head = wall_case_head(w, 200.0, 1.0, 0.0, 0.0);
     format!(
-        r#"version = 1
-[box]
-lengths = [{w}, {w}, 200.0]
-periodic = [true, true, false]
-[fluid]
-temperature = 1.0
-diffusivity = 1.0
-shear_viscosity = 1.9
-bulk_viscosity = 0.9
-[fluid.eos]
-kind = "linear"
-sound_speed = 5.0
-density = 0.8
-background_pressure = 0.0
-{MODEL}
+        r#"{head}{MODEL}
 [[lattice]]
 kind = "wall"
 lo = [0.0, 0.0, 0.0]

@@ -36,6 +36,35 @@ pub(super) const PAPER_SOLUTE: &str =
 /// No solute (the shear flows).
 const NO_SOLUTE: &str = "[concentration]\nscheme = \"off\"\n";
 
+/// The head of a wall case's config text: the box (W × W × `zmax`, periodic in x and y) and the
+/// fluid of the paper's Sec. VI (η = 1.9, ζ = 0.9, D = 1, linear EOS c = 5, ρ_0 = 0.8).
+pub(super) fn wall_case_head(
+    width: f64,
+    zmax: f64,
+    temperature: f64,
+    body_force: f64,
+    background_pressure: f64,
+) -> String {
+    format!(
+        r#"version = 1
+[box]
+lengths = [{width}, {width}, {zmax}]
+periodic = [true, true, false]
+[fluid]
+temperature = {temperature}
+diffusivity = 1.0
+shear_viscosity = 1.9
+bulk_viscosity = 0.9
+body_force = [{body_force}, 0.0, 0.0]
+[fluid.eos]
+kind = "linear"
+sound_speed = 5.0
+density = 0.8
+background_pressure = {background_pressure}
+"#
+    )
+}
+
 /// Config text of a channel along z: walls [0, 20) and [20 + l, 40 + l), fluid between, all
 /// m = 100 particles; `solute` is the `[concentration]` table (and anything else that goes before
 /// the lattices), `run` is appended (a `[run]` table and anything else).
@@ -54,25 +83,16 @@ pub(super) fn channel_text(
     let n = (width / A).round() as usize;
     let nz = (l / A).round() as usize;
     let top = WALL + l;
-    let conc = solute;
+    let head = wall_case_head(
+        width,
+        top + WALL,
+        temperature,
+        body_force,
+        background_pressure,
+    );
     let velocity = if temperature > 0.0 { "thermal" } else { "zero" };
     format!(
-        r#"version = 1
-[box]
-lengths = [{width}, {width}, {zmax}]
-periodic = [true, true, false]
-[fluid]
-temperature = {temperature}
-diffusivity = 1.0
-shear_viscosity = 1.9
-bulk_viscosity = 0.9
-body_force = [{body_force}, 0.0, 0.0]
-[fluid.eos]
-kind = "linear"
-sound_speed = 5.0
-density = 0.8
-background_pressure = {background_pressure}
-{conc}
+        r#"{head}{solute}
 [[lattice]]
 kind = "wall"
 lo = [0.0, 0.0, 0.0]
