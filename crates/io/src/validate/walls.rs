@@ -25,6 +25,7 @@ use plotters::prelude::*;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
+
 /// Lattice spacing of m = 100 particles at ρ = 0.8.
 const A: f64 = 5.0;
 /// Reference density ρ_0.
