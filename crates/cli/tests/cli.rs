@@ -349,6 +349,7 @@ fn an_output_directory_that_cannot_be_created_is_an_error_naming_it() {
             && err.contains("Not a directory"),
         "{err}"
     );
+}
 
 #[test]
 fn multiscale_diffusion_smoke_run_writes_its_outputs_and_follows_the_exact_series() {
