@@ -118,7 +118,13 @@ fn python() -> String {
 /// with the install command.
 fn read_back(script: &str, arg: &Path, what: &str) -> Vec<Value> {
     let py = python();
+    // Tests run in parallel threads of one process, and HDF5 opens its files without
+    // close-on-exec: a reader spawned by one test inherits the descriptor (and the flock) of an
+    // HDF5 file another test is still writing, so h5py's lock check in a third reader can fail
+    // with EAGAIN although every file it reads is closed. The readers only read finished files, so
+    // they skip HDF5's file locking.
     let out = Command::new(&py)
+        .env("HDF5_USE_FILE_LOCKING", "FALSE")
         .arg("-c")
         .arg(script)
         .arg(arg)
