@@ -199,39 +199,37 @@ fn a_full_disk_stops_the_run_with_the_path_and_the_reason() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
+    // Run into `dir/sub` with `link` (a path in it) pointing at /dev/full; the run must fail
+    // naming `named` with the ENOSPC reason.
+    let full_disk = |sub: &str, link: &str, named: &str, every: &str| {
+        let out = dir.path().join(sub);
+        std::fs::create_dir(&out).unwrap();
+        std::os::unix::fs::symlink("/dev/full", out.join(link)).unwrap();
+        let r = run_cmd(&out, &["run.steps=40".into(), every.into()])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(1), "{stderr}");
+        assert!(
+            stderr.contains(&format!(
+                "cannot write {}: No space left on device",
+                out.join(named).display()
+            )),
+            "{stderr}"
+        );
+    };
     // The checkpoint's temporary file lands on the "full disk".
-    let out = dir.path().join("ckpt");
-    std::fs::create_dir(&out).unwrap();
-    std::os::unix::fs::symlink("/dev/full", out.join("checkpoint.mmx.tmp")).unwrap();
-    let r = run_cmd(
-        &out,
-        &["run.steps=40".into(), "output.checkpoint_every=20".into()],
-    )
-    .output()
-    .unwrap();
-    let stderr = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(1), "{stderr}");
-    assert!(
-        stderr.contains(&format!(
-            "cannot write {}: No space left on device",
-            out.join("checkpoint.mmx").display()
-        )),
-        "{stderr}"
+    full_disk(
+        "ckpt",
+        "checkpoint.mmx.tmp",
+        "checkpoint.mmx",
+        "output.checkpoint_every=20",
     );
     // A trajectory on the full disk.
-    let out = dir.path().join("xyz");
-    std::fs::create_dir(&out).unwrap();
-    std::os::unix::fs::symlink("/dev/full", out.join("trajectory.xyz")).unwrap();
-    let r = run_cmd(&out, &["run.steps=40".into(), "output.xyz_every=10".into()])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(1), "{stderr}");
-    assert!(
-        stderr.contains(&format!(
-            "cannot write {}: No space left on device",
-            out.join("trajectory.xyz").display()
-        )),
-        "{stderr}"
+    full_disk(
+        "xyz",
+        "trajectory.xyz",
+        "trajectory.xyz",
+        "output.xyz_every=10",
     );
 }
