@@ -99,6 +99,10 @@ enum Command {
         /// multiscale-equilibrium only: split factor n (coarse mass n × 100).
         #[arg(long, default_value_t = 2)]
         split: u32,
+        /// multiscale-equilibrium, multiscale-diffusion: how splits place their daughters
+        /// (`[[interface]] split_placement`).
+        #[arg(long, default_value = "boltzmann", value_parser = ["boltzmann", "paper"])]
+        placement: String,
         /// multiscale-diffusion only: a run of seconds (target t = 20 only) that checks the
         /// plumbing, not the acceptance (used by the tests).
         #[arg(long, conflicts_with = "quick")]
@@ -106,6 +110,11 @@ enum Command {
     },
     /// Measure throughput of the reference systems (issue #6, MODEL §10).
     Bench(bench::BenchArgs),
+}
+
+/// The `--placement` value as a `'static` name (clap has checked it).
+fn placement_name(p: &str) -> &'static str {
+    if p == "paper" { "paper" } else { "boltzmann" }
 }
 
 fn main() -> ExitCode {
@@ -193,6 +202,7 @@ fn real_main() -> Result<ExitCode> {
             split,
             length,
             smoke,
+            placement,
         } => {
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
             let threads = threads.unwrap_or_else(default_threads);
@@ -240,6 +250,7 @@ fn real_main() -> Result<ExitCode> {
                         width,
                         quick,
                         replicas,
+                        placement: placement_name(&placement),
                     };
                     let report =
                         validate::multiscale::multiscale_equilibrium(&o, threads, &out, &|m| {
@@ -259,6 +270,7 @@ fn real_main() -> Result<ExitCode> {
                             (false, true) => Length::Quick,
                             (false, false) => Length::Full,
                         },
+                        placement: placement_name(&placement),
                     };
                     let report = multiscale_diffusion(&o, threads, &out, &|m| eprintln!("{m}"))?;
                     Ok(finish(&report.table_markdown, report.pass, &out))

@@ -17,9 +17,51 @@ pub fn pressure(eos: &Eos, rho: f64) -> f64 {
     }
 }
 
+/// Specific internal energy e(ρ) of the equation of state, de/dρ = p/ρ² (up to a constant), so
+/// that U = Σ_i m_i e(ρ_i) is the potential of the pressure forces of Eq. (23) at fixed h
+/// (MODEL §8: the energy a split or merge puts in):
+/// - `linear`: e = c² ln ρ + (c²ρ_0 − p_b)/ρ;
+/// - `tait`: e = B (ρ/ρ_0)^γ / ((γ − 1) ρ) + (B − p_b)/ρ, B = ρ_0 c²/γ.
+#[inline]
+pub fn specific_energy(eos: &Eos, rho: f64) -> f64 {
+    let c2 = eos.sound_speed * eos.sound_speed;
+    let pb = eos.background_pressure;
+    match eos.kind {
+        EosKind::Linear => c2 * rho.ln() + (c2 * eos.density - pb) / rho,
+        EosKind::Tait => {
+            let b = eos.density * c2 / eos.exponent;
+            b * (rho / eos.density).powf(eos.exponent) / ((eos.exponent - 1.0) * rho)
+                + (b - pb) / rho
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_specific_energy_is_the_integral_of_p_over_rho_squared() {
+        for kind in [EosKind::Linear, EosKind::Tait] {
+            for pb in [0.0, 20.0] {
+                let eos = Eos {
+                    kind,
+                    background_pressure: pb,
+                    ..Eos::default()
+                };
+                for rho in [0.5, 0.8, 1.1] {
+                    let d = 1e-5;
+                    let de = (specific_energy(&eos, rho + d) - specific_energy(&eos, rho - d))
+                        / (2.0 * d);
+                    let want = pressure(&eos, rho) / (rho * rho);
+                    assert!(
+                        (de - want).abs() < 1e-6 * want.abs().max(1.0),
+                        "{kind:?} {rho}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn both_forms_have_sound_speed_c_at_the_reference_density() {

@@ -52,7 +52,7 @@ pub enum SetupError {
 }
 
 /// Counters accumulated over a run.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Counters {
     /// Steps taken.
@@ -73,6 +73,8 @@ pub struct Counters {
     pub split_clips: u64,
     /// Merge candidates that waited for partners.
     pub merge_waits: u64,
+    /// Σ ΔU over the splits: the conservative energy Σ m e(ρ) their daughters put in (MODEL §8).
+    pub split_energy: f64,
 }
 
 /// Densities outside [ρ_0/4, 4ρ_0] stop a moving run (a particle has collapsed or escaped).
@@ -818,17 +820,22 @@ impl Simulation {
         let step = self.counters.steps;
         let (changes, report) = multiscale::plan(
             &self.particles,
-            &self.pairs,
-            &self.spec.interfaces,
-            &self.spec.sim_box,
-            self.spec.kernel,
-            self.spec.run.seed,
-            step,
+            &multiscale::PlanContext {
+                pairs: &self.pairs,
+                interfaces: &self.spec.interfaces,
+                sim_box: &self.spec.sim_box,
+                kernel: self.spec.kernel,
+                eos: &self.spec.fluid.eos,
+                temperature: self.spec.fluid.temperature,
+                seed: self.spec.run.seed,
+                step,
+            },
         );
         self.counters.splits += report.splits;
         self.counters.merges += report.merges;
         self.counters.split_clips += report.clipped;
         self.counters.merge_waits += report.waiting;
+        self.counters.split_energy += report.energy;
         if changes.is_empty() {
             return Ok(());
         }

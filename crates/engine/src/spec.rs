@@ -276,9 +276,52 @@ pub struct InterfaceSpec {
     pub fine_mass: f64,
     /// Split factor n: coarse particles have mass n m_1 and split into n fine ones.
     pub split: u32,
+    /// How a split places its daughters and sets their velocities (MODEL §8).
+    pub placement: SplitPlacement,
+    /// Candidate displacement sets per split for [`SplitPlacement::Boltzmann`].
+    pub candidates: u32,
+}
+
+/// Where a split puts its daughters and how fast they move (MODEL §8, Eq. (32)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SplitPlacement {
+    /// The paper's Eq. (32): one draw of the displacements, uniform in the ball of radius h; the
+    /// daughters move with the parent's velocity.
+    Paper,
+    /// K draws of Eq. (32) in the ball of radius h/2
+    /// ([`BOLTZMANN_BALL`](crate::multiscale::BOLTZMANN_BALL)); one of them taken with probability
+    /// ∝ exp(−ΔU_k/k_BT), ΔU_k the change of the conservative energy it would make; the daughters'
+    /// relative velocities from the Maxwell distribution (momentum kept).
+    #[default]
+    Boltzmann,
 }
 
 impl InterfaceSpec {
+    /// The paper's interface (Eq. (32) placement) along `axis` at `center`, zones 3 + 3 + 3, split
+    /// factor 2.
+    pub fn paper(axis: usize, center: f64, fine_below: bool, fine_mass: f64) -> Self {
+        Self {
+            axis,
+            center,
+            widths: [3.0; 3],
+            fine_below,
+            fine_mass,
+            split: 2,
+            placement: SplitPlacement::Paper,
+            candidates: 1,
+        }
+    }
+
+    /// This interface with the Boltzmann placement among `candidates` draws (MODEL §8), the
+    /// default of input files.
+    pub fn boltzmann(self, candidates: u32) -> Self {
+        Self {
+            placement: SplitPlacement::Boltzmann,
+            candidates,
+            ..self
+        }
+    }
+
     /// Mass of coarse particles, n m_1.
     pub fn coarse_mass(&self) -> f64 {
         f64::from(self.split) * self.fine_mass

@@ -27,13 +27,9 @@ fn sec5(width: f64, background_pressure: f64, seed: u64) -> SimSpec {
         alternate_mass: None,
         wall: None,
     };
-    let iface = |center: f64, fine_below: bool| InterfaceSpec {
-        axis: 2,
-        center,
-        widths: [3.0, 3.0, 3.0],
-        fine_below,
-        fine_mass: 100.0,
-        split: 2,
+    // The default of input files: Boltzmann placement among 32 candidates.
+    let iface = |center: f64, fine_below: bool| {
+        InterfaceSpec::paper(2, center, fine_below, 100.0).boltzmann(32)
     };
     SimSpec {
         sim_box: SimBox::new([width, width, 100.0], [true; 3]),
@@ -83,9 +79,22 @@ fn sec5(width: f64, background_pressure: f64, seed: u64) -> SimSpec {
     }
 }
 
+/// The paper's rules (Eq. (32) placement) on the same box.
+fn paper_rules(mut spec: SimSpec) -> SimSpec {
+    for f in &mut spec.interfaces {
+        *f = InterfaceSpec::paper(f.axis, f.center, f.fine_below, f.fine_mass);
+    }
+    spec
+}
+
 #[test]
 fn split_and_merge_conserve_mass_momentum_and_solute() {
-    let mut sim = Simulation::new(sec5(25.0, 0.0, 5)).unwrap();
+    conserves(sec5(25.0, 0.0, 5));
+    conserves(paper_rules(sec5(25.0, 0.0, 5)));
+}
+
+fn conserves(spec: SimSpec) {
+    let mut sim = Simulation::new(spec).unwrap();
     let ps = sim.particles();
     let (m0, s0) = (ps.fluid_mass(), ps.solute());
     let p_scale: f64 = ps
@@ -279,4 +288,136 @@ fn streaming_for_1e5_steps_conserves_to_round_off() {
         "{splits} splits, {merges} merges"
     );
     assert!(worst <= 1e-12, "relative drift {worst:e}");
+}
+
+/// MODEL §8, Boltzmann placement: a coarse fluid (8 × 8 × 16, m = 200) with an interface at
+/// z = 95 (fine side below): the 8 layers in 45 < z < 93.5 lie on the fine side (periodic minimum
+/// image) and split at the end of the first step. The daughters of each parent (consecutive fresh
+/// tags) must sit within h/2 of the parent's position (their centre of mass), and their relative
+/// velocity must follow the Maxwell law of two particles of mass m: each component of
+/// v_j − v_k has variance 2k_BT/m. With 512 splits (1536 components) the sampling error of the
+/// variance is √(2/1536) = 3.6 %; the test allows 4σ ≈ 15 %. The paper's placement gives the
+/// daughters the parent's velocity (zero relative velocity) within the ball of radius h.
+#[test]
+fn boltzmann_splits_keep_daughters_close_and_give_them_maxwell_relative_velocities() {
+    for paper in [false, true] {
+        let mut spec = sec5(50.0, 0.0, 31);
+        spec.lattices = vec![LatticeSpec {
+            lo: [0.0; 3],
+            hi: [50.0, 50.0, 100.0],
+            cells: [8, 8, 16],
+            mass: 200.0,
+            phi: 0.4,
+            velocity: InitialVelocity::Thermal,
+            smoothing_length: 7.5,
+            alternate_mass: None,
+            wall: None,
+        }];
+        let f = InterfaceSpec::paper(2, 95.0, true, 100.0);
+        spec.interfaces = vec![if paper { f } else { f.boltzmann(32) }];
+        let mut sim = Simulation::new(spec).unwrap();
+        let first_new = sim.particles().next_tag();
+        sim.step().unwrap();
+        let ps = sim.particles();
+        let by_tag: std::collections::HashMap<u64, usize> =
+            (0..ps.len()).map(|i| (ps.tag[i], i)).collect();
+        let c = sim.counters();
+        assert_eq!(c.splits, 512, "{c:?}");
+        let (mut s2, mut n, mut worst) = (0.0, 0.0, 0.0f64);
+        for k in 0..c.splits {
+            let a = by_tag[&(first_new + 2 * k)];
+            let b = by_tag[&(first_new + 2 * k + 1)];
+            let d = sim.spec().sim_box.min_image(ps.pos[a], ps.pos[b]);
+            let half = 0.5 * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            worst = worst.max(half / (ps.h[a] * 2f64.cbrt()));
+            for x in 0..3 {
+                s2 += (ps.vel[a][x] - ps.vel[b][x]).powi(2);
+                n += 1.0;
+            }
+        }
+        let var = s2 / n;
+        eprintln!(
+            "paper = {paper}: {} splits, var(v_rel) = {var:.5} (Maxwell 2k_BT/m = 0.02), \
+             largest |Δr|/h = {worst:.3}, ΔU per split {:.2}",
+            c.splits,
+            c.split_energy / c.splits as f64
+        );
+        if paper {
+            assert_eq!(var, 0.0);
+            assert!(worst <= 1.0 + 1e-9);
+        } else {
+            assert!((var / 0.02 - 1.0).abs() < 0.15, "var = {var}");
+            assert!(worst <= 0.5 + 1e-9, "{worst}");
+        }
+    }
+}
+
+/// Kinetic temperature per 5-wide bin along z (peculiar velocities about the centre of mass)
+/// of the Sec. V box (W = 25) streaming at u along z, sampled every 25 steps over `steps` steps
+/// after 2500; with the mean ΔU per split.
+fn streaming_temperature(spec: SimSpec, u: f64, steps: u64) -> (Vec<f64>, f64) {
+    let mut sim = Simulation::new_with(spec, |ps| {
+        for i in 0..ps.len() {
+            ps.vel[i][2] += u;
+        }
+    })
+    .unwrap();
+    for _ in 0..2500 {
+        sim.step().unwrap();
+    }
+    let c0 = sim.counters();
+    let mut t = vec![(0.0, 0.0); 20];
+    for k in 0..steps {
+        sim.step().unwrap();
+        if k % 25 != 0 {
+            continue;
+        }
+        let ps = sim.particles();
+        let m: f64 = ps.fluid_indices().map(|i| ps.mass[i]).sum();
+        let vc: [f64; 3] = std::array::from_fn(|a| {
+            ps.fluid_indices()
+                .map(|i| ps.mass[i] * ps.vel[i][a])
+                .sum::<f64>()
+                / m
+        });
+        for i in ps.fluid_indices() {
+            let bin = ((ps.pos[i][2] / 5.0) as usize).min(19);
+            let d2: f64 = (0..3).map(|a| (ps.vel[i][a] - vc[a]).powi(2)).sum();
+            t[bin].0 += ps.mass[i] * d2 / 3.0;
+            t[bin].1 += 1.0;
+        }
+    }
+    let c = sim.counters();
+    let du = (c.split_energy - c0.split_energy) / (c.splits - c0.splits).max(1) as f64;
+    (t.iter().map(|x| x.0 / x.1).collect(), du)
+}
+
+/// The interface heating of the paper's split placement, and its removal (docs/validation.md):
+/// the Sec. V box streaming at u = 0.2 through both interfaces (≈ 200 splits at z = 4.5 and 200
+/// merges at z = 54.5 in 400 time units, 10× the thermal rate). The excess temperature in the
+/// three bins downstream of the split interface (5 < z < 20) is measured for both placements;
+/// the Boltzmann placement must cut it to under a third of the paper's (measured: paper +30 to
+/// +59 %, Boltzmann +1 to +5 %; per-bin sampling error ≈ 1.5 %). About 1 minute on 2 cores:
+/// `cargo test --release -p mesomix-engine --test multiscale -- --ignored heating --nocapture`.
+#[test]
+#[ignore]
+fn interface_heating_of_the_paper_placement_and_of_the_boltzmann_one() {
+    let mut excess = Vec::new();
+    for paper in [true, false] {
+        let spec = if paper {
+            paper_rules(sec5(25.0, 0.0, 13))
+        } else {
+            sec5(25.0, 0.0, 13)
+        };
+        let (t, du) = streaming_temperature(spec, 0.2, 20_000);
+        let row: Vec<String> = t.iter().map(|x| format!("{x:.3}")).collect();
+        eprintln!(
+            "{}: ΔU per split {du:.1} k_BT; T per bin (z = 2.5, 7.5, …): {}",
+            if paper { "paper" } else { "boltzmann" },
+            row.join(" ")
+        );
+        excess.push((t[1] + t[2] + t[3]) / 3.0 - 1.0);
+    }
+    assert!(excess[0] > 0.1, "the paper's placement heats: {excess:?}");
+    assert!(excess[1] < excess[0] / 3.0, "{excess:?}");
 }

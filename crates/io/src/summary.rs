@@ -129,6 +129,9 @@ pub struct Summary {
     pub split_clips: u64,
     /// Merge candidates that had to wait for partners.
     pub merge_waits: u64,
+    /// Mean ΔU = Δ Σ m e(ρ) per split (MODEL §8): the pressure energy a split puts into the fluid
+    /// (0 when there were none).
+    pub split_energy_mean: f64,
     /// Total fluid mass at the start.
     pub mass_initial: f64,
     /// Total fluid mass at the end.
@@ -250,6 +253,11 @@ impl Summary {
             merges: out.counters.merges,
             split_clips: out.counters.split_clips,
             merge_waits: out.counters.merge_waits,
+            split_energy_mean: if out.counters.splits > 0 {
+                out.counters.split_energy / out.counters.splits as f64
+            } else {
+                0.0
+            },
             mass_initial: out.mass_initial,
             mass_final: ps.fluid_mass(),
             momentum_initial: out.momentum_initial,

@@ -1181,23 +1181,9 @@ fn multiscale_keys_reach_the_spec() {
     assert_eq!(
         s.interfaces,
         [
-            InterfaceSpec {
-                axis: 2,
-                center: 54.5,
-                widths: [3.0; 3],
-                fine_below: true,
-                fine_mass: 100.0,
-                split: 2,
-            },
-            // Defaults: widths [3, 3, 3], split 2.
-            InterfaceSpec {
-                axis: 2,
-                center: 4.5,
-                widths: [3.0; 3],
-                fine_below: false,
-                fine_mass: 100.0,
-                split: 2,
-            },
+            // Defaults: widths [3, 3, 3], split 2, Boltzmann placement among 32 candidates.
+            InterfaceSpec::paper(2, 54.5, true, 100.0).boltzmann(32),
+            InterfaceSpec::paper(2, 4.5, false, 100.0).boltzmann(32),
         ]
     );
     assert!(s.interfaces.iter().all(|f| f.coarse_mass() == 200.0));

@@ -2,7 +2,7 @@
 //! interfaces, with their cross-checks against the run, the box and the lattices.
 
 use mesomix_engine::geometry::SimBox;
-use mesomix_engine::spec::{InterfaceSpec, SmoothingParams};
+use mesomix_engine::spec::{InterfaceSpec, SmoothingParams, SplitPlacement};
 
 use super::build::AXES;
 use super::reader::{Ctx, Values};
@@ -117,6 +117,11 @@ fn interface(iv: &Values) -> Option<InterfaceSpec> {
         fine_below: iv.name("fine_side")? == "below",
         fine_mass: iv.float("fine_mass")?,
         split: u32::try_from(iv.int("split")?).ok()?,
+        placement: match iv.name("split_placement")? {
+            "paper" => SplitPlacement::Paper,
+            _ => SplitPlacement::Boltzmann,
+        },
+        candidates: u32::try_from(iv.int("split_candidates")?).ok()?,
     })
 }
 
@@ -315,12 +320,8 @@ mod tests {
     #[test]
     fn zone_spans_follow_the_fine_side() {
         let f = InterfaceSpec {
-            axis: 2,
-            center: 54.5,
             widths: [3.0, 2.0, 1.0],
-            fine_below: true,
-            fine_mass: 100.0,
-            split: 2,
+            ..InterfaceSpec::paper(2, 54.5, true, 100.0)
         };
         assert_eq!(span(&f), (50.5, 56.5));
         let g = InterfaceSpec {

@@ -452,6 +452,8 @@ pub(crate) const INTEGRATORS: &[&str] = &["groot_warren"];
 pub(crate) const LATTICE_KINDS: &[&str] = &["fluid", "wall"];
 /// The `[[interface]] fine_side` values.
 pub(crate) const FINE_SIDES: &[&str] = &["below", "above"];
+/// The `[[interface]] split_placement` values.
+pub(crate) const SPLIT_PLACEMENTS: &[&str] = &["boltzmann", "paper"];
 /// Axis names (`[[lattice]] wall_axis`, `[[profile]] axis`), in index order.
 pub(crate) const AXIS_NAMES: &[&str] = &["x", "y", "z"];
 /// The `[walls] guard` values.
@@ -983,6 +985,34 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         doc: "Split factor n: coarse particles have mass n m_1 and split into n fine ones; n fine \
               particles merge into one coarse one.",
         hint: "a coarse particle splits into 2 to 64 fine ones; the paper uses 2",
+    },
+    KeyDesc {
+        section: "interface",
+        key: "split_placement",
+        ty: Ty::Enum(SPLIT_PLACEMENTS),
+        default: Default::Str("boltzmann"),
+        range: Range::ANY,
+        example: "\"boltzmann\"",
+        doc: "Where a split puts its daughters (centre of mass kept either way). `paper`: the \
+              paper's Eq. (32), one draw uniform in the ball of radius h, daughters at the \
+              parent's velocity — in the paper's Sec. V fluid each split puts ≈ 100 k_BT of \
+              pressure energy into the fluid and the interface runs 4–7 % hot. `boltzmann`: \
+              `split_candidates` draws in the ball of radius h/2, one of them taken with \
+              probability ∝ exp(−ΔU/k_BT), ΔU the change of the conservative energy Σ m e(ρ) it \
+              would make (≈ 8 k_BT), and the daughters' relative velocities from the Maxwell \
+              distribution (momentum kept). MODEL §8; docs/validation.md has the measurements.",
+        hint: "",
+    },
+    KeyDesc {
+        section: "interface",
+        key: "split_candidates",
+        ty: Ty::Int,
+        default: Default::Int(32),
+        range: Range::within(1.0, 1024.0),
+        example: "32",
+        doc: "Number of candidate displacement sets per split for `split_placement = \
+              \"boltzmann\"` (each costs one evaluation of the densities around the parent).",
+        hint: "between 1 and 1024 candidates; 32 is plenty",
     },
     // [run]
     KeyDesc {

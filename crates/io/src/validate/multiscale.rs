@@ -35,6 +35,8 @@ pub struct EquilibriumOptions {
     /// Independent runs per case (the fine − coarse difference relaxes on the region diffusion
     /// time L²/(π² D_F) ≈ 200, comparable to a run, so its error comes from the seed scatter).
     pub replicas: usize,
+    /// `[[interface]] split_placement`: "boltzmann" (the default) or "paper".
+    pub placement: &'static str,
 }
 
 /// Statistics of one region.
@@ -158,12 +160,14 @@ center = 54.5
 fine_side = "below"
 fine_mass = 100.0
 split = {split}
+split_placement = "{placement}"
 [[interface]]
 axis = "z"
 center = 4.5
 fine_side = "above"
 fine_mass = 100.0
 split = {split}
+split_placement = "{placement}"
 {lattices}
 [run]
 motion = "moving"
@@ -173,7 +177,8 @@ steps = 1
 sample_every = 1
 seed = {seed}
 "#,
-        split = o.split
+        split = o.split,
+        placement = o.placement
     )
 }
 

@@ -46,6 +46,8 @@ pub struct MultiscaleDiffusionOptions {
     pub replicas: usize,
     /// Run length.
     pub length: Length,
+    /// `[[interface]] split_placement`: "boltzmann" (the default) or "paper".
+    pub placement: &'static str,
 }
 
 /// Timing of one set-up.
@@ -104,7 +106,7 @@ const MODEL: &str = "[concentration]\nscheme = \"generic\"\nentropy = \"binomial
 
 /// Config text of the Sec. VI multiscale set-up (walls at (φ_lower, φ_upper)); lattice 3 is the
 /// upper wall.
-fn sec6_text(w: f64, walls: (f64, f64), run: &str) -> String {
+fn sec6_text(w: f64, walls: (f64, f64), placement: &str, run: &str) -> String {
     let n = (w / A_FINE).round() as usize;
     let nc = (w / A_COARSE).round() as usize;
     let (lo, hi) = walls;
@@ -146,6 +148,7 @@ widths = [3.0, 3.0, 3.0]
 fine_side = "below"
 fine_mass = 100.0
 split = 2
+split_placement = "{placement}"
 {run}"#
     )
 }
@@ -222,7 +225,7 @@ pub fn multiscale_diffusion(
             ),
         });
     }
-    let text = |walls: (f64, f64), run: &str| sec6_text(w, walls, run);
+    let text = |walls: (f64, f64), run: &str| sec6_text(w, walls, o.placement, run);
     let (targets, t_eq, t_pre, t_relax, t_steady) = match o.length {
         Length::Full => (
             vec![500.0, 1000.0, 2000.0, 5000.0],
@@ -275,7 +278,7 @@ pub fn multiscale_diffusion(
     let (warm, steps) = ((t_warm / DT).round() as u64, (t_time / DT).round() as u64);
     let run = run_text("moving", DT, 1, 77);
     let cases = [
-        ("multiscale", sec6_text(w, (0.4, 0.4), &run)),
+        ("multiscale", sec6_text(w, (0.4, 0.4), o.placement, &run)),
         ("all fine", all_fine_text(w, (0.4, 0.4), &run)),
     ];
     // One job (on a one-thread pool), the two set-ups in alternating blocks of 10 time units.

@@ -22,12 +22,15 @@
 //! stream keyed by (seed, split purpose, step, parent tag); partners are the nearest unpaired fine
 //! particles (ties by tag). Nothing depends on storage order or thread count.
 
+pub mod energy;
+
 use crate::geometry::SimBox;
 use crate::kernel::KernelKind;
 use crate::neighbour::PairList;
 use crate::noise::{Purpose, Stream, normals4, unit};
 use crate::particles::{Kind, NewParticle, Particles};
-use crate::spec::InterfaceSpec;
+use crate::spec::{Eos, InterfaceSpec, SplitPlacement};
+use energy::{Added, EnergyContext, Locality, delta_u};
 
 /// Where a particle is relative to an interface.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -86,7 +89,7 @@ pub fn nearest_interface(
 }
 
 /// What one split/merge pass did.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct SplitMergeReport {
     /// Coarse particles split.
     pub splits: u64,
@@ -97,6 +100,8 @@ pub struct SplitMergeReport {
     pub clipped: u64,
     /// Merge candidates that found fewer than n − 1 partners within their support.
     pub waiting: u64,
+    /// Σ ΔU of the placements chosen by the splits: the conservative energy they put in.
+    pub energy: f64,
 }
 
 /// A change of the particle set: remove `remove` (storage indices), add `add`, each new particle
@@ -116,61 +121,170 @@ impl Changes {
     }
 }
 
+/// What [`plan`] needs besides the particles.
+#[derive(Debug, Clone, Copy)]
+pub struct PlanContext<'a> {
+    /// The pair list of the current positions (merge partners are searched in it).
+    pub pairs: &'a PairList,
+    /// The interfaces.
+    pub interfaces: &'a [InterfaceSpec],
+    /// The box.
+    pub sim_box: &'a SimBox,
+    /// The kernel.
+    pub kernel: KernelKind,
+    /// The equation of state (energy of a split placement).
+    pub eos: &'a Eos,
+    /// k_BT (Boltzmann placement, Maxwell velocities of daughters).
+    pub temperature: f64,
+    /// Run seed.
+    pub seed: u64,
+    /// Step number (keys the split stream).
+    pub step: u64,
+}
+
 /// Decide the splits and merges for the current state (MODEL §8); the particles are not changed
 /// here — apply the result with [`apply_changes`].
-pub fn plan(
-    particles: &Particles,
-    pairs: &PairList,
-    interfaces: &[InterfaceSpec],
-    sim_box: &SimBox,
-    kernel: KernelKind,
-    seed: u64,
-    step: u64,
-) -> (Changes, SplitMergeReport) {
+///
+/// Each split's ΔU (reported; the weights of a [`SplitPlacement::Boltzmann`] choice) is computed
+/// against the state before the pass (another split of the same step nearby is not seen; such
+/// splits are rare).
+pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMergeReport) {
     let mut report = SplitMergeReport::default();
     let mut changes = Changes::default();
+    let interfaces = ctx.interfaces;
     if interfaces.is_empty() {
         return (changes, report);
     }
     let ps = particles;
+    let sim_box = ctx.sim_box;
     let n = ps.len();
     let order = ps.indices_by_tag();
-    let stream = Stream::new(seed, Purpose::Split, step);
-    let mut used = vec![false; n];
-    // Splits.
-    for &i in &order {
+    let in_zone = |i: usize, fine: bool| -> Option<&InterfaceSpec> {
         if ps.kind[i] != Kind::Fluid {
-            continue;
+            return None;
         }
-        let Some((k, u)) = nearest_interface(interfaces, ps.pos[i], sim_box) else {
-            continue;
-        };
+        let (k, u) = nearest_interface(interfaces, ps.pos[i], sim_box)?;
         let f = &interfaces[k];
-        if ps.mass[i] != f.coarse_mass() || !matches!(zone(f, u), Zone::Refining | Zone::FineBulk) {
-            continue;
-        }
+        let z = zone(f, u);
+        let ok = if fine {
+            ps.mass[i] == f.fine_mass && matches!(z, Zone::Coarsening | Zone::CoarseBulk)
+        } else {
+            ps.mass[i] == f.coarse_mass() && matches!(z, Zone::Refining | Zone::FineBulk)
+        };
+        ok.then_some(f)
+    };
+    let splits: Vec<(usize, &InterfaceSpec)> = order
+        .iter()
+        .filter_map(|&i| Some((i, in_zone(i, false)?)))
+        .collect();
+    // The densities a split can change: every particle within its ball (radius r) plus the
+    // widest kernel support.
+    let wide = ctx.kernel.support(ps.h.iter().copied().fold(0.0, f64::max));
+    let reach = |r: f64| r + wide;
+    let ball = |i: usize, f: &InterfaceSpec| match f.placement {
+        SplitPlacement::Paper => ps.h[i],
+        SplitPlacement::Boltzmann => BOLTZMANN_BALL * ps.h[i],
+    };
+    let merges: Vec<(usize, &InterfaceSpec)> = order
+        .iter()
+        .filter_map(|&i| Some((i, in_zone(i, true)?)))
+        .collect();
+    let locality = splits
+        .iter()
+        .map(|&(i, f)| reach(ball(i, f)))
+        .reduce(f64::max)
+        .map(|r| Locality::new(ps, sim_box, r));
+    let energy = EnergyContext {
+        particles: ps,
+        sim_box,
+        kernel: ctx.kernel,
+        eos: ctx.eos,
+    };
+    let stream = Stream::new(ctx.seed, Purpose::Split, ctx.step);
+    let mut used = vec![false; n];
+    for &(i, f) in &splits {
         let parts = f.split as usize;
         let h = ps.h[i];
-        let mut dr = split_displacements(&stream, ps.tag[i], parts, h);
-        // Keep the daughters out of the coarsening zone: u + s·Δu_k ≤ w_o/2 for all k.
+        let h_d = h / f64::from(f.split).cbrt();
+        let u = coarse_coordinate(f, ps.pos[i][f.axis], sim_box);
         let dir = if f.fine_below { 1.0 } else { -1.0 };
         let limit = 0.5 * f.widths[1] - u;
-        let worst = dr.iter().map(|d| dir * d[f.axis]).fold(f64::MIN, f64::max);
-        if worst > limit {
-            let s = (limit / worst).max(0.0) * (1.0 - 1e-9);
-            for d in &mut dr {
-                d[f.axis] *= s;
+        let radius = ball(i, f);
+        let tries = match f.placement {
+            SplitPlacement::Paper => 1,
+            SplitPlacement::Boltzmann => f.candidates.max(1),
+        };
+        // Candidate k: the draws k·n … k·n + n − 1 of the parent's stream (k = 0 is the paper's
+        // single draw).
+        let candidates: Vec<(Vec<[f64; 3]>, bool)> = (0..tries)
+            .map(|k| {
+                let mut dr = split_displacements(&stream, ps.tag[i], parts, radius, k * f.split);
+                // Keep the daughters out of the coarsening zone: u + s·Δu_k ≤ w_o/2 for all k.
+                let worst = dr.iter().map(|d| dir * d[f.axis]).fold(f64::MIN, f64::max);
+                let clip = worst > limit;
+                if clip {
+                    let s = (limit / worst).max(0.0) * (1.0 - 1e-9);
+                    for d in &mut dr {
+                        d[f.axis] *= s;
+                    }
+                }
+                (dr, clip)
+            })
+            .collect();
+        let extra = 2 * tries * f.split;
+        // ΔU of every candidate (the paper's single one too: it is reported).
+        let near = locality
+            .as_ref()
+            .map(|loc| loc.within(ps, sim_box, ps.pos[i], reach(radius)));
+        let du: Vec<f64> = candidates
+            .iter()
+            .map(|(dr, _)| {
+                let added: Vec<Added> = dr
+                    .iter()
+                    .map(|d| Added {
+                        pos: std::array::from_fn(|a| ps.pos[i][a] + d[a]),
+                        mass: f.fine_mass,
+                        h: h_d,
+                    })
+                    .collect();
+                near.as_ref()
+                    .map_or(0.0, |near| delta_u(&energy, near, &[i], &added))
+            })
+            .collect();
+        let pick = if du.len() > 1 {
+            let u = unit(stream.particle_words(ps.tag[i], extra)[0]);
+            boltzmann_choice(&du, ctx.temperature, u)
+        } else {
+            0
+        };
+        report.energy += du[pick];
+        let (dr, clip) = &candidates[pick];
+        report.clipped += u64::from(*clip);
+        let mut vel = vec![ps.vel[i]; parts];
+        if f.placement == SplitPlacement::Boltzmann && ctx.temperature > 0.0 {
+            // The new relative velocities from the Maxwell distribution (Σ δ = 0: momentum kept).
+            let sd = (ctx.temperature / f.fine_mass).sqrt();
+            let d: Vec<[f64; 3]> = (0..f.split)
+                .map(|k| {
+                    let g = normals4(stream.particle_words(ps.tag[i], extra + 1 + k));
+                    [g[0] * sd, g[1] * sd, g[2] * sd]
+                })
+                .collect();
+            let mean: [f64; 3] =
+                std::array::from_fn(|a| d.iter().map(|x| x[a]).sum::<f64>() / parts as f64);
+            for (v, dk) in vel.iter_mut().zip(&d) {
+                for a in 0..3 {
+                    v[a] += dk[a] - mean[a];
+                }
             }
-            report.clipped += 1;
         }
-        let h_d = h / f64::from(f.split).cbrt();
-        for d in &dr {
+        for (d, v) in dr.iter().zip(vel) {
             let pos = std::array::from_fn(|a| ps.pos[i][a] + d[a]);
             changes.add.push((
                 NewParticle {
                     kind: Kind::Fluid,
                     pos: sim_box.wrap(pos),
-                    vel: ps.vel[i],
+                    vel: v,
                     mass: f.fine_mass,
                     phi: ps.phi[i],
                     h: h_d,
@@ -184,19 +298,12 @@ pub fn plan(
         report.splits += 1;
     }
     // Merges.
-    let inc = &pairs.incidence;
-    for &i in &order {
-        if used[i] || ps.kind[i] != Kind::Fluid {
+    let inc = &ctx.pairs.incidence;
+    for &(i, f) in &merges {
+        if used[i] {
             continue;
         }
-        let Some((k, u)) = nearest_interface(interfaces, ps.pos[i], sim_box) else {
-            continue;
-        };
-        let f = &interfaces[k];
-        if ps.mass[i] != f.fine_mass || !matches!(zone(f, u), Zone::Coarsening | Zone::CoarseBulk) {
-            continue;
-        }
-        let support = kernel.support(ps.h[i]);
+        let support = ctx.kernel.support(ps.h[i]);
         // Unpaired fine neighbours within the support, nearest first (ties by tag).
         let mut cand: Vec<(f64, u64, usize, [f64; 3])> = inc
             .of(i)
@@ -204,9 +311,9 @@ pub fn plan(
             .filter_map(|&e| {
                 let p = (e >> 1) as usize;
                 let j = if e & 1 == 0 {
-                    pairs.j[p] as usize
+                    ctx.pairs.j[p] as usize
                 } else {
-                    pairs.i[p] as usize
+                    ctx.pairs.i[p] as usize
                 };
                 if used[j] || ps.kind[j] != Kind::Fluid || ps.mass[j] != f.fine_mass {
                     return None;
@@ -228,18 +335,24 @@ pub fn plan(
             .collect();
         let m_tot: f64 = members.iter().map(|&(j, _)| ps.mass[j]).sum();
         let mut shift = [0.0; 3];
-        let mut vel = [0.0; 3];
-        let (mut phi, mut h) = (0.0, 0.0);
+        let mut h = 0.0;
         for &(j, d) in &members {
             let w = ps.mass[j] / m_tot;
             for a in 0..3 {
                 shift[a] += w * d[a];
-                vel[a] += ps.mass[j] * ps.vel[j][a];
             }
-            phi += ps.mass[j] * ps.phi[j];
             h += w * ps.h[j];
         }
-        let pos = std::array::from_fn(|a| ps.pos[i][a] + shift[a]);
+        let pos: [f64; 3] = std::array::from_fn(|a| ps.pos[i][a] + shift[a]);
+        let h = h * f64::from(f.split).cbrt();
+        let mut vel = [0.0; 3];
+        let mut phi = 0.0;
+        for &(j, _) in &members {
+            for (v, vj) in vel.iter_mut().zip(ps.vel[j]) {
+                *v += ps.mass[j] * vj;
+            }
+            phi += ps.mass[j] * ps.phi[j];
+        }
         let weights: Vec<(usize, f64)> = members
             .iter()
             .map(|&(j, _)| (j, ps.mass[j] / m_tot))
@@ -255,7 +368,7 @@ pub fn plan(
                 vel: vel.map(|p| p / m_tot),
                 mass: m_tot,
                 phi: phi / m_tot,
-                h: h * f64::from(f.split).cbrt(),
+                h,
                 group: ps.group[i],
             },
             weights,
@@ -266,21 +379,52 @@ pub fn plan(
     (changes, report)
 }
 
+/// Radius of the ball of [`SplitPlacement::Boltzmann`] candidates, in units of the parent's h
+/// (MODEL §8 [choice]; measured in docs/validation.md).
+pub const BOLTZMANN_BALL: f64 = 0.5;
+
+/// Index of the candidate chosen with probability ∝ exp(−ΔU_k/k_BT) by the uniform `u` ∈ (0, 1)
+/// (the lowest ΔU at k_BT = 0).
+fn boltzmann_choice(du: &[f64], temperature: f64, u: f64) -> usize {
+    let lowest = du
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(k, _)| k);
+    if temperature <= 0.0 {
+        return lowest;
+    }
+    let w: Vec<f64> = du
+        .iter()
+        .map(|&x| (-(x - du[lowest]) / temperature).exp())
+        .collect();
+    let total: f64 = w.iter().sum();
+    let mut acc = 0.0;
+    for (k, &wk) in w.iter().enumerate() {
+        acc += wk / total;
+        if u < acc {
+            return k;
+        }
+    }
+    lowest
+}
+
 /// Eq. (32): n displacements of a split of the particle `tag`, uniform in the ball of radius `h`;
-/// for n = 2 the pair ±Δr, for n > 2 n draws minus their mean (Σ Δr_k = 0).
-fn split_displacements(stream: &Stream, tag: u64, n: usize, h: f64) -> Vec<[f64; 3]> {
-    let draw = |k: usize| -> [f64; 3] {
-        let g = normals4(stream.particle_words(tag, 2 * k as u32));
-        let w = stream.particle_words(tag, 2 * k as u32 + 1);
+/// for n = 2 the pair ±Δr, for n > 2 n draws minus their mean (Σ Δr_k = 0). `first` is the index
+/// of the first draw of the parent's stream to use (candidate sets use consecutive blocks).
+fn split_displacements(stream: &Stream, tag: u64, n: usize, h: f64, first: u32) -> Vec<[f64; 3]> {
+    let draw = |k: u32| -> [f64; 3] {
+        let g = normals4(stream.particle_words(tag, 2 * k));
+        let w = stream.particle_words(tag, 2 * k + 1);
         let norm = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt().max(1e-300);
         let r = h * unit(w[0]).cbrt();
         [r * g[0] / norm, r * g[1] / norm, r * g[2] / norm]
     };
     if n == 2 {
-        let d = draw(0);
+        let d = draw(first);
         return vec![d, d.map(|x| -x)];
     }
-    let mut ds: Vec<[f64; 3]> = (0..n).map(draw).collect();
+    let mut ds: Vec<[f64; 3]> = (0..n as u32).map(|k| draw(first + k)).collect();
     let mean: [f64; 3] = std::array::from_fn(|a| ds.iter().map(|d| d[a]).sum::<f64>() / n as f64);
     for d in &mut ds {
         for a in 0..3 {
@@ -362,14 +506,7 @@ mod tests {
     use super::*;
 
     fn iface() -> InterfaceSpec {
-        InterfaceSpec {
-            axis: 2,
-            center: 50.0,
-            widths: [3.0, 3.0, 3.0],
-            fine_below: true,
-            fine_mass: 100.0,
-            split: 2,
-        }
+        InterfaceSpec::paper(2, 50.0, true, 100.0)
     }
 
     #[test]
@@ -391,11 +528,30 @@ mod tests {
         assert_eq!(coarse_coordinate(&f, 99.0, &b), 49.0);
     }
 
+    /// The choice frequencies are the Boltzmann weights e^{−ΔU/k_BT}/Z: over 60 000 evenly spaced
+    /// u ∈ (0, 1) each frequency is its weight to within 1/60 000 (the test allows 0.01).
+    #[test]
+    fn boltzmann_choice_follows_the_boltzmann_weights() {
+        let du = [3.0, 0.0, 1.0, 10.0];
+        let z: f64 = du.iter().map(|&x: &f64| (-x / 2.0).exp()).sum();
+        let draws = 60_000;
+        let mut hits = [0usize; 4];
+        for k in 0..draws {
+            hits[boltzmann_choice(&du, 2.0, (k as f64 + 0.5) / draws as f64)] += 1;
+        }
+        for (k, &h) in hits.iter().enumerate() {
+            let want = (-du[k] / 2.0).exp() / z;
+            let got = h as f64 / draws as f64;
+            assert!((got - want).abs() < 0.01, "candidate {k}: {got} vs {want}");
+        }
+        assert_eq!(boltzmann_choice(&du, 0.0, 0.9), 1);
+    }
+
     #[test]
     fn split_displacements_sum_to_zero_and_stay_in_the_ball() {
         let s = Stream::new(3, Purpose::Split, 9);
         for n in [2, 3, 4] {
-            let d = split_displacements(&s, 17, n, 7.5);
+            let d = split_displacements(&s, 17, n, 7.5, 0);
             assert_eq!(d.len(), n);
             for a in 0..3 {
                 let sum: f64 = d.iter().map(|x| x[a]).sum();
@@ -408,8 +564,8 @@ mod tests {
         }
         // Same key, same draw: independent of anything else.
         assert_eq!(
-            split_displacements(&s, 17, 2, 7.5),
-            split_displacements(&s, 17, 2, 7.5)
+            split_displacements(&s, 17, 2, 7.5, 0),
+            split_displacements(&s, 17, 2, 7.5, 0)
         );
     }
 }

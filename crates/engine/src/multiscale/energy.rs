@@ -1,0 +1,268 @@
+//! The conservative energy a split puts into the fluid (MODEL §8, Boltzmann placement [choice]).
+//!
+//! At fixed smoothing lengths the pressure forces of Eq. (23) are −∇U with
+//! U = Σ_i m_i e(ρ_i), e the specific energy of the EOS ([`specific_energy`]). A split moves mass:
+//! the densities around it jump, and so does U; the excess turns into heat that the pair
+//! thermostat carries away only over its relaxation time, so an interface that splits often runs
+//! hot. The paper's daughters (Eq. (32), uniform in the ball of radius h) put in ≈ 100 k_BT each in
+//! the Sec. V fluid and heat the interface by 4–7 % (docs/validation.md). The Boltzmann placement
+//! weighs K candidate displacements by exp(−ΔU_k/k_BT), ΔU_k from [`delta_u`].
+//!
+//! ΔU is computed from the stored densities (the last density pass) plus the kernel terms of the
+//! particles removed and added, with the current smoothing lengths.
+
+use crate::eos::specific_energy;
+use crate::geometry::SimBox;
+use crate::kernel::KernelKind;
+use crate::particles::Particles;
+use crate::spec::Eos;
+
+/// Particles binned in cells at least `reach` wide, for "who is within r ≤ reach of c" queries.
+#[derive(Debug)]
+pub struct Locality {
+    cells: [usize; 3],
+    width: [f64; 3],
+    start: Vec<usize>,
+    members: Vec<usize>,
+}
+
+impl Locality {
+    /// Bin all particles in cells no narrower than `reach` (one cell along an axis shorter than
+    /// three cells).
+    pub fn new(ps: &Particles, sim_box: &SimBox, reach: f64) -> Self {
+        let cells: [usize; 3] = std::array::from_fn(|a| {
+            let n = (sim_box.lengths[a] / reach).floor() as usize;
+            if n < 3 { 1 } else { n }
+        });
+        let width = std::array::from_fn(|a| sim_box.lengths[a] / cells[a] as f64);
+        let mut this = Self {
+            cells,
+            width,
+            start: vec![0; cells[0] * cells[1] * cells[2] + 1],
+            members: vec![0; ps.len()],
+        };
+        let ids: Vec<usize> = ps.pos.iter().map(|&r| this.cell_of(r)).collect();
+        for &c in &ids {
+            this.start[c + 1] += 1;
+        }
+        for c in 0..this.start.len() - 1 {
+            this.start[c + 1] += this.start[c];
+        }
+        let mut fill = this.start.clone();
+        for (i, &c) in ids.iter().enumerate() {
+            this.members[fill[c]] = i;
+            fill[c] += 1;
+        }
+        this
+    }
+
+    fn coord(&self, r: [f64; 3], a: usize) -> usize {
+        let k = (r[a] / self.width[a]).floor();
+        (k.max(0.0) as usize).min(self.cells[a] - 1)
+    }
+
+    fn cell_of(&self, r: [f64; 3]) -> usize {
+        let [x, y, z] = [0, 1, 2].map(|a| self.coord(r, a));
+        (x * self.cells[1] + y) * self.cells[2] + z
+    }
+
+    /// Storage indices of the particles within `radius` (≤ the binning reach) of `c`, sorted by
+    /// tag (so sums over them do not depend on storage order).
+    pub fn within(&self, ps: &Particles, sim_box: &SimBox, c: [f64; 3], radius: f64) -> Vec<usize> {
+        let around = |a: usize| -> Vec<usize> {
+            let n = self.cells[a];
+            let k = self.coord(c, a);
+            if n == 1 {
+                vec![0]
+            } else if sim_box.periodic[a] {
+                vec![(k + n - 1) % n, k, (k + 1) % n]
+            } else {
+                (k.saturating_sub(1)..=(k + 1).min(n - 1)).collect()
+            }
+        };
+        let (xs, ys, zs) = (around(0), around(1), around(2));
+        let mut out = Vec::new();
+        for &x in &xs {
+            for &y in &ys {
+                for &z in &zs {
+                    let cell = (x * self.cells[1] + y) * self.cells[2] + z;
+                    for &i in &self.members[self.start[cell]..self.start[cell + 1]] {
+                        if distance(sim_box, ps.pos[i], c) < radius {
+                            out.push(i);
+                        }
+                    }
+                }
+            }
+        }
+        out.sort_unstable_by_key(|&i| ps.tag[i]);
+        out
+    }
+}
+
+fn distance(sim_box: &SimBox, a: [f64; 3], b: [f64; 3]) -> f64 {
+    let d = sim_box.min_image(a, b);
+    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+}
+
+/// A particle a trial change adds.
+#[derive(Debug, Clone, Copy)]
+pub struct Added {
+    /// Position.
+    pub pos: [f64; 3],
+    /// Mass.
+    pub mass: f64,
+    /// Smoothing length.
+    pub h: f64,
+}
+
+/// What the energy of one trial needs.
+#[derive(Debug, Clone, Copy)]
+pub struct EnergyContext<'a> {
+    /// The particles before the change (densities from the last density pass).
+    pub particles: &'a Particles,
+    /// The box.
+    pub sim_box: &'a SimBox,
+    /// The kernel.
+    pub kernel: KernelKind,
+    /// The equation of state.
+    pub eos: &'a Eos,
+}
+
+/// ΔU of removing `removed` and adding `added`, U = Σ_i m_i e(ρ_i) (see the module docs);
+/// `near` must hold every particle within the kernel reach of a removed or added one.
+pub fn delta_u(ctx: &EnergyContext<'_>, near: &[usize], removed: &[usize], added: &[Added]) -> f64 {
+    let ps = ctx.particles;
+    let w = |a: [f64; 3], ha: f64, b: [f64; 3], hb: f64| {
+        ctx.kernel.w(distance(ctx.sim_box, a, b), 0.5 * (ha + hb))
+    };
+    let e = |rho: f64| specific_energy(ctx.eos, rho);
+    let mut du = 0.0;
+    for &k in near {
+        if removed.contains(&k) {
+            du -= ps.mass[k] * e(ps.rho[k]);
+            continue;
+        }
+        let (rk, hk) = (ps.pos[k], ps.h[k]);
+        let mut d_rho = 0.0;
+        for a in added {
+            d_rho += a.mass * w(rk, hk, a.pos, a.h);
+        }
+        for &r in removed {
+            d_rho -= ps.mass[r] * w(rk, hk, ps.pos[r], ps.h[r]);
+        }
+        if d_rho != 0.0 {
+            du += ps.mass[k] * (e(ps.rho[k] + d_rho) - e(ps.rho[k]));
+        }
+    }
+    for a in added {
+        let mut rho: f64 = added
+            .iter()
+            .map(|b| b.mass * w(a.pos, a.h, b.pos, b.h))
+            .sum();
+        for &k in near {
+            if !removed.contains(&k) {
+                rho += ps.mass[k] * w(a.pos, a.h, ps.pos[k], ps.h[k]);
+            }
+        }
+        du += a.mass * e(rho);
+    }
+    du
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::{Kind, NewParticle};
+
+    #[test]
+    fn delta_u_matches_the_energy_recomputed_from_scratch() {
+        let b = SimBox::new([30.0, 30.0, 30.0], [true; 3]);
+        let mut ps = Particles::new();
+        let mut k = 0u64;
+        for x in 0..5 {
+            for y in 0..5 {
+                for z in 0..5 {
+                    k = k
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    let j = (k >> 40) as f64 / (1u64 << 24) as f64 - 0.5;
+                    ps.push(NewParticle {
+                        kind: Kind::Fluid,
+                        pos: [
+                            6.0 * x as f64 + j,
+                            6.0 * y as f64 - j,
+                            6.0 * z as f64 + 0.5 * j,
+                        ],
+                        vel: [0.0; 3],
+                        mass: 172.8,
+                        phi: 0.5,
+                        h: 7.0 + 0.3 * j,
+                        group: 0,
+                    });
+                }
+            }
+        }
+        let kernel = KernelKind::CubicSpline;
+        let rho_all = |ps: &Particles| -> Vec<f64> {
+            (0..ps.len())
+                .map(|i| {
+                    (0..ps.len())
+                        .map(|j| {
+                            let r = distance(&b, ps.pos[i], ps.pos[j]);
+                            ps.mass[j] * kernel.w(r, 0.5 * (ps.h[i] + ps.h[j]))
+                        })
+                        .sum()
+                })
+                .collect()
+        };
+        ps.rho = rho_all(&ps);
+        let eos = Eos::default();
+        let u = |ps: &Particles, rho: &[f64]| -> f64 {
+            (0..ps.len())
+                .map(|i| ps.mass[i] * specific_energy(&eos, rho[i]))
+                .sum()
+        };
+        // Split particle 62 into two at ±Δr.
+        let (i, dr) = (62usize, [1.5, -0.7, 2.0]);
+        let h_d = ps.h[i] / 2f64.cbrt();
+        let added = [0, 1].map(|s| {
+            let sign = if s == 0 { 1.0 } else { -1.0 };
+            Added {
+                pos: std::array::from_fn(|a| ps.pos[i][a] + sign * dr[a]),
+                mass: 86.4,
+                h: h_d,
+            }
+        });
+        let ctx = EnergyContext {
+            particles: &ps,
+            sim_box: &b,
+            kernel,
+            eos: &eos,
+        };
+        let loc = Locality::new(&ps, &b, 10.0);
+        let near: Vec<usize> = (0..ps.len()).collect();
+        let near_grid = loc.within(&ps, &b, ps.pos[i], 9.9);
+        assert!(near_grid.len() < near.len() && near_grid.contains(&i));
+        let got = delta_u(&ctx, &near, &[i], &added);
+        // From scratch.
+        let mut q = ps.clone();
+        let keep: Vec<bool> = (0..q.len()).map(|k| k != i).collect();
+        q.retain_mask(&keep);
+        for a in &added {
+            q.push(NewParticle {
+                kind: Kind::Fluid,
+                pos: b.wrap(a.pos),
+                vel: [0.0; 3],
+                mass: a.mass,
+                phi: 0.5,
+                h: a.h,
+                group: 0,
+            });
+        }
+        let want = u(&q, &rho_all(&q)) - u(&ps, &ps.rho);
+        assert!(
+            (got - want).abs() < 1e-9 * want.abs().max(1.0),
+            "{got} vs {want}"
+        );
+    }
+}
