@@ -411,8 +411,9 @@ fn over_seeds(x: &[f64]) -> (f64, f64) {
     (m, (v / n).sqrt())
 }
 
-/// Combine the replicas of one case: means over seeds, errors from the seed scatter; the pass
-/// flags are re-evaluated on the combined values.
+/// Combine the replicas of one case: means over seeds, errors from the seed scatter (the
+/// temperature's from the runs' own errors, pooled); the pass flags are re-evaluated on the
+/// combined values.
 fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
     let mut out = reps[0].clone();
     let pick =
@@ -436,7 +437,22 @@ fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
     out.density_dev = (0..nb).map(|b| pick(&|r| r.density_dev[b]).0).collect();
     out.h = (0..nb).map(|b| pick(&|r| r.h[b]).0).collect();
     out.phi = (0..nb).map(|b| pick(&|r| r.phi[b]).0).collect();
-    out.temperature = (0..nb).map(|b| pick(&|r| r.temperature[b].0)).collect();
+    // Kinetic temperature: velocities decorrelate within a few time units, so each run's own
+    // (correlated) standard error is well determined; pool those instead of the scatter of a
+    // few replicas (itself uncertain by ±50 % with three).
+    out.temperature = (0..nb)
+        .map(|b| {
+            let n = reps.len() as f64;
+            let mean = reps.iter().map(|r| r.temperature[b].0).sum::<f64>() / n;
+            let pooled = reps
+                .iter()
+                .map(|r| r.temperature[b].1.powi(2))
+                .sum::<f64>()
+                .sqrt()
+                / n;
+            (mean, pooled)
+        })
+        .collect();
     out.counts = (0..nb)
         .map(|b| (pick(&|r| r.counts[b].0).0, pick(&|r| r.counts[b].1).0))
         .collect();
