@@ -58,6 +58,20 @@ pub struct ForceInputs<'a> {
     pub beta: Option<&'a [f64]>,
 }
 
+/// Pairs waiting for their noise in the force pass: up to [`LANES`] of them, structure of arrays.
+#[derive(Default)]
+struct Noisy {
+    len: usize,
+    /// Slot of the pair in its chunk.
+    slot: [u32; LANES],
+    /// e_ij, by component.
+    e: [[f64; LANES]; 3],
+    /// Noise amplitude ±√(β V_iV_jF_ij) √(2k_BTΔt)/Δt, oriented to the smaller tag.
+    amp: [f64; LANES],
+    /// Philox counters.
+    counter: [u128; LANES],
+}
+
 /// Pair forces on particle i of every pair (j gets the negative), Eq. (23) with the random
 /// force N_ij/Δt from `stream` (`None`: no noise, the large-mass limit); for fluid–wall pairs
 /// Eq. (30): v_ij → β v_ij (the wall particle moves with the wall) and noise × √β.
@@ -97,24 +111,32 @@ pub fn pair_forces(
         .filter(|&&h0| inp.h.iter().all(|&x| x == h0))
         .map(|&h0| kernel.prepared(h0));
     let body = |c: usize, chunk: &mut [V3], cchunk: &mut [f64]| {
-        // Pairs of the chunk waiting for their noise: (slot, e, amplitude) and the counters; drawn
-        // [`LANES`] streams at a time.
-        let mut noisy = [(0usize, [0.0f64; 3], 0.0f64); LANES];
-        let mut counters = [0u128; LANES];
-        let mut n_noisy = 0;
+        // Pairs of the chunk waiting for their noise (structure of arrays: slot, e, amplitude and
+        // the counters), drawn [`LANES`] streams at a time.
+        let mut noisy = Noisy::default();
         let mut words = PairWords::default();
-        let mut flush = |chunk: &mut [V3], noisy: &[(usize, [f64; 3], f64)], counters: &[u128]| {
-            let Some((stream, _)) = noise.filter(|_| !noisy.is_empty()) else {
+        let mut flush = |chunk: &mut [V3], noisy: &mut Noisy| {
+            let n = noisy.len;
+            noisy.len = 0;
+            let Some((stream, _)) = noise.filter(|_| n > 0) else {
                 return;
             };
-            words.fill(&stream, counters, 2);
-            for (l, &(k, e, amp)) in noisy.iter().enumerate() {
-                let mut rng = words.rng(l);
-                let xi = [rng.normal(), rng.normal(), rng.normal()];
-                let ex = e[0] * xi[0] + e[1] * xi[1] + e[2] * xi[2];
-                let force = &mut chunk[k].0;
+            words.fill(&stream, &noisy.counter[..n], 2);
+            let xi = words.normals::<3>(n);
+            // N_ij/Δt = amp [√a ξ + (√(a+b) − √a)(e·ξ) e], all lanes at once, then added to the
+            // pairs' slots.
+            let mut dn = [[0.0f64; LANES]; 3];
+            for l in 0..LANES {
+                let e = [noisy.e[0][l], noisy.e[1][l], noisy.e[2][l]];
+                let ex = e[0] * xi[0][l] + e[1] * xi[1][l] + e[2] * xi[2][l];
                 for x in 0..3 {
-                    force[x] += amp * (sqrt_a * xi[x] + (sqrt_ab - sqrt_a) * ex * e[x]);
+                    dn[x][l] = noisy.amp[l] * (sqrt_a * xi[x][l] + (sqrt_ab - sqrt_a) * ex * e[x]);
+                }
+            }
+            for l in 0..n {
+                let force = &mut chunk[noisy.slot[l] as usize].0;
+                for x in 0..3 {
+                    force[x] += dn[x][l];
                 }
             }
         };
@@ -172,16 +194,20 @@ pub fn pair_forces(
                     oriented_pair_counter(inp.tag[i], inp.tag[j], pairs.image[p]);
                 // Momentum increment over dt, as a force; oriented to the smaller tag.
                 let amp = orient * (beta * vvf).sqrt() * noise_scale;
-                noisy[n_noisy] = (k, e, amp);
-                counters[n_noisy] = counter;
-                n_noisy += 1;
-                if n_noisy == LANES {
-                    flush(chunk, &noisy, &counters);
-                    n_noisy = 0;
+                let l = noisy.len;
+                noisy.slot[l] = k as u32;
+                for x in 0..3 {
+                    noisy.e[x][l] = e[x];
+                }
+                noisy.amp[l] = amp;
+                noisy.counter[l] = counter;
+                noisy.len += 1;
+                if noisy.len == LANES {
+                    flush(chunk, &mut noisy);
                 }
             }
         }
-        flush(chunk, &noisy[..n_noisy], &counters[..n_noisy]);
+        flush(chunk, &mut noisy);
     };
     if let Some(coeff) = coeff {
         out.par_chunks_mut(PAIR_CHUNK)

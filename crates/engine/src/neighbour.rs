@@ -142,15 +142,23 @@ pub enum NeighbourError {
     },
 }
 
-/// Cell grid geometry.
+/// Cell grid geometry: cells at least half the largest cutoff wide, so that every partner within
+/// the cutoff lies within two cells along each axis (a 5³ stencil covers (2.5 rc)³ against the
+/// (3 rc)³ of one-cutoff cells, and far less than that in small boxes, where three one-cutoff cells
+/// per side would make every particle visit the whole box).
 struct Grid {
     n: [usize; 3],
     size: [f64; 3],
 }
 
+/// Cells of the stencil on each side along an axis (cells are at least rc / `REACH` wide).
+const REACH: i64 = 2;
+
 impl Grid {
     fn new(sim_box: &SimBox, rc: f64) -> Self {
-        let n = std::array::from_fn(|k| ((sim_box.lengths[k] / rc).floor() as usize).max(1));
+        let n = std::array::from_fn(|k| {
+            ((sim_box.lengths[k] / (rc / REACH as f64)).floor() as usize).max(1)
+        });
         let size = std::array::from_fn(|k| sim_box.lengths[k] / n[k] as f64);
         Self { n, size }
     }
@@ -169,6 +177,44 @@ impl Grid {
 
     fn index(&self, c: [usize; 3]) -> usize {
         (c[2] * self.n[1] + c[1]) * self.n[0] + c[0]
+    }
+}
+
+/// The cells within [`REACH`] of one cell along one axis: (wrapped cell, image shift) for offsets
+/// −REACH..=REACH, in increasing offset; off-box cells of a non-periodic axis are left out.
+///
+/// A periodic axis has at least two cells (its length is at least the cutoff), so every offset maps
+/// to a distinct (cell, image) with the image in {−1, 0, 1}.
+#[derive(Clone, Copy)]
+struct AxisStencil {
+    cells: [(usize, i8); 2 * REACH as usize + 1],
+    len: usize,
+}
+
+impl AxisStencil {
+    fn new(c: usize, nk: usize, periodic: bool) -> Self {
+        let nk = nk as i64;
+        let mut out = Self {
+            cells: [(0, 0); 2 * REACH as usize + 1],
+            len: 0,
+        };
+        for d in -REACH..=REACH {
+            let u = c as i64 + d;
+            let cell = if periodic {
+                (u.rem_euclid(nk) as usize, u.div_euclid(nk) as i8)
+            } else if (0..nk).contains(&u) {
+                (u as usize, 0)
+            } else {
+                continue;
+            };
+            out.cells[out.len] = cell;
+            out.len += 1;
+        }
+        out
+    }
+
+    fn iter(&self) -> impl Iterator<Item = &(usize, i8)> {
+        self.cells[..self.len].iter()
     }
 }
 
@@ -219,42 +265,36 @@ pub fn build_pairs(
         members[fill[c]] = i as u32;
         fill[c] += 1;
     }
-
-    // Stencil per axis: (cell offset → wrapped cell, image shift) for offsets −1, 0, +1.
-    let stencil = |c: [usize; 3], k: usize| -> Vec<(usize, i8)> {
-        let nk = grid.n[k] as i64;
-        let mut out = Vec::with_capacity(3);
-        for d in -1i64..=1 {
-            let u = c[k] as i64 + d;
-            if sim_box.periodic[k] {
-                out.push((u.rem_euclid(nk) as usize, u.div_euclid(nk) as i8));
-            } else if (0..nk).contains(&u) {
-                out.push((u as usize, 0));
-            }
-        }
-        out
-    };
+    // Positions and cutoffs in cell order, so that the candidate loop reads them contiguously.
+    let cell_pos: Vec<[f64; 3]> = members.iter().map(|&b| pos[b as usize]).collect();
+    let cell_cut: Vec<f64> = members.iter().map(|&b| cutoff[b as usize]).collect();
 
     // The candidates of particle a (b > a within the cutoff), in cell order.
     let visit = |a: usize, found: &mut dyn FnMut(u32, [i8; 3])| {
         let ca = grid.coord(pos[a]);
-        let (sx, sy, sz) = (stencil(ca, 0), stencil(ca, 1), stencil(ca, 2));
-        for &(cz, iz) in &sz {
-            for &(cy, iy) in &sy {
-                for &(cx, ix) in &sx {
+        let [sx, sy, sz]: [AxisStencil; 3] =
+            std::array::from_fn(|k| AxisStencil::new(ca[k], grid.n[k], sim_box.periodic[k]));
+        let (pa, cut_a) = (pos[a], cutoff[a]);
+        for &(cz, iz) in sz.iter() {
+            for &(cy, iy) in sy.iter() {
+                for &(cx, ix) in sx.iter() {
                     let cell = grid.index([cx, cy, cz]);
                     let image = [ix, iy, iz];
                     let shift: [f64; 3] =
                         std::array::from_fn(|k| f64::from(image[k]) * sim_box.lengths[k]);
-                    for &b in &members[start[cell]..start[cell + 1]] {
-                        let b_us = b as usize;
-                        if b_us <= a {
+                    let range = start[cell]..start[cell + 1];
+                    for ((&b, pb), &cut_b) in members[range.clone()]
+                        .iter()
+                        .zip(&cell_pos[range.clone()])
+                        .zip(&cell_cut[range])
+                    {
+                        if (b as usize) <= a {
                             continue;
                         }
-                        let cut = cutoff[a].max(cutoff[b_us]);
+                        let cut = cut_a.max(cut_b);
                         let mut r2 = 0.0;
                         for k in 0..3 {
-                            let d = pos[a][k] - pos[b_us][k] - shift[k];
+                            let d = pa[k] - pb[k] - shift[k];
                             r2 += d * d;
                         }
                         if r2 < cut * cut {

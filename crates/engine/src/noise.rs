@@ -84,32 +84,10 @@ const PHILOX_W1: u32 = 0xBB67_AE85;
 
 /// Philox4x32-10 of [`LANES`] independent counters at once, structure of arrays: `c[w][l]` is
 /// counter word `w` of lane `l` on entry and output word `w` on exit. Each lane computes exactly
-/// `philox4x32_10` of its own counter (tested). Integer arithmetic only, so the AVX2 build of the
-/// same loop (chosen at run time where the CPU has it) gives the same words.
-#[inline]
-fn philox_lanes(c: &mut [[u32; LANES]; 4], key: [u32; 2]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: `philox_lanes_avx2` is safe Rust whose only requirement is that the CPU
-        // executes AVX2 instructions (its `#[target_feature]`); that was just detected at run
-        // time. (Measured: the lanes in 256-bit registers cut the force pass's Philox cost
-        // roughly in half against the SSE2 baseline, docs/performance.md.)
-        unsafe { philox_lanes_avx2(c, key) };
-        return;
-    }
-    philox_lanes_generic(c, key);
-}
-
-/// [`philox_lanes_generic`] compiled for AVX2 (8 lanes of 32 bits per register).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn philox_lanes_avx2(c: &mut [[u32; LANES]; 4], key: [u32; 2]) {
-    philox_lanes_generic(c, key);
-}
-
-/// The lane loop itself, written so that the compiler vectorises the lanes.
+/// `philox4x32_10` of its own counter (tested). Integer arithmetic only, so a wider build of the
+/// same loop gives the same words.
 #[inline(always)]
-fn philox_lanes_generic(c: &mut [[u32; LANES]; 4], mut key: [u32; 2]) {
+fn philox_lanes(c: &mut [[u32; LANES]; 4], mut key: [u32; 2]) {
     let [mut x0, mut x1, mut x2, mut x3] = *c;
     for r in 0..10 {
         if r > 0 {
@@ -131,10 +109,12 @@ fn philox_lanes_generic(c: &mut [[u32; LANES]; 4], mut key: [u32; 2]) {
 }
 
 /// The first one or two Philox blocks of up to [`LANES`] pair streams, computed together
-/// ([`PairWords::fill`]); [`PairWords::rng`] continues each lane exactly like [`Stream::pair`].
+/// ([`PairWords::fill`]); [`PairWords::rng`] continues each lane exactly like [`Stream::pair`],
+/// and [`PairWords::normals`] gives the first normals of all lanes at once.
 #[derive(Debug, Clone)]
 pub struct PairWords {
-    words: [[u32; 8]; LANES],
+    /// Structure of arrays: `words[w][l]` is word `w` (block `w / 4`) of lane `l`.
+    words: [[u32; LANES]; 8],
     counters: [u128; LANES],
     blocks: u32,
     key: [u32; 2],
@@ -143,7 +123,7 @@ pub struct PairWords {
 impl Default for PairWords {
     fn default() -> Self {
         Self {
-            words: [[0; 8]; LANES],
+            words: [[0; LANES]; 8],
             counters: [0; LANES],
             blocks: 0,
             key: [0; 2],
@@ -157,23 +137,54 @@ impl PairWords {
     #[inline]
     pub fn fill(&mut self, stream: &Stream, counters: &[u128], blocks: u32) {
         debug_assert!(counters.len() <= LANES && (1..=2).contains(&blocks));
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `fill_avx2` is safe Rust whose only requirement is that the CPU executes
+            // AVX2 instructions (its `#[target_feature]`); that was just detected at run time.
+            // (Measured: the lanes in 256-bit registers cut the force pass's Philox cost roughly
+            // in half against the SSE2 baseline, docs/performance.md.)
+            unsafe { self.fill_avx2(stream, counters, blocks) };
+            return;
+        }
+        self.fill_generic(stream, counters, blocks);
+    }
+
+    /// [`PairWords::fill_generic`] compiled for AVX2 (8 lanes of 32 bits per register).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn fill_avx2(&mut self, stream: &Stream, counters: &[u128], blocks: u32) {
+        self.fill_generic(stream, counters, blocks);
+    }
+
+    /// The body of [`PairWords::fill`], written so that the compiler vectorises the lanes.
+    #[inline(always)]
+    fn fill_generic(&mut self, stream: &Stream, counters: &[u128], blocks: u32) {
         self.key = stream.key;
         self.blocks = blocks;
         self.counters[..counters.len()].copy_from_slice(counters);
-        for b in 0..blocks {
-            let mut c = [[0u32; LANES]; 4];
-            for (l, &ctr) in counters.iter().enumerate() {
-                let k = ctr.wrapping_add(u128::from(b));
-                c[0][l] = k as u32;
-                c[1][l] = (k >> 32) as u32;
-                c[2][l] = (k >> 64) as u32;
-                c[3][l] = (k >> 96) as u32;
+        let mut c = [[0u32; LANES]; 4];
+        for (l, &k) in counters.iter().enumerate() {
+            c[0][l] = k as u32;
+            c[1][l] = (k >> 32) as u32;
+            c[2][l] = (k >> 64) as u32;
+            c[3][l] = (k >> 96) as u32;
+        }
+        let next = c;
+        philox_lanes(&mut c, stream.key);
+        self.words[..4].copy_from_slice(&c);
+        if blocks == 2 {
+            // The counter + 1 (128-bit, little-endian words).
+            let mut c = next;
+            let mut carry = [1u32; LANES];
+            for w in c.iter_mut() {
+                for l in 0..LANES {
+                    let (s, o) = w[l].overflowing_add(carry[l]);
+                    w[l] = s;
+                    carry[l] = u32::from(o);
+                }
             }
             philox_lanes(&mut c, stream.key);
-            let o = 4 * b as usize;
-            for (l, w) in self.words.iter_mut().enumerate() {
-                w[o..o + 4].copy_from_slice(&[c[0][l], c[1][l], c[2][l], c[3][l]]);
-            }
+            self.words[4..].copy_from_slice(&c);
         }
     }
 
@@ -181,7 +192,8 @@ impl PairWords {
     #[inline]
     pub fn rng(&self, l: usize) -> LaneRng<'_> {
         LaneRng {
-            words: &self.words[l],
+            words: &self.words,
+            lane: l,
             len: 4 * self.blocks,
             pos: 0,
             key: self.key,
@@ -190,6 +202,49 @@ impl PairWords {
             extra_block: 0,
         }
     }
+
+    /// The first `K` standard normals of each of the first `n` lanes (`normals[q][l]`), exactly
+    /// as `K` calls of [`LaneRng::normal`] on [`PairWords::rng`]`(l)` give them; needs
+    /// 2K ≤ 4 × `blocks` buffered words.
+    ///
+    /// All lanes go through the ziggurat's fast path together (one layer test per normal, on
+    /// words 2q and 2q + 1); a lane where some test fails (~1 % per normal) is redone one normal at
+    /// a time by its [`LaneRng`], which takes the slow path at the same word.
+    #[inline(always)]
+    pub fn normals<const K: usize>(&self, n: usize) -> [[f64; LANES]; K] {
+        debug_assert!(2 * K as u32 <= 4 * self.blocks && n <= LANES);
+        let mut out = [[0.0; LANES]; K];
+        let mut ok = [true; LANES];
+        for (q, o) in out.iter_mut().enumerate() {
+            let (lo, hi) = (&self.words[2 * q], &self.words[2 * q + 1]);
+            for l in 0..LANES {
+                let (x, fast) = zig_fast(u64::from(lo[l]) | (u64::from(hi[l]) << 32));
+                o[l] = x;
+                ok[l] &= fast;
+            }
+        }
+        for l in 0..n {
+            if !ok[l] {
+                let mut rng = self.rng(l);
+                for o in out.iter_mut() {
+                    o[l] = rng.normal();
+                }
+            }
+        }
+        out
+    }
+}
+
+/// The ziggurat's fast path on 64 random bits (`rand_distr`'s `ziggurat` for the standard
+/// normal): layer i = the low 8 bits, u = the top 52 bits as a uniform in [−1, 1); x = u·x_i is
+/// the normal when |x| < x_{i+1} (the second value), otherwise the slow path must decide.
+#[inline(always)]
+fn zig_fast(bits: u64) -> (f64, bool) {
+    let i = (bits & 0xff) as usize;
+    // (bits >> 12) as the fraction of a float in [2, 4), minus 3: uniform in [−1, 1).
+    let u = f64::from_bits((bits >> 12) | (1024u64 << 52)) - 3.0;
+    let x = u * ZIG_NORM_X[i];
+    (x, x.abs() < ZIG_NORM_X[i + 1])
 }
 
 /// Layer edges of the 256-layer normal ziggurat: `ZIG_NORM_X` of `rand_distr` 0.6
@@ -270,7 +325,8 @@ static ZIG_NORM_X: [f64; 257] = [
 /// lane's counter (tested).
 #[derive(Debug, Clone)]
 pub struct LaneRng<'a> {
-    words: &'a [u32; 8],
+    words: &'a [[u32; LANES]; 8],
+    lane: usize,
     len: u32,
     pos: u32,
     key: [u32; 2],
@@ -289,14 +345,10 @@ impl LaneRng<'_> {
     pub fn normal(&mut self) -> f64 {
         let p = self.pos;
         if p + 2 <= self.len {
-            let lo = u64::from(self.words[p as usize & 7]);
-            let hi = u64::from(self.words[(p + 1) as usize & 7]);
-            let bits = lo | (hi << 32);
-            let i = (bits & 0xff) as usize;
-            // (bits >> 12) as the fraction of a float in [2, 4), minus 3: uniform in [−1, 1).
-            let u = f64::from_bits((bits >> 12) | (1024u64 << 52)) - 3.0;
-            let x = u * ZIG_NORM_X[i];
-            if x.abs() < ZIG_NORM_X[i + 1] {
+            let lo = u64::from(self.words[p as usize & 7][self.lane]);
+            let hi = u64::from(self.words[(p + 1) as usize & 7][self.lane]);
+            let (x, fast) = zig_fast(lo | (hi << 32));
+            if fast {
                 self.pos = p + 2;
                 return x;
             }
@@ -316,7 +368,7 @@ impl LaneRng<'_> {
         let p = self.pos;
         self.pos += 1;
         if p < self.len {
-            self.words[p as usize & 7]
+            self.words[p as usize & 7][self.lane]
         } else {
             self.beyond(p)
         }
@@ -508,10 +560,22 @@ mod tests {
                     .map(|l| pair_counter(16 * t + l, 16 * t + l + 1, [0; 3]))
                     .collect();
                 words.fill(&s, &counters, blocks);
+                // The batched first normals: 1 (one block), 3 (two blocks, the force pass).
+                let first: Vec<[f64; 3]> = if blocks == 1 {
+                    let [a] = words.normals::<1>(LANES);
+                    (0..LANES).map(|l| [a[l], 0.0, 0.0]).collect()
+                } else {
+                    let [a, b, c] = words.normals::<3>(LANES);
+                    (0..LANES).map(|l| [a[l], b[l], c[l]]).collect()
+                };
                 for (l, &c) in counters.iter().enumerate() {
                     let (mut lane, mut plain) = (words.rng(l), s.pair(c));
-                    for _ in 0..4 {
-                        assert_eq!(lane.normal().to_bits(), plain.normal().to_bits());
+                    for q in 0..4 {
+                        let x = plain.normal();
+                        assert_eq!(lane.normal().to_bits(), x.to_bits());
+                        if q < 2 * blocks as usize - 1 {
+                            assert_eq!(first[l][q].to_bits(), x.to_bits());
+                        }
                     }
                 }
             }
