@@ -1,15 +1,70 @@
 //! Mass and number densities by kernel summation (MODEL §2, Eqs. (3) and (34)).
 
 use crate::geometry::SimBox;
-use crate::kernel::KernelKind;
+use crate::kernel::{KernelKind, Prepared};
 use crate::neighbour::{PairList, Shifts};
+use crate::noise::LANES;
 use crate::particles::Particles;
+use crate::simd::{Lanes, wide};
 use crate::sweep::{PAIR_CHUNK, PARTICLE_CHUNK};
 use rayon::prelude::*;
 
 /// Largest pair list for which the uniform-h density pass keeps one kernel value per pair
 /// (16 M pairs, 128 MiB); above it the gather pass evaluates the kernel from both ends instead.
 pub const MAX_BUFFERED_PAIRS: usize = 1 << 24;
+
+/// W_p = W(r_p, h) of the pairs `p0..p0 + out.len()` (uniform h, cubic-spline or other kernel;
+/// 0 at and beyond the support), [`LANES`] pairs at a time: r² by gather, then the kernel on all
+/// lanes at once ([`Prepared::w_lanes`]).
+struct PairKernel<'a> {
+    pairs: &'a PairList,
+    pos: &'a [[f64; 3]],
+    shifts: &'a Shifts,
+    kp: &'a Prepared,
+    p0: usize,
+    out: &'a mut [f64],
+}
+
+impl Lanes for PairKernel<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        let Self {
+            pairs,
+            pos,
+            shifts,
+            kp,
+            p0,
+            out,
+        } = self;
+        for (b, out) in out.chunks_mut(LANES).enumerate() {
+            let q0 = p0 + b * LANES;
+            let m = out.len();
+            let (pi, pj, img) = (
+                &pairs.i[q0..q0 + m],
+                &pairs.j[q0..q0 + m],
+                &pairs.image[q0..q0 + m],
+            );
+            // Lanes past m (the chunk's last block) hold r² = 0, computed and dropped.
+            let mut r2 = [0.0f64; LANES];
+            for k in 0..m {
+                let d = shifts.displacement(pos[pi[k] as usize], pos[pj[k] as usize], img[k]);
+                r2[k] = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            }
+            let mut r = [0.0f64; LANES];
+            for l in 0..LANES {
+                r[l] = r2[l].sqrt();
+            }
+            let w = kp.w_lanes(&r);
+            let mut wp = [0.0f64; LANES];
+            for l in 0..LANES {
+                wp[l] = if r2[l] < kp.support2 { w[l] } else { 0.0 };
+            }
+            out.copy_from_slice(&wp[..m]);
+        }
+    }
+}
 
 /// Eq. (3) and (34): fill `ρ_i = Σ_j m_j W(r_ij, h_ij)` and `ν_i = Σ_j W(r_ij, h_i)`, self terms and
 /// wall particles included, h_ij = (h_i + h_j)/2.
@@ -57,22 +112,14 @@ fn densities(
         wp.par_chunks_mut(PAIR_CHUNK)
             .enumerate()
             .for_each(|(c, chunk)| {
-                let p0 = c * PAIR_CHUNK;
-                let range = p0..p0 + chunk.len();
-                let (pi, pj, img) = (
-                    &pairs.i[range.clone()],
-                    &pairs.j[range.clone()],
-                    &pairs.image[range],
-                );
-                for (k, w) in chunk.iter_mut().enumerate() {
-                    let d = shifts.displacement(pos[pi[k] as usize], pos[pj[k] as usize], img[k]);
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    *w = if r2 < kp.support2 {
-                        kp.w(r2.sqrt())
-                    } else {
-                        0.0
-                    };
-                }
+                wide(PairKernel {
+                    pairs,
+                    pos,
+                    shifts: &shifts,
+                    kp: &kp,
+                    p0: c * PAIR_CHUNK,
+                    out: chunk,
+                })
             });
         sums.par_chunks_mut(PARTICLE_CHUNK)
             .enumerate()

@@ -220,6 +220,67 @@ impl Prepared {
         }
     }
 
+    /// [`Prepared::w`] of `L` distances at once, the same bits lane by lane (each piece evaluated,
+    /// one selected, so that the loop vectorises).
+    #[inline(always)]
+    pub fn w_lanes<const L: usize>(&self, r: &[f64; L]) -> [f64; L] {
+        let mut out = [0.0; L];
+        match self.kind {
+            KernelKind::CubicSpline => {
+                for l in 0..L {
+                    let q = r[l] / self.scale;
+                    let inner = self.norm_w * (1.0 - 1.5 * q * q + 0.75 * q * q * q);
+                    let t = 2.0 - q;
+                    let outer = self.norm_w * 0.25 * t * t * t;
+                    out[l] = if q < 1.0 {
+                        inner
+                    } else if q < 2.0 {
+                        outer
+                    } else {
+                        0.0
+                    };
+                }
+            }
+            KernelKind::Lucy | KernelKind::WendlandC2 => {
+                for l in 0..L {
+                    out[l] = self.w(r[l]);
+                }
+            }
+        }
+        out
+    }
+
+    /// [`Prepared::f_recip`] of `L` distances at once, the same bits lane by lane. For the cubic
+    /// spline both pieces are evaluated and one is selected (no branch), so that the loop
+    /// vectorises.
+    #[inline(always)]
+    pub fn f_recip_lanes<const L: usize>(&self, r: &[f64; L], inv_r: &[f64; L]) -> [f64; L] {
+        let mut out = [0.0; L];
+        match self.kind {
+            KernelKind::CubicSpline => {
+                for l in 0..L {
+                    let s = r[l] * self.inv_scale;
+                    let inner = self.norm_f * (3.0 - 2.25 * s);
+                    let t = 2.0 - s;
+                    let outer = self.norm_f * 0.75 * t * t * (self.scale * inv_r[l]);
+                    out[l] = if s < 1.0 {
+                        inner
+                    } else if s < 2.0 {
+                        outer
+                    } else {
+                        0.0
+                    };
+                }
+            }
+            KernelKind::Lucy | KernelKind::WendlandC2 => {
+                for l in 0..L {
+                    out[l] = self.f_recip(r[l], inv_r[l]);
+                }
+            }
+        }
+        out
+    }
+
     /// F(r, h) = −W′(r)/r given `inv_r` = 1/r, without divisions (rounding differs from
     /// [`Prepared::f`] in the last bits).
     #[inline]

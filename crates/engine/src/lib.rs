@@ -7,7 +7,7 @@
 //! The engine does no file I/O, printing or environment reads (ARCHITECTURE.md, invariant 1).
 //!
 //! Layout: state (`particles`, `geometry`), neighbour search (`neighbour`, `sweep`), physics
-//! (`kernel`, `density`, `eos`, `entropy`, `mobility`, `diffusion`, `momentum`), noise (`noise`), time stepping
+//! (`kernel`, `density`, `eos`, `entropy`, `mobility`, `diffusion`, `momentum`), noise (`noise`), run-time instruction-set selection (`simd`), time stepping
 //! (`integrate`, `sim`), set-up (`setup`, `spec`) and analysis (`stats`, `theory`, `hash`).
 
 pub mod density;
@@ -26,6 +26,7 @@ pub mod noise;
 pub mod particles;
 pub mod setup;
 pub mod sim;
+pub mod simd;
 pub mod spec;
 pub mod stats;
 pub mod sweep;

@@ -8,10 +8,11 @@
 //! normals per pair. Every pair force is antisymmetric, so Σ m v is conserved to round-off.
 
 use crate::geometry::{SimBox, V3};
-use crate::kernel::KernelKind;
+use crate::kernel::{KernelKind, Prepared};
 use crate::neighbour::{PairList, Shifts};
 use crate::noise::{LANES, PairWords, Stream, oriented_pair_counter};
 use crate::particles::Tag;
+use crate::simd::{Lanes, wide};
 use crate::sweep::PAIR_CHUNK;
 use rayon::prelude::*;
 
@@ -58,18 +59,245 @@ pub struct ForceInputs<'a> {
     pub beta: Option<&'a [f64]>,
 }
 
-/// Pairs waiting for their noise in the force pass: up to [`LANES`] of them, structure of arrays.
-#[derive(Default)]
-struct Noisy {
+/// Pairs inside the support waiting for their force in [`pair_forces`]: up to [`LANES`] of them,
+/// with the per-particle factors already combined, structure of arrays.
+struct Batch {
     len: usize,
     /// Slot of the pair in its chunk.
     slot: [u32; LANES],
-    /// e_ij, by component.
-    e: [[f64; LANES]; 3],
-    /// Noise amplitude ±√(β V_iV_jF_ij) √(2k_BTΔt)/Δt, oriented to the smaller tag.
-    amp: [f64; LANES],
-    /// Philox counters.
+    /// r_ij, by component.
+    d: [[f64; LANES]; 3],
+    /// |r_ij|².
+    r2: [f64; LANES],
+    /// h_ij (used without a uniform smoothing length).
+    h: [f64; LANES],
+    /// m_i m_j.
+    mm: [f64; LANES],
+    /// ρ_i ρ_j.
+    rr: [f64; LANES],
+    /// p_i/ρ_i² + p_j/ρ_j².
+    pp: [f64; LANES],
+    /// V_i V_j.
+    vv: [f64; LANES],
+    /// Wall factor β (1 without walls).
+    beta: [f64; LANES],
+    /// β v_ij, by component.
+    v: [[f64; LANES]; 3],
+    /// Noise orientation (±1, to the smaller tag) and Philox counter.
+    orient: [f64; LANES],
     counter: [u128; LANES],
+}
+
+impl Default for Batch {
+    fn default() -> Self {
+        Self {
+            len: 0,
+            slot: [0; LANES],
+            d: [[0.0; LANES]; 3],
+            r2: [1.0; LANES],
+            h: [1.0; LANES],
+            mm: [0.0; LANES],
+            rr: [1.0; LANES],
+            pp: [0.0; LANES],
+            vv: [0.0; LANES],
+            beta: [0.0; LANES],
+            v: [[0.0; LANES]; 3],
+            orient: [0.0; LANES],
+            counter: [0; LANES],
+        }
+    }
+}
+
+/// The constants of one force pass.
+struct Consts {
+    a: f64,
+    b: f64,
+    sqrt_a: f64,
+    sqrt_ab: f64,
+    /// √(2 k_B T Δt)/Δt: the noise amplitude is √(β V_iV_jF_ij) times this.
+    noise_scale: f64,
+    noise: Option<Stream>,
+    kernel: KernelKind,
+    /// The kernel at the one smoothing length of all particles, if there is one.
+    uniform: Option<Prepared>,
+}
+
+/// Eqs. (23)–(29) for the pairs of `batch`, all lanes at once (the lane loops vectorise): the
+/// pressure and viscous force on i, m_i m_j (p_i/ρ_i² + p_j/ρ_j²) F r − V_iV_jF [a v + b e (e·v)],
+/// plus (with noise) N_ij/Δt = amp [√a ξ + (√(a+b) − √a)(e·ξ) e], amp = ±√(β V_iV_jF)
+/// √(2k_BTΔt)/Δt, written to the pairs' slots of `out`; and c_ij = m_i m_j F/(ρ_iρ_j) to `coeff`
+/// (unless it is empty). A pair with F = 0 or r = 0 gets no force and no noise.
+#[inline(always)]
+fn eval_batch(
+    batch: &mut Batch,
+    k: &Consts,
+    words: &mut PairWords,
+    out: &mut [V3],
+    coeff: &mut [f64],
+) {
+    let n = batch.len;
+    batch.len = 0;
+    if n == 0 {
+        return;
+    }
+    let b = &*batch;
+    let mut r = [0.0; LANES];
+    let mut inv_r = [0.0; LANES];
+    for l in 0..LANES {
+        r[l] = b.r2[l].sqrt();
+        inv_r[l] = 1.0 / r[l];
+    }
+    let f = match k.uniform {
+        Some(kp) => kp.f_recip_lanes(&r, &inv_r),
+        None => std::array::from_fn(|l| k.kernel.f(r[l], b.h[l])),
+    };
+    if !coeff.is_empty() {
+        for l in 0..n {
+            coeff[b.slot[l] as usize] = b.mm[l] * f[l] / b.rr[l];
+        }
+    }
+    // The pairs' three normals (the noise-free pass draws none).
+    let xi = match k.noise {
+        Some(stream) => {
+            words.fill(&stream, &b.counter[..n], 2);
+            words.normals::<3>(n)
+        }
+        None => [[0.0; LANES]; 3],
+    };
+    let has_noise = k.noise.is_some();
+    let mut force = [[0.0; LANES]; 3];
+    for l in 0..LANES {
+        let e = [
+            b.d[0][l] * inv_r[l],
+            b.d[1][l] * inv_r[l],
+            b.d[2][l] * inv_r[l],
+        ];
+        let v = [b.v[0][l], b.v[1][l], b.v[2][l]];
+        let pres = b.mm[l] * b.pp[l] * f[l];
+        let vvf = b.vv[l] * f[l];
+        let ev = e[0] * v[0] + e[1] * v[1] + e[2] * v[2];
+        // Momentum increment over dt, as a force; oriented to the smaller tag.
+        let amp = b.orient[l] * (b.beta[l] * vvf).sqrt() * k.noise_scale;
+        let ex = e[0] * xi[0][l] + e[1] * xi[1][l] + e[2] * xi[2][l];
+        // Pairs with β = 0 (and the noise-free pass) draw nothing, and keep their bits: they add
+        // −0, the exact identity of IEEE addition (+0 would turn a −0 into +0).
+        let noisy = has_noise & (b.beta[l] > 0.0);
+        for x in 0..3 {
+            let fx = pres * b.d[x][l] - vvf * (k.a * v[x] + k.b * e[x] * ev);
+            let dn = amp * (k.sqrt_a * xi[x][l] + (k.sqrt_ab - k.sqrt_a) * ex * e[x]);
+            force[x][l] = fx + if noisy { dn } else { -0.0 };
+        }
+    }
+    for l in 0..n {
+        out[b.slot[l] as usize] = if f[l] != 0.0 && r[l] != 0.0 {
+            V3([force[0][l], force[1][l], force[2][l]])
+        } else {
+            V3::default()
+        };
+    }
+}
+
+/// The per-particle inputs of the force pass, one record per particle.
+#[derive(Debug, Clone, Copy)]
+struct Part {
+    pos: [f64; 3],
+    vel: [f64; 3],
+    m: f64,
+    rho: f64,
+    /// p/ρ².
+    p_rho2: f64,
+    /// V = m/ρ.
+    vol: f64,
+}
+
+/// What one chunk of the force pass reads.
+struct Chunk<'a> {
+    pairs: &'a PairList,
+    inp: &'a ForceInputs<'a>,
+    part: &'a [Part],
+    shifts: &'a Shifts,
+    consts: &'a Consts,
+}
+
+/// [`force_chunk`] as lane work for [`wide`] (AVX2 where the CPU has it: four f64 lanes per
+/// register and no FMA, so the same bits).
+struct ForceChunk<'a> {
+    ctx: &'a Chunk<'a>,
+    p0: usize,
+    chunk: &'a mut [V3],
+    cchunk: &'a mut [f64],
+}
+
+impl Lanes for ForceChunk<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        force_chunk(self.ctx, self.p0, self.chunk, self.cchunk);
+    }
+}
+
+/// The pairs `p0..p0 + chunk.len()` of [`pair_forces`]: a pair beyond the support gets zero at
+/// once, the others wait in a [`Batch`] for [`eval_batch`].
+#[inline(always)]
+fn force_chunk(ctx: &Chunk<'_>, p0: usize, chunk: &mut [V3], cchunk: &mut [f64]) {
+    let Chunk {
+        pairs,
+        inp,
+        part,
+        shifts,
+        consts,
+    } = *ctx;
+    let kernel = consts.kernel;
+    let want_coeff = !cchunk.is_empty();
+    let mut batch = Batch::default();
+    let mut words = PairWords::default();
+    for k in 0..chunk.len() {
+        let p = p0 + k;
+        let (i, j) = (pairs.i[p] as usize, pairs.j[p] as usize);
+        let (a, b) = (&part[i], &part[j]);
+        let d = shifts.displacement(a.pos, b.pos, pairs.image[p]);
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let (hij, support2) = match consts.uniform {
+            Some(kp) => (kp.h, kp.support2),
+            None => {
+                let hij = 0.5 * (inp.h[i] + inp.h[j]);
+                (hij, kernel.support(hij).powi(2))
+            }
+        };
+        if r2 >= support2 {
+            // F = 0 at and beyond the support.
+            chunk[k] = V3::default();
+            if want_coeff {
+                cchunk[k] = 0.0;
+            }
+            continue;
+        }
+        // (batch.len < LANES here; the mask lets the compiler drop the bounds checks.)
+        let l = batch.len & (LANES - 1);
+        batch.slot[l] = k as u32;
+        batch.r2[l] = r2;
+        batch.h[l] = hij;
+        batch.mm[l] = a.m * b.m;
+        batch.rr[l] = a.rho * b.rho;
+        batch.pp[l] = a.p_rho2 + b.p_rho2;
+        batch.vv[l] = a.vol * b.vol;
+        let beta = inp.beta.map_or(1.0, |b| b[p]);
+        batch.beta[l] = beta;
+        for (x, &dx) in d.iter().enumerate() {
+            batch.d[x][l] = dx;
+            batch.v[x][l] = beta * (a.vel[x] - b.vel[x]);
+        }
+        if consts.noise.is_some() {
+            (batch.orient[l], batch.counter[l]) =
+                oriented_pair_counter(inp.tag[i], inp.tag[j], pairs.image[p]);
+        }
+        batch.len += 1;
+        if batch.len == LANES {
+            eval_batch(&mut batch, consts, &mut words, chunk, cchunk);
+        }
+    }
+    eval_batch(&mut batch, consts, &mut words, chunk, cchunk);
 }
 
 /// Pair forces on particle i of every pair (j gets the negative), Eq. (23) with the random
@@ -78,6 +306,11 @@ struct Noisy {
 ///
 /// With `coeff`, also c_ij = m_i m_j F_ij/(ρ_i ρ_j) of every pair (the solute pair constant,
 /// `diffusion::SolutePairs::coeff`), from the same F.
+///
+/// Each chunk of pairs is walked in order: a pair beyond the support gets zero at once, the others
+/// wait in a [`Batch`] of [`LANES`] whose forces and noise [`eval_batch`] computes together. Every
+/// pair's result depends on the pair alone (its noise on its Philox counter), so neither the
+/// batching nor the thread count changes a bit.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_forces(
     params: &MomentumParams,
@@ -89,125 +322,52 @@ pub fn pair_forces(
     out: &mut [V3],
     coeff: Option<&mut [f64]>,
 ) {
-    let sqrt_a = params.a.max(0.0).sqrt();
-    let sqrt_ab = (params.a + params.b).max(0.0).sqrt();
-    let want_coeff = coeff.is_some();
     let shifts = Shifts::new(sim_box);
-    // Per particle: p/ρ² and the volume V = m/ρ.
-    let (p_rho2, vol): (Vec<f64>, Vec<f64>) = (0..inp.p.len())
+    // Per particle, packed so that a pair end is one gather: r, ṽ, m, ρ, p/ρ² and V = m/ρ.
+    let part: Vec<Part> = (0..inp.p.len())
         .into_par_iter()
         .with_min_len(1024)
         .map(|i| {
             let rho = inp.rho[i];
-            (inp.p[i] / (rho * rho), inp.mass[i] / rho)
+            Part {
+                pos: inp.pos[i],
+                vel: inp.vel[i],
+                m: inp.mass[i],
+                rho,
+                p_rho2: inp.p[i] / (rho * rho),
+                vol: inp.mass[i] / rho,
+            }
         })
-        .unzip();
-    // √(2 k_B T Δt)/Δt: the noise amplitude is √(β V_iV_jF_ij) times this.
-    let noise_scale = noise.map_or(0.0, |(_, dt)| (2.0 * params.kt * dt).sqrt() / dt);
-    // One smoothing length everywhere (no multiscale): h_ij = h, normalisations once.
-    let uniform = inp
-        .h
-        .first()
-        .filter(|&&h0| inp.h.iter().all(|&x| x == h0))
-        .map(|&h0| kernel.prepared(h0));
+        .collect();
+    let consts = Consts {
+        a: params.a,
+        b: params.b,
+        sqrt_a: params.a.max(0.0).sqrt(),
+        sqrt_ab: (params.a + params.b).max(0.0).sqrt(),
+        noise_scale: noise.map_or(0.0, |(_, dt)| (2.0 * params.kt * dt).sqrt() / dt),
+        noise: noise.map(|(s, _)| s),
+        kernel,
+        // One smoothing length everywhere (no multiscale): h_ij = h, normalisations once.
+        uniform: inp
+            .h
+            .first()
+            .filter(|&&h0| inp.h.iter().all(|&x| x == h0))
+            .map(|&h0| kernel.prepared(h0)),
+    };
     let body = |c: usize, chunk: &mut [V3], cchunk: &mut [f64]| {
-        // Pairs of the chunk waiting for their noise (structure of arrays: slot, e, amplitude and
-        // the counters), drawn [`LANES`] streams at a time.
-        let mut noisy = Noisy::default();
-        let mut words = PairWords::default();
-        let mut flush = |chunk: &mut [V3], noisy: &mut Noisy| {
-            let n = noisy.len;
-            noisy.len = 0;
-            let Some((stream, _)) = noise.filter(|_| n > 0) else {
-                return;
-            };
-            words.fill(&stream, &noisy.counter[..n], 2);
-            let xi = words.normals::<3>(n);
-            // N_ij/Δt = amp [√a ξ + (√(a+b) − √a)(e·ξ) e], all lanes at once, then added to the
-            // pairs' slots.
-            let mut dn = [[0.0f64; LANES]; 3];
-            for l in 0..LANES {
-                let e = [noisy.e[0][l], noisy.e[1][l], noisy.e[2][l]];
-                let ex = e[0] * xi[0][l] + e[1] * xi[1][l] + e[2] * xi[2][l];
-                for x in 0..3 {
-                    dn[x][l] = noisy.amp[l] * (sqrt_a * xi[x][l] + (sqrt_ab - sqrt_a) * ex * e[x]);
-                }
-            }
-            for l in 0..n {
-                let force = &mut chunk[noisy.slot[l] as usize].0;
-                for x in 0..3 {
-                    force[x] += dn[x][l];
-                }
-            }
+        let ctx = Chunk {
+            pairs,
+            inp,
+            part: &part,
+            shifts: &shifts,
+            consts: &consts,
         };
-        for k in 0..chunk.len() {
-            let p = c * PAIR_CHUNK + k;
-            let (i, j) = (pairs.i[p] as usize, pairs.j[p] as usize);
-            let d = shifts.displacement(inp.pos[i], inp.pos[j], pairs.image[p]);
-            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            let (hij, support2) = match uniform {
-                Some(kp) => (kp.h, kp.support2),
-                None => {
-                    let hij = 0.5 * (inp.h[i] + inp.h[j]);
-                    (hij, kernel.support(hij).powi(2))
-                }
-            };
-            if r2 >= support2 {
-                // F = 0 at and beyond the support.
-                chunk[k] = V3::default();
-                if want_coeff {
-                    cchunk[k] = 0.0;
-                }
-                continue;
-            }
-            let r = r2.sqrt();
-            let inv_r = 1.0 / r;
-            let f = match uniform {
-                Some(kp) => kp.f_recip(r, inv_r),
-                None => kernel.f(r, hij),
-            };
-            let (ri, rj) = (inp.rho[i], inp.rho[j]);
-            if want_coeff {
-                cchunk[k] = inp.mass[i] * inp.mass[j] * f / (ri * rj);
-            }
-            if f == 0.0 || r == 0.0 {
-                chunk[k] = V3::default();
-                continue;
-            }
-            let e = [d[0] * inv_r, d[1] * inv_r, d[2] * inv_r];
-            let beta = inp.beta.map_or(1.0, |b| b[p]);
-            let v = [
-                beta * (inp.vel[i][0] - inp.vel[j][0]),
-                beta * (inp.vel[i][1] - inp.vel[j][1]),
-                beta * (inp.vel[i][2] - inp.vel[j][2]),
-            ];
-            let pres = inp.mass[i] * inp.mass[j] * (p_rho2[i] + p_rho2[j]) * f;
-            let vvf = vol[i] * vol[j] * f;
-            let ev = e[0] * v[0] + e[1] * v[1] + e[2] * v[2];
-            let mut force = [0.0; 3];
-            for x in 0..3 {
-                force[x] = pres * d[x] - vvf * (params.a * v[x] + params.b * e[x] * ev);
-            }
-            chunk[k] = V3(force);
-            if noise.is_some() && beta > 0.0 {
-                let (orient, counter) =
-                    oriented_pair_counter(inp.tag[i], inp.tag[j], pairs.image[p]);
-                // Momentum increment over dt, as a force; oriented to the smaller tag.
-                let amp = orient * (beta * vvf).sqrt() * noise_scale;
-                let l = noisy.len;
-                noisy.slot[l] = k as u32;
-                for x in 0..3 {
-                    noisy.e[x][l] = e[x];
-                }
-                noisy.amp[l] = amp;
-                noisy.counter[l] = counter;
-                noisy.len += 1;
-                if noisy.len == LANES {
-                    flush(chunk, &mut noisy);
-                }
-            }
-        }
-        flush(chunk, &mut noisy);
+        wide(ForceChunk {
+            ctx: &ctx,
+            p0: c * PAIR_CHUNK,
+            chunk,
+            cchunk,
+        });
     };
     if let Some(coeff) = coeff {
         out.par_chunks_mut(PAIR_CHUNK)

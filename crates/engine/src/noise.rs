@@ -6,6 +6,7 @@
 //! on thread count, storage order or domain decomposition (ARCHITECTURE.md, invariant 3).
 
 use crate::particles::Tag;
+use crate::simd::{Lanes, wide};
 use rand::RngExt;
 use rand_distr::StandardNormal;
 use rand_philox::{Philox, philox4x32_10, splitmix64};
@@ -137,23 +138,13 @@ impl PairWords {
     #[inline]
     pub fn fill(&mut self, stream: &Stream, counters: &[u128], blocks: u32) {
         debug_assert!(counters.len() <= LANES && (1..=2).contains(&blocks));
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: `fill_avx2` is safe Rust whose only requirement is that the CPU executes
-            // AVX2 instructions (its `#[target_feature]`); that was just detected at run time.
-            // (Measured: the lanes in 256-bit registers cut the force pass's Philox cost roughly
-            // in half against the SSE2 baseline, docs/performance.md.)
-            unsafe { self.fill_avx2(stream, counters, blocks) };
-            return;
-        }
-        self.fill_generic(stream, counters, blocks);
-    }
-
-    /// [`PairWords::fill_generic`] compiled for AVX2 (8 lanes of 32 bits per register).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn fill_avx2(&mut self, stream: &Stream, counters: &[u128], blocks: u32) {
-        self.fill_generic(stream, counters, blocks);
+        // (The Philox lanes in 256-bit registers take about half the instructions of SSE2.)
+        wide(Fill {
+            words: self,
+            stream,
+            counters,
+            blocks,
+        });
     }
 
     /// The body of [`PairWords::fill`], written so that the compiler vectorises the lanes.
@@ -232,6 +223,24 @@ impl PairWords {
             }
         }
         out
+    }
+}
+
+/// [`PairWords::fill`] as lane work for [`wide`].
+struct Fill<'a> {
+    words: &'a mut PairWords,
+    stream: &'a Stream,
+    counters: &'a [u128],
+    blocks: u32,
+}
+
+impl Lanes for Fill<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        self.words
+            .fill_generic(self.stream, self.counters, self.blocks);
     }
 }
 
@@ -570,11 +579,12 @@ mod tests {
                 };
                 for (l, &c) in counters.iter().enumerate() {
                     let (mut lane, mut plain) = (words.rng(l), s.pair(c));
+                    let batched = &first[l][..2 * blocks as usize - 1];
                     for q in 0..4 {
                         let x = plain.normal();
                         assert_eq!(lane.normal().to_bits(), x.to_bits());
-                        if q < 2 * blocks as usize - 1 {
-                            assert_eq!(first[l][q].to_bits(), x.to_bits());
+                        if let Some(b) = batched.get(q) {
+                            assert_eq!(b.to_bits(), x.to_bits());
                         }
                     }
                 }
