@@ -8,10 +8,11 @@
 use crate::entropy::chemical_potential;
 use crate::geometry::SimBox;
 use crate::kernel::KernelKind;
-use crate::mobility::mobility;
+use crate::mobility::{mobility, mobility_lanes};
 use crate::neighbour::PairList;
 use crate::noise::{LANES, PairWords, Stream, oriented_pair_counter};
 use crate::particles::Particles;
+use crate::simd::{Lanes, wide};
 use crate::spec::{Scheme, SoluteParams};
 use crate::sweep::PAIR_CHUNK;
 use crate::walls::{PairBoundary, WallEnd};
@@ -154,88 +155,217 @@ pub fn pair_fluxes(
     dt: f64,
     out: &mut [f64],
 ) {
-    let d = params.diffusivity;
-    let m0 = params.molecule_mass;
     out.par_chunks_mut(PAIR_CHUNK)
         .enumerate()
         .for_each(|(c, chunk)| {
-            let p0 = c * PAIR_CHUNK;
-            // Pairs waiting for their drawn increment: (slot, G_ij) and the pair's counter;
-            // drawn [`LANES`] streams at a time. Pairs with c_ij = 0 (beyond the support, in a
-            // Verlet list with skin) carry no flux and draw nothing.
-            let mut waiting = [(0usize, 0.0f64); LANES];
-            let mut counters = [0u128; LANES];
-            let mut n_waiting = 0;
-            let mut words = PairWords::default();
-            let mut flush = |chunk: &mut [f64], waiting: &[(usize, f64)], counters: &[u128]| {
-                let Increments::Draw { stream, sqrt_dt } = w else {
-                    return;
-                };
-                if waiting.is_empty() {
-                    return;
-                }
-                words.fill(&stream, counters, 1);
-                for (l, &(k, g)) in waiting.iter().enumerate() {
-                    let wp = sp.orient[p0 + k] * sqrt_dt * words.rng(l).normal();
-                    chunk[k] += g * wp;
-                }
-            };
-            for k in 0..chunk.len() {
-                let p = p0 + k;
-                let cij = sp.coeff[p];
-                if cij == 0.0 {
+            wide(FluxChunk {
+                params,
+                pairs,
+                sp,
+                boundary,
+                phi,
+                mass,
+                mu,
+                w,
+                dt,
+                p0: c * PAIR_CHUNK,
+                out: chunk,
+            })
+        });
+}
+
+/// Pairs with c_ij ≠ 0 waiting for their flux in [`pair_fluxes`]: up to [`LANES`], structure of
+/// arrays. Fluid–wall pairs come with their drift and G computed (`wall`).
+struct FluxBatch {
+    len: usize,
+    /// Slot of the pair in its chunk.
+    slot: [u32; LANES],
+    cij: [f64; LANES],
+    phi_i: [f64; LANES],
+    phi_j: [f64; LANES],
+    /// μ_i − μ_j (`generic`).
+    dmu: [f64; LANES],
+    /// m_i and m_j (`generic`).
+    mass_i: [f64; LANES],
+    mass_j: [f64; LANES],
+    /// A fluid–wall pair, whose drift and G are `wall_drift` and `wall_g`.
+    wall: [bool; LANES],
+    wall_drift: [f64; LANES],
+    wall_g: [f64; LANES],
+}
+
+impl Default for FluxBatch {
+    fn default() -> Self {
+        Self {
+            len: 0,
+            slot: [0; LANES],
+            cij: [0.0; LANES],
+            phi_i: [0.5; LANES],
+            phi_j: [0.5; LANES],
+            dmu: [0.0; LANES],
+            mass_i: [1.0; LANES],
+            mass_j: [1.0; LANES],
+            wall: [false; LANES],
+            wall_drift: [0.0; LANES],
+            wall_g: [0.0; LANES],
+        }
+    }
+}
+
+/// The pairs `p0..p0 + out.len()` of [`pair_fluxes`] as lane work for [`wide`].
+struct FluxChunk<'a> {
+    params: &'a SoluteParams,
+    pairs: &'a PairList,
+    sp: &'a SolutePairs,
+    boundary: Option<&'a PairBoundary>,
+    phi: &'a [f64],
+    mass: &'a [f64],
+    mu: &'a [f64],
+    w: Increments<'a>,
+    dt: f64,
+    p0: usize,
+    out: &'a mut [f64],
+}
+
+impl Lanes for FluxChunk<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        let FluxChunk {
+            params,
+            pairs,
+            sp,
+            boundary,
+            phi,
+            mass,
+            mu,
+            w,
+            dt,
+            p0,
+            out: chunk,
+        } = self;
+        let d = params.diffusivity;
+        let m0 = params.molecule_mass;
+        let mut batch = FluxBatch::default();
+        let mut words = PairWords::default();
+        for k in 0..chunk.len() {
+            let p = p0 + k;
+            let cij = sp.coeff[p];
+            // Pairs with c_ij = 0 (beyond the support, in a Verlet list with skin) carry no flux
+            // and draw nothing.
+            if cij == 0.0 {
+                chunk[k] = 0.0;
+                continue;
+            }
+            let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
+            let end = boundary.map_or(WallEnd::None, |bd| bd.wall_end[p]);
+            // (batch.len < LANES here; the mask lets the compiler drop the bounds checks.)
+            let l = batch.len & (LANES - 1);
+            if end != WallEnd::None {
+                let beta = boundary.map_or(0.0, |bd| bd.phi[p]);
+                if end == WallEnd::Both || beta == 0.0 {
                     chunk[k] = 0.0;
                     continue;
                 }
-                let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
                 let (psi, dpsi_i, dpsi_j) = mobility(params.mobility, phi[a], phi[b]);
-                let end = boundary.map_or(WallEnd::None, |bd| bd.wall_end[p]);
-                let (drift, g) = if end != WallEnd::None {
-                    let beta = boundary.map_or(0.0, |bd| bd.phi[p]);
-                    if end == WallEnd::Both || beta == 0.0 {
-                        chunk[k] = 0.0;
-                        continue;
-                    }
-                    let ito = match (params.scheme, end) {
-                        (Scheme::Paper, _) => 0.0,
-                        (Scheme::Generic, WallEnd::J) => dpsi_i / mass[a],
-                        (Scheme::Generic, _) => -dpsi_j / mass[b],
-                    };
-                    let drift =
-                        beta * (-2.0 * d * cij * (phi[a] - phi[b]) + 2.0 * m0 * d * cij * ito);
-                    (drift, (4.0 * m0 * d * psi * cij * beta).sqrt())
-                } else {
-                    let g = (4.0 * m0 * d * psi * cij).sqrt();
-                    let drift = match params.scheme {
-                        Scheme::Paper => -2.0 * d * cij * (phi[a] - phi[b]),
-                        Scheme::Generic => {
-                            let chem = if psi > 0.0 {
-                                -2.0 * d * psi * cij * (mu[a] - mu[b])
-                            } else {
-                                0.0
-                            };
-                            chem + 2.0 * m0 * d * cij * (dpsi_i / mass[a] - dpsi_j / mass[b])
-                        }
-                    };
-                    (drift, g)
+                let ito = match (params.scheme, end) {
+                    (Scheme::Paper, _) => 0.0,
+                    (Scheme::Generic, WallEnd::J) => dpsi_i / mass[a],
+                    (Scheme::Generic, _) => -dpsi_j / mass[b],
                 };
-                // J = drift·dt + G·w (the increment added by `flush` for drawn noise).
-                match w {
-                    Increments::Given(wv) => chunk[k] = drift * dt + g * wv[p],
-                    Increments::Draw { .. } => {
-                        chunk[k] = drift * dt;
-                        waiting[n_waiting] = (k, g);
-                        counters[n_waiting] = sp.counter[p];
-                        n_waiting += 1;
-                        if n_waiting == LANES {
-                            flush(chunk, &waiting, &counters);
-                            n_waiting = 0;
-                        }
-                    }
-                }
+                batch.wall[l] = true;
+                batch.wall_drift[l] =
+                    beta * (-2.0 * d * cij * (phi[a] - phi[b]) + 2.0 * m0 * d * cij * ito);
+                batch.wall_g[l] = (4.0 * m0 * d * psi * cij * beta).sqrt();
+            } else {
+                batch.wall[l] = false;
             }
-            flush(chunk, &waiting[..n_waiting], &counters[..n_waiting]);
-        });
+            batch.slot[l] = k as u32;
+            batch.cij[l] = cij;
+            batch.phi_i[l] = phi[a];
+            batch.phi_j[l] = phi[b];
+            if params.scheme == Scheme::Generic {
+                batch.dmu[l] = mu[a] - mu[b];
+                batch.mass_i[l] = mass[a];
+                batch.mass_j[l] = mass[b];
+            }
+            batch.len += 1;
+            if batch.len == LANES {
+                flux_batch(&mut batch, params, sp, w, dt, p0, &mut words, chunk);
+            }
+        }
+        flux_batch(&mut batch, params, sp, w, dt, p0, &mut words, chunk);
+    }
+}
+
+/// Eqs. (18)–(22) for the pairs of `batch`, all lanes at once: Ψ_ij, G_ij = √(4m_0DΨ_ij c_ij),
+/// the drift (paper, or GENERIC + Itô), J = drift·dt + G·w with w = ±√dt ξ from the pair's stream
+/// (or given); fluid–wall lanes take their precomputed drift and G.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn flux_batch(
+    batch: &mut FluxBatch,
+    params: &SoluteParams,
+    sp: &SolutePairs,
+    w: Increments<'_>,
+    dt: f64,
+    p0: usize,
+    words: &mut PairWords,
+    chunk: &mut [f64],
+) {
+    let n = batch.len;
+    batch.len = 0;
+    if n == 0 {
+        return;
+    }
+    let b = &*batch;
+    let d = params.diffusivity;
+    let m0 = params.molecule_mass;
+    let [psi, dpsi_i, dpsi_j] = mobility_lanes(params.mobility, &b.phi_i, &b.phi_j);
+    let mut drift = [0.0; LANES];
+    let mut g = [0.0; LANES];
+    for l in 0..LANES {
+        let cij = b.cij[l];
+        let dr = match params.scheme {
+            Scheme::Paper => -2.0 * d * cij * (b.phi_i[l] - b.phi_j[l]),
+            Scheme::Generic => {
+                let chem = -2.0 * d * psi[l] * cij * b.dmu[l];
+                let chem = if psi[l] > 0.0 { chem } else { 0.0 };
+                // (inv_m_* hold the masses: dividing keeps the bits of ∂Ψ/m.)
+                chem + 2.0 * m0 * d * cij * (dpsi_i[l] / b.mass_i[l] - dpsi_j[l] / b.mass_j[l])
+            }
+        };
+        let gl = (4.0 * m0 * d * psi[l] * cij).sqrt();
+        drift[l] = if b.wall[l] { b.wall_drift[l] } else { dr };
+        g[l] = if b.wall[l] { b.wall_g[l] } else { gl };
+    }
+    match w {
+        Increments::Given(wv) => {
+            for l in 0..n {
+                let k = b.slot[l] as usize;
+                chunk[k] = drift[l] * dt + g[l] * wv[p0 + k];
+            }
+        }
+        Increments::Draw { stream, sqrt_dt } => {
+            let mut counters = [0u128; LANES];
+            let mut orient = [0.0; LANES];
+            for l in 0..n {
+                let p = p0 + b.slot[l] as usize;
+                counters[l] = sp.counter[p];
+                orient[l] = sp.orient[p];
+            }
+            words.fill(&stream, &counters[..n], 1);
+            let [xi] = words.normals::<1>(n);
+            let mut j = [0.0; LANES];
+            for l in 0..LANES {
+                j[l] = drift[l] * dt + g[l] * (orient[l] * sqrt_dt * xi[l]);
+            }
+            for l in 0..n {
+                chunk[b.slot[l] as usize] = j[l];
+            }
+        }
+    }
 }
 
 #[cfg(test)]
