@@ -95,7 +95,14 @@ fn densities(
     let n = particles.len();
     let (pos, mass, h) = (&particles.pos, &particles.mass, &particles.h);
     let inc = &pairs.incidence;
-    let mut sums = vec![[0.0f64; 2]; n];
+    // Each particle's two sums go straight to its own slots of ρ and ν.
+    particles.rho.resize(n, 0.0);
+    particles.nu.resize(n, 0.0);
+    let sums = particles
+        .rho
+        .par_chunks_mut(PARTICLE_CHUNK)
+        .zip(particles.nu.par_chunks_mut(PARTICLE_CHUNK))
+        .enumerate();
     let uniform = h.first().filter(|&&h0| h.iter().all(|&x| x == h0));
     // The per-pair buffer of the uniform path costs 8 bytes a pair; for very large lists the
     // general path (same bits, no buffer) keeps the peak memory down.
@@ -121,26 +128,20 @@ fn densities(
                     out: chunk,
                 })
             });
-        sums.par_chunks_mut(PARTICLE_CHUNK)
-            .enumerate()
-            .for_each(|(c, chunk)| {
-                for (k, out) in chunk.iter_mut().enumerate() {
-                    let a = c * PARTICLE_CHUNK + k;
-                    let (mut rho, mut nu) = (mass[a] * w0, w0);
-                    for &e in inc.of(a) {
-                        let p = (e >> 1) as usize;
-                        let b = if e & 1 == 0 { pairs.j[p] } else { pairs.i[p] } as usize;
-                        let w = wp[p];
-                        rho += mass[b] * w;
-                        nu += w;
-                    }
-                    *out = [rho, nu];
+        sums.for_each(|(c, (rho_c, nu_c))| {
+            for k in 0..rho_c.len() {
+                let a = c * PARTICLE_CHUNK + k;
+                let (mut rho, mut nu) = (mass[a] * w0, w0);
+                for &e in inc.of(a) {
+                    let p = (e >> 1) as usize;
+                    let b = if e & 1 == 0 { pairs.j[p] } else { pairs.i[p] } as usize;
+                    let w = wp[p];
+                    rho += mass[b] * w;
+                    nu += w;
                 }
-            });
-        for (a, [rho, nu]) in sums.into_iter().enumerate() {
-            particles.rho[a] = rho;
-            particles.nu[a] = nu;
-        }
+                (rho_c[k], nu_c[k]) = (rho, nu);
+            }
+        });
         return;
     }
     if let Some(&h0) = uniform {
@@ -148,81 +149,69 @@ fn densities(
         let kp = kernel.prepared(h0);
         let w0 = kp.w(0.0);
         let shifts = Shifts::new(sim_box);
-        sums.par_chunks_mut(PARTICLE_CHUNK)
-            .enumerate()
-            .for_each(|(c, chunk)| {
-                for (k, out) in chunk.iter_mut().enumerate() {
-                    let a = c * PARTICLE_CHUNK + k;
-                    let pa = pos[a];
-                    let (mut rho, mut nu) = (mass[a] * w0, w0);
-                    for &e in inc.of(a) {
-                        let p = (e >> 1) as usize;
-                        let s = pairs.image[p];
-                        // From the j end, −r_ij: pos_j − pos_i + s∘L, the exact negative of
-                        // r_ij (IEEE subtraction is antisymmetric), so r² has the same bits.
-                        let (b, s) = if e & 1 == 0 {
-                            (pairs.j[p] as usize, s)
-                        } else {
-                            (pairs.i[p] as usize, [-s[0], -s[1], -s[2]])
-                        };
-                        let d = shifts.displacement(pa, pos[b], s);
-                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                        if r2 >= kp.support2 {
-                            continue;
-                        }
-                        let w = kp.w(r2.sqrt());
-                        rho += mass[b] * w;
-                        nu += w;
-                    }
-                    *out = [rho, nu];
-                }
-            });
-        for (a, [rho, nu]) in sums.into_iter().enumerate() {
-            particles.rho[a] = rho;
-            particles.nu[a] = nu;
-        }
-        return;
-    }
-    sums.par_chunks_mut(PARTICLE_CHUNK)
-        .enumerate()
-        .for_each(|(c, chunk)| {
-            for (k, out) in chunk.iter_mut().enumerate() {
+        sums.for_each(|(c, (rho_c, nu_c))| {
+            for k in 0..rho_c.len() {
                 let a = c * PARTICLE_CHUNK + k;
-                let ha = h[a];
-                let w0 = kernel.w(0.0, ha);
+                let pa = pos[a];
                 let (mut rho, mut nu) = (mass[a] * w0, w0);
                 for &e in inc.of(a) {
                     let p = (e >> 1) as usize;
-                    let (i, j) = (pairs.i[p] as usize, pairs.j[p] as usize);
-                    let b = if e & 1 == 0 { j } else { i };
-                    let d = pairs.displacement(p, pos, sim_box);
+                    let s = pairs.image[p];
+                    // From the j end, −r_ij: pos_j − pos_i + s∘L, the exact negative of
+                    // r_ij (IEEE subtraction is antisymmetric), so r² has the same bits.
+                    let (b, s) = if e & 1 == 0 {
+                        (pairs.j[p] as usize, s)
+                    } else {
+                        (pairs.i[p] as usize, [-s[0], -s[1], -s[2]])
+                    };
+                    let d = shifts.displacement(pa, pos[b], s);
                     let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    let hb = h[b];
-                    // h_ij as (h_i + h_j)/2 with the pair's own i and j (the same bits from both
-                    // ends); W = 0 at and beyond the support 2 max(h_i, h_j).
-                    let hij = 0.5 * (h[i] + h[j]);
-                    let reach = kernel.support(ha.max(hb));
-                    if r2 >= reach * reach {
+                    if r2 >= kp.support2 {
                         continue;
                     }
-                    let r = r2.sqrt();
-                    if ha == hb {
-                        // h_ij = h_a exactly: one kernel value serves both sums.
-                        let w = kernel.w(r, ha);
-                        rho += mass[b] * w;
-                        nu += w;
-                    } else {
-                        rho += mass[b] * kernel.w(r, hij);
-                        nu += kernel.w(r, ha);
-                    }
+                    let w = kp.w(r2.sqrt());
+                    rho += mass[b] * w;
+                    nu += w;
                 }
-                *out = [rho, nu];
+                (rho_c[k], nu_c[k]) = (rho, nu);
             }
         });
-    for (a, [rho, nu]) in sums.into_iter().enumerate() {
-        particles.rho[a] = rho;
-        particles.nu[a] = nu;
+        return;
     }
+    sums.for_each(|(c, (rho_c, nu_c))| {
+        for k in 0..rho_c.len() {
+            let a = c * PARTICLE_CHUNK + k;
+            let ha = h[a];
+            let w0 = kernel.w(0.0, ha);
+            let (mut rho, mut nu) = (mass[a] * w0, w0);
+            for &e in inc.of(a) {
+                let p = (e >> 1) as usize;
+                let (i, j) = (pairs.i[p] as usize, pairs.j[p] as usize);
+                let b = if e & 1 == 0 { j } else { i };
+                let d = pairs.displacement(p, pos, sim_box);
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                let hb = h[b];
+                // h_ij as (h_i + h_j)/2 with the pair's own i and j (the same bits from both
+                // ends); W = 0 at and beyond the support 2 max(h_i, h_j).
+                let hij = 0.5 * (h[i] + h[j]);
+                let reach = kernel.support(ha.max(hb));
+                if r2 >= reach * reach {
+                    continue;
+                }
+                let r = r2.sqrt();
+                if ha == hb {
+                    // h_ij = h_a exactly: one kernel value serves both sums.
+                    let w = kernel.w(r, ha);
+                    rho += mass[b] * w;
+                    nu += w;
+                } else {
+                    rho += mass[b] * kernel.w(r, hij);
+                    nu += kernel.w(r, ha);
+                }
+            }
+            (rho_c[k], nu_c[k]) = (rho, nu);
+        }
+    });
 }
 
 #[cfg(test)]

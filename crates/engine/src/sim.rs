@@ -30,7 +30,7 @@ use crate::noise::{Purpose, Stream};
 use crate::particles::{Kind, Particles};
 use crate::setup::particles_from_lattices;
 use crate::spec::{Action, Integrator, Motion, Scheme, SimSpec, SoluteIntegrator, WallGuard};
-use crate::sweep::{net_flux, reduce_antisymmetric};
+use crate::sweep::{PARTICLE_CHUNK, net_flux, reduce_antisymmetric};
 use crate::walls::{PairBoundary, Walls, crossings, reflect, repulsion};
 use rayon::prelude::*;
 
@@ -506,19 +506,26 @@ impl Simulation {
         flow.acc.resize(n, [0.0; 3]);
         let g = spec.fluid.body_force;
         let walls = self.walls.any().then_some(&self.walls);
-        for i in 0..n {
-            let m = ps.mass[i];
-            flow.acc[i] = if ps.kind[i] == Kind::Fluid {
-                let mut f = flow.force[i].0;
-                if let Some(walls) = walls {
-                    let fw = repulsion(ps.pos[i], walls);
-                    f = [f[0] + fw[0], f[1] + fw[1], f[2] + fw[2]];
+        let force = &flow.force;
+        flow.acc
+            .par_chunks_mut(PARTICLE_CHUNK)
+            .enumerate()
+            .for_each(|(c, acc)| {
+                for (k, a) in acc.iter_mut().enumerate() {
+                    let i = c * PARTICLE_CHUNK + k;
+                    let m = ps.mass[i];
+                    *a = if ps.kind[i] == Kind::Fluid {
+                        let mut f = force[i].0;
+                        if let Some(walls) = walls {
+                            let fw = repulsion(ps.pos[i], walls);
+                            f = [f[0] + fw[0], f[1] + fw[1], f[2] + fw[2]];
+                        }
+                        [f[0] / m + g[0], f[1] / m + g[1], f[2] / m + g[2]]
+                    } else {
+                        [0.0; 3]
+                    };
                 }
-                [f[0] / m + g[0], f[1] / m + g[1], f[2] / m + g[2]]
-            } else {
-                [0.0; 3]
-            };
-        }
+            });
         if spec.smoothing.variable {
             // MODEL §2: h_i = h_0 ν_i^(−1/3) from this density pass, used from the next step on.
             let h0 = spec.smoothing.h0;
@@ -621,26 +628,42 @@ impl Simulation {
         let ps = &mut self.particles;
         flow.vel_pred.resize(ps.len(), [0.0; 3]);
         flow.phi_pred.resize(ps.len(), 0.0);
-        let mut too_far: Option<(usize, f64)> = None;
-        for i in 0..ps.len() {
-            if ps.kind[i] != Kind::Fluid {
-                flow.vel_pred[i] = ps.vel[i];
-                flow.phi_pred[i] = ps.phi[i];
-                continue;
-            }
-            let (v, a) = (ps.vel[i], flow.acc[i]);
-            let mut d2 = 0.0;
-            for k in 0..3 {
-                let d = dt * v[k] + 0.5 * dt * dt * a[k];
-                ps.pos[i][k] += d;
-                d2 += d * d;
-                flow.vel_pred[i][k] = v[k] + lambda * dt * a[k];
-            }
-            if d2 > half_support * half_support && too_far.is_none() {
-                too_far = Some((i, d2.sqrt()));
-            }
-            flow.phi_pred[i] = ps.phi[i] + lambda * dt * flow.rate[i];
-        }
+        // In fixed chunks of particles (each writes only its own), the first offender in index
+        // order reported: the same for any thread count.
+        let limit2 = half_support * half_support;
+        let (kind, vel, phi) = (&ps.kind, &ps.vel, &ps.phi);
+        let (acc, rate) = (&flow.acc, &flow.rate);
+        let too_far: Option<(usize, f64)> = ps
+            .pos
+            .par_chunks_mut(PARTICLE_CHUNK)
+            .zip(flow.vel_pred.par_chunks_mut(PARTICLE_CHUNK))
+            .zip(flow.phi_pred.par_chunks_mut(PARTICLE_CHUNK))
+            .enumerate()
+            .map(|(c, ((pos, vel_pred), phi_pred))| {
+                let mut first = None;
+                for (k, r) in pos.iter_mut().enumerate() {
+                    let i = c * PARTICLE_CHUNK + k;
+                    if kind[i] != Kind::Fluid {
+                        vel_pred[k] = vel[i];
+                        phi_pred[k] = phi[i];
+                        continue;
+                    }
+                    let (v, a) = (vel[i], acc[i]);
+                    let mut d2 = 0.0;
+                    for x in 0..3 {
+                        let d = dt * v[x] + 0.5 * dt * dt * a[x];
+                        r[x] += d;
+                        d2 += d * d;
+                        vel_pred[k][x] = v[x] + lambda * dt * a[x];
+                    }
+                    if d2 > limit2 && first.is_none() {
+                        first = Some((i, d2.sqrt()));
+                    }
+                    phi_pred[k] = phi[i] + lambda * dt * rate[i];
+                }
+                first
+            })
+            .reduce(|| None, |a, b| a.or(b));
         if let Some((i, d)) = too_far {
             return Err(StepError::Unstable {
                 step,
@@ -700,25 +723,51 @@ impl Simulation {
         self.evaluate(flow, step + 1);
         // 4. Correct velocities and mass fractions.
         let ps = &mut self.particles;
+        let rho0 = self.spec.fluid.eos.density;
+        let gw_solute = self.spec.solute.is_some()
+            && self.spec.run.solute_integrator == SoluteIntegrator::GrootWarren;
+        let sane = |v: &[f64; 3], phi: f64, rho: f64| {
+            (!gw_solute || (0.0..=1.0).contains(&phi))
+                && v.iter().all(|x| x.is_finite())
+                && rho >= rho0 / DENSITY_SANITY
+                && rho <= rho0 * DENSITY_SANITY
+        };
+        // The update in fixed chunks of particles; a chunk reports whether something is wrong,
+        // and then the serial scan below names it exactly as before.
+        let (kind, rho, acc_new, rate_new) = (&ps.kind, &ps.rho, &flow.acc, &flow.rate);
+        let suspect = ps
+            .vel
+            .par_chunks_mut(PARTICLE_CHUNK)
+            .zip(ps.phi.par_chunks_mut(PARTICLE_CHUNK))
+            .enumerate()
+            .map(|(c, (vel, phi))| {
+                let mut suspect = false;
+                for (k, v) in vel.iter_mut().enumerate() {
+                    let i = c * PARTICLE_CHUNK + k;
+                    if kind[i] != Kind::Fluid {
+                        continue;
+                    }
+                    let (a0, a1) = (acc_old[i], acc_new[i]);
+                    for x in 0..3 {
+                        v[x] += 0.5 * dt * (a0[x] + a1[x]);
+                    }
+                    if gw_solute {
+                        phi[k] += 0.5 * dt * (rate_old[i] + rate_new[i]);
+                    }
+                    suspect |= !sane(v, phi[k], rho[i]);
+                }
+                suspect
+            })
+            .reduce(|| false, |a, b| a | b);
         let mut bad: Option<(usize, &'static str, f64)> = None;
         let mut excursions = 0u64;
-        let rho0 = self.spec.fluid.eos.density;
-        for i in 0..ps.len() {
+        for i in (0..ps.len()).filter(|_| suspect) {
             if ps.kind[i] != Kind::Fluid {
                 continue;
             }
-            let (a0, a1) = (acc_old[i], flow.acc[i]);
-            for (k, v) in ps.vel[i].iter_mut().enumerate() {
-                *v += 0.5 * dt * (a0[k] + a1[k]);
-            }
-            if self.spec.solute.is_some()
-                && self.spec.run.solute_integrator == SoluteIntegrator::GrootWarren
-            {
-                ps.phi[i] += 0.5 * dt * (rate_old[i] + flow.rate[i]);
-                if !(0.0..=1.0).contains(&ps.phi[i]) {
-                    excursions += 1;
-                    bad.get_or_insert((i, "solute mass fraction", ps.phi[i]));
-                }
+            if gw_solute && !(0.0..=1.0).contains(&ps.phi[i]) {
+                excursions += 1;
+                bad.get_or_insert((i, "solute mass fraction", ps.phi[i]));
             }
             let v = ps.vel[i];
             if !(v[0].is_finite() && v[1].is_finite() && v[2].is_finite()) {
