@@ -13,6 +13,7 @@
 //! independently and concatenated in particle order.
 
 use crate::geometry::SimBox;
+use crate::simd::{Lanes, wide};
 use rayon::prelude::*;
 
 /// A half pair list with its incidence (particle → pairs) table.
@@ -218,6 +219,170 @@ impl AxisStencil {
     }
 }
 
+/// The cell list of one build: particles sorted by cell, with their positions and cutoffs in that
+/// order.
+struct Cells<'a> {
+    grid: Grid,
+    /// Cell `c` holds `members[start[c]..start[c + 1]]`, in increasing index.
+    start: Vec<usize>,
+    members: Vec<u32>,
+    cell_pos: Vec<[f64; 3]>,
+    cell_cut: Vec<f64>,
+    sim_box: &'a SimBox,
+    pos: &'a [[f64; 3]],
+    cutoff: &'a [f64],
+}
+
+impl Cells<'_> {
+    /// The candidate runs of particle `a`: for every (z, y) row of its stencil, the stencil's
+    /// cells along x merged into runs of consecutive cells with one image (a run's members are
+    /// contiguous in `members`), as (members range, image).
+    #[inline(always)]
+    fn runs(&self, a: usize, mut run: impl FnMut(std::ops::Range<usize>, [i8; 3])) {
+        let grid = &self.grid;
+        let ca = grid.coord(self.pos[a]);
+        let [sx, sy, sz]: [AxisStencil; 3] =
+            std::array::from_fn(|k| AxisStencil::new(ca[k], grid.n[k], self.sim_box.periodic[k]));
+        // x runs: [first cell, last cell], image.
+        let mut xr = [(0usize, 0usize, 0i8); 2 * REACH as usize + 1];
+        let mut nxr = 0;
+        for &(cx, ix) in sx.iter() {
+            if nxr > 0 && xr[nxr - 1].1 + 1 == cx && xr[nxr - 1].2 == ix {
+                xr[nxr - 1].1 = cx;
+            } else {
+                xr[nxr] = (cx, cx, ix);
+                nxr += 1;
+            }
+        }
+        for &(cz, iz) in sz.iter() {
+            for &(cy, iy) in sy.iter() {
+                let row = grid.index([0, cy, cz]);
+                for &(c0, c1, ix) in &xr[..nxr] {
+                    run(self.start[row + c0]..self.start[row + c1 + 1], [ix, iy, iz]);
+                }
+            }
+        }
+    }
+
+    /// The partners b > a within max(cutoff_a, cutoff_b) of a, appended to `found` as keys
+    /// [`pair_key`]`(b, image)`, in cell order.
+    #[inline(always)]
+    fn visit(&self, a: usize, found: &mut Vec<u64>) {
+        let (pa, cut_a) = (self.pos[a], self.cutoff[a]);
+        self.runs(a, |range, image| {
+            let shift: [f64; 3] =
+                std::array::from_fn(|k| f64::from(image[k]) * self.sim_box.lengths[k]);
+            for ((&b, pb), &cut_b) in self.members[range.clone()]
+                .iter()
+                .zip(&self.cell_pos[range.clone()])
+                .zip(&self.cell_cut[range])
+            {
+                let cut = cut_a.max(cut_b);
+                let mut r2 = 0.0;
+                for k in 0..3 {
+                    let d = pa[k] - pb[k] - shift[k];
+                    r2 += d * d;
+                }
+                if (b as usize > a) & (r2 < cut * cut) {
+                    found.push(pair_key(b, image));
+                }
+            }
+        });
+    }
+
+    /// The number of partners [`Cells::visit`] finds for `a` (branch-free, so that it vectorises).
+    #[inline(always)]
+    fn count(&self, a: usize) -> usize {
+        let (pa, cut_a) = (self.pos[a], self.cutoff[a]);
+        let mut count = 0;
+        self.runs(a, |range, image| {
+            let shift: [f64; 3] =
+                std::array::from_fn(|k| f64::from(image[k]) * self.sim_box.lengths[k]);
+            for ((&b, pb), &cut_b) in self.members[range.clone()]
+                .iter()
+                .zip(&self.cell_pos[range.clone()])
+                .zip(&self.cell_cut[range])
+            {
+                let cut = cut_a.max(cut_b);
+                let mut r2 = 0.0;
+                for k in 0..3 {
+                    let d = pa[k] - pb[k] - shift[k];
+                    r2 += d * d;
+                }
+                count += usize::from((b as usize > a) & (r2 < cut * cut));
+            }
+        });
+        count
+    }
+}
+
+/// (b, image) as one integer whose order is that of the pair (b, then the image's components).
+#[inline(always)]
+fn pair_key(b: u32, image: [i8; 3]) -> u64 {
+    let code = |s: i8| (s + 1) as u64;
+    (u64::from(b) << 24) | (code(image[0]) << 16) | (code(image[1]) << 8) | code(image[2])
+}
+
+/// The inverse of [`pair_key`].
+#[inline(always)]
+fn pair_of_key(key: u64) -> (u32, [i8; 3]) {
+    let s = |shift: u32| ((key >> shift) & 0xff) as i8 - 1;
+    ((key >> 24) as u32, [s(16), s(8), s(0)])
+}
+
+/// The partner counts of particles `a0..a0 + out.len()`, as lane work for [`wide`].
+struct Count<'a> {
+    cells: &'a Cells<'a>,
+    a0: usize,
+    out: &'a mut [usize],
+}
+
+impl Lanes for Count<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        for (k, o) in self.out.iter_mut().enumerate() {
+            *o = self.cells.count(self.a0 + k);
+        }
+    }
+}
+
+/// The pairs of particles `a0..a0 + offsets.len()` (their first slots at `offsets`, relative to
+/// the first), written in canonical order, as lane work for [`wide`].
+struct Fill<'a> {
+    cells: &'a Cells<'a>,
+    a0: usize,
+    offsets: &'a [usize],
+    i: &'a mut [u32],
+    j: &'a mut [u32],
+    image: &'a mut [[i8; 3]],
+}
+
+impl Lanes for Fill<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        let mut found: Vec<u64> = Vec::new();
+        let base = self.offsets.first().copied().unwrap_or(0);
+        for (k, &off) in self.offsets.iter().enumerate() {
+            let a = self.a0 + k;
+            found.clear();
+            self.cells.visit(a, &mut found);
+            // Canonical order (b, then image), independent of the cell layout.
+            found.sort_unstable();
+            let o = off - base;
+            for (q, &key) in found.iter().enumerate() {
+                let (b, image) = pair_of_key(key);
+                self.i[o + q] = a as u32;
+                self.j[o + q] = b;
+                self.image[o + q] = image;
+            }
+        }
+    }
+}
+
 /// Particles per parallel task of the list build.
 const BUILD_CHUNK: usize = 256;
 
@@ -266,56 +431,29 @@ pub fn build_pairs(
         fill[c] += 1;
     }
     // Positions and cutoffs in cell order, so that the candidate loop reads them contiguously.
-    let cell_pos: Vec<[f64; 3]> = members.iter().map(|&b| pos[b as usize]).collect();
-    let cell_cut: Vec<f64> = members.iter().map(|&b| cutoff[b as usize]).collect();
-
-    // The candidates of particle a (b > a within the cutoff), in cell order.
-    let visit = |a: usize, found: &mut dyn FnMut(u32, [i8; 3])| {
-        let ca = grid.coord(pos[a]);
-        let [sx, sy, sz]: [AxisStencil; 3] =
-            std::array::from_fn(|k| AxisStencil::new(ca[k], grid.n[k], sim_box.periodic[k]));
-        let (pa, cut_a) = (pos[a], cutoff[a]);
-        for &(cz, iz) in sz.iter() {
-            for &(cy, iy) in sy.iter() {
-                for &(cx, ix) in sx.iter() {
-                    let cell = grid.index([cx, cy, cz]);
-                    let image = [ix, iy, iz];
-                    let shift: [f64; 3] =
-                        std::array::from_fn(|k| f64::from(image[k]) * sim_box.lengths[k]);
-                    let range = start[cell]..start[cell + 1];
-                    for ((&b, pb), &cut_b) in members[range.clone()]
-                        .iter()
-                        .zip(&cell_pos[range.clone()])
-                        .zip(&cell_cut[range])
-                    {
-                        if (b as usize) <= a {
-                            continue;
-                        }
-                        let cut = cut_a.max(cut_b);
-                        let mut r2 = 0.0;
-                        for k in 0..3 {
-                            let d = pa[k] - pb[k] - shift[k];
-                            r2 += d * d;
-                        }
-                        if r2 < cut * cut {
-                            found(b, image);
-                        }
-                    }
-                }
-            }
-        }
+    let cells = Cells {
+        cell_pos: members.iter().map(|&b| pos[b as usize]).collect(),
+        cell_cut: members.iter().map(|&b| cutoff[b as usize]).collect(),
+        members,
+        start,
+        grid,
+        sim_box,
+        pos,
+        cutoff,
     };
     // Two passes, count then fill, straight into the final arrays: no per-particle vectors, so
     // the peak memory of a build is the list itself (large N).
-    let counts: Vec<usize> = (0..n)
-        .into_par_iter()
-        .with_min_len(BUILD_CHUNK)
-        .map(|a| {
-            let mut c = 0;
-            visit(a, &mut |_, _| c += 1);
-            c
-        })
-        .collect();
+    let mut counts = vec![0usize; n];
+    counts
+        .par_chunks_mut(BUILD_CHUNK)
+        .enumerate()
+        .for_each(|(c, out)| {
+            wide(Count {
+                cells: &cells,
+                a0: c * BUILD_CHUNK,
+                out,
+            })
+        });
     let mut offsets = Vec::with_capacity(n + 1);
     offsets.push(0usize);
     for &c in &counts {
@@ -347,20 +485,14 @@ pub fn build_pairs(
         }
     }
     tasks.into_par_iter().for_each(|(a0, a1, ci, cj, cs)| {
-        let mut found: Vec<(u32, [i8; 3])> = Vec::new();
-        let base = offsets[a0];
-        for (a, &off) in (a0..a1).zip(&offsets[a0..a1]) {
-            found.clear();
-            visit(a, &mut |b, image| found.push((b, image)));
-            // Canonical order, independent of the cell layout.
-            found.sort_unstable();
-            let o = off - base;
-            for (k, &(b, image)) in found.iter().enumerate() {
-                ci[o + k] = a as u32;
-                cj[o + k] = b;
-                cs[o + k] = image;
-            }
-        }
+        wide(Fill {
+            cells: &cells,
+            a0,
+            offsets: &offsets[a0..a1],
+            i: ci,
+            j: cj,
+            image: cs,
+        })
     });
     list.incidence = Incidence::build(n, &list.i, &list.j);
     Ok(list)
