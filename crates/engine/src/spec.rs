@@ -140,9 +140,13 @@ pub struct NeighbourParams {
 }
 
 impl Default for NeighbourParams {
+    /// Skin 0.2: the optimum for the reference fluid of MODEL §10 (support 12, Δt = 0.01, T = 1,
+    /// m = 100), measured in instructions per step with the list builds included
+    /// (docs/performance.md): a list of ~60 neighbours per particle against ~80 with skin 1.0,
+    /// for a build every ~25 steps instead of every ~150.
     fn default() -> Self {
         Self {
-            skin: 1.0,
+            skin: 0.2,
             sort_every: 20,
         }
     }
