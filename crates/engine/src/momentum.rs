@@ -182,18 +182,17 @@ fn eval_batch(
         // Pairs with β = 0 (and the noise-free pass) draw nothing, and keep their bits: they add
         // −0, the exact identity of IEEE addition (+0 would turn a −0 into +0).
         let noisy = has_noise & (b.beta[l] > 0.0);
+        // No force at all where F = 0 or r = 0.
+        let acts = (f[l] != 0.0) & (r[l] != 0.0);
         for x in 0..3 {
             let fx = pres * b.d[x][l] - vvf * (k.a * v[x] + k.b * e[x] * ev);
             let dn = amp * (k.sqrt_a * xi[x][l] + (k.sqrt_ab - k.sqrt_a) * ex * e[x]);
-            force[x][l] = fx + if noisy { dn } else { -0.0 };
+            let total = fx + if noisy { dn } else { -0.0 };
+            force[x][l] = if acts { total } else { 0.0 };
         }
     }
     for l in 0..n {
-        out[b.slot[l] as usize] = if f[l] != 0.0 && r[l] != 0.0 {
-            V3([force[0][l], force[1][l], force[2][l]])
-        } else {
-            V3::default()
-        };
+        out[b.slot[l] as usize] = V3([force[0][l], force[1][l], force[2][l]]);
     }
 }
 
@@ -277,7 +276,9 @@ fn force_chunk(ctx: &Chunk<'_>, p0: usize, chunk: &mut [V3], cchunk: &mut [f64])
         let l = batch.len & (LANES - 1);
         batch.slot[l] = k as u32;
         batch.r2[l] = r2;
-        batch.h[l] = hij;
+        if consts.uniform.is_none() {
+            batch.h[l] = hij;
+        }
         batch.mm[l] = a.m * b.m;
         batch.rr[l] = a.rho * b.rho;
         batch.pp[l] = a.p_rho2 + b.p_rho2;

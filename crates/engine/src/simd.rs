@@ -24,6 +24,15 @@ pub trait Lanes {
 #[inline(always)]
 pub fn wide<L: Lanes>(work: L) -> L::Output {
     #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512vl")
+        && std::arch::is_x86_feature_detected!("avx512bw")
+        && std::arch::is_x86_feature_detected!("avx512dq")
+    {
+        // SAFETY: as for `avx2` below, with the four AVX-512 subsets just detected.
+        return unsafe { avx512(work) };
+    }
+    #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: `avx2` is safe Rust whose only requirement is that the CPU executes AVX2
         // instructions (its `#[target_feature]`); that was just detected at run time. (Measured:
@@ -39,5 +48,12 @@ pub fn wide<L: Lanes>(work: L) -> L::Output {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn avx2<L: Lanes>(work: L) -> L::Output {
+    work.run()
+}
+
+/// `work.run()` with AVX-512 (F, VL, BW, DQ) enabled (`run` is inlined here).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
+fn avx512<L: Lanes>(work: L) -> L::Output {
     work.run()
 }
