@@ -381,3 +381,155 @@ pub fn pair_forces(
             .for_each(|(c, chunk)| body(c, chunk, &mut []));
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::neighbour::build_pairs;
+
+    /// The force of one pair exactly as the per-pair loop before the batching computed it (the
+    /// reference for [`pair_forces`]): Eq. (23) with the noise from the pair's own stream.
+    #[allow(clippy::too_many_arguments)]
+    fn reference(
+        params: &MomentumParams,
+        pairs: &PairList,
+        sim_box: &SimBox,
+        kernel: KernelKind,
+        inp: &ForceInputs<'_>,
+        noise: Option<(Stream, f64)>,
+        p: usize,
+    ) -> ([f64; 3], f64) {
+        let (i, j) = (pairs.i[p] as usize, pairs.j[p] as usize);
+        let d = Shifts::new(sim_box).displacement(inp.pos[i], inp.pos[j], pairs.image[p]);
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let uniform = inp.h.iter().all(|&x| x == inp.h[0]);
+        let hij = 0.5 * (inp.h[i] + inp.h[j]);
+        let support2 = if uniform {
+            kernel.prepared(inp.h[0]).support2
+        } else {
+            kernel.support(hij).powi(2)
+        };
+        if r2 >= support2 {
+            return ([0.0; 3], 0.0);
+        }
+        let r = r2.sqrt();
+        let inv_r = 1.0 / r;
+        let f = if uniform {
+            kernel.prepared(inp.h[0]).f_recip(r, inv_r)
+        } else {
+            kernel.f(r, hij)
+        };
+        let coeff = inp.mass[i] * inp.mass[j] * f / (inp.rho[i] * inp.rho[j]);
+        if f == 0.0 || r == 0.0 {
+            return ([0.0; 3], coeff);
+        }
+        let pr = |k: usize| inp.p[k] / (inp.rho[k] * inp.rho[k]);
+        let vo = |k: usize| inp.mass[k] / inp.rho[k];
+        let e = [d[0] * inv_r, d[1] * inv_r, d[2] * inv_r];
+        let beta = inp.beta.map_or(1.0, |b| b[p]);
+        let v: [f64; 3] = std::array::from_fn(|x| beta * (inp.vel[i][x] - inp.vel[j][x]));
+        let pres = inp.mass[i] * inp.mass[j] * (pr(i) + pr(j)) * f;
+        let vvf = vo(i) * vo(j) * f;
+        let ev = e[0] * v[0] + e[1] * v[1] + e[2] * v[2];
+        let mut force: [f64; 3] =
+            std::array::from_fn(|x| pres * d[x] - vvf * (params.a * v[x] + params.b * e[x] * ev));
+        if let (Some((stream, dt)), true) = (noise, beta > 0.0) {
+            let (orient, counter) = oriented_pair_counter(inp.tag[i], inp.tag[j], pairs.image[p]);
+            let scale = (2.0 * params.kt * dt).sqrt() / dt;
+            let amp = orient * (beta * vvf).sqrt() * scale;
+            let mut rng = stream.pair(counter);
+            let xi = [rng.normal(), rng.normal(), rng.normal()];
+            let ex = e[0] * xi[0] + e[1] * xi[1] + e[2] * xi[2];
+            let (sa, sab) = (
+                params.a.max(0.0).sqrt(),
+                (params.a + params.b).max(0.0).sqrt(),
+            );
+            for x in 0..3 {
+                force[x] += amp * (sa * xi[x] + (sab - sa) * ex * e[x]);
+            }
+        }
+        (force, coeff)
+    }
+
+    #[test]
+    fn batched_pair_forces_equal_the_per_pair_formula_bit_for_bit() {
+        // A jittered periodic lattice (some pairs beyond the support, one pair at r = 0 is not
+        // possible here), every kernel, uniform and mixed h, with and without wall factors
+        // (some β = 0) and noise.
+        let n = 6;
+        let a = 5.0;
+        let l = n as f64 * a;
+        let sim_box = SimBox::new([l; 3], [true; 3]);
+        let mut pos = Vec::new();
+        let mut vel = Vec::new();
+        for k in 0..n * n * n {
+            let c = [k % n, (k / n) % n, k / (n * n)];
+            let jit = |s: usize| 0.9 * (((k * 7 + s * 13) % 11) as f64 / 11.0 - 0.5);
+            pos.push(std::array::from_fn(|x| (c[x] as f64 + 0.5) * a + jit(x)));
+            vel.push(std::array::from_fn(|x| 0.1 * jit(x + 3)));
+        }
+        let np = pos.len();
+        let mass: Vec<f64> = (0..np).map(|k| 100.0 + (k % 3) as f64).collect();
+        let rho: Vec<f64> = (0..np).map(|k| 0.8 + 0.01 * (k % 5) as f64).collect();
+        let p: Vec<f64> = rho.iter().map(|r| 3.0 * (r - 0.75)).collect();
+        let tag: Vec<Tag> = (0..np as u64).map(|k| (k * 37) % np as u64).collect();
+        let params = MomentumParams::new(2.0, 0.3, 1.0);
+        for kernel in KernelKind::ALL {
+            for mixed in [false, true] {
+                let h: Vec<f64> = (0..np)
+                    .map(|k| {
+                        if mixed {
+                            6.0 + 0.3 * (k % 4) as f64
+                        } else {
+                            6.0
+                        }
+                    })
+                    .collect();
+                let cut: Vec<f64> = h.iter().map(|&h| kernel.support(h) + 0.5).collect();
+                let pairs = build_pairs(&pos, &cut, &sim_box).unwrap();
+                let beta: Vec<f64> = (0..pairs.len())
+                    .map(|q| [1.0, 0.0, 1.5, 0.7][q % 4])
+                    .collect();
+                for walls in [false, true] {
+                    let inp = ForceInputs {
+                        pos: &pos,
+                        vel: &vel,
+                        mass: &mass,
+                        rho: &rho,
+                        p: &p,
+                        h: &h,
+                        tag: &tag,
+                        beta: walls.then_some(beta.as_slice()),
+                    };
+                    for noise in [
+                        None,
+                        Some((Stream::new(5, crate::noise::Purpose::Velocity, 9), 0.01)),
+                    ] {
+                        let mut out = vec![V3::default(); pairs.len()];
+                        let mut coeff = vec![0.0; pairs.len()];
+                        pair_forces(
+                            &params,
+                            &pairs,
+                            &sim_box,
+                            kernel,
+                            &inp,
+                            noise,
+                            &mut out,
+                            Some(&mut coeff),
+                        );
+                        for q in 0..pairs.len() {
+                            let (f, c) =
+                                reference(&params, &pairs, &sim_box, kernel, &inp, noise, q);
+                            assert_eq!(
+                                out[q].0.map(f64::to_bits),
+                                f.map(f64::to_bits),
+                                "{kernel:?} mixed {mixed} walls {walls} pair {q}"
+                            );
+                            assert_eq!(coeff[q].to_bits(), c.to_bits());
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
