@@ -377,6 +377,160 @@ mod tests {
     use crate::spec::{BoundsPolicy, Entropy, Mobility};
     use crate::sweep::reduce_antisymmetric;
 
+    /// J of one pair exactly as the per-pair loop before the batching computed it (the reference
+    /// for [`pair_fluxes`]).
+    #[allow(clippy::too_many_arguments)]
+    fn reference(
+        params: &SoluteParams,
+        pairs: &PairList,
+        sp: &SolutePairs,
+        boundary: Option<&PairBoundary>,
+        phi: &[f64],
+        mass: &[f64],
+        mu: &[f64],
+        w: Increments<'_>,
+        dt: f64,
+        p: usize,
+    ) -> f64 {
+        let (d, m0) = (params.diffusivity, params.molecule_mass);
+        let cij = sp.coeff[p];
+        if cij == 0.0 {
+            return 0.0;
+        }
+        let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
+        let (psi, dpsi_i, dpsi_j) = mobility(params.mobility, phi[a], phi[b]);
+        let end = boundary.map_or(WallEnd::None, |bd| bd.wall_end[p]);
+        let (drift, g) = if end != WallEnd::None {
+            let beta = boundary.map_or(0.0, |bd| bd.phi[p]);
+            if end == WallEnd::Both || beta == 0.0 {
+                return 0.0;
+            }
+            let ito = match (params.scheme, end) {
+                (Scheme::Paper, _) => 0.0,
+                (Scheme::Generic, WallEnd::J) => dpsi_i / mass[a],
+                (Scheme::Generic, _) => -dpsi_j / mass[b],
+            };
+            let drift = beta * (-2.0 * d * cij * (phi[a] - phi[b]) + 2.0 * m0 * d * cij * ito);
+            (drift, (4.0 * m0 * d * psi * cij * beta).sqrt())
+        } else {
+            let g = (4.0 * m0 * d * psi * cij).sqrt();
+            let drift = match params.scheme {
+                Scheme::Paper => -2.0 * d * cij * (phi[a] - phi[b]),
+                Scheme::Generic => {
+                    let chem = if psi > 0.0 {
+                        -2.0 * d * psi * cij * (mu[a] - mu[b])
+                    } else {
+                        0.0
+                    };
+                    chem + 2.0 * m0 * d * cij * (dpsi_i / mass[a] - dpsi_j / mass[b])
+                }
+            };
+            (drift, g)
+        };
+        match w {
+            Increments::Given(wv) => drift * dt + g * wv[p],
+            Increments::Draw { stream, sqrt_dt } => {
+                let wp = sp.orient[p] * sqrt_dt * stream.pair(sp.counter[p]).normal();
+                drift * dt + g * wp
+            }
+        }
+    }
+
+    #[test]
+    fn batched_pair_fluxes_equal_the_per_pair_formula_bit_for_bit() {
+        // Both schemes and mobilities, φ including 0 and 1 (Ψ = 0 lanes), some pairs with c = 0,
+        // fluid–wall pairs of both orientations and wall–wall pairs, drawn and given increments.
+        let np = 40;
+        let npairs = 300;
+        let (pi, pj): (Vec<u32>, Vec<u32>) = (0..npairs)
+            .map(|q| ((q % 37) as u32, (q % 37 + 1 + q % 3) as u32))
+            .unzip();
+        let pairs = PairList {
+            incidence: crate::neighbour::Incidence::build(np, &pi, &pj),
+            i: pi,
+            j: pj,
+            image: vec![[0; 3]; npairs],
+        };
+        let phi: Vec<f64> = (0..np)
+            .map(|k| [0.0, 1.0, 0.3, 0.5, 0.81, 0.07][k % 6])
+            .collect();
+        let mass: Vec<f64> = (0..np).map(|k| 90.0 + k as f64).collect();
+        let mu: Vec<f64> = (0..np).map(|k| 0.1 * k as f64 - 1.0).collect();
+        let tag: Vec<u64> = (0..np as u64).map(|k| (k * 11) % np as u64).collect();
+        let mut sp = SolutePairs {
+            coeff: (0..npairs)
+                .map(|q| {
+                    if q % 7 == 0 {
+                        0.0
+                    } else {
+                        1e-3 * (1 + q % 5) as f64
+                    }
+                })
+                .collect(),
+            ..SolutePairs::default()
+        };
+        let mut ps = Particles::new();
+        for k in 0..np {
+            ps.push(NewParticle {
+                kind: Kind::Fluid,
+                pos: [0.0; 3],
+                vel: [0.0; 3],
+                mass: mass[k],
+                phi: phi[k],
+                h: 1.0,
+                group: 0,
+            });
+        }
+        ps.tag.copy_from_slice(&tag);
+        sp.build_keys(&ps, &pairs);
+        let ends = [
+            WallEnd::None,
+            WallEnd::I,
+            WallEnd::None,
+            WallEnd::J,
+            WallEnd::Both,
+        ];
+        let boundary = PairBoundary {
+            wall_end: (0..npairs).map(|q| ends[q % 5]).collect(),
+            velocity: vec![1.0; npairs],
+            phi: (0..npairs).map(|q| [1.0, 1.3, 0.0, 2.0][q % 4]).collect(),
+            wall_pairs: Vec::new(),
+        };
+        let given: Vec<f64> = (0..npairs).map(|q| 0.01 * (q as f64 - 150.0)).collect();
+        let stream = Stream::new(3, crate::noise::Purpose::Solute, 4);
+        for scheme in [Scheme::Paper, Scheme::Generic] {
+            for mob in [Mobility::Harmonic, Mobility::Arithmetic] {
+                let params = SoluteParams {
+                    scheme,
+                    entropy: Entropy::Stirling,
+                    mobility: mob,
+                    diffusivity: 0.7,
+                    molecule_mass: 2.0,
+                    bounds: BoundsPolicy::Stop,
+                };
+                for bd in [None, Some(&boundary)] {
+                    for w in [
+                        Increments::Given(&given),
+                        Increments::Draw {
+                            stream,
+                            sqrt_dt: 0.1,
+                        },
+                    ] {
+                        let mut out = vec![0.0; npairs];
+                        pair_fluxes(
+                            &params, &pairs, &sp, bd, &phi, &mass, &mu, w, 0.01, &mut out,
+                        );
+                        for (q, o) in out.iter().enumerate() {
+                            let r =
+                                reference(&params, &pairs, &sp, bd, &phi, &mass, &mu, w, 0.01, q);
+                            assert_eq!(o.to_bits(), r.to_bits(), "{scheme:?} {mob:?} pair {q}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn sph_diffusion_of_a_linear_profile_is_zero_in_the_bulk_and_conserves_solute() {
         // Deterministic SPH diffusion (paper scheme, w = 0) of φ = linear in x on a non-periodic
