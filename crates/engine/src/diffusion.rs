@@ -348,14 +348,17 @@ fn flux_batch(
             }
         }
         Increments::Draw { stream, sqrt_dt } => {
-            let mut counters = [0u128; LANES];
+            let mut ctr = [[0u32; LANES]; 4];
             let mut orient = [0.0; LANES];
             for l in 0..n {
                 let p = p0 + b.slot[l] as usize;
-                counters[l] = sp.counter[p];
+                let k = sp.counter[p];
+                for (w, c) in ctr.iter_mut().enumerate() {
+                    c[l] = (k >> (32 * w)) as u32;
+                }
                 orient[l] = sp.orient[p];
             }
-            words.fill(&stream, &counters[..n], 1);
+            words.fill_words(&stream, &ctr, 1);
             let [xi] = words.normals::<1>(n);
             let mut j = [0.0; LANES];
             for l in 0..LANES {

@@ -10,7 +10,7 @@
 use crate::geometry::{SimBox, V3};
 use crate::kernel::{KernelKind, Prepared};
 use crate::neighbour::{PairList, Shifts};
-use crate::noise::{LANES, PairWords, Stream, oriented_pair_counter};
+use crate::noise::{LANES, PairWords, Stream, oriented_pair_counter_words};
 use crate::particles::Tag;
 use crate::simd::{Lanes, wide};
 use crate::sweep::PAIR_CHUNK;
@@ -83,9 +83,10 @@ struct Batch {
     beta: [f64; LANES],
     /// β v_ij, by component.
     v: [[f64; LANES]; 3],
-    /// Noise orientation (±1, to the smaller tag) and Philox counter.
+    /// Noise orientation (±1, to the smaller tag) and Philox counter, as words (word 0, the block
+    /// index, stays 0).
     orient: [f64; LANES],
-    counter: [u128; LANES],
+    ctr: [[u32; LANES]; 4],
 }
 
 impl Default for Batch {
@@ -103,7 +104,7 @@ impl Default for Batch {
             beta: [0.0; LANES],
             v: [[0.0; LANES]; 3],
             orient: [0.0; LANES],
-            counter: [0; LANES],
+            ctr: [[0; LANES]; 4],
         }
     }
 }
@@ -159,7 +160,7 @@ fn eval_batch(
     // The pairs' three normals (the noise-free pass draws none).
     let xi = match k.noise {
         Some(stream) => {
-            words.fill(&stream, &b.counter[..n], 2);
+            words.fill_words(&stream, &b.ctr, 2);
             words.normals::<3>(n)
         }
         None => [[0.0; LANES]; 3],
@@ -290,8 +291,11 @@ fn force_chunk(ctx: &Chunk<'_>, p0: usize, chunk: &mut [V3], cchunk: &mut [f64])
             batch.v[x][l] = beta * (a.vel[x] - b.vel[x]);
         }
         if consts.noise.is_some() {
-            (batch.orient[l], batch.counter[l]) =
-                oriented_pair_counter(inp.tag[i], inp.tag[j], pairs.image[p]);
+            let (orient, w) = oriented_pair_counter_words(inp.tag[i], inp.tag[j], pairs.image[p]);
+            batch.orient[l] = orient;
+            for (c, w) in batch.ctr[1..].iter_mut().zip(w) {
+                c[l] = w;
+            }
         }
         batch.len += 1;
         if batch.len == LANES {
@@ -386,6 +390,7 @@ pub fn pair_forces(
 mod tests {
     use super::*;
     use crate::neighbour::build_pairs;
+    use crate::noise::oriented_pair_counter;
 
     /// The force of one pair exactly as the per-pair loop before the batching computed it (the
     /// reference for [`pair_forces`]): Eq. (23) with the noise from the pair's own stream.

@@ -116,7 +116,8 @@ fn philox_lanes(c: &mut [[u32; LANES]; 4], mut key: [u32; 2]) {
 pub struct PairWords {
     /// Structure of arrays: `words[w][l]` is word `w` (block `w / 4`) of lane `l`.
     words: [[u32; LANES]; 8],
-    counters: [u128; LANES],
+    /// The lanes' counters, as words (structure of arrays like `words`).
+    ctr: [[u32; LANES]; 4],
     blocks: u32,
     key: [u32; 2],
 }
@@ -125,7 +126,7 @@ impl Default for PairWords {
     fn default() -> Self {
         Self {
             words: [[0; LANES]; 8],
-            counters: [0; LANES],
+            ctr: [[0; LANES]; 4],
             blocks: 0,
             key: [0; 2],
         }
@@ -137,35 +138,43 @@ impl PairWords {
     /// (at most [`LANES`]; lanes past `counters.len()` hold unused words).
     #[inline]
     pub fn fill(&mut self, stream: &Stream, counters: &[u128], blocks: u32) {
-        debug_assert!(counters.len() <= LANES && (1..=2).contains(&blocks));
+        debug_assert!(counters.len() <= LANES);
+        let mut ctr = [[0u32; LANES]; 4];
+        for (l, &k) in counters.iter().enumerate() {
+            ctr[0][l] = k as u32;
+            ctr[1][l] = (k >> 32) as u32;
+            ctr[2][l] = (k >> 64) as u32;
+            ctr[3][l] = (k >> 96) as u32;
+        }
+        self.fill_words(stream, &ctr, blocks);
+    }
+
+    /// [`PairWords::fill`] with the lanes' counters given as words, `ctr[w][l]` = word `w`
+    /// (little-endian) of lane `l`'s counter (see [`pair_counter_words`]).
+    #[inline]
+    pub fn fill_words(&mut self, stream: &Stream, ctr: &[[u32; LANES]; 4], blocks: u32) {
+        debug_assert!((1..=2).contains(&blocks));
         // (The Philox lanes in 256-bit registers take about half the instructions of SSE2.)
         wide(Fill {
             words: self,
             stream,
-            counters,
+            ctr,
             blocks,
         });
     }
 
-    /// The body of [`PairWords::fill`], written so that the compiler vectorises the lanes.
+    /// The body of [`PairWords::fill_words`], written so that the compiler vectorises the lanes.
     #[inline(always)]
-    fn fill_generic(&mut self, stream: &Stream, counters: &[u128], blocks: u32) {
+    fn fill_generic(&mut self, stream: &Stream, ctr: &[[u32; LANES]; 4], blocks: u32) {
         self.key = stream.key;
         self.blocks = blocks;
-        self.counters[..counters.len()].copy_from_slice(counters);
-        let mut c = [[0u32; LANES]; 4];
-        for (l, &k) in counters.iter().enumerate() {
-            c[0][l] = k as u32;
-            c[1][l] = (k >> 32) as u32;
-            c[2][l] = (k >> 64) as u32;
-            c[3][l] = (k >> 96) as u32;
-        }
-        let next = c;
+        self.ctr = *ctr;
+        let mut c = *ctr;
         philox_lanes(&mut c, stream.key);
         self.words[..4].copy_from_slice(&c);
         if blocks == 2 {
             // The counter + 1 (128-bit, little-endian words).
-            let mut c = next;
+            let mut c = *ctr;
             let mut carry = [1u32; LANES];
             for w in c.iter_mut() {
                 for l in 0..LANES {
@@ -188,7 +197,7 @@ impl PairWords {
             len: 4 * self.blocks,
             pos: 0,
             key: self.key,
-            counter: self.counters[l],
+            counter: (0..4).fold(0u128, |k, w| k | (u128::from(self.ctr[w][l]) << (32 * w))),
             extra: [0; 4],
             extra_block: 0,
         }
@@ -230,7 +239,7 @@ impl PairWords {
 struct Fill<'a> {
     words: &'a mut PairWords,
     stream: &'a Stream,
-    counters: &'a [u128],
+    ctr: &'a [[u32; LANES]; 4],
     blocks: u32,
 }
 
@@ -239,8 +248,7 @@ impl Lanes for Fill<'_> {
 
     #[inline(always)]
     fn run(self) {
-        self.words
-            .fill_generic(self.stream, self.counters, self.blocks);
+        self.words.fill_generic(self.stream, self.ctr, self.blocks);
     }
 }
 
@@ -456,6 +464,21 @@ pub fn pair_counter(a: Tag, b: Tag, image: [i8; 3]) -> u128 {
     (u128::from(a as u32) << 32) | (u128::from(b as u32) << 64) | (u128::from(hi) << 96)
 }
 
+/// [`pair_counter`] as its four little-endian words (word 0, the block index, is 0), with the
+/// orientation of [`oriented_pair_counter`]: for filling [`PairWords::fill_words`] directly.
+#[inline]
+pub fn oriented_pair_counter_words(tag_a: Tag, tag_b: Tag, image: [i8; 3]) -> (f64, [u32; 3]) {
+    let (orient, a, b, s) = if tag_a < tag_b {
+        (1.0, tag_a, tag_b, image)
+    } else {
+        (-1.0, tag_b, tag_a, [-image[0], -image[1], -image[2]])
+    };
+    debug_assert!(a < b && b <= MAX_TAG);
+    let code = (s[0] + 1) as u32 + 3 * (s[1] + 1) as u32 + 9 * (s[2] + 1) as u32;
+    let hi = ((a >> 32) as u32 & 0x1FFF) | (((b >> 32) as u32 & 0x1FFF) << 13) | (code << 26);
+    (orient, [a as u32, b as u32, hi])
+}
+
 /// The private stream of one pair at one step.
 #[derive(Debug, Clone)]
 pub struct PairRng(Philox);
@@ -554,6 +577,22 @@ mod tests {
             for _ in 0..40 {
                 assert_eq!(lane.normal().to_bits(), plain.normal().to_bits());
             }
+        }
+    }
+
+    #[test]
+    fn counter_words_are_the_counter() {
+        for (a, b, img) in [
+            (3u64, 9u64, [0i8, 0, 0]),
+            (9, 3, [1, -1, 0]),
+            (5 + (1 << 40), 7 + (1 << 33), [-1, 1, 1]),
+            (MAX_TAG - 1, MAX_TAG, [1, 1, -1]),
+        ] {
+            let (o, c) = oriented_pair_counter(a, b, img);
+            let (ow, w) = oriented_pair_counter_words(a, b, img);
+            assert_eq!(o, ow);
+            let k = (u128::from(w[0]) << 32) | (u128::from(w[1]) << 64) | (u128::from(w[2]) << 96);
+            assert_eq!(c, k);
         }
     }
 
