@@ -6,6 +6,7 @@
 //! on thread count, storage order or domain decomposition (ARCHITECTURE.md, invariant 3).
 
 use crate::particles::Tag;
+use crate::simd::{Lanes, wide};
 use rand::RngExt;
 use rand_distr::StandardNormal;
 use rand_philox::{Philox, philox4x32_10, splitmix64};
@@ -84,32 +85,10 @@ const PHILOX_W1: u32 = 0xBB67_AE85;
 
 /// Philox4x32-10 of [`LANES`] independent counters at once, structure of arrays: `c[w][l]` is
 /// counter word `w` of lane `l` on entry and output word `w` on exit. Each lane computes exactly
-/// `philox4x32_10` of its own counter (tested). Integer arithmetic only, so the AVX2 build of the
-/// same loop (chosen at run time where the CPU has it) gives the same words.
-#[inline]
-fn philox_lanes(c: &mut [[u32; LANES]; 4], key: [u32; 2]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: `philox_lanes_avx2` is safe Rust whose only requirement is that the CPU
-        // executes AVX2 instructions (its `#[target_feature]`); that was just detected at run
-        // time. (Measured: the lanes in 256-bit registers cut the force pass's Philox cost
-        // roughly in half against the SSE2 baseline, docs/performance.md.)
-        unsafe { philox_lanes_avx2(c, key) };
-        return;
-    }
-    philox_lanes_generic(c, key);
-}
-
-/// [`philox_lanes_generic`] compiled for AVX2 (8 lanes of 32 bits per register).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn philox_lanes_avx2(c: &mut [[u32; LANES]; 4], key: [u32; 2]) {
-    philox_lanes_generic(c, key);
-}
-
-/// The lane loop itself, written so that the compiler vectorises the lanes.
+/// `philox4x32_10` of its own counter (tested). Integer arithmetic only, so a wider build of the
+/// same loop gives the same words.
 #[inline(always)]
-fn philox_lanes_generic(c: &mut [[u32; LANES]; 4], mut key: [u32; 2]) {
+fn philox_lanes(c: &mut [[u32; LANES]; 4], mut key: [u32; 2]) {
     let [mut x0, mut x1, mut x2, mut x3] = *c;
     for r in 0..10 {
         if r > 0 {
@@ -131,11 +110,14 @@ fn philox_lanes_generic(c: &mut [[u32; LANES]; 4], mut key: [u32; 2]) {
 }
 
 /// The first one or two Philox blocks of up to [`LANES`] pair streams, computed together
-/// ([`PairWords::fill`]); [`PairWords::rng`] continues each lane exactly like [`Stream::pair`].
+/// ([`PairWords::fill`]); [`PairWords::rng`] continues each lane exactly like [`Stream::pair`],
+/// and [`PairWords::normals`] gives the first normals of all lanes at once.
 #[derive(Debug, Clone)]
 pub struct PairWords {
-    words: [[u32; 8]; LANES],
-    counters: [u128; LANES],
+    /// Structure of arrays: `words[w][l]` is word `w` (block `w / 4`) of lane `l`.
+    words: [[u32; LANES]; 8],
+    /// The lanes' counters, as words (structure of arrays like `words`).
+    ctr: [[u32; LANES]; 4],
     blocks: u32,
     key: [u32; 2],
 }
@@ -143,8 +125,8 @@ pub struct PairWords {
 impl Default for PairWords {
     fn default() -> Self {
         Self {
-            words: [[0; 8]; LANES],
-            counters: [0; LANES],
+            words: [[0; LANES]; 8],
+            ctr: [[0; LANES]; 4],
             blocks: 0,
             key: [0; 2],
         }
@@ -156,24 +138,53 @@ impl PairWords {
     /// (at most [`LANES`]; lanes past `counters.len()` hold unused words).
     #[inline]
     pub fn fill(&mut self, stream: &Stream, counters: &[u128], blocks: u32) {
-        debug_assert!(counters.len() <= LANES && (1..=2).contains(&blocks));
+        debug_assert!(counters.len() <= LANES);
+        let mut ctr = [[0u32; LANES]; 4];
+        for (l, &k) in counters.iter().enumerate() {
+            ctr[0][l] = k as u32;
+            ctr[1][l] = (k >> 32) as u32;
+            ctr[2][l] = (k >> 64) as u32;
+            ctr[3][l] = (k >> 96) as u32;
+        }
+        self.fill_words(stream, &ctr, blocks);
+    }
+
+    /// [`PairWords::fill`] with the lanes' counters given as words, `ctr[w][l]` = word `w`
+    /// (little-endian) of lane `l`'s counter (see [`pair_counter_words`]).
+    #[inline]
+    pub fn fill_words(&mut self, stream: &Stream, ctr: &[[u32; LANES]; 4], blocks: u32) {
+        debug_assert!((1..=2).contains(&blocks));
+        // (The Philox lanes in 256-bit registers take about half the instructions of SSE2.)
+        wide(Fill {
+            words: self,
+            stream,
+            ctr,
+            blocks,
+        });
+    }
+
+    /// The body of [`PairWords::fill_words`], written so that the compiler vectorises the lanes.
+    #[inline(always)]
+    fn fill_generic(&mut self, stream: &Stream, ctr: &[[u32; LANES]; 4], blocks: u32) {
         self.key = stream.key;
         self.blocks = blocks;
-        self.counters[..counters.len()].copy_from_slice(counters);
-        for b in 0..blocks {
-            let mut c = [[0u32; LANES]; 4];
-            for (l, &ctr) in counters.iter().enumerate() {
-                let k = ctr.wrapping_add(u128::from(b));
-                c[0][l] = k as u32;
-                c[1][l] = (k >> 32) as u32;
-                c[2][l] = (k >> 64) as u32;
-                c[3][l] = (k >> 96) as u32;
+        self.ctr = *ctr;
+        let mut c = *ctr;
+        philox_lanes(&mut c, stream.key);
+        self.words[..4].copy_from_slice(&c);
+        if blocks == 2 {
+            // The counter + 1 (128-bit, little-endian words).
+            let mut c = *ctr;
+            let mut carry = [1u32; LANES];
+            for w in c.iter_mut() {
+                for l in 0..LANES {
+                    let (s, o) = w[l].overflowing_add(carry[l]);
+                    w[l] = s;
+                    carry[l] = u32::from(o);
+                }
             }
             philox_lanes(&mut c, stream.key);
-            let o = 4 * b as usize;
-            for (l, w) in self.words.iter_mut().enumerate() {
-                w[o..o + 4].copy_from_slice(&[c[0][l], c[1][l], c[2][l], c[3][l]]);
-            }
+            self.words[4..].copy_from_slice(&c);
         }
     }
 
@@ -181,15 +192,76 @@ impl PairWords {
     #[inline]
     pub fn rng(&self, l: usize) -> LaneRng<'_> {
         LaneRng {
-            words: &self.words[l],
+            words: &self.words,
+            lane: l,
             len: 4 * self.blocks,
             pos: 0,
             key: self.key,
-            counter: self.counters[l],
+            counter: (0..4).fold(0u128, |k, w| k | (u128::from(self.ctr[w][l]) << (32 * w))),
             extra: [0; 4],
             extra_block: 0,
         }
     }
+
+    /// The first `K` standard normals of each of the first `n` lanes (`normals[q][l]`), exactly
+    /// as `K` calls of [`LaneRng::normal`] on [`PairWords::rng`]`(l)` give them; needs
+    /// 2K ≤ 4 × `blocks` buffered words.
+    ///
+    /// All lanes go through the ziggurat's fast path together (one layer test per normal, on
+    /// words 2q and 2q + 1); a lane where some test fails (~1 % per normal) is redone one normal at
+    /// a time by its [`LaneRng`], which takes the slow path at the same word.
+    #[inline(always)]
+    pub fn normals<const K: usize>(&self, n: usize) -> [[f64; LANES]; K] {
+        debug_assert!(2 * K as u32 <= 4 * self.blocks && n <= LANES);
+        let mut out = [[0.0; LANES]; K];
+        let mut ok = [true; LANES];
+        for (q, o) in out.iter_mut().enumerate() {
+            let (lo, hi) = (&self.words[2 * q], &self.words[2 * q + 1]);
+            for l in 0..LANES {
+                let (x, fast) = zig_fast(u64::from(lo[l]) | (u64::from(hi[l]) << 32));
+                o[l] = x;
+                ok[l] &= fast;
+            }
+        }
+        for l in 0..n {
+            if !ok[l] {
+                let mut rng = self.rng(l);
+                for o in out.iter_mut() {
+                    o[l] = rng.normal();
+                }
+            }
+        }
+        out
+    }
+}
+
+/// [`PairWords::fill`] as lane work for [`wide`].
+struct Fill<'a> {
+    words: &'a mut PairWords,
+    stream: &'a Stream,
+    ctr: &'a [[u32; LANES]; 4],
+    blocks: u32,
+}
+
+impl Lanes for Fill<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        self.words.fill_generic(self.stream, self.ctr, self.blocks);
+    }
+}
+
+/// The ziggurat's fast path on 64 random bits (`rand_distr`'s `ziggurat` for the standard
+/// normal): layer i = the low 8 bits, u = the top 52 bits as a uniform in [−1, 1); x = u·x_i is
+/// the normal when |x| < x_{i+1} (the second value), otherwise the slow path must decide.
+#[inline(always)]
+fn zig_fast(bits: u64) -> (f64, bool) {
+    let i = (bits & 0xff) as usize;
+    // (bits >> 12) as the fraction of a float in [2, 4), minus 3: uniform in [−1, 1).
+    let u = f64::from_bits((bits >> 12) | (1024u64 << 52)) - 3.0;
+    let x = u * ZIG_NORM_X[i];
+    (x, x.abs() < ZIG_NORM_X[i + 1])
 }
 
 /// Layer edges of the 256-layer normal ziggurat: `ZIG_NORM_X` of `rand_distr` 0.6
@@ -270,7 +342,8 @@ static ZIG_NORM_X: [f64; 257] = [
 /// lane's counter (tested).
 #[derive(Debug, Clone)]
 pub struct LaneRng<'a> {
-    words: &'a [u32; 8],
+    words: &'a [[u32; LANES]; 8],
+    lane: usize,
     len: u32,
     pos: u32,
     key: [u32; 2],
@@ -289,14 +362,10 @@ impl LaneRng<'_> {
     pub fn normal(&mut self) -> f64 {
         let p = self.pos;
         if p + 2 <= self.len {
-            let lo = u64::from(self.words[p as usize & 7]);
-            let hi = u64::from(self.words[(p + 1) as usize & 7]);
-            let bits = lo | (hi << 32);
-            let i = (bits & 0xff) as usize;
-            // (bits >> 12) as the fraction of a float in [2, 4), minus 3: uniform in [−1, 1).
-            let u = f64::from_bits((bits >> 12) | (1024u64 << 52)) - 3.0;
-            let x = u * ZIG_NORM_X[i];
-            if x.abs() < ZIG_NORM_X[i + 1] {
+            let lo = u64::from(self.words[p as usize & 7][self.lane]);
+            let hi = u64::from(self.words[(p + 1) as usize & 7][self.lane]);
+            let (x, fast) = zig_fast(lo | (hi << 32));
+            if fast {
                 self.pos = p + 2;
                 return x;
             }
@@ -316,7 +385,7 @@ impl LaneRng<'_> {
         let p = self.pos;
         self.pos += 1;
         if p < self.len {
-            self.words[p as usize & 7]
+            self.words[p as usize & 7][self.lane]
         } else {
             self.beyond(p)
         }
@@ -393,6 +462,21 @@ pub fn pair_counter(a: Tag, b: Tag, image: [i8; 3]) -> u128 {
     let code = (image[0] + 1) as u32 + 3 * (image[1] + 1) as u32 + 9 * (image[2] + 1) as u32;
     let hi = ((a >> 32) as u32 & 0x1FFF) | (((b >> 32) as u32 & 0x1FFF) << 13) | (code << 26);
     (u128::from(a as u32) << 32) | (u128::from(b as u32) << 64) | (u128::from(hi) << 96)
+}
+
+/// [`pair_counter`] as its four little-endian words (word 0, the block index, is 0), with the
+/// orientation of [`oriented_pair_counter`]: for filling [`PairWords::fill_words`] directly.
+#[inline]
+pub fn oriented_pair_counter_words(tag_a: Tag, tag_b: Tag, image: [i8; 3]) -> (f64, [u32; 3]) {
+    let (orient, a, b, s) = if tag_a < tag_b {
+        (1.0, tag_a, tag_b, image)
+    } else {
+        (-1.0, tag_b, tag_a, [-image[0], -image[1], -image[2]])
+    };
+    debug_assert!(a < b && b <= MAX_TAG);
+    let code = (s[0] + 1) as u32 + 3 * (s[1] + 1) as u32 + 9 * (s[2] + 1) as u32;
+    let hi = ((a >> 32) as u32 & 0x1FFF) | (((b >> 32) as u32 & 0x1FFF) << 13) | (code << 26);
+    (orient, [a as u32, b as u32, hi])
 }
 
 /// The private stream of one pair at one step.
@@ -497,6 +581,22 @@ mod tests {
     }
 
     #[test]
+    fn counter_words_are_the_counter() {
+        for (a, b, img) in [
+            (3u64, 9u64, [0i8, 0, 0]),
+            (9, 3, [1, -1, 0]),
+            (5 + (1 << 40), 7 + (1 << 33), [-1, 1, 1]),
+            (MAX_TAG - 1, MAX_TAG, [1, 1, -1]),
+        ] {
+            let (o, c) = oriented_pair_counter(a, b, img);
+            let (ow, w) = oriented_pair_counter_words(a, b, img);
+            assert_eq!(o, ow);
+            let k = (u128::from(w[0]) << 32) | (u128::from(w[1]) << 64) | (u128::from(w[2]) << 96);
+            assert_eq!(c, k);
+        }
+    }
+
+    #[test]
     fn inline_ziggurat_equals_rand_distr() {
         // 2×10⁵ lanes × 4 normals (1 and 2 buffered blocks): the slow path and the words past the
         // buffer are exercised many times.
@@ -508,10 +608,23 @@ mod tests {
                     .map(|l| pair_counter(16 * t + l, 16 * t + l + 1, [0; 3]))
                     .collect();
                 words.fill(&s, &counters, blocks);
+                // The batched first normals: 1 (one block), 3 (two blocks, the force pass).
+                let first: Vec<[f64; 3]> = if blocks == 1 {
+                    let [a] = words.normals::<1>(LANES);
+                    (0..LANES).map(|l| [a[l], 0.0, 0.0]).collect()
+                } else {
+                    let [a, b, c] = words.normals::<3>(LANES);
+                    (0..LANES).map(|l| [a[l], b[l], c[l]]).collect()
+                };
                 for (l, &c) in counters.iter().enumerate() {
                     let (mut lane, mut plain) = (words.rng(l), s.pair(c));
-                    for _ in 0..4 {
-                        assert_eq!(lane.normal().to_bits(), plain.normal().to_bits());
+                    let batched = &first[l][..2 * blocks as usize - 1];
+                    for q in 0..4 {
+                        let x = plain.normal();
+                        assert_eq!(lane.normal().to_bits(), x.to_bits());
+                        if let Some(b) = batched.get(q) {
+                            assert_eq!(b.to_bits(), x.to_bits());
+                        }
                     }
                 }
             }
