@@ -17,6 +17,11 @@ pub fn pressure(eos: &Eos, rho: f64) -> f64 {
     }
 }
 
+/// p(ρ_i) for every density of `rho`, in order.
+pub fn pressures(eos: &Eos, rho: &[f64]) -> Vec<f64> {
+    rho.iter().map(|&r| pressure(eos, r)).collect()
+}
+
 /// Specific internal energy e(ρ) of the equation of state, de/dρ = p/ρ² (up to a constant), so
 /// that U = Σ_i m_i e(ρ_i) is the potential of the pressure forces of Eq. (23) at fixed h
 /// (MODEL §8: the energy a split or merge puts in):

@@ -20,7 +20,7 @@
 
 use crate::density::compute_densities;
 use crate::diffusion::{Increments, SolutePairs, chemical_potentials, pair_fluxes};
-use crate::eos::pressure;
+use crate::eos::{pressure, pressures};
 use crate::geometry::V3;
 use crate::integrate::{SoluteEulerMaruyama, SoluteStep, SoluteStepReport, StepError};
 use crate::momentum::{ForceInputs, MomentumParams, pair_forces};
@@ -406,13 +406,7 @@ impl Simulation {
         match sim.flow.as_mut() {
             Some(f) => {
                 // ρ was saved; p(ρ) as the last evaluation (or split/merge) computed it.
-                let eos = sim.spec.fluid.eos;
-                f.pressure = sim
-                    .particles
-                    .rho
-                    .iter()
-                    .map(|&r| pressure(&eos, r))
-                    .collect();
+                f.pressure = pressures(&sim.spec.fluid.eos, &sim.particles.rho);
             }
             None => {
                 compute_densities(
@@ -924,13 +918,7 @@ impl Simulation {
             &self.spec.sim_box,
             self.spec.kernel,
         );
-        let eos = self.spec.fluid.eos;
-        flow.pressure = self
-            .particles
-            .rho
-            .iter()
-            .map(|&r| pressure(&eos, r))
-            .collect();
+        flow.pressure = pressures(&self.spec.fluid.eos, &self.particles.rho);
         Ok(())
     }
 
