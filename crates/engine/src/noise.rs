@@ -26,6 +26,8 @@ pub enum Purpose {
     InitialVelocity = 4,
     /// Split displacements, Eq. (32).
     Split = 5,
+    /// Merge placements (the Boltzmann choice of where a merged particle goes, MODEL §8).
+    Merge = 6,
 }
 
 /// Largest tag the pair counter can encode (45 bits: 3.5×10¹³ particles ever created).

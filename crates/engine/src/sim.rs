@@ -75,6 +75,8 @@ pub struct Counters {
     pub merge_waits: u64,
     /// Σ ΔU over the splits: the conservative energy Σ m e(ρ) their daughters put in (MODEL §8).
     pub split_energy: f64,
+    /// Σ ΔU over the merges: the energy Σ m e(ρ) their placements put in (MODEL §8).
+    pub merge_energy: f64,
 }
 
 /// Densities outside [ρ_0/4, 4ρ_0] stop a moving run (a particle has collapsed or escaped).
@@ -870,6 +872,11 @@ impl Simulation {
                 kernel: self.spec.kernel,
                 eos: &self.spec.fluid.eos,
                 temperature: self.spec.fluid.temperature,
+                variable_h0: self
+                    .spec
+                    .smoothing
+                    .variable
+                    .then_some(self.spec.smoothing.h0),
                 seed: self.spec.run.seed,
                 step,
             },
@@ -879,6 +886,7 @@ impl Simulation {
         self.counters.split_clips += report.clipped;
         self.counters.merge_waits += report.waiting;
         self.counters.split_energy += report.energy;
+        self.counters.merge_energy += report.merge_energy;
         if changes.is_empty() {
             return Ok(());
         }

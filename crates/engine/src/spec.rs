@@ -280,22 +280,27 @@ pub struct InterfaceSpec {
     pub fine_mass: f64,
     /// Split factor n: coarse particles have mass n m_1 and split into n fine ones.
     pub split: u32,
-    /// How a split places its daughters and sets their velocities (MODEL §8).
+    /// How a split places its daughters and sets their velocities, and where a merge puts the
+    /// merged particle (MODEL §8).
     pub placement: SplitPlacement,
-    /// Candidate displacement sets per split for [`SplitPlacement::Boltzmann`].
+    /// Candidate displacement sets per split (and spots per merge) for
+    /// [`SplitPlacement::Boltzmann`].
     pub candidates: u32,
 }
 
-/// Where a split puts its daughters and how fast they move (MODEL §8, Eq. (32)).
+/// Where a split puts its daughters and how fast they move (MODEL §8, Eq. (32)), and where a
+/// merge puts the merged particle (Eq. (33)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SplitPlacement {
     /// The paper's Eq. (32): one draw of the displacements, uniform in the ball of radius h; the
-    /// daughters move with the parent's velocity.
+    /// daughters move with the parent's velocity. Merged particles at the centre of mass (33).
     Paper,
     /// K draws of Eq. (32) in the ball of radius h/2
     /// ([`BOLTZMANN_BALL`](crate::multiscale::BOLTZMANN_BALL)); one of them taken with probability
     /// ∝ exp(−ΔU_k/k_BT), ΔU_k the change of the conservative energy it would make; the daughters'
-    /// relative velocities from the Maxwell distribution (momentum kept).
+    /// relative velocities from the Maxwell distribution (momentum kept). A merged particle goes
+    /// to one of K spots chosen the same way: the centre of mass and K − 1 draws in the ball of
+    /// radius h/4 around it ([`MERGE_BALL`](crate::multiscale::MERGE_BALL); momentum kept).
     #[default]
     Boltzmann,
 }

@@ -5,6 +5,7 @@
 use mesomix_engine::geometry::SimBox;
 use mesomix_engine::hash::trajectory_hash;
 use mesomix_engine::kernel::KernelKind;
+use mesomix_engine::multiscale::{Changes, MERGE_BALL, PlanContext, SplitMergeReport, plan};
 use mesomix_engine::sim::Simulation;
 use mesomix_engine::spec::*;
 
@@ -102,9 +103,30 @@ fn conserves(spec: SimSpec) {
         .map(|i| ps.mass[i] * ps.vel[i][0].abs())
         .sum();
     let p0 = ps.momentum();
+    // Smoothing lengths of new particles at birth and one step later (MODEL §2: the update
+    // h = h_0 ν^(−1/3) must leave them where they were born, up to the neighbours' motion).
+    let mut born: Vec<(u64, f64)> = Vec::new();
+    let (mut jump, mut tracked) = (0.0, 0.0);
     for _ in 0..4000 {
+        let first_new = sim.particles().next_tag();
         sim.step().unwrap();
+        let ps = sim.particles();
+        for (t, h) in born.drain(..) {
+            if let Some(i) = (0..ps.len()).find(|&i| ps.tag[i] == t) {
+                jump += (ps.h[i] / h - 1.0).abs();
+                tracked += 1.0;
+            }
+        }
+        born.extend(
+            (0..ps.len())
+                .filter(|&i| ps.tag[i] >= first_new)
+                .map(|i| (ps.tag[i], ps.h[i])),
+        );
     }
+    let jump = jump / tracked;
+    eprintln!("mean |h(birth + 1 step)/h(birth) − 1| = {jump:.5} over {tracked} new particles");
+    // Measured 0.0005; h/n^(1/3) and n^(1/3) h̄ at birth gave 0.17–0.34.
+    assert!(tracked > 20.0 && jump < 0.01, "{jump} over {tracked}");
     let c = sim.counters();
     eprintln!(
         "splits {} merges {} clipped {} waiting {}; N = {}",
@@ -290,10 +312,48 @@ fn streaming_for_1e5_steps_conserves_to_round_off() {
     assert!(worst <= 1e-12, "relative drift {worst:e}");
 }
 
-/// MODEL §8, Boltzmann placement: a coarse fluid (8 × 8 × 16, m = 200) with an interface at
-/// z = 95 (fine side below): the 8 layers in 45 < z < 93.5 lie on the fine side (periodic minimum
-/// image) and split at the end of the first step. The daughters of each parent (consecutive fresh
-/// tags) must sit within h/2 of the parent's position (their centre of mass), and their relative
+/// One split/merge pass planned on the state of `sim` (the rules of `sim`'s interfaces).
+fn plan_now(sim: &Simulation) -> (Changes, SplitMergeReport) {
+    let spec = sim.spec();
+    plan(
+        sim.particles(),
+        &PlanContext {
+            pairs: sim.pairs(),
+            interfaces: &spec.interfaces,
+            sim_box: &spec.sim_box,
+            kernel: spec.kernel,
+            eos: &spec.fluid.eos,
+            temperature: spec.fluid.temperature,
+            variable_h0: spec.smoothing.variable.then_some(spec.smoothing.h0),
+            seed: spec.run.seed,
+            step: 7,
+        },
+    )
+}
+
+/// A 50 × 50 × 100 box filled with one lattice of mass `m` (spacing `a`, h `h`) and one
+/// interface at z = 95 with the fine side below: every coarse particle below z ≈ 90 is a split
+/// candidate, every fine one above z ≈ 97 a merge candidate.
+fn one_interface_box(m: f64, a_cells: [usize; 3], h: f64, paper: bool) -> Simulation {
+    let mut spec = sec5(50.0, 0.0, 31);
+    spec.lattices = vec![LatticeSpec {
+        lo: [0.0; 3],
+        hi: [50.0, 50.0, 100.0],
+        cells: a_cells,
+        mass: m,
+        phi: 0.4,
+        velocity: InitialVelocity::Thermal,
+        smoothing_length: h,
+        alternate_mass: None,
+        wall: None,
+    }];
+    let f = InterfaceSpec::paper(2, 95.0, true, 100.0);
+    spec.interfaces = vec![if paper { f } else { f.boltzmann(32) }];
+    Simulation::new(spec).unwrap()
+}
+
+/// Boltzmann placement (MODEL §8 [choice], docs/validation.md): the two daughters of each split
+/// must sit within h/2 of the parent's position (their centre of mass), and their relative
 /// velocity must follow the Maxwell law of two particles of mass m: each component of
 /// v_j − v_k has variance 2k_BT/m. With 512 splits (1536 components) the sampling error of the
 /// variance is √(2/1536) = 3.6 %; the test allows 4σ ≈ 15 %. The paper's placement gives the
@@ -301,46 +361,32 @@ fn streaming_for_1e5_steps_conserves_to_round_off() {
 #[test]
 fn boltzmann_splits_keep_daughters_close_and_give_them_maxwell_relative_velocities() {
     for paper in [false, true] {
-        let mut spec = sec5(50.0, 0.0, 31);
-        spec.lattices = vec![LatticeSpec {
-            lo: [0.0; 3],
-            hi: [50.0, 50.0, 100.0],
-            cells: [8, 8, 16],
-            mass: 200.0,
-            phi: 0.4,
-            velocity: InitialVelocity::Thermal,
-            smoothing_length: 7.5,
-            alternate_mass: None,
-            wall: None,
-        }];
-        let f = InterfaceSpec::paper(2, 95.0, true, 100.0);
-        spec.interfaces = vec![if paper { f } else { f.boltzmann(32) }];
-        let mut sim = Simulation::new(spec).unwrap();
-        let first_new = sim.particles().next_tag();
-        sim.step().unwrap();
+        let sim = one_interface_box(200.0, [8, 8, 16], 7.5, paper);
         let ps = sim.particles();
-        let by_tag: std::collections::HashMap<u64, usize> =
-            (0..ps.len()).map(|i| (ps.tag[i], i)).collect();
-        let c = sim.counters();
-        assert_eq!(c.splits, 512, "{c:?}");
+        let (changes, report) = plan_now(&sim);
+        assert_eq!(report.splits, 512, "{report:?}");
         let (mut s2, mut n, mut worst) = (0.0, 0.0, 0.0f64);
-        for k in 0..c.splits {
-            let a = by_tag[&(first_new + 2 * k)];
-            let b = by_tag[&(first_new + 2 * k + 1)];
-            let d = sim.spec().sim_box.min_image(ps.pos[a], ps.pos[b]);
+        for pair in changes.add.chunks(2) {
+            let parent = pair[0].1[0].0;
+            assert_eq!(pair[1].1[0].0, parent);
+            let (a, b) = (&pair[0].0, &pair[1].0);
+            let d = sim.spec().sim_box.min_image(a.pos, b.pos);
             let half = 0.5 * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            worst = worst.max(half / (ps.h[a] * 2f64.cbrt()));
+            worst = worst.max(half / ps.h[parent]);
             for x in 0..3 {
-                s2 += (ps.vel[a][x] - ps.vel[b][x]).powi(2);
+                s2 += (a.vel[x] - b.vel[x]).powi(2);
                 n += 1.0;
+                // Momentum of the split, exactly.
+                let p = 100.0 * (a.vel[x] + b.vel[x]) - 200.0 * ps.vel[parent][x];
+                assert!(p.abs() < 1e-12, "{p}");
             }
         }
         let var = s2 / n;
         eprintln!(
             "paper = {paper}: {} splits, var(v_rel) = {var:.5} (Maxwell 2k_BT/m = 0.02), \
              largest |Δr|/h = {worst:.3}, ΔU per split {:.2}",
-            c.splits,
-            c.split_energy / c.splits as f64
+            report.splits,
+            report.energy / report.splits as f64
         );
         if paper {
             assert_eq!(var, 0.0);
@@ -350,6 +396,87 @@ fn boltzmann_splits_keep_daughters_close_and_give_them_maxwell_relative_velociti
             assert!(worst <= 0.5 + 1e-9, "{worst}");
         }
     }
+}
+
+/// Merges (Eq. (33)): mass, momentum and solute of each merge exact; the paper's rule puts the
+/// merged particle at the members' centre of mass, the Boltzmann placement within
+/// `MERGE_BALL`·h of it, chosen among 32 spots (the centre of mass one of them) ∝ exp(−ΔU/k_BT),
+/// so its mean ΔU must be below that of the centre-of-mass spots. Planned on an equilibrated
+/// Sec. V box (W = 25) with the interface moved into the fine region (centres 20, 30, 42: ≈ 180
+/// fine particles become merge candidates; the partners do not depend on the placement, so the
+/// two rules merge the same particles). Measured over 189 merges: 8.2 k_BT per merge at the
+/// centres of mass, 7.6 at the chosen spots.
+#[test]
+fn merges_conserve_and_the_boltzmann_placement_stays_near_the_centre_of_mass() {
+    let mut sim = Simulation::new(sec5(25.0, 0.0, 3)).unwrap();
+    for _ in 0..1500 {
+        sim.step().unwrap();
+    }
+    let ps = sim.particles();
+    let b = &sim.spec().sim_box;
+    let (mut du, mut merges) = ([0.0; 2], 0);
+    for center in [20.0, 30.0, 42.0] {
+        for paper in [true, false] {
+            let f = InterfaceSpec::paper(2, center, true, 100.0);
+            let mut spec = sim.spec().clone();
+            spec.interfaces = vec![if paper { f } else { f.boltzmann(32) }];
+            let (changes, report) = plan(
+                ps,
+                &PlanContext {
+                    pairs: sim.pairs(),
+                    interfaces: &spec.interfaces,
+                    sim_box: b,
+                    kernel: spec.kernel,
+                    eos: &spec.fluid.eos,
+                    temperature: 1.0,
+                    variable_h0: Some(1.2),
+                    seed: 5,
+                    step: 3,
+                },
+            );
+            assert!(report.merges > 20, "{report:?}");
+            let mut worst = 0.0f64;
+            // (Splits of the coarse particles on the new fine side have one parent each.)
+            for (new, from) in changes.add.iter().filter(|(_, from)| from.len() > 1) {
+                let i = from[0].0;
+                let m: f64 = from.iter().map(|&(j, _)| ps.mass[j]).sum();
+                assert_eq!(new.mass, m);
+                let mut com = [0.0; 3];
+                for &(j, w) in from {
+                    assert!((w - ps.mass[j] / m).abs() < 1e-15);
+                    let d = b.min_image(ps.pos[j], ps.pos[i]);
+                    for x in 0..3 {
+                        com[x] += w * d[x];
+                    }
+                }
+                for x in 0..3 {
+                    let p: f64 = from.iter().map(|&(j, _)| ps.mass[j] * ps.vel[j][x]).sum();
+                    assert!((new.mass * new.vel[x] - p).abs() < 1e-12 * (1.0 + p.abs()));
+                }
+                let s: f64 = from.iter().map(|&(j, _)| ps.mass[j] * ps.phi[j]).sum();
+                assert!((new.mass * new.phi - s).abs() < 1e-12 * s);
+                let d = b.min_image(
+                    new.pos,
+                    b.wrap(std::array::from_fn(|x| ps.pos[i][x] + com[x])),
+                );
+                worst = worst.max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() / ps.h[i]);
+            }
+            if paper {
+                assert!(worst < 1e-9, "{worst}");
+            } else {
+                assert!(worst <= MERGE_BALL + 1e-9 && worst > 0.0, "{worst}");
+            }
+            du[usize::from(!paper)] += report.merge_energy;
+            merges += report.merges;
+        }
+    }
+    eprintln!(
+        "Σ ΔU of {} merges: centres of mass {:.1}, Boltzmann {:.1}",
+        merges / 2,
+        du[0],
+        du[1]
+    );
+    assert!(du[1] < du[0], "{du:?}");
 }
 
 /// Kinetic temperature per 5-wide bin along z (peculiar velocities about the centre of mass)

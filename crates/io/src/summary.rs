@@ -132,6 +132,8 @@ pub struct Summary {
     /// Mean ΔU = Δ Σ m e(ρ) per split (MODEL §8): the pressure energy a split puts into the fluid
     /// (0 when there were none).
     pub split_energy_mean: f64,
+    /// Mean ΔU = Δ Σ m e(ρ) per merge (MODEL §8; 0 when there were none).
+    pub merge_energy_mean: f64,
     /// Total fluid mass at the start.
     pub mass_initial: f64,
     /// Total fluid mass at the end.
@@ -255,6 +257,11 @@ impl Summary {
             merge_waits: out.counters.merge_waits,
             split_energy_mean: if out.counters.splits > 0 {
                 out.counters.split_energy / out.counters.splits as f64
+            } else {
+                0.0
+            },
+            merge_energy_mean: if out.counters.merges > 0 {
+                out.counters.merge_energy / out.counters.merges as f64
             } else {
                 0.0
             },

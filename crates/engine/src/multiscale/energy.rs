@@ -169,6 +169,79 @@ pub fn delta_u(ctx: &EnergyContext<'_>, near: &[usize], removed: &[usize], added
     du
 }
 
+/// MODEL §2, Eq. (34) for the particles a change adds: the smoothing lengths
+/// h_a = h_0 ν_a^(−1/3), ν_a = Σ_b W(r_ab, h_a) (self term and the other added particles
+/// included, `removed` left out), that the per-step update h ← h_0 ν^(−1/3) settles at when the
+/// surroundings are held fixed. Found by iterating that same map from the given `added[a].h`
+/// (it contracts fast: ν depends on h only through the kernel's shape) and kept within
+/// [`h_min`, `h_max`]. `surroundings.near` must hold every particle within the support of
+/// `h_max` of an added one.
+///
+/// Why (docs/validation.md, "Interface heating"): a new particle given h/n^(1/3) (a daughter) or
+/// n^(1/3) × the mean h (a merged particle) is 17–34 % off the value the update reaches one
+/// step later; its density and pressure then jump twice in two steps, and the work of those
+/// jumps heats the interface.
+pub fn settled_h(
+    ctx: &EnergyContext<'_>,
+    surroundings: Surroundings<'_>,
+    added: &mut [Added],
+    h0: f64,
+    (h_min, h_max): (f64, f64),
+) {
+    let ps = ctx.particles;
+    let Surroundings { near, gone, placed } = surroundings;
+    let around: Vec<[f64; 3]> = near
+        .iter()
+        .filter(|&&k| !gone(k))
+        .map(|&k| ps.pos[k])
+        .chain(placed.iter().copied())
+        .collect();
+    for _ in 0..MAX_SETTLE_ITERATIONS {
+        let next: Vec<f64> = added
+            .iter()
+            .map(|a| {
+                let w = |r: [f64; 3]| ctx.kernel.w(distance(ctx.sim_box, a.pos, r), a.h);
+                let nu: f64 = around.iter().map(|&r| w(r)).sum::<f64>()
+                    + added.iter().map(|b| w(b.pos)).sum::<f64>();
+                (h0 / nu.cbrt()).clamp(h_min, h_max)
+            })
+            .collect();
+        let mut change = 0.0f64;
+        for (a, h) in added.iter_mut().zip(next) {
+            change = change.max((h - a.h).abs() / a.h);
+            a.h = h;
+        }
+        if change < SETTLE_TOLERANCE {
+            break;
+        }
+    }
+}
+
+/// The particles around a change, as [`settled_h`] sees them.
+#[derive(Clone, Copy)]
+pub struct Surroundings<'a> {
+    /// Storage indices of the particles nearby (see [`Locality::within`]).
+    pub near: &'a [usize],
+    /// True for a particle that this change or an earlier one of the same pass removes.
+    pub gone: &'a dyn Fn(usize) -> bool,
+    /// Positions of the particles that earlier changes of the same pass add.
+    pub placed: &'a [[f64; 3]],
+}
+
+impl std::fmt::Debug for Surroundings<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Surroundings")
+            .field("near", &self.near.len())
+            .field("placed", &self.placed.len())
+            .finish()
+    }
+}
+
+/// Iterations of [`settled_h`] at most (it needs 3–6 in the Sec. V fluid).
+const MAX_SETTLE_ITERATIONS: usize = 30;
+/// Relative change of h at which [`settled_h`] stops.
+const SETTLE_TOLERANCE: f64 = 1e-9;
+
 #[cfg(test)]
 mod tests {
     use super::*;

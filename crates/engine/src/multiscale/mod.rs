@@ -15,8 +15,10 @@
 //!   is kept); each such split is counted (`clipped`);
 //! - n > 2: n displacements uniform in the ball of radius h, minus their mean;
 //! - a merge candidate without n − 1 partners within its support waits (counted);
-//! - daughters get h/n^{1/3}, merged particles n^{1/3} × the mass-weighted mean h (a variable
-//!   smoothing length then adapts them at the next density pass).
+//! - with a variable smoothing length a new particle gets the h that the update of MODEL §2
+//!   settles at around it ([`energy::settled_h`]; h/n^{1/3} or n^{1/3} h̄ are 17–34 % off and make
+//!   the density jump twice); with a fixed one daughters get h/n^{1/3} and merged particles
+//!   n^{1/3} × the mass-weighted mean h.
 //!
 //! Determinism: candidates are taken in tag order; a split's displacements come from the counter
 //! stream keyed by (seed, split purpose, step, parent tag); partners are the nearest unpaired fine
@@ -30,7 +32,7 @@ use crate::neighbour::PairList;
 use crate::noise::{Purpose, Stream, normals4, unit};
 use crate::particles::{Kind, NewParticle, Particles};
 use crate::spec::{Eos, InterfaceSpec, SplitPlacement};
-use energy::{Added, EnergyContext, Locality, delta_u};
+use energy::{Added, EnergyContext, Locality, Surroundings, delta_u, settled_h};
 
 /// Where a particle is relative to an interface.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -102,6 +104,8 @@ pub struct SplitMergeReport {
     pub waiting: u64,
     /// Σ ΔU of the placements chosen by the splits: the conservative energy they put in.
     pub energy: f64,
+    /// Σ ΔU of the placements chosen by the merges (the centre of mass with the paper's rule).
+    pub merge_energy: f64,
 }
 
 /// A change of the particle set: remove `remove` (storage indices), add `add`, each new particle
@@ -136,6 +140,9 @@ pub struct PlanContext<'a> {
     pub eos: &'a Eos,
     /// k_BT (Boltzmann placement, Maxwell velocities of daughters).
     pub temperature: f64,
+    /// h_0 of a variable smoothing length (MODEL §2), `None` for fixed h: new particles then get
+    /// the h the update settles at ([`energy::settled_h`]) instead of h/n^(1/3) or n^(1/3) h̄.
+    pub variable_h0: Option<f64>,
     /// Run seed.
     pub seed: u64,
     /// Step number (keys the split stream).
@@ -185,6 +192,11 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
         SplitPlacement::Paper => ps.h[i],
         SplitPlacement::Boltzmann => BOLTZMANN_BALL * ps.h[i],
     };
+    // The densities a merge can change: the particles within the widest support of its members
+    // or of the merged particle, which lies within MERGE_BALL·h of the members' centre of mass
+    // at distance `spread` from the farthest member.
+    let h_widest = ps.h.iter().copied().fold(0.0, f64::max);
+    let merge_reach = |spread: f64| spread + MERGE_BALL * h_widest + wide;
     let merges: Vec<(usize, &InterfaceSpec)> = order
         .iter()
         .filter_map(|&i| Some((i, in_zone(i, true)?)))
@@ -192,8 +204,16 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
     let locality = splits
         .iter()
         .map(|&(i, f)| reach(ball(i, f)))
+        // A merge: its members lie within 2 supports of their centre of mass (see below).
+        .chain((!merges.is_empty()).then_some(merge_reach(2.0 * wide)))
         .reduce(f64::max)
         .map(|r| Locality::new(ps, sim_box, r));
+    // The range a settled h of a new particle is kept in (its neighbours are found within the
+    // support of the widest h).
+    let h_range = (
+        0.5 * ps.h.iter().copied().fold(f64::INFINITY, f64::min),
+        ps.h.iter().copied().fold(0.0, f64::max),
+    );
     let energy = EnergyContext {
         particles: ps,
         sim_box,
@@ -202,6 +222,8 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
     };
     let stream = Stream::new(ctx.seed, Purpose::Split, ctx.step);
     let mut used = vec![false; n];
+    // Positions of the particles this pass has added so far (the later settled h see them).
+    let mut placed: Vec<[f64; 3]> = Vec::new();
     for &(i, f) in &splits {
         let parts = f.split as usize;
         let h = ps.h[i];
@@ -236,10 +258,10 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
         let near = locality
             .as_ref()
             .map(|loc| loc.within(ps, sim_box, ps.pos[i], reach(radius)));
-        let du: Vec<f64> = candidates
+        let (du, h_new): (Vec<f64>, Vec<Vec<f64>>) = candidates
             .iter()
             .map(|(dr, _)| {
-                let added: Vec<Added> = dr
+                let mut added: Vec<Added> = dr
                     .iter()
                     .map(|d| Added {
                         pos: std::array::from_fn(|a| ps.pos[i][a] + d[a]),
@@ -247,10 +269,24 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
                         h: h_d,
                     })
                     .collect();
-                near.as_ref()
-                    .map_or(0.0, |near| delta_u(&energy, near, &[i], &added))
+                let Some(near) = near.as_ref() else {
+                    return (0.0, vec![h_d; parts]);
+                };
+                if let Some(h0) = ctx.variable_h0 {
+                    let gone = |k: usize| k == i || used[k];
+                    let around = Surroundings {
+                        near,
+                        gone: &gone,
+                        placed: &placed,
+                    };
+                    settled_h(&energy, around, &mut added, h0, h_range);
+                }
+                (
+                    delta_u(&energy, near, &[i], &added),
+                    added.iter().map(|a| a.h).collect(),
+                )
             })
-            .collect();
+            .unzip();
         let pick = if du.len() > 1 {
             let u = unit(stream.particle_words(ps.tag[i], extra)[0]);
             boltzmann_choice(&du, ctx.temperature, u)
@@ -278,8 +314,9 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
                 }
             }
         }
-        for (d, v) in dr.iter().zip(vel) {
+        for ((d, v), &h_d) in dr.iter().zip(vel).zip(&h_new[pick]) {
             let pos = std::array::from_fn(|a| ps.pos[i][a] + d[a]);
+            placed.push(sim_box.wrap(pos));
             changes.add.push((
                 NewParticle {
                     kind: Kind::Fluid,
@@ -343,8 +380,65 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
             }
             h += w * ps.h[j];
         }
-        let pos: [f64; 3] = std::array::from_fn(|a| ps.pos[i][a] + shift[a]);
-        let h = h * f64::from(f.split).cbrt();
+        let com: [f64; 3] = std::array::from_fn(|a| ps.pos[i][a] + shift[a]);
+        let h_com = (h * f64::from(f.split).cbrt()).min(h_range.1);
+        let removed: Vec<usize> = members.iter().map(|&(j, _)| j).collect();
+        // Candidate 0 is the centre of mass (Eq. (33)); a Boltzmann placement adds K − 1 points
+        // in the ball of radius MERGE_BALL·h_i around it and takes one ∝ exp(−ΔU/k_BT).
+        let tries = match f.placement {
+            SplitPlacement::Paper => 1,
+            SplitPlacement::Boltzmann => f.candidates.max(1),
+        };
+        let mstream = Stream::new(ctx.seed, Purpose::Merge, ctx.step);
+        let spots: Vec<[f64; 3]> = (0..tries)
+            .map(|k| {
+                if k == 0 {
+                    return com;
+                }
+                let d = split_displacements(&mstream, ps.tag[i], 2, MERGE_BALL * ps.h[i], k)[0];
+                std::array::from_fn(|a| com[a] + d[a])
+            })
+            .collect();
+        // |member − centre of mass| ≤ 2 × support (every member is within the support of i).
+        let spread = members
+            .iter()
+            .map(|&(_, d)| distance3(d, shift))
+            .fold(0.0, f64::max);
+        let near = locality
+            .as_ref()
+            .map(|loc| loc.within(ps, sim_box, com, merge_reach(spread)));
+        let trials: Vec<(f64, f64)> = spots
+            .iter()
+            .map(|&pos| {
+                let mut added = [Added {
+                    pos,
+                    mass: m_tot,
+                    h: h_com,
+                }];
+                let Some(near) = near.as_ref() else {
+                    return (0.0, h_com);
+                };
+                if let Some(h0) = ctx.variable_h0 {
+                    let gone = |k: usize| used[k] || removed.contains(&k);
+                    let around = Surroundings {
+                        near,
+                        gone: &gone,
+                        placed: &placed,
+                    };
+                    settled_h(&energy, around, &mut added, h0, h_range);
+                }
+                (delta_u(&energy, near, &removed, &added), added[0].h)
+            })
+            .collect();
+        let pick = if tries > 1 {
+            let du: Vec<f64> = trials.iter().map(|t| t.0).collect();
+            let u = unit(mstream.particle_words(ps.tag[i], 2 * tries + 1)[0]);
+            boltzmann_choice(&du, ctx.temperature, u)
+        } else {
+            0
+        };
+        report.merge_energy += trials[pick].0;
+        let (pos, h) = (spots[pick], trials[pick].1);
         let mut vel = [0.0; 3];
         let mut phi = 0.0;
         for &(j, _) in &members {
@@ -361,6 +455,7 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
             used[j] = true;
             changes.remove.push(j);
         }
+        placed.push(sim_box.wrap(pos));
         changes.add.push((
             NewParticle {
                 kind: Kind::Fluid,
@@ -375,13 +470,57 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
         ));
         report.merges += 1;
     }
+    // With several events close together (a start-up, a zone swept at once), each settled h
+    // above saw the state before the later ones: settle all new particles once more together,
+    // against the final set.
+    if let (Some(h0), Some(loc)) = (ctx.variable_h0, locality.as_ref()) {
+        if changes.add.len() > 1 {
+            for _ in 0..2 {
+                let settled: Vec<f64> = (0..changes.add.len())
+                    .map(|k| {
+                        let p = &changes.add[k].0;
+                        let near = loc.within(ps, sim_box, p.pos, wide);
+                        let others: Vec<[f64; 3]> = (0..changes.add.len())
+                            .filter(|&q| q != k)
+                            .map(|q| changes.add[q].0.pos)
+                            .collect();
+                        let gone = |j: usize| used[j];
+                        let mut one = [Added {
+                            pos: p.pos,
+                            mass: p.mass,
+                            h: p.h,
+                        }];
+                        let around = Surroundings {
+                            near: &near,
+                            gone: &gone,
+                            placed: &others,
+                        };
+                        settled_h(&energy, around, &mut one, h0, h_range);
+                        one[0].h
+                    })
+                    .collect();
+                for ((p, _), h) in changes.add.iter_mut().zip(settled) {
+                    p.h = h;
+                }
+            }
+        }
+    }
     changes.remove.sort_unstable();
     (changes, report)
+}
+
+/// |a − b|.
+fn distance3(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
 /// Radius of the ball of [`SplitPlacement::Boltzmann`] candidates, in units of the parent's h
 /// (MODEL §8 [choice]; measured in docs/validation.md).
 pub const BOLTZMANN_BALL: f64 = 0.5;
+
+/// Radius of the ball around the centre of mass where [`SplitPlacement::Boltzmann`] merge
+/// candidates lie, in units of the merge candidate's h (MODEL §8 [choice]).
+pub const MERGE_BALL: f64 = 0.25;
 
 /// Index of the candidate chosen with probability ∝ exp(−ΔU_k/k_BT) by the uniform `u` ∈ (0, 1)
 /// (the lowest ΔU at k_BT = 0).

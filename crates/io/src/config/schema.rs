@@ -993,14 +993,18 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         default: Default::Str("boltzmann"),
         range: Range::ANY,
         example: "\"boltzmann\"",
-        doc: "Where a split puts its daughters (centre of mass kept either way). `paper`: the \
+        doc: "Where a split puts its daughters and a merge the merged particle. `paper`: the \
               paper's Eq. (32), one draw uniform in the ball of radius h, daughters at the \
-              parent's velocity — in the paper's Sec. V fluid each split puts ≈ 100 k_BT of \
-              pressure energy into the fluid and the interface runs 4–7 % hot. `boltzmann`: \
-              `split_candidates` draws in the ball of radius h/2, one of them taken with \
-              probability ∝ exp(−ΔU/k_BT), ΔU the change of the conservative energy Σ m e(ρ) it \
-              would make (≈ 8 k_BT), and the daughters' relative velocities from the Maxwell \
-              distribution (momentum kept). MODEL §8; docs/validation.md has the measurements.",
+              parent's velocity, merged particles at the centre of mass (Eq. (33)) — in the \
+              paper's Sec. V fluid each split puts ≈ 60–100 k_BT of pressure energy into the \
+              fluid and the interface runs hot. `boltzmann`: `split_candidates` draws in the \
+              ball of radius h/2 (centre of mass kept), one of them taken with probability \
+              ∝ exp(−ΔU/k_BT), ΔU the change of the conservative energy Σ m e(ρ) it would make, \
+              and the daughters' relative velocities from the Maxwell distribution; a merged \
+              particle at one of `split_candidates` spots (the centre of mass and draws within \
+              h/4 of it) chosen the same way. Momentum is kept either way. New particles get the \
+              smoothing length h_0 ν^(−1/3) settles at around them. MODEL §8; docs/validation.md \
+              has the measurements.",
         hint: "",
     },
     KeyDesc {
@@ -1010,8 +1014,9 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         default: Default::Int(32),
         range: Range::within(1.0, 1024.0),
         example: "32",
-        doc: "Number of candidate displacement sets per split for `split_placement = \
-              \"boltzmann\"` (each costs one evaluation of the densities around the parent).",
+        doc: "Number of candidate displacement sets per split, and of spots per merge, for \
+              `split_placement = \"boltzmann\"` (each costs one evaluation of the densities \
+              around the event).",
         hint: "between 1 and 1024 candidates; 32 is plenty",
     },
     // [run]
