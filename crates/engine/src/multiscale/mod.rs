@@ -473,40 +473,56 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
     // With several events close together (a start-up, a zone swept at once), each settled h
     // above saw the state before the later ones: settle all new particles once more together,
     // against the final set.
-    if let (Some(h0), Some(loc)) = (ctx.variable_h0, locality.as_ref()) {
-        if changes.add.len() > 1 {
-            for _ in 0..2 {
-                let settled: Vec<f64> = (0..changes.add.len())
-                    .map(|k| {
-                        let p = &changes.add[k].0;
-                        let near = loc.within(ps, sim_box, p.pos, wide);
-                        let others: Vec<[f64; 3]> = (0..changes.add.len())
-                            .filter(|&q| q != k)
-                            .map(|q| changes.add[q].0.pos)
-                            .collect();
-                        let gone = |j: usize| used[j];
-                        let mut one = [Added {
-                            pos: p.pos,
-                            mass: p.mass,
-                            h: p.h,
-                        }];
-                        let around = Surroundings {
-                            near: &near,
-                            gone: &gone,
-                            placed: &others,
-                        };
-                        settled_h(&energy, around, &mut one, h0, h_range);
-                        one[0].h
-                    })
-                    .collect();
-                for ((p, _), h) in changes.add.iter_mut().zip(settled) {
-                    p.h = h;
-                }
-            }
+    // With several events close together (a start-up, a zone swept at once) each settled h above
+    // saw the state before the later ones: settle all new particles again, together.
+    if let (Some(h0), Some(loc)) = (ctx.variable_h0, locality.as_ref())
+        && changes.add.len() > 1
+    {
+        let gone = |j: usize| used[j];
+        for _ in 0..2 {
+            settle_together(&mut changes.add, &energy, loc, &gone, wide, h0, h_range);
         }
     }
     changes.remove.sort_unstable();
     (changes, report)
+}
+
+/// One Jacobi sweep of [`settled_h`] over all particles a pass adds, each against the final
+/// particle set (`gone`: removed by the pass; the other new particles present).
+fn settle_together(
+    add: &mut [(NewParticle, Vec<(usize, f64)>)],
+    energy: &EnergyContext<'_>,
+    loc: &Locality,
+    gone: &dyn Fn(usize) -> bool,
+    reach: f64,
+    h0: f64,
+    h_range: (f64, f64),
+) {
+    let settled: Vec<f64> = (0..add.len())
+        .map(|k| {
+            let p = &add[k].0;
+            let near = loc.within(energy.particles, energy.sim_box, p.pos, reach);
+            let others: Vec<[f64; 3]> = (0..add.len())
+                .filter(|&q| q != k)
+                .map(|q| add[q].0.pos)
+                .collect();
+            let mut one = [Added {
+                pos: p.pos,
+                mass: p.mass,
+                h: p.h,
+            }];
+            let around = Surroundings {
+                near: &near,
+                gone,
+                placed: &others,
+            };
+            settled_h(energy, around, &mut one, h0, h_range);
+            one[0].h
+        })
+        .collect();
+    for ((p, _), h) in add.iter_mut().zip(settled) {
+        p.h = h;
+    }
 }
 
 /// |a − b|.
