@@ -5,7 +5,10 @@
 use mesomix_engine::geometry::SimBox;
 use mesomix_engine::hash::trajectory_hash;
 use mesomix_engine::kernel::KernelKind;
-use mesomix_engine::multiscale::{Changes, MERGE_BALL, PlanContext, SplitMergeReport, plan};
+use mesomix_engine::multiscale::{
+    Changes, MERGE_BALL, PlanContext, SplitMergeReport, apply_changes, plan,
+};
+use mesomix_engine::particles::Particles;
 use mesomix_engine::sim::Simulation;
 use mesomix_engine::spec::*;
 
@@ -331,6 +334,21 @@ fn plan_now(sim: &Simulation) -> (Changes, SplitMergeReport) {
     )
 }
 
+/// The total momentum after `changes` (new particles, removed ones and the velocities given to
+/// kept ones) equals the momentum before, to round-off.
+fn assert_momentum_kept(ps: &Particles, changes: &Changes) {
+    let mut after = ps.clone();
+    apply_changes(&mut after, &mut [], &mut [], changes);
+    let scale: f64 = (0..ps.len())
+        .map(|i| ps.mass[i] * ps.vel[i].iter().map(|v| v.abs()).sum::<f64>())
+        .sum();
+    let (p0, p1) = (ps.momentum(), after.momentum());
+    for x in 0..3 {
+        assert!((p1[x] - p0[x]).abs() < 1e-13 * scale, "{p0:?} → {p1:?}");
+    }
+    assert!((after.fluid_mass() - ps.fluid_mass()).abs() < 1e-12 * ps.fluid_mass());
+}
+
 /// A 50 × 50 × 100 box filled with one lattice of mass `m` (spacing `a`, h `h`) and one
 /// interface at z = 95 with the fine side below: every coarse particle below z ≈ 90 is a split
 /// candidate, every fine one above z ≈ 97 a merge candidate.
@@ -365,7 +383,7 @@ fn boltzmann_splits_keep_daughters_close_and_give_them_maxwell_relative_velociti
         let ps = sim.particles();
         let (changes, report) = plan_now(&sim);
         assert_eq!(report.splits, 512, "{report:?}");
-        let (mut s2, mut n, mut worst) = (0.0, 0.0, 0.0f64);
+        let (mut s2, mut com2, mut n, mut worst) = (0.0, 0.0, 0.0, 0.0f64);
         for pair in changes.add.chunks(2) {
             let parent = pair[0].1[0].0;
             assert_eq!(pair[1].1[0].0, parent);
@@ -375,19 +393,23 @@ fn boltzmann_splits_keep_daughters_close_and_give_them_maxwell_relative_velociti
             worst = worst.max(half / ps.h[parent]);
             for x in 0..3 {
                 s2 += (a.vel[x] - b.vel[x]).powi(2);
+                com2 += (0.5 * (a.vel[x] + b.vel[x])).powi(2);
                 n += 1.0;
-                // Momentum of the split, exactly.
-                let p = 100.0 * (a.vel[x] + b.vel[x]) - 200.0 * ps.vel[parent][x];
-                assert!(p.abs() < 1e-12, "{p}");
             }
         }
         let var = s2 / n;
+        let var_com = com2 / n;
+        assert_momentum_kept(ps, &changes);
         eprintln!(
             "paper = {paper}: {} splits, var(v_rel) = {var:.5} (Maxwell 2k_BT/m = 0.02), \
              largest |Δr|/h = {worst:.3}, ΔU per split {:.2}",
             report.splits,
             report.energy / report.splits as f64
         );
+        eprintln!("  var(v_com) = {var_com:.5} (Maxwell k_BT/M = 0.005)");
+        // The daughters' centre-of-mass velocity: the parent's (paper), or drawn afresh about
+        // the local flow (Boltzmann); either way Maxwell at k_BT/M here (a thermal lattice).
+        assert!((var_com / 0.005 - 1.0).abs() < 0.15, "var_com = {var_com}");
         if paper {
             assert_eq!(var, 0.0);
             assert!(worst <= 1.0 + 1e-9);
@@ -404,8 +426,9 @@ fn boltzmann_splits_keep_daughters_close_and_give_them_maxwell_relative_velociti
 /// so its mean ΔU must be below that of the centre-of-mass spots. Planned on an equilibrated
 /// Sec. V box (W = 25) with the interface moved into the fine region (centres 20, 30, 42: ≈ 180
 /// fine particles become merge candidates; the partners do not depend on the placement, so the
-/// two rules merge the same particles). Measured over 189 merges: 8.2 k_BT per merge at the
-/// centres of mass, 7.6 at the chosen spots.
+/// two rules merge the same particles). Measured over 185 merges: 7.6 k_BT per merge at the
+/// centres of mass, 7.2 at the chosen spots. Momentum of the whole pass exact (the Boltzmann
+/// placement also moves some of it to the neighbours: `thermalize_at_birth`).
 #[test]
 fn merges_conserve_and_the_boltzmann_placement_stays_near_the_centre_of_mass() {
     let mut sim = Simulation::new(sec5(25.0, 0.0, 3)).unwrap();
@@ -449,10 +472,6 @@ fn merges_conserve_and_the_boltzmann_placement_stays_near_the_centre_of_mass() {
                         com[x] += w * d[x];
                     }
                 }
-                for x in 0..3 {
-                    let p: f64 = from.iter().map(|&(j, _)| ps.mass[j] * ps.vel[j][x]).sum();
-                    assert!((new.mass * new.vel[x] - p).abs() < 1e-12 * (1.0 + p.abs()));
-                }
                 let s: f64 = from.iter().map(|&(j, _)| ps.mass[j] * ps.phi[j]).sum();
                 assert!((new.mass * new.phi - s).abs() < 1e-12 * s);
                 let d = b.min_image(
@@ -461,8 +480,10 @@ fn merges_conserve_and_the_boltzmann_placement_stays_near_the_centre_of_mass() {
                 );
                 worst = worst.max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() / ps.h[i]);
             }
+            assert_momentum_kept(ps, &changes);
             if paper {
                 assert!(worst < 1e-9, "{worst}");
+                assert!(changes.velocities.is_empty());
             } else {
                 assert!(worst <= MERGE_BALL + 1e-9 && worst > 0.0, "{worst}");
             }

@@ -33,6 +33,7 @@ use crate::noise::{Purpose, Stream, normals4, unit};
 use crate::particles::{Kind, NewParticle, Particles};
 use crate::spec::{Eos, InterfaceSpec, SplitPlacement};
 use energy::{Added, EnergyContext, Locality, Surroundings, delta_u, settled_h};
+use std::collections::BTreeMap;
 
 /// Where a particle is relative to an interface.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -116,12 +117,14 @@ pub struct Changes {
     pub remove: Vec<usize>,
     /// New particles and where their carried state comes from: (index, weight) with Σ weight = 1.
     pub add: Vec<(NewParticle, Vec<(usize, f64)>)>,
+    /// New velocities of kept particles (storage indices before the change).
+    pub velocities: Vec<(usize, [f64; 3])>,
 }
 
 impl Changes {
     /// True if nothing changes.
     pub fn is_empty(&self) -> bool {
-        self.remove.is_empty() && self.add.is_empty()
+        self.remove.is_empty() && self.add.is_empty() && self.velocities.is_empty()
     }
 }
 
@@ -224,6 +227,8 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
     let mut used = vec![false; n];
     // Positions of the particles this pass has added so far (the later settled h see them).
     let mut placed: Vec<[f64; 3]> = Vec::new();
+    // New velocities of kept particles (the momentum of thermalize_at_birth), by storage index.
+    let mut kicks: BTreeMap<usize, [f64; 3]> = BTreeMap::new();
     for &(i, f) in &splits {
         let parts = f.split as usize;
         let h = ps.h[i];
@@ -296,7 +301,7 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
         report.energy += du[pick];
         let (dr, clip) = &candidates[pick];
         report.clipped += u64::from(*clip);
-        let mut vel = vec![ps.vel[i]; parts];
+        let mut vel = vec![kicks.get(&i).copied().unwrap_or(ps.vel[i]); parts];
         if f.placement == SplitPlacement::Boltzmann && ctx.temperature > 0.0 {
             // The new relative velocities from the Maxwell distribution (Σ δ = 0: momentum kept).
             let sd = (ctx.temperature / f.fine_mass).sqrt();
@@ -312,6 +317,26 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
                 for a in 0..3 {
                     v[a] += dk[a] - mean[a];
                 }
+            }
+            if let Some(near) = near.as_ref() {
+                let g = normals4(stream.particle_words(ps.tag[i], extra + 1 + f.split));
+                let gone = |k: usize| k == i || used[k];
+                let local = Local {
+                    ps,
+                    sim_box,
+                    near,
+                    gone: &gone,
+                    center: ps.pos[i],
+                    radius: ctx.kernel.support(h),
+                };
+                thermalize_at_birth(
+                    &local,
+                    f.fine_mass,
+                    &mut vel,
+                    ctx.temperature,
+                    g,
+                    &mut kicks,
+                );
             }
         }
         for ((d, v), &h_d) in dr.iter().zip(vel).zip(&h_new[pick]) {
@@ -442,11 +467,29 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
         let mut vel = [0.0; 3];
         let mut phi = 0.0;
         for &(j, _) in &members {
-            for (v, vj) in vel.iter_mut().zip(ps.vel[j]) {
+            let vj = kicks.get(&j).copied().unwrap_or(ps.vel[j]);
+            for (v, vj) in vel.iter_mut().zip(vj) {
                 *v += ps.mass[j] * vj;
             }
             phi += ps.mass[j] * ps.phi[j];
         }
+        let mut vel = [vel.map(|p| p / m_tot)];
+        if let (SplitPlacement::Boltzmann, true, Some(near)) =
+            (f.placement, ctx.temperature > 0.0, near.as_ref())
+        {
+            let g = normals4(mstream.particle_words(ps.tag[i], 2 * tries + 2));
+            let gone = |k: usize| used[k] || removed.contains(&k);
+            let local = Local {
+                ps,
+                sim_box,
+                near,
+                gone: &gone,
+                center: pos,
+                radius: ctx.kernel.support(h),
+            };
+            thermalize_at_birth(&local, m_tot, &mut vel, ctx.temperature, g, &mut kicks);
+        }
+        let [vel] = vel;
         let weights: Vec<(usize, f64)> = members
             .iter()
             .map(|&(j, _)| (j, ps.mass[j] / m_tot))
@@ -460,7 +503,7 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
             NewParticle {
                 kind: Kind::Fluid,
                 pos: sim_box.wrap(pos),
-                vel: vel.map(|p| p / m_tot),
+                vel,
                 mass: m_tot,
                 phi: phi / m_tot,
                 h,
@@ -470,9 +513,6 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
         ));
         report.merges += 1;
     }
-    // With several events close together (a start-up, a zone swept at once), each settled h
-    // above saw the state before the later ones: settle all new particles once more together,
-    // against the final set.
     // With several events close together (a start-up, a zone swept at once) each settled h above
     // saw the state before the later ones: settle all new particles again, together.
     if let (Some(h0), Some(loc)) = (ctx.variable_h0, locality.as_ref())
@@ -483,6 +523,7 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
             settle_together(&mut changes.add, &energy, loc, &gone, wide, h0, h_range);
         }
     }
+    changes.velocities = kicks.into_iter().filter(|&(k, _)| !used[k]).collect();
     changes.remove.sort_unstable();
     (changes, report)
 }
@@ -523,6 +564,87 @@ fn settle_together(
     for ((p, _), h) in add.iter_mut().zip(settled) {
         p.h = h;
     }
+}
+
+/// The kept particles around an event.
+struct Local<'a> {
+    ps: &'a Particles,
+    sim_box: &'a SimBox,
+    /// Candidates (every particle within `radius` of `center` among them).
+    near: &'a [usize],
+    /// Removed by this event or an earlier one of the pass.
+    gone: &'a dyn Fn(usize) -> bool,
+    center: [f64; 3],
+    radius: f64,
+}
+
+/// Give the particles one event creates (`vel`, each of mass `m_each`) a centre-of-mass velocity
+/// drawn afresh from the Maxwell distribution about the local flow, and the momentum that takes
+/// to the kept fluid particles within `radius` (a common shift ∝ 1, so momentum is exact;
+/// `kicks` holds their new velocities). The new particles' relative velocities are kept.
+///
+/// Why (MODEL §8 [choice], docs/validation.md): an event fires when a particle crosses into a
+/// zone, and particles crossing a plane carry the flux-weighted distribution, ⟨m v_n²⟩ = 2k_BT
+/// along the normal. A merged particle inherits that through its momentum, daughters through
+/// their parent's: measured at birth T = 1.17 (merged, n = 2) to 1.28, relaxing over 1–5 time
+/// units, so the zones where particles are born run hot.
+fn thermalize_at_birth(
+    local: &Local<'_>,
+    m_each: f64,
+    vel: &mut [[f64; 3]],
+    temperature: f64,
+    g: [f64; 4],
+    kicks: &mut BTreeMap<usize, [f64; 3]>,
+) {
+    let ps = local.ps;
+    let v_of = |k: usize| kicks.get(&k).copied().unwrap_or(ps.vel[k]);
+    let group: Vec<usize> = local
+        .near
+        .iter()
+        .copied()
+        .filter(|&k| {
+            !(local.gone)(k)
+                && ps.kind[k] == Kind::Fluid
+                && distance3(local.sim_box.min_image(ps.pos[k], local.center), [0.0; 3])
+                    < local.radius
+        })
+        .collect();
+    if group.is_empty() {
+        return;
+    }
+    let m_new = m_each * vel.len() as f64;
+    let m_group: f64 = group.iter().map(|&k| ps.mass[k]).sum();
+    let mut p_new = [0.0; 3];
+    let mut p_group = [0.0; 3];
+    for v in vel.iter() {
+        for a in 0..3 {
+            p_new[a] += m_each * v[a];
+        }
+    }
+    for &k in &group {
+        let v = v_of(k);
+        for a in 0..3 {
+            p_group[a] += ps.mass[k] * v[a];
+        }
+    }
+    let sd = (temperature / m_new).sqrt();
+    let flow: [f64; 3] = std::array::from_fn(|a| (p_new[a] + p_group[a]) / (m_new + m_group));
+    let v_com: [f64; 3] = std::array::from_fn(|a| p_new[a] / m_new);
+    let dv: [f64; 3] = std::array::from_fn(|a| flow[a] + sd * g[a] - v_com[a]);
+    for v in vel.iter_mut() {
+        for a in 0..3 {
+            v[a] += dv[a];
+        }
+    }
+    let shift: [f64; 3] = std::array::from_fn(|a| -m_new * dv[a] / m_group);
+    let new: Vec<(usize, [f64; 3])> = group
+        .iter()
+        .map(|&k| {
+            let v = v_of(k);
+            (k, std::array::from_fn(|a| v[a] + shift[a]))
+        })
+        .collect();
+    kicks.extend(new);
 }
 
 /// |a − b|.
@@ -629,6 +751,9 @@ pub fn apply_changes(
                 .collect()
         })
         .collect();
+    for &(i, v) in &changes.velocities {
+        particles.vel[i] = v;
+    }
     let mut keep = vec![true; n];
     for &i in &changes.remove {
         keep[i] = false;

@@ -93,10 +93,11 @@ pub struct MultiscaleRow {
     pub density_pass: bool,
     /// Every bin's T within 1 % + 2σ.
     pub temperature_pass: bool,
-    /// Region variances within 1 % + 2σ of the prediction.
+    /// Region variances within 1 % + 2σ of the prediction (t·σ for replica errors, see
+    /// [`replica_factor`](super::replica_factor)).
     pub variance_pass: bool,
     /// generic/binomial: fine and coarse means equal within 2σ; stirling: the offset within 2σ of
-    /// the theory's.
+    /// the theory's (t·σ for replica errors).
     pub mean_pass: bool,
 }
 
@@ -470,12 +471,15 @@ fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
         .temperature
         .iter()
         .all(|&(t, e)| (t - 1.0).abs() <= 0.01 + 2.0 * e);
+    // Variances and the mean offset carry errors from the scatter of the replicas: the 95 %
+    // interval is Student's t(0.975; R − 1) × that (3.18 for R = 4), not 2×.
+    let k = super::replica_factor(reps.len());
     let var_ok = |r: &RegionStats| {
         (r.variance.0 / r.variance_theory - 1.0).abs()
-            <= 0.01 + 2.0 * r.variance.1 / r.variance_theory
+            <= 0.01 + k * r.variance.1 / r.variance_theory
     };
     out.variance_pass = var_ok(&out.fine) && var_ok(&out.coarse);
-    out.mean_pass = (out.offset.0 - out.offset.2).abs() <= 2.0 * out.offset.1;
+    out.mean_pass = (out.offset.0 - out.offset.2).abs() <= k * out.offset.1;
     out
 }
 
@@ -544,7 +548,21 @@ pub fn multiscale_equilibrium(
         let max_rho = r.density_dev.iter().map(|d| d.abs()).fold(0.0, f64::max);
         let tmin = r.temperature.iter().map(|t| t.0).fold(f64::MAX, f64::min);
         let tmax = r.temperature.iter().map(|t| t.0).fold(f64::MIN, f64::max);
-        let pass = r.density_pass && r.temperature_pass && r.variance_pass && r.mean_pass;
+        let failed: Vec<&str> = [
+            (r.density_pass, "ρ"),
+            (r.temperature_pass, "T"),
+            (r.variance_pass, "variance"),
+            (r.mean_pass, "mean"),
+        ]
+        .iter()
+        .filter(|c| !c.0)
+        .map(|c| c.1)
+        .collect();
+        let verdict = if failed.is_empty() {
+            "yes".to_string()
+        } else {
+            format!("NO ({})", failed.join(", "))
+        };
         let _ = writeln!(
             t,
             "| {} | {} | {:.5} ± {:.5} | {:.5} ± {:.5} | {:+.5} ± {:.5} ({:+.5}) | {:+.2} % ± {:.2} | {:+.2} % ± {:.2} | {:+.2} %, {:+.2} % | {:.2} % | {:.3}–{:.3} | {:.2}, {:.2} | {} |",
@@ -568,9 +586,17 @@ pub fn multiscale_equilibrium(
             tmax,
             r.splits_per_time,
             r.merges_per_time,
-            if pass { "yes" } else { "NO" }
+            verdict
         );
     }
+    let _ = writeln!(
+        t,
+        "\nChecks: density per bin within 1 %; T per bin within 1 % + 2σ (σ pooled from the runs' \
+         own errors); variances per region within 1 % + t·σ and the fine − coarse offset within \
+         t·σ of the theory, σ from the scatter of the replicas and t = {:.2} (Student's \
+         t(0.975; R − 1), the 95 % interval that \"2σ\" means for a known σ).",
+        super::replica_factor(reps as usize)
+    );
     let worst_cons = rows.iter().fold((0.0f64, 0.0f64, 0.0f64), |a, r| {
         (
             a.0.max(r.conservation.0),
