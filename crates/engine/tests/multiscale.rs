@@ -569,3 +569,73 @@ fn interface_heating_of_the_paper_placement_and_of_the_boltzmann_one() {
     assert!(excess[0] > 0.1, "the paper's placement heats: {excess:?}");
     assert!(excess[1] < excess[0] / 3.0, "{excess:?}");
 }
+
+/// Kinetic temperature Σ m v²/3 (per particle) of new particles at birth, before any dynamics:
+/// merged particles and daughters of the W = 50 box with split factor `n`, started all fine (the
+/// coarse region builds by merging), 5000 steps, then `steps` steps watched. Returns
+/// ((T, count) merged, (T, count) daughters).
+fn birth_temperature(n: u32, steps: u64) -> ((f64, f64), (f64, f64)) {
+    let mut s = sec5(50.0, 0.0, 1);
+    s.solute = None;
+    for f in &mut s.interfaces {
+        f.split = n;
+    }
+    s.lattices = vec![LatticeSpec {
+        lo: [0.0; 3],
+        hi: [50.0, 50.0, 100.0],
+        cells: [10, 10, 20],
+        mass: 100.0,
+        phi: 0.4,
+        velocity: InitialVelocity::Thermal,
+        smoothing_length: 6.0,
+        alternate_mass: None,
+        wall: None,
+    }];
+    let mut sim = Simulation::new(s).unwrap();
+    for _ in 0..5000 {
+        sim.step().unwrap();
+    }
+    let (mut merged, mut daughters) = ((0.0, 0.0), (0.0, 0.0));
+    for _ in 0..steps {
+        let first = sim.particles().next_tag();
+        sim.step().unwrap();
+        let ps = sim.particles();
+        for i in (0..ps.len()).filter(|&i| ps.tag[i] >= first) {
+            let t = ps.mass[i] * (0..3).map(|a| ps.vel[i][a].powi(2)).sum::<f64>() / 3.0;
+            let acc = if ps.mass[i] > 100.0 {
+                &mut merged
+            } else {
+                &mut daughters
+            };
+            acc.0 += t;
+            acc.1 += 1.0;
+        }
+    }
+    (
+        (merged.0 / merged.1, merged.1),
+        (daughters.0 / daughters.1, daughters.1),
+    )
+}
+
+/// New particles must be born at the fluid's temperature (docs/validation.md, "New particles are
+/// born hot"): events fire when a particle crosses into a zone, and crossing particles carry the
+/// flux-weighted distribution (⟨m v_n²⟩ = 2k_BT), so without `thermalize_at_birth` merged
+/// particles were born at T = 1.17 (n = 2) to 1.28 (n = 3) and daughters at 1.23–1.28. One
+/// particle's T has relative sd √(2/3), so over N births the mean is within 3·0.82/√N of 1
+/// (daughters of one split share their centre-of-mass velocity: N counts splits there). Measured
+/// after the fix, n = 3: merged 1.01 (37), daughters 0.93 (108). About 6 minutes on 2 cores:
+/// `cargo test --release -p mesomix-engine --test multiscale -- --ignored born --nocapture`.
+#[test]
+#[ignore]
+fn new_particles_are_born_at_the_fluid_temperature() {
+    for n in [3u32, 2] {
+        let ((tm, nm), (td, nd)) = birth_temperature(n, 10_000);
+        eprintln!("n = {n}: merged born at T = {tm:.3} ({nm}), daughters at {td:.3} ({nd})");
+        assert!((tm - 1.0).abs() < 3.0 * 0.82 / nm.sqrt(), "merged {tm}");
+        let splits = nd / f64::from(n);
+        assert!(
+            (td - 1.0).abs() < 3.0 * 0.82 / splits.sqrt(),
+            "daughters {td}"
+        );
+    }
+}
