@@ -1002,9 +1002,11 @@ pub(crate) const KEYS: &[KeyDesc] = &[
               ∝ exp(−ΔU/k_BT), ΔU the change of the conservative energy Σ m e(ρ) it would make, \
               and the daughters' relative velocities from the Maxwell distribution; a merged \
               particle at one of `split_candidates` spots (the centre of mass and draws within \
-              h/4 of it) chosen the same way. Momentum is kept either way. New particles get the \
-              smoothing length h_0 ν^(−1/3) settles at around them. MODEL §8; docs/validation.md \
-              has the measurements.",
+              h/4 of it) chosen the same way, and every new particle's centre-of-mass velocity \
+              drawn afresh from the Maxwell distribution about the local flow (particles that \
+              cross into a zone are hot), the momentum change going to its neighbours. Momentum \
+              is kept exactly either way. New particles get the smoothing length h_0 ν^(−1/3) \
+              settles at around them. MODEL §8; docs/validation.md has the measurements.",
         hint: "",
     },
     KeyDesc {
