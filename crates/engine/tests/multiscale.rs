@@ -16,20 +16,13 @@ use mesomix_engine::spec::*;
 /// above, interfaces centred at 54.5 (fine below) and 4.5 (fine above, through the periodic
 /// boundary), variable h.
 fn sec5(width: f64, background_pressure: f64, seed: u64) -> SimSpec {
-    let lat = |z0: f64, z1: f64, a: f64, m: f64, h: f64| LatticeSpec {
-        lo: [0.0, 0.0, z0],
-        hi: [width, width, z1],
-        cells: [
+    let lat = |z0: f64, z1: f64, a: f64, m: f64, h: f64| {
+        let cells = [
             (width / a).round() as usize,
             (width / a).round() as usize,
             ((z1 - z0) / a).round() as usize,
-        ],
-        mass: m,
-        phi: 0.4,
-        velocity: InitialVelocity::Thermal,
-        smoothing_length: h,
-        alternate_mass: None,
-        wall: None,
+        ];
+        slab(width, (z0, z1), cells, m, h)
     };
     // The default of input files: Boltzmann placement among 32 candidates.
     let iface = |center: f64, fine_below: bool| {
@@ -81,6 +74,47 @@ fn sec5(width: f64, background_pressure: f64, seed: u64) -> SimSpec {
         },
         interfaces: vec![iface(54.5, true), iface(4.5, false)],
     }
+}
+
+/// The Sec. V box started all fine (m = 100, a = 5) with split factor `n`: the coarse region
+/// builds by merging.
+fn all_fine(width: f64, n: u32, seed: u64) -> SimSpec {
+    let mut spec = sec5(width, 0.0, seed);
+    let cells = (width / 5.0).round() as usize;
+    spec.lattices = vec![whole_box(width, [cells, cells, 20], 100.0, 6.0)];
+    for f in &mut spec.interfaces {
+        f.split = n;
+    }
+    spec
+}
+
+/// One thermal lattice (φ = 0.4) of mass `m` filling the W × W × 100 box.
+fn whole_box(width: f64, cells: [usize; 3], m: f64, h: f64) -> LatticeSpec {
+    slab(width, (0.0, 100.0), cells, m, h)
+}
+
+/// A thermal lattice (φ = 0.4) of mass `m` filling W × W × (z0, z1).
+fn slab(width: f64, (z0, z1): (f64, f64), cells: [usize; 3], m: f64, h: f64) -> LatticeSpec {
+    LatticeSpec {
+        lo: [0.0, 0.0, z0],
+        hi: [width, width, z1],
+        cells,
+        mass: m,
+        phi: 0.4,
+        velocity: InitialVelocity::Thermal,
+        smoothing_length: h,
+        alternate_mass: None,
+        wall: None,
+    }
+}
+
+/// A simulation of `spec` after `steps` steps.
+fn run_for(spec: SimSpec, steps: u64) -> Simulation {
+    let mut sim = Simulation::new(spec).unwrap();
+    for _ in 0..steps {
+        sim.step().unwrap();
+    }
+    sim
 }
 
 /// The paper's rules (Eq. (32) placement) on the same box.
@@ -158,10 +192,7 @@ fn conserves(spec: SimSpec) {
 fn variable_smoothing_length_settles_at_the_paper_values() {
     // MODEL §2: h = 1.2 ν^(−1/3) with the self term gives 6.0 (m = 100) and 7.5 (m = 200) in the
     // bulk of each region (±2 %: density fluctuations of the melted fluid).
-    let mut sim = Simulation::new(sec5(25.0, 0.0, 6)).unwrap();
-    for _ in 0..500 {
-        sim.step().unwrap();
-    }
+    let sim = run_for(sec5(25.0, 0.0, 6), 500);
     let ps = sim.particles();
     for (m, want) in [(100.0, 6.0), (200.0, 7.5)] {
         let hs: Vec<f64> = ps
@@ -208,21 +239,7 @@ fn multiscale_trajectory_is_independent_of_thread_count() {
 #[test]
 fn split_factor_three_builds_the_coarse_region_by_merging_and_conserves() {
     // General n (MODEL §8): start all fine; fine particles on the coarse side merge in threes.
-    let mut spec = sec5(25.0, 0.0, 9);
-    spec.lattices = vec![LatticeSpec {
-        lo: [0.0; 3],
-        hi: [25.0, 25.0, 100.0],
-        cells: [5, 5, 20],
-        mass: 100.0,
-        phi: 0.4,
-        velocity: InitialVelocity::Thermal,
-        smoothing_length: 6.0,
-        alternate_mass: None,
-        wall: None,
-    }];
-    for f in &mut spec.interfaces {
-        f.split = 3;
-    }
+    let spec = all_fine(25.0, 3, 9);
     let mut sim = Simulation::new(spec).unwrap();
     let ps = sim.particles();
     let (m0, s0) = (ps.fluid_mass(), ps.solute());
@@ -354,17 +371,7 @@ fn assert_momentum_kept(ps: &Particles, changes: &Changes) {
 /// candidate, every fine one above z ≈ 97 a merge candidate.
 fn one_interface_box(m: f64, a_cells: [usize; 3], h: f64, paper: bool) -> Simulation {
     let mut spec = sec5(50.0, 0.0, 31);
-    spec.lattices = vec![LatticeSpec {
-        lo: [0.0; 3],
-        hi: [50.0, 50.0, 100.0],
-        cells: a_cells,
-        mass: m,
-        phi: 0.4,
-        velocity: InitialVelocity::Thermal,
-        smoothing_length: h,
-        alternate_mass: None,
-        wall: None,
-    }];
+    spec.lattices = vec![whole_box(50.0, a_cells, m, h)];
     let f = InterfaceSpec::paper(2, 95.0, true, 100.0);
     spec.interfaces = vec![if paper { f } else { f.boltzmann(32) }];
     Simulation::new(spec).unwrap()
@@ -431,10 +438,7 @@ fn boltzmann_splits_keep_daughters_close_and_give_them_maxwell_relative_velociti
 /// placement also moves some of it to the neighbours: `thermalize_at_birth`).
 #[test]
 fn merges_conserve_and_the_boltzmann_placement_stays_near_the_centre_of_mass() {
-    let mut sim = Simulation::new(sec5(25.0, 0.0, 3)).unwrap();
-    for _ in 0..1500 {
-        sim.step().unwrap();
-    }
+    let sim = run_for(sec5(25.0, 0.0, 3), 1500);
     let ps = sim.particles();
     let b = &sim.spec().sim_box;
     let (mut du, mut merges) = ([0.0; 2], 0);
@@ -575,22 +579,8 @@ fn interface_heating_of_the_paper_placement_and_of_the_boltzmann_one() {
 /// coarse region builds by merging), 5000 steps, then `steps` steps watched. Returns
 /// ((T, count) merged, (T, count) daughters).
 fn birth_temperature(n: u32, steps: u64) -> ((f64, f64), (f64, f64)) {
-    let mut s = sec5(50.0, 0.0, 1);
+    let mut s = all_fine(50.0, n, 1);
     s.solute = None;
-    for f in &mut s.interfaces {
-        f.split = n;
-    }
-    s.lattices = vec![LatticeSpec {
-        lo: [0.0; 3],
-        hi: [50.0, 50.0, 100.0],
-        cells: [10, 10, 20],
-        mass: 100.0,
-        phi: 0.4,
-        velocity: InitialVelocity::Thermal,
-        smoothing_length: 6.0,
-        alternate_mass: None,
-        wall: None,
-    }];
     let mut sim = Simulation::new(s).unwrap();
     for _ in 0..5000 {
         sim.step().unwrap();
