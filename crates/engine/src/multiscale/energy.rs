@@ -99,7 +99,8 @@ impl Locality {
     }
 }
 
-fn distance(sim_box: &SimBox, a: [f64; 3], b: [f64; 3]) -> f64 {
+/// Minimum-image distance |a − b|.
+pub(crate) fn distance(sim_box: &SimBox, a: [f64; 3], b: [f64; 3]) -> f64 {
     let d = sim_box.min_image(a, b);
     (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
 }

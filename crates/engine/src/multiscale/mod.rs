@@ -605,8 +605,7 @@ fn thermalize_at_birth(
         .filter(|&k| {
             !(local.gone)(k)
                 && ps.kind[k] == Kind::Fluid
-                && distance3(local.sim_box.min_image(ps.pos[k], local.center), [0.0; 3])
-                    < local.radius
+                && energy::distance(local.sim_box, ps.pos[k], local.center) < local.radius
         })
         .collect();
     if group.is_empty() {
