@@ -18,7 +18,12 @@
 //! - with a variable smoothing length a new particle gets the h that the update of MODEL §2
 //!   settles at around it ([`energy::settled_h`]; h/n^{1/3} or n^{1/3} h̄ are 17–34 % off and make
 //!   the density jump twice); with a fixed one daughters get h/n^{1/3} and merged particles
-//!   n^{1/3} × the mass-weighted mean h.
+//!   n^{1/3} × the mass-weighted mean h;
+//! - [`SplitPlacement::Boltzmann`] (the default) also places a merged particle at one of K spots
+//!   within [`MERGE_BALL`]·h of the centre of mass, chosen ∝ exp(−ΔU/k_BT), and redraws every new
+//!   particle's centre-of-mass velocity from the Maxwell distribution about the local flow, the
+//!   momentum change going to its neighbours (`thermalize_at_birth`: particles that cross into a
+//!   zone are hot).
 //!
 //! Determinism: candidates are taken in tag order; a split's displacements come from the counter
 //! stream keyed by (seed, split purpose, step, parent tag); partners are the nearest unpaired fine
@@ -189,7 +194,8 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
         .collect();
     // The densities a split can change: every particle within its ball (radius r) plus the
     // widest kernel support.
-    let wide = ctx.kernel.support(ps.h.iter().copied().fold(0.0, f64::max));
+    let h_widest = ps.h.iter().copied().fold(0.0, f64::max);
+    let wide = ctx.kernel.support(h_widest);
     let reach = |r: f64| r + wide;
     let ball = |i: usize, f: &InterfaceSpec| match f.placement {
         SplitPlacement::Paper => ps.h[i],
@@ -198,7 +204,6 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
     // The densities a merge can change: the particles within the widest support of its members
     // or of the merged particle, which lies within MERGE_BALL·h of the members' centre of mass
     // at distance `spread` from the farthest member.
-    let h_widest = ps.h.iter().copied().fold(0.0, f64::max);
     let merge_reach = |spread: f64| spread + MERGE_BALL * h_widest + wide;
     let merges: Vec<(usize, &InterfaceSpec)> = order
         .iter()
@@ -215,7 +220,7 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
     // support of the widest h).
     let h_range = (
         0.5 * ps.h.iter().copied().fold(f64::INFINITY, f64::min),
-        ps.h.iter().copied().fold(0.0, f64::max),
+        h_widest,
     );
     let energy = EnergyContext {
         particles: ps,
@@ -237,10 +242,7 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
         let dir = if f.fine_below { 1.0 } else { -1.0 };
         let limit = 0.5 * f.widths[1] - u;
         let radius = ball(i, f);
-        let tries = match f.placement {
-            SplitPlacement::Paper => 1,
-            SplitPlacement::Boltzmann => f.candidates.max(1),
-        };
+        let tries = tries_of(f);
         // Candidate k: the draws k·n … k·n + n − 1 of the parent's stream (k = 0 is the paper's
         // single draw).
         let candidates: Vec<(Vec<[f64; 3]>, bool)> = (0..tries)
@@ -410,10 +412,7 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
         let removed: Vec<usize> = members.iter().map(|&(j, _)| j).collect();
         // Candidate 0 is the centre of mass (Eq. (33)); a Boltzmann placement adds K − 1 points
         // in the ball of radius MERGE_BALL·h_i around it and takes one ∝ exp(−ΔU/k_BT).
-        let tries = match f.placement {
-            SplitPlacement::Paper => 1,
-            SplitPlacement::Boltzmann => f.candidates.max(1),
-        };
+        let tries = tries_of(f);
         let mstream = Stream::new(ctx.seed, Purpose::Merge, ctx.step);
         let spots: Vec<[f64; 3]> = (0..tries)
             .map(|k| {
@@ -644,6 +643,15 @@ fn thermalize_at_birth(
         })
         .collect();
     kicks.extend(new);
+}
+
+/// Candidates weighed per split or merge: 1 for the paper's rule, `candidates` for the
+/// Boltzmann placement.
+fn tries_of(f: &InterfaceSpec) -> u32 {
+    match f.placement {
+        SplitPlacement::Paper => 1,
+        SplitPlacement::Boltzmann => f.candidates.max(1),
+    }
 }
 
 /// |a − b|.
