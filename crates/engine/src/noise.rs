@@ -28,8 +28,6 @@ pub enum Purpose {
     Split = 5,
     /// Merge placements (the Boltzmann choice of where a merged particle goes, MODEL §8).
     Merge = 6,
-    /// The birth thermostat of new particles' pairs (MODEL §8 [choice]).
-    Birth = 7,
 }
 
 /// Largest tag the pair counter can encode (45 bits: 3.5×10¹³ particles ever created).

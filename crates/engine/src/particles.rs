@@ -43,9 +43,6 @@ pub struct Particles {
     pub nu: Vec<f64>,
     /// Index of the lattice the particle came from (its wall, for wall particles).
     pub group: Vec<u32>,
-    /// Step at which a split or merge made the particle ([`Particles::INITIAL`] for the particles
-    /// a run starts with).
-    pub born: Vec<u64>,
     next_tag: Tag,
 }
 
@@ -69,9 +66,6 @@ pub struct NewParticle {
 }
 
 impl Particles {
-    /// [`Particles::born`] of the particles a run starts with (not made by a split or merge).
-    pub const INITIAL: u64 = u64::MAX;
-
     /// An empty store whose first tag will be 0.
     pub fn new() -> Self {
         Self::default()
@@ -92,13 +86,8 @@ impl Particles {
         self.next_tag
     }
 
-    /// Add a particle with a fresh tag, one the run starts with; returns the tag.
+    /// Add a particle with a fresh tag; returns the tag.
     pub fn push(&mut self, p: NewParticle) -> Tag {
-        self.push_born(p, Self::INITIAL)
-    }
-
-    /// Add a particle with a fresh tag, made at step `born` by a split or merge; returns the tag.
-    pub fn push_born(&mut self, p: NewParticle, born: u64) -> Tag {
         let tag = self.next_tag;
         self.next_tag += 1;
         self.tag.push(tag);
@@ -111,7 +100,6 @@ impl Particles {
         self.rho.push(0.0);
         self.nu.push(0.0);
         self.group.push(p.group);
-        self.born.push(born);
         tag
     }
 
@@ -127,7 +115,6 @@ impl Particles {
         self.rho.swap_remove(i);
         self.nu.swap_remove(i);
         self.group.swap_remove(i);
-        self.born.swap_remove(i);
     }
 
     /// Keep the particles with `keep[i]` (in their storage order), drop the others.
@@ -150,7 +137,6 @@ impl Particles {
         apply(&mut self.rho, keep);
         apply(&mut self.nu, keep);
         apply(&mut self.group, keep);
-        apply(&mut self.born, keep);
     }
 
     /// Total mass of fluid particles.
@@ -173,7 +159,6 @@ impl Particles {
         apply(&mut self.rho, order);
         apply(&mut self.nu, order);
         apply(&mut self.group, order);
-        apply(&mut self.born, order);
     }
 
     /// Total solute Σ m_i φ_i over fluid particles (walls are Dirichlet reservoirs).

@@ -77,8 +77,6 @@ pub struct Counters {
     pub split_energy: f64,
     /// Σ ΔU over the merges: the energy Σ m e(ρ) their placements put in (MODEL §8).
     pub merge_energy: f64,
-    /// Pair collisions of the birth thermostat (MODEL §8 [choice]).
-    pub birth_collisions: u64,
 }
 
 /// Densities outside [ρ_0/4, 4ρ_0] stop a moving run (a particle has collapsed or escaped).
@@ -865,26 +863,6 @@ impl Simulation {
             return Ok(());
         }
         let step = self.counters.steps;
-        let young_steps = self
-            .spec
-            .interfaces
-            .iter()
-            .filter(|f| f.placement == crate::spec::SplitPlacement::Boltzmann)
-            .map(|f| (f.thermostat_time / self.spec.run.dt).ceil() as u64)
-            .max()
-            .unwrap_or(0);
-        self.counters.birth_collisions += multiscale::young::thermalize_young_pairs(
-            &mut self.particles,
-            &self.pairs,
-            &multiscale::young::BirthThermostat {
-                sim_box: &self.spec.sim_box,
-                kernel: self.spec.kernel,
-                temperature: self.spec.fluid.temperature,
-                young_steps,
-                seed: self.spec.run.seed,
-                step,
-            },
-        );
         let (changes, report) = multiscale::plan(
             &self.particles,
             &multiscale::PlanContext {
@@ -923,7 +901,6 @@ impl Simulation {
             &mut [&mut flow.acc],
             &mut [&mut flow.rate],
             &changes,
-            step,
         );
         #[cfg(debug_assertions)]
         {

@@ -286,11 +286,6 @@ pub struct InterfaceSpec {
     /// Candidate displacement sets per split (and spots per merge) for
     /// [`SplitPlacement::Boltzmann`].
     pub candidates: u32,
-    /// For this long after its birth (time units) every pair of a new particle has its relative
-    /// normal velocity drawn afresh from the Maxwell distribution each step (Lowe–Andersen;
-    /// [`thermalize_young_pairs`](crate::multiscale::young::thermalize_young_pairs)); 0 turns it
-    /// off. MODEL §8 [choice].
-    pub thermostat_time: f64,
 }
 
 /// Where a split puts its daughters and how fast they move (MODEL §8, Eq. (32)), and where a
@@ -310,10 +305,6 @@ pub enum SplitPlacement {
     Boltzmann,
 }
 
-/// Default [`InterfaceSpec::thermostat_time`] of the Boltzmann placement (time units; MODEL §8
-/// [choice], measured in docs/validation.md).
-pub const DEFAULT_BIRTH_THERMOSTAT_TIME: f64 = 1.0;
-
 impl InterfaceSpec {
     /// The paper's interface (Eq. (32) placement) along `axis` at `center`, zones 3 + 3 + 3, split
     /// factor 2.
@@ -327,17 +318,15 @@ impl InterfaceSpec {
             split: 2,
             placement: SplitPlacement::Paper,
             candidates: 1,
-            thermostat_time: 0.0,
         }
     }
 
-    /// This interface with the Boltzmann placement among `candidates` draws (MODEL §8) and the
-    /// birth thermostat for [`DEFAULT_BIRTH_THERMOSTAT_TIME`], the default of input files.
+    /// This interface with the Boltzmann placement among `candidates` draws (MODEL §8), the
+    /// default of input files.
     pub fn boltzmann(self, candidates: u32) -> Self {
         Self {
             placement: SplitPlacement::Boltzmann,
             candidates,
-            thermostat_time: DEFAULT_BIRTH_THERMOSTAT_TIME,
             ..self
         }
     }

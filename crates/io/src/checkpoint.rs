@@ -31,9 +31,8 @@ use std::path::{Path, PathBuf};
 
 /// First bytes of every checkpoint file.
 pub const MAGIC: [u8; 8] = *b"MESOMIX\x1a";
-/// Version of the layout described in the module docs (4: particles' birth steps and the birth
-/// thermostat counter of MODEL §8).
-pub const FORMAT_VERSION: u32 = 4;
+/// Version of the layout described in the module docs (2: the split energy counter of MODEL §8).
+pub const FORMAT_VERSION: u32 = 3;
 /// Header size in bytes.
 const HEADER: usize = 28;
 /// The file name runs write into their output directory.

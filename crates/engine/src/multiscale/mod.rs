@@ -30,7 +30,6 @@
 //! particles (ties by tag). Nothing depends on storage order or thread count.
 
 pub mod energy;
-pub mod young;
 
 use crate::geometry::SimBox;
 use crate::kernel::KernelKind;
@@ -728,7 +727,6 @@ pub fn apply_changes(
     carried: &mut [&mut Vec<[f64; 3]>],
     rates: &mut [&mut Vec<f64>],
     changes: &Changes,
-    step: u64,
 ) {
     let n = particles.len();
     // New particles' carried values, computed before anything moves.
@@ -777,7 +775,7 @@ pub fn apply_changes(
         v.extend(add);
     }
     for (p, _) in &changes.add {
-        particles.push_born(*p, step);
+        particles.push(*p);
     }
 }
 

@@ -122,7 +122,6 @@ fn interface(iv: &Values) -> Option<InterfaceSpec> {
             _ => SplitPlacement::Boltzmann,
         },
         candidates: u32::try_from(iv.int("split_candidates")?).ok()?,
-        thermostat_time: iv.float("birth_thermostat_time")?,
     })
 }
 

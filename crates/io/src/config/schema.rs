@@ -1021,24 +1021,6 @@ pub(crate) const KEYS: &[KeyDesc] = &[
               around the event).",
         hint: "between 1 and 1024 candidates; 32 is plenty",
     },
-    KeyDesc {
-        section: "interface",
-        key: "birth_thermostat_time",
-        ty: Ty::Float,
-        default: Default::Float(mesomix_engine::spec::DEFAULT_BIRTH_THERMOSTAT_TIME),
-        range: Range::ge(0.0),
-        example: "1.0",
-        doc: "With `split_placement = \"boltzmann\"`: for this long after a split or merge \
-              (time units) every pair of a new particle within its kernel support has its \
-              relative velocity along the pair axis drawn afresh from the Maxwell distribution \
-              each step (a Lowe–Andersen thermostat: momentum kept exactly, the Gibbs \
-              distribution kept, so the equilibrium statistics are unchanged). It carries off \
-              the pressure energy a merge of n > 2 particles into one releases over its first \
-              steps, which otherwise warms the coarsening zone by 2–3 %. 0 turns it off; \
-              ignored with `split_placement = \"paper\"`. MODEL §8 [choice]; \
-              docs/validation.md has the measurements.",
-        hint: "a time ≥ 0 (0 turns the birth thermostat off); 1.0 is the default",
-    },
     // [run]
     KeyDesc {
         section: "run",
