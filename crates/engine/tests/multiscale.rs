@@ -629,3 +629,81 @@ fn new_particles_are_born_at_the_fluid_temperature() {
         );
     }
 }
+
+/// E = Σ ½ m v² + Σ m e(ρ) (MODEL §5: the pressure forces are −∇ of the second sum at fixed h) of
+/// `sim`.
+fn total_energy(sim: &Simulation) -> f64 {
+    let ps = sim.particles();
+    let eos = &sim.spec().fluid.eos;
+    (0..ps.len())
+        .map(|i| {
+            let v2: f64 = ps.vel[i].iter().map(|v| v * v).sum();
+            0.5 * ps.mass[i] * v2
+                + ps.mass[i] * mesomix_engine::eos::specific_energy(eos, ps.rho[i])
+        })
+        .sum()
+}
+
+/// The change of E over 40 time units of the conservative dynamics alone (η = ζ = 0, so no
+/// viscous force and no noise), from the state of `spec` after 150 time units, with the
+/// interfaces' events and without; returns (ΔE with events, events, ΔE without, ΔE without after
+/// the first eighth).
+fn conservative_energy_change(spec: SimSpec) -> (f64, u64, f64, f64) {
+    let state = run_for(spec.clone(), 7500).state();
+    let run = |events: bool| {
+        let mut s = spec.clone();
+        s.fluid.shear_viscosity = 0.0;
+        s.fluid.bulk_viscosity = 0.0;
+        if !events {
+            s.interfaces.clear();
+        }
+        let mut sim = Simulation::restore(s, state.clone()).unwrap();
+        let c0 = sim.counters();
+        let e0 = total_energy(&sim);
+        let mut e_eighth = e0;
+        for k in 0..2000 {
+            sim.step().unwrap();
+            if k == 249 {
+                e_eighth = total_energy(&sim);
+            }
+        }
+        let c = sim.counters();
+        let events = c.splits + c.merges - c0.splits - c0.merges;
+        (
+            total_energy(&sim) - e0,
+            total_energy(&sim) - e_eighth,
+            events,
+        )
+    };
+    let (with, _, events) = run(true);
+    let (without, without_late, _) = run(false);
+    (with, events, without, without_late)
+}
+
+/// Where the n = 3 coarsening-zone heat can come from (docs/validation.md, "What heats the n = 3
+/// coarsening zones"): the energy the conservative dynamics gain, per event and without events.
+/// With a fixed smoothing length and no events E is conserved (Verlet at Δt = 0.02: measured
+/// 0.00 k_BT over the last 35 time units; asserted < 1 k_BT of the ≈ 2000 k_BT of kinetic
+/// energy); events put in ≈ 62 k_BT each. With the variable h of MODEL §2 E drifts even without
+/// events (the pressure forces lack the ∂h/∂r terms): measured +125 k_BT per 40 time units, and
+/// ≈ 8 k_BT per event beyond that. About 3 minutes on one thread: `cargo test --release -p
+/// mesomix-engine --test multiscale -- --ignored conservative --nocapture`.
+#[test]
+#[ignore]
+fn conservative_energy_of_the_multiscale_box() {
+    for variable in [false, true] {
+        let mut s = all_fine(50.0, 3, 1);
+        s.solute = None;
+        s.smoothing.variable = variable;
+        let (with, events, without, without_late) = conservative_energy_change(s);
+        eprintln!(
+            "variable h = {variable}: ΔE with events {with:.1} k_BT ({events} events: {:.1} each \
+             beyond the change without events), without events {without:.1} k_BT ({without_late:.2} \
+             after the first 5 time units)",
+            (with - without) / events.max(1) as f64
+        );
+        if !variable {
+            assert!(without_late.abs() < 1.0, "fixed h: ΔE = {without_late}");
+        }
+    }
+}
