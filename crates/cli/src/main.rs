@@ -103,6 +103,9 @@ enum Command {
         /// (`[[interface]] split_placement`).
         #[arg(long, default_value = "boltzmann", value_parser = ["boltzmann", "paper"])]
         placement: String,
+        /// multiscale-equilibrium only: add the grad-h pressure force (`smoothing.grad_h`).
+        #[arg(long)]
+        grad_h: bool,
         /// multiscale-diffusion only: a run of seconds (target t = 20 only) that checks the
         /// plumbing, not the acceptance (used by the tests).
         #[arg(long, conflicts_with = "quick")]
@@ -203,6 +206,7 @@ fn real_main() -> Result<ExitCode> {
             length,
             smoke,
             placement,
+            grad_h,
         } => {
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
             let threads = threads.unwrap_or_else(default_threads);
@@ -251,6 +255,7 @@ fn real_main() -> Result<ExitCode> {
                         quick,
                         replicas,
                         placement: placement_name(&placement),
+                        grad_h,
                     };
                     let report =
                         validate::multiscale::multiscale_equilibrium(&o, threads, &out, &|m| {

@@ -15,6 +15,7 @@ pub mod diffusion;
 pub mod entropy;
 pub mod eos;
 pub mod geometry;
+pub mod grad_h;
 pub mod hash;
 pub mod integrate;
 pub mod kernel;

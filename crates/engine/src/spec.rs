@@ -253,6 +253,9 @@ pub struct SmoothingParams {
     pub variable: bool,
     /// h_0 (MODEL §2: 1.2).
     pub h0: f64,
+    /// With `variable`: add the grad-h pressure force ([`crate::grad_h`]) that makes the
+    /// conservative dynamics keep their energy (beyond MODEL §5).
+    pub grad_h: bool,
 }
 
 impl Default for SmoothingParams {
@@ -260,6 +263,7 @@ impl Default for SmoothingParams {
         Self {
             variable: false,
             h0: 1.2,
+            grad_h: false,
         }
     }
 }

@@ -71,6 +71,7 @@ fn sec5(width: f64, background_pressure: f64, seed: u64) -> SimSpec {
         smoothing: SmoothingParams {
             variable: true,
             h0: 1.2,
+            grad_h: false,
         },
         interfaces: vec![iface(54.5, true), iface(4.5, false)],
     }
@@ -691,13 +692,14 @@ fn conservative_energy_change(spec: SimSpec) -> (f64, u64, f64, f64) {
 #[test]
 #[ignore]
 fn conservative_energy_of_the_multiscale_box() {
-    for variable in [false, true] {
+    for (variable, grad_h) in [(false, false), (true, false), (true, true)] {
         let mut s = all_fine(50.0, 3, 1);
         s.solute = None;
         s.smoothing.variable = variable;
+        s.smoothing.grad_h = grad_h;
         let (with, events, without, without_late) = conservative_energy_change(s);
         eprintln!(
-            "variable h = {variable}: ΔE with events {with:.1} k_BT ({events} events: {:.1} each \
+            "variable h = {variable}, grad-h = {grad_h}: ΔE with events {with:.1} k_BT ({events} events: {:.1} each \
              beyond the change without events), without events {without:.1} k_BT ({without_late:.2} \
              after the first 5 time units)",
             (with - without) / events.max(1) as f64

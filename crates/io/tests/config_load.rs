@@ -1168,7 +1168,8 @@ fn multiscale_keys_reach_the_spec() {
         s.smoothing,
         SmoothingParams {
             variable: true,
-            h0: 1.2
+            h0: 1.2,
+            grad_h: false
         }
     );
     // Fine m = 100 at spacing 5 (h = 6) below z = 50, coarse m = 200 at spacing 6.25 (h = 7.5).
@@ -1228,7 +1229,8 @@ fn multiscale_defaults_and_overrides() {
         c.sim.smoothing,
         SmoothingParams {
             variable: true,
-            h0: 1.3
+            h0: 1.3,
+            grad_h: false
         }
     );
     // Split factor 3: the coarse lattice must then hold 3 × 100.

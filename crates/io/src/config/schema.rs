@@ -721,6 +721,20 @@ pub(crate) const KEYS: &[KeyDesc] = &[
               lattice spacing in the bulk (6.0 at m = 100, 7.5 at m = 200).",
         hint: "MODEL.md §2 uses h_0 = 1.2",
     },
+    KeyDesc {
+        section: "smoothing",
+        key: "grad_h",
+        ty: Ty::Bool,
+        default: Default::Bool(false),
+        range: Range::ANY,
+        example: "true",
+        doc: "With `variable = true`: add the grad-h pressure force, so that the conservative \
+              dynamics keep E = Σ ½mv² + Σ m e(ρ) although h follows the particles (beyond \
+              MODEL §5, whose force is −∇E only at fixed h). Costs two more pair loops per step. \
+              docs/validation.md (\"What heats the n = 3 coarsening zones\") has the derivation \
+              and the measurements.",
+        hint: "",
+    },
     // [[lattice]]
     KeyDesc {
         section: "lattice",

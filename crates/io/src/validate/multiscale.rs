@@ -37,6 +37,8 @@ pub struct EquilibriumOptions {
     pub replicas: usize,
     /// `[[interface]] split_placement`: "boltzmann" (the default) or "paper".
     pub placement: &'static str,
+    /// `smoothing.grad_h`: the grad-h pressure force.
+    pub grad_h: bool,
 }
 
 /// Statistics of one region.
@@ -155,6 +157,7 @@ entropy = "{entropy}"
 [smoothing]
 variable = true
 h0 = 1.2
+grad_h = {grad_h}
 [[interface]]
 axis = "z"
 center = 54.5
@@ -179,7 +182,8 @@ sample_every = 1
 seed = {seed}
 "#,
         split = o.split,
-        placement = o.placement
+        placement = o.placement,
+        grad_h = o.grad_h
     )
 }
 

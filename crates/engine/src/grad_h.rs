@@ -1,0 +1,220 @@
+//! The grad-h pressure force of a variable smoothing length (beyond MODEL §2/§5; opt-in with
+//! `smoothing.grad_h`).
+//!
+//! The pressure force of Eq. (23) is −∇U, U = Σ_k m_k e(ρ_k), only at fixed smoothing lengths.
+//! With h_l = h_0 ν_l^(−1/3) (MODEL §2) the smoothing lengths follow the particles, and
+//! dU/dt gains Σ_l Λ_l ḣ_l, which no force balances: the conservative dynamics then do not keep
+//! E = Σ ½mv² + U (measured in docs/validation.md, "What heats the n = 3 coarsening zones").
+//! With ρ_k = Σ_j m_j W(r_kj, h_kj), h_kj = (h_k + h_j)/2 and ν_l = Σ_j W(r_lj, h_l):
+//!
+//! - Λ_l = ½ m_l Σ_j m_j (e′_l + e′_j) ∂W(r_lj, h_lj)/∂h, e′ = p/ρ² (the self pair included);
+//! - ḣ_l = −h_l/(3ν_lΩ_l) Σ_j ∇_lW(r_lj, h_l)·v_lj, Ω_l = 1 + (h_l/3ν_l) ∂ν_l/∂h_l;
+//! - with ψ_l = Λ_l h_l/(3ν_lΩ_l), the pair force
+//!   F_i += −Σ_j [ψ_i F(r_ij, h_i) + ψ_j F(r_ij, h_j)] r_ij   (F = −W′/r, MODEL §1)
+//!
+//! makes dE/dt = 0 for the continuous dynamics. It is antisymmetric and central: momentum and
+//! angular momentum are kept. Wall particles keep their h (ψ = 0) but enter Λ through their ρ.
+//! For a kernel W = h⁻³ f(r/h), ∂W/∂h = (r² F − 3W)/h.
+//!
+//! Determinism: both pair loops run in pair order on one thread, so the sums do not depend on
+//! the thread count.
+
+use crate::geometry::{SimBox, V3};
+use crate::kernel::KernelKind;
+use crate::neighbour::PairList;
+use crate::particles::{Kind, Particles};
+
+/// ∂W(r, h)/∂h of a kernel of the form h⁻³ f(r/h).
+#[inline]
+pub fn dw_dh(kernel: KernelKind, r: f64, h: f64) -> f64 {
+    (r * r * kernel.f(r, h) - 3.0 * kernel.w(r, h)) / h
+}
+
+/// ψ_l of the module docs for every particle (0 for walls), from the densities, number
+/// densities and pressures `p` of the current density pass.
+pub fn psi(
+    ps: &Particles,
+    p: &[f64],
+    pairs: &PairList,
+    sim_box: &SimBox,
+    kernel: KernelKind,
+) -> Vec<f64> {
+    let n = ps.len();
+    let de: Vec<f64> = (0..n).map(|l| p[l] / (ps.rho[l] * ps.rho[l])).collect();
+    let mut lambda: Vec<f64> = (0..n)
+        .map(|l| ps.mass[l] * ps.mass[l] * de[l] * dw_dh(kernel, 0.0, ps.h[l]))
+        .collect();
+    let mut dnu: Vec<f64> = (0..n).map(|l| dw_dh(kernel, 0.0, ps.h[l])).collect();
+    for q in 0..pairs.len() {
+        let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
+        let d = pairs.displacement(q, &ps.pos, sim_box);
+        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let hij = 0.5 * (ps.h[i] + ps.h[j]);
+        let l = 0.5 * ps.mass[i] * ps.mass[j] * (de[i] + de[j]) * dw_dh(kernel, r, hij);
+        lambda[i] += l;
+        lambda[j] += l;
+        dnu[i] += dw_dh(kernel, r, ps.h[i]);
+        dnu[j] += dw_dh(kernel, r, ps.h[j]);
+    }
+    (0..n)
+        .map(|l| {
+            if ps.kind[l] != Kind::Fluid {
+                return 0.0;
+            }
+            let (h, nu) = (ps.h[l], ps.nu[l]);
+            let omega = 1.0 + h * dnu[l] / (3.0 * nu);
+            lambda[l] * h / (3.0 * nu * omega)
+        })
+        .collect()
+}
+
+/// Add the grad-h pair forces of the module docs to `force`.
+pub fn add_forces(
+    ps: &Particles,
+    p: &[f64],
+    pairs: &PairList,
+    sim_box: &SimBox,
+    kernel: KernelKind,
+    force: &mut [V3],
+) {
+    let psi = psi(ps, p, pairs, sim_box, kernel);
+    for q in 0..pairs.len() {
+        let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
+        if psi[i] == 0.0 && psi[j] == 0.0 {
+            continue;
+        }
+        let d = pairs.displacement(q, &ps.pos, sim_box);
+        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let c = -(psi[i] * kernel.f(r, ps.h[i]) + psi[j] * kernel.f(r, ps.h[j]));
+        let f = V3(d.map(|x| c * x));
+        force[i] += f;
+        force[j] += -f;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::density::compute_densities;
+    use crate::eos::{pressure, specific_energy};
+    use crate::neighbour::build_pairs;
+    use crate::noise::{Purpose, Stream, normals4};
+    use crate::particles::NewParticle;
+    use crate::spec::Eos;
+
+    const H0: f64 = 1.2;
+
+    /// 24 particles of masses 100 and 300 scattered in a 20³ open box, all pairs listed.
+    fn cluster() -> (Particles, PairList, SimBox) {
+        let b = SimBox::new([20.0; 3], [false; 3]);
+        let s = Stream::new(5, Purpose::Split, 0);
+        let mut ps = Particles::new();
+        for k in 0..24u64 {
+            let w = normals4(s.particle_words(k, 0));
+            ps.push(NewParticle {
+                kind: Kind::Fluid,
+                pos: std::array::from_fn(|a| 10.0 + 3.0 * w[a].clamp(-3.0, 3.0)),
+                vel: [0.0; 3],
+                mass: if k % 3 == 0 { 300.0 } else { 100.0 },
+                phi: 0.5,
+                h: 7.0,
+                group: 0,
+            });
+        }
+        let pairs = build_pairs(&ps.pos, &vec![40.0; ps.len()], &b).unwrap();
+        (ps, pairs, b)
+    }
+
+    /// Densities with every h at the fixed point of h = h_0 ν(h)^(−1/3) (MODEL §2).
+    fn settle(ps: &mut Particles, pairs: &PairList, b: &SimBox) {
+        for _ in 0..200 {
+            compute_densities(ps, pairs, b, KernelKind::CubicSpline);
+            let mut change = 0.0f64;
+            for i in 0..ps.len() {
+                let h = H0 / ps.nu[i].cbrt();
+                change = change.max((h - ps.h[i]).abs());
+                ps.h[i] = h;
+            }
+            if change < 1e-15 {
+                break;
+            }
+        }
+        compute_densities(ps, pairs, b, KernelKind::CubicSpline);
+    }
+
+    fn energy(ps: &Particles, eos: &Eos) -> f64 {
+        (0..ps.len())
+            .map(|i| ps.mass[i] * specific_energy(eos, ps.rho[i]))
+            .sum()
+    }
+
+    /// With h at its fixed point, the pressure force of Eq. (23) plus the grad-h force is −∇U
+    /// (U = Σ m e(ρ) with h = h(r)), checked against central differences of U for every
+    /// particle and axis; the pressure force alone is not (so the check can fail). Measured:
+    /// worst error 3.3×10⁻⁶ of the largest component 5.4×10³ (the differences' own round-off;
+    /// asserted 10⁻⁸ of it), the pressure force alone 1.8×10³ off.
+    #[test]
+    fn pressure_plus_grad_h_force_is_minus_the_gradient_of_the_energy() {
+        let eos = Eos::default();
+        let (mut ps, pairs, b) = cluster();
+        settle(&mut ps, &pairs, &b);
+        let p: Vec<f64> = ps.rho.iter().map(|&r| pressure(&eos, r)).collect();
+        let mut pf = vec![V3::default(); ps.len()];
+        for q in 0..pairs.len() {
+            let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
+            let d = pairs.displacement(q, &ps.pos, &b);
+            let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let f = KernelKind::CubicSpline.f(r, 0.5 * (ps.h[i] + ps.h[j]));
+            let c = ps.mass[i]
+                * ps.mass[j]
+                * (p[i] / (ps.rho[i] * ps.rho[i]) + p[j] / (ps.rho[j] * ps.rho[j]))
+                * f;
+            let f = V3(d.map(|x| c * x));
+            pf[i] += f;
+            pf[j] += -f;
+        }
+        let mut total = pf.clone();
+        add_forces(&ps, &p, &pairs, &b, KernelKind::CubicSpline, &mut total);
+        let eps = 1e-5;
+        let (mut worst_total, mut worst_pressure, mut scale) = (0.0f64, 0.0f64, 0.0f64);
+        for i in 0..ps.len() {
+            for a in 0..3 {
+                let mut u = [0.0; 2];
+                for (k, sgn) in [1.0, -1.0].into_iter().enumerate() {
+                    let mut moved = ps.clone();
+                    moved.pos[i][a] += sgn * eps;
+                    settle(&mut moved, &pairs, &b);
+                    u[k] = energy(&moved, &eos);
+                }
+                let grad = -(u[0] - u[1]) / (2.0 * eps);
+                worst_total = worst_total.max((total[i].0[a] - grad).abs());
+                worst_pressure = worst_pressure.max((pf[i].0[a] - grad).abs());
+                scale = scale.max(grad.abs());
+            }
+        }
+        assert!(
+            worst_total < 1e-8 * scale,
+            "total: {worst_total} of {scale}"
+        );
+        assert!(
+            worst_pressure > 1e-2 * scale,
+            "pressure alone: {worst_pressure} of {scale}"
+        );
+    }
+
+    /// ∂W/∂h against a central difference, for every kernel, inside and outside the inner piece.
+    #[test]
+    fn dw_dh_is_the_derivative_of_the_kernel() {
+        for kernel in KernelKind::ALL {
+            for r in [0.0, 1.0, 3.0, 5.5, 7.0, 9.0, 11.5] {
+                let (h, e) = (6.0, 1e-5);
+                let fd = (kernel.w(r, h + e) - kernel.w(r, h - e)) / (2.0 * e);
+                let x = dw_dh(kernel, r, h);
+                assert!(
+                    (x - fd).abs() < 1e-7 * kernel.w(0.0, h) / h,
+                    "{kernel:?} r = {r}: {x} vs {fd}"
+                );
+            }
+        }
+    }
+}
