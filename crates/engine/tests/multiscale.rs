@@ -687,8 +687,10 @@ fn conservative_energy_change(spec: SimSpec) -> (f64, u64, f64, f64) {
 /// 0.00 k_BT over the last 35 time units; asserted < 1 k_BT of the ≈ 2000 k_BT of kinetic
 /// energy); events put in ≈ 62 k_BT each. With the variable h of MODEL §2 E drifts even without
 /// events (the pressure forces lack the ∂h/∂r terms): measured +125 k_BT per 40 time units, and
-/// ≈ 8 k_BT per event beyond that. About 3 minutes on one thread: `cargo test --release -p
-/// mesomix-engine --test multiscale -- --ignored conservative --nocapture`.
+/// ≈ 8 k_BT per event beyond that; with the grad-h force (`smoothing.grad_h`) +47 k_BT (35 after
+/// the first 5 time units), the all-fine box's rate per particle. About 4 minutes on one thread:
+/// `cargo test --release -p mesomix-engine --test multiscale -- --ignored conservative
+/// --nocapture`.
 #[test]
 #[ignore]
 fn conservative_energy_of_the_multiscale_box() {
