@@ -132,6 +132,15 @@ fn split_and_merge_conserve_mass_momentum_and_solute() {
     conserves(paper_rules(sec5(25.0, 0.0, 5)));
 }
 
+/// The grad-h pair force (`smoothing.grad_h`) is antisymmetric: with it splits and merges still
+/// keep mass, momentum and solute to round-off.
+#[test]
+fn split_and_merge_conserve_with_the_grad_h_force() {
+    let mut spec = sec5(25.0, 0.0, 5);
+    spec.smoothing.grad_h = true;
+    conserves(spec);
+}
+
 fn conserves(spec: SimSpec) {
     let mut sim = Simulation::new(spec).unwrap();
     let ps = sim.particles();
