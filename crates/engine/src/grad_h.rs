@@ -16,13 +16,17 @@
 //! angular momentum are kept. Wall particles keep their h (ψ = 0) but enter Λ through their ρ.
 //! For a kernel W = h⁻³ f(r/h), ∂W/∂h = (r² F − 3W)/h.
 //!
-//! Determinism: both pair loops run in pair order on one thread, so the sums do not depend on
-//! the thread count.
+//! Determinism: Λ_l and ∂ν_l/∂h_l are gathered per particle over its incident pairs in pair order
+//! (self term first), and the pair forces are added to each pair's own slot before the one
+//! antisymmetric reduction of the step, so no sum depends on the thread count.
+
+use rayon::prelude::*;
 
 use crate::geometry::{SimBox, V3};
 use crate::kernel::KernelKind;
 use crate::neighbour::PairList;
 use crate::particles::{Kind, Particles};
+use crate::sweep::{PAIR_CHUNK, PARTICLE_CHUNK};
 
 /// ∂W(r, h)/∂h of a kernel of the form h⁻³ f(r/h).
 #[inline]
@@ -41,55 +45,65 @@ pub fn psi(
 ) -> Vec<f64> {
     let n = ps.len();
     let de: Vec<f64> = (0..n).map(|l| p[l] / (ps.rho[l] * ps.rho[l])).collect();
-    let mut lambda: Vec<f64> = (0..n)
-        .map(|l| ps.mass[l] * ps.mass[l] * de[l] * dw_dh(kernel, 0.0, ps.h[l]))
-        .collect();
-    let mut dnu: Vec<f64> = (0..n).map(|l| dw_dh(kernel, 0.0, ps.h[l])).collect();
-    for q in 0..pairs.len() {
-        let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
-        let d = pairs.displacement(q, &ps.pos, sim_box);
-        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        let hij = 0.5 * (ps.h[i] + ps.h[j]);
-        let l = 0.5 * ps.mass[i] * ps.mass[j] * (de[i] + de[j]) * dw_dh(kernel, r, hij);
-        lambda[i] += l;
-        lambda[j] += l;
-        dnu[i] += dw_dh(kernel, r, ps.h[i]);
-        dnu[j] += dw_dh(kernel, r, ps.h[j]);
-    }
-    (0..n)
-        .map(|l| {
-            if ps.kind[l] != Kind::Fluid {
-                return 0.0;
+    let inc = &pairs.incidence;
+    let mut out = vec![0.0; n];
+    out.par_chunks_mut(PARTICLE_CHUNK)
+        .enumerate()
+        .for_each(|(c, chunk)| {
+            for (k, o) in chunk.iter_mut().enumerate() {
+                let a = c * PARTICLE_CHUNK + k;
+                if ps.kind[a] != Kind::Fluid {
+                    continue;
+                }
+                let ha = ps.h[a];
+                let self_term = dw_dh(kernel, 0.0, ha);
+                let (mut lambda, mut dnu) =
+                    (ps.mass[a] * ps.mass[a] * de[a] * self_term, self_term);
+                for &e in inc.of(a) {
+                    let q = (e >> 1) as usize;
+                    let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
+                    let d = pairs.displacement(q, &ps.pos, sim_box);
+                    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    let hij = 0.5 * (ps.h[i] + ps.h[j]);
+                    lambda +=
+                        0.5 * ps.mass[i] * ps.mass[j] * (de[i] + de[j]) * dw_dh(kernel, r, hij);
+                    dnu += dw_dh(kernel, r, ha);
+                }
+                let nu = ps.nu[a];
+                let omega = 1.0 + ha * dnu / (3.0 * nu);
+                *o = lambda * ha / (3.0 * nu * omega);
             }
-            let (h, nu) = (ps.h[l], ps.nu[l]);
-            let omega = 1.0 + h * dnu[l] / (3.0 * nu);
-            lambda[l] * h / (3.0 * nu * omega)
-        })
-        .collect()
+        });
+    out
 }
 
-/// Add the grad-h pair forces of the module docs to `force`.
-pub fn add_forces(
+/// Add the grad-h force of every pair (on its particle i; −it on j) to `pair_force`, the
+/// per-pair forces that [`crate::sweep::reduce_antisymmetric`] sums into particle forces.
+pub fn add_pair_forces(
     ps: &Particles,
     p: &[f64],
     pairs: &PairList,
     sim_box: &SimBox,
     kernel: KernelKind,
-    force: &mut [V3],
+    pair_force: &mut [V3],
 ) {
     let psi = psi(ps, p, pairs, sim_box, kernel);
-    for q in 0..pairs.len() {
-        let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
-        if psi[i] == 0.0 && psi[j] == 0.0 {
-            continue;
-        }
-        let d = pairs.displacement(q, &ps.pos, sim_box);
-        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        let c = -(psi[i] * kernel.f(r, ps.h[i]) + psi[j] * kernel.f(r, ps.h[j]));
-        let f = V3(d.map(|x| c * x));
-        force[i] += f;
-        force[j] += -f;
-    }
+    pair_force
+        .par_chunks_mut(PAIR_CHUNK)
+        .enumerate()
+        .for_each(|(c, chunk)| {
+            for (k, pf) in chunk.iter_mut().enumerate() {
+                let q = c * PAIR_CHUNK + k;
+                let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
+                if psi[i] == 0.0 && psi[j] == 0.0 {
+                    continue;
+                }
+                let d = pairs.displacement(q, &ps.pos, sim_box);
+                let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                let c = -(psi[i] * kernel.f(r, ps.h[i]) + psi[j] * kernel.f(r, ps.h[j]));
+                *pf += V3(d.map(|x| c * x));
+            }
+        });
 }
 
 #[cfg(test)]
@@ -101,6 +115,7 @@ mod tests {
     use crate::noise::{Purpose, Stream, normals4};
     use crate::particles::NewParticle;
     use crate::spec::Eos;
+    use crate::sweep::reduce_antisymmetric;
 
     const H0: f64 = 1.2;
 
@@ -159,8 +174,8 @@ mod tests {
         let (mut ps, pairs, b) = cluster();
         settle(&mut ps, &pairs, &b);
         let p: Vec<f64> = ps.rho.iter().map(|&r| pressure(&eos, r)).collect();
-        let mut pf = vec![V3::default(); ps.len()];
-        for q in 0..pairs.len() {
+        let mut pair_force = vec![V3::default(); pairs.len()];
+        for (q, pfq) in pair_force.iter_mut().enumerate() {
             let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
             let d = pairs.displacement(q, &ps.pos, &b);
             let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
@@ -169,12 +184,20 @@ mod tests {
                 * ps.mass[j]
                 * (p[i] / (ps.rho[i] * ps.rho[i]) + p[j] / (ps.rho[j] * ps.rho[j]))
                 * f;
-            let f = V3(d.map(|x| c * x));
-            pf[i] += f;
-            pf[j] += -f;
+            *pfq = V3(d.map(|x| c * x));
         }
-        let mut total = pf.clone();
-        add_forces(&ps, &p, &pairs, &b, KernelKind::CubicSpline, &mut total);
+        let mut pf = vec![V3::default(); ps.len()];
+        reduce_antisymmetric(&pairs.incidence, &pair_force, &mut pf);
+        add_pair_forces(
+            &ps,
+            &p,
+            &pairs,
+            &b,
+            KernelKind::CubicSpline,
+            &mut pair_force,
+        );
+        let mut total = vec![V3::default(); ps.len()];
+        reduce_antisymmetric(&pairs.incidence, &pair_force, &mut total);
         let eps = 1e-5;
         let (mut worst_total, mut worst_pressure, mut scale) = (0.0f64, 0.0f64, 0.0f64);
         for i in 0..ps.len() {

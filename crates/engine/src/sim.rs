@@ -498,19 +498,19 @@ impl Simulation {
             &mut flow.pair_force,
             spec.solute.is_some().then_some(sp.coeff.as_mut_slice()),
         );
-        let sp = &self.solute_pairs;
-        flow.force.resize(n, V3::default());
-        reduce_antisymmetric(&self.pairs.incidence, &flow.pair_force, &mut flow.force);
         if spec.smoothing.variable && spec.smoothing.grad_h {
-            crate::grad_h::add_forces(
+            crate::grad_h::add_pair_forces(
                 ps,
                 &flow.pressure,
                 &self.pairs,
                 &spec.sim_box,
                 spec.kernel,
-                &mut flow.force,
+                &mut flow.pair_force,
             );
         }
+        let sp = &self.solute_pairs;
+        flow.force.resize(n, V3::default());
+        reduce_antisymmetric(&self.pairs.incidence, &flow.pair_force, &mut flow.force);
         flow.acc.resize(n, [0.0; 3]);
         let g = spec.fluid.body_force;
         let walls = self.walls.any().then_some(&self.walls);

@@ -226,24 +226,29 @@ fn variable_smoothing_length_settles_at_the_paper_values() {
 
 #[test]
 fn multiscale_trajectory_is_independent_of_thread_count() {
-    let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let mut sim = Simulation::new(sec5(25.0, 0.0, 7)).unwrap();
-            for _ in 0..400 {
-                sim.step().unwrap();
-            }
-            let c = sim.counters();
-            (trajectory_hash(sim.particles()), c.splits, c.merges)
-        })
-    };
-    let one = run(1);
-    assert!(one.1 > 0 && one.2 > 0, "{one:?}");
-    assert_eq!(one, run(2));
-    assert_eq!(one, run(3));
+    // With and without the grad-h force (its own gathers and pair loop).
+    for grad_h in [false, true] {
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut spec = sec5(25.0, 0.0, 7);
+                spec.smoothing.grad_h = grad_h;
+                let mut sim = Simulation::new(spec).unwrap();
+                for _ in 0..400 {
+                    sim.step().unwrap();
+                }
+                let c = sim.counters();
+                (trajectory_hash(sim.particles()), c.splits, c.merges)
+            })
+        };
+        let one = run(1);
+        assert!(one.1 > 0 && one.2 > 0, "grad_h = {grad_h}: {one:?}");
+        assert_eq!(one, run(2), "grad_h = {grad_h}");
+        assert_eq!(one, run(3), "grad_h = {grad_h}");
+    }
 }
 
 #[test]
