@@ -103,9 +103,13 @@ enum Command {
         /// (`[[interface]] split_placement`).
         #[arg(long, default_value = "boltzmann", value_parser = ["boltzmann", "paper"])]
         placement: String,
-        /// multiscale-equilibrium only: add the grad-h pressure force (`smoothing.grad_h`).
+        /// multiscale-equilibrium, multiscale-diffusion: add the grad-h pressure force (`smoothing.grad_h`).
         #[arg(long)]
         grad_h: bool,
+        /// multiscale-equilibrium only: added to every run's seed (0 gives the runs of
+        /// docs/validation.md; another value, an independent sample of the same cases).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
         /// multiscale-diffusion only: a run of seconds (target t = 20 only) that checks the
         /// plumbing, not the acceptance (used by the tests).
         #[arg(long, conflicts_with = "quick")]
@@ -207,6 +211,7 @@ fn real_main() -> Result<ExitCode> {
             smoke,
             placement,
             grad_h,
+            seed,
         } => {
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
             let threads = threads.unwrap_or_else(default_threads);
@@ -256,6 +261,7 @@ fn real_main() -> Result<ExitCode> {
                         replicas,
                         placement: placement_name(&placement),
                         grad_h,
+                        seed_base: seed,
                     };
                     let report =
                         validate::multiscale::multiscale_equilibrium(&o, threads, &out, &|m| {
@@ -276,6 +282,7 @@ fn real_main() -> Result<ExitCode> {
                             (false, false) => Length::Full,
                         },
                         placement: placement_name(&placement),
+                        grad_h,
                     };
                     let report = multiscale_diffusion(&o, threads, &out, &|m| eprintln!("{m}"))?;
                     Ok(finish(&report.table_markdown, report.pass, &out))

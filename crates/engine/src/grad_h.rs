@@ -28,12 +28,6 @@ use crate::neighbour::PairList;
 use crate::particles::{Kind, Particles};
 use crate::sweep::{PAIR_CHUNK, PARTICLE_CHUNK};
 
-/// ∂W(r, h)/∂h of a kernel of the form h⁻³ f(r/h).
-#[inline]
-pub fn dw_dh(kernel: KernelKind, r: f64, h: f64) -> f64 {
-    (r * r * kernel.f(r, h) - 3.0 * kernel.w(r, h)) / h
-}
-
 /// ψ_l of the module docs for every particle (0 for walls), from the densities, number
 /// densities and pressures `p` of the current density pass.
 pub fn psi(
@@ -56,18 +50,24 @@ pub fn psi(
                     continue;
                 }
                 let ha = ps.h[a];
-                let self_term = dw_dh(kernel, 0.0, ha);
+                let self_term = kernel.dw_dh(0.0, ha);
                 let (mut lambda, mut dnu) =
                     (ps.mass[a] * ps.mass[a] * de[a] * self_term, self_term);
                 for &e in inc.of(a) {
                     let q = (e >> 1) as usize;
                     let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
                     let d = pairs.displacement(q, &ps.pos, sim_box);
-                    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    // Both terms vanish beyond 2 max(h_i, h_j) (h_ij and h_a are no larger).
+                    let reach = kernel.support(ps.h[i].max(ps.h[j]));
+                    if r2 >= reach * reach {
+                        continue;
+                    }
+                    let r = r2.sqrt();
                     let hij = 0.5 * (ps.h[i] + ps.h[j]);
                     lambda +=
-                        0.5 * ps.mass[i] * ps.mass[j] * (de[i] + de[j]) * dw_dh(kernel, r, hij);
-                    dnu += dw_dh(kernel, r, ha);
+                        0.5 * ps.mass[i] * ps.mass[j] * (de[i] + de[j]) * kernel.dw_dh(r, hij);
+                    dnu += kernel.dw_dh(r, ha);
                 }
                 let nu = ps.nu[a];
                 let omega = 1.0 + ha * dnu / (3.0 * nu);
@@ -99,7 +99,12 @@ pub fn add_pair_forces(
                     continue;
                 }
                 let d = pairs.displacement(q, &ps.pos, sim_box);
-                let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                let reach = kernel.support(ps.h[i].max(ps.h[j]));
+                if r2 >= reach * reach {
+                    continue;
+                }
+                let r = r2.sqrt();
                 let c = -(psi[i] * kernel.f(r, ps.h[i]) + psi[j] * kernel.f(r, ps.h[j]));
                 *pf += V3(d.map(|x| c * x));
             }
@@ -225,17 +230,24 @@ mod tests {
         );
     }
 
-    /// ∂W/∂h against a central difference, for every kernel, inside and outside the inner piece.
+    /// ∂W/∂h against a central difference and against (r²F − 3W)/h, for every kernel, inside
+    /// and outside the inner piece.
     #[test]
     fn dw_dh_is_the_derivative_of_the_kernel() {
         for kernel in KernelKind::ALL {
-            for r in [0.0, 1.0, 3.0, 5.5, 7.0, 9.0, 11.5] {
+            for r in [0.0, 1.0, 3.0, 5.5, 6.0, 7.0, 9.0, 11.5, 12.5] {
                 let (h, e) = (6.0, 1e-5);
                 let fd = (kernel.w(r, h + e) - kernel.w(r, h - e)) / (2.0 * e);
-                let x = dw_dh(kernel, r, h);
+                let x = kernel.dw_dh(r, h);
+                let scale = kernel.w(0.0, h) / h;
                 assert!(
-                    (x - fd).abs() < 1e-7 * kernel.w(0.0, h) / h,
+                    (x - fd).abs() < 1e-7 * scale,
                     "{kernel:?} r = {r}: {x} vs {fd}"
+                );
+                let identity = (r * r * kernel.f(r, h) - 3.0 * kernel.w(r, h)) / h;
+                assert!(
+                    (x - identity).abs() < 1e-13 * scale,
+                    "{kernel:?} r = {r}: {x} vs {identity}"
                 );
             }
         }

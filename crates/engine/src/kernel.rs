@@ -158,6 +158,59 @@ impl KernelKind {
         }
     }
 
+    /// ∂W(r, h)/∂h at fixed r, the smoothing-length derivative of the grad-h force
+    /// (`grad_h`). Every kernel has the form W = h⁻³ w(r/h), so ∂W/∂h = (r²F − 3W)/h; written out
+    /// per kernel (two divisions instead of five):
+    /// - cubic spline, q = r/h: (π h⁴)⁻¹ × (−3 + 7.5q² − 4.5q³) for q < 1, 1.5(2 − q)²(q − 1)
+    ///   for 1 ≤ q < 2;
+    /// - Lucy, s = r/2h: 315 (1 − s)²(7s² − 2s − 1) / (16π (2h)³ h);
+    /// - Wendland C2, s = r/2h: (1 − s)³(336s² − 94.5s − 31.5) / (π (2h)³ h).
+    #[inline]
+    pub fn dw_dh(self, r: f64, h: f64) -> f64 {
+        match self {
+            Self::CubicSpline => {
+                let q = r / h;
+                let h2 = h * h;
+                let norm = 1.0 / (PI * h2 * h2);
+                if q < 1.0 {
+                    norm * (-3.0 + q * q * (7.5 - 4.5 * q))
+                } else if q < 2.0 {
+                    let t = 2.0 - q;
+                    norm * 1.5 * t * t * (q - 1.0)
+                } else {
+                    0.0
+                }
+            }
+            Self::Lucy => {
+                let big_h = 2.0 * h;
+                let s = r / big_h;
+                if s < 1.0 {
+                    let t = 1.0 - s;
+                    315.0 / (16.0 * PI * big_h * big_h * big_h * h)
+                        * t
+                        * t
+                        * (s * (7.0 * s - 2.0) - 1.0)
+                } else {
+                    0.0
+                }
+            }
+            Self::WendlandC2 => {
+                let big_h = 2.0 * h;
+                let s = r / big_h;
+                if s < 1.0 {
+                    let t = 1.0 - s;
+                    1.0 / (PI * big_h * big_h * big_h * h)
+                        * t
+                        * t
+                        * t
+                        * (s * (336.0 * s - 94.5) - 31.5)
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
     /// The name used in configuration files.
     pub fn name(self) -> &'static str {
         match self {

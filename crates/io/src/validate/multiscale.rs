@@ -39,6 +39,9 @@ pub struct EquilibriumOptions {
     pub placement: &'static str,
     /// `smoothing.grad_h`: the grad-h pressure force.
     pub grad_h: bool,
+    /// Added to every run's seed (0: the seeds of the tables in docs/validation.md). Runs with
+    /// another base are independent samples of the same cases.
+    pub seed_base: u64,
 }
 
 /// Statistics of one region.
@@ -73,6 +76,10 @@ pub struct MultiscaleRow {
     pub coarse: RegionStats,
     /// Fine minus coarse mean φ, its standard error, and the theory's difference.
     pub offset: (f64, f64, f64),
+    /// The seed of each replica (one entry for a single run).
+    pub seeds: Vec<u64>,
+    /// Fine minus coarse mean φ of each replica, in the order of `seeds`.
+    pub offset_replicas: Vec<f64>,
     /// Bin centres along z.
     pub z: Vec<f64>,
     /// Mean density per bin / overall mean − 1.
@@ -385,6 +392,8 @@ fn equilibrium_case(
         scheme: format!("{scheme}/{entropy}"),
         phi_bar,
         offset: (off, off_err, off_theory),
+        seeds: vec![seed],
+        offset_replicas: vec![off],
         fine: fine_r,
         coarse: coarse_r,
         z,
@@ -438,6 +447,8 @@ fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
     out.coarse = region(&|r| &r.coarse);
     let off = pick(&|r| r.offset.0);
     out.offset = (off.0, off.1, pick(&|r| r.offset.2).0);
+    out.seeds = reps.iter().flat_map(|r| r.seeds.iter().copied()).collect();
+    out.offset_replicas = reps.iter().map(|r| r.offset.0).collect();
     let nb = out.z.len();
     out.density_dev = (0..nb).map(|b| pick(&|r| r.density_dev[b]).0).collect();
     out.h = (0..nb).map(|b| pick(&|r| r.h[b]).0).collect();
@@ -503,8 +514,9 @@ pub fn multiscale_equilibrium(
     let reps = o.replicas.max(2) as u64;
     for (k, &phi) in phis.iter().enumerate() {
         for r in 0..reps {
-            cases.push(("generic", "binomial", phi, 1000 * r + 100 + k as u64));
-            cases.push(("paper", "stirling", phi, 1000 * r + 200 + k as u64));
+            let seed = o.seed_base + 1000 * r + k as u64;
+            cases.push(("generic", "binomial", phi, seed + 100));
+            cases.push(("paper", "stirling", phi, seed + 200));
         }
     }
     let t0 = std::time::Instant::now();

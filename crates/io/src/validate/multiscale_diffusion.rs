@@ -48,6 +48,8 @@ pub struct MultiscaleDiffusionOptions {
     pub length: Length,
     /// `[[interface]] split_placement`: "boltzmann" (the default) or "paper".
     pub placement: &'static str,
+    /// `smoothing.grad_h` (both set-ups): the grad-h pressure force.
+    pub grad_h: bool,
 }
 
 /// Timing of one set-up.
@@ -102,17 +104,22 @@ const Z_TOP: f64 = Z_INTERFACE + 13.0 * A_COARSE;
 /// Time step (c Δt/h = 0.04 at h = 6).
 const DT: f64 = 0.05;
 /// The model of both set-ups (`[concentration]` and `[smoothing]`).
-const MODEL: &str = "[concentration]\nscheme = \"generic\"\nentropy = \"binomial\"\n[smoothing]\nvariable = true\nh0 = 1.2\n";
+fn model_text(grad_h: bool) -> String {
+    format!(
+        "[concentration]\nscheme = \"generic\"\nentropy = \"binomial\"\n[smoothing]\nvariable = true\nh0 = 1.2\ngrad_h = {grad_h}\n"
+    )
+}
 
 /// Config text of the Sec. VI multiscale set-up (walls at (φ_lower, φ_upper)); lattice 3 is the
 /// upper wall.
-fn sec6_text(w: f64, walls: (f64, f64), placement: &str, run: &str) -> String {
+fn sec6_text(w: f64, walls: (f64, f64), o: &MultiscaleDiffusionOptions, run: &str) -> String {
+    let (placement, model) = (o.placement, model_text(o.grad_h));
     let n = (w / A_FINE).round() as usize;
     let nc = (w / A_COARSE).round() as usize;
     let (lo, hi) = walls;
     let head = wall_case_head(w, 200.0, 1.0, 0.0, 0.0);
     format!(
-        r#"{head}{MODEL}
+        r#"{head}{model}
 [[lattice]]
 kind = "wall"
 lo = [0.0, 0.0, 0.0]
@@ -154,8 +161,9 @@ split_placement = "{placement}"
 }
 
 /// Config text of the same fluid all fine (fluid 20 < z < 180).
-fn all_fine_text(w: f64, walls: (f64, f64), run: &str) -> String {
-    channel_text(w, 160.0, 1.0, walls, 0.0, 0.0, 0.0, MODEL, run)
+fn all_fine_text(w: f64, walls: (f64, f64), grad_h: bool, run: &str) -> String {
+    let model = model_text(grad_h);
+    channel_text(w, 160.0, 1.0, walls, 0.0, 0.0, 0.0, &model, run)
 }
 
 /// Time the set-ups of `cases` on the calling thread: `warm` steps each, then `steps` timed steps
@@ -225,7 +233,7 @@ pub fn multiscale_diffusion(
             ),
         });
     }
-    let text = |walls: (f64, f64), run: &str| sec6_text(w, walls, o.placement, run);
+    let text = |walls: (f64, f64), run: &str| sec6_text(w, walls, o, run);
     let (targets, t_eq, t_pre, t_relax, t_steady) = match o.length {
         Length::Full => (
             vec![500.0, 1000.0, 2000.0, 5000.0],
@@ -278,8 +286,8 @@ pub fn multiscale_diffusion(
     let (warm, steps) = ((t_warm / DT).round() as u64, (t_time / DT).round() as u64);
     let run = run_text("moving", DT, 1, 77);
     let cases = [
-        ("multiscale", sec6_text(w, (0.4, 0.4), o.placement, &run)),
-        ("all fine", all_fine_text(w, (0.4, 0.4), &run)),
+        ("multiscale", sec6_text(w, (0.4, 0.4), o, &run)),
+        ("all fine", all_fine_text(w, (0.4, 0.4), o.grad_h, &run)),
     ];
     // One job (on a one-thread pool), the two set-ups in alternating blocks of 10 time units.
     let block = (10.0 / DT).round() as u64;
