@@ -110,6 +110,10 @@ enum Command {
         /// docs/validation.md; another value, an independent sample of the same cases).
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// multiscale-equilibrium only: the rows to run (repeat the flag for several; default all:
+        /// generic/binomial, paper/stirling, and generic/stirling at φ̄ ≠ 0.5).
+        #[arg(long = "scheme", value_parser = ["generic/binomial", "paper/stirling", "generic/stirling"])]
+        schemes: Vec<String>,
         /// multiscale-diffusion only: a run of seconds (target t = 20 only) that checks the
         /// plumbing, not the acceptance (used by the tests).
         #[arg(long, conflicts_with = "quick")]
@@ -212,6 +216,7 @@ fn real_main() -> Result<ExitCode> {
             placement,
             grad_h,
             seed,
+            schemes,
         } => {
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
             let threads = threads.unwrap_or_else(default_threads);
@@ -262,6 +267,10 @@ fn real_main() -> Result<ExitCode> {
                         placement: placement_name(&placement),
                         grad_h,
                         seed_base: seed,
+                        schemes: std::array::from_fn(|k| {
+                            let (s, e) = validate::multiscale::SCHEMES[k];
+                            schemes.is_empty() || schemes.iter().any(|x| *x == format!("{s}/{e}"))
+                        }),
                     };
                     let report =
                         validate::multiscale::multiscale_equilibrium(&o, threads, &out, &|m| {

@@ -8,7 +8,15 @@
 //! After equilibration, along z: density, h, φ, kinetic temperature and the particle counts per
 //! mass in bins; per region (fine bulk, coarse bulk: particles whose nearest interface puts them
 //! in that zone) the mean and variance of φ, compared with the exact stationary law (`generic`:
-//! its entropy; `paper`: Stirling) including the finite-system factor, and with Eq. (31).
+//! its entropy) including the finite-system factor, and with Eq. (31).
+//!
+//! The `paper` scheme has no closed-form stationary law, but its mean is exact: its drift is
+//! linear in φ and vanishes for uniform φ, its noise has zero mean (Itô), splits copy φ and merges
+//! average it by mass, and none of the motion or the events depends on φ; so from the uniform
+//! start E[φ_i(t)] = φ̄ for every particle at every time, whatever the masses, and the fine − coarse
+//! offset is 0 — not the Stirling law's (MODEL §4.4's ≈ 0.5 % at φ̄ = 0.25 is a property of
+//! exp(S_Stirling), i.e. of `generic`/`stirling`, which the rows of that scheme measure). Its
+//! variances are held to the Stirling law's (MODEL §4.4: the paper scheme gives nearly the same).
 //! Background pressure p_b = 0 (at p_b = c²ρ_0 the particles are jammed: docs/validation.md).
 
 use super::{ValidateError, case_config, run_jobs, start, step, write_report};
@@ -42,6 +50,23 @@ pub struct EquilibriumOptions {
     /// Added to every run's seed (0: the seeds of the tables in docs/validation.md). Runs with
     /// another base are independent samples of the same cases.
     pub seed_base: u64,
+    /// Which rows of [`SCHEMES`] to run.
+    pub schemes: [bool; 3],
+}
+
+/// The (scheme, entropy) pairs of the rows, and the φ̄ they run at: `generic`/`binomial` (exact
+/// law: equal means) and `paper`/`stirling` (the paper's runs) at every φ̄, `generic`/`stirling`
+/// (whose exact law has the Stirling offset of MODEL §4.4) at φ̄ = 0.25 and 0.75, where that offset
+/// is largest (0.25 in the quick version).
+pub const SCHEMES: [(&str, &str); 3] = [
+    ("generic", "binomial"),
+    ("paper", "stirling"),
+    ("generic", "stirling"),
+];
+
+/// Whether row `k` of [`SCHEMES`] runs at `phi`.
+fn runs_at(k: usize, phi: f64) -> bool {
+    k < 2 || (phi - 0.5).abs() > 0.2
 }
 
 /// Statistics of one region.
@@ -66,7 +91,7 @@ pub struct RegionStats {
 /// One case.
 #[derive(Debug, Clone, Serialize)]
 pub struct MultiscaleRow {
-    /// "paper/stirling" or "generic/binomial".
+    /// "generic/binomial", "paper/stirling" or "generic/stirling".
     pub scheme: String,
     /// Overall φ̄.
     pub phi_bar: f64,
@@ -105,8 +130,8 @@ pub struct MultiscaleRow {
     /// Region variances within 1 % + 2σ of the prediction (t·σ for replica errors, see
     /// [`replica_factor`](super::replica_factor)).
     pub variance_pass: bool,
-    /// generic/binomial: fine and coarse means equal within 2σ; stirling: the offset within 2σ of
-    /// the theory's (t·σ for replica errors).
+    /// The fine − coarse offset within 2σ of the theory's (t·σ for replica errors): 0 for
+    /// generic/binomial and paper/stirling, the Stirling law's for generic/stirling.
     pub mean_pass: bool,
 }
 
@@ -345,15 +370,18 @@ fn equilibrium_case(
         ],
         s0,
     );
+    // `paper`: E[φ_i] = φ̄ exactly (module docs), the variance the Stirling law's.
+    let linear = scheme == "paper";
     let region = |s: &Series, mass: f64, k: usize| {
         let pm = &pred[k];
+        let mean = if linear { phi_bar } else { pm.moments.mean };
         RegionStats {
             mass,
             count: s.count.iter().sum::<f64>() / s.count.len().max(1) as f64,
             phi_mean: stats_of(&s.mean),
-            phi_mean_theory: pm.moments.mean,
+            phi_mean_theory: mean,
             variance: stats_of(&s.var),
-            variance_theory: pm.variance_finite + (pm.moments.mean - phi_bar).powi(2),
+            variance_theory: pm.variance_finite + (mean - phi_bar).powi(2),
             variance_eq31: eq31_variance(phi_bar, mass, 1.0),
         }
     };
@@ -498,6 +526,31 @@ fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
     out
 }
 
+/// The φ̄ of the rows.
+fn phi_bars(o: &EquilibriumOptions) -> &'static [f64] {
+    if o.quick {
+        &[0.25, 0.5]
+    } else {
+        &[0.25, 0.4, 0.5, 0.6, 0.75]
+    }
+}
+
+/// Every run: (scheme, entropy, φ̄, seed); the seeds are distinct.
+fn cases(o: &EquilibriumOptions) -> Vec<(&'static str, &'static str, f64, u64)> {
+    let mut cases = Vec::new();
+    for (k, &phi) in phi_bars(o).iter().enumerate() {
+        for r in 0..o.replicas.max(2) as u64 {
+            let seed = o.seed_base + 1000 * r + k as u64;
+            for (c, &(scheme, entropy)) in SCHEMES.iter().enumerate() {
+                if o.schemes[c] && runs_at(c, phi) {
+                    cases.push((scheme, entropy, phi, seed + 100 * (c as u64 + 1)));
+                }
+            }
+        }
+    }
+    cases
+}
+
 /// `mesomix validate multiscale-equilibrium`: writes `multiscale_equilibrium.{md,json,svg,png}`.
 pub fn multiscale_equilibrium(
     o: &EquilibriumOptions,
@@ -505,20 +558,9 @@ pub fn multiscale_equilibrium(
     out: &Path,
     log: &(dyn Fn(&str) + Sync),
 ) -> Result<MultiscaleReport, ValidateError> {
-    let phis: &[f64] = if o.quick {
-        &[0.25, 0.5]
-    } else {
-        &[0.25, 0.4, 0.5, 0.6, 0.75]
-    };
-    let mut cases = Vec::new();
+    let phis = phi_bars(o);
+    let cases = cases(o);
     let reps = o.replicas.max(2) as u64;
-    for (k, &phi) in phis.iter().enumerate() {
-        for r in 0..reps {
-            let seed = o.seed_base + 1000 * r + k as u64;
-            cases.push(("generic", "binomial", phi, seed + 100));
-            cases.push(("paper", "stirling", phi, seed + 200));
-        }
-    }
     let t0 = std::time::Instant::now();
     let runs = run_jobs(&cases, workers, &|&(s, e, phi, seed)| {
         let r = equilibrium_case(o, s, e, phi, seed)?;
@@ -529,15 +571,17 @@ pub fn multiscale_equilibrium(
         Ok(r)
     })?;
     let mut rows: Vec<MultiscaleRow> = Vec::new();
-    for (k, &phi) in phis.iter().enumerate() {
-        let _ = k;
-        for scheme in ["generic/binomial", "paper/stirling"] {
+    for &phi in phis {
+        for (scheme, entropy) in SCHEMES {
+            let name = format!("{scheme}/{entropy}");
             let group: Vec<MultiscaleRow> = runs
                 .iter()
-                .filter(|r| r.phi_bar == phi && r.scheme == scheme)
+                .filter(|r| r.phi_bar == phi && r.scheme == name)
                 .cloned()
                 .collect();
-            rows.push(combine(&group));
+            if !group.is_empty() {
+                rows.push(combine(&group));
+            }
         }
     }
     let pass = rows
@@ -659,12 +703,14 @@ impl Figure for MultiscaleFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
         let e = |x: &dyn std::fmt::Display| x.to_string();
         let panels = root.split_evenly((3, 1));
-        let rows: Vec<&MultiscaleRow> = self
-            .report
-            .rows
-            .iter()
-            .filter(|r| r.scheme == "generic/binomial")
-            .collect();
+        let all = &self.report.rows;
+        // The generic/binomial rows, or all when that scheme was not run.
+        let main = "generic/binomial";
+        let rows: Vec<&MultiscaleRow> = if all.iter().any(|r| r.scheme == main) {
+            all.iter().filter(|r| r.scheme == main).collect()
+        } else {
+            all.iter().collect()
+        };
         // (a) h(z) (paper Fig. 3b).
         let mut c = ChartBuilder::on(&panels[0])
             .caption("h(z) (Fig. 3b)", ("sans-serif", 16))
@@ -683,7 +729,13 @@ impl Figure for MultiscaleFigure<'_> {
         }
         // (b) φ(z) for each φ̄ (Fig. 4a).
         let mut c = ChartBuilder::on(&panels[1])
-            .caption("φ(z), generic/binomial (Fig. 4a)", ("sans-serif", 16))
+            .caption(
+                format!(
+                    "φ(z), {} (Fig. 4a)",
+                    rows.first().map_or(main, |r| r.scheme.as_str())
+                ),
+                ("sans-serif", 16),
+            )
             .margin(8)
             .x_label_area_size(30)
             .y_label_area_size(55)
@@ -731,5 +783,51 @@ impl Figure for MultiscaleFigure<'_> {
         }
         draw_legend(&mut c)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn options(quick: bool, schemes: [bool; 3], seed_base: u64) -> EquilibriumOptions {
+        EquilibriumOptions {
+            split: 2,
+            width: 50.0,
+            quick,
+            replicas: 4,
+            placement: "boltzmann",
+            grad_h: false,
+            seed_base,
+            schemes,
+        }
+    }
+
+    #[test]
+    fn every_run_has_its_own_seed_and_the_stirling_rows_skip_the_symmetric_phi() {
+        for quick in [true, false] {
+            let all = cases(&options(quick, [true; 3], 0));
+            let mut seeds: Vec<u64> = all.iter().map(|c| c.3).collect();
+            seeds.sort_unstable();
+            seeds.dedup();
+            assert_eq!(seeds.len(), all.len());
+            let stirling: Vec<f64> = all
+                .iter()
+                .filter(|c| c.0 == "generic" && c.1 == "stirling")
+                .map(|c| c.2)
+                .collect();
+            let want: &[f64] = if quick { &[0.25] } else { &[0.25, 0.75] };
+            assert_eq!(stirling.len(), 4 * want.len());
+            assert!(stirling.iter().all(|p| want.contains(p)));
+        }
+        // The default base keeps the seeds of the documented runs; another base shares none.
+        let base = cases(&options(true, [true, true, false], 0));
+        assert_eq!(base[0], ("generic", "binomial", 0.25, 100));
+        assert_eq!(base[1], ("paper", "stirling", 0.25, 200));
+        let other = cases(&options(true, [true; 3], 50_000));
+        assert!(other.iter().all(|c| base.iter().all(|b| b.3 != c.3)));
+        // A selection runs only its rows.
+        let only = cases(&options(true, [false, false, true], 0));
+        assert!(only.iter().all(|c| c.0 == "generic" && c.1 == "stirling"));
     }
 }
