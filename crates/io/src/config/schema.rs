@@ -730,7 +730,8 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         example: "true",
         doc: "With `variable = true`: add the grad-h pressure force, so that the conservative \
               dynamics keep E = Σ ½mv² + Σ m e(ρ) although h follows the particles (beyond \
-              MODEL §5, whose force is −∇E only at fixed h). Costs two more pair loops per step. \
+              MODEL §5, whose force is −∇E only at fixed h). Costs a gather and a pair loop per \
+              step (the Sec. V box: 1.45× the step time). \
               docs/validation.md (\"What heats the n = 3 coarsening zones\") has the derivation \
               and the measurements.",
         hint: "",
