@@ -711,13 +711,18 @@ impl Figure for MultiscaleFigure<'_> {
         } else {
             all.iter().collect()
         };
-        // (a) h(z) (paper Fig. 3b).
+        // (a) h(z) (paper Fig. 3b), the axis from the data (h grows as n^(1/3) with the split).
+        let (h_lo, h_hi) = rows.first().map_or((5.5, 8.0), |r| {
+            let lo = r.h.iter().copied().fold(f64::MAX, f64::min);
+            let hi = r.h.iter().copied().fold(f64::MIN, f64::max);
+            ((lo - 0.5).floor().min(5.5), (hi + 0.5).ceil().max(8.0))
+        });
         let mut c = ChartBuilder::on(&panels[0])
             .caption("h(z) (Fig. 3b)", ("sans-serif", 16))
             .margin(8)
             .x_label_area_size(30)
             .y_label_area_size(55)
-            .build_cartesian_2d(0.0..LZ, 5.5..8.0)
+            .build_cartesian_2d(0.0..LZ, h_lo..h_hi)
             .map_err(|x| e(&x))?;
         c.configure_mesh().y_desc("h").draw().map_err(|x| e(&x))?;
         if let Some(r) = rows.first() {
