@@ -103,8 +103,12 @@ enum Command {
         /// (`[[interface]] split_placement`).
         #[arg(long, default_value = "boltzmann", value_parser = ["boltzmann", "paper"])]
         placement: String,
-        /// multiscale-equilibrium, multiscale-diffusion: add the grad-h pressure force (`smoothing.grad_h`).
+        /// multiscale-equilibrium, multiscale-diffusion: run without the grad-h pressure force
+        /// (`smoothing.grad_h = false`: MODEL §5's force alone).
         #[arg(long)]
+        no_grad_h: bool,
+        /// The grad-h force is the default now; kept so that older commands still run.
+        #[arg(long, hide = true, conflicts_with = "no_grad_h")]
         grad_h: bool,
         /// multiscale-equilibrium only: added to every run's seed (0 gives the runs of
         /// docs/validation.md; another value, an independent sample of the same cases).
@@ -214,10 +218,12 @@ fn real_main() -> Result<ExitCode> {
             length,
             smoke,
             placement,
-            grad_h,
+            no_grad_h,
+            grad_h: _,
             seed,
             schemes,
         } => {
+            let grad_h = !no_grad_h;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
             let threads = threads.unwrap_or_else(default_threads);
             match name.as_str() {

@@ -254,7 +254,8 @@ pub struct SmoothingParams {
     /// h_0 (MODEL §2: 1.2).
     pub h0: f64,
     /// With `variable`: add the grad-h pressure force ([`crate::grad_h`]) that makes the
-    /// conservative dynamics keep their energy (beyond MODEL §5).
+    /// conservative dynamics keep their energy (beyond MODEL §5; ignored with a fixed h; input
+    /// files turn it on with `variable` unless `smoothing.grad_h = false`).
     pub grad_h: bool,
 }
 

@@ -1169,7 +1169,7 @@ fn multiscale_keys_reach_the_spec() {
         SmoothingParams {
             variable: true,
             h0: 1.2,
-            grad_h: false
+            grad_h: true
         }
     );
     // Fine m = 100 at spacing 5 (h = 6) below z = 50, coarse m = 200 at spacing 6.25 (h = 7.5).
@@ -1230,9 +1230,22 @@ fn multiscale_defaults_and_overrides() {
         SmoothingParams {
             variable: true,
             h0: 1.3,
-            grad_h: false
+            grad_h: true
         }
     );
+    // The grad-h force is on with a variable h unless switched off, and ignored with a fixed h
+    // (like h0), so the resolved file of a fixed-h run reloads.
+    let off = load_and_reload(
+        MINIMAL,
+        &[
+            "run.motion=moving",
+            "smoothing.variable=true",
+            "smoothing.grad_h=false",
+        ],
+    );
+    assert!(off.sim.smoothing.variable && !off.sim.smoothing.grad_h);
+    let fixed = load_and_reload(MINIMAL, &["smoothing.grad_h=true"]);
+    assert!(!fixed.sim.smoothing.variable && !fixed.sim.smoothing.grad_h);
     // Split factor 3: the coarse lattice must then hold 3 × 100.
     let c = load_and_reload(
         SEC5_MULTISCALE,

@@ -41,26 +41,11 @@ pub(super) fn smoothing(
         );
     }
     let grad_h = sv.bool("grad_h");
-    if let (Some(false), Some(true)) = (variable, grad_h) {
-        let key = sv.dotted("grad_h");
-        ctx.report(
-            key.clone(),
-            &sv.origin("grad_h"),
-            format!(
-                "{key} = true needs {} = true: the grad-h force follows a smoothing length that \
-                 moves with the particles",
-                sv.dotted("variable")
-            ),
-            Some(format!(
-                "set {} = true, or remove {key} (a fixed h needs no grad-h term)",
-                sv.dotted("variable")
-            )),
-        );
-    }
+    // A fixed h has no grad-h term: the key (default `true`) is ignored then, like `h0`.
     Some(SmoothingParams {
         variable: variable?,
         h0: sv.float("h0")?,
-        grad_h: grad_h?,
+        grad_h: variable? && grad_h?,
     })
 }
 

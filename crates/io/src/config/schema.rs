@@ -725,15 +725,16 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         section: "smoothing",
         key: "grad_h",
         ty: Ty::Bool,
-        default: Default::Bool(false),
+        default: Default::Bool(true),
         range: Range::ANY,
-        example: "true",
+        example: "false",
         doc: "With `variable = true`: add the grad-h pressure force, so that the conservative \
               dynamics keep E = Σ ½mv² + Σ m e(ρ) although h follows the particles (beyond \
-              MODEL §5, whose force is −∇E only at fixed h). Costs a gather and a pair loop per \
-              step (the Sec. V box: 1.45× the step time). \
-              docs/validation.md (\"What heats the n = 3 coarsening zones\") has the derivation \
-              and the measurements.",
+              MODEL §5, whose force is −∇E only at fixed h; without it the coarsening zones of \
+              a split factor 3 run 2–3 % warm). Costs a gather and a pair loop per step (the \
+              Sec. V box: 1.45× the step time); `false` gives MODEL §5's force alone. Ignored \
+              with a fixed h. docs/validation.md (\"What heats the n = 3 coarsening zones\") has \
+              the derivation and the measurements.",
         hint: "",
     },
     // [[lattice]]
