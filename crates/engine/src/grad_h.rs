@@ -28,6 +28,23 @@ use crate::neighbour::PairList;
 use crate::particles::{Kind, Particles};
 use crate::sweep::{PAIR_CHUNK, PARTICLE_CHUNK};
 
+/// r_ij and |r_ij| of pair `q` if it lies within 2 max(h_i, h_j), beyond which every kernel
+/// term of this module vanishes.
+#[inline]
+fn in_reach(
+    ps: &Particles,
+    pairs: &PairList,
+    sim_box: &SimBox,
+    kernel: KernelKind,
+    q: usize,
+) -> Option<([f64; 3], f64)> {
+    let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
+    let d = pairs.displacement(q, &ps.pos, sim_box);
+    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    let reach = kernel.support(ps.h[i].max(ps.h[j]));
+    (r2 < reach * reach).then(|| (d, r2.sqrt()))
+}
+
 /// ψ_l of the module docs for every particle (0 for walls), from the densities, number
 /// densities and pressures `p` of the current density pass.
 pub fn psi(
@@ -56,14 +73,10 @@ pub fn psi(
                 for &e in inc.of(a) {
                     let q = (e >> 1) as usize;
                     let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
-                    let d = pairs.displacement(q, &ps.pos, sim_box);
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
                     // Both terms vanish beyond 2 max(h_i, h_j) (h_ij and h_a are no larger).
-                    let reach = kernel.support(ps.h[i].max(ps.h[j]));
-                    if r2 >= reach * reach {
+                    let Some((_, r)) = in_reach(ps, pairs, sim_box, kernel, q) else {
                         continue;
-                    }
-                    let r = r2.sqrt();
+                    };
                     let hij = 0.5 * (ps.h[i] + ps.h[j]);
                     lambda +=
                         0.5 * ps.mass[i] * ps.mass[j] * (de[i] + de[j]) * kernel.dw_dh(r, hij);
@@ -98,13 +111,9 @@ pub fn add_pair_forces(
                 if psi[i] == 0.0 && psi[j] == 0.0 {
                     continue;
                 }
-                let d = pairs.displacement(q, &ps.pos, sim_box);
-                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                let reach = kernel.support(ps.h[i].max(ps.h[j]));
-                if r2 >= reach * reach {
+                let Some((d, r)) = in_reach(ps, pairs, sim_box, kernel, q) else {
                     continue;
-                }
-                let r = r2.sqrt();
+                };
                 let c = -(psi[i] * kernel.f(r, ps.h[i]) + psi[j] * kernel.f(r, ps.h[j]));
                 *pf += V3(d.map(|x| c * x));
             }
