@@ -115,7 +115,8 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// multiscale-equilibrium only: the rows to run (repeat the flag for several; default all:
-        /// generic/binomial, paper/stirling, and generic/stirling at φ̄ ≠ 0.5).
+        /// generic/binomial, paper/stirling, and generic/stirling at φ̄ = 0.25, and 0.75 without
+        /// --quick).
         #[arg(long = "scheme", value_parser = ["generic/binomial", "paper/stirling", "generic/stirling"])]
         schemes: Vec<String>,
         /// multiscale-diffusion only: a run of seconds (target t = 20 only) that checks the
