@@ -119,6 +119,10 @@ enum Command {
         /// --quick).
         #[arg(long = "scheme", value_parser = ["generic/binomial", "paper/stirling", "generic/stirling"])]
         schemes: Vec<String>,
+        /// multiscale-equilibrium only: the φ̄ to run (repeat for several; default 0.25 and 0.5
+        /// with --quick, else 0.25, 0.4, 0.5, 0.6, 0.75).
+        #[arg(long = "phi", value_parser = parse_phi)]
+        phis: Vec<f64>,
         /// multiscale-diffusion only: a run of seconds (target t = 20 only) that checks the
         /// plumbing, not the acceptance (used by the tests).
         #[arg(long, conflicts_with = "quick")]
@@ -126,6 +130,20 @@ enum Command {
     },
     /// Measure throughput of the reference systems (issue #6, MODEL §10).
     Bench(bench::BenchArgs),
+}
+
+/// A `--phi` value: a mass fraction strictly between 0 and 1.
+fn parse_phi(s: &str) -> Result<f64, String> {
+    let x: f64 = s
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number; give a mass fraction such as 0.4"))?;
+    if x > 0.0 && x < 1.0 {
+        Ok(x)
+    } else {
+        Err(format!(
+            "φ̄ = {x} is outside (0, 1); give a mass fraction such as 0.4"
+        ))
+    }
 }
 
 /// The `--placement` value as a `'static` name (clap has checked it).
@@ -223,6 +241,7 @@ fn real_main() -> Result<ExitCode> {
             grad_h: _,
             seed,
             schemes,
+            phis,
         } => {
             let grad_h = !no_grad_h;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
@@ -278,6 +297,7 @@ fn real_main() -> Result<ExitCode> {
                             let (s, e) = validate::multiscale::SCHEMES[k];
                             schemes.is_empty() || schemes.iter().any(|x| *x == format!("{s}/{e}"))
                         }),
+                        phis: phis.clone(),
                     };
                     let report =
                         validate::multiscale::multiscale_equilibrium(&o, threads, &out, &|m| {

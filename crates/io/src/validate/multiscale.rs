@@ -32,7 +32,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// Options of `validate multiscale-equilibrium`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct EquilibriumOptions {
     /// Split factor n (coarse mass n × 100).
     pub split: u32,
@@ -52,6 +52,9 @@ pub struct EquilibriumOptions {
     pub seed_base: u64,
     /// Which rows of [`SCHEMES`] to run.
     pub schemes: [bool; 3],
+    /// The φ̄ to run; empty: 0.25 and 0.5 with `quick`, else 0.25, 0.4, 0.5, 0.6, 0.75. Seeds
+    /// follow the position in this list (use `seed_base` for runs independent of another list's).
+    pub phis: Vec<f64>,
 }
 
 /// The (scheme, entropy) pairs of the rows, and the φ̄ they run at: `generic`/`binomial` (exact
@@ -527,8 +530,10 @@ fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
 }
 
 /// The φ̄ of the rows.
-fn phi_bars(o: &EquilibriumOptions) -> &'static [f64] {
-    if o.quick {
+fn phi_bars(o: &EquilibriumOptions) -> &[f64] {
+    if !o.phis.is_empty() {
+        &o.phis
+    } else if o.quick {
         &[0.25, 0.5]
     } else {
         &[0.25, 0.4, 0.5, 0.6, 0.75]
@@ -805,6 +810,7 @@ mod tests {
             grad_h: false,
             seed_base,
             schemes,
+            phis: Vec::new(),
         }
     }
 
