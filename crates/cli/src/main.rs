@@ -128,6 +128,14 @@ enum Command {
         #[arg(long, conflicts_with = "quick")]
         smoke: bool,
     },
+    /// Check a checkpoint file (header, length, checksum, contents) and say what it holds.
+    Checkpoint {
+        /// The checkpoint (OUT/checkpoint.mmx).
+        file: PathBuf,
+        /// Print only the step it holds (for scripts).
+        #[arg(long)]
+        step: bool,
+    },
     /// Measure throughput of the reference systems (issue #6, MODEL §10).
     Bench(bench::BenchArgs),
 }
@@ -183,6 +191,15 @@ fn real_main() -> Result<ExitCode> {
     logging::init();
     match cli.command {
         Command::Bench(args) => bench::main(args).map(|()| ExitCode::SUCCESS),
+        Command::Checkpoint { file, step } => {
+            let c = mesomix_io::checkpoint::read(&file)?;
+            if step {
+                println!("{}", c.step);
+            } else {
+                println!("{}", checkpoint_description(&file, &c));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Run {
             file,
             out,
@@ -208,7 +225,7 @@ fn real_main() -> Result<ExitCode> {
                 None => None,
             };
             refuse_existing_output(&out, overwrite)?;
-            run(&cfg, &out, threads, quiet, restart)
+            run(&file, &cfg, &out, threads, quiet, restart)
         }
         Command::Check { file, set } => match load(&file, &set)? {
             Some(cfg) => {
@@ -503,22 +520,98 @@ fn install_stop_handler() {
     }
 }
 
+/// The live line of a fixed-particle run: per mass, ⟨φ⟩ and the variance so far against
+/// Eq. (31), with their errors, and the total solute Σmφ (conserved).
+fn fixed_progress_line(t: &runner::ThermoRow, phi: &[runner::PhiProgress]) -> String {
+    let groups: Vec<String> = phi
+        .iter()
+        .map(|g| {
+            let dev = g.phi_variance / g.eq31_variance - 1.0;
+            let dev_err = g.phi_variance_stderr / g.eq31_variance;
+            format!(
+                "m = {}: <φ> = {:.5} ± {:.1e}, var = {:.4e} ± {:.1e} (Eq. (31) {:.4e}: {:+.2}% ± {:.2}%)",
+                mesomix_io::output::mass_label(g.mass),
+                g.phi_mean,
+                g.phi_mean_stderr,
+                g.phi_variance,
+                g.phi_variance_stderr,
+                g.eq31_variance,
+                100.0 * dev,
+                100.0 * dev_err
+            )
+        })
+        .collect();
+    let stats = if groups.is_empty() {
+        "no production samples yet".to_owned()
+    } else {
+        groups.join("; ")
+    };
+    format!(
+        "step {} t = {:.6}: {stats}; Σmφ = {:.8e}",
+        t.step, t.time, t.solute
+    )
+}
+
+/// One line on a valid checkpoint: where it is, its step and what it holds.
+fn checkpoint_description(path: &Path, c: &mesomix_io::checkpoint::Checkpoint) -> String {
+    format!(
+        "{}: a valid mesomix checkpoint (format {}, written by mesomix {}) at step {}, {} particles",
+        path.display(),
+        mesomix_io::checkpoint::FORMAT_VERSION,
+        c.program_version,
+        c.step,
+        c.sim.particles.len()
+    )
+}
+
+/// What a user needs after a run failed: the last good checkpoint in `out` (read back and checked
+/// now, so that the name is never that of a torn or corrupted file) and how to continue from it.
+fn last_good_checkpoint(file: &Path, out: &Path) -> String {
+    let path = out.join(mesomix_io::checkpoint::FILE_NAME);
+    if !path.exists() {
+        return format!(
+            "no checkpoint at {} (none was written yet, or it was removed): the run must start again",
+            path.display()
+        );
+    }
+    match mesomix_io::checkpoint::read(&path) {
+        Ok(c) => format!(
+            "the last good checkpoint is {} (step {}); after the fix, continue with \
+             `mesomix run {} --restart {} --out NEW_DIR`",
+            path.display(),
+            c.step,
+            file.display(),
+            path.display()
+        ),
+        Err(e) => format!("the checkpoint cannot be used: {e}"),
+    }
+}
+
 fn run(
+    file: &Path,
     cfg: &RunConfig,
     out: &Path,
     threads: usize,
     quiet: bool,
     restart: Option<mesomix_io::checkpoint::Checkpoint>,
 ) -> Result<ExitCode> {
+    // A failure once writing has begun: the error, then the checkpoint to continue from.
+    let failed = |e: anyhow::Error| {
+        let msg = format!("{}\n{}", error_chain(&e), last_good_checkpoint(file, out));
+        log::error!("{msg}");
+        anyhow::anyhow!(msg)
+    };
     install_stop_handler();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .context("cannot start the thread pool")?;
-    mesomix_io::output::create_dir(out)?;
-    mesomix_io::output::write_text(out, "config.resolved.toml", &cfg.resolved)?;
+    mesomix_io::output::create_dir(out).map_err(|e| failed(e.into()))?;
+    mesomix_io::output::write_text(out, "config.resolved.toml", &cfg.resolved)
+        .map_err(|e| failed(e.into()))?;
     let log_path = logging::open_run_log(out, &cfg.resolved)
-        .with_context(|| format!("cannot write {}", out.join("log.txt").display()))?;
+        .with_context(|| format!("cannot write {}", out.join("log.txt").display()))
+        .map_err(failed)?;
     let n: usize = cfg.sim.lattices.iter().map(|l| l.count()).sum();
     log::info!(
         "{} particles at the start, {} + {} steps of dt = {}, {threads} threads, output in {}",
@@ -536,7 +629,8 @@ fn run(
         );
     }
     let mut trajectory =
-        mesomix_io::trajectory::TrajectoryWriter::new(out, &cfg.output, &cfg.sim.sim_box)?;
+        mesomix_io::trajectory::TrajectoryWriter::new(out, &cfg.output, &cfg.sim.sim_box)
+            .map_err(|e| failed(e.into()))?;
     let total = cfg.sim.run.equilibration_steps + cfg.sim.run.steps;
     let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
         let b = ProgressBar::new(total);
@@ -549,6 +643,7 @@ fn run(
         b
     });
     let dt = cfg.sim.run.dt;
+    let moving = cfg.sim.run.motion == mesomix_engine::spec::Motion::Moving;
     let mut on_progress = |p: &Progress| {
         if let Some(i) = p.event {
             let msg = format!(
@@ -569,10 +664,14 @@ fn run(
             Phase::Production => "production",
         };
         let thermo = p.thermo.map(|t| {
-            format!(
-                "step {} t = {:.6}: T_kin = {:.4}  <p> = {:.4}  <ρ> = {:.4} (δρ {:.4})  Σmφ = {:.8e}",
-                t.step, t.time, t.temperature, t.pressure, t.density_mean, t.density_std, t.solute
-            )
+            if moving {
+                format!(
+                    "step {} t = {:.6}: T_kin = {:.4}  <p> = {:.4}  <ρ> = {:.4} (δρ {:.4})  Σmφ = {:.8e}",
+                    t.step, t.time, t.temperature, t.pressure, t.density_mean, t.density_std, t.solute
+                )
+            } else {
+                fixed_progress_line(&t, &p.phi)
+            }
         });
         if let Some(b) = &bar {
             if p.done == p.first {
@@ -625,7 +724,7 @@ fn run(
         let (xyz, vtk) = trajectory.frames();
         (xyz, vtk, trajectory.h5md_frames())
     };
-    let trajectory_files = trajectory.finish()?;
+    let trajectory_files = trajectory.finish();
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -639,18 +738,10 @@ fn run(
                 &cfg.sim.sim_box,
                 &error.to_string(),
             )?;
-            let ckpt = out.join(mesomix_io::checkpoint::FILE_NAME);
-            let resume = if ckpt.exists() {
-                format!(
-                    "\nthe last good checkpoint is {} (continue from it with --restart after the fix)",
-                    ckpt.display()
-                )
-            } else {
-                String::new()
-            };
             let msg = format!(
-                "the run stopped: {error}\nthe state at that point is in {}{resume}",
-                path.display()
+                "the run stopped: {error}\nthe state at that point is in {}\n{}",
+                path.display(),
+                last_good_checkpoint(file, out)
             );
             log::error!("{msg}");
             bail!(msg);
@@ -660,9 +751,11 @@ fn run(
             eprintln!("{e}");
             return Ok(ExitCode::from(130));
         }
-        Err(e) => return Err(e.into()),
+        Err(e) => return Err(failed(e.into())),
     };
-    let mut files = mesomix_io::output::write_run_outputs(out, &outcome, threads)?;
+    let trajectory_files = trajectory_files.map_err(|e| failed(e.into()))?;
+    let mut files = mesomix_io::output::write_run_outputs(out, &outcome, threads)
+        .map_err(|e| failed(e.into()))?;
     files.extend(trajectory_files);
     let mut said: Vec<String> = Vec::new();
     {

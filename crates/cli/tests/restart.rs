@@ -1,7 +1,7 @@
 //! Crash safety end to end: SIGKILL at a random moment leaves a valid checkpoint from which the run
 //! continues to the same trajectory as an uninterrupted run; SIGTERM writes a checkpoint and stops
 //! with exit code 130; outputs are never overwritten without `--overwrite`; a restart with other
-//! physics is refused before anything is written; a full disk stops the run naming the file.
+//! physics is refused before anything is written. Write faults: `tests/faults.rs`.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -190,46 +190,4 @@ fn a_restart_with_other_physics_is_refused_before_writing_anything() {
         "{stderr}"
     );
     assert!(!second.exists(), "nothing may be written");
-}
-
-#[test]
-fn a_full_disk_stops_the_run_with_the_path_and_the_reason() {
-    // /dev/full fails every write with ENOSPC, as a full disk does.
-    if !Path::new("/dev/full").exists() {
-        return;
-    }
-    let dir = tempfile::tempdir().unwrap();
-    // Run into `dir/sub` with `link` (a path in it) pointing at /dev/full; the run must fail
-    // naming `named` with the ENOSPC reason.
-    let full_disk = |sub: &str, link: &str, named: &str, every: &str| {
-        let out = dir.path().join(sub);
-        std::fs::create_dir(&out).unwrap();
-        std::os::unix::fs::symlink("/dev/full", out.join(link)).unwrap();
-        let r = run_cmd(&out, &["run.steps=40".into(), every.into()])
-            .output()
-            .unwrap();
-        let stderr = String::from_utf8_lossy(&r.stderr);
-        assert_eq!(r.status.code(), Some(1), "{stderr}");
-        assert!(
-            stderr.contains(&format!(
-                "cannot write {}: No space left on device",
-                out.join(named).display()
-            )),
-            "{stderr}"
-        );
-    };
-    // The checkpoint's temporary file lands on the "full disk".
-    full_disk(
-        "ckpt",
-        "checkpoint.mmx.tmp",
-        "checkpoint.mmx",
-        "output.checkpoint_every=20",
-    );
-    // A trajectory on the full disk.
-    full_disk(
-        "xyz",
-        "trajectory.xyz",
-        "trajectory.xyz",
-        "output.xyz_every=10",
-    );
 }

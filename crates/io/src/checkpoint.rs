@@ -137,7 +137,8 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
 }
 
 /// Write `c` to `path` atomically (temporary file in the same directory, fsync, rename, fsync of
-/// the directory).
+/// the directory). On failure the previous file at `path` is left as it was and the temporary file
+/// removed.
 pub fn write_atomic(path: &Path, c: &Checkpoint) -> Result<(), CheckpointError> {
     let io = |source| CheckpointError::Io {
         action: "write",
@@ -148,12 +149,15 @@ pub fn write_atomic(path: &Path, c: &Checkpoint) -> Result<(), CheckpointError> 
     tmp_name.push(".tmp");
     let tmp = path.with_file_name(tmp_name);
     let bytes = encode(c);
-    {
-        let mut f = std::fs::File::create(&tmp).map_err(io)?;
-        f.write_all(&bytes).map_err(io)?;
-        f.sync_all().map_err(io)?;
+    let written = std::fs::File::create(&tmp)
+        .and_then(|mut f| f.write_all(&bytes).and_then(|()| f.sync_all()))
+        .and_then(|()| std::fs::rename(&tmp, path));
+    if let Err(e) = written {
+        // The previous checkpoint at `path` is untouched; leave no partial file behind (on a full
+        // disk it would hold the space the next try needs).
+        let _ = std::fs::remove_file(&tmp);
+        return Err(io(e));
     }
-    std::fs::rename(&tmp, path).map_err(io)?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         // Make the rename itself durable; not every platform can open a directory, so best effort.
         if let Ok(d) = std::fs::File::open(dir) {

@@ -27,8 +27,44 @@ pub enum Phase {
     Production,
 }
 
-/// A progress report.
+/// The φ statistics of one mass group so far, for a live progress line.
 #[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhiProgress {
+    /// Particle mass of the group.
+    pub mass: f64,
+    /// ⟨φ⟩ over the production samples so far.
+    pub phi_mean: f64,
+    /// Its standard error (correlated-series estimate; NaN with fewer than 8 samples).
+    pub phi_mean_stderr: f64,
+    /// ⟨φ²⟩ − ⟨φ⟩² so far.
+    pub phi_variance: f64,
+    /// Its standard error (NaN with fewer than 8 samples).
+    pub phi_variance_stderr: f64,
+    /// Eq. (31)'s variance φ̄(1 − φ̄) m_0/m for this mass.
+    pub eq31_variance: f64,
+}
+
+/// The groups' φ statistics so far (empty before the first production sample).
+fn phi_progress(st: &RunState, molecule_mass: f64) -> Vec<PhiProgress> {
+    if st.stats.samples() == 0 {
+        return Vec::new();
+    }
+    st.stats
+        .results()
+        .into_iter()
+        .map(|g| PhiProgress {
+            mass: g.mass,
+            phi_mean: g.phi_mean,
+            phi_mean_stderr: g.phi_mean_stderr,
+            phi_variance: g.phi_variance,
+            phi_variance_stderr: g.phi_variance_stderr,
+            eq31_variance: eq31_variance(st.phi_bar, g.mass, molecule_mass),
+        })
+        .collect()
+}
+
+/// A progress report.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Progress {
     /// Current phase.
     pub phase: Phase,
@@ -46,6 +82,9 @@ pub struct Progress {
     pub event: Option<usize>,
     /// The latest row of the thermodynamic log (for a live thermo line).
     pub thermo: Option<ThermoRow>,
+    /// Per mass group, the φ statistics of the production samples so far (empty before the
+    /// first; the live line of fixed-particle runs, whose thermo row has no motion).
+    pub phi: Vec<PhiProgress>,
 }
 
 /// One row of the thermodynamic log (`thermo.csv`).
@@ -512,6 +551,7 @@ pub fn run_session(
                 elapsed: start.elapsed().as_secs_f64(),
                 event: None,
                 thermo: st.thermo.last().copied(),
+                phi: phi_progress(&st, m0),
             });
         }
         if !st.pending.is_empty() {
@@ -540,6 +580,7 @@ pub fn run_session(
                     elapsed: start.elapsed().as_secs_f64(),
                     event: Some(i),
                     thermo: st.thermo.last().copied(),
+                    phi: Vec::new(),
                 });
             }
         }
@@ -574,6 +615,7 @@ pub fn run_session(
         }
     }
     save(&sim, &st, start.elapsed().as_secs_f64())?;
+    let phi_last = phi_progress(&st, m0);
     let RunState {
         stats,
         thermo,
@@ -596,6 +638,7 @@ pub fn run_session(
         elapsed: wall_seconds,
         event: None,
         thermo: thermo.last().copied(),
+        phi: phi_last,
     });
     let t_end = run.steps as f64 * run.dt;
     let profiles = profiles.into_iter().map(|p| p.finish(t_end)).collect();

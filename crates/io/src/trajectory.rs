@@ -16,7 +16,7 @@
 //! gives the simulation's values bit for bit.
 
 use crate::config::{OutputOptions, TrajectoryPhase};
-use crate::output::{OutputError, create_dir};
+use crate::output::{OutputError, create_dir, write_atomic};
 use crate::runner::Phase;
 use mesomix_engine::geometry::SimBox;
 use mesomix_engine::particles::{Kind, Particles};
@@ -221,21 +221,46 @@ pub fn pvd_collection(frames: &[(f64, String)]) -> String {
     t
 }
 
-/// Write `text` to `path` through a temporary file beside it and a rename, so that `path` is
-/// always either the old or the new complete file.
-fn write_atomic(path: &Path, text: &str) -> Result<(), OutputError> {
-    let err = |source| OutputError {
-        path: path.to_owned(),
-        source,
-    };
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    std::fs::write(&tmp, text).map_err(|source| OutputError {
-        path: tmp.clone(),
-        source,
-    })?;
-    std::fs::rename(&tmp, path).map_err(err)
+/// Which file an open handle is (device and inode on Unix), to notice that the path no longer
+/// names it: frames appended to a file that was deleted (with its directory, say) would vanish
+/// without an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct FileIdentity(Option<(u64, u64)>);
+
+impl FileIdentity {
+    #[cfg(unix)]
+    fn from_meta(m: &std::fs::Metadata) -> Self {
+        use std::os::unix::fs::MetadataExt;
+        Self(Some((m.dev(), m.ino())))
+    }
+
+    #[cfg(not(unix))]
+    fn from_meta(_: &std::fs::Metadata) -> Self {
+        Self(None)
+    }
+
+    /// The identity of an open file (unknown when its metadata cannot be read).
+    fn of(file: &File) -> Self {
+        file.metadata().map_or(Self(None), |m| Self::from_meta(&m))
+    }
+
+    /// `Ok` if `path` still names this file; an error saying what happened otherwise.
+    fn still_at(&self, path: &Path) -> std::io::Result<()> {
+        if self.0.is_none() {
+            return Ok(());
+        }
+        match std::fs::metadata(path) {
+            Ok(m) if Self::from_meta(&m) == *self => Ok(()),
+            Ok(_) => Err(std::io::Error::other(
+                "the file was replaced by another during the run",
+            )),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(std::io::Error::new(
+                e.kind(),
+                "the file (or the output directory) was removed during the run",
+            )),
+            Err(e) => Err(e),
+        }
+    }
 }
 
 /// Writes the trajectory files of one run on their triggers; never changes the state.
@@ -247,7 +272,7 @@ pub struct TrajectoryWriter {
     vtk_every: u64,
     phase: TrajectoryPhase,
     /// `trajectory.xyz`, open for appending frames (when `xyz_every > 0`).
-    xyz: Option<(PathBuf, BufWriter<File>)>,
+    xyz: Option<(PathBuf, BufWriter<File>, FileIdentity)>,
     xyz_frames: u64,
     /// The VTK frames written so far: (time, path relative to `dir`).
     vtk_frames: Vec<(f64, String)>,
@@ -295,7 +320,8 @@ impl TrajectoryWriter {
                 path: path.clone(),
                 source,
             })?;
-            w.xyz = Some((path, BufWriter::new(file)));
+            let id = FileIdentity::of(&file);
+            w.xyz = Some((path, BufWriter::new(file), id));
         }
         if w.vtk_every > 0 {
             create_dir(&dir.join("vtk"))?;
@@ -354,11 +380,12 @@ impl TrajectoryWriter {
     }
 
     fn write_xyz(&mut self, ps: &Particles, time: f64, step: u64) -> Result<(), OutputError> {
-        let Some((path, w)) = &mut self.xyz else {
+        let Some((path, w, id)) = &mut self.xyz else {
             return Ok(());
         };
         let text = xyz_frame(ps, &self.sim_box, &time_step_pairs(time, step));
-        w.write_all(text.as_bytes())
+        id.still_at(path)
+            .and_then(|()| w.write_all(text.as_bytes()))
             .and_then(|()| w.flush())
             .map_err(|source| OutputError {
                 path: path.clone(),
@@ -370,7 +397,7 @@ impl TrajectoryWriter {
 
     fn write_vtk(&mut self, ps: &Particles, time: f64, step: u64) -> Result<(), OutputError> {
         let rel = format!("vtk/frame_{step}.vtp");
-        write_atomic(&self.dir.join(&rel), &vtp_frame(ps, time, step))?;
+        write_atomic(&self.dir.join(&rel), vtp_frame(ps, time, step).as_bytes())?;
         self.vtk_frames.push((time, rel));
         self.write_pvd()
     }
@@ -378,7 +405,7 @@ impl TrajectoryWriter {
     fn write_pvd(&self) -> Result<(), OutputError> {
         write_atomic(
             &self.dir.join("trajectory.pvd"),
-            &pvd_collection(&self.vtk_frames),
+            pvd_collection(&self.vtk_frames).as_bytes(),
         )
     }
 
@@ -403,7 +430,7 @@ impl TrajectoryWriter {
     /// `.vtp` frames in order).
     pub fn finish(mut self) -> Result<Vec<PathBuf>, OutputError> {
         let mut files = Vec::new();
-        if let Some((path, mut w)) = self.xyz.take() {
+        if let Some((path, mut w, _)) = self.xyz.take() {
             w.flush().map_err(|source| OutputError {
                 path: path.clone(),
                 source,
