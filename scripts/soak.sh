@@ -63,7 +63,7 @@ rm -rf "$ref" "$killed"
 calib=$out/calibration
 rm -rf "$calib"
 t0=$(date +%s.%N)
-"$bin" run "$cfg" "${set_args[@]}" --set run.steps=200 --set run.equilibration_steps=0 \
+"$bin" run "$cfg" "${set_args[@]}" --set run.steps=200 --set run.equilibration_steps=0 --set event.0.at_time=5.0 \
     --out "$calib" --threads 1 -q
 t1=$(date +%s.%N)
 step_s=$(python3 -c "print(($t1 - $t0) / 200)")
