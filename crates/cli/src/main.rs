@@ -56,6 +56,10 @@ enum Command {
         /// Replace the outputs of an earlier run in the output directory (refused otherwise).
         #[arg(long)]
         overwrite: bool,
+        /// Run even if the estimated peak memory (`mesomix check` prints it) exceeds the memory
+        /// available on this machine.
+        #[arg(long)]
+        force: bool,
     },
     /// Validate a configuration file and list every problem in it.
     Check {
@@ -208,10 +212,13 @@ fn real_main() -> Result<ExitCode> {
             quiet,
             restart,
             overwrite,
+            force,
         } => {
             let Some(cfg) = load(&file, &set)? else {
                 return Ok(ExitCode::from(2));
             };
+            // Before anything is allocated or written.
+            refuse_what_cannot_fit(&cfg, force)?;
             let out = out.unwrap_or_else(|| default_out(&file));
             let threads = threads.unwrap_or_else(default_threads);
             // Everything that can refuse the run does so before anything is written.
@@ -237,6 +244,19 @@ fn real_main() -> Result<ExitCode> {
                     cfg.sim.run.steps,
                     cfg.sim.run.dt
                 );
+                let estimate = mesomix_io::memory::estimate(&cfg);
+                println!("estimated peak memory: {}", estimate.describe());
+                match mesomix_io::memory::available_memory() {
+                    Some((avail, source)) if estimate.total() > avail => println!(
+                        "warning: more than the {} available here ({source}): `mesomix run` \
+                         will refuse it without --force",
+                        mesomix_io::memory::human_bytes(avail)
+                    ),
+                    Some((avail, _)) => {
+                        println!("available here: {}", mesomix_io::memory::human_bytes(avail))
+                    }
+                    None => {}
+                }
                 Ok(ExitCode::SUCCESS)
             }
             None => Ok(ExitCode::from(2)),
@@ -470,6 +490,41 @@ fn trajectory_listing(cfg: &RunConfig, (xyz, vtk, h5md): (u64, usize, usize)) ->
         parts.push(format!("trajectory.h5md ({h5md} frames)"));
     }
     (!parts.is_empty()).then(|| format!("trajectory: {}", parts.join(", ")))
+}
+
+/// Refuse, before anything is allocated, a run whose estimated peak memory exceeds what this
+/// machine has available (unless `force`), naming both numbers and the keys that change them.
+fn refuse_what_cannot_fit(cfg: &RunConfig, force: bool) -> Result<()> {
+    let estimate = mesomix_io::memory::estimate(cfg);
+    let human = mesomix_io::memory::human_bytes;
+    match mesomix_io::memory::available_memory() {
+        Some((avail, source)) if estimate.total() > avail && force => eprintln!(
+            "warning: the estimated peak memory {} exceeds the {} available ({source}); running anyway (--force)",
+            human(estimate.total()),
+            human(avail)
+        ),
+        Some((avail, source)) if estimate.total() > avail => bail!(
+            "this run needs about {} of memory, more than the {} available here ({source}), so it \
+         is refused before it allocates anything.\n  estimate: {}\n  to make it fit: fewer \
+         particles (lattice.N.cells), a smaller cutoff (lattice.N.smoothing_length, \
+         smoothing.h0, neighbour.skin), or no trajectory frames (output.xyz_every, \
+         output.vtk_every); to run it anyway, pass --force",
+            human(estimate.total()),
+            human(avail),
+            estimate.describe()
+        ),
+        _ => {}
+    }
+    let pairs = estimate.engine.pairs;
+    let max_pairs = mesomix_engine::neighbour::MAX_PAIRS as u64;
+    if pairs > max_pairs {
+        bail!(
+            "this run would have about {pairs} neighbour pairs, more than the {max_pairs} the pair \
+             list can index; use fewer particles (lattice.N.cells) or a smaller cutoff \
+             (lattice.N.smoothing_length, smoothing.h0, neighbour.skin)"
+        );
+    }
+    Ok(())
 }
 
 /// Files whose presence marks a directory as holding a run's outputs.

@@ -281,8 +281,10 @@ fn run_writes_trajectories_and_reports_an_unwritable_one_by_path() {
     assert_eq!(
         err.trim(),
         format!(
-            "error: cannot write {}: Is a directory (os error 21)",
-            blocked.display()
+            "error: cannot write {}: Is a directory (os error 21)\nno checkpoint at {} (none was \
+             written yet, or it was removed): the run must start again",
+            blocked.display(),
+            dir.path().join("checkpoint.mmx").display()
         )
     );
     assert!(!dir.path().join("summary.json").exists());
@@ -453,4 +455,75 @@ fn multiscale_sec6_example_switches_the_coarse_wall_and_keeps_the_balances() {
     assert_eq!(summary["wall_crossings"], 0);
     assert!(summary["solute_balance_error"].as_f64().unwrap() < 1e-12);
     assert_eq!(summary["mass_initial"], summary["mass_final"]);
+}
+
+/// The reference fluid at 800³ = 5.12×10⁸ particles (`examples/flow_case2.toml` scaled up).
+const HUGE: [&str; 3] = [
+    "box.lengths=[4000.0,4000.0,4000.0]",
+    "lattice.0.hi=[4000.0,4000.0,4000.0]",
+    "lattice.0.cells=[800,800,800]",
+];
+
+fn flow_example() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/flow_case2.toml")
+}
+
+#[test]
+fn check_prints_the_estimated_peak_memory() {
+    let out = mesomix().arg("check").arg(flow_example()).output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    // 1000 particles × (store + integrator), ~38 pairs each, the checkpoint buffer, the program.
+    assert!(
+        text.contains("estimated peak memory: ")
+            && text.contains("1000 particles × 241 B")
+            && text.contains("pairs × 91 B"),
+        "{text}"
+    );
+}
+
+#[test]
+fn a_run_that_cannot_fit_is_refused_at_once_with_the_estimate() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("huge");
+    let mut cmd = mesomix();
+    cmd.arg("run")
+        .arg(flow_example())
+        .arg("--out")
+        .arg(&out_dir);
+    for s in HUGE {
+        cmd.args(["--set", s]);
+    }
+    let start = std::time::Instant::now();
+    let out = cmd.output().unwrap();
+    let secs = start.elapsed().as_secs_f64();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(secs < 5.0, "took {secs} s");
+    assert!(
+        err.contains("this run needs about ")
+            && err.contains(" TiB of memory, more than the")
+            && err.contains("512000000 particles × 241 B")
+            && err.contains("lattice.N.cells")
+            && err.contains("--force"),
+        "{err}"
+    );
+    assert!(
+        !out_dir.exists(),
+        "a refused run wrote {}",
+        out_dir.display()
+    );
+    // `check` accepts the file (it is valid) and says that `run` will refuse it.
+    let mut cmd = mesomix();
+    cmd.arg("check").arg(flow_example());
+    for s in HUGE {
+        cmd.args(["--set", s]);
+    }
+    let out = cmd.output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success());
+    assert!(
+        text.contains("estimated peak memory: ") && text.contains("will refuse it"),
+        "{text}"
+    );
 }

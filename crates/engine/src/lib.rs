@@ -19,6 +19,7 @@ pub mod grad_h;
 pub mod hash;
 pub mod integrate;
 pub mod kernel;
+pub mod memory;
 pub mod mobility;
 pub mod momentum;
 pub mod multiscale;

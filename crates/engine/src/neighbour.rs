@@ -141,7 +141,19 @@ pub enum NeighbourError {
         /// The offending value.
         cutoff: f64,
     },
+    /// More pairs than the list can index ([`MAX_PAIRS`]: the incidence table stores a pair's
+    /// index in 31 bits).
+    #[error(
+        "{pairs} pairs, more than the {MAX_PAIRS} the pair list can index; use fewer particles or a smaller cutoff"
+    )]
+    TooManyPairs {
+        /// Pairs found.
+        pairs: usize,
+    },
 }
+
+/// The most pairs a [`PairList`] holds: [`Incidence`] entries keep the pair index in 31 bits.
+pub const MAX_PAIRS: usize = (u32::MAX >> 1) as usize;
 
 /// Cell grid geometry: cells at least half the largest cutoff wide, so that every partner within
 /// the cutoff lies within two cells along each axis (a 5³ stencil covers (2.5 rc)³ against the
@@ -460,6 +472,9 @@ pub fn build_pairs(
         offsets.push(offsets.last().copied().unwrap_or(0) + c);
     }
     let total = offsets[n];
+    if total > MAX_PAIRS {
+        return Err(NeighbourError::TooManyPairs { pairs: total });
+    }
     let mut list = PairList {
         i: vec![0; total],
         j: vec![0; total],

@@ -8,6 +8,7 @@ pub mod checkpoint;
 pub mod config;
 #[cfg(feature = "h5md")]
 pub mod h5md;
+pub mod memory;
 pub mod output;
 pub mod plot;
 pub mod profile;

@@ -1,0 +1,111 @@
+//! The engine's peak memory for a specification, estimated before anything is allocated (so that
+//! a run that cannot fit is refused instead of being killed by the kernel half-way).
+//!
+//! The estimate counts the arrays the engine keeps, per particle and per pair of the half pair
+//! list, and the largest short-lived buffers:
+//!
+//! | what | bytes | when |
+//! |---|---|---|
+//! | particle store (tag, kind, pos, vel, mass, φ, h, ρ, ν, group) + incidence offsets | 105 / particle | always; ×2 with interfaces (the arrays grow by doubling when splits add particles) |
+//! | integrator state (a, R, p, reference positions and h, ṽ, φ̃, forces, μ) | 136 / particle | moving |
+//! | grad-h (Λ, ∂ν/∂h) | 24 / particle | variable h with grad-h |
+//! | pair list (i, j, image) + incidence entries | 19 / pair | always |
+//! | solute pair constants (coefficient, orientation, noise counter) + the noise increments | 40 / pair | solute |
+//! | fixed particles' pair weights | 8 / pair | fixed |
+//! | pair forces and solute fluxes | 32 / pair | moving |
+//! | wall factors (wall end, β for velocity and φ) | 20 / pair | walls |
+//!
+//! The pair count is that of a uniform fluid at each lattice's number density n within its cutoff
+//! r_c (support + skin for moving particles): ½ N n (4π/3) r_c³ per lattice, with h = h₀ n^(−1/3)
+//! where h varies. Checked against the measured peak resident memory (docs/performance.md,
+//! "Memory"): within +10 % / −5 % for N = 10³ to 10⁶, fixed, moving and multiscale.
+
+use crate::spec::{Motion, SimSpec};
+
+/// Bytes per particle of the particle store and its incidence offsets.
+const STORE: f64 = 105.0;
+/// Bytes per particle of the moving integrator's state and scratch.
+const FLOW: f64 = 136.0;
+/// Bytes per particle of the grad-h force's per-particle sums.
+const GRAD_H: f64 = 24.0;
+/// Bytes per pair of the list and its incidence entries.
+const LIST: f64 = 19.0;
+/// Bytes per pair of the solute pair constants and noise increments.
+const SOLUTE: f64 = 40.0;
+/// Bytes per pair of the fixed particles' precomputed pair weights.
+const FIXED_WEIGHTS: f64 = 8.0;
+/// Bytes per pair of the pair forces and solute fluxes of moving particles.
+const FORCES: f64 = 32.0;
+/// Bytes per pair of the wall factors.
+const WALL_FACTORS: f64 = 20.0;
+
+/// The engine's resident memory for a specification.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Footprint {
+    /// Particles at the start (walls included).
+    pub particles: u64,
+    /// Estimated pairs of the half pair list.
+    pub pairs: u64,
+    /// Bytes per particle of the per-particle arrays.
+    pub bytes_per_particle: f64,
+    /// Bytes per pair of the per-pair arrays.
+    pub bytes_per_pair: f64,
+}
+
+impl Footprint {
+    /// Bytes of the per-particle arrays.
+    pub fn particle_bytes(&self) -> u64 {
+        (self.particles as f64 * self.bytes_per_particle).ceil() as u64
+    }
+
+    /// Bytes of the per-pair arrays.
+    pub fn pair_bytes(&self) -> u64 {
+        (self.pairs as f64 * self.bytes_per_pair).ceil() as u64
+    }
+
+    /// Both together.
+    pub fn bytes(&self) -> u64 {
+        self.particle_bytes() + self.pair_bytes()
+    }
+}
+
+/// The estimate for `spec` (see the module docs). Pure arithmetic on the specification: it
+/// allocates nothing that grows with the particle count, so it answers at once for any size.
+pub fn footprint(spec: &SimSpec) -> Footprint {
+    let moving = spec.run.motion == Motion::Moving;
+    let skin = if moving { spec.neighbour.skin } else { 0.0 };
+    let mut particles = 0u64;
+    let mut pairs = 0.0f64;
+    for l in &spec.lattices {
+        let n = l.count() as f64;
+        particles += l.count() as u64;
+        let volume: f64 = (0..3).map(|k| (l.hi[k] - l.lo[k]).abs()).product();
+        if n == 0.0 || volume <= 0.0 {
+            continue;
+        }
+        let density = n / volume;
+        let h = if spec.smoothing.variable {
+            spec.smoothing.h0 * density.powf(-1.0 / 3.0)
+        } else {
+            l.smoothing_length
+        };
+        let rc = spec.kernel.support(h) + skin;
+        pairs += 0.5 * n * density * 4.0 / 3.0 * std::f64::consts::PI * rc.powi(3);
+    }
+    let interfaces = !spec.interfaces.is_empty();
+    let grad_h = spec.smoothing.variable && spec.smoothing.grad_h && moving;
+    let walls = spec.lattices.iter().any(|l| l.wall.is_some());
+    let bytes_per_particle = STORE * if interfaces { 2.0 } else { 1.0 }
+        + if moving { FLOW } else { 0.0 }
+        + if grad_h { GRAD_H } else { 0.0 };
+    let bytes_per_pair = LIST
+        + if spec.solute.is_some() { SOLUTE } else { 0.0 }
+        + if moving { FORCES } else { FIXED_WEIGHTS }
+        + if walls { WALL_FACTORS } else { 0.0 };
+    Footprint {
+        particles,
+        pairs: pairs.ceil() as u64,
+        bytes_per_particle,
+        bytes_per_pair,
+    }
+}
