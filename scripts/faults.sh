@@ -102,7 +102,7 @@ run_case() {
 
 fill='dd if=/dev/zero of="$mnt/filler" bs=64k 2>/dev/null || true'
 run_case full-checkpoint checkpoint.mmx "$fill" output.checkpoint_every=50
-run_case full-frame trajectory.xyz "$fill" output.checkpoint_every=50 output.xyz_every=5
+run_case full-frame checkpoint.mmx "$fill" output.checkpoint_every=50 output.xyz_every=5
 run_case read-only checkpoint.mmx 'chmod a-w "$mnt/read-only"' output.checkpoint_every=50
 run_case removed checkpoint.mmx 'rm -rf "$mnt/removed"' output.checkpoint_every=50 output.xyz_every=5
 
