@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Fault injection on a real file system (issue #16): a run writes into a small tmpfs that is
-#   full-checkpoint  filled up after the first checkpoint (the next periodic checkpoint fails),
+#   full-checkpoint  (16 MiB) filled up after the first checkpoint (the next periodic checkpoint fails),
 #   full-frame       filled up while trajectory frames are being appended,
 #   read-only        made read-only (chmod a-w) after the first checkpoint, the run as user nobody
 #                    (root writes through permissions),
@@ -26,7 +26,7 @@ done
 mkdir -p "$out"
 mnt=$(realpath "$out")/mnt
 mkdir -p "$mnt"
-if ! mount -t tmpfs -o size=4m tmpfs "$mnt" 2>/dev/null; then
+if ! mount -t tmpfs -o size=16m tmpfs "$mnt" 2>/dev/null; then
     echo "faults.sh: cannot mount a tmpfs at $mnt (run as root); the same faults through" >&2
     echo "/dev/full run in cargo test (crates/cli/tests/faults.rs)" >&2
     exit 1
@@ -50,6 +50,9 @@ run_case() {
     local name=$1 marker=$2 fault=$3
     shift 3
     local dir=$mnt/$name
+    # The read-only case runs as nobody, who may not enter the clone's directories: it writes
+    # under the world-readable $tools instead (permissions, not the file system, are the fault).
+    [ "$name" = read-only ] && dir=$tools/$name
     local sets=(--set run.equilibration_steps=0 --set run.steps=10000000 --set run.sample_every=10)
     for s in "$@"; do sets+=(--set "$s"); done
     local as=()
@@ -63,7 +66,12 @@ run_case() {
     while [ ! -e "$dir/$marker" ]; do
         sleep 0.05
         waited=$((waited + 1))
-        if [ $waited -gt 1200 ]; then kill -9 $pid; echo "faults.sh: $name wrote no $marker" >&2; exit 1; fi
+        if ! kill -0 $pid 2>/dev/null || [ $waited -gt 1200 ]; then
+            kill -9 $pid 2>/dev/null || true
+            echo "faults.sh: $name: the run stopped or stalled before writing $marker:" >&2
+            cat "$out/$name.err" >&2
+            exit 1
+        fi
     done
     sleep 0.3
     eval "$fault"
@@ -82,7 +90,7 @@ run_case() {
     err=$(cat "$out/$name.err")
     first=$(echo "$err" | head -1)
     if [ -f "$dir/checkpoint.mmx" ]; then
-        ck=$("$bin" checkpoint "$dir/checkpoint.mmx" 2>&1 | sed "s|$mnt/||") || ck="INVALID: $ck"
+        ck=$("$bin" checkpoint "$dir/checkpoint.mmx" 2>&1 | sed -e "s|$mnt/||" -e "s|$tools/||") || ck="INVALID: $ck"
     else
         ck="none (removed with the directory)"
     fi
@@ -103,7 +111,7 @@ run_case() {
 fill='dd if=/dev/zero of="$mnt/filler" bs=64k 2>/dev/null || true'
 run_case full-checkpoint checkpoint.mmx "$fill" output.checkpoint_every=50
 run_case full-frame checkpoint.mmx "$fill" output.checkpoint_every=50 output.xyz_every=5
-run_case read-only checkpoint.mmx 'chmod a-w "$mnt/read-only"' output.checkpoint_every=50
+run_case read-only checkpoint.mmx 'chmod a-w "$dir"' output.checkpoint_every=50
 run_case removed checkpoint.mmx 'rm -rf "$mnt/removed"' output.checkpoint_every=50 output.xyz_every=5
 
 printf "%b" "$table"
