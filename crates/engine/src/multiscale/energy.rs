@@ -66,9 +66,8 @@ impl Locality {
         (x * self.cells[1] + y) * self.cells[2] + z
     }
 
-    /// Storage indices of the particles within `radius` (≤ the binning reach) of `c`, sorted by
-    /// tag (so sums over them do not depend on storage order).
-    pub fn within(&self, ps: &Particles, sim_box: &SimBox, c: [f64; 3], radius: f64) -> Vec<usize> {
+    /// The cells around the one holding `c` (itself and its neighbours; each once).
+    fn cells_around(&self, sim_box: &SimBox, c: [f64; 3]) -> Vec<usize> {
         let around = |a: usize| -> Vec<usize> {
             let n = self.cells[a];
             let k = self.coord(c, a);
@@ -81,21 +80,82 @@ impl Locality {
             }
         };
         let (xs, ys, zs) = (around(0), around(1), around(2));
-        let mut out = Vec::new();
+        let mut out = Vec::with_capacity(xs.len() * ys.len() * zs.len());
         for &x in &xs {
             for &y in &ys {
                 for &z in &zs {
-                    let cell = (x * self.cells[1] + y) * self.cells[2] + z;
-                    for &i in &self.members[self.start[cell]..self.start[cell + 1]] {
-                        if distance(sim_box, ps.pos[i], c) < radius {
-                            out.push(i);
-                        }
-                    }
+                    out.push((x * self.cells[1] + y) * self.cells[2] + z);
+                }
+            }
+        }
+        out
+    }
+
+    /// Storage indices of the particles within `radius` (≤ the binning reach) of `c`, sorted by
+    /// tag (so sums over them do not depend on storage order).
+    pub fn within(&self, ps: &Particles, sim_box: &SimBox, c: [f64; 3], radius: f64) -> Vec<usize> {
+        let mut out = Vec::new();
+        for cell in self.cells_around(sim_box, c) {
+            for &i in &self.members[self.start[cell]..self.start[cell + 1]] {
+                if distance(sim_box, ps.pos[i], c) < radius {
+                    out.push(i);
                 }
             }
         }
         out.sort_unstable_by_key(|&i| ps.tag[i]);
         out
+    }
+}
+
+/// Positions that a split/merge pass adds, in the order it adds them, binned in the cells of a
+/// [`Locality`]: an event looks at the ones in the cells around it rather than at all of them
+/// (a pass with E events then costs O(E), not O(E²), which matters at start-up, when a whole
+/// zone of a large box changes resolution in one step).
+#[derive(Debug)]
+pub struct Placed<'a> {
+    loc: &'a Locality,
+    sim_box: &'a SimBox,
+    pos: Vec<[f64; 3]>,
+    by_cell: Vec<Vec<usize>>,
+}
+
+impl<'a> Placed<'a> {
+    /// None placed yet.
+    pub fn new(loc: &'a Locality, sim_box: &'a SimBox) -> Self {
+        let cells = loc.cells[0] * loc.cells[1] * loc.cells[2];
+        Self {
+            loc,
+            sim_box,
+            pos: Vec::new(),
+            by_cell: vec![Vec::new(); cells],
+        }
+    }
+
+    /// Record a position (wrapped into the box).
+    pub fn push(&mut self, r: [f64; 3]) {
+        let cell = self.loc.cell_of(r);
+        self.by_cell[cell].push(self.pos.len());
+        self.pos.push(r);
+    }
+
+    /// The indices (in the order placed) of every position in the cells around `c`: a superset
+    /// of those within the binning reach of `c`. The others are farther than one cell, at least
+    /// the reach, so the kernel sums that use these see the same nonzero terms, in the same
+    /// order, as a sum over all positions placed.
+    pub fn around(&self, c: [f64; 3]) -> Vec<usize> {
+        let mut out: Vec<usize> = self
+            .loc
+            .cells_around(self.sim_box, c)
+            .into_iter()
+            .flat_map(|cell| self.by_cell[cell].iter().copied())
+            .collect();
+        out.sort_unstable();
+        out
+    }
+
+    /// The positions of [`Placed::around`].
+    pub fn positions_around(&self, c: [f64; 3]) -> Vec<[f64; 3]> {
+        self.around(c).into_iter().map(|k| self.pos[k]).collect()
     }
 }
 
@@ -338,5 +398,48 @@ mod tests {
             (got - want).abs() < 1e-9 * want.abs().max(1.0),
             "{got} vs {want}"
         );
+    }
+
+    #[test]
+    fn placed_around_holds_every_position_within_the_reach_in_the_order_placed() {
+        let b = SimBox::new([40.0, 30.0, 25.0], [true, true, false]);
+        let mut ps = Particles::new();
+        ps.push(NewParticle {
+            kind: Kind::Fluid,
+            pos: [1.0, 1.0, 1.0],
+            vel: [0.0; 3],
+            mass: 1.0,
+            phi: 0.5,
+            h: 1.0,
+            group: 0,
+        });
+        let reach = 7.0;
+        let loc = Locality::new(&ps, &b, reach);
+        let mut placed = Placed::new(&loc, &b);
+        let mut k = 12345u64;
+        let mut next = || {
+            k = k
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (k >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let pts: Vec<[f64; 3]> = (0..400)
+            .map(|_| [40.0 * next(), 30.0 * next(), 25.0 * next()])
+            .collect();
+        for &p in &pts {
+            placed.push(p);
+        }
+        for &c in pts.iter().step_by(7) {
+            let got = placed.around(c);
+            assert!(
+                got.windows(2).all(|w| w[0] < w[1]),
+                "not in the order placed"
+            );
+            for (q, &p) in pts.iter().enumerate() {
+                if distance(&b, p, c) < reach {
+                    assert!(got.contains(&q), "{p:?} within {reach} of {c:?} missed");
+                }
+            }
+        }
     }
 }

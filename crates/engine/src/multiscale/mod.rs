@@ -37,7 +37,7 @@ use crate::neighbour::PairList;
 use crate::noise::{Purpose, Stream, normals4, unit};
 use crate::particles::{Kind, NewParticle, Particles};
 use crate::spec::{Eos, InterfaceSpec, SplitPlacement};
-use energy::{Added, EnergyContext, Locality, Surroundings, delta_u, settled_h};
+use energy::{Added, EnergyContext, Locality, Placed, Surroundings, delta_u, settled_h};
 use std::collections::BTreeMap;
 
 /// Where a particle is relative to an interface.
@@ -231,7 +231,7 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
     let stream = Stream::new(ctx.seed, Purpose::Split, ctx.step);
     let mut used = vec![false; n];
     // Positions of the particles this pass has added so far (the later settled h see them).
-    let mut placed: Vec<[f64; 3]> = Vec::new();
+    let mut placed = locality.as_ref().map(|loc| Placed::new(loc, sim_box));
     // New velocities of kept particles (the momentum of thermalize_at_birth), by storage index.
     let mut kicks: BTreeMap<usize, [f64; 3]> = BTreeMap::new();
     for &(i, f) in &splits {
@@ -281,10 +281,11 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
                 };
                 if let Some(h0) = ctx.variable_h0 {
                     let gone = |k: usize| k == i || used[k];
+                    let others = placed_near(&placed, ps.pos[i]);
                     let around = Surroundings {
                         near,
                         gone: &gone,
-                        placed: &placed,
+                        placed: &others,
                     };
                     settled_h(&energy, around, &mut added, h0, h_range);
                 }
@@ -343,7 +344,9 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
         }
         for ((d, v), &h_d) in dr.iter().zip(vel).zip(&h_new[pick]) {
             let pos = std::array::from_fn(|a| ps.pos[i][a] + d[a]);
-            placed.push(sim_box.wrap(pos));
+            if let Some(p) = placed.as_mut() {
+                p.push(sim_box.wrap(pos));
+            }
             changes.add.push((
                 NewParticle {
                     kind: Kind::Fluid,
@@ -444,10 +447,11 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
                 };
                 if let Some(h0) = ctx.variable_h0 {
                     let gone = |k: usize| used[k] || removed.contains(&k);
+                    let others = placed_near(&placed, com);
                     let around = Surroundings {
                         near,
                         gone: &gone,
-                        placed: &placed,
+                        placed: &others,
                     };
                     settled_h(&energy, around, &mut added, h0, h_range);
                 }
@@ -497,7 +501,9 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
             used[j] = true;
             changes.remove.push(j);
         }
-        placed.push(sim_box.wrap(pos));
+        if let Some(p) = placed.as_mut() {
+            p.push(sim_box.wrap(pos));
+        }
         changes.add.push((
             NewParticle {
                 kind: Kind::Fluid,
@@ -527,6 +533,14 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
     (changes, report)
 }
 
+/// The positions placed so far by a pass in the cells around `c` (none without a locality).
+fn placed_near(placed: &Option<Placed<'_>>, c: [f64; 3]) -> Vec<[f64; 3]> {
+    placed
+        .as_ref()
+        .map(|p| p.positions_around(c))
+        .unwrap_or_default()
+}
+
 /// One Jacobi sweep of [`settled_h`] over all particles a pass adds, each against the final
 /// particle set (`gone`: removed by the pass; the other new particles present).
 fn settle_together(
@@ -538,11 +552,17 @@ fn settle_together(
     h0: f64,
     h_range: (f64, f64),
 ) {
+    let mut all = Placed::new(loc, energy.sim_box);
+    for (p, _) in add.iter() {
+        all.push(p.pos);
+    }
     let settled: Vec<f64> = (0..add.len())
         .map(|k| {
             let p = &add[k].0;
             let near = loc.within(energy.particles, energy.sim_box, p.pos, reach);
-            let others: Vec<[f64; 3]> = (0..add.len())
+            let others: Vec<[f64; 3]> = all
+                .around(p.pos)
+                .into_iter()
                 .filter(|&q| q != k)
                 .map(|q| add[q].0.pos)
                 .collect();
