@@ -14,6 +14,8 @@
 //! `scripts/faults.sh` repeats the disk cases on a real size-limited file system and adds a
 //! file system turned read-only mid-run.
 
+mod common;
+use common::{checkpoint_step, hash_of};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -53,18 +55,6 @@ fn run(cfg: &Path, out: &Path, sets: &[&str], extra: &[&str]) -> Output {
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn hash_of(dir: &Path) -> String {
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    s["trajectory_hash"].as_str().unwrap().to_owned()
-}
-
-fn checkpoint_step(path: &Path) -> u64 {
-    mesomix_io::checkpoint::read(path)
-        .unwrap_or_else(|e| panic!("{e}"))
-        .step
 }
 
 /// The files under `dir` (relative paths) with their bytes, `.tmp` files and symlinks included.

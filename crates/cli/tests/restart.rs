@@ -3,13 +3,11 @@
 //! with exit code 130; outputs are never overwritten without `--overwrite`; a restart with other
 //! physics is refused before anything is written. Write faults: `tests/faults.rs`.
 
+mod common;
+use common::{checkpoint_step, hash_of, mesomix};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant, SystemTime};
-
-fn mesomix() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_mesomix"))
-}
 
 /// `examples/flow_case2.toml`: 1000 moving particles (Sec. IV case 2).
 fn flow_example() -> PathBuf {
@@ -32,18 +30,6 @@ fn run_cmd(out: &Path, sets: &[String]) -> Command {
         cmd.args(["--set", s]);
     }
     cmd
-}
-
-fn hash_of(dir: &Path) -> String {
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    s["trajectory_hash"].as_str().unwrap().to_owned()
-}
-
-fn checkpoint_step(path: &Path) -> u64 {
-    mesomix_io::checkpoint::read(path)
-        .unwrap_or_else(|e| panic!("{e}"))
-        .step
 }
 
 /// Wait until `path` exists (the child is still running), at most 60 s.
