@@ -1,5 +1,5 @@
 //! `mesomix`: the command-line front end. Thin by design: it parses arguments, loads and
-//! validates the configuration (`mesomix-io`), sets up the thread pool, shows progress, and hands
+//! validates the configuration (`mesomix-config`), sets up the thread pool, shows progress, and hands
 //! everything else to the libraries.
 
 mod logging;
@@ -7,9 +7,9 @@ mod logging;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use mesomix_io::config::{self, ConfigError, RunConfig};
-use mesomix_io::runner::{self, Phase, Progress};
-use mesomix_io::validate;
+use mesomix_config::{self as config, ConfigError, RunConfig};
+use mesomix_run::runner::{self, Phase, Progress};
+use mesomix_validate as validate;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -196,7 +196,7 @@ fn real_main() -> Result<ExitCode> {
     match cli.command {
         Command::Bench(args) => bench::main(args).map(|()| ExitCode::SUCCESS),
         Command::Checkpoint { file, step } => {
-            let c = mesomix_io::checkpoint::read(&file)?;
+            let c = mesomix_run::checkpoint::read(&file)?;
             if step {
                 println!("{}", c.step);
             } else {
@@ -224,7 +224,7 @@ fn real_main() -> Result<ExitCode> {
             // Everything that can refuse the run does so before anything is written.
             let restart = match restart {
                 Some(path) => {
-                    let c = mesomix_io::checkpoint::read(&path)?;
+                    let c = mesomix_run::checkpoint::read(&path)?;
                     runner::check_restart(&cfg, &c)
                         .with_context(|| format!("cannot restart from {}", path.display()))?;
                     Some(c)
@@ -244,16 +244,19 @@ fn real_main() -> Result<ExitCode> {
                     cfg.sim.run.steps,
                     cfg.sim.run.dt
                 );
-                let estimate = mesomix_io::memory::estimate(&cfg);
+                let estimate = mesomix_run::memory::estimate(&cfg);
                 println!("estimated peak memory: {}", estimate.describe());
-                match mesomix_io::memory::available_memory() {
+                match mesomix_run::memory::available_memory() {
                     Some((avail, source)) if estimate.total() > avail => println!(
                         "warning: more than the {} available here ({source}): `mesomix run` \
                          will refuse it without --force",
-                        mesomix_io::memory::human_bytes(avail)
+                        mesomix_run::memory::human_bytes(avail)
                     ),
                     Some((avail, _)) => {
-                        println!("available here: {}", mesomix_io::memory::human_bytes(avail))
+                        println!(
+                            "available here: {}",
+                            mesomix_run::memory::human_bytes(avail)
+                        )
                     }
                     None => {}
                 }
@@ -442,7 +445,7 @@ fn load(file: &Path, set: &[String]) -> Result<Option<RunConfig>> {
 /// there are more than three) and the plots.
 fn profile_listing(
     out: &Path,
-    profiles: &[mesomix_io::profile::Profile],
+    profiles: &[mesomix_run::profile::Profile],
     files: &[PathBuf],
 ) -> Vec<String> {
     let rel = |p: &Path| p.strip_prefix(out).unwrap_or(p).display().to_string();
@@ -495,9 +498,9 @@ fn trajectory_listing(cfg: &RunConfig, (xyz, vtk, h5md): (u64, usize, usize)) ->
 /// Refuse, before anything is allocated, a run whose estimated peak memory exceeds what this
 /// machine has available (unless `force`), naming both numbers and the keys that change them.
 fn refuse_what_cannot_fit(cfg: &RunConfig, force: bool) -> Result<()> {
-    let estimate = mesomix_io::memory::estimate(cfg);
-    let human = mesomix_io::memory::human_bytes;
-    match mesomix_io::memory::available_memory() {
+    let estimate = mesomix_run::memory::estimate(cfg);
+    let human = mesomix_run::memory::human_bytes;
+    match mesomix_run::memory::available_memory() {
         Some((avail, source)) if estimate.total() > avail && force => eprintln!(
             "warning: the estimated peak memory {} exceeds the {} available ({source}); running anyway (--force)",
             human(estimate.total()),
@@ -531,7 +534,7 @@ fn refuse_what_cannot_fit(cfg: &RunConfig, force: bool) -> Result<()> {
 const RUN_OUTPUTS: [&str; 5] = [
     "summary.json",
     "config.resolved.toml",
-    mesomix_io::checkpoint::FILE_NAME,
+    mesomix_run::checkpoint::FILE_NAME,
     "trajectory.xyz",
     "trajectory.h5md",
 ];
@@ -585,7 +588,7 @@ fn fixed_progress_line(t: &runner::ThermoRow, phi: &[runner::PhiProgress]) -> St
             let dev_err = g.phi_variance_stderr / g.eq31_variance;
             format!(
                 "m = {}: <φ> = {:.5} ± {:.1e}, var = {:.4e} ± {:.1e} (Eq. (31) {:.4e}: {:+.2}% ± {:.2}%)",
-                mesomix_io::output::mass_label(g.mass),
+                mesomix_run::output::mass_label(g.mass),
                 g.phi_mean,
                 g.phi_mean_stderr,
                 g.phi_variance,
@@ -608,11 +611,11 @@ fn fixed_progress_line(t: &runner::ThermoRow, phi: &[runner::PhiProgress]) -> St
 }
 
 /// One line on a valid checkpoint: where it is, its step and what it holds.
-fn checkpoint_description(path: &Path, c: &mesomix_io::checkpoint::Checkpoint) -> String {
+fn checkpoint_description(path: &Path, c: &mesomix_run::checkpoint::Checkpoint) -> String {
     format!(
         "{}: a valid mesomix checkpoint (format {}, written by mesomix {}) at step {}, {} particles",
         path.display(),
-        mesomix_io::checkpoint::FORMAT_VERSION,
+        mesomix_run::checkpoint::FORMAT_VERSION,
         c.program_version,
         c.step,
         c.sim.particles.len()
@@ -622,14 +625,14 @@ fn checkpoint_description(path: &Path, c: &mesomix_io::checkpoint::Checkpoint) -
 /// What a user needs after a run failed: the last good checkpoint in `out` (read back and checked
 /// now, so that the name is never that of a torn or corrupted file) and how to continue from it.
 fn last_good_checkpoint(file: &Path, out: &Path) -> String {
-    let path = out.join(mesomix_io::checkpoint::FILE_NAME);
+    let path = out.join(mesomix_run::checkpoint::FILE_NAME);
     if !path.exists() {
         return format!(
             "no checkpoint at {} (none was written yet, or it was removed): the run must start again",
             path.display()
         );
     }
-    match mesomix_io::checkpoint::read(&path) {
+    match mesomix_run::checkpoint::read(&path) {
         Ok(c) => format!(
             "the last good checkpoint is {} (step {}); after the fix, continue with \
              `mesomix run {} --restart {} --out NEW_DIR`",
@@ -648,7 +651,7 @@ fn run(
     out: &Path,
     threads: usize,
     quiet: bool,
-    restart: Option<mesomix_io::checkpoint::Checkpoint>,
+    restart: Option<mesomix_run::checkpoint::Checkpoint>,
 ) -> Result<ExitCode> {
     // A failure once writing has begun: the error, then the checkpoint to continue from.
     let failed = |e: anyhow::Error| {
@@ -661,8 +664,8 @@ fn run(
         .num_threads(threads)
         .build()
         .context("cannot start the thread pool")?;
-    mesomix_io::output::create_dir(out).map_err(|e| failed(e.into()))?;
-    mesomix_io::output::write_text(out, "config.resolved.toml", &cfg.resolved)
+    mesomix_run::output::create_dir(out).map_err(|e| failed(e.into()))?;
+    mesomix_run::output::write_text(out, "config.resolved.toml", &cfg.resolved)
         .map_err(|e| failed(e.into()))?;
     let log_path = logging::open_run_log(out, &cfg.resolved)
         .with_context(|| format!("cannot write {}", out.join("log.txt").display()))
@@ -684,7 +687,7 @@ fn run(
         );
     }
     let mut trajectory =
-        mesomix_io::trajectory::TrajectoryWriter::new(out, &cfg.output, &cfg.sim.sim_box)
+        mesomix_run::trajectory::TrajectoryWriter::new(out, &cfg.output, &cfg.sim.sim_box)
             .map_err(|e| failed(e.into()))?;
     let total = cfg.sim.run.equilibration_steps + cfg.sim.run.steps;
     let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
@@ -760,7 +763,7 @@ fn run(
     let opts = runner::RunOptions {
         reports,
         checkpoint: Some(runner::CheckpointPlan {
-            path: out.join(mesomix_io::checkpoint::FILE_NAME),
+            path: out.join(mesomix_run::checkpoint::FILE_NAME),
             every: cfg.output.checkpoint_every,
         }),
         restart,
@@ -786,7 +789,7 @@ fn run(
     let outcome = match result {
         Ok(o) => o,
         Err(runner::RunError::Step { error, frame }) => {
-            let path = mesomix_io::output::write_xyz_frame(
+            let path = mesomix_run::output::write_xyz_frame(
                 out,
                 "last_frame.xyz",
                 &frame,
@@ -809,12 +812,12 @@ fn run(
         Err(e) => return Err(failed(e.into())),
     };
     let trajectory_files = trajectory_files.map_err(|e| failed(e.into()))?;
-    let mut files = mesomix_io::output::write_run_outputs(out, &outcome, threads)
+    let mut files = mesomix_run::output::write_run_outputs(out, &outcome, threads)
         .map_err(|e| failed(e.into()))?;
     files.extend(trajectory_files);
     let mut said: Vec<String> = Vec::new();
     {
-        let s = mesomix_io::summary::Summary::new(&outcome, threads);
+        let s = mesomix_run::summary::Summary::new(&outcome, threads);
         said.push(format!(
             "{} particles, {} steps in {:.1} s ({:.3e} particle-steps/s, {} threads)",
             s.particles,
@@ -869,7 +872,7 @@ fn run(
         said.push(format!(
             "  run log {}, checkpoint {}",
             log_path.display(),
-            out.join(mesomix_io::checkpoint::FILE_NAME).display()
+            out.join(mesomix_run::checkpoint::FILE_NAME).display()
         ));
         for line in profile_listing(out, &outcome.profiles, &files) {
             said.push(format!("  {line}"));

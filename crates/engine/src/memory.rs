@@ -18,7 +18,7 @@
 //! The pair count is that of a uniform fluid at each lattice's number density n within its cutoff
 //! r_c (support + skin for moving particles): ½ N n (4π/3) r_c³ per lattice, with h = h₀ n^(−1/3)
 //! where h varies. Checked against the measured peak resident memory (docs/performance.md,
-//! "Memory"): the estimate (with `mesomix_io::memory`'s buffers) is 0–19 % above the measured peak for
+//! "Memory"): the estimate (with `mesomix_run::memory`'s buffers) is 0–19 % above the measured peak for
 //! N = 10³ to 10⁶, fixed, moving and multiscale.
 
 use crate::spec::{Motion, SimSpec};

@@ -1,7 +1,7 @@
 //! The validated run specification the engine consumes.
 //!
 //! These are plain, already-checked values: every cross-check and derived quantity has been done by
-//! the configuration layer (`mesomix-io`), so the engine never sees raw user input. None of these
+//! the configuration layer (`mesomix-config`), so the engine never sees raw user input. None of these
 //! types is serialised directly (invariant 4 in ARCHITECTURE.md).
 
 use crate::geometry::SimBox;

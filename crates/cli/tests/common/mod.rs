@@ -25,7 +25,7 @@ pub fn hash_of(dir: &Path) -> String {
 
 /// The step a checkpoint holds (it must read back).
 pub fn checkpoint_step(path: &Path) -> u64 {
-    mesomix_io::checkpoint::read(path)
+    mesomix_run::checkpoint::read(path)
         .unwrap_or_else(|e| panic!("{e}"))
         .step
 }

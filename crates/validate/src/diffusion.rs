@@ -1,0 +1,903 @@
+//! The diffusion-between-walls harness of the paper's Sec. VI, shared by `diffusion-walls` (one
+//! resolution, [`super::walls`]) and `multiscale-diffusion` (fine | coarse across a resolution
+//! interface, [`super::multiscale_diffusion`]).
+//!
+//! Fluid between two walls along z (lower wall plane z = 20, upper plane z = 20 + L), φ = 0.4
+//! everywhere; after `t_pre` time units the upper wall is switched to φ = 0.6. The binned φ(z)
+//! is compared, at target times after the switch, with the exact series of MODEL §9
+//! (D_F = D/ρ, span L), averaged over a window around each target and at the particles' own
+//! positions (each particle's deviation φ_i − φ_exact(z_i, t) is binned). Independent replicas
+//! (seeds) give the sampling error: the reported *excess* is √(max(0, RMS² − σ²_sampling)), the
+//! part of the RMS difference that noise does not explain. A separate steady-state run starts from
+//! the linear profile and measures its slope. A separate equilibrium run (both walls at 0.4)
+//! compares the φ variance per bin with Eq. (31) (each particle's (φ_i − 0.4)² over Eq. (31) at its
+//! own mass, so bins holding two masses are handled) and, for moving particles, the kinetic
+//! temperature per bin with k_BT = 1. With a resolution interface ([`Band`]) the step of φ across
+//! it is measured: the mean deviation from the exact profile of the coarse particles near the
+//! interface minus that of the fine ones (the deviation, not φ itself, so that the local slope of
+//! the profile does not enter), with its error from the replica scatter.
+
+use crate::{ValidateError, case_config, run_jobs, start, step};
+use mesomix_engine::particles::{Kind, Particles};
+use mesomix_engine::spec::Action;
+use mesomix_engine::stats::correlated_stderr;
+use mesomix_engine::theory::eq31_variance;
+use mesomix_run::plot::{Figure, PlotError, draw_legend};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+
+/// Lower wall plane (the walls below are 20 thick).
+pub const WALL: f64 = 20.0;
+/// Reference density ρ_0.
+const RHO: f64 = 0.8;
+/// φ of the fluid and the lower wall, and the switched upper wall's rise.
+const PHI0: f64 = 0.4;
+const DPHI: f64 = 0.2;
+
+/// MODEL §9: φ(ξ, t) for the fluid at φ_0 = 0.4 with the upper wall raised to 0.6 at t = 0,
+/// ξ = (z − 20)/L, averaged over t ∈ [t0, t1] (t0 = t1: the instantaneous value; t0 = ∞: the
+/// linear steady state).
+pub fn exact_profile(xi: f64, t0: f64, t1: f64, l: f64) -> f64 {
+    let d_f = 1.0 / RHO;
+    let mut s = 0.0;
+    for n in 1..10_000 {
+        let nf = n as f64;
+        let lam = (nf * PI).powi(2) * d_f / (l * l);
+        let decay = if t1 > t0 {
+            ((-lam * t0).exp() - (-lam * t1).exp()) / (lam * (t1 - t0))
+        } else {
+            (-lam * t0).exp()
+        };
+        if decay < 1e-16 && n > 3 {
+            break;
+        }
+        let sign = if n % 2 == 0 { 1.0 } else { -1.0 };
+        s += sign / nf * (nf * PI * xi).sin() * decay;
+    }
+    PHI0 + DPHI * xi + 2.0 * DPHI / PI * s
+}
+
+/// A resolution interface across which the step of φ is measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Band {
+    /// Interface centre along z.
+    pub center: f64,
+    /// Particles with |z − center| ≤ half_width are counted, fine ones (mass `fine_mass`) on one
+    /// side of the comparison, the others on the other.
+    pub half_width: f64,
+    /// Mass of the fine particles.
+    pub fine_mass: f64,
+}
+
+/// Config text of a set-up: walls at (φ_lower, φ_upper), with the `[run]` table appended.
+pub type CaseText<'a> = &'a (dyn Fn((f64, f64), &str) -> String + Sync);
+
+/// One diffusion-between-walls set-up: the geometry (as config text) and the schedule.
+pub struct Setup<'a> {
+    /// Name of the validation (labels, the figure's caption).
+    pub name: String,
+    /// First line of the table (what was run).
+    pub title: String,
+    /// The configuration text.
+    pub text: CaseText<'a>,
+    /// Index of the upper wall's lattice (its φ is switched).
+    pub upper_wall: usize,
+    /// Fluid span L above the lower wall plane [`WALL`].
+    pub l: f64,
+    /// Bin edges along z, increasing, from 20 to 20 + L.
+    pub edges: Vec<f64>,
+    /// Moving particles (else a fixed lattice).
+    pub moving: bool,
+    /// Time step of the transient and steady-state runs.
+    pub dt: f64,
+    /// Time step and length of the equilibrium run (its second half is sampled).
+    pub dt_eq: f64,
+    /// See `dt_eq`.
+    pub t_eq: f64,
+    /// Time at φ = 0.4 before the switch (the start lattice melts).
+    pub t_pre: f64,
+    /// Target times after the switch.
+    pub targets: Vec<f64>,
+    /// Steady state: relaxation from the linear profile, then the averaging time.
+    pub t_relax: f64,
+    /// See `t_relax`.
+    pub t_steady: f64,
+    /// Bins within this distance of a wall plane are left out of the variance check (the largest
+    /// kernel support).
+    pub support: f64,
+    /// The interface whose step is measured, if any.
+    pub band: Option<Band>,
+}
+
+/// Window around target t: ±min(0.1 t, 100).
+pub fn window(t: f64) -> (f64, f64) {
+    let h = (0.1 * t).min(100.0);
+    (t - h, t + h)
+}
+
+/// One comparison time.
+#[derive(Debug, Clone, Serialize)]
+pub struct ProfileRow {
+    /// Target time after the switch (the window is centred on it); ∞ for the steady state.
+    pub time: f64,
+    /// Averaging window [t0, t1].
+    pub window: (f64, f64),
+    /// Bin centres z.
+    pub z: Vec<f64>,
+    /// Mean measured φ per bin (over replicas).
+    pub phi: Vec<f64>,
+    /// Mean of the exact solution at the particles' positions and times, per bin.
+    pub exact: Vec<f64>,
+    /// Standard error per bin (replica scatter).
+    pub stderr: Vec<f64>,
+    /// RMS(measured − exact)/Δφ over the bins.
+    pub rms: f64,
+    /// RMS sampling error/Δφ.
+    pub sampling: f64,
+    /// √(max(0, rms² − sampling²)).
+    pub excess: f64,
+    /// excess ≤ 1 % of Δφ.
+    pub pass: bool,
+}
+
+/// The step of φ across a resolution interface at one time.
+#[derive(Debug, Clone, Serialize)]
+pub struct StepRow {
+    /// Target time (∞: steady state).
+    pub time: f64,
+    /// Fine side: mean φ and mean exact value at the particles' positions.
+    pub fine: (f64, f64),
+    /// Coarse side: the same.
+    pub coarse: (f64, f64),
+    /// (coarse − exact) − (fine − exact), mean over replicas.
+    pub step: f64,
+    /// Its standard error (replica scatter).
+    pub stderr: f64,
+    /// |step| ≤ 2σ.
+    pub pass: bool,
+}
+
+/// Per-bin equilibrium statistics next to the walls (before the switch).
+#[derive(Debug, Clone, Serialize)]
+pub struct EquilibriumBins {
+    /// Bin centres.
+    pub z: Vec<f64>,
+    /// φ variance / Eq. (31) − 1 per bin.
+    pub variance_dev: Vec<f64>,
+    /// Its standard error.
+    pub variance_err: Vec<f64>,
+    /// Kinetic temperature per bin (moving particles; empty otherwise).
+    pub temperature: Vec<f64>,
+    /// Its standard error.
+    pub temperature_err: Vec<f64>,
+    /// Every bin beyond one support from the walls has |variance dev| within 3σ + 1 %.
+    pub variance_pass: bool,
+    /// Every bin has |T − 1| within 1 % + 3σ (moving).
+    pub temperature_pass: bool,
+}
+
+/// Result of a diffusion-between-walls validation.
+#[derive(Debug, Clone, Serialize)]
+pub struct DiffusionReport {
+    /// Options echo.
+    pub moving: bool,
+    /// Transverse width.
+    pub width: f64,
+    /// Fluid span L between the wall planes.
+    pub length: f64,
+    /// Replicas.
+    pub replicas: usize,
+    /// Time step.
+    pub dt: f64,
+    /// Comparisons with the transient.
+    pub rows: Vec<ProfileRow>,
+    /// Steady state: measured slope / (Δφ/L) − 1 and its standard error.
+    pub steady_slope_dev: (f64, f64),
+    /// Steady-state profile comparison.
+    pub steady: ProfileRow,
+    /// Step across the resolution interface at each target and at steady state (empty without
+    /// an interface).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub interface_steps: Vec<StepRow>,
+    /// Interface centre (for the figure).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interface_center: Option<f64>,
+    /// Splits and merges per unit time (transient runs, mean over replicas).
+    pub splits_merges_per_time: (f64, f64),
+    /// Equilibrium next to the walls.
+    pub equilibrium: EquilibriumBins,
+    /// Wall crossings (all runs together).
+    pub wall_crossings: u64,
+    /// Worst |Σmφ − Σmφ_0 − solute through walls| / Σmφ_0 over the runs.
+    pub solute_balance: f64,
+    /// Everything passes.
+    pub pass: bool,
+    /// Markdown table.
+    #[serde(skip)]
+    pub table_markdown: String,
+}
+
+/// Per bin: (Σ φ, Σ φ_exact, count).
+type BinSums = Vec<(f64, f64, f64)>;
+/// Fine and coarse side of the interface band: (Σ φ, Σ φ_exact, count) each.
+type BandSums = [(f64, f64, f64); 2];
+
+/// What one replica measured.
+struct Replica {
+    targets: Vec<BinSums>,
+    steady: BinSums,
+    band_targets: Vec<BandSums>,
+    band_steady: BandSums,
+    /// Per-bin time series of the bin's φ variance / Eq. (31) (equilibrium run), and of T.
+    var_series: Vec<Vec<f64>>,
+    temp_series: Vec<Vec<f64>>,
+    crossings: u64,
+    balance: f64,
+    splits_merges: (u64, u64),
+}
+
+impl Setup<'_> {
+    fn bins(&self) -> usize {
+        self.edges.len() - 1
+    }
+
+    fn bin_of(&self, z: f64) -> usize {
+        let k = self.edges.partition_point(|&e| e <= z);
+        k.clamp(1, self.bins()) - 1
+    }
+
+    fn centres(&self) -> Vec<f64> {
+        self.edges.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect()
+    }
+
+    fn exact(&self, z: f64, t: f64) -> f64 {
+        let xi = ((z - WALL) / self.l).clamp(0.0, 1.0);
+        exact_profile(xi, t, t, self.l)
+    }
+
+    /// Add the particles' φ and the exact value at time t (∞: steady) to the bin and band sums.
+    fn accumulate(&self, ps: &Particles, t: f64, bins: &mut BinSums, band: &mut BandSums) {
+        for i in ps.fluid_indices() {
+            let z = ps.pos[i][2];
+            let e = self.exact(z, t);
+            let b = &mut bins[self.bin_of(z)];
+            b.0 += ps.phi[i];
+            b.1 += e;
+            b.2 += 1.0;
+            if let Some(f) = self.band
+                && (z - f.center).abs() <= f.half_width
+            {
+                let s = &mut band[usize::from(ps.mass[i] != f.fine_mass)];
+                s.0 += ps.phi[i];
+                s.1 += e;
+                s.2 += 1.0;
+            }
+        }
+    }
+
+    fn text_with_run(&self, walls: (f64, f64), dt: f64, seed: u64) -> String {
+        let motion = if self.moving { "moving" } else { "fixed" };
+        (self.text)(walls, &super::walls::run_text(motion, dt, 1, seed))
+    }
+
+    fn replica(&self, seed: u64) -> Result<Replica, ValidateError> {
+        let label = format!("{} seed {seed}", self.name);
+        let nb = self.bins();
+        // Equilibrium next to the walls (both at 0.4), sampled over the second half.
+        let cfg = case_config(&label, &self.text_with_run((PHI0, PHI0), self.dt_eq, seed))?;
+        let mut sim = start(&label, &cfg, |_| {})?;
+        let n_eq = (self.t_eq / self.dt_eq).round() as u64;
+        let every_eq = ((1.0 / self.dt_eq).round() as u64).max(1);
+        let mut var_series = vec![Vec::new(); nb];
+        let mut temp_series = vec![Vec::new(); nb];
+        for k in 0..n_eq {
+            step(&mut sim, &label)?;
+            if k >= n_eq / 2 && k % every_eq == 0 {
+                let ps = sim.particles();
+                let mut acc = vec![(0.0, 0.0, 0.0); nb];
+                for i in ps.fluid_indices() {
+                    let b = self.bin_of(ps.pos[i][2]);
+                    let v = ps.vel[i];
+                    acc[b].0 += (ps.phi[i] - PHI0).powi(2) / eq31_variance(PHI0, ps.mass[i], 1.0);
+                    acc[b].1 += ps.mass[i] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) / 3.0;
+                    acc[b].2 += 1.0;
+                }
+                for (b, a) in acc.iter().enumerate() {
+                    if a.2 > 0.0 {
+                        var_series[b].push(a.0 / a.2);
+                        temp_series[b].push(a.1 / a.2);
+                    }
+                }
+            }
+        }
+        let mut crossings = sim.counters().wall_crossings;
+        // Transient: t_pre at φ = 0.4 (the lattice melts when moving), then the switch.
+        let dt = self.dt;
+        let cfg = case_config(&label, &self.text_with_run((PHI0, PHI0), dt, seed))?;
+        let mut sim = start(&label, &cfg, |_| {})?;
+        let solute0 = sim.particles().solute();
+        let every = ((1.0 / dt).round() as u64).max(1);
+        for _ in 0..(self.t_pre / dt).round() as u64 {
+            step(&mut sim, &label)?;
+        }
+        let c0 = sim.counters();
+        // Switch the upper wall; t counts from here.
+        sim.apply(&Action::WallPhi {
+            lattice: self.upper_wall,
+            phi: PHI0 + DPHI,
+        });
+        let ts = &self.targets;
+        let mut acc = vec![vec![(0.0, 0.0, 0.0); nb]; ts.len()];
+        let mut band = vec![[(0.0, 0.0, 0.0); 2]; ts.len()];
+        let t_end = window(*ts.last().expect("targets")).1;
+        let n = (t_end / dt).round() as u64;
+        for k in 1..=n {
+            step(&mut sim, &label)?;
+            if k % every != 0 {
+                continue;
+            }
+            let t = k as f64 * dt;
+            for (j, &target) in ts.iter().enumerate() {
+                let (t0, t1) = window(target);
+                if t >= t0 && t <= t1 {
+                    self.accumulate(sim.particles(), t, &mut acc[j], &mut band[j]);
+                }
+            }
+        }
+        let c1 = sim.counters();
+        let mut balance =
+            (sim.particles().solute() - solute0 - sim.solute_through_walls()).abs() / solute0;
+        crossings += c1.wall_crossings;
+        // Steady state: start from the linear profile, relax, average.
+        let cfg = case_config(
+            &label,
+            &self.text_with_run((PHI0, PHI0 + DPHI), dt, seed + 1000),
+        )?;
+        let l = self.l;
+        let mut sim = start(&label, &cfg, |ps| {
+            for i in 0..ps.len() {
+                if ps.kind[i] == Kind::Fluid {
+                    ps.phi[i] = PHI0 + DPHI * ((ps.pos[i][2] - WALL) / l).clamp(0.0, 1.0);
+                }
+            }
+        })?;
+        let solute0 = sim.particles().solute();
+        let mut steady = vec![(0.0, 0.0, 0.0); nb];
+        let mut band_steady = [(0.0, 0.0, 0.0); 2];
+        let n_relax = (self.t_relax / dt).round() as u64;
+        let n_ss = (self.t_steady / dt).round() as u64;
+        for k in 0..n_relax + n_ss {
+            step(&mut sim, &label)?;
+            if k >= n_relax && k % every == 0 {
+                self.accumulate(
+                    sim.particles(),
+                    f64::INFINITY,
+                    &mut steady,
+                    &mut band_steady,
+                );
+            }
+        }
+        balance = balance
+            .max((sim.particles().solute() - solute0 - sim.solute_through_walls()).abs() / solute0);
+        crossings += sim.counters().wall_crossings;
+        Ok(Replica {
+            targets: acc,
+            steady,
+            band_targets: band,
+            band_steady,
+            var_series,
+            temp_series,
+            crossings,
+            balance,
+            splits_merges: (c1.splits - c0.splits, c1.merges - c0.merges),
+        })
+    }
+
+    /// Combine per-replica bin sums into a [`ProfileRow`].
+    fn profile_row(&self, time: f64, win: (f64, f64), reps: &[&BinSums]) -> ProfileRow {
+        let nb = self.bins();
+        let r = reps.len() as f64;
+        let mut phi = vec![0.0; nb];
+        let mut exact = vec![0.0; nb];
+        let mut stderr = vec![0.0; nb];
+        for b in 0..nb {
+            let devs: Vec<f64> = reps
+                .iter()
+                .map(|a| (a[b].0 - a[b].1) / a[b].2.max(1.0))
+                .collect();
+            let (mean_dev, err) = over_replicas(&devs);
+            exact[b] = reps.iter().map(|a| a[b].1 / a[b].2.max(1.0)).sum::<f64>() / r;
+            phi[b] = exact[b] + mean_dev;
+            stderr[b] = err;
+        }
+        let rms =
+            ((0..nb).map(|b| (phi[b] - exact[b]).powi(2)).sum::<f64>() / nb as f64).sqrt() / DPHI;
+        let sampling = (stderr.iter().map(|s| s * s).sum::<f64>() / nb as f64).sqrt() / DPHI;
+        let excess = (rms * rms - sampling * sampling).max(0.0).sqrt();
+        ProfileRow {
+            time,
+            window: win,
+            z: self.centres(),
+            phi,
+            exact,
+            stderr,
+            rms,
+            sampling,
+            excess,
+            pass: excess <= 0.01,
+        }
+    }
+
+    /// Run the replicas and compare; `width` is only echoed in the report.
+    pub fn run(
+        &self,
+        width: f64,
+        replicas: usize,
+        workers: usize,
+        log: &(dyn Fn(&str) + Sync),
+    ) -> Result<DiffusionReport, ValidateError> {
+        let seeds: Vec<u64> = (1..=replicas.max(2) as u64).collect();
+        let start_time = std::time::Instant::now();
+        let reps = run_jobs(&seeds, workers, &|&seed| {
+            let r = self.replica(seed)?;
+            log(&format!(
+                "[{:>6.0} s] {}: replica {seed} done",
+                start_time.elapsed().as_secs_f64(),
+                self.name
+            ));
+            Ok(r)
+        })?;
+        let nb = self.bins();
+        let rows: Vec<ProfileRow> = self
+            .targets
+            .iter()
+            .enumerate()
+            .map(|(j, &t)| {
+                let per: Vec<&BinSums> = reps.iter().map(|r| &r.targets[j]).collect();
+                self.profile_row(t, window(t), &per)
+            })
+            .collect();
+        let per: Vec<&BinSums> = reps.iter().map(|r| &r.steady).collect();
+        let steady = self.profile_row(f64::INFINITY, (self.t_relax, f64::INFINITY), &per);
+        // Slope per replica by least squares over the bins, then mean and standard error.
+        let zc = self.centres();
+        let slopes: Vec<f64> = reps
+            .iter()
+            .map(|r| {
+                let y: Vec<f64> = r.steady.iter().map(|a| a.0 / a.2.max(1.0)).collect();
+                let (mz, my) = (
+                    zc.iter().sum::<f64>() / nb as f64,
+                    y.iter().sum::<f64>() / nb as f64,
+                );
+                let sxy: f64 = zc.iter().zip(&y).map(|(z, y)| (z - mz) * (y - my)).sum();
+                let sxx: f64 = zc.iter().map(|z| (z - mz).powi(2)).sum();
+                sxy / sxx / (DPHI / self.l) - 1.0
+            })
+            .collect();
+        let (mean_slope, slope_err) = over_replicas(&slopes);
+        // Step across the interface.
+        let step_row = |time: f64, sel: &dyn Fn(&Replica) -> &BandSums| {
+            let side = |k: usize| {
+                let m = |f: &dyn Fn(&(f64, f64, f64)) -> f64| {
+                    over_replicas(&reps.iter().map(|r| f(&sel(r)[k])).collect::<Vec<_>>()).0
+                };
+                (m(&|s| s.0 / s.2.max(1.0)), m(&|s| s.1 / s.2.max(1.0)))
+            };
+            let steps: Vec<f64> = reps
+                .iter()
+                .map(|r| {
+                    let [f, c] = sel(r);
+                    (c.0 - c.1) / c.2.max(1.0) - (f.0 - f.1) / f.2.max(1.0)
+                })
+                .collect();
+            let (s, e) = over_replicas(&steps);
+            StepRow {
+                time,
+                fine: side(0),
+                coarse: side(1),
+                step: s,
+                stderr: e,
+                pass: s.abs() <= 2.0 * e,
+            }
+        };
+        let interface_steps: Vec<StepRow> = if self.band.is_some() {
+            self.targets
+                .iter()
+                .enumerate()
+                .map(|(j, &t)| step_row(t, &|r| &r.band_targets[j]))
+                .chain(std::iter::once(step_row(f64::INFINITY, &|r| {
+                    &r.band_steady
+                })))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let nr = reps.len() as f64;
+        let eqb = self.equilibrium(&reps);
+        let wall_crossings: u64 = reps.iter().map(|r| r.crossings).sum();
+        let solute_balance = reps.iter().map(|r| r.balance).fold(0.0, f64::max);
+        let t_transient = window(*self.targets.last().expect("targets")).1;
+        let splits_merges_per_time = (
+            reps.iter().map(|r| r.splits_merges.0 as f64).sum::<f64>() / nr / t_transient,
+            reps.iter().map(|r| r.splits_merges.1 as f64).sum::<f64>() / nr / t_transient,
+        );
+        let slope_pass = mean_slope.abs() <= 0.01 + 2.0 * slope_err;
+        let pass = rows.iter().all(|r| r.pass)
+            && steady.pass
+            && slope_pass
+            && interface_steps.iter().all(|s| s.pass)
+            && eqb.variance_pass
+            && eqb.temperature_pass
+            && wall_crossings == 0
+            && solute_balance < 1e-10;
+        let mut report = DiffusionReport {
+            moving: self.moving,
+            width,
+            length: self.l,
+            replicas: seeds.len(),
+            dt: self.dt,
+            rows,
+            steady_slope_dev: (mean_slope, slope_err),
+            steady,
+            interface_steps,
+            interface_center: self.band.map(|b| b.center),
+            splits_merges_per_time,
+            equilibrium: eqb,
+            wall_crossings,
+            solute_balance,
+            pass,
+            table_markdown: String::new(),
+        };
+        report.table_markdown = self.table(&report, slope_pass);
+        Ok(report)
+    }
+
+    fn equilibrium(&self, reps: &[Replica]) -> EquilibriumBins {
+        let nr = reps.len() as f64;
+        let zc = self.centres();
+        let mut eqb = EquilibriumBins {
+            z: zc.clone(),
+            variance_dev: vec![],
+            variance_err: vec![],
+            temperature: vec![],
+            temperature_err: vec![],
+            variance_pass: true,
+            temperature_pass: true,
+        };
+        for (b, &zb) in zc.iter().enumerate() {
+            let (mut m, mut e2, mut tm, mut te2) = (0.0, 0.0, 0.0, 0.0);
+            for r in reps {
+                let s = &r.var_series[b];
+                let mean = s.iter().sum::<f64>() / s.len().max(1) as f64;
+                let (err, _) = correlated_stderr(s);
+                m += mean / nr;
+                e2 += err * err / (nr * nr);
+                let t = &r.temp_series[b];
+                let tmean = t.iter().sum::<f64>() / t.len().max(1) as f64;
+                let (terr, _) = correlated_stderr(t);
+                tm += tmean / nr;
+                te2 += terr * terr / (nr * nr);
+            }
+            let dev = m - 1.0;
+            let err = e2.sqrt();
+            if self.inner(zb) && dev.abs() > 0.01 + 3.0 * err {
+                eqb.variance_pass = false;
+            }
+            eqb.variance_dev.push(dev);
+            eqb.variance_err.push(err);
+            if self.moving {
+                if (tm - 1.0).abs() > 0.01 + 3.0 * te2.sqrt() {
+                    eqb.temperature_pass = false;
+                }
+                eqb.temperature.push(tm);
+                eqb.temperature_err.push(te2.sqrt());
+            }
+        }
+        eqb
+    }
+
+    /// More than one support from both wall planes.
+    fn inner(&self, z: f64) -> bool {
+        z - WALL > self.support && WALL + self.l - z > self.support
+    }
+
+    fn table(&self, r: &DiffusionReport, slope_pass: bool) -> String {
+        let mut table = format!(
+            "{}\n\n| t after switch | window | RMS(φ − exact)/Δφ | sampling | excess | pass |\n|---|---|---|---|---|---|\n",
+            self.title
+        );
+        for r in r.rows.iter().chain(std::iter::once(&r.steady)) {
+            let _ = writeln!(
+                table,
+                "| {} | {:.0}–{:.0} | {:.3} % | {:.3} % | {:.3} % | {} |",
+                time_label(r.time),
+                r.window.0,
+                r.window.1,
+                100.0 * r.rms,
+                100.0 * r.sampling,
+                100.0 * r.excess,
+                if r.pass { "yes" } else { "NO" }
+            );
+        }
+        let _ = writeln!(
+            table,
+            "\nSteady-state slope / (Δφ/L) − 1 = {:+.3} % ± {:.3} % ({})",
+            100.0 * r.steady_slope_dev.0,
+            100.0 * r.steady_slope_dev.1,
+            if slope_pass { "pass" } else { "FAIL" }
+        );
+        if let (Some(band), false) = (self.band, r.interface_steps.is_empty()) {
+            let _ = writeln!(
+                table,
+                "\nStep across the interface at z = {}: particles within ±{} of it, mean φ and mean exact φ at their positions per side; step = (coarse − exact) − (fine − exact), error from the replica scatter (pass: |step| ≤ 2σ)\n\n\
+                 | t after switch | fine ⟨φ⟩ (exact) | coarse ⟨φ⟩ (exact) | step/Δφ | σ/Δφ | pass |\n|---|---|---|---|---|---|",
+                band.center, band.half_width
+            );
+            for s in &r.interface_steps {
+                let _ = writeln!(
+                    table,
+                    "| {} | {:.4} ({:.4}) | {:.4} ({:.4}) | {:+.2} % | {:.2} % | {} |",
+                    time_label(s.time),
+                    s.fine.0,
+                    s.fine.1,
+                    s.coarse.0,
+                    s.coarse.1,
+                    100.0 * s.step / DPHI,
+                    100.0 * s.stderr / DPHI,
+                    if s.pass { "yes" } else { "NO" }
+                );
+            }
+        }
+        let eqb = &r.equilibrium;
+        let nb = self.bins();
+        let inner: Vec<usize> = (0..nb).filter(|&b| self.inner(eqb.z[b])).collect();
+        let worst_var = inner
+            .iter()
+            .map(|&b| eqb.variance_dev[b].abs())
+            .fold(0.0, f64::max);
+        let worst_z = inner
+            .iter()
+            .map(|&b| eqb.variance_dev[b].abs() / eqb.variance_err[b])
+            .fold(0.0, f64::max);
+        let mean_dev =
+            inner.iter().map(|&b| eqb.variance_dev[b]).sum::<f64>() / inner.len().max(1) as f64;
+        let _ = writeln!(
+            table,
+            "\nEquilibrium (both walls 0.4): φ variance vs Eq. (31) per bin beyond one support from the walls: mean {:+.2} %, worst |dev| = {:.2} %, worst |dev|/σ = {:.1} (pass: {}); nearest bins {:+.2} % and {:+.2} %",
+            100.0 * mean_dev,
+            100.0 * worst_var,
+            worst_z,
+            eqb.variance_pass,
+            100.0 * eqb.variance_dev[0],
+            100.0 * eqb.variance_dev[nb - 1]
+        );
+        if self.moving {
+            let worst_t = eqb
+                .temperature
+                .iter()
+                .map(|t| (t - 1.0).abs())
+                .fold(0.0, f64::max);
+            let _ = writeln!(
+                table,
+                "Kinetic temperature per bin: worst |T − 1| = {:.2} % (pass: {})",
+                100.0 * worst_t,
+                eqb.temperature_pass
+            );
+        }
+        if self.band.is_some() {
+            let _ = writeln!(
+                table,
+                "Splits, merges per unit time (transient): {:.3}, {:.3}",
+                r.splits_merges_per_time.0, r.splits_merges_per_time.1
+            );
+        }
+        let _ = writeln!(
+            table,
+            "Wall crossings: {}; solute balance (Σmφ − Σmφ₀ − through walls)/Σmφ₀ ≤ {:.1e}",
+            r.wall_crossings, r.solute_balance
+        );
+        table
+    }
+}
+
+fn time_label(t: f64) -> String {
+    if t.is_finite() {
+        format!("{t}")
+    } else {
+        "steady".into()
+    }
+}
+
+/// Mean and standard error of per-replica values (their scatter).
+pub fn over_replicas(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let v = x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (m, (v / n).sqrt())
+}
+
+/// Plot colours.
+pub const COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(0, 0, 0),
+];
+
+/// φ(z) against the exact series at every target and at steady state (top), and the deviation
+/// with its error bars (bottom).
+pub struct DiffusionFigure<'a> {
+    /// What to draw.
+    pub report: &'a DiffusionReport,
+    /// Caption of the top panel.
+    pub caption: String,
+}
+
+impl Figure for DiffusionFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let e = |x: &dyn std::fmt::Display| x.to_string();
+        let (top, bottom) = root.split_vertically(560);
+        let rows: Vec<&ProfileRow> = self
+            .report
+            .rows
+            .iter()
+            .chain(std::iter::once(&self.report.steady))
+            .collect();
+        let l = self.report.length;
+        let zmax = WALL + l;
+        let mut chart = ChartBuilder::on(&top)
+            .caption(&self.caption, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(WALL..zmax, 0.39..0.61)
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc("z")
+            .y_desc("φ")
+            .draw()
+            .map_err(|x| e(&x))?;
+        if let Some(zc) = self.report.interface_center {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    vec![(zc, 0.39), (zc, 0.61)],
+                    6,
+                    4,
+                    BLACK.mix(0.5).stroke_width(1),
+                ))
+                .map_err(|x| e(&x))?
+                .label("interface")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
+        }
+        for (k, r) in rows.iter().enumerate() {
+            let c = COLORS[k % COLORS.len()];
+            let exact: Vec<(f64, f64)> = (0..=400)
+                .map(|i| {
+                    let xi = i as f64 / 400.0;
+                    let v = if r.time.is_finite() {
+                        exact_profile(xi, r.window.0, r.window.1, l)
+                    } else {
+                        PHI0 + DPHI * xi
+                    };
+                    (WALL + l * xi, v)
+                })
+                .collect();
+            chart
+                .draw_series(LineSeries::new(exact, c.stroke_width(1)))
+                .map_err(|x| e(&x))?
+                .label(format!("t = {}", time_label(r.time)))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+            chart
+                .draw_series(
+                    r.z.iter()
+                        .zip(&r.phi)
+                        .map(|(&z, &p)| Circle::new((z, p), 3, c.filled())),
+                )
+                .map_err(|x| e(&x))?;
+        }
+        draw_legend(&mut chart)?;
+        let ymax = rows
+            .iter()
+            .flat_map(|r| {
+                r.phi
+                    .iter()
+                    .zip(&r.exact)
+                    .map(|(p, x)| ((p - x) / DPHI).abs() * 100.0)
+            })
+            .filter(|v| v.is_finite())
+            .fold(0.5, f64::max)
+            * 1.1;
+        let mut dev = ChartBuilder::on(&bottom)
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(WALL..zmax, -ymax..ymax)
+            .map_err(|x| e(&x))?;
+        dev.configure_mesh()
+            .x_desc("z")
+            .y_desc("(φ − exact)/Δφ  [%]")
+            .draw()
+            .map_err(|x| e(&x))?;
+        for (k, r) in rows.iter().enumerate() {
+            let c = COLORS[k % COLORS.len()];
+            dev.draw_series(LineSeries::new(
+                r.z.iter()
+                    .zip(r.phi.iter().zip(&r.exact))
+                    .map(|(&z, (p, x))| (z, 100.0 * (p - x) / DPHI)),
+                c.stroke_width(1),
+            ))
+            .map_err(|x| e(&x))?;
+            dev.draw_series(
+                r.z.iter()
+                    .zip(&r.stderr)
+                    .zip(r.phi.iter().zip(&r.exact))
+                    .map(|((&z, &s), (p, x))| {
+                        let y = 100.0 * (p - x) / DPHI;
+                        let s = 100.0 * s / DPHI;
+                        ErrorBar::new_vertical(z, y - s, y, y + s, c, 4)
+                    }),
+            )
+            .map_err(|x| e(&x))?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exact_series_matches_the_tabulated_values_of_model_9() {
+        // MODEL §9: z = 20, 60, 100, 140, 160, 170, 180 at t = 1000 and 5000.
+        let z = [20.0, 60.0, 100.0, 140.0, 160.0, 170.0, 180.0];
+        let t1000 = [0.400, 0.403, 0.422, 0.485, 0.538, 0.568, 0.600];
+        let t5000 = [0.400, 0.442, 0.489, 0.542, 0.571, 0.585, 0.600];
+        for (k, &zk) in z.iter().enumerate() {
+            let xi = (zk - 20.0) / 160.0;
+            assert!((exact_profile(xi, 1000.0, 1000.0, 160.0) - t1000[k]).abs() < 6e-4);
+            assert!((exact_profile(xi, 5000.0, 5000.0, 160.0) - t5000[k]).abs() < 6e-4);
+        }
+        // A window average lies between the end values and tends to the point value.
+        let a = exact_profile(0.5, 900.0, 1100.0, 160.0);
+        let p = exact_profile(0.5, 1000.0, 1000.0, 160.0);
+        assert!((a - p).abs() < 1e-3);
+        // t = ∞ is the linear steady state.
+        assert!((exact_profile(0.3, f64::INFINITY, f64::INFINITY, 160.0) - 0.46).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bins_follow_the_edges_and_clamp_outside() {
+        let text = |_: (f64, f64), _: &str| String::new();
+        let s = Setup {
+            name: "t".into(),
+            title: String::new(),
+            text: &text,
+            upper_wall: 0,
+            l: 20.0,
+            edges: vec![20.0, 25.0, 30.0, 40.0],
+            moving: false,
+            dt: 1.0,
+            dt_eq: 1.0,
+            t_eq: 1.0,
+            t_pre: 1.0,
+            targets: vec![1.0],
+            t_relax: 1.0,
+            t_steady: 1.0,
+            support: 1.0,
+            band: None,
+        };
+        let got: Vec<usize> = [10.0, 20.0, 24.9, 25.0, 31.0, 40.0, 50.0]
+            .iter()
+            .map(|&z| s.bin_of(z))
+            .collect();
+        assert_eq!(got, vec![0, 0, 0, 1, 2, 2, 2]);
+        assert_eq!(s.centres(), vec![22.5, 27.5, 35.0]);
+    }
+}

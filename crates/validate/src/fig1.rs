@@ -1,0 +1,495 @@
+//! `mesomix validate fig1`: the paper's Fig. 1 (Sec. IV case 1) — concentration fluctuations on a
+//! fixed lattice for m ∈ {25, 100, 200} × φ̄ ∈ {0.25, 0.5, 0.75}, for `paper`/`stirling` and
+//! `generic`/`binomial`, compared with Eq. (31), with the exact stationary law (MODEL §4.4) and with
+//! the values the paper reports.
+//!
+//! **Deviation** is measured variance / (Eq. (31) × finite-system factor) − 1, where the factor
+//! 1 − m²σ²/Σ_k m_k²σ_k² (≈ 1 − 1/N) is the exact effect of fixing the total solute in a box of N
+//! particles (MODEL §4.4); it removes a −0.2 % (N = 512) / −0.1 % (N = 1000) offset that is a
+//! property of the finite box, not of the method. Its sampling error σ is from the integrated autocorrelation time of the per-sample
+//! variance estimate (Sokal's window), so it stays honest for short runs.
+//!
+//! **Tolerances** (MODEL §4.4): `generic` is held to its exact law within 2σ; `paper` (no closed
+//! form) to the paper's reported value within 2σ + 1 % (m = 25) or 2σ + 0.3 % (m ≥ 100), the
+//! allowance for its linearisation error.
+//!
+//! **Run lengths** are chosen so that σ ≈ 0.3 % (full) or ≈ 0.9 % (`--quick`): the relative
+//! standard error of a variance is √(2τ/(N_p T)) with τ ≈ 1/(2k), k the local relaxation rate
+//! (≈ 0.5, 0.2, 0.125 for m = 25, 100, 200, measured). Δt is chosen so that the Euler–Maruyama bias
+//! kΔt/2 is 0.05 % for every mass.
+
+use crate::{ValidateError, case_config, run_cases};
+use mesomix_run::output::{create_dir, write_text};
+use mesomix_run::plot::{Figure, PlotError, draw_to};
+use mesomix_run::runner::RunOutcome;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Lattice and run parameters of one particle mass (paper Sec. IV, MODEL §9).
+#[derive(Debug, Clone, Copy)]
+struct MassCase {
+    mass: f64,
+    box_len: f64,
+    cells: usize,
+    h: f64,
+    dt: f64,
+    /// Production time of the full validation.
+    time: f64,
+    /// Equilibration time (≈ 20 relaxation times).
+    equilibration: f64,
+}
+
+const MASSES: [MassCase; 3] = [
+    MassCase {
+        mass: 25.0,
+        box_len: 25.0,
+        cells: 8,
+        h: 3.75,
+        dt: 0.002,
+        time: 1000.0,
+        equilibration: 40.0,
+    },
+    MassCase {
+        mass: 100.0,
+        box_len: 50.0,
+        cells: 10,
+        h: 6.0,
+        dt: 0.005,
+        time: 1300.0,
+        equilibration: 100.0,
+    },
+    MassCase {
+        mass: 200.0,
+        box_len: 50.0,
+        cells: 8,
+        h: 7.5,
+        dt: 0.008,
+        time: 4000.0,
+        equilibration: 160.0,
+    },
+];
+
+const PHIS: [f64; 3] = [0.25, 0.5, 0.75];
+
+/// The two model variants of the figure.
+const SCHEMES: [(&str, &str); 2] = [("paper", "stirling"), ("generic", "binomial")];
+
+/// Variance deviation from Eq. (31) that the paper reports (MODEL §4.4 table; 0.75 mirrors 0.25).
+pub fn paper_reported(mass: f64, phi: f64) -> f64 {
+    let edge = (phi - 0.5).abs() > 0.1;
+    match (mass as u32, edge) {
+        (25, true) => -0.065,
+        (25, false) => -0.040,
+        (100, true) => -0.017,
+        (100, false) => -0.011,
+        (200, true) => -0.008,
+        _ => -0.005,
+    }
+}
+
+/// One row of the Fig. 1 table.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct Fig1Row {
+    /// Scheme.
+    pub scheme: String,
+    /// Entropy.
+    pub entropy: String,
+    /// Particle mass.
+    pub mass: f64,
+    /// φ̄.
+    pub phi: f64,
+    /// Particles.
+    pub particles: usize,
+    /// Time step.
+    pub dt: f64,
+    /// Production steps.
+    pub steps: u64,
+    /// Measured mean φ.
+    pub phi_mean: f64,
+    /// Measured deviation from Eq. (31) (finite-system factor removed).
+    pub deviation: f64,
+    /// Its standard error.
+    pub deviation_stderr: f64,
+    /// Exact-law prediction (infinite system) for the scheme's entropy.
+    pub exact: f64,
+    /// The paper's reported deviation.
+    pub paper: f64,
+    /// The reference the case is held to (exact law for generic, paper value for paper).
+    pub reference: f64,
+    /// Allowed |deviation − reference|.
+    pub tolerance: f64,
+    /// Whether it is within the tolerance.
+    pub pass: bool,
+    /// Euler–Maruyama excursions refined by sub-steps.
+    pub phi_out_of_bounds: u64,
+    /// Wall seconds.
+    pub wall_seconds: f64,
+}
+
+/// The result of the validation.
+#[derive(Debug, Clone)]
+pub struct Fig1Report {
+    /// Rows in case order.
+    pub rows: Vec<Fig1Row>,
+    /// The table as Markdown.
+    pub table_markdown: String,
+    /// True if every case passed.
+    pub all_pass: bool,
+}
+
+/// Fixed lattice (case 1) or moving particles (case 2: η = 1.967, ζ = 0.966, c = 5, thermal).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fig1Motion {
+    /// The paper's case 1.
+    Fixed,
+    /// The paper's case 2.
+    Moving,
+}
+
+/// Flow keys of case 2 (the equilibration is at least 60 time units there: the start lattice
+/// melts and its heat has to be removed by the thermostat).
+const CASE2_FLOW: &str = r#"[fluid]
+shear_viscosity = 1.967
+bulk_viscosity = 0.966
+[fluid.eos]
+kind = "linear"
+sound_speed = 5.0
+density = 0.8
+"#;
+
+fn case_text(
+    m: &MassCase,
+    phi: f64,
+    (scheme, entropy): (&str, &str),
+    motion: Fig1Motion,
+    quick: bool,
+    seed: u64,
+) -> String {
+    let time = if quick { m.time / 10.0 } else { m.time };
+    let steps = (time / m.dt).round() as u64;
+    let (equilibration, flow, velocity, motion) = match motion {
+        Fig1Motion::Fixed => (m.equilibration, "", "zero", "fixed"),
+        Fig1Motion::Moving => (m.equilibration.max(60.0), CASE2_FLOW, "thermal", "moving"),
+    };
+    let eq = (equilibration / m.dt).round() as u64;
+    format!(
+        r#"version = 1
+[box]
+lengths = [{l}, {l}, {l}]
+{flow}[concentration]
+scheme = "{scheme}"
+entropy = "{entropy}"
+mobility = "harmonic"
+[[lattice]]
+lo = [0.0, 0.0, 0.0]
+hi = [{l}, {l}, {l}]
+cells = [{n}, {n}, {n}]
+mass = {mass}
+phi = {phi}
+smoothing_length = {h}
+velocity = "{velocity}"
+[run]
+motion = "{motion}"
+dt = {dt}
+equilibration_steps = {eq}
+steps = {steps}
+sample_every = 10
+seed = {seed}
+"#,
+        l = m.box_len,
+        n = m.cells,
+        mass = m.mass,
+        h = m.h,
+        dt = m.dt,
+    )
+}
+
+fn row(out: &RunOutcome, scheme: &str, entropy: &str, m: &MassCase, phi: f64) -> Fig1Row {
+    let g = &out.groups[0];
+    let p = &out.predictions[0];
+    let e31 = out.eq31[0];
+    let finite = p.variance_finite / p.moments.variance;
+    let reference_var = e31 * finite;
+    let deviation = g.phi_variance / reference_var - 1.0;
+    let deviation_stderr = g.phi_variance_stderr / reference_var;
+    let exact = p.moments.variance / e31 - 1.0;
+    let paper = paper_reported(m.mass, phi);
+    let (reference, tolerance) = if scheme == "paper" {
+        let allowance = if m.mass < 50.0 { 0.01 } else { 0.003 };
+        (paper, 2.0 * deviation_stderr + allowance)
+    } else {
+        (exact, 2.0 * deviation_stderr)
+    };
+    let spec = out.sim.spec();
+    Fig1Row {
+        scheme: scheme.into(),
+        entropy: entropy.into(),
+        mass: m.mass,
+        phi,
+        particles: out.sim.particles().len(),
+        dt: spec.run.dt,
+        steps: spec.run.steps,
+        phi_mean: g.phi_mean,
+        deviation,
+        deviation_stderr,
+        exact,
+        paper,
+        reference,
+        tolerance,
+        pass: (deviation - reference).abs() <= tolerance,
+        phi_out_of_bounds: out.counters.phi_out_of_bounds,
+        wall_seconds: out.wall_seconds,
+    }
+}
+
+/// Run the validation with `workers` concurrent cases and write `fig1.md`, `fig1.csv`,
+/// `fig1.json`, `fig1.svg` and `fig1.png` into `out`.
+pub fn run(
+    quick: bool,
+    motion: Fig1Motion,
+    workers: usize,
+    out: &Path,
+    log: &mut (dyn FnMut(&str) + Send),
+) -> Result<Fig1Report, ValidateError> {
+    let mut cases = Vec::new();
+    let mut meta = Vec::new();
+    // With flow, the exact GENERIC scheme only: the paper's scheme differs in the solute drift,
+    // which the motion does not touch, and case 2 costs three times case 1.
+    let schemes: &[(&str, &str)] = match motion {
+        Fig1Motion::Fixed => &SCHEMES,
+        Fig1Motion::Moving => &SCHEMES[1..],
+    };
+    for &(scheme, entropy) in schemes {
+        for m in &MASSES {
+            for phi in PHIS {
+                let label = format!("{scheme}/{entropy} m={} φ̄={phi}", m.mass);
+                // Every case has its own seed, so no two cases share noise.
+                let seed = 1000 + cases.len() as u64;
+                let text = case_text(m, phi, (scheme, entropy), motion, quick, seed);
+                let cfg = case_config(&label, &text)?;
+                cases.push((label, cfg));
+                meta.push((scheme, entropy, *m, phi));
+            }
+        }
+    }
+    log(&format!(
+        "fig1: {} cases on {workers} workers ({}, {motion:?})",
+        cases.len(),
+        if quick { "quick" } else { "full" }
+    ));
+    let log_lines = std::sync::Mutex::new(log);
+    let outcomes = run_cases(&cases, workers, &|l| {
+        if let Ok(mut f) = log_lines.lock() {
+            f(l)
+        }
+    })?;
+    let rows: Vec<Fig1Row> = outcomes
+        .iter()
+        .zip(&meta)
+        .map(|(o, (s, e, m, phi))| row(o, s, e, m, *phi))
+        .collect();
+    let report = Fig1Report {
+        table_markdown: table(&rows),
+        all_pass: rows.iter().all(|r| r.pass),
+        rows,
+    };
+    write(out, &report)?;
+    Ok(report)
+}
+
+/// Redraw the table and the plot from an earlier run's `fig1.json` in `out` (no simulation).
+pub fn replot(out: &Path) -> Result<Fig1Report, ValidateError> {
+    let path = out.join("fig1.json");
+    let text = std::fs::read_to_string(&path).map_err(|source| {
+        ValidateError::Output(mesomix_run::output::OutputError {
+            path: path.clone(),
+            source,
+        })
+    })?;
+    let rows: Vec<Fig1Row> = serde_json::from_str(&text).map_err(|e| {
+        ValidateError::Output(mesomix_run::output::OutputError {
+            path: path.clone(),
+            source: std::io::Error::other(e),
+        })
+    })?;
+    let report = Fig1Report {
+        table_markdown: table(&rows),
+        all_pass: rows.iter().all(|r| r.pass),
+        rows,
+    };
+    write(out, &report)?;
+    Ok(report)
+}
+
+/// The Markdown table.
+pub fn table(rows: &[Fig1Row]) -> String {
+    let mut t = String::from(
+        "| scheme / entropy | m | φ̄ | Δt | steps | ⟨φ⟩ | deviation from Eq. (31) | exact law | paper | held to | pass |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            t,
+            "| {}/{} | {} | {} | {} | {} | {:.4} | {:+.2} % ± {:.2} | {:+.2} % | {:+.1} % | {:+.2} % ± {:.2} | {} |",
+            r.scheme,
+            r.entropy,
+            r.mass,
+            r.phi,
+            r.dt,
+            r.steps,
+            r.phi_mean,
+            100.0 * r.deviation,
+            100.0 * r.deviation_stderr,
+            100.0 * r.exact,
+            100.0 * r.paper,
+            100.0 * r.reference,
+            100.0 * r.tolerance,
+            if r.pass { "yes" } else { "**no**" }
+        );
+    }
+    t
+}
+
+fn write(out: &Path, report: &Fig1Report) -> Result<(), ValidateError> {
+    create_dir(out)?;
+    write_text(out, "fig1.md", &report.table_markdown)?;
+    let mut csv = String::from(
+        "scheme,entropy,mass,phi,particles,dt,steps,phi_mean,deviation,deviation_stderr,exact,paper,reference,tolerance,pass\n",
+    );
+    for r in &report.rows {
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.4},{:.6},{:.6},{}",
+            r.scheme,
+            r.entropy,
+            r.mass,
+            r.phi,
+            r.particles,
+            r.dt,
+            r.steps,
+            r.phi_mean,
+            r.deviation,
+            r.deviation_stderr,
+            r.exact,
+            r.paper,
+            r.reference,
+            r.tolerance,
+            r.pass
+        );
+    }
+    write_text(out, "fig1.csv", &csv)?;
+    write_text(
+        out,
+        "fig1.json",
+        &serde_json::to_string_pretty(&report.rows).expect("rows serialise"),
+    )?;
+    for ext in ["svg", "png"] {
+        let path = out.join(format!("fig1.{ext}"));
+        draw_to(&path, (1200, 520), &Fig1Figure { rows: &report.rows })
+            .map_err(ValidateError::Plot)?;
+    }
+    Ok(())
+}
+
+struct Fig1Figure<'a> {
+    rows: &'a [Fig1Row],
+}
+
+const COLORS: [RGBColor; 3] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+];
+
+impl Figure for Fig1Figure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let e = |e: &dyn std::fmt::Display| e.to_string();
+        let present: Vec<(&str, &str)> = SCHEMES
+            .into_iter()
+            .filter(|(s, _)| self.rows.iter().any(|r| r.scheme == *s))
+            .collect();
+        let panels = root.split_evenly((1, present.len().max(1)));
+        for (panel, (scheme, entropy)) in panels.iter().zip(present) {
+            let rows: Vec<&Fig1Row> = self.rows.iter().filter(|r| r.scheme == scheme).collect();
+            let lo = rows
+                .iter()
+                .map(|r| {
+                    (r.deviation - 2.0 * r.deviation_stderr)
+                        .min(r.paper)
+                        .min(r.exact)
+                })
+                .fold(0.0f64, f64::min);
+            let hi = rows
+                .iter()
+                .map(|r| (r.deviation + 2.0 * r.deviation_stderr).max(r.exact))
+                .fold(0.0f64, f64::max);
+            // Extra room below the data for the legend.
+            let pad = 0.1 * (hi - lo).max(0.01);
+            let mut chart = ChartBuilder::on(panel)
+                .caption(
+                    format!("{scheme} / {entropy}: variance vs Eq. (31)"),
+                    ("sans-serif", 18),
+                )
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d(0.15f64..0.85, 100.0 * (lo - 8.0 * pad)..100.0 * (hi + pad))
+                .map_err(|x| e(&x))?;
+            chart
+                .configure_mesh()
+                .x_desc("mean solute mass fraction <φ>")
+                .y_desc("deviation of variance from Eq. (31) [%]")
+                .label_style(("sans-serif", 13))
+                .draw()
+                .map_err(|x| e(&x))?;
+            for (k, m) in MASSES.iter().enumerate() {
+                let c = COLORS[k];
+                let off = (k as f64 - 1.0) * 0.015;
+                let mine: Vec<&&Fig1Row> = rows.iter().filter(|r| r.mass == m.mass).collect();
+                chart
+                    .draw_series(mine.iter().map(|r| {
+                        ErrorBar::new_vertical(
+                            r.phi + off,
+                            100.0 * (r.deviation - r.deviation_stderr),
+                            100.0 * r.deviation,
+                            100.0 * (r.deviation + r.deviation_stderr),
+                            c.filled(),
+                            6,
+                        )
+                    }))
+                    .map_err(|x| e(&x))?
+                    .label(format!("m = {} measured (±1σ)", m.mass))
+                    .legend(move |(x, y)| Circle::new((x + 10, y), 3, c.filled()));
+                chart
+                    .draw_series(LineSeries::new(
+                        mine.iter().map(|r| (r.phi + off, 100.0 * r.exact)),
+                        c.stroke_width(1),
+                    ))
+                    .map_err(|x| e(&x))?
+                    .label(format!("m = {} exact law ({entropy})", m.mass))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+                if scheme == "paper" {
+                    chart
+                        .draw_series(mine.iter().map(|r| {
+                            Cross::new((r.phi + off, 100.0 * r.paper), 5, c.stroke_width(2))
+                        }))
+                        .map_err(|x| e(&x))?
+                        .label(format!("m = {} paper", m.mass))
+                        .legend(move |(x, y)| Cross::new((x + 10, y), 5, c.stroke_width(2)));
+                }
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::LowerMiddle)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 11))
+                .draw()
+                .map_err(|x| e(&x))?;
+        }
+        Ok(())
+    }
+}

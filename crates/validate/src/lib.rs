@@ -1,0 +1,189 @@
+//! Validations: the paper's test cases run end to end and compared with theory.
+//!
+//! Each validation builds its cases as configuration text (so it goes through exactly the same
+//! validation and set-up path as a user's file), runs them concurrently on single-threaded pools,
+//! and writes a table, a CSV/JSON and a plot.
+
+pub mod diffusion;
+pub mod fig1;
+pub mod flow;
+pub mod multiscale;
+pub mod multiscale_diffusion;
+pub mod walls;
+
+use mesomix_config::{RunConfig, load_str};
+use mesomix_run::runner::{self, RunOutcome};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Errors of a validation run.
+#[derive(Debug, thiserror::Error)]
+pub enum ValidateError {
+    /// A generated case did not validate (a bug in the harness).
+    #[error("validation case {case}: invalid configuration:\n{message}")]
+    Config {
+        /// Case label.
+        case: String,
+        /// Rendered problems.
+        message: String,
+    },
+    /// A case failed to run.
+    #[error("validation case {case}: {source}")]
+    Run {
+        /// Case label.
+        case: String,
+        /// What went wrong.
+        #[source]
+        source: runner::RunError,
+    },
+    /// Writing results failed.
+    #[error(transparent)]
+    Output(#[from] mesomix_run::output::OutputError),
+    /// A plot could not be drawn.
+    #[error("plot {0}")]
+    Plot(String),
+}
+
+/// The two-sided 95 % factor for a mean whose standard error comes from the scatter of `n`
+/// independent replicas: Student's t quantile t(0.975; n − 1) — 12.7, 4.30, 3.18, 2.78 for
+/// n = 2, 3, 4, 5, → 1.96 for many. It is what "within 2σ" means when σ is known; with σ
+/// estimated from 4 replicas a plain 2σ check rejects a correct result 14 % of the time (each row
+/// of a table of 4 rows then fails one check or another about half the time).
+pub fn replica_factor(n: usize) -> f64 {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    if n < 2 {
+        return f64::INFINITY;
+    }
+    StudentsT::new(0.0, 1.0, (n - 1) as f64)
+        .map(|t| t.inverse_cdf(0.975))
+        .unwrap_or(2.0)
+}
+
+/// Write a validation's results: `<stem>.md` (the table), `<stem>.json` (the rows) and the
+/// figure as `<plot>.svg` and `<plot>.png`.
+pub fn write_report(
+    out: &std::path::Path,
+    stem: &str,
+    table: &str,
+    rows: &impl serde::Serialize,
+    plot: &str,
+    size: (u32, u32),
+    figure: &impl mesomix_run::plot::Figure,
+) -> Result<(), ValidateError> {
+    mesomix_run::output::create_dir(out)?;
+    mesomix_run::output::write_text(out, &format!("{stem}.md"), table)?;
+    mesomix_run::output::write_text(
+        out,
+        &format!("{stem}.json"),
+        &serde_json::to_string_pretty(rows).expect("rows serialise"),
+    )?;
+    for ext in ["svg", "png"] {
+        mesomix_run::plot::draw_to(&out.join(format!("{plot}.{ext}")), size, figure)
+            .map_err(ValidateError::Plot)?;
+    }
+    Ok(())
+}
+
+/// One step of a validation's own loop; a failure becomes a [`ValidateError::Run`] for `case`.
+pub fn step(sim: &mut mesomix_engine::sim::Simulation, case: &str) -> Result<(), ValidateError> {
+    sim.step().map(|_| ()).map_err(|error| ValidateError::Run {
+        case: case.to_owned(),
+        source: runner::RunError::Step {
+            error,
+            frame: Box::new(sim.particles().clone()),
+        },
+    })
+}
+
+/// Build the simulation of a validation case (with `init` applied to the initial particles).
+pub fn start(
+    case: &str,
+    cfg: &RunConfig,
+    init: impl FnOnce(&mut mesomix_engine::particles::Particles),
+) -> Result<mesomix_engine::sim::Simulation, ValidateError> {
+    mesomix_engine::sim::Simulation::new_with(cfg.sim.clone(), init).map_err(|e| {
+        ValidateError::Run {
+            case: case.to_owned(),
+            source: e.into(),
+        }
+    })
+}
+
+/// Parse a generated case.
+pub fn case_config(label: &str, text: &str) -> Result<RunConfig, ValidateError> {
+    load_str(text, &[]).map_err(|e| ValidateError::Config {
+        case: label.to_owned(),
+        message: e.render(label, text),
+    })
+}
+
+/// Run `jobs` on `workers` threads, each job on the worker's own single-threaded pool (jobs are
+/// independent, so this keeps every core busy without parallel overhead inside a job). Results
+/// come back in job order; the first error (in job order) is returned.
+pub fn run_jobs<J: Sync, T: Send>(
+    jobs: &[J],
+    workers: usize,
+    f: &(dyn Fn(&J) -> Result<T, ValidateError> + Sync),
+) -> Result<Vec<T>, ValidateError> {
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<T, ValidateError>>>> =
+        Mutex::new((0..jobs.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..workers.clamp(1, jobs.len().max(1)) {
+            scope.spawn(|| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(1)
+                    .build()
+                    .expect("a one-thread pool can always be built");
+                loop {
+                    let k = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(job) = jobs.get(k) else {
+                        break;
+                    };
+                    let r = pool.install(|| f(job));
+                    results
+                        .lock()
+                        .expect("no worker panics while holding the lock")[k] = Some(r);
+                }
+            });
+        }
+    });
+    results
+        .into_inner()
+        .expect("workers finished")
+        .into_iter()
+        .map(|r| r.expect("every job ran"))
+        .collect()
+}
+
+/// Run configured cases with [`run_jobs`]; `log` receives one line per finished case.
+pub fn run_cases(
+    cases: &[(String, RunConfig)],
+    workers: usize,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<Vec<RunOutcome>, ValidateError> {
+    let start = std::time::Instant::now();
+    run_jobs(cases, workers, &|(label, cfg)| {
+        let o = runner::run(cfg, 1, &mut |_| {}).map_err(|source| ValidateError::Run {
+            case: label.clone(),
+            source,
+        })?;
+        log(&format!(
+            "[{:>6.0} s] {label}: done in {:.0} s",
+            start.elapsed().as_secs_f64(),
+            o.wall_seconds
+        ));
+        Ok(o)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn replica_factor_is_students_t_quantile() {
+        // Tables of t(0.975; ν): 12.706 (ν = 1), 3.182 (3), 2.228 (10), 1.984 (100).
+        for (n, t) in [(2, 12.706), (4, 3.182), (11, 2.228), (101, 1.984)] {
+            assert!((super::replica_factor(n) - t).abs() < 1e-3, "{n}");
+        }
+    }
+}

@@ -1,0 +1,844 @@
+//! Multiscale equilibrium (paper Sec. V; issue #5): `mesomix validate multiscale-equilibrium`.
+//!
+//! Periodic box W × W × 100 with a fine region (m = 100, a = 5) for z < 50 and a coarse region
+//! (m = n·100) above; interfaces centred at z = 54.5 (fine below) and z = 4.5 (fine above, through
+//! the periodic boundary), each 3 + 3 + 3 wide; variable smoothing length (h = 1.2 ν^(−1/3));
+//! moving particles at k_BT = 1. For n = 2 the coarse region starts as the paper's 8×8×8 lattice
+//! (a = 6.25); for other n the whole box starts fine and the coarse side is made by merging.
+//! After equilibration, along z: density, h, φ, kinetic temperature and the particle counts per
+//! mass in bins; per region (fine bulk, coarse bulk: particles whose nearest interface puts them
+//! in that zone) the mean and variance of φ, compared with the exact stationary law (`generic`:
+//! its entropy) including the finite-system factor, and with Eq. (31).
+//!
+//! The `paper` scheme has no closed-form stationary law, but its mean is exact: its drift is
+//! linear in φ and vanishes for uniform φ, its noise has zero mean (Itô), splits copy φ and merges
+//! average it by mass, and none of the motion or the events depends on φ; so from the uniform
+//! start E[φ_i(t)] = φ̄ for every particle at every time, whatever the masses, and the fine − coarse
+//! offset is 0 — not the Stirling law's (MODEL §4.4's ≈ 0.5 % at φ̄ = 0.25 is a property of
+//! exp(S_Stirling), i.e. of `generic`/`stirling`, which the rows of that scheme measure). Its
+//! variances are held to the Stirling law's (MODEL §4.4: the paper scheme gives nearly the same).
+//! Background pressure p_b = 0 (at p_b = c²ρ_0 the particles are jammed: docs/validation.md).
+
+use crate::{ValidateError, case_config, run_jobs, start, step, write_report};
+use mesomix_engine::multiscale::{Zone, nearest_interface, zone};
+use mesomix_engine::spec::Entropy;
+use mesomix_engine::stats::correlated_stderr;
+use mesomix_engine::theory::{GroupSize, eq31_variance, stationary_groups};
+use mesomix_run::plot::{Figure, PlotError, draw_legend};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Options of `validate multiscale-equilibrium`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EquilibriumOptions {
+    /// Split factor n (coarse mass n × 100).
+    pub split: u32,
+    /// Transverse box size (the paper: 50).
+    pub width: f64,
+    /// Fewer and shorter cases.
+    pub quick: bool,
+    /// Independent runs per case (the fine − coarse difference relaxes on the region diffusion
+    /// time L²/(π² D_F) ≈ 200, comparable to a run, so its error comes from the seed scatter).
+    pub replicas: usize,
+    /// `[[interface]] split_placement`: "boltzmann" (the default) or "paper".
+    pub placement: &'static str,
+    /// `smoothing.grad_h`: the grad-h pressure force.
+    pub grad_h: bool,
+    /// Added to every run's seed (0: the seeds of the tables in docs/validation.md). Runs with
+    /// another base are independent samples of the same cases.
+    pub seed_base: u64,
+    /// Which rows of [`SCHEMES`] to run.
+    pub schemes: [bool; 3],
+    /// The φ̄ to run; empty: 0.25 and 0.5 with `quick`, else 0.25, 0.4, 0.5, 0.6, 0.75. Seeds
+    /// follow the position in this list (use `seed_base` for runs independent of another list's).
+    pub phis: Vec<f64>,
+}
+
+/// The (scheme, entropy) pairs of the rows, and the φ̄ they run at: `generic`/`binomial` (exact
+/// law: equal means) and `paper`/`stirling` (the paper's runs) at every φ̄, `generic`/`stirling`
+/// (whose exact law has the Stirling offset of MODEL §4.4) at φ̄ = 0.25 and 0.75, where that offset
+/// is largest (0.25 in the quick version).
+pub const SCHEMES: [(&str, &str); 3] = [
+    ("generic", "binomial"),
+    ("paper", "stirling"),
+    ("generic", "stirling"),
+];
+
+/// Whether row `k` of [`SCHEMES`] runs at `phi`.
+fn runs_at(k: usize, phi: f64) -> bool {
+    k < 2 || (phi - 0.5).abs() > 0.2
+}
+
+/// Statistics of one region.
+#[derive(Debug, Clone, Serialize)]
+pub struct RegionStats {
+    /// Particle mass of the region.
+    pub mass: f64,
+    /// Mean number of particles.
+    pub count: f64,
+    /// Mean φ and its standard error.
+    pub phi_mean: (f64, f64),
+    /// Prediction of the stationary law for the mean.
+    pub phi_mean_theory: f64,
+    /// ⟨(φ − φ̄)²⟩ and its standard error.
+    pub variance: (f64, f64),
+    /// Prediction (exact law with the finite-system factor).
+    pub variance_theory: f64,
+    /// Eq. (31).
+    pub variance_eq31: f64,
+}
+
+/// One case.
+#[derive(Debug, Clone, Serialize)]
+pub struct MultiscaleRow {
+    /// "generic/binomial", "paper/stirling" or "generic/stirling".
+    pub scheme: String,
+    /// Overall φ̄.
+    pub phi_bar: f64,
+    /// Fine bulk.
+    pub fine: RegionStats,
+    /// Coarse bulk.
+    pub coarse: RegionStats,
+    /// Fine minus coarse mean φ, its standard error, and the theory's difference.
+    pub offset: (f64, f64, f64),
+    /// The seed of each replica (one entry for a single run).
+    pub seeds: Vec<u64>,
+    /// Fine minus coarse mean φ of each replica, in the order of `seeds`.
+    pub offset_replicas: Vec<f64>,
+    /// Bin centres along z.
+    pub z: Vec<f64>,
+    /// Mean density per bin / overall mean − 1.
+    pub density_dev: Vec<f64>,
+    /// Mean h per bin.
+    pub h: Vec<f64>,
+    /// Mean φ per bin.
+    pub phi: Vec<f64>,
+    /// Kinetic temperature per bin and its standard error.
+    pub temperature: Vec<(f64, f64)>,
+    /// Mean fine and coarse counts per bin.
+    pub counts: Vec<(f64, f64)>,
+    /// Splits and merges per unit time.
+    pub splits_per_time: f64,
+    /// Merges per unit time.
+    pub merges_per_time: f64,
+    /// Relative change of mass, |momentum| / Σ m|v|, relative change of solute.
+    pub conservation: (f64, f64, f64),
+    /// Largest |density dev| over bins, and whether within 1 % (+ 2σ).
+    pub density_pass: bool,
+    /// Every bin's T within 1 % + 2σ.
+    pub temperature_pass: bool,
+    /// Region variances within 1 % + 2σ of the prediction (t·σ for replica errors, see
+    /// [`replica_factor`](super::replica_factor)).
+    pub variance_pass: bool,
+    /// The fine − coarse offset within 2σ of the theory's (t·σ for replica errors): 0 for
+    /// generic/binomial and paper/stirling, the Stirling law's for generic/stirling.
+    pub mean_pass: bool,
+}
+
+/// Result.
+#[derive(Debug, Clone, Serialize)]
+pub struct MultiscaleReport {
+    /// Split factor.
+    pub split: u32,
+    /// Cases.
+    pub rows: Vec<MultiscaleRow>,
+    /// All pass.
+    pub pass: bool,
+    /// Markdown.
+    #[serde(skip)]
+    pub table_markdown: String,
+}
+
+const LZ: f64 = 100.0;
+const BINS: usize = 20;
+const DT: f64 = 0.02;
+
+fn case_text(o: &EquilibriumOptions, scheme: &str, entropy: &str, phi: f64, seed: u64) -> String {
+    let w = o.width;
+    let n = (w / 5.0).round() as usize;
+    let coarse_mass = 100.0 * f64::from(o.split);
+    let lattices = if o.split == 2 {
+        let nc = (w / 6.25).round() as usize;
+        format!(
+            "[[lattice]]\nlo = [0.0, 0.0, 0.0]\nhi = [{w}, {w}, 50.0]\ncells = [{n}, {n}, 10]\nmass = 100.0\nphi = {phi}\nvelocity = \"thermal\"\n\
+             [[lattice]]\nlo = [0.0, 0.0, 50.0]\nhi = [{w}, {w}, 100.0]\ncells = [{nc}, {nc}, 8]\nmass = 200.0\nphi = {phi}\nvelocity = \"thermal\"\n"
+        )
+    } else {
+        format!(
+            "[[lattice]]\nlo = [0.0, 0.0, 0.0]\nhi = [{w}, {w}, 100.0]\ncells = [{n}, {n}, 20]\nmass = 100.0\nphi = {phi}\nvelocity = \"thermal\"\n"
+        )
+    };
+    let _ = coarse_mass;
+    format!(
+        r#"version = 1
+[box]
+lengths = [{w}, {w}, {LZ}]
+[fluid]
+temperature = 1.0
+diffusivity = 1.0
+shear_viscosity = 1.9
+bulk_viscosity = 0.9
+[fluid.eos]
+kind = "linear"
+sound_speed = 5.0
+density = 0.8
+background_pressure = 0.0
+[concentration]
+scheme = "{scheme}"
+entropy = "{entropy}"
+[smoothing]
+variable = true
+h0 = 1.2
+grad_h = {grad_h}
+[[interface]]
+axis = "z"
+center = 54.5
+fine_side = "below"
+fine_mass = 100.0
+split = {split}
+split_placement = "{placement}"
+[[interface]]
+axis = "z"
+center = 4.5
+fine_side = "above"
+fine_mass = 100.0
+split = {split}
+split_placement = "{placement}"
+{lattices}
+[run]
+motion = "moving"
+dt = {DT}
+equilibration_steps = 0
+steps = 1
+sample_every = 1
+seed = {seed}
+"#,
+        split = o.split,
+        placement = o.placement,
+        grad_h = o.grad_h
+    )
+}
+
+struct Series {
+    mean: Vec<f64>,
+    var: Vec<f64>,
+    count: Vec<f64>,
+}
+
+fn stats_of(s: &[f64]) -> (f64, f64) {
+    let m = s.iter().sum::<f64>() / s.len().max(1) as f64;
+    (m, correlated_stderr(s).0)
+}
+
+fn equilibrium_case(
+    o: &EquilibriumOptions,
+    scheme: &str,
+    entropy: &str,
+    phi_bar: f64,
+    seed: u64,
+) -> Result<MultiscaleRow, ValidateError> {
+    let label = format!("multiscale {scheme}/{entropy} φ̄ = {phi_bar}");
+    let cfg = case_config(&label, &case_text(o, scheme, entropy, phi_bar, seed))?;
+    let mut sim = start(&label, &cfg, |_| {})?;
+    let ps = sim.particles();
+    let (m0, s0) = (ps.fluid_mass(), ps.solute());
+    let p_scale: f64 = ps
+        .fluid_indices()
+        .map(|i| ps.mass[i] * ps.vel[i].iter().map(|v| v.abs()).sum::<f64>())
+        .sum();
+    let (t_eq, t_prod) = if o.quick {
+        (150.0, 250.0)
+    } else {
+        (200.0, 800.0)
+    };
+    for _ in 0..(t_eq / DT).round() as u64 {
+        step(&mut sim, &label)?;
+    }
+    let c0 = sim.counters();
+    let interfaces = cfg.sim.interfaces.clone();
+    let b = cfg.sim.sim_box;
+    let coarse_mass = interfaces[0].coarse_mass();
+    let mut fine = Series {
+        mean: vec![],
+        var: vec![],
+        count: vec![],
+    };
+    let mut coarse = Series {
+        mean: vec![],
+        var: vec![],
+        count: vec![],
+    };
+    let mut bins_rho = [0.0; BINS];
+    let mut bins_h = [0.0; BINS];
+    let mut bins_phi = [0.0; BINS];
+    let mut bins_n = [0.0; BINS];
+    let mut bins_counts = vec![(0.0, 0.0); BINS];
+    let mut bins_t: Vec<Vec<f64>> = vec![Vec::new(); BINS];
+    let every = (0.5 / DT).round() as u64;
+    let n_prod = (t_prod / DT).round() as u64;
+    let mut samples = 0.0;
+    for k in 0..n_prod {
+        step(&mut sim, &label)?;
+        if k % every != 0 {
+            continue;
+        }
+        samples += 1.0;
+        let ps = sim.particles();
+        let (mut fs, mut fs2, mut fnn) = (0.0, 0.0, 0.0);
+        let (mut cs, mut cs2, mut cn) = (0.0, 0.0, 0.0);
+        let mut t_bin = vec![(0.0, 0.0); BINS];
+        for i in ps.fluid_indices() {
+            let r = ps.pos[i];
+            let bin = ((r[2] / LZ * BINS as f64).floor() as usize).min(BINS - 1);
+            bins_rho[bin] += ps.rho[i];
+            bins_h[bin] += ps.h[i];
+            bins_phi[bin] += ps.phi[i];
+            bins_n[bin] += 1.0;
+            if ps.mass[i] == 100.0 {
+                bins_counts[bin].0 += 1.0;
+            } else {
+                bins_counts[bin].1 += 1.0;
+            }
+            let v = ps.vel[i];
+            t_bin[bin].0 += ps.mass[i] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) / 3.0;
+            t_bin[bin].1 += 1.0;
+            let Some((f, u)) = nearest_interface(&interfaces, r, &b) else {
+                continue;
+            };
+            let d = ps.phi[i] - phi_bar;
+            match zone(&interfaces[f], u) {
+                Zone::FineBulk if ps.mass[i] == 100.0 => {
+                    fs += ps.phi[i];
+                    fs2 += d * d;
+                    fnn += 1.0;
+                }
+                Zone::CoarseBulk if ps.mass[i] == coarse_mass => {
+                    cs += ps.phi[i];
+                    cs2 += d * d;
+                    cn += 1.0;
+                }
+                _ => {}
+            }
+        }
+        for (s, (sum, n)) in [(&mut fine, (fs, fnn)), (&mut coarse, (cs, cn))] {
+            if n > 0.0 {
+                s.mean.push(sum / n);
+                s.count.push(n);
+            }
+        }
+        if fnn > 0.0 {
+            fine.var.push(fs2 / fnn);
+        }
+        if cn > 0.0 {
+            coarse.var.push(cs2 / cn);
+        }
+        for (b, t) in t_bin.iter().enumerate() {
+            if t.1 > 0.0 {
+                bins_t[b].push(t.0 / t.1);
+            }
+        }
+    }
+    let c1 = sim.counters();
+    let ps = sim.particles();
+    let p = ps.momentum();
+    let conservation = (
+        (ps.fluid_mass() - m0).abs() / m0,
+        p.iter().map(|x| x.abs()).fold(0.0, f64::max) / p_scale,
+        (ps.solute() - s0).abs() / s0,
+    );
+    // Theory: the stationary law of the scheme's entropy for the two groups with their mean
+    // counts over the whole box (finite-system factor included).
+    let th_entropy = if entropy == "binomial" && scheme == "generic" {
+        Entropy::Binomial
+    } else {
+        Entropy::Stirling
+    };
+    let n_fine = ps.fluid_indices().filter(|&i| ps.mass[i] == 100.0).count();
+    let n_coarse = ps.fluid_indices().count() - n_fine;
+    let pred = stationary_groups(
+        th_entropy,
+        1.0,
+        &[
+            GroupSize {
+                mass: 100.0,
+                count: n_fine,
+            },
+            GroupSize {
+                mass: coarse_mass,
+                count: n_coarse,
+            },
+        ],
+        s0,
+    );
+    // `paper`: E[φ_i] = φ̄ exactly (module docs), the variance the Stirling law's.
+    let linear = scheme == "paper";
+    let region = |s: &Series, mass: f64, k: usize| {
+        let pm = &pred[k];
+        let mean = if linear { phi_bar } else { pm.moments.mean };
+        RegionStats {
+            mass,
+            count: s.count.iter().sum::<f64>() / s.count.len().max(1) as f64,
+            phi_mean: stats_of(&s.mean),
+            phi_mean_theory: mean,
+            variance: stats_of(&s.var),
+            variance_theory: pm.variance_finite + (mean - phi_bar).powi(2),
+            variance_eq31: eq31_variance(phi_bar, mass, 1.0),
+        }
+    };
+    let fine_r = region(&fine, 100.0, 0);
+    let coarse_r = region(&coarse, coarse_mass, 1);
+    // Offset fine − coarse: the two series are sampled together; its error from the difference
+    // series.
+    let diff: Vec<f64> = fine
+        .mean
+        .iter()
+        .zip(&coarse.mean)
+        .map(|(a, b)| a - b)
+        .collect();
+    let (off, off_err) = stats_of(&diff);
+    let off_theory = fine_r.phi_mean_theory - coarse_r.phi_mean_theory;
+    let z: Vec<f64> = (0..BINS)
+        .map(|b| (b as f64 + 0.5) * LZ / BINS as f64)
+        .collect();
+    let rho_all: f64 = bins_rho.iter().sum::<f64>() / bins_n.iter().sum::<f64>();
+    let density_dev: Vec<f64> = (0..BINS)
+        .map(|b| bins_rho[b] / bins_n[b].max(1.0) / rho_all - 1.0)
+        .collect();
+    let temperature: Vec<(f64, f64)> = bins_t.iter().map(|s| stats_of(s)).collect();
+    let density_pass = density_dev.iter().all(|d| d.abs() <= 0.01);
+    let temperature_pass = temperature
+        .iter()
+        .all(|&(t, e)| (t - 1.0).abs() <= 0.01 + 2.0 * e);
+    let var_ok = |r: &RegionStats| {
+        (r.variance.0 / r.variance_theory - 1.0).abs()
+            <= 0.01 + 2.0 * r.variance.1 / r.variance_theory
+    };
+    let variance_pass = var_ok(&fine_r) && var_ok(&coarse_r);
+    let mean_pass = (off - off_theory).abs() <= 2.0 * off_err;
+    let time = t_prod;
+    Ok(MultiscaleRow {
+        scheme: format!("{scheme}/{entropy}"),
+        phi_bar,
+        offset: (off, off_err, off_theory),
+        seeds: vec![seed],
+        offset_replicas: vec![off],
+        fine: fine_r,
+        coarse: coarse_r,
+        z,
+        density_dev,
+        h: (0..BINS).map(|b| bins_h[b] / bins_n[b].max(1.0)).collect(),
+        phi: (0..BINS)
+            .map(|b| bins_phi[b] / bins_n[b].max(1.0))
+            .collect(),
+        temperature,
+        counts: bins_counts
+            .iter()
+            .map(|c| (c.0 / samples, c.1 / samples))
+            .collect(),
+        splits_per_time: (c1.splits - c0.splits) as f64 / time,
+        merges_per_time: (c1.merges - c0.merges) as f64 / time,
+        conservation,
+        density_pass,
+        temperature_pass,
+        variance_pass,
+        mean_pass,
+    })
+}
+
+/// Mean and standard error over replicas (seed scatter).
+fn over_seeds(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let v = x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (m, (v / n).sqrt())
+}
+
+/// Combine the replicas of one case: means over seeds, errors from the seed scatter (the
+/// temperature's from the runs' own errors, pooled); the pass flags are re-evaluated on the
+/// combined values.
+fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
+    let mut out = reps[0].clone();
+    let pick =
+        |f: &dyn Fn(&MultiscaleRow) -> f64| over_seeds(&reps.iter().map(f).collect::<Vec<_>>());
+    let region = |sel: &dyn Fn(&MultiscaleRow) -> &RegionStats| {
+        let r0 = sel(&reps[0]).clone();
+        RegionStats {
+            count: pick(&|r| sel(r).count).0,
+            phi_mean: pick(&|r| sel(r).phi_mean.0),
+            variance: pick(&|r| sel(r).variance.0),
+            phi_mean_theory: pick(&|r| sel(r).phi_mean_theory).0,
+            variance_theory: pick(&|r| sel(r).variance_theory).0,
+            ..r0
+        }
+    };
+    out.fine = region(&|r| &r.fine);
+    out.coarse = region(&|r| &r.coarse);
+    let off = pick(&|r| r.offset.0);
+    out.offset = (off.0, off.1, pick(&|r| r.offset.2).0);
+    out.seeds = reps.iter().flat_map(|r| r.seeds.iter().copied()).collect();
+    out.offset_replicas = reps.iter().map(|r| r.offset.0).collect();
+    let nb = out.z.len();
+    out.density_dev = (0..nb).map(|b| pick(&|r| r.density_dev[b]).0).collect();
+    out.h = (0..nb).map(|b| pick(&|r| r.h[b]).0).collect();
+    out.phi = (0..nb).map(|b| pick(&|r| r.phi[b]).0).collect();
+    // Kinetic temperature: velocities decorrelate within a few time units, so each run's own
+    // (correlated) standard error is well determined; pool those instead of the scatter of a
+    // few replicas (itself uncertain by ±50 % with three).
+    out.temperature = (0..nb)
+        .map(|b| {
+            let n = reps.len() as f64;
+            let mean = reps.iter().map(|r| r.temperature[b].0).sum::<f64>() / n;
+            let pooled = reps
+                .iter()
+                .map(|r| r.temperature[b].1.powi(2))
+                .sum::<f64>()
+                .sqrt()
+                / n;
+            (mean, pooled)
+        })
+        .collect();
+    out.counts = (0..nb)
+        .map(|b| (pick(&|r| r.counts[b].0).0, pick(&|r| r.counts[b].1).0))
+        .collect();
+    out.splits_per_time = pick(&|r| r.splits_per_time).0;
+    out.merges_per_time = pick(&|r| r.merges_per_time).0;
+    out.conservation = reps.iter().fold((0.0, 0.0, 0.0), |a, r| {
+        (
+            f64::max(a.0, r.conservation.0),
+            f64::max(a.1, r.conservation.1),
+            f64::max(a.2, r.conservation.2),
+        )
+    });
+    out.density_pass = out.density_dev.iter().all(|d| d.abs() <= 0.01);
+    out.temperature_pass = out
+        .temperature
+        .iter()
+        .all(|&(t, e)| (t - 1.0).abs() <= 0.01 + 2.0 * e);
+    // Variances and the mean offset carry errors from the scatter of the replicas: the 95 %
+    // interval is Student's t(0.975; R − 1) × that (3.18 for R = 4), not 2×.
+    let k = super::replica_factor(reps.len());
+    let var_ok = |r: &RegionStats| {
+        (r.variance.0 / r.variance_theory - 1.0).abs()
+            <= 0.01 + k * r.variance.1 / r.variance_theory
+    };
+    out.variance_pass = var_ok(&out.fine) && var_ok(&out.coarse);
+    out.mean_pass = (out.offset.0 - out.offset.2).abs() <= k * out.offset.1;
+    out
+}
+
+/// The φ̄ of the rows.
+fn phi_bars(o: &EquilibriumOptions) -> &[f64] {
+    if !o.phis.is_empty() {
+        &o.phis
+    } else if o.quick {
+        &[0.25, 0.5]
+    } else {
+        &[0.25, 0.4, 0.5, 0.6, 0.75]
+    }
+}
+
+/// Every run: (scheme, entropy, φ̄, seed); the seeds are distinct.
+fn cases(o: &EquilibriumOptions) -> Vec<(&'static str, &'static str, f64, u64)> {
+    let mut cases = Vec::new();
+    for (k, &phi) in phi_bars(o).iter().enumerate() {
+        for r in 0..o.replicas.max(2) as u64 {
+            let seed = o.seed_base + 1000 * r + k as u64;
+            for (c, &(scheme, entropy)) in SCHEMES.iter().enumerate() {
+                if o.schemes[c] && runs_at(c, phi) {
+                    cases.push((scheme, entropy, phi, seed + 100 * (c as u64 + 1)));
+                }
+            }
+        }
+    }
+    cases
+}
+
+/// `mesomix validate multiscale-equilibrium`: writes `multiscale_equilibrium.{md,json,svg,png}`.
+pub fn multiscale_equilibrium(
+    o: &EquilibriumOptions,
+    workers: usize,
+    out: &Path,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<MultiscaleReport, ValidateError> {
+    let phis = phi_bars(o);
+    let cases = cases(o);
+    let reps = o.replicas.max(2) as u64;
+    let t0 = std::time::Instant::now();
+    let runs = run_jobs(&cases, workers, &|&(s, e, phi, seed)| {
+        let r = equilibrium_case(o, s, e, phi, seed)?;
+        log(&format!(
+            "[{:>6.0} s] multiscale {s}/{e} φ̄ = {phi} done",
+            t0.elapsed().as_secs_f64()
+        ));
+        Ok(r)
+    })?;
+    let mut rows: Vec<MultiscaleRow> = Vec::new();
+    for &phi in phis {
+        for (scheme, entropy) in SCHEMES {
+            let name = format!("{scheme}/{entropy}");
+            let group: Vec<MultiscaleRow> = runs
+                .iter()
+                .filter(|r| r.phi_bar == phi && r.scheme == name)
+                .cloned()
+                .collect();
+            if !group.is_empty() {
+                rows.push(combine(&group));
+            }
+        }
+    }
+    let pass = rows
+        .iter()
+        .all(|r| r.density_pass && r.temperature_pass && r.variance_pass && r.mean_pass);
+    let mut t = format!(
+        "Multiscale equilibrium (paper Sec. V), box {w}×{w}×100, fine m = 100 | coarse m = {}, split n = {}, variable h, p_b = 0, Δt = {DT}, {} replicas per row (errors from their scatter)\n\n\
+         | scheme | φ̄ | fine ⟨φ⟩ | coarse ⟨φ⟩ | fine − coarse (theory) | var fine / theory − 1 | var coarse / theory − 1 | (Eq. 31: fine, coarse) | max \\|ρ dev\\| | T range | splits, merges per t | pass |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        100 * o.split,
+        o.split,
+        reps,
+        w = o.width
+    );
+    for r in &rows {
+        let dv = |s: &RegionStats| {
+            (
+                s.variance.0 / s.variance_theory - 1.0,
+                s.variance.1 / s.variance_theory,
+                s.variance.0 / s.variance_eq31 - 1.0,
+            )
+        };
+        let (f, c) = (dv(&r.fine), dv(&r.coarse));
+        let max_rho = r.density_dev.iter().map(|d| d.abs()).fold(0.0, f64::max);
+        let tmin = r.temperature.iter().map(|t| t.0).fold(f64::MAX, f64::min);
+        let tmax = r.temperature.iter().map(|t| t.0).fold(f64::MIN, f64::max);
+        let failed: Vec<&str> = [
+            (r.density_pass, "ρ"),
+            (r.temperature_pass, "T"),
+            (r.variance_pass, "variance"),
+            (r.mean_pass, "mean"),
+        ]
+        .iter()
+        .filter(|c| !c.0)
+        .map(|c| c.1)
+        .collect();
+        let verdict = if failed.is_empty() {
+            "yes".to_string()
+        } else {
+            format!("NO ({})", failed.join(", "))
+        };
+        let _ = writeln!(
+            t,
+            "| {} | {} | {:.5} ± {:.5} | {:.5} ± {:.5} | {:+.5} ± {:.5} ({:+.5}) | {:+.2} % ± {:.2} | {:+.2} % ± {:.2} | {:+.2} %, {:+.2} % | {:.2} % | {:.3}–{:.3} | {:.2}, {:.2} | {} |",
+            r.scheme,
+            r.phi_bar,
+            r.fine.phi_mean.0,
+            r.fine.phi_mean.1,
+            r.coarse.phi_mean.0,
+            r.coarse.phi_mean.1,
+            r.offset.0,
+            r.offset.1,
+            r.offset.2,
+            100.0 * f.0,
+            100.0 * f.1,
+            100.0 * c.0,
+            100.0 * c.1,
+            100.0 * f.2,
+            100.0 * c.2,
+            100.0 * max_rho,
+            tmin,
+            tmax,
+            r.splits_per_time,
+            r.merges_per_time,
+            verdict
+        );
+    }
+    let _ = writeln!(
+        t,
+        "\nChecks: density per bin within 1 %; T per bin within 1 % + 2σ (σ pooled from the runs' \
+         own errors); variances per region within 1 % + t·σ and the fine − coarse offset within \
+         t·σ of the theory, σ from the scatter of the replicas and t = {:.2} (Student's \
+         t(0.975; R − 1), the 95 % interval that \"2σ\" means for a known σ).",
+        super::replica_factor(reps as usize)
+    );
+    let worst_cons = rows.iter().fold((0.0f64, 0.0f64, 0.0f64), |a, r| {
+        (
+            a.0.max(r.conservation.0),
+            a.1.max(r.conservation.1),
+            a.2.max(r.conservation.2),
+        )
+    });
+    let _ = writeln!(
+        t,
+        "\nConservation over each run (worst case): mass {:.1e}, momentum {:.1e} (of Σm|v|), solute {:.1e}.",
+        worst_cons.0, worst_cons.1, worst_cons.2
+    );
+    let report = MultiscaleReport {
+        split: o.split,
+        rows,
+        pass,
+        table_markdown: t,
+    };
+    write_report(
+        out,
+        "multiscale_equilibrium",
+        &report.table_markdown,
+        &report,
+        "multiscale_equilibrium",
+        (900, 900),
+        &MultiscaleFigure { report: &report },
+    )?;
+    Ok(report)
+}
+
+struct MultiscaleFigure<'a> {
+    report: &'a MultiscaleReport,
+}
+
+const COLORS: [RGBColor; 5] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+];
+
+impl Figure for MultiscaleFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let e = |x: &dyn std::fmt::Display| x.to_string();
+        let panels = root.split_evenly((3, 1));
+        let all = &self.report.rows;
+        // The generic/binomial rows, or all when that scheme was not run.
+        let main = "generic/binomial";
+        let rows: Vec<&MultiscaleRow> = if all.iter().any(|r| r.scheme == main) {
+            all.iter().filter(|r| r.scheme == main).collect()
+        } else {
+            all.iter().collect()
+        };
+        // (a) h(z) (paper Fig. 3b), the axis from the data (h grows as n^(1/3) with the split).
+        let (h_lo, h_hi) = rows.first().map_or((5.5, 8.0), |r| {
+            let lo = r.h.iter().copied().fold(f64::MAX, f64::min);
+            let hi = r.h.iter().copied().fold(f64::MIN, f64::max);
+            ((lo - 0.5).floor().min(5.5), (hi + 0.5).ceil().max(8.0))
+        });
+        let mut c = ChartBuilder::on(&panels[0])
+            .caption("h(z) (Fig. 3b)", ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..LZ, h_lo..h_hi)
+            .map_err(|x| e(&x))?;
+        c.configure_mesh().y_desc("h").draw().map_err(|x| e(&x))?;
+        if let Some(r) = rows.first() {
+            c.draw_series(LineSeries::new(
+                r.z.iter().zip(&r.h).map(|(&z, &h)| (z, h)),
+                BLACK.stroke_width(2),
+            ))
+            .map_err(|x| e(&x))?;
+        }
+        // (b) φ(z) for each φ̄ (Fig. 4a).
+        let mut c = ChartBuilder::on(&panels[1])
+            .caption(
+                format!(
+                    "φ(z), {} (Fig. 4a)",
+                    rows.first().map_or(main, |r| r.scheme.as_str())
+                ),
+                ("sans-serif", 16),
+            )
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..LZ, 0.2..0.8)
+            .map_err(|x| e(&x))?;
+        c.configure_mesh().y_desc("φ").draw().map_err(|x| e(&x))?;
+        for (k, r) in rows.iter().enumerate() {
+            let col = COLORS[k % COLORS.len()];
+            c.draw_series(LineSeries::new(
+                r.z.iter().zip(&r.phi).map(|(&z, &p)| (z, p)),
+                col.stroke_width(2),
+            ))
+            .map_err(|x| e(&x))?
+            .label(format!("φ̄ = {}", r.phi_bar))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
+        }
+        draw_legend(&mut c)?;
+        // (c) density deviation and temperature.
+        let mut c = ChartBuilder::on(&panels[2])
+            .caption(
+                "density / mean − 1 and k_BT − 1 per bin",
+                ("sans-serif", 16),
+            )
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..LZ, -0.04..0.04)
+            .map_err(|x| e(&x))?;
+        c.configure_mesh().x_desc("z").draw().map_err(|x| e(&x))?;
+        if let Some(r) = rows.first() {
+            c.draw_series(LineSeries::new(
+                r.z.iter().zip(&r.density_dev).map(|(&z, &d)| (z, d)),
+                BLUE.stroke_width(2),
+            ))
+            .map_err(|x| e(&x))?
+            .label("ρ/⟨ρ⟩ − 1")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+            c.draw_series(LineSeries::new(
+                r.z.iter().zip(&r.temperature).map(|(&z, t)| (z, t.0 - 1.0)),
+                RED.stroke_width(2),
+            ))
+            .map_err(|x| e(&x))?
+            .label("T − 1")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        }
+        draw_legend(&mut c)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn options(quick: bool, schemes: [bool; 3], seed_base: u64) -> EquilibriumOptions {
+        EquilibriumOptions {
+            split: 2,
+            width: 50.0,
+            quick,
+            replicas: 4,
+            placement: "boltzmann",
+            grad_h: false,
+            seed_base,
+            schemes,
+            phis: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn every_run_has_its_own_seed_and_the_stirling_rows_skip_the_symmetric_phi() {
+        for quick in [true, false] {
+            let all = cases(&options(quick, [true; 3], 0));
+            let mut seeds: Vec<u64> = all.iter().map(|c| c.3).collect();
+            seeds.sort_unstable();
+            seeds.dedup();
+            assert_eq!(seeds.len(), all.len());
+            let stirling: Vec<f64> = all
+                .iter()
+                .filter(|c| c.0 == "generic" && c.1 == "stirling")
+                .map(|c| c.2)
+                .collect();
+            let want: &[f64] = if quick { &[0.25] } else { &[0.25, 0.75] };
+            assert_eq!(stirling.len(), 4 * want.len());
+            assert!(stirling.iter().all(|p| want.contains(p)));
+        }
+        // The default base keeps the seeds of the documented runs; another base shares none.
+        let base = cases(&options(true, [true, true, false], 0));
+        assert_eq!(base[0], ("generic", "binomial", 0.25, 100));
+        assert_eq!(base[1], ("paper", "stirling", 0.25, 200));
+        let other = cases(&options(true, [true; 3], 50_000));
+        assert!(other.iter().all(|c| base.iter().all(|b| b.3 != c.3)));
+        // A selection runs only its rows.
+        let only = cases(&options(true, [false, false, true], 0));
+        assert!(only.iter().all(|c| c.0 == "generic" && c.1 == "stirling"));
+    }
+}

@@ -1,0 +1,650 @@
+//! Wall validations (paper Sec. VI at one resolution; issue #4).
+//!
+//! `diffusion-walls`: fluid between two walls (z < 20, z > 180; box W × W × 200, periodic x, y),
+//! all fine particles (m = 100, h = 6, a = 5), `paper`/`stirling`, φ = 0.4 everywhere; after
+//! equilibration the upper wall is switched to φ = 0.6 and φ(z) is compared with the exact series
+//! at t = 500 … 10000 and at steady state. The harness (binning, replicas, sampling error,
+//! equilibrium check, figure) is [`super::diffusion`].
+//!
+//! `couette` and `poiseuille`: channel 20 < z < 20 + L between walls, L = 40, W = 25, moving
+//! upper wall (U along x) or body force g along x. Two cases each: the large-mass limit
+//! (k_BT = 0: no noise, on the simple-cubic start lattice, whose SDPD viscosity is 4–6 % above
+//! the continuum one (see `flow`), so Poiseuille there is expected 4–6 % slow; Couette does not
+//! depend on η), and with fluctuations (k_BT = 1, m = 100, melted, time averaged), where η is
+//! the continuum one. Background pressure p_b = 0: at the paper's
+//! p_b = c²ρ_0 the particles are elastic under shear (docs/validation.md, viscosity).
+
+use crate::diffusion::{COLORS, DiffusionFigure, Setup, WALL};
+pub use crate::diffusion::{DiffusionReport, EquilibriumBins, ProfileRow, exact_profile};
+use crate::{ValidateError, case_config, run_jobs, start, step, write_report};
+use mesomix_engine::particles::Kind;
+use mesomix_engine::stats::correlated_stderr;
+use mesomix_run::plot::{Figure, PlotError, draw_legend};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Lattice spacing of m = 100 particles at ρ = 0.8.
+const A: f64 = 5.0;
+/// Reference density ρ_0.
+const RHO: f64 = 0.8;
+
+/// The `paper`/`stirling` solute model of `diffusion-walls`.
+pub(super) const PAPER_SOLUTE: &str =
+    "[concentration]\nscheme = \"paper\"\nentropy = \"stirling\"\n";
+/// No solute (the shear flows).
+const NO_SOLUTE: &str = "[concentration]\nscheme = \"off\"\n";
+
+/// The head of a wall case's config text: the box (W × W × `zmax`, periodic in x and y) and the
+/// fluid of the paper's Sec. VI (η = 1.9, ζ = 0.9, D = 1, linear EOS c = 5, ρ_0 = 0.8).
+pub(super) fn wall_case_head(
+    width: f64,
+    zmax: f64,
+    temperature: f64,
+    body_force: f64,
+    background_pressure: f64,
+) -> String {
+    format!(
+        r#"version = 1
+[box]
+lengths = [{width}, {width}, {zmax}]
+periodic = [true, true, false]
+[fluid]
+temperature = {temperature}
+diffusivity = 1.0
+shear_viscosity = 1.9
+bulk_viscosity = 0.9
+body_force = [{body_force}, 0.0, 0.0]
+[fluid.eos]
+kind = "linear"
+sound_speed = 5.0
+density = 0.8
+background_pressure = {background_pressure}
+"#
+    )
+}
+
+/// Config text of a channel along z: walls [0, 20) and [20 + l, 40 + l), fluid between, all
+/// m = 100 particles; `solute` is the `[concentration]` table (and anything else that goes before
+/// the lattices), `run` is appended (a `[run]` table and anything else).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn channel_text(
+    width: f64,
+    l: f64,
+    temperature: f64,
+    phi: (f64, f64),
+    u_wall: f64,
+    body_force: f64,
+    background_pressure: f64,
+    solute: &str,
+    run: &str,
+) -> String {
+    let n = (width / A).round() as usize;
+    let nz = (l / A).round() as usize;
+    let top = WALL + l;
+    let head = wall_case_head(
+        width,
+        top + WALL,
+        temperature,
+        body_force,
+        background_pressure,
+    );
+    let velocity = if temperature > 0.0 { "thermal" } else { "zero" };
+    format!(
+        r#"{head}{solute}
+[[lattice]]
+kind = "wall"
+lo = [0.0, 0.0, 0.0]
+hi = [{width}, {width}, {WALL}]
+cells = [{n}, {n}, 4]
+mass = 100.0
+phi = {phi_lo}
+smoothing_length = 6.0
+[[lattice]]
+lo = [0.0, 0.0, {WALL}]
+hi = [{width}, {width}, {top}]
+cells = [{n}, {n}, {nz}]
+mass = 100.0
+phi = {phi_lo}
+smoothing_length = 6.0
+velocity = "{velocity}"
+[[lattice]]
+kind = "wall"
+lo = [0.0, 0.0, {top}]
+hi = [{width}, {width}, {zmax}]
+cells = [{n}, {n}, 4]
+mass = 100.0
+phi = {phi_hi}
+smoothing_length = 6.0
+wall_velocity = [{u_wall}, 0.0, 0.0]
+{run}"#,
+        zmax = top + WALL,
+        phi_lo = phi.0,
+        phi_hi = phi.1,
+    )
+}
+
+/// A `[run]` table with no equilibration (the validations step the simulation themselves).
+pub(super) fn run_text(motion: &str, dt: f64, steps: u64, seed: u64) -> String {
+    format!(
+        "[run]\nmotion = \"{motion}\"\ndt = {dt}\nequilibration_steps = 0\nsteps = {steps}\nsample_every = 1\nseed = {seed}\n"
+    )
+}
+
+/// Options of `validate diffusion-walls`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiffusionOptions {
+    /// Moving particles (SDPD, the paper's set-up) or a fixed lattice.
+    pub moving: bool,
+    /// Transverse box size W (the paper: 50).
+    pub width: f64,
+    /// Independent replicas (≥ 2 for a sampling error).
+    pub replicas: usize,
+    /// Shorter: targets up to t = 2000, shorter steady-state run.
+    pub quick: bool,
+}
+
+/// Fluid span of `diffusion-walls` (MODEL §9).
+const L_DIFF: f64 = 160.0;
+
+/// `mesomix validate diffusion-walls`: writes `diffusion_walls.{md,json}` and
+/// `diffusion_walls.{svg,png}`.
+pub fn diffusion_walls(
+    o: &DiffusionOptions,
+    workers: usize,
+    out: &Path,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<DiffusionReport, ValidateError> {
+    // Fixed lattice: explicit SPH diffusion is accurate at Δt = 0.5 (MODEL §6's numbers are at
+    // Δt = 1); moving: Δt = 0.05 (c Δt/h = 0.04).
+    let dt = if o.moving { 0.05 } else { 0.5 };
+    let temperature = if o.moving { 1.0 } else { 0.0 };
+    let background_pressure = if o.moving { 0.0 } else { 20.0 };
+    let text = |walls: (f64, f64), run: &str| {
+        channel_text(
+            o.width,
+            L_DIFF,
+            temperature,
+            walls,
+            0.0,
+            0.0,
+            background_pressure,
+            PAPER_SOLUTE,
+            run,
+        )
+    };
+    let setup = Setup {
+        name: "diffusion-walls".into(),
+        title: format!(
+            "{} particles, box {w}×{w}×200, m = 100, {} replicas, Δt = {dt}",
+            if o.moving {
+                "Moving (SDPD)"
+            } else {
+                "Fixed-lattice"
+            },
+            o.replicas.max(2),
+            w = o.width
+        ),
+        text: &text,
+        upper_wall: 2,
+        l: L_DIFF,
+        edges: (0..=32).map(|k| WALL + 5.0 * f64::from(k)).collect(),
+        moving: o.moving,
+        dt,
+        // The equilibrium run at Δt ≤ 0.05, so that the Euler–Maruyama bias of the variance
+        // (≈ λΔt/2 with a particle relaxation rate λ ≈ 0.25) is well below the 1 % asked.
+        dt_eq: dt.min(0.05),
+        t_eq: if o.quick { 200.0 } else { 400.0 },
+        t_pre: 100.0,
+        targets: if o.quick {
+            vec![500.0, 1000.0, 2000.0]
+        } else {
+            vec![500.0, 1000.0, 2000.0, 5000.0, 10000.0]
+        },
+        t_relax: 200.0,
+        t_steady: if o.quick { 400.0 } else { 1000.0 },
+        support: 12.0,
+        band: None,
+    };
+    let report = setup.run(o.width, o.replicas, workers, log)?;
+    let caption = format!(
+        "φ(z) between walls (0.4 | 0.6), {}, m = 100",
+        if o.moving { "SDPD" } else { "fixed lattice" }
+    );
+    write_report(
+        out,
+        "diffusion_walls",
+        &report.table_markdown,
+        &report,
+        "diffusion_walls",
+        (900, 900),
+        &DiffusionFigure {
+            report: &report,
+            caption,
+        },
+    )?;
+    Ok(report)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Couette and Poiseuille
+
+/// Which shear flow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Shear {
+    /// Upper wall moving at U.
+    Couette,
+    /// Body force g between resting walls.
+    Poiseuille,
+}
+
+/// One shear-flow case.
+#[derive(Debug, Clone, Serialize)]
+pub struct ShearRow {
+    /// "large-mass limit" or "fluctuating".
+    pub case: String,
+    /// Bin centres.
+    pub z: Vec<f64>,
+    /// Measured mean u_x per bin (analytic + mean per-particle deviation).
+    pub u: Vec<f64>,
+    /// Analytic value at the particles' positions, per bin.
+    pub analytic: Vec<f64>,
+    /// Standard error per bin.
+    pub stderr: Vec<f64>,
+    /// Largest |u − analytic|/u_max over the bulk bins (beyond one support from the walls).
+    pub bulk_dev: f64,
+    /// Largest |u − analytic|/u_max over all bins.
+    pub worst_dev: f64,
+    /// Slip: fitted profile at the lower and upper wall planes minus the wall velocity, / u_max.
+    pub slip: (f64, f64),
+    /// Kinetic temperature (y, z components) averaged.
+    pub temperature: f64,
+    /// Analytic maximum velocity (the normalisation).
+    pub u_max: f64,
+    /// Wall crossings.
+    pub wall_crossings: u64,
+    /// bulk_dev ≤ 2 % (+ 2σ for fluctuating), |slip| < 2 %, no crossings.
+    pub pass: bool,
+}
+
+/// Result of `validate couette` / `validate poiseuille`.
+#[derive(Debug, Clone, Serialize)]
+pub struct ShearReport {
+    /// Which flow.
+    pub flow: Shear,
+    /// Channel width L.
+    pub length: f64,
+    /// Cases.
+    pub rows: Vec<ShearRow>,
+    /// All pass.
+    pub pass: bool,
+    /// Markdown.
+    #[serde(skip)]
+    pub table_markdown: String,
+}
+
+/// Default channel width L.
+pub const L_SHEAR: f64 = 40.0;
+const SHEAR_BINS: usize = 16;
+const NU: f64 = 1.9 / RHO;
+
+fn analytic(flow: Shear, z: f64, drive: f64, l: f64) -> f64 {
+    let s = (z - WALL).clamp(0.0, l);
+    match flow {
+        Shear::Couette => drive * s / l,
+        Shear::Poiseuille => drive / (2.0 * NU) * s * (l - s),
+    }
+}
+
+fn u_max(flow: Shear, drive: f64, l: f64) -> f64 {
+    match flow {
+        Shear::Couette => drive,
+        Shear::Poiseuille => drive / (2.0 * NU) * (l / 2.0).powi(2),
+    }
+}
+
+fn shear_case(
+    flow: Shear,
+    fluctuating: bool,
+    quick: bool,
+    l: f64,
+    seed: u64,
+) -> Result<ShearRow, ValidateError> {
+    let bins = ((l / L_SHEAR * SHEAR_BINS as f64).round() as usize).max(4);
+    let label = format!(
+        "{flow:?} {}",
+        if fluctuating {
+            "fluctuating"
+        } else {
+            "large-mass limit"
+        }
+    );
+    let width = 25.0;
+    let dt = 0.05;
+    // Drives: u_max ≈ 0.8 (Mach 0.16) with fluctuations (thermal speed 0.1), 0.08 without.
+    let drive = match (flow, fluctuating) {
+        (Shear::Couette, true) => 1.0,
+        (Shear::Couette, false) => 0.1,
+        (Shear::Poiseuille, true) => 1e-2 * (L_SHEAR / l).powi(2),
+        (Shear::Poiseuille, false) => 1e-3 * (L_SHEAR / l).powi(2),
+    };
+    let (u_wall, g) = match flow {
+        Shear::Couette => (drive, 0.0),
+        Shear::Poiseuille => (0.0, drive),
+    };
+    // Melt the start lattice at k_BT = 1 (both cases), with the flow drive off.
+    let melt = case_config(
+        &label,
+        &channel_text(
+            width,
+            l,
+            1.0,
+            (0.5, 0.5),
+            0.0,
+            0.0,
+            0.0,
+            NO_SOLUTE,
+            &run_text("moving", dt, 1, seed),
+        ),
+    )?;
+    let mut sim = start(&label, &melt, |_| {})?;
+    // The large-mass limit starts on the lattice (a melted arrangement frozen at k_BT = 0
+    // reorders under shear: measured 2.8 % (Couette) and 8.6 % (Poiseuille) off).
+    let n_melt = if fluctuating {
+        (100.0 / dt).round() as u64
+    } else {
+        0
+    };
+    for _ in 0..n_melt {
+        step(&mut sim, &label)?;
+    }
+    let melted: Vec<[f64; 3]> = {
+        let ps = sim.particles();
+        let mut by_tag = vec![[0.0; 3]; ps.len()];
+        for i in 0..ps.len() {
+            by_tag[ps.tag[i] as usize] = ps.pos[i];
+        }
+        by_tag
+    };
+    let mut crossings = sim.counters().wall_crossings;
+    let temperature = if fluctuating { 1.0 } else { 0.0 };
+    let cfg = case_config(
+        &label,
+        &channel_text(
+            width,
+            l,
+            temperature,
+            (0.5, 0.5),
+            u_wall,
+            g,
+            0.0,
+            NO_SOLUTE,
+            &run_text("moving", dt, 1, seed + 1),
+        ),
+    )?;
+    let mut sim = start(&label, &cfg, |ps| {
+        for i in 0..ps.len() {
+            ps.pos[i] = melted[ps.tag[i] as usize];
+            if fluctuating && ps.kind[i] == Kind::Fluid {
+                // keep the thermal start velocities of the lattice set-up
+            } else if ps.kind[i] == Kind::Fluid {
+                ps.vel[i] = [0.0; 3];
+            }
+        }
+    })?;
+    // Develop: slowest viscous mode τ = L²/(ν π²) = 68 (Couette) or L²/(4... ) ≤ 68: 8τ.
+    let n_dev = (550.0 * (l / L_SHEAR).powi(2) / dt).round() as u64;
+    let t_avg = if fluctuating {
+        if quick { 400.0 } else { 1500.0 }
+    } else {
+        50.0
+    };
+    let n_avg = (t_avg / dt).round() as u64;
+    let every = ((1.0 / dt).round() as u64).max(1);
+    let mut series: Vec<Vec<f64>> = vec![Vec::new(); bins];
+    let mut sums = vec![(0.0f64, 0.0f64, 0.0f64); bins];
+    let (mut tsum, mut tn) = (0.0f64, 0.0f64);
+    for k in 0..n_dev + n_avg {
+        step(&mut sim, &label)?;
+        if k < n_dev || k % every != 0 {
+            continue;
+        }
+        let ps = sim.particles();
+        let mut per = vec![(0.0, 0.0); bins];
+        for i in ps.fluid_indices() {
+            let z = ps.pos[i][2];
+            let b = (((z - WALL) / l * bins as f64).floor().max(0.0) as usize).min(bins - 1);
+            let want = analytic(flow, z, drive, l);
+            per[b].0 += ps.vel[i][0] - want;
+            per[b].1 += 1.0;
+            sums[b].0 += ps.vel[i][0] - want;
+            sums[b].1 += want;
+            sums[b].2 += 1.0;
+            tsum += ps.mass[i] * (ps.vel[i][1].powi(2) + ps.vel[i][2].powi(2)) / 2.0;
+            tn += 1.0;
+        }
+        for (s, p) in series.iter_mut().zip(&per) {
+            if p.1 > 0.0 {
+                s.push(p.0 / p.1);
+            }
+        }
+    }
+    crossings += sim.counters().wall_crossings;
+    let um = u_max(flow, drive, l);
+    let z: Vec<f64> = (0..bins)
+        .map(|b| WALL + (b as f64 + 0.5) * l / bins as f64)
+        .collect();
+    // Bins no particle visited (the lattice layers of the large-mass limit are 5 apart, the bins
+    // 2.5 wide) are NaN and left out of every statistic.
+    let dev: Vec<f64> = sums
+        .iter()
+        .map(|s| if s.2 > 0.0 { s.0 / s.2 } else { f64::NAN })
+        .collect();
+    let an: Vec<f64> = sums
+        .iter()
+        .map(|s| if s.2 > 0.0 { s.1 / s.2 } else { f64::NAN })
+        .collect();
+    let u: Vec<f64> = dev.iter().zip(&an).map(|(d, a)| d + a).collect();
+    let stderr: Vec<f64> = series
+        .iter()
+        .map(|s| {
+            if fluctuating {
+                correlated_stderr(s).0
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let bulk = |b: usize| z[b] - WALL > 12.0 && WALL + l - z[b] > 12.0 && dev[b].is_finite();
+    let bulk_dev = (0..bins)
+        .filter(|&b| bulk(b))
+        .map(|b| dev[b].abs() / um)
+        .fold(0.0, f64::max);
+    let worst_dev = dev
+        .iter()
+        .filter(|d| d.is_finite())
+        .map(|d| d.abs() / um)
+        .fold(0.0, f64::max);
+    let bulk_err = (0..bins)
+        .filter(|&b| bulk(b))
+        .map(|b| stderr[b] / um)
+        .fold(0.0, f64::max);
+    // Slip: least-squares fit of the deviation near each wall (first three bins) by a line,
+    // evaluated at the wall plane. The deviation is relative to a no-slip analytic profile, so
+    // its value at the plane is the slip velocity.
+    let fit_at = |bins: &[usize], z0: f64| {
+        let bins: Vec<usize> = bins
+            .iter()
+            .copied()
+            .filter(|&b| dev[b].is_finite())
+            .collect();
+        let n = bins.len() as f64;
+        if bins.len() < 2 {
+            return bins.first().map_or(f64::NAN, |&b| dev[b] / um);
+        }
+        let mz = bins.iter().map(|&b| z[b]).sum::<f64>() / n;
+        let md = bins.iter().map(|&b| dev[b]).sum::<f64>() / n;
+        let sxy: f64 = bins.iter().map(|&b| (z[b] - mz) * (dev[b] - md)).sum();
+        let sxx: f64 = bins.iter().map(|&b| (z[b] - mz).powi(2)).sum();
+        (md + sxy / sxx * (z0 - mz)) / um
+    };
+    let slip = (
+        fit_at(&[0, 1, 2], WALL),
+        fit_at(&[bins - 3, bins - 2, bins - 1], WALL + l),
+    );
+    let tol = 0.02 + if fluctuating { 2.0 * bulk_err } else { 0.0 };
+    let pass = bulk_dev <= tol
+        && slip.0.abs() < 0.02 + 2.0 * bulk_err
+        && slip.1.abs() < 0.02 + 2.0 * bulk_err
+        && crossings == 0;
+    Ok(ShearRow {
+        case: if fluctuating {
+            "fluctuating (k_BT = 1)".into()
+        } else {
+            "large-mass limit (k_BT = 0)".into()
+        },
+        z,
+        u,
+        analytic: an,
+        stderr,
+        bulk_dev,
+        worst_dev,
+        slip,
+        temperature: tsum / tn.max(1.0),
+        u_max: um,
+        wall_crossings: crossings,
+        pass,
+    })
+}
+
+/// `mesomix validate couette` / `poiseuille`: writes `<flow>.{md,json,svg,png}`.
+pub fn shear_flow(
+    flow: Shear,
+    quick: bool,
+    length: f64,
+    workers: usize,
+    out: &Path,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<ShearReport, ValidateError> {
+    let cases = [(false, 21u64), (true, 31u64)];
+    let rows = run_jobs(&cases, workers, &|&(fluct, seed)| {
+        let r = shear_case(flow, fluct, quick, length, seed)?;
+        log(&format!("{flow:?}: {} done", r.case));
+        Ok(r)
+    })?;
+    let pass = rows.iter().all(|r| r.pass);
+    let mut table = format!(
+        "{flow:?} flow, channel L = {length} between walls (β_max default), 25×25 cross-section, m = 100, p_b = 0, Δt = 0.05\n\n\
+         | case | bulk max \\|u − analytic\\|/u_max | all bins | slip lower | slip upper | T (y,z) | crossings | pass |\n|---|---|---|---|---|---|---|---|\n"
+    );
+    for r in &rows {
+        let _ = writeln!(
+            table,
+            "| {} | {:.2} % | {:.2} % | {:+.2} % | {:+.2} % | {:.3} | {} | {} |",
+            r.case,
+            100.0 * r.bulk_dev,
+            100.0 * r.worst_dev,
+            100.0 * r.slip.0,
+            100.0 * r.slip.1,
+            r.temperature,
+            r.wall_crossings,
+            if r.pass { "yes" } else { "NO" }
+        );
+    }
+    let report = ShearReport {
+        flow,
+        length,
+        rows,
+        pass,
+        table_markdown: table,
+    };
+    let stem = match flow {
+        Shear::Couette => "couette",
+        Shear::Poiseuille => "poiseuille",
+    };
+    write_report(
+        out,
+        stem,
+        &report.table_markdown,
+        &report,
+        stem,
+        (900, 560),
+        &ShearFigure { report: &report },
+    )?;
+    Ok(report)
+}
+
+struct ShearFigure<'a> {
+    report: &'a ShearReport,
+}
+
+impl Figure for ShearFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let e = |x: &dyn std::fmt::Display| x.to_string();
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!("{:?} flow: u_x(z)/u_max", self.report.flow),
+                ("sans-serif", 18),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(WALL..WALL + self.report.length, -0.05..1.1)
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc("z")
+            .y_desc("u_x / u_max")
+            .draw()
+            .map_err(|x| e(&x))?;
+        let flow = self.report.flow;
+        chart
+            .draw_series(LineSeries::new(
+                (0..=200).map(|i| {
+                    let l = self.report.length;
+                    let z = WALL + l * i as f64 / 200.0;
+                    (z, analytic(flow, z, 1.0, l) / u_max(flow, 1.0, l))
+                }),
+                BLACK.stroke_width(2),
+            ))
+            .map_err(|x| e(&x))?
+            .label("analytic (no slip)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        for (k, r) in self.report.rows.iter().enumerate() {
+            let c = COLORS[k % COLORS.len()];
+            let norm = r.u_max;
+            chart
+                .draw_series(
+                    r.z.iter()
+                        .zip(&r.u)
+                        .zip(&r.stderr)
+                        .filter(|((_, u), _)| u.is_finite())
+                        .map(|((&z, &u), &s)| {
+                            ErrorBar::new_vertical(
+                                z,
+                                (u - s) / norm,
+                                u / norm,
+                                (u + s) / norm,
+                                c,
+                                5,
+                            )
+                        }),
+                )
+                .map_err(|x| e(&x))?;
+            chart
+                .draw_series(
+                    r.z.iter()
+                        .zip(&r.u)
+                        .filter(|(_, u)| u.is_finite())
+                        .map(|(&z, &u)| Circle::new((z, u / norm), 3, c.filled())),
+                )
+                .map_err(|x| e(&x))?
+                .label(r.case.clone())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 3, c.filled()));
+        }
+        draw_legend(&mut chart)?;
+        Ok(())
+    }
+}
