@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use mesomix_config::{self as config, ConfigError, RunConfig};
 use mesomix_run::runner::{self, Phase, Progress};
+use mesomix_run::session;
 use mesomix_validate as validate;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -200,7 +201,7 @@ fn real_main() -> Result<ExitCode> {
             if step {
                 println!("{}", c.step);
             } else {
-                println!("{}", checkpoint_description(&file, &c));
+                println!("{}", session::checkpoint_description(&file, &c));
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -217,22 +218,25 @@ fn real_main() -> Result<ExitCode> {
             let Some(cfg) = load(&file, &set)? else {
                 return Ok(ExitCode::from(2));
             };
-            // Before anything is allocated or written.
-            refuse_what_cannot_fit(&cfg, force)?;
             let out = out.unwrap_or_else(|| default_out(&file));
             let threads = threads.unwrap_or_else(default_threads);
-            // Everything that can refuse the run does so before anything is written.
-            let restart = match restart {
-                Some(path) => {
-                    let c = mesomix_run::checkpoint::read(&path)?;
-                    runner::check_restart(&cfg, &c)
-                        .with_context(|| format!("cannot restart from {}", path.display()))?;
-                    Some(c)
-                }
-                None => None,
+            let restart = restart
+                .map(|path| mesomix_run::checkpoint::read(&path).map(|c| (path, c)))
+                .transpose()?;
+            // Everything that can refuse the run does so before anything is allocated or written.
+            let flight = session::Preflight {
+                out: &out,
+                overwrite,
+                force,
             };
-            refuse_existing_output(&out, overwrite)?;
-            run(&file, &cfg, &out, threads, quiet, restart)
+            for w in session::preflight(
+                &cfg,
+                restart.as_ref().map(|(p, c)| (p.as_path(), c)),
+                flight,
+            )? {
+                eprintln!("warning: {w}");
+            }
+            run(&file, &cfg, &out, threads, quiet, restart.map(|(_, c)| c))
         }
         Command::Check { file, set } => match load(&file, &set)? {
             Some(cfg) => {
@@ -441,125 +445,6 @@ fn load(file: &Path, set: &[String]) -> Result<Option<RunConfig>> {
     }
 }
 
-/// One line per profile naming its files relative to `out`: the window CSVs (first and last when
-/// there are more than three) and the plots.
-fn profile_listing(
-    out: &Path,
-    profiles: &[mesomix_run::profile::Profile],
-    files: &[PathBuf],
-) -> Vec<String> {
-    let rel = |p: &Path| p.strip_prefix(out).unwrap_or(p).display().to_string();
-    profiles
-        .iter()
-        .map(|p| {
-            let csvs: Vec<String> = p
-                .windows
-                .iter()
-                .map(|w| rel(&out.join("profiles").join(p.csv_name(w))))
-                .collect();
-            let csv_text = match csvs.len() {
-                0 => "no windows (no production samples)".to_owned(),
-                1..=3 => csvs.join(", "),
-                n => format!("{} … {} ({n} windows)", csvs[0], csvs[n - 1]),
-            };
-            let plots: Vec<String> = ["svg", "png"]
-                .iter()
-                .map(|ext| out.join("profiles").join(format!("{}.{ext}", p.name)))
-                .filter(|f| files.contains(f))
-                .map(|f| rel(&f))
-                .collect();
-            let mut line = format!("profile {}: {csv_text}", p.name);
-            if !plots.is_empty() {
-                line.push_str(", ");
-                line.push_str(&plots.join(", "));
-            }
-            line
-        })
-        .collect()
-}
-
-/// One line naming the trajectory files and their frame counts (`None` when both are off).
-fn trajectory_listing(cfg: &RunConfig, (xyz, vtk, h5md): (u64, usize, usize)) -> Option<String> {
-    let mut parts = Vec::new();
-    if cfg.output.xyz_every > 0 {
-        parts.push(format!("trajectory.xyz ({xyz} frames)"));
-    }
-    if cfg.output.vtk_every > 0 {
-        parts.push(format!(
-            "trajectory.pvd + vtk/frame_<step>.vtp ({vtk} frames)"
-        ));
-    }
-    if cfg.output.h5md_every > 0 {
-        parts.push(format!("trajectory.h5md ({h5md} frames)"));
-    }
-    (!parts.is_empty()).then(|| format!("trajectory: {}", parts.join(", ")))
-}
-
-/// Refuse, before anything is allocated, a run whose estimated peak memory exceeds what this
-/// machine has available (unless `force`), naming both numbers and the keys that change them.
-fn refuse_what_cannot_fit(cfg: &RunConfig, force: bool) -> Result<()> {
-    let estimate = mesomix_run::memory::estimate(cfg);
-    let human = mesomix_run::memory::human_bytes;
-    match mesomix_run::memory::available_memory() {
-        Some((avail, source)) if estimate.total() > avail && force => eprintln!(
-            "warning: the estimated peak memory {} exceeds the {} available ({source}); running anyway (--force)",
-            human(estimate.total()),
-            human(avail)
-        ),
-        Some((avail, source)) if estimate.total() > avail => bail!(
-            "this run needs about {} of memory, more than the {} available here ({source}), so it \
-         is refused before it allocates anything.\n  estimate: {}\n  to make it fit: fewer \
-         particles (lattice.N.cells), a smaller cutoff (lattice.N.smoothing_length, \
-         smoothing.h0, neighbour.skin), or no trajectory frames (output.xyz_every, \
-         output.vtk_every); to run it anyway, pass --force",
-            human(estimate.total()),
-            human(avail),
-            estimate.describe()
-        ),
-        _ => {}
-    }
-    let pairs = estimate.engine.pairs;
-    let max_pairs = mesomix_engine::neighbour::MAX_PAIRS as u64;
-    if pairs > max_pairs {
-        bail!(
-            "this run would have about {pairs} neighbour pairs, more than the {max_pairs} the pair \
-             list can index; use fewer particles (lattice.N.cells) or a smaller cutoff \
-             (lattice.N.smoothing_length, smoothing.h0, neighbour.skin)"
-        );
-    }
-    Ok(())
-}
-
-/// Files whose presence marks a directory as holding a run's outputs.
-const RUN_OUTPUTS: [&str; 5] = [
-    "summary.json",
-    "config.resolved.toml",
-    mesomix_run::checkpoint::FILE_NAME,
-    "trajectory.xyz",
-    "trajectory.h5md",
-];
-
-/// Refuse to write into a directory that holds an earlier run's outputs, unless `overwrite`.
-fn refuse_existing_output(out: &Path, overwrite: bool) -> Result<()> {
-    if overwrite {
-        return Ok(());
-    }
-    let found: Vec<&str> = RUN_OUTPUTS
-        .iter()
-        .copied()
-        .filter(|f| out.join(f).is_file())
-        .collect();
-    if !found.is_empty() {
-        bail!(
-            "{} already holds the outputs of a run ({}); choose another directory with --out, \
-             or pass --overwrite to replace them",
-            out.display(),
-            found.join(", ")
-        );
-    }
-    Ok(())
-}
-
 /// Set by Ctrl-C / SIGTERM: the run writes a checkpoint and stops between two steps.
 static STOP: AtomicBool = AtomicBool::new(false);
 
@@ -610,41 +495,6 @@ fn fixed_progress_line(t: &runner::ThermoRow, phi: &[runner::PhiProgress]) -> St
     )
 }
 
-/// One line on a valid checkpoint: where it is, its step and what it holds.
-fn checkpoint_description(path: &Path, c: &mesomix_run::checkpoint::Checkpoint) -> String {
-    format!(
-        "{}: a valid mesomix checkpoint (format {}, written by mesomix {}) at step {}, {} particles",
-        path.display(),
-        mesomix_run::checkpoint::FORMAT_VERSION,
-        c.program_version,
-        c.step,
-        c.sim.particles.len()
-    )
-}
-
-/// What a user needs after a run failed: the last good checkpoint in `out` (read back and checked
-/// now, so that the name is never that of a torn or corrupted file) and how to continue from it.
-fn last_good_checkpoint(file: &Path, out: &Path) -> String {
-    let path = out.join(mesomix_run::checkpoint::FILE_NAME);
-    if !path.exists() {
-        return format!(
-            "no checkpoint at {} (none was written yet, or it was removed): the run must start again",
-            path.display()
-        );
-    }
-    match mesomix_run::checkpoint::read(&path) {
-        Ok(c) => format!(
-            "the last good checkpoint is {} (step {}); after the fix, continue with \
-             `mesomix run {} --restart {} --out NEW_DIR`",
-            path.display(),
-            c.step,
-            file.display(),
-            path.display()
-        ),
-        Err(e) => format!("the checkpoint cannot be used: {e}"),
-    }
-}
-
 fn run(
     file: &Path,
     cfg: &RunConfig,
@@ -655,18 +505,16 @@ fn run(
 ) -> Result<ExitCode> {
     // A failure once writing has begun: the error, then the checkpoint to continue from.
     let failed = |e: anyhow::Error| {
-        let msg = format!("{}\n{}", error_chain(&e), last_good_checkpoint(file, out));
+        let msg = format!(
+            "{}\n{}",
+            error_chain(&e),
+            session::last_good_checkpoint(file, out)
+        );
         log::error!("{msg}");
         anyhow::anyhow!(msg)
     };
     install_stop_handler();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("cannot start the thread pool")?;
-    mesomix_run::output::create_dir(out).map_err(|e| failed(e.into()))?;
-    mesomix_run::output::write_text(out, "config.resolved.toml", &cfg.resolved)
-        .map_err(|e| failed(e.into()))?;
+    session::prepare_dir(out, cfg).map_err(|e| failed(e.into()))?;
     let log_path = logging::open_run_log(out, &cfg.resolved)
         .with_context(|| format!("cannot write {}", out.join("log.txt").display()))
         .map_err(failed)?;
@@ -686,9 +534,6 @@ fn run(
             c.program_version
         );
     }
-    let mut trajectory =
-        mesomix_run::trajectory::TrajectoryWriter::new(out, &cfg.output, &cfg.sim.sim_box)
-            .map_err(|e| failed(e.into()))?;
     let total = cfg.sim.run.equilibration_steps + cfg.sim.run.steps;
     let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
         let b = ProgressBar::new(total);
@@ -700,9 +545,51 @@ fn run(
         );
         b
     });
+    let mut on_progress = progress_printer(cfg, bar.as_ref(), quiet);
+    let request = session::Request {
+        cfg,
+        file,
+        out,
+        threads,
+        reports: if bar.is_some() { 1000 } else { 10 },
+        restart,
+        stop: Some(&STOP),
+    };
+    let result = session::run_in_dir(request, &mut on_progress);
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let done = match result {
+        Ok(done) => done,
+        Err(e @ session::SessionError::Interrupted(_)) => {
+            log::warn!("{e}");
+            eprintln!("{e}");
+            return Ok(ExitCode::from(130));
+        }
+        Err(e) => {
+            log::error!("{e}");
+            bail!(e.to_string());
+        }
+    };
+    for line in session::report_lines(cfg, out, &done, threads, &[log_path]) {
+        log::info!("{line}");
+        if !quiet {
+            eprintln!("{line}");
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The progress callback of `mesomix run`: events as lines; the phase, position and live thermo
+/// (or φ) line on the progress bar, or as plain lines when stderr is not a terminal.
+fn progress_printer<'a>(
+    cfg: &RunConfig,
+    bar: Option<&'a ProgressBar>,
+    quiet: bool,
+) -> impl FnMut(&Progress) + 'a {
     let dt = cfg.sim.run.dt;
     let moving = cfg.sim.run.motion == mesomix_engine::spec::Motion::Moving;
-    let mut on_progress = |p: &Progress| {
+    move |p: &Progress| {
         if let Some(i) = p.event {
             let msg = format!(
                 "event {i} applied before step {} (t = {})",
@@ -710,7 +597,7 @@ fn run(
                 p.done as f64 * dt
             );
             log::info!("{msg}");
-            if let Some(b) = &bar {
+            if let Some(b) = bar {
                 b.println(msg);
             } else if !quiet {
                 eprintln!("{msg}");
@@ -731,7 +618,7 @@ fn run(
                 fixed_progress_line(&t, &p.phi)
             }
         });
-        if let Some(b) = &bar {
+        if let Some(b) = bar {
             if p.done == p.first {
                 b.set_position(p.done);
                 b.reset_eta();
@@ -758,134 +645,5 @@ fn run(
                 thermo.map(|l| format!("\n  {l}")).unwrap_or_default()
             );
         }
-    };
-    let reports = if bar.is_some() { 1000 } else { 10 };
-    let opts = runner::RunOptions {
-        reports,
-        checkpoint: Some(runner::CheckpointPlan {
-            path: out.join(mesomix_run::checkpoint::FILE_NAME),
-            every: cfg.output.checkpoint_every,
-        }),
-        restart,
-        stop: Some(&STOP),
-    };
-    let result = pool.install(|| {
-        runner::run_session(
-            cfg,
-            |_| {},
-            opts,
-            &mut on_progress,
-            &mut |sim, step, phase| trajectory.maybe_write(sim, step, phase).map(|_| ()),
-        )
-    });
-    let frames = {
-        let (xyz, vtk) = trajectory.frames();
-        (xyz, vtk, trajectory.h5md_frames())
-    };
-    let trajectory_files = trajectory.finish();
-    if let Some(b) = &bar {
-        b.finish_and_clear();
     }
-    let outcome = match result {
-        Ok(o) => o,
-        Err(runner::RunError::Step { error, frame }) => {
-            let path = mesomix_run::output::write_xyz_frame(
-                out,
-                "last_frame.xyz",
-                &frame,
-                &cfg.sim.sim_box,
-                &error.to_string(),
-            )?;
-            let msg = format!(
-                "the run stopped: {error}\nthe state at that point is in {}\n{}",
-                path.display(),
-                last_good_checkpoint(file, out)
-            );
-            log::error!("{msg}");
-            bail!(msg);
-        }
-        Err(e @ runner::RunError::Interrupted { .. }) => {
-            log::warn!("{e}");
-            eprintln!("{e}");
-            return Ok(ExitCode::from(130));
-        }
-        Err(e) => return Err(failed(e.into())),
-    };
-    let trajectory_files = trajectory_files.map_err(|e| failed(e.into()))?;
-    let mut files = mesomix_run::output::write_run_outputs(out, &outcome, threads)
-        .map_err(|e| failed(e.into()))?;
-    files.extend(trajectory_files);
-    let mut said: Vec<String> = Vec::new();
-    {
-        let s = mesomix_run::summary::Summary::new(&outcome, threads);
-        said.push(format!(
-            "{} particles, {} steps in {:.1} s ({:.3e} particle-steps/s, {} threads)",
-            s.particles,
-            s.equilibration_steps + s.steps,
-            s.wall_seconds,
-            s.particle_steps_per_second,
-            threads
-        ));
-        for g in &s.groups {
-            said.push(format!(
-                "  m = {}: <φ> = {:.5}, var = {:.4e} ± {:.1e}; vs Eq. (31) {:+.2}% ± {:.2}% (exact law {:+.2}%)",
-                g.mass,
-                g.phi_mean,
-                g.phi_variance,
-                g.phi_variance_stderr,
-                100.0 * g.variance_deviation,
-                100.0 * g.variance_deviation_stderr,
-                100.0 * g.variance_deviation_exact
-            ));
-        }
-        if s.motion == "moving" {
-            said.push(format!(
-                "  T_kin = {:.4} (x {:.4}, y {:.4}, z {:.4}); <ρ> = {:.4}, δρ/ρ = {:.4}; <p> = {:.4}",
-                s.kinetic_temperature,
-                s.kinetic_temperature_xyz[0],
-                s.kinetic_temperature_xyz[1],
-                s.kinetic_temperature_xyz[2],
-                s.density_mean,
-                s.density_rel_std,
-                s.pressure_mean
-            ));
-        }
-        said.push(format!(
-            "φ excursions refined: {}; solute change {:.1e}; hash {}",
-            s.phi_out_of_bounds, s.solute_relative_change, s.trajectory_hash
-        ));
-        if cfg.sim.lattices.iter().any(|l| l.wall.is_some()) {
-            said.push(format!(
-                "  walls: {} crossings; solute through walls {:.6e}; solute balance error {:.1e}",
-                s.wall_crossings, s.solute_through_walls, s.solute_balance_error
-            ));
-        }
-        if !s.events_fired.is_empty() {
-            said.push(format!("  {} events fired", s.events_fired.len()));
-        }
-        // + config.resolved.toml, log.txt, checkpoint.mmx
-        said.push(format!(
-            "wrote {} files to {}",
-            files.len() + 3,
-            out.display()
-        ));
-        said.push(format!(
-            "  run log {}, checkpoint {}",
-            log_path.display(),
-            out.join(mesomix_run::checkpoint::FILE_NAME).display()
-        ));
-        for line in profile_listing(out, &outcome.profiles, &files) {
-            said.push(format!("  {line}"));
-        }
-        if let Some(line) = trajectory_listing(cfg, frames) {
-            said.push(format!("  {line}"));
-        }
-    }
-    for line in &said {
-        log::info!("{line}");
-        if !quiet {
-            eprintln!("{line}");
-        }
-    }
-    Ok(ExitCode::SUCCESS)
 }

@@ -16,6 +16,7 @@ pub mod plot;
 pub mod profile;
 pub mod records;
 pub mod runner;
+pub mod session;
 pub mod state;
 pub mod summary;
 pub mod trajectory;
