@@ -81,11 +81,46 @@ pub fn compute_densities(
     sim_box: &SimBox,
     kernel: KernelKind,
 ) {
-    densities(particles, pairs, sim_box, kernel, MAX_BUFFERED_PAIRS);
+    let mut scratch = DensityScratch::default();
+    densities(
+        &mut scratch,
+        particles,
+        pairs,
+        sim_box,
+        kernel,
+        MAX_BUFFERED_PAIRS,
+    );
 }
 
-/// [`compute_densities`] with the buffer limit as an argument (tests use 0).
+/// The buffers of the density pass, kept between steps so that a step does not allocate.
+#[derive(Debug, Clone, Default)]
+pub struct DensityScratch {
+    /// W of each pair (the one-smoothing-length path).
+    pair_w: Vec<f64>,
+}
+
+/// [`compute_densities`] with its buffers in `scratch` (no allocation once they have grown to
+/// the pair list's length).
+pub fn compute_densities_with(
+    scratch: &mut DensityScratch,
+    particles: &mut Particles,
+    pairs: &PairList,
+    sim_box: &SimBox,
+    kernel: KernelKind,
+) {
+    densities(
+        scratch,
+        particles,
+        pairs,
+        sim_box,
+        kernel,
+        MAX_BUFFERED_PAIRS,
+    );
+}
+
+/// [`compute_densities_with`] with the buffer limit as an argument (tests use 0).
 fn densities(
+    scratch: &mut DensityScratch,
     particles: &mut Particles,
     pairs: &PairList,
     sim_box: &SimBox,
@@ -115,7 +150,9 @@ fn densities(
         let kp = kernel.prepared(h0);
         let w0 = kp.w(0.0);
         let shifts = Shifts::new(sim_box);
-        let mut wp = vec![0.0f64; pairs.len()];
+        let wp = &mut scratch.pair_w;
+        wp.clear();
+        wp.resize(pairs.len(), 0.0);
         wp.par_chunks_mut(PAIR_CHUNK)
             .enumerate()
             .for_each(|(c, chunk)| {
@@ -234,7 +271,14 @@ mod tests {
         let pairs = build_pairs(&ps.pos, &cut, &sim_box).unwrap();
         compute_densities(&mut ps, &pairs, &sim_box, kernel);
         let buffered = (ps.rho.clone(), ps.nu.clone());
-        densities(&mut ps, &pairs, &sim_box, kernel, 0);
+        densities(
+            &mut DensityScratch::default(),
+            &mut ps,
+            &pairs,
+            &sim_box,
+            kernel,
+            0,
+        );
         assert_eq!(ps.rho, buffered.0);
         assert_eq!(ps.nu, buffered.1);
     }

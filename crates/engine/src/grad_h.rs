@@ -54,10 +54,38 @@ pub fn psi(
     sim_box: &SimBox,
     kernel: KernelKind,
 ) -> Vec<f64> {
+    let mut scratch = GradHScratch::default();
+    psi_into(ps, p, pairs, sim_box, kernel, &mut scratch);
+    scratch.psi
+}
+
+/// The buffers of the grad-h pass, kept between steps so that a step does not allocate.
+#[derive(Debug, Clone, Default)]
+pub struct GradHScratch {
+    /// p/ρ² per particle.
+    de: Vec<f64>,
+    /// ψ per particle.
+    psi: Vec<f64>,
+}
+
+/// [`psi`] into `scratch.psi`.
+fn psi_into(
+    ps: &Particles,
+    p: &[f64],
+    pairs: &PairList,
+    sim_box: &SimBox,
+    kernel: KernelKind,
+    scratch: &mut GradHScratch,
+) {
     let n = ps.len();
-    let de: Vec<f64> = (0..n).map(|l| p[l] / (ps.rho[l] * ps.rho[l])).collect();
+    let de = &mut scratch.de;
+    de.clear();
+    de.extend((0..n).map(|l| p[l] / (ps.rho[l] * ps.rho[l])));
+    let de: &[f64] = de;
     let inc = &pairs.incidence;
-    let mut out = vec![0.0; n];
+    let out = &mut scratch.psi;
+    out.clear();
+    out.resize(n, 0.0);
     out.par_chunks_mut(PARTICLE_CHUNK)
         .enumerate()
         .for_each(|(c, chunk)| {
@@ -87,7 +115,6 @@ pub fn psi(
                 *o = lambda * ha / (3.0 * nu * omega);
             }
         });
-    out
 }
 
 /// Add the grad-h force of every pair (on its particle i; −it on j) to `pair_force`, the
@@ -99,8 +126,10 @@ pub fn add_pair_forces(
     sim_box: &SimBox,
     kernel: KernelKind,
     pair_force: &mut [V3],
+    scratch: &mut GradHScratch,
 ) {
-    let psi = psi(ps, p, pairs, sim_box, kernel);
+    psi_into(ps, p, pairs, sim_box, kernel, scratch);
+    let psi: &[f64] = &scratch.psi;
     pair_force
         .par_chunks_mut(PAIR_CHUNK)
         .enumerate()
@@ -209,6 +238,7 @@ mod tests {
             &b,
             KernelKind::CubicSpline,
             &mut pair_force,
+            &mut GradHScratch::default(),
         );
         let mut total = vec![V3::default(); ps.len()];
         reduce_antisymmetric(&pairs.incidence, &pair_force, &mut total);

@@ -197,8 +197,15 @@ fn eval_batch(
     }
 }
 
+/// The buffers of the force pass, kept between steps so that a step does not allocate.
+#[derive(Debug, Clone, Default)]
+pub struct ForceScratch {
+    /// The packed per-particle inputs.
+    part: Vec<Part>,
+}
+
 /// The per-particle inputs of the force pass, one record per particle.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct Part {
     pos: [f64; 3],
     vel: [f64; 3],
@@ -326,24 +333,28 @@ pub fn pair_forces(
     noise: Option<(Stream, f64)>,
     out: &mut [V3],
     coeff: Option<&mut [f64]>,
+    scratch: &mut ForceScratch,
 ) {
     let shifts = Shifts::new(sim_box);
     // Per particle, packed so that a pair end is one gather: r, ṽ, m, ρ, p/ρ² and V = m/ρ.
-    let part: Vec<Part> = (0..inp.p.len())
-        .into_par_iter()
+    let part = &mut scratch.part;
+    part.clear();
+    part.resize(inp.p.len(), Part::default());
+    part.par_iter_mut()
         .with_min_len(1024)
-        .map(|i| {
+        .enumerate()
+        .for_each(|(i, slot)| {
             let rho = inp.rho[i];
-            Part {
+            *slot = Part {
                 pos: inp.pos[i],
                 vel: inp.vel[i],
                 m: inp.mass[i],
                 rho,
                 p_rho2: inp.p[i] / (rho * rho),
                 vol: inp.mass[i] / rho,
-            }
-        })
-        .collect();
+            };
+        });
+    let part: &[Part] = part;
     let consts = Consts {
         a: params.a,
         b: params.b,
@@ -363,7 +374,7 @@ pub fn pair_forces(
         let ctx = Chunk {
             pairs,
             inp,
-            part: &part,
+            part,
             shifts: &shifts,
             consts: &consts,
         };
@@ -521,6 +532,7 @@ mod tests {
                             noise,
                             &mut out,
                             Some(&mut coeff),
+                            &mut ForceScratch::default(),
                         );
                         for q in 0..pairs.len() {
                             let (f, c) =

@@ -40,7 +40,17 @@ pub struct Incidence {
 impl Incidence {
     /// Build the table for `n` particles from the pairs' endpoints.
     pub fn build(n: usize, pi: &[u32], pj: &[u32]) -> Self {
-        let mut offsets = vec![0u32; n + 1];
+        let mut t = Self::default();
+        t.rebuild(n, pi, pj, &mut Vec::new());
+        t
+    }
+
+    /// [`Incidence::build`] into the arrays already held (`fill`: scratch), so that a rebuild
+    /// allocates nothing once they are long enough.
+    pub fn rebuild(&mut self, n: usize, pi: &[u32], pj: &[u32], fill: &mut Vec<u32>) {
+        let offsets = &mut self.offsets;
+        resize_reusing(offsets, n + 1, 0);
+        offsets.fill(0);
         for (&a, &b) in pi.iter().zip(pj) {
             offsets[a as usize + 1] += 1;
             offsets[b as usize + 1] += 1;
@@ -48,8 +58,10 @@ impl Incidence {
         for k in 0..n {
             offsets[k + 1] += offsets[k];
         }
-        let mut fill: Vec<u32> = offsets[..n].to_vec();
-        let mut entries = vec![0u32; offsets[n] as usize];
+        fill.clear();
+        fill.extend_from_slice(&offsets[..n]);
+        let entries = &mut self.entries;
+        resize_reusing(entries, offsets[n] as usize, 0);
         for (p, (&a, &b)) in pi.iter().zip(pj).enumerate() {
             let p = p as u32;
             entries[fill[a as usize] as usize] = p << 1;
@@ -57,7 +69,6 @@ impl Incidence {
             entries[fill[b as usize] as usize] = (p << 1) | 1;
             fill[b as usize] += 1;
         }
-        Self { offsets, entries }
     }
 
     /// Encoded pair entries of particle `a` (see the type's docs).
@@ -236,10 +247,10 @@ impl AxisStencil {
 struct Cells<'a> {
     grid: Grid,
     /// Cell `c` holds `members[start[c]..start[c + 1]]`, in increasing index.
-    start: Vec<usize>,
-    members: Vec<u32>,
-    cell_pos: Vec<[f64; 3]>,
-    cell_cut: Vec<f64>,
+    start: &'a [usize],
+    members: &'a [u32],
+    cell_pos: &'a [[f64; 3]],
+    cell_cut: &'a [f64],
     sim_box: &'a SimBox,
     pos: &'a [[f64; 3]],
     cutoff: &'a [f64],
@@ -376,12 +387,24 @@ impl Lanes for Fill<'_> {
 
     #[inline(always)]
     fn run(self) {
-        let mut found: Vec<u64> = Vec::new();
+        FOUND.with_borrow_mut(|found| self.fill(found));
+    }
+}
+
+thread_local! {
+    /// The partner keys of one particle during [`Fill`], one buffer per worker thread (it grows
+    /// to the largest neighbour count once and is reused by every later build).
+    static FOUND: std::cell::RefCell<Vec<u64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+impl Fill<'_> {
+    #[inline(always)]
+    fn fill(self, found: &mut Vec<u64>) {
         let base = self.offsets.first().copied().unwrap_or(0);
         for (k, &off) in self.offsets.iter().enumerate() {
             let a = self.a0 + k;
             found.clear();
-            self.cells.visit(a, &mut found);
+            self.cells.visit(a, found);
             // Canonical order (b, then image), independent of the cell layout.
             found.sort_unstable();
             let o = off - base;
@@ -404,19 +427,72 @@ pub fn build_pairs(
     cutoff: &[f64],
     sim_box: &SimBox,
 ) -> Result<PairList, NeighbourError> {
+    let mut list = PairList::default();
+    build_pairs_into(
+        &mut list,
+        &mut BuildScratch::default(),
+        pos,
+        cutoff,
+        sim_box,
+    )?;
+    Ok(list)
+}
+
+/// The buffers of a list build (cell sort, counts, offsets), kept between builds.
+#[derive(Debug, Clone, Default)]
+pub struct BuildScratch {
+    cell_of: Vec<usize>,
+    start: Vec<usize>,
+    fill: Vec<usize>,
+    members: Vec<u32>,
+    cell_pos: Vec<[f64; 3]>,
+    cell_cut: Vec<f64>,
+    counts: Vec<usize>,
+    offsets: Vec<usize>,
+    incidence_fill: Vec<u32>,
+}
+
+/// Set `v` to `n` copies of `value`'s slots (contents unspecified beyond `value` for new ones),
+/// reusing its allocation; when it must grow past a capacity it already had, with 1/8 headroom,
+/// so that the small fluctuations of a pair count from one build to the next do not reallocate.
+pub fn resize_reusing<T: Clone>(v: &mut Vec<T>, n: usize, value: T) {
+    if n > v.capacity() && v.capacity() > 0 {
+        v.reserve_exact(n + n / 8 - v.len());
+    }
+    v.resize(n, value);
+}
+
+/// [`build_pairs`] into `list`, reusing its arrays and `scratch` (no allocation once both have
+/// grown to the system's size). On an error `list` is left empty.
+pub fn build_pairs_into(
+    list: &mut PairList,
+    scratch: &mut BuildScratch,
+    pos: &[[f64; 3]],
+    cutoff: &[f64],
+    sim_box: &SimBox,
+) -> Result<(), NeighbourError> {
     let n = pos.len();
+    list.i.clear();
+    list.j.clear();
+    list.image.clear();
     let mut rc: f64 = 0.0;
     for (index, &c) in cutoff.iter().enumerate() {
         if !(c > 0.0 && c.is_finite()) {
+            list.incidence
+                .rebuild(0, &[], &[], &mut scratch.incidence_fill);
             return Err(NeighbourError::BadCutoff { index, cutoff: c });
         }
         rc = rc.max(c);
     }
     if n == 0 {
-        return Ok(PairList::default());
+        list.incidence
+            .rebuild(0, &[], &[], &mut scratch.incidence_fill);
+        return Ok(());
     }
     for axis in 0..3 {
         if sim_box.periodic[axis] && sim_box.lengths[axis] < rc {
+            list.incidence
+                .rebuild(0, &[], &[], &mut scratch.incidence_fill);
             return Err(NeighbourError::BoxTooSmall {
                 axis,
                 length: sim_box.lengths[axis],
@@ -428,26 +504,36 @@ pub fn build_pairs(
     let ncell = grid.n.iter().product::<usize>();
 
     // Counting sort of particles into cells; each cell's particles in increasing index.
-    let cell_of: Vec<usize> = pos.iter().map(|&r| grid.index(grid.coord(r))).collect();
-    let mut start = vec![0usize; ncell + 1];
-    for &c in &cell_of {
-        start[c + 1] += 1;
+    let s = scratch;
+    s.cell_of.clear();
+    s.cell_of
+        .extend(pos.iter().map(|&r| grid.index(grid.coord(r))));
+    resize_reusing(&mut s.start, ncell + 1, 0);
+    s.start.fill(0);
+    for &c in &s.cell_of {
+        s.start[c + 1] += 1;
     }
     for c in 0..ncell {
-        start[c + 1] += start[c];
+        s.start[c + 1] += s.start[c];
     }
-    let mut fill = start.clone();
-    let mut members = vec![0u32; n];
-    for (i, &c) in cell_of.iter().enumerate() {
-        members[fill[c]] = i as u32;
-        fill[c] += 1;
+    s.fill.clone_from(&s.start);
+    resize_reusing(&mut s.members, n, 0);
+    for (i, &c) in s.cell_of.iter().enumerate() {
+        s.members[s.fill[c]] = i as u32;
+        s.fill[c] += 1;
     }
     // Positions and cutoffs in cell order, so that the candidate loop reads them contiguously.
+    s.cell_pos.clear();
+    s.cell_pos
+        .extend(s.members.iter().map(|&b| pos[b as usize]));
+    s.cell_cut.clear();
+    s.cell_cut
+        .extend(s.members.iter().map(|&b| cutoff[b as usize]));
     let cells = Cells {
-        cell_pos: members.iter().map(|&b| pos[b as usize]).collect(),
-        cell_cut: members.iter().map(|&b| cutoff[b as usize]).collect(),
-        members,
-        start,
+        cell_pos: &s.cell_pos,
+        cell_cut: &s.cell_cut,
+        members: &s.members,
+        start: &s.start,
         grid,
         sim_box,
         pos,
@@ -455,8 +541,8 @@ pub fn build_pairs(
     };
     // Two passes, count then fill, straight into the final arrays: no per-particle vectors, so
     // the peak memory of a build is the list itself (large N).
-    let mut counts = vec![0usize; n];
-    counts
+    resize_reusing(&mut s.counts, n, 0);
+    s.counts
         .par_chunks_mut(BUILD_CHUNK)
         .enumerate()
         .for_each(|(c, out)| {
@@ -466,51 +552,65 @@ pub fn build_pairs(
                 out,
             })
         });
-    let mut offsets = Vec::with_capacity(n + 1);
-    offsets.push(0usize);
-    for &c in &counts {
-        offsets.push(offsets.last().copied().unwrap_or(0) + c);
+    s.offsets.clear();
+    s.offsets.push(0usize);
+    for k in 0..n {
+        let next = s.offsets[k] + s.counts[k];
+        s.offsets.push(next);
     }
-    let total = offsets[n];
+    let total = s.offsets[n];
     if total > MAX_PAIRS {
+        list.incidence.rebuild(0, &[], &[], &mut s.incidence_fill);
         return Err(NeighbourError::TooManyPairs { pairs: total });
     }
-    let mut list = PairList {
-        i: vec![0; total],
-        j: vec![0; total],
-        image: vec![[0; 3]; total],
-        incidence: Incidence::default(),
-    };
-    // Split the arrays at particle-chunk boundaries; each chunk fills its own slices.
-    let mut tasks = Vec::with_capacity(n.div_ceil(BUILD_CHUNK));
-    {
-        let (mut ri, mut rj, mut rs) = (
-            list.i.as_mut_slice(),
-            list.j.as_mut_slice(),
-            list.image.as_mut_slice(),
-        );
-        for a0 in (0..n).step_by(BUILD_CHUNK) {
-            let a1 = (a0 + BUILD_CHUNK).min(n);
-            let len = offsets[a1] - offsets[a0];
-            let (ci, ti) = std::mem::take(&mut ri).split_at_mut(len);
-            let (cj, tj) = std::mem::take(&mut rj).split_at_mut(len);
-            let (cs, ts) = std::mem::take(&mut rs).split_at_mut(len);
-            (ri, rj, rs) = (ti, tj, ts);
-            tasks.push((a0, a1, ci, cj, cs));
-        }
-    }
-    tasks.into_par_iter().for_each(|(a0, a1, ci, cj, cs)| {
+    resize_reusing(&mut list.i, total, 0);
+    resize_reusing(&mut list.j, total, 0);
+    resize_reusing(&mut list.image, total, [0; 3]);
+    // Each chunk of particles fills its own slices of the arrays (split recursively at chunk
+    // boundaries, so no task list is allocated).
+    fill_chunks(
+        &cells,
+        &s.offsets,
+        0..n.div_ceil(BUILD_CHUNK),
+        n,
+        (&mut list.i, &mut list.j, &mut list.image),
+    );
+    list.incidence
+        .rebuild(n, &list.i, &list.j, &mut s.incidence_fill);
+    Ok(())
+}
+
+/// Fill the pairs of the particle chunks `chunks` (of [`BUILD_CHUNK`] particles) into `out`, the
+/// slices of `i`, `j` and `image` that start at the first chunk's first pair.
+fn fill_chunks(
+    cells: &Cells<'_>,
+    offsets: &[usize],
+    chunks: std::ops::Range<usize>,
+    n: usize,
+    (i, j, image): (&mut [u32], &mut [u32], &mut [[i8; 3]]),
+) {
+    if chunks.len() == 1 {
+        let a0 = chunks.start * BUILD_CHUNK;
+        let a1 = (a0 + BUILD_CHUNK).min(n);
         wide(Fill {
-            cells: &cells,
+            cells,
             a0,
             offsets: &offsets[a0..a1],
-            i: ci,
-            j: cj,
-            image: cs,
-        })
-    });
-    list.incidence = Incidence::build(n, &list.i, &list.j);
-    Ok(list)
+            i,
+            j,
+            image,
+        });
+        return;
+    }
+    let mid = chunks.start + chunks.len() / 2;
+    let len = offsets[mid * BUILD_CHUNK] - offsets[chunks.start * BUILD_CHUNK];
+    let (il, ir) = i.split_at_mut(len);
+    let (jl, jr) = j.split_at_mut(len);
+    let (sl, sr) = image.split_at_mut(len);
+    rayon::join(
+        || fill_chunks(cells, offsets, chunks.start..mid, n, (il, jl, sl)),
+        || fill_chunks(cells, offsets, mid..chunks.end, n, (ir, jr, sr)),
+    );
 }
 
 /// Reference O(N²) search over all images in {−1, 0, 1}³ (periodic axes), for tests.

@@ -146,19 +146,23 @@ impl Particles {
 
     /// Reorder storage: new slot k holds the particle that was at `order[k]` (a permutation).
     pub fn permute(&mut self, order: &[usize]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-            *v = order.iter().map(|&k| v[k]).collect();
-        }
-        apply(&mut self.tag, order);
-        apply(&mut self.kind, order);
-        apply(&mut self.pos, order);
-        apply(&mut self.vel, order);
-        apply(&mut self.mass, order);
-        apply(&mut self.phi, order);
-        apply(&mut self.h, order);
-        apply(&mut self.rho, order);
-        apply(&mut self.nu, order);
-        apply(&mut self.group, order);
+        self.permute_with(order, &mut PermuteScratch::default());
+    }
+
+    /// [`Particles::permute`] through the spare arrays of `scratch` (no allocation once they have
+    /// grown to the particle count).
+    pub fn permute_with(&mut self, order: &[usize], scratch: &mut PermuteScratch) {
+        let s = scratch;
+        permute_vec(&mut self.tag, order, &mut s.u64s);
+        permute_vec(&mut self.kind, order, &mut s.kinds);
+        permute_vec(&mut self.pos, order, &mut s.v3s);
+        permute_vec(&mut self.vel, order, &mut s.v3s);
+        permute_vec(&mut self.mass, order, &mut s.f64s);
+        permute_vec(&mut self.phi, order, &mut s.f64s);
+        permute_vec(&mut self.h, order, &mut s.f64s);
+        permute_vec(&mut self.rho, order, &mut s.f64s);
+        permute_vec(&mut self.nu, order, &mut s.f64s);
+        permute_vec(&mut self.group, order, &mut s.u32s);
     }
 
     /// Total solute Σ m_i φ_i over fluid particles (walls are Dirichlet reservoirs).
@@ -190,6 +194,37 @@ impl Particles {
         idx.sort_unstable_by_key(|&i| self.tag[i]);
         idx
     }
+}
+
+/// Spare arrays, one per element type, through which [`Particles::permute_with`] (and the
+/// integrator's per-particle arrays) reorder without allocating: each field is gathered into the
+/// spare of its type, and the two are swapped.
+#[derive(Debug, Clone, Default)]
+pub struct PermuteScratch {
+    f64s: Vec<f64>,
+    v3s: Vec<[f64; 3]>,
+    u64s: Vec<u64>,
+    u32s: Vec<u32>,
+    kinds: Vec<Kind>,
+}
+
+impl PermuteScratch {
+    /// Reorder an `f64` array (see [`permute_vec`]).
+    pub fn f64s(&mut self, v: &mut Vec<f64>, order: &[usize]) {
+        permute_vec(v, order, &mut self.f64s);
+    }
+
+    /// Reorder a `[f64; 3]` array (see [`permute_vec`]).
+    pub fn v3s(&mut self, v: &mut Vec<[f64; 3]>, order: &[usize]) {
+        permute_vec(v, order, &mut self.v3s);
+    }
+}
+
+/// `v[k] ← v[order[k]]` through `spare` (which ends up holding the old array, for the next call).
+pub fn permute_vec<T: Copy>(v: &mut Vec<T>, order: &[usize], spare: &mut Vec<T>) {
+    spare.clear();
+    spare.extend(order.iter().map(|&k| v[k]));
+    std::mem::swap(v, spare);
 }
 
 #[cfg(test)]

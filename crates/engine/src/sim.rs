@@ -18,16 +18,16 @@
 //!
 //! Observation (statistics, outputs) is done by the caller between steps; it only reads the state.
 
-use crate::density::compute_densities;
+use crate::density::{DensityScratch, compute_densities, compute_densities_with};
 use crate::diffusion::{Increments, SolutePairs, chemical_potentials, pair_fluxes};
 use crate::eos::{pressure, pressures};
 use crate::geometry::V3;
 use crate::integrate::{SoluteEulerMaruyama, SoluteStep, SoluteStepReport, StepError};
-use crate::momentum::{ForceInputs, MomentumParams, pair_forces};
+use crate::momentum::{ForceInputs, ForceScratch, MomentumParams, pair_forces};
 use crate::multiscale;
-use crate::neighbour::{NeighbourError, PairList, build_pairs};
+use crate::neighbour::{BuildScratch, NeighbourError, PairList, build_pairs_into};
 use crate::noise::{Purpose, Stream};
-use crate::particles::{Kind, Particles};
+use crate::particles::{Kind, Particles, PermuteScratch};
 use crate::setup::particles_from_lattices;
 use crate::spec::{Action, Integrator, Motion, Scheme, SimSpec, SoluteIntegrator, WallGuard};
 use crate::sweep::{PARTICLE_CHUNK, net_flux, reduce_antisymmetric};
@@ -89,6 +89,10 @@ struct Flow {
     lambda: f64,
     /// Accelerations a of the last force evaluation.
     acc: Vec<[f64; 3]>,
+    /// Those of the evaluation before (scratch of the velocity correction).
+    acc_old: Vec<[f64; 3]>,
+    /// The solute rates of the evaluation before (scratch).
+    rate_old: Vec<f64>,
     /// Solute rates R = dφ/dt (noise included as increment/Δt) of the last evaluation.
     rate: Vec<f64>,
     /// Rate of solute entering the fluid through the walls at the last evaluation.
@@ -126,16 +130,18 @@ impl Flow {
     }
 
     /// Reorder the per-particle arrays like [`Particles::permute`].
-    fn permute(&mut self, order: &[usize]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-            if v.len() == order.len() {
-                *v = order.iter().map(|&k| v[k]).collect();
+    fn permute(&mut self, order: &[usize], scratch: &mut PermuteScratch) {
+        let n = order.len();
+        for v in [&mut self.acc, &mut self.vel_pred] {
+            if v.len() == n {
+                scratch.v3s(v, order);
             }
         }
-        apply(&mut self.acc, order);
-        apply(&mut self.rate, order);
-        apply(&mut self.vel_pred, order);
-        apply(&mut self.phi_pred, order);
+        for v in [&mut self.rate, &mut self.phi_pred] {
+            if v.len() == n {
+                scratch.f64s(v, order);
+            }
+        }
     }
 }
 
@@ -147,27 +153,31 @@ fn rebuild(
     spec: &SimSpec,
     flow: Option<&mut Flow>,
     counters: &mut Counters,
+    scratch: &mut Scratch,
 ) -> Result<(), NeighbourError> {
     let b = spec.sim_box;
     particles.pos.par_iter_mut().for_each(|r| *r = b.wrap(*r));
     let moving = flow.is_some();
-    // Free the old list and the per-pair scratch before building the new list (peak memory).
-    *pairs = PairList::default();
     if let Some(flow) = flow {
-        flow.pair_force = Vec::new();
-        flow.flux = Vec::new();
         let every = spec.neighbour.sort_every;
         if every > 0 && flow.builds_since_sort.is_multiple_of(every) {
             let h_max = particles.h.iter().cloned().fold(0.0, f64::max);
-            let order = spatial_order(particles, spec.kernel.support(h_max), &b);
-            particles.permute(&order);
-            flow.permute(&order);
+            spatial_order(
+                particles,
+                spec.kernel.support(h_max),
+                &b,
+                &mut scratch.order,
+            );
+            particles.permute_with(&scratch.order, &mut scratch.permute);
+            flow.permute(&scratch.order, &mut scratch.permute);
         }
         flow.builds_since_sort += 1;
-        flow.ref_pos = particles.pos.clone();
-        flow.ref_h = particles.h.clone();
+        flow.ref_pos.clone_from(&particles.pos);
+        flow.ref_h.clone_from(&particles.h);
     }
-    *pairs = pair_list(&particles.pos, &particles.h, spec, moving)?;
+    // The list's arrays are rebuilt in place (the per-pair arrays of the passes keep theirs too:
+    // the memory estimate counts them all at once).
+    pair_list_into(pairs, scratch, &particles.pos, &particles.h, spec, moving)?;
     counters.list_builds += 1;
     Ok(())
 }
@@ -181,9 +191,26 @@ fn pair_list(
     spec: &SimSpec,
     moving: bool,
 ) -> Result<PairList, NeighbourError> {
+    let mut list = PairList::default();
+    pair_list_into(&mut list, &mut Scratch::default(), pos, h, spec, moving)?;
+    Ok(list)
+}
+
+/// [`pair_list`] into `list` with the buffers of `scratch`.
+fn pair_list_into(
+    list: &mut PairList,
+    scratch: &mut Scratch,
+    pos: &[[f64; 3]],
+    h: &[f64],
+    spec: &SimSpec,
+    moving: bool,
+) -> Result<(), NeighbourError> {
     let skin = if moving { spec.neighbour.skin } else { 0.0 };
-    let cut: Vec<f64> = h.iter().map(|&h| spec.kernel.support(h) + skin).collect();
-    build_pairs(pos, &cut, &spec.sim_box)
+    scratch.cut.clear();
+    scratch
+        .cut
+        .extend(h.iter().map(|&h| spec.kernel.support(h) + skin));
+    build_pairs_into(list, &mut scratch.build, pos, &scratch.cut, &spec.sim_box)
 }
 
 /// Everything a simulation needs to continue bit for bit from between two steps (the engine's
@@ -241,6 +268,22 @@ pub struct Simulation {
     walls: Walls,
     /// Wall factors of the current pairs (`None` without walls).
     boundary: Option<PairBoundary>,
+    /// Buffers the passes reuse from step to step.
+    scratch: Scratch,
+}
+
+/// The buffers of the passes, sized at the first step and reused (a step does not allocate).
+#[derive(Debug, Default)]
+struct Scratch {
+    density: DensityScratch,
+    force: ForceScratch,
+    grad_h: crate::grad_h::GradHScratch,
+    build: BuildScratch,
+    /// Cutoffs of the list build.
+    cut: Vec<f64>,
+    /// The spatial sort's order and spare arrays.
+    order: Vec<usize>,
+    permute: PermuteScratch,
 }
 
 impl Simulation {
@@ -273,6 +316,7 @@ impl Simulation {
             solute_through_walls: 0.0,
             walls: Walls::from_lattices(&spec.lattices, spec.walls),
             boundary: None,
+            scratch: Scratch::default(),
             particles,
             flow,
             spec,
@@ -284,6 +328,7 @@ impl Simulation {
             &sim.spec,
             flow.as_mut(),
             &mut sim.counters,
+            &mut sim.scratch,
         )?;
         sim.flow = flow;
         compute_densities(
@@ -401,6 +446,7 @@ impl Simulation {
             solute_through_walls,
             walls: Walls::from_lattices(&spec.lattices, spec.walls),
             boundary: None,
+            scratch: Scratch::default(),
             particles,
             flow,
             spec,
@@ -437,17 +483,21 @@ impl Simulation {
 
     /// Recompute the per-pair wall factors (after the pairs or positions changed).
     fn update_boundary(&mut self) {
-        self.boundary = self
-            .walls
-            .any()
-            .then(|| PairBoundary::build(&self.particles, &self.pairs, &self.walls));
+        if !self.walls.any() {
+            self.boundary = None;
+            return;
+        }
+        self.boundary
+            .get_or_insert_with(PairBoundary::default)
+            .update(&self.particles, &self.pairs, &self.walls);
     }
 
     /// Densities, pressures, forces a′ (with ṽ) and solute rates R′ (with φ̃) at the current
     /// positions; noise keyed by `step`.
     fn evaluate(&mut self, flow: &mut Flow, step: u64) {
         let n = self.particles.len();
-        compute_densities(
+        compute_densities_with(
+            &mut self.scratch.density,
             &mut self.particles,
             &self.pairs,
             &self.spec.sim_box,
@@ -497,6 +547,7 @@ impl Simulation {
             noise,
             &mut flow.pair_force,
             spec.solute.is_some().then_some(sp.coeff.as_mut_slice()),
+            &mut self.scratch.force,
         );
         if spec.smoothing.variable && spec.smoothing.grad_h {
             crate::grad_h::add_pair_forces(
@@ -506,6 +557,7 @@ impl Simulation {
                 &spec.sim_box,
                 spec.kernel,
                 &mut flow.pair_force,
+                &mut self.scratch.grad_h,
             );
         }
         let sp = &self.solute_pairs;
@@ -725,10 +777,11 @@ impl Simulation {
             self.rebuild_moving(flow, step, "")?;
         }
         // 3. Forces and rates at the new positions.
-        let acc_old = flow.acc.clone();
-        let rate_old = flow.rate.clone();
+        flow.acc_old.clone_from(&flow.acc);
+        flow.rate_old.clone_from(&flow.rate);
         let wall_rate_old = flow.wall_rate;
         self.evaluate(flow, step + 1);
+        let (acc_old, rate_old) = (&flow.acc_old, &flow.rate_old);
         // 4. Correct velocities and mass fractions.
         let ps = &mut self.particles;
         let rho0 = self.spec.fluid.eos.density;
@@ -856,6 +909,7 @@ impl Simulation {
             &self.spec,
             Some(flow),
             &mut self.counters,
+            &mut self.scratch,
         )
         .map_err(|e| StepError::Unstable {
             step,
@@ -1008,8 +1062,8 @@ impl Simulation {
     }
 }
 
-/// Storage order for locality: by cell of side `cell` (z, y, x), then by tag.
-fn spatial_order(ps: &Particles, cell: f64, b: &crate::geometry::SimBox) -> Vec<usize> {
+/// Storage order for locality: by cell of side `cell` (z, y, x), then by tag (into `order`).
+fn spatial_order(ps: &Particles, cell: f64, b: &crate::geometry::SimBox, order: &mut Vec<usize>) {
     let n: [usize; 3] = std::array::from_fn(|k| ((b.lengths[k] / cell).floor() as usize).max(1));
     let key = |i: usize| {
         let c: [usize; 3] = std::array::from_fn(|k| {
@@ -1017,7 +1071,7 @@ fn spatial_order(ps: &Particles, cell: f64, b: &crate::geometry::SimBox) -> Vec<
         });
         ((c[2] * n[1] + c[1]) * n[0] + c[0], ps.tag[i])
     };
-    let mut order: Vec<usize> = (0..ps.len()).collect();
+    order.clear();
+    order.extend(0..ps.len());
     order.sort_unstable_by_key(|&i| key(i));
-    order
 }

@@ -126,13 +126,22 @@ pub struct PairBoundary {
 impl PairBoundary {
     /// Evaluate the factors for the current pair list and positions.
     pub fn build(particles: &Particles, pairs: &PairList, walls: &Walls) -> Self {
+        let mut out = Self::default();
+        out.update(particles, pairs, walls);
+        out
+    }
+
+    /// [`PairBoundary::build`] into the arrays already held (no allocation once they are as
+    /// long as the pair list).
+    pub fn update(&mut self, particles: &Particles, pairs: &PairList, walls: &Walls) {
         let n = pairs.len();
-        let mut out = Self {
-            wall_end: vec![WallEnd::None; n],
-            velocity: vec![1.0; n],
-            phi: vec![1.0; n],
-            wall_pairs: Vec::new(),
-        };
+        let out = self;
+        for (v, fill) in [(&mut out.velocity, 1.0), (&mut out.phi, 1.0)] {
+            v.clear();
+            v.resize(n, fill);
+        }
+        out.wall_end.clear();
+        out.wall_end.resize(n, WallEnd::None);
         let (kind, pos, group) = (&particles.kind, &particles.pos, &particles.group);
         let bmax_v = walls.params.beta_max_velocity;
         let bmax_phi = walls.params.beta_max_phi;
@@ -167,10 +176,10 @@ impl PairBoundary {
                     bp[k] = beta(d_f, d_w, bmax_phi);
                 }
             });
-        out.wall_pairs = (0..n as u32)
-            .filter(|&p| matches!(out.wall_end[p as usize], WallEnd::I | WallEnd::J))
-            .collect();
-        out
+        out.wall_pairs.clear();
+        out.wall_pairs.extend(
+            (0..n as u32).filter(|&p| matches!(out.wall_end[p as usize], WallEnd::I | WallEnd::J)),
+        );
     }
 
     /// Net solute entering the fluid through the walls from pair fluxes `flux` (flux into the

@@ -173,7 +173,6 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
     let ps = particles;
     let sim_box = ctx.sim_box;
     let n = ps.len();
-    let order = ps.indices_by_tag();
     let in_zone = |i: usize, fine: bool| -> Option<&InterfaceSpec> {
         if ps.kind[i] != Kind::Fluid {
             return None;
@@ -188,6 +187,11 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
         };
         ok.then_some(f)
     };
+    // Most steps have no particle in a zone it must leave: nothing to plan, nothing allocated.
+    if !(0..n).any(|i| in_zone(i, false).is_some() || in_zone(i, true).is_some()) {
+        return (changes, report);
+    }
+    let order = ps.indices_by_tag();
     let splits: Vec<(usize, &InterfaceSpec)> = order
         .iter()
         .filter_map(|&i| Some((i, in_zone(i, false)?)))
