@@ -218,16 +218,12 @@ pub fn spec(kind: Kind, side: usize) -> SimSpec {
                 Motion::Fixed
             },
             dt: if moving { 0.01 } else { 0.005 },
-            equilibration_steps: 0,
-            steps: 0,
-            sample_every: 1,
             seed: 7,
             integrator: Integrator::default(),
             solute_integrator: SoluteIntegrator::default(),
         },
         neighbour: NeighbourParams::default(),
         walls: Default::default(),
-        events: Vec::new(),
         smoothing: Default::default(),
         interfaces: Vec::new(),
     }

@@ -244,8 +244,8 @@ fn real_main() -> Result<ExitCode> {
                 println!(
                     "{}: ok ({n} particles, {} + {} steps of dt = {})",
                     file.display(),
-                    cfg.sim.run.equilibration_steps,
-                    cfg.sim.run.steps,
+                    cfg.plan.equilibration_steps,
+                    cfg.plan.steps,
                     cfg.sim.run.dt
                 );
                 let estimate = mesomix_run::memory::estimate(&cfg);
@@ -522,8 +522,8 @@ fn run(
     log::info!(
         "{} particles at the start, {} + {} steps of dt = {}, {threads} threads, output in {}",
         n,
-        cfg.sim.run.equilibration_steps,
-        cfg.sim.run.steps,
+        cfg.plan.equilibration_steps,
+        cfg.plan.steps,
         cfg.sim.run.dt,
         out.display()
     );
@@ -534,7 +534,7 @@ fn run(
             c.program_version
         );
     }
-    let total = cfg.sim.run.equilibration_steps + cfg.sim.run.steps;
+    let total = cfg.plan.equilibration_steps + cfg.plan.steps;
     let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
         let b = ProgressBar::new(total);
         b.set_style(

@@ -8,12 +8,13 @@ use mesomix_engine::spec::{
     Mobility, Motion, NeighbourParams, RunParams, Scheme, SimSpec, SoluteIntegrator, SoluteParams,
 };
 
+use crate::common::RunSection;
 pub(crate) use crate::common::{
     AXES, Round, approx, derived, largest_support, no_effect_when_fixed,
 };
 use crate::events::{events, profiles};
 use crate::multiscale::{interfaces, smoothing};
-use crate::plan::OutputOptions;
+use crate::plan::{OutputOptions, RunPlan};
 use crate::reader::{Ctx, Tv, Val, Values};
 use crate::schema::{self, SectionKind, fmt_number};
 use crate::tree::{Origin, Table};
@@ -82,7 +83,10 @@ impl Sections {
 
 /// Validate the whole tree. Returns the spec, the output options and the resolved text, or
 /// `None` if any problem was recorded in `ctx`.
-pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptions, String)> {
+pub(crate) fn build(
+    root: &Table,
+    ctx: &mut Ctx,
+) -> Option<(SimSpec, RunPlan, OutputOptions, String)> {
     let sec = |name: &str| schema::section(name).expect("schema section");
     let mut s = Sections {
         root: ctx.read_root(root),
@@ -226,15 +230,21 @@ pub(crate) fn build(root: &Table, ctx: &mut Ctx) -> Option<(SimSpec, OutputOptio
         fluid: fluid?,
         solute: solute?,
         lattices: lattices?.into_iter().collect::<Option<Vec<_>>>()?,
-        run: run?,
+        run: run?.params,
         neighbour: neighbour?,
         walls: walls?,
-        events: events?,
         smoothing: smoothing?,
         interfaces: interfaces?,
     };
+    let run = run?;
+    let plan = RunPlan {
+        equilibration_steps: run.equilibration_steps,
+        steps: run.steps,
+        sample_every: run.sample_every,
+        events: events?,
+    };
     let resolved = resolved_text(&s);
-    Some((spec, output?, resolved))
+    Some((spec, plan, output?, resolved))
 }
 
 /// `Some(None)` for `scheme = "off"`, `Some(Some(..))` for a solute model, `None` if unknown.
@@ -453,7 +463,7 @@ fn neighbour(n: &mut Values, lattices: &[Option<LatticeSpec>]) -> Option<Neighbo
     })
 }
 
-fn run_params(r: &Values, integrator: Integrator, ctx: &mut Ctx) -> Option<RunParams> {
+fn run_params(r: &Values, integrator: Integrator, ctx: &mut Ctx) -> Option<RunSection> {
     let motion = match r.name("motion")? {
         "moving" => Motion::Moving,
         _ => Motion::Fixed,
@@ -487,18 +497,22 @@ fn run_params(r: &Values, integrator: Integrator, ctx: &mut Ctx) -> Option<RunPa
             return None;
         }
     }
-    Some(RunParams {
+    let params = RunParams {
         motion,
         dt: dt?,
-        equilibration_steps: u64::try_from(r.int("equilibration_steps")?).ok()?,
-        steps: u64::try_from(steps?).ok()?,
-        sample_every: u64::try_from(sample_every?).ok()?,
         seed: u64::try_from(r.int("seed")?).ok()?,
         integrator,
         solute_integrator: match r.name("solute_integrator")? {
             "groot_warren" => SoluteIntegrator::GrootWarren,
             _ => SoluteIntegrator::Split,
         },
+    };
+    Some(RunSection {
+        params,
+        dt: params.dt,
+        equilibration_steps: u64::try_from(r.int("equilibration_steps")?).ok()?,
+        steps: u64::try_from(steps?).ok()?,
+        sample_every: u64::try_from(sample_every?).ok()?,
     })
 }
 

@@ -2,7 +2,7 @@
 //! messages, derived values, the largest support): a module that depends on the reader and the
 //! key table only, so that the section modules depend on it and never on each other.
 
-use mesomix_engine::spec::LatticeSpec;
+use mesomix_engine::spec::{LatticeSpec, RunParams};
 
 use crate::reader::{Ctx, Tv, Val};
 use crate::schema::fmt_number;
@@ -89,4 +89,20 @@ pub(crate) fn no_effect_when_fixed(
 /// `x`, `y` or `z` → 0, 1, 2.
 pub(crate) fn axis_index(name: &str) -> Option<usize> {
     AXES.iter().position(|a| *a == name)
+}
+
+/// The `[run]` section read: the engine's time stepping and the run plan's schedule (the
+/// section readers of events and profiles check against both).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RunSection {
+    /// What the engine gets.
+    pub params: RunParams,
+    /// Δt (also in `params`).
+    pub dt: f64,
+    /// `run.equilibration_steps`.
+    pub equilibration_steps: u64,
+    /// `run.steps`.
+    pub steps: u64,
+    /// `run.sample_every`.
+    pub sample_every: u64,
 }

@@ -1,7 +1,10 @@
 //! `[[event]]` (changes of values during the run) and `[[profile]]` (binned, time-averaged
 //! profiles): their cross-checks against the lattices and the run, and their engine types.
 
-use mesomix_engine::spec::{Action, Event, EventTime, LatticeSpec, RunParams};
+use mesomix_engine::spec::{Action, LatticeSpec};
+
+use crate::common::RunSection;
+use crate::plan::{Event, EventTime};
 
 use crate::common::{AXES, axis_index, no_effect_when_fixed};
 use crate::plan::ProfileSpec;
@@ -13,7 +16,7 @@ pub(super) fn events(
     evs: &[Values],
     lvals: Option<&[Values]>,
     lattices: Option<&[Option<LatticeSpec>]>,
-    run: Option<&RunParams>,
+    run: Option<&RunSection>,
     motion: Option<(&str, bool)>,
     ctx: &mut Ctx,
 ) -> Option<Vec<Event>> {
@@ -32,7 +35,7 @@ fn event(
     ev: &Values,
     lvals: Option<&[Values]>,
     lattices: Option<&[Option<LatticeSpec>]>,
-    run: Option<&RunParams>,
+    run: Option<&RunSection>,
     motion: Option<(&str, bool)>,
     ctx: &mut Ctx,
 ) -> Option<Event> {
@@ -159,7 +162,7 @@ fn wall_index(
 }
 
 /// When the event fires: exactly one of `at_time` and `at_step`, before the end of the run.
-fn event_time(ev: &Values, run: Option<&RunParams>, ctx: &mut Ctx) -> Option<EventTime> {
+fn event_time(ev: &Values, run: Option<&RunSection>, ctx: &mut Ctx) -> Option<EventTime> {
     let time_key = ev.dotted("at_time");
     let step_key = ev.dotted("at_step");
     let at = match (ev.get("at_time"), ev.get("at_step")) {
@@ -237,7 +240,7 @@ fn event_time(ev: &Values, run: Option<&RunParams>, ctx: &mut Ctx) -> Option<Eve
 /// The profile requests, in input order; `None` if some has a problem.
 pub(super) fn profiles(
     ps: &[Values],
-    run: Option<&RunParams>,
+    run: Option<&RunSection>,
     ctx: &mut Ctx,
 ) -> Option<Vec<ProfileSpec>> {
     let mut out = Vec::new();
@@ -251,7 +254,7 @@ pub(super) fn profiles(
     ok.then_some(out)
 }
 
-fn profile(p: &Values, run: Option<&RunParams>, ctx: &mut Ctx) -> Option<ProfileSpec> {
+fn profile(p: &Values, run: Option<&RunSection>, ctx: &mut Ctx) -> Option<ProfileSpec> {
     let window = p.float("window");
     if let (Some(w), Some(r)) = (window, run) {
         let interval = r.dt * r.sample_every as f64;

@@ -40,7 +40,7 @@
 //! "#;
 //! let overrides = parse_overrides(&["run.steps=2000".to_owned()]).unwrap();
 //! let cfg = load_str(text, &overrides).unwrap();
-//! assert_eq!(cfg.sim.run.steps, 2000);
+//! assert_eq!(cfg.plan.steps, 2000);
 //! assert_eq!(cfg.output.histogram_bins, 60);
 //!
 //! let err = load_str("version = 1\n[run]\ndt = -1\n", &[]).unwrap_err();
@@ -65,15 +65,17 @@ use std::path::Path;
 use mesomix_engine::spec::SimSpec;
 
 pub use overrides::{Override, parse_overrides};
-pub use plan::{OutputOptions, ProfileSpec, TrajectoryPhase};
+pub use plan::{Event, EventTime, OutputOptions, ProfileSpec, RunPlan, TrajectoryPhase};
 pub use problem::{ConfigError, Problem};
 pub use schema::reference_markdown;
 
 /// A validated run: what the engine runs, what the run writes, and the effective configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunConfig {
-    /// The validated simulation specification.
+    /// The validated simulation specification (the physics; never changed by a run).
     pub sim: SimSpec,
+    /// The run's schedule: length, sampling, events.
+    pub plan: RunPlan,
     /// Output options.
     pub output: OutputOptions,
     /// The effective configuration as TOML text, after overrides, with every default and
@@ -102,8 +104,9 @@ pub fn load_str(text: &str, overrides: &[Override]) -> Result<RunConfig, ConfigE
     let mut ctx = reader::Ctx::default();
     overrides::apply(&mut root, overrides, &mut ctx.problems);
     match build::build(&root, &mut ctx) {
-        Some((sim, output, resolved)) if ctx.problems.is_empty() => Ok(RunConfig {
+        Some((sim, plan, output, resolved)) if ctx.problems.is_empty() => Ok(RunConfig {
             sim,
+            plan,
             output,
             resolved,
         }),

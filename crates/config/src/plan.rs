@@ -1,5 +1,48 @@
-//! What a run writes, beside the physics (`[output]`, `[[profile]]`): plain validated records
-//! (a leaf module).
+//! What the runner does beside the physics: the run plan (`run.equilibration_steps`,
+//! `run.steps`, `run.sample_every`, `[[event]]`) and what a run writes (`[output]`,
+//! `[[profile]]`) — plain validated records (a leaf module). The engine's `SimSpec` holds only
+//! the physics and stays as loaded; events change the simulation through
+//! `Simulation::apply`.
+
+use mesomix_engine::spec::Action;
+
+/// The run's schedule: how long, how often sampled, what changes when.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RunPlan {
+    /// Steps run before sampling starts (`run.equilibration_steps`).
+    pub equilibration_steps: u64,
+    /// Production steps, sampled (`run.steps`).
+    pub steps: u64,
+    /// Sample every this many production steps (`run.sample_every`).
+    pub sample_every: u64,
+    /// Changes scheduled during the run (`[[event]]`), in input order.
+    pub events: Vec<Event>,
+}
+
+impl RunPlan {
+    /// Equilibration and production together.
+    pub fn total_steps(&self) -> u64 {
+        self.equilibration_steps + self.steps
+    }
+}
+
+/// When an [`Event`] fires.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EventTime {
+    /// Before step `n` (counted from the start of the run, equilibration included).
+    Step(u64),
+    /// Before the first step whose start time is at or after `t` (t = 0 at the start of the run).
+    Time(f64),
+}
+
+/// A scheduled change of values during a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// When.
+    pub at: EventTime,
+    /// What (applied in order).
+    pub actions: Vec<Action>,
+}
 
 /// What a run writes.
 #[derive(Debug, Clone, PartialEq)]

@@ -1,12 +1,12 @@
 //! Loading configurations: the values that reach `SimSpec`, defaults, derived values, overrides,
 //! the resolved text, and how problems are collected and reported.
 
-use mesomix_config::ProfileSpec;
 use mesomix_config::{ConfigError, RunConfig, load_file, load_str, parse_overrides};
+use mesomix_config::{Event, EventTime, ProfileSpec};
 use mesomix_engine::kernel::KernelKind;
 use mesomix_engine::spec::{
-    Action, BoundsPolicy, Entropy, Eos, EosKind, Event, EventTime, InitialVelocity, Integrator,
-    Mobility, Motion, NeighbourParams, Scheme, WallGuard, WallSpec,
+    Action, BoundsPolicy, Entropy, Eos, EosKind, InitialVelocity, Integrator, Mobility, Motion,
+    NeighbourParams, Scheme, WallGuard, WallSpec,
 };
 
 const MINIMAL: &str = "version = 1
@@ -53,8 +53,8 @@ fn defaults_fill_everything_not_given() {
     assert_eq!(sol.mobility, Mobility::Harmonic);
     assert_eq!(sol.bounds, BoundsPolicy::Substep { max_depth: 30 });
     assert_eq!(s.run.motion, Motion::Fixed);
-    assert_eq!(s.run.equilibration_steps, 0);
-    assert_eq!(s.run.sample_every, 10);
+    assert_eq!(c.plan.equilibration_steps, 0);
+    assert_eq!(c.plan.sample_every, 10);
     assert_eq!(s.run.seed, 1);
     assert_eq!(c.output.histogram_bins, 60);
     let l = &s.lattices[0];
@@ -442,7 +442,7 @@ fn every_value_reaches_the_spec() {
     assert_eq!(sol.molecule_mass, 0.5);
     assert_eq!(s.run.motion, Motion::Moving);
     assert_eq!(
-        (s.run.seed, s.run.equilibration_steps, s.run.sample_every),
+        (s.run.seed, c.plan.equilibration_steps, c.plan.sample_every),
         (7, 5, 4)
     );
     assert_eq!(c.output.histogram_bins, 7);
@@ -480,7 +480,7 @@ fn overrides_apply_in_order_and_create_keys_the_schema_knows() {
         ],
     )
     .unwrap();
-    assert_eq!(c.sim.run.steps, 2000);
+    assert_eq!(c.plan.steps, 2000);
     assert_eq!(c.sim.lattices[0].phi, 0.3);
     assert_eq!(c.sim.kernel, KernelKind::Lucy);
     assert_eq!(c.sim.sim_box.lengths, [25.0, 25.0, 50.0]);
@@ -680,7 +680,7 @@ fn an_unreadable_file_is_a_problem() {
     );
     let ok = dir.path().join("ok.toml");
     std::fs::write(&ok, MINIMAL).unwrap();
-    assert_eq!(load_file(&ok, &[]).unwrap().sim.run.steps, 100);
+    assert_eq!(load_file(&ok, &[]).unwrap().plan.steps, 100);
 }
 
 #[test]
@@ -749,7 +749,7 @@ fn walls_events_and_profiles_reach_the_spec() {
         (10.0, 3.0, WallGuard::Reflect)
     );
     assert_eq!(
-        s.events,
+        c.plan.events,
         [Event {
             at: EventTime::Time(1.0),
             actions: vec![Action::WallPhi {
@@ -828,7 +828,7 @@ fn moving_walls_body_force_and_events_in_order() {
     );
     // Unquoted dotted keys in `set` are nested tables; the actions keep the source order.
     assert_eq!(
-        s.events,
+        c.plan.events,
         [Event {
             at: EventTime::Step(500),
             actions: vec![
@@ -861,7 +861,7 @@ fn without_walls_events_or_profiles_the_new_keys_have_defaults() {
         ),
         (10.0, 3.0, WallGuard::Reflect)
     );
-    assert!(c.sim.events.is_empty());
+    assert!(c.plan.events.is_empty());
     assert!(c.output.profiles.is_empty());
     assert_eq!(c.sim.fluid.body_force, [0.0; 3]);
     assert!(
@@ -877,7 +877,7 @@ fn without_walls_events_or_profiles_the_new_keys_have_defaults() {
     assert!(!c.resolved.contains("[[event]]") && !c.resolved.contains("[[profile]]"));
     // Empty arrays of events and profiles are fine too.
     let c = load_and_reload(&format!("event = []\nprofile = []\n{MINIMAL}"), &[]);
-    assert!(c.sim.events.is_empty() && c.output.profiles.is_empty());
+    assert!(c.plan.events.is_empty() && c.output.profiles.is_empty());
 }
 
 /// MINIMAL split in two lattices along a non-periodic z, meeting at z = 12.5.
@@ -932,7 +932,7 @@ fn overrides_reach_walls_events_and_profiles() {
         (10.0, 1.5, WallGuard::Stop)
     );
     assert_eq!(
-        s.events,
+        c.plan.events,
         [
             Event {
                 at: EventTime::Step(10),

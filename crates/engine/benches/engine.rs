@@ -121,16 +121,12 @@ impl Case {
             run: RunParams {
                 motion: Motion::Fixed,
                 dt: DT,
-                equilibration_steps: 0,
-                steps: 0,
-                sample_every: 1,
                 seed: 7,
                 integrator: Integrator::default(),
                 solute_integrator: SoluteIntegrator::default(),
             },
             neighbour: NeighbourParams::default(),
             walls: Default::default(),
-            events: Vec::new(),
             smoothing: Default::default(),
             interfaces: Vec::new(),
         }

@@ -994,7 +994,7 @@ impl Simulation {
         Ok(())
     }
 
-    /// Apply a scheduled change (an [`Event`](crate::spec::Event) action) between steps.
+    /// Apply a scheduled change (an action of one of the run plan's events) between steps.
     pub fn apply(&mut self, action: &Action) {
         match *action {
             Action::WallPhi { lattice, phi } => {

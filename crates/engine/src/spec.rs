@@ -342,15 +342,6 @@ impl InterfaceSpec {
     }
 }
 
-/// When an [`Event`] fires.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum EventTime {
-    /// Before step `n` (counted from the start of the run, equilibration included).
-    Step(u64),
-    /// Before the first step whose start time is at or after `t` (t = 0 at the start of the run).
-    Time(f64),
-}
-
 /// A change made during a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Action {
@@ -370,15 +361,6 @@ pub enum Action {
     },
     /// Set the body force (acceleration) on fluid particles.
     BodyForce([f64; 3]),
-}
-
-/// A scheduled change of values during a run.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Event {
-    /// When.
-    pub at: EventTime,
-    /// What (applied in order).
-    pub actions: Vec<Action>,
 }
 
 impl LatticeSpec {
@@ -401,19 +383,13 @@ impl LatticeSpec {
     }
 }
 
-/// Time stepping and sampling.
+/// Time stepping (the run's length, sampling and events are the runner's: `mesomix_config::RunPlan`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunParams {
     /// Fixed or moving particles.
     pub motion: Motion,
     /// Time step Δt.
     pub dt: f64,
-    /// Steps run before sampling starts.
-    pub equilibration_steps: u64,
-    /// Production steps (sampled).
-    pub steps: u64,
-    /// Sample every this many production steps.
-    pub sample_every: u64,
     /// Seed of every noise stream.
     pub seed: u64,
     /// Integrator for moving particles.
@@ -472,8 +448,6 @@ pub struct SimSpec {
     pub neighbour: NeighbourParams,
     /// Wall treatment (used when some lattice is a wall).
     pub walls: WallParams,
-    /// Changes scheduled during the run, in input order (the runner applies them).
-    pub events: Vec<Event>,
     /// Smoothing-length policy.
     pub smoothing: SmoothingParams,
     /// Resolution interfaces (split/merge), empty for single-resolution runs.

@@ -45,16 +45,12 @@ fn case2(dt: f64, solute: bool, seed: u64) -> SimSpec {
         run: RunParams {
             motion: Motion::Moving,
             dt,
-            equilibration_steps: 0,
-            steps: 0,
-            sample_every: 1,
             seed,
             integrator: Integrator::default(),
             solute_integrator: SoluteIntegrator::default(),
         },
         neighbour: NeighbourParams::default(),
         walls: Default::default(),
-        events: Vec::new(),
         smoothing: Default::default(),
         interfaces: Vec::new(),
     }

@@ -58,16 +58,12 @@ fn sec5(width: f64, background_pressure: f64, seed: u64) -> SimSpec {
         run: RunParams {
             motion: Motion::Moving,
             dt: 0.02,
-            equilibration_steps: 0,
-            steps: 0,
-            sample_every: 1,
             seed,
             integrator: Integrator::default(),
             solute_integrator: SoluteIntegrator::default(),
         },
         neighbour: NeighbourParams::default(),
         walls: WallParams::default(),
-        events: Vec::new(),
         smoothing: SmoothingParams {
             variable: true,
             h0: 1.2,

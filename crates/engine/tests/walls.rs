@@ -68,16 +68,12 @@ fn channel(w: f64, l: f64, phi_lo: f64, phi_hi: f64, u_hi: f64, motion: Motion) 
         run: RunParams {
             motion,
             dt: 1.0,
-            equilibration_steps: 0,
-            steps: 0,
-            sample_every: 1,
             seed: 11,
             integrator: Integrator::default(),
             solute_integrator: SoluteIntegrator::default(),
         },
         neighbour: NeighbourParams::default(),
         walls: WallParams::default(),
-        events: Vec::new(),
         smoothing: Default::default(),
         interfaces: Vec::new(),
     }

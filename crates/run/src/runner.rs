@@ -7,12 +7,13 @@ use crate::checkpoint::{self, Checkpoint, CheckpointError};
 use crate::profile::{Profile, ProfileAccumulator, profile_names};
 pub use crate::records::{Phase, ThermoRow, thermo_row};
 pub use crate::state::{Averages, RunState};
+use mesomix_config::EventTime;
 use mesomix_config::RunConfig;
 use mesomix_engine::hash::trajectory_hash;
 use mesomix_engine::integrate::StepError;
 use mesomix_engine::particles::Particles;
 use mesomix_engine::sim::{Counters, SetupError, Simulation};
-use mesomix_engine::spec::{Entropy, EventTime, Scheme};
+use mesomix_engine::spec::{Entropy, Scheme};
 use mesomix_engine::stats::{GroupResult, PhiStats};
 use mesomix_engine::theory::{GroupPrediction, GroupSize, eq31_variance, stationary_groups};
 use std::path::PathBuf;
@@ -115,6 +116,8 @@ pub enum RunError {
 /// Everything a finished run produced.
 #[derive(Debug)]
 pub struct RunOutcome {
+    /// The run plan that was run (length, sampling, events).
+    pub plan: mesomix_config::RunPlan,
     /// The final simulation state.
     pub sim: Simulation,
     /// Measured φ statistics per mass group.
@@ -181,7 +184,7 @@ fn fresh_state(cfg: &RunConfig, sim: &Simulation) -> RunState {
             .zip(profile_names(&cfg.output.profiles))
             .map(|(s, name)| ProfileAccumulator::new(*s, name, cfg.sim.sim_box.lengths[s.axis]))
             .collect(),
-        pending: (0..cfg.sim.events.len()).collect(),
+        pending: (0..cfg.plan.events.len()).collect(),
         events_fired: Vec::new(),
         solute_initial,
         mass_initial,
@@ -195,7 +198,7 @@ fn fresh_state(cfg: &RunConfig, sim: &Simulation) -> RunState {
 /// `[output]` may differ), the same `[[profile]]` tables (their accumulators continue), and the checkpoint not past the
 /// run's end. Errors name the differing keys with both values.
 pub fn check_restart(cfg: &RunConfig, c: &Checkpoint) -> Result<(), RunError> {
-    let total = cfg.sim.run.equilibration_steps + cfg.sim.run.steps;
+    let total = cfg.plan.equilibration_steps + cfg.plan.steps;
     let diffs = checkpoint::physics_differences(&c.resolved_config, &cfg.resolved);
     if !diffs.is_empty() {
         let list: Vec<String> = diffs
@@ -222,7 +225,7 @@ pub fn check_restart(cfg: &RunConfig, c: &Checkpoint) -> Result<(), RunError> {
             "the checkpoint is at step {}, beyond run.equilibration_steps + run.steps = {total}; \
              run.steps counts the whole run, so raise it above {} to continue",
             c.step,
-            c.step.saturating_sub(cfg.sim.run.equilibration_steps)
+            c.step.saturating_sub(cfg.plan.equilibration_steps)
         )));
     }
     if c.sim.counters.steps != c.step {
@@ -240,7 +243,7 @@ fn restore(cfg: &RunConfig, c: Checkpoint) -> Result<(Simulation, RunState), Run
     check_restart(cfg, &c)?;
     let mut sim = Simulation::restore(cfg.sim.clone(), c.sim)?;
     for &(i, _) in &c.run.events_fired {
-        let Some(event) = cfg.sim.events.get(i) else {
+        let Some(event) = cfg.plan.events.get(i) else {
             return Err(RunError::Restart(format!(
                 "the checkpoint fired event {i}, which the configuration does not have"
             )));
@@ -263,7 +266,7 @@ pub fn theory_entropy(scheme: Scheme, entropy: Entropy) -> Entropy {
 
 /// Run `cfg` to completion, reporting progress about `reports` times.
 ///
-/// Events (`cfg.sim.events`) are applied between steps, each once, in input order among those
+/// Events (`cfg.plan.events`) are applied between steps, each once, in input order among those
 /// due at the same step: `EventTime::Step(n)` right before step n (counted from the start of the
 /// run, equilibration included; 0 is before the first step), `EventTime::Time(t)` before the
 /// first step whose start time `sim.time()` is ≥ t − 10⁻⁹Δt. An event due after the last step
@@ -348,7 +351,8 @@ pub fn run_session(
     observer: &mut Observer<'_>,
 ) -> Result<RunOutcome, RunError> {
     let run = cfg.sim.run;
-    let total = run.equilibration_steps + run.steps;
+    let plan = &cfg.plan;
+    let total = plan.equilibration_steps + plan.steps;
     let m0 = cfg.sim.fluid.molecule_mass;
     let restarted_from_step = opts.restart.as_ref().map(|c| c.step);
     let restarted = restarted_from_step.is_some();
@@ -363,9 +367,9 @@ pub fn run_session(
     let first = sim.counters().steps;
     let every = (total / opts.reports.max(1)).max(1);
     // At most ~5000 thermo rows, on sampling steps.
-    let thermo_every = run.sample_every * (total / run.sample_every / 5000).max(1);
+    let thermo_every = plan.sample_every * (total / plan.sample_every / 5000).max(1);
     let phase_of = |step: u64| {
-        if step < run.equilibration_steps {
+        if step < plan.equilibration_steps {
             Phase::Equilibration
         } else {
             Phase::Production
@@ -396,7 +400,7 @@ pub fn run_session(
         }
         Ok(())
     };
-    let events = &cfg.sim.events;
+    let events = &cfg.plan.events;
     let start = Instant::now();
     for done in first..total {
         if opts.stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
@@ -461,8 +465,8 @@ pub fn run_session(
             st.thermo.push(thermo_row(&sim));
         }
         if phase == Phase::Production {
-            let k = done + 1 - run.equilibration_steps;
-            if k.is_multiple_of(run.sample_every) {
+            let k = done + 1 - plan.equilibration_steps;
+            if k.is_multiple_of(plan.sample_every) {
                 st.stats.sample(sim.particles());
                 st.averages.add(&thermo_row(&sim));
                 let t = k as f64 * run.dt;
@@ -505,7 +509,7 @@ pub fn run_session(
         thermo: thermo.last().copied(),
         phi: phi_last,
     });
-    let t_end = run.steps as f64 * run.dt;
+    let t_end = plan.steps as f64 * run.dt;
     let profiles = profiles.into_iter().map(|p| p.finish(t_end)).collect();
 
     let groups = stats.results();
@@ -527,6 +531,7 @@ pub fn run_session(
         .map(|g| eq31_variance(phi_bar, g.mass, m0))
         .collect();
     Ok(RunOutcome {
+        plan: cfg.plan.clone(),
         trajectory_hash: trajectory_hash(sim.particles()),
         counters: sim.counters(),
         events_fired,

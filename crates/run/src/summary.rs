@@ -176,7 +176,7 @@ impl Summary {
         let spec = out.sim.spec();
         let ps = out.sim.particles();
         let n = ps.len();
-        let total_steps = spec.run.equilibration_steps + spec.run.steps;
+        let total_steps = out.plan.total_steps();
         let solute_final = ps.solute();
         let groups = out
             .groups
@@ -216,8 +216,8 @@ impl Summary {
         Self {
             format_version: SUMMARY_VERSION,
             particles: n,
-            steps: spec.run.steps,
-            equilibration_steps: spec.run.equilibration_steps,
+            steps: out.plan.steps,
+            equilibration_steps: out.plan.equilibration_steps,
             dt: spec.run.dt,
             seed: spec.run.seed,
             threads,

@@ -1,7 +1,8 @@
 //! Profiles and events through the runner, on the small fixed-lattice example (512 particles).
 
+use mesomix_config::{Event, EventTime};
 use mesomix_config::{RunConfig, load_file, parse_overrides};
-use mesomix_engine::spec::{Action, Event, EventTime};
+use mesomix_engine::spec::Action;
 use mesomix_run::profile::{ProfileSpec, write_profiles};
 use mesomix_run::runner::{RunOutcome, run};
 use mesomix_run::summary::Summary;
@@ -125,7 +126,7 @@ fn events_fire_before_their_step_and_are_recorded() {
         EventTime::Step(90),
     ];
     for (k, t) in at.into_iter().enumerate() {
-        cfg.sim.events.push(Event {
+        cfg.plan.events.push(Event {
             at: t,
             ..force(k as f64 + 1.0)
         });
@@ -173,7 +174,7 @@ fn events_and_profiles_leave_the_trajectory_alone_when_inert() {
         bins: 5,
         window: Some(0.1),
     });
-    cfg.sim.events.push(Event {
+    cfg.plan.events.push(Event {
         at: EventTime::Step(10),
         actions: vec![Action::BodyForce([0.0, 0.0, 0.5])],
     });

@@ -4,8 +4,9 @@
 //! particles, walls with a Dirichlet switch (an event before and one after the checkpoint), moving
 //! walls, and multiscale split/merge — also when the restart runs on another thread count.
 
+use mesomix_config::{Event, EventTime};
 use mesomix_config::{RunConfig, load_file, parse_overrides};
-use mesomix_engine::spec::{Action, Event, EventTime};
+use mesomix_engine::spec::Action;
 use mesomix_run::checkpoint::{self, FILE_NAME};
 use mesomix_run::profile::ProfileSpec;
 use mesomix_run::runner::{CheckpointPlan, RunError, RunOptions, RunOutcome, run_session};
@@ -134,7 +135,7 @@ fn walls_with_events_on_both_sides_of_the_checkpoint_restart_bit_identically() {
     // step 70); an extra event after it raises the lower wall's φ.
     let set = ["event.0.at_time=2.0", "lattice.1.phi=0.5", "run.dt=0.05"];
     let later = |cfg: &mut RunConfig| {
-        cfg.sim.events.push(Event {
+        cfg.plan.events.push(Event {
             at: EventTime::Step(90),
             actions: vec![Action::WallPhi {
                 lattice: 0,

@@ -231,7 +231,7 @@ fn row(out: &RunOutcome, scheme: &str, entropy: &str, m: &MassCase, phi: f64) ->
         phi,
         particles: out.sim.particles().len(),
         dt: spec.run.dt,
-        steps: spec.run.steps,
+        steps: out.plan.steps,
         phi_mean: g.phi_mean,
         deviation,
         deviation_stderr,

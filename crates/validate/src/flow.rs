@@ -789,7 +789,7 @@ fn wave_decay(eta: f64, zeta: f64, seed: u64) -> Result<WaveRun, ValidateError> 
         );
     let cfg = case_config(&label, &text)?;
     let mut sim = start(&label, &cfg, |_| {})?;
-    for _ in 0..cfg.sim.run.equilibration_steps {
+    for _ in 0..cfg.plan.equilibration_steps {
         step(&mut sim, &label)?;
     }
     let k = std::f64::consts::TAU / 50.0;
@@ -818,12 +818,12 @@ fn wave_decay(eta: f64, zeta: f64, seed: u64) -> Result<WaveRun, ValidateError> 
         .map(|&(a, c)| vec![(0.0, amplitude(&sim, a, c))])
         .collect();
     let (mut rho, mut n) = (0.0, 0.0);
-    for s in 1..=cfg.sim.run.steps {
+    for s in 1..=cfg.plan.steps {
         step(&mut sim, &label)?;
         if s % 10 == 0 {
             for (w, &(a, c)) in waves.iter().enumerate() {
                 curves[w].push((
-                    sim.time() - cfg.sim.run.equilibration_steps as f64 * dt,
+                    sim.time() - cfg.plan.equilibration_steps as f64 * dt,
                     amplitude(&sim, a, c),
                 ));
             }
