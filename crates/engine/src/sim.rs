@@ -270,6 +270,34 @@ pub struct Simulation {
     boundary: Option<PairBoundary>,
     /// Buffers the passes reuse from step to step.
     scratch: Scratch,
+    /// What events change (the spec keeps the values the run started with).
+    controls: Controls,
+}
+
+/// The run-time controls: the values an event may change during a run (MODEL §6, a wall's
+/// sliding velocity; MODEL §7, the body force). They start at the spec's values; the spec itself
+/// is never changed. A restored run gets them back from the events that had fired (the runner
+/// re-applies those, which sets the same values), so they need no place in the checkpoint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Controls {
+    /// Acceleration g on every fluid particle.
+    pub body_force: [f64; 3],
+    /// Per lattice (group), the velocity of its wall particles (`None` for fluid lattices).
+    pub wall_velocity: Vec<Option<[f64; 3]>>,
+}
+
+impl Controls {
+    /// The values `spec` starts a run with.
+    pub fn from_spec(spec: &SimSpec) -> Self {
+        Self {
+            body_force: spec.fluid.body_force,
+            wall_velocity: spec
+                .lattices
+                .iter()
+                .map(|l| l.wall.map(|w| w.velocity))
+                .collect(),
+        }
+    }
 }
 
 /// The buffers of the passes, sized at the first step and reused (a step does not allocate).
@@ -317,6 +345,7 @@ impl Simulation {
             walls: Walls::from_lattices(&spec.lattices, spec.walls),
             boundary: None,
             scratch: Scratch::default(),
+            controls: Controls::from_spec(&spec),
             particles,
             flow,
             spec,
@@ -447,6 +476,7 @@ impl Simulation {
             walls: Walls::from_lattices(&spec.lattices, spec.walls),
             boundary: None,
             scratch: Scratch::default(),
+            controls: Controls::from_spec(&spec),
             particles,
             flow,
             spec,
@@ -564,7 +594,7 @@ impl Simulation {
         flow.force.resize(n, V3::default());
         reduce_antisymmetric(&self.pairs.incidence, &flow.pair_force, &mut flow.force);
         flow.acc.resize(n, [0.0; 3]);
-        let g = spec.fluid.body_force;
+        let g = self.controls.body_force;
         let walls = self.walls.any().then_some(&self.walls);
         let force = &flow.force;
         flow.acc
@@ -1006,13 +1036,12 @@ impl Simulation {
                 }
             }
             Action::WallVelocity { lattice, velocity } => {
-                if let Some(w) = self
-                    .spec
-                    .lattices
-                    .get_mut(lattice)
-                    .and_then(|l| l.wall.as_mut())
-                {
-                    w.velocity = velocity;
+                if let Some(v) = self.controls.wall_velocity.get_mut(lattice) {
+                    *v = Some(velocity);
+                }
+                // The reflection of a crossing particle uses the wall's velocity too.
+                if let Some(Some(w)) = self.walls.by_group.get_mut(lattice) {
+                    w.spec.velocity = velocity;
                 }
                 let ps = &mut self.particles;
                 for i in 0..ps.len() {
@@ -1021,7 +1050,7 @@ impl Simulation {
                     }
                 }
             }
-            Action::BodyForce(g) => self.spec.fluid.body_force = g,
+            Action::BodyForce(g) => self.controls.body_force = g,
         }
     }
 
@@ -1041,9 +1070,15 @@ impl Simulation {
         self.flow.as_ref().map_or(&[], |f| &f.pressure)
     }
 
-    /// The specification the simulation was built from.
+    /// The specification the simulation was built from (never changed by a run; what events
+    /// change is in [`Simulation::controls`]).
     pub fn spec(&self) -> &SimSpec {
         &self.spec
+    }
+
+    /// The run-time controls now (body force, wall velocities).
+    pub fn controls(&self) -> &Controls {
+        &self.controls
     }
 
     /// The current pair list.

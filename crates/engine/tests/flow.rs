@@ -206,3 +206,35 @@ fn verlet_list_never_misses_a_pair_inside_the_support() {
         sim.counters().list_builds
     );
 }
+
+/// An event's body force is a run-time control (the spec keeps its value) and acts as Newton's
+/// second law says: the pair forces are antisymmetric and cancel, so the total momentum changes by
+/// M g per unit time — over n steps by M g (n − ½) Δt, because the first step's half kick uses the
+/// accelerations evaluated before the event (velocity Verlet, MODEL §7: the force is switched on
+/// half a step late). To round-off: 1e-9 relative to M|g| n Δt.
+#[test]
+fn a_body_force_event_changes_the_controls_not_the_spec_and_pushes_the_fluid() {
+    let spec = case2(0.01, false, 11);
+    let mut sim = Simulation::new(spec.clone()).unwrap();
+    let g = [0.02, -0.01, 0.005];
+    sim.apply(&Action::BodyForce(g));
+    assert_eq!(sim.spec(), &spec, "an event must not change the spec");
+    assert_eq!(sim.controls().body_force, g);
+    let p0 = sim.particles().momentum();
+    let m = sim.particles().fluid_mass();
+    let n = 20;
+    for _ in 0..n {
+        sim.step().unwrap();
+    }
+    let p1 = sim.particles().momentum();
+    let t = n as f64 * spec.run.dt;
+    for k in 0..3 {
+        let want = m * g[k] * (t - 0.5 * spec.run.dt);
+        let got = p1[k] - p0[k];
+        let scale = m * g.iter().map(|x| x.abs()).fold(0.0, f64::max) * t;
+        assert!(
+            (got - want).abs() < 1e-9 * scale,
+            "axis {k}: Δp = {got}, M g t = {want}"
+        );
+    }
+}
