@@ -8,7 +8,7 @@
 # Expected each time: exit code 1, the file and the reason named, no panic, and the last good
 # checkpoint named and intact (`mesomix checkpoint` reads it back) where one was written.
 # The same writers' faults at every single writer (through /dev/full) and corrupted checkpoints are
-# in `cargo test` (crates/cli/tests/faults.rs, crates/io/tests/checkpoint_faults.rs).
+# in `cargo test` (crates/cli/tests/faults.rs, crates/run/tests/checkpoint_faults.rs).
 #
 #   scripts/faults.sh [--out DIR] [--bin PATH]      # needs root (mount); prints a table
 set -euo pipefail

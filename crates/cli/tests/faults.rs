@@ -10,7 +10,7 @@
 //! matches an uninterrupted run), the files written before the fault unchanged, no `.tmp` left.
 //!
 //! Also here: the output directory removed mid-run, and corrupted or truncated checkpoints given
-//! to `--restart` (every byte position and every length are in `crates/io/tests/checkpoint_faults.rs`).
+//! to `--restart` (every byte position and every length are in `crates/run/tests/checkpoint_faults.rs`).
 //! `scripts/faults.sh` repeats the disk cases on a real size-limited file system and adds a
 //! file system turned read-only mid-run.
 
