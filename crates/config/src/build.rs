@@ -110,13 +110,10 @@ pub(crate) fn build(
         .boxs
         .as_ref()
         .and_then(|b| Some(SimBox::new(b.floats3("lengths")?, b.bools3("periodic")?)));
-    let kernel = s.kernel.as_ref().and_then(|k| {
-        Some(match k.name("kind")? {
-            "lucy" => KernelKind::Lucy,
-            "wendland_c2" => KernelKind::WendlandC2,
-            _ => KernelKind::CubicSpline,
-        })
-    });
+    let kernel = s
+        .kernel
+        .as_ref()
+        .and_then(|k| k.name("kind")?.parse::<KernelKind>().ok());
     let eos = s.eos.as_mut().and_then(|e| eos(e, ctx));
     let fluid = s.fluid.as_ref().and_then(|f| {
         Some(FluidParams {
@@ -184,10 +181,10 @@ pub(crate) fn build(
             vtk_every: u64::try_from(o.int("vtk_every")?).ok()?,
             h5md_every: u64::try_from(o.int("h5md_every")?).ok()?,
             checkpoint_every: u64::try_from(o.int("checkpoint_every")?).ok()?,
-            trajectory_phase: match o.name("trajectory_phase")? {
-                "all" => crate::plan::TrajectoryPhase::All,
-                _ => crate::plan::TrajectoryPhase::Production,
-            },
+            trajectory_phase: o
+                .name("trajectory_phase")?
+                .parse::<crate::plan::TrajectoryPhase>()
+                .ok()?,
         })
     });
 
@@ -251,23 +248,17 @@ pub(crate) fn build(
 fn solute(c: Option<&Values>, fluid: Option<&FluidParams>) -> Option<Option<SoluteParams>> {
     let c = c?;
     let scheme = match c.name("scheme")? {
-        "off" => return Some(None),
-        "paper" => Scheme::Paper,
-        _ => Scheme::Generic,
+        schema::SCHEME_OFF => return Some(None),
+        name => name.parse::<Scheme>().ok()?,
     };
-    let entropy = match c.name("entropy")? {
-        "stirling" => Entropy::Stirling,
-        _ => Entropy::Binomial,
-    };
-    let mobility = match c.name("mobility")? {
-        "arithmetic" => Mobility::Arithmetic,
-        _ => Mobility::Harmonic,
-    };
+    let entropy = c.name("entropy")?.parse::<Entropy>().ok()?;
+    let mobility = c.name("mobility")?.parse::<Mobility>().ok()?;
     let bounds = match c.name("bounds")? {
         "stop" => BoundsPolicy::Stop,
-        _ => BoundsPolicy::Substep {
+        "substep" => BoundsPolicy::Substep {
             max_depth: u32::try_from(c.int("max_substep_depth")?).ok()?,
         },
+        _ => return None,
     };
     let fluid = fluid?;
     Some(Some(SoluteParams {
@@ -354,10 +345,7 @@ fn lattice(l: &mut Values, ctx: &mut Ctx) -> Option<LatticeSpec> {
         cells,
         mass: l.float("mass")?,
         phi: l.float("phi")?,
-        velocity: match l.name("velocity")? {
-            "thermal" => InitialVelocity::Thermal,
-            _ => InitialVelocity::Zero,
-        },
+        velocity: l.name("velocity")?.parse::<InitialVelocity>().ok()?,
         smoothing_length: h,
         alternate_mass: l.float("alternate_mass"),
         wall: None,
@@ -367,10 +355,7 @@ fn lattice(l: &mut Values, ctx: &mut Ctx) -> Option<LatticeSpec> {
 /// The equation of state, with the derived background pressure and Tait exponent stored back into
 /// `e` for the resolved text. `exponent` given with `kind = "linear"` is a problem.
 fn eos(e: &mut Values, ctx: &mut Ctx) -> Option<Eos> {
-    let kind = match e.name("kind")? {
-        "tait" => EosKind::Tait,
-        _ => EosKind::Linear,
-    };
+    let kind = e.name("kind")?.parse::<EosKind>().ok()?;
     let sound_speed = e.float("sound_speed");
     let density = e.float("density");
     let exponent = match (kind, e.get("exponent")) {
@@ -464,10 +449,7 @@ fn neighbour(n: &mut Values, lattices: &[Option<LatticeSpec>]) -> Option<Neighbo
 }
 
 fn run_params(r: &Values, integrator: Integrator, ctx: &mut Ctx) -> Option<RunSection> {
-    let motion = match r.name("motion")? {
-        "moving" => Motion::Moving,
-        _ => Motion::Fixed,
-    };
+    let motion = r.name("motion")?.parse::<Motion>().ok()?;
     let dt = r.float("dt");
     let steps = r.int("steps");
     let sample_every = r.int("sample_every");
@@ -502,10 +484,10 @@ fn run_params(r: &Values, integrator: Integrator, ctx: &mut Ctx) -> Option<RunSe
         dt: dt?,
         seed: u64::try_from(r.int("seed")?).ok()?,
         integrator,
-        solute_integrator: match r.name("solute_integrator")? {
-            "groot_warren" => SoluteIntegrator::GrootWarren,
-            _ => SoluteIntegrator::Split,
-        },
+        solute_integrator: r
+            .name("solute_integrator")?
+            .parse::<SoluteIntegrator>()
+            .ok()?,
     };
     Some(RunSection {
         params,

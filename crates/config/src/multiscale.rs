@@ -119,10 +119,7 @@ fn interface(iv: &Values) -> Option<InterfaceSpec> {
         fine_below: iv.name("fine_side")? == "below",
         fine_mass: iv.float("fine_mass")?,
         split: u32::try_from(iv.int("split")?).ok()?,
-        placement: match iv.name("split_placement")? {
-            "paper" => SplitPlacement::Paper,
-            _ => SplitPlacement::Boltzmann,
-        },
+        placement: iv.name("split_placement")?.parse::<SplitPlacement>().ok()?,
         candidates: u32::try_from(iv.int("split_candidates")?).ok()?,
     })
 }

@@ -68,7 +68,18 @@ pub struct OutputOptions {
 
 /// When trajectory frames are written (`output.trajectory_phase`); frames fall on the steps
 /// that are multiples of `xyz_every` (`vtk_every`), counted from the start of the run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum TrajectoryPhase {
     /// Only production states: after `equilibration_steps` steps and later (the default).
     #[default]

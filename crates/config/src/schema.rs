@@ -2,6 +2,12 @@
 //! by the generated reference (`docs/config.md`).
 
 use crate::tree::fmt_float;
+use mesomix_engine::kernel::KernelKind;
+use mesomix_engine::spec::{
+    Entropy, EosKind, InitialVelocity, Mobility, Motion, SoluteIntegrator, SplitPlacement,
+    WallGuard,
+};
+use strum::VariantNames;
 
 /// The type of a key's value.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -429,23 +435,25 @@ pub(crate) const SECTIONS: &[SectionDesc] = &[
 ];
 
 /// The `[concentration] scheme` values.
-pub(crate) const SCHEMES: &[&str] = &["generic", "paper", "off"];
+pub(crate) const SCHEMES: &[&str] = &["generic", "paper", SCHEME_OFF];
+/// `concentration.scheme = "off"`: no solute (not a `Scheme`).
+pub(crate) const SCHEME_OFF: &str = "off";
 /// The `[concentration] entropy` values.
-pub(crate) const ENTROPIES: &[&str] = &["binomial", "stirling"];
+pub(crate) const ENTROPIES: &[&str] = Entropy::VARIANTS;
 /// The `[concentration] mobility` values.
-pub(crate) const MOBILITIES: &[&str] = &["harmonic", "arithmetic"];
+pub(crate) const MOBILITIES: &[&str] = Mobility::VARIANTS;
 /// The `[concentration] bounds` values.
 pub(crate) const BOUNDS: &[&str] = &["substep", "stop"];
 /// The `[kernel] kind` values (the engine's `KernelKind::name`s).
-pub(crate) const KERNELS: &[&str] = &["cubic_spline", "lucy", "wendland_c2"];
+pub(crate) const KERNELS: &[&str] = KernelKind::VARIANTS;
 /// The `[run] motion` values.
-pub(crate) const MOTIONS: &[&str] = &["fixed", "moving"];
+pub(crate) const MOTIONS: &[&str] = Motion::VARIANTS;
 /// Values of `run.solute_integrator`.
-pub(crate) const SOLUTE_INTEGRATORS: &[&str] = &["split", "groot_warren"];
+pub(crate) const SOLUTE_INTEGRATORS: &[&str] = SoluteIntegrator::VARIANTS;
 /// The `[fluid.eos] kind` values.
-pub(crate) const EOS_KINDS: &[&str] = &["linear", "tait"];
+pub(crate) const EOS_KINDS: &[&str] = EosKind::VARIANTS;
 /// The `[[lattice]] velocity` values.
-pub(crate) const VELOCITIES: &[&str] = &["zero", "thermal"];
+pub(crate) const VELOCITIES: &[&str] = InitialVelocity::VARIANTS;
 /// The `run.integrator.kind` values.
 pub(crate) const INTEGRATORS: &[&str] = &["groot_warren"];
 /// The `[[lattice]] kind` values.
@@ -453,14 +461,14 @@ pub(crate) const LATTICE_KINDS: &[&str] = &["fluid", "wall"];
 /// The `[[interface]] fine_side` values.
 pub(crate) const FINE_SIDES: &[&str] = &["below", "above"];
 /// The `[[interface]] split_placement` values.
-pub(crate) const SPLIT_PLACEMENTS: &[&str] = &["boltzmann", "paper"];
+pub(crate) const SPLIT_PLACEMENTS: &[&str] = SplitPlacement::VARIANTS;
 /// Axis names (`[[lattice]] wall_axis`, `[[profile]] axis`), in index order.
 pub(crate) const AXIS_NAMES: &[&str] = &["x", "y", "z"];
 /// The `[walls] guard` values.
-pub(crate) const GUARDS: &[&str] = &["reflect", "stop"];
+pub(crate) const GUARDS: &[&str] = WallGuard::VARIANTS;
 
 /// `output.trajectory_phase`.
-pub(crate) const TRAJECTORY_PHASES: &[&str] = &["production", "all"];
+pub(crate) const TRAJECTORY_PHASES: &[&str] = crate::plan::TrajectoryPhase::VARIANTS;
 
 /// What an `[[event]] set` may change, for messages and the reference.
 pub(crate) const SETTABLE: &str =
@@ -1773,6 +1781,15 @@ steps = 100000
 
 #[cfg(test)]
 mod tests {
+    use mesomix_engine::spec::Scheme;
+
+    #[test]
+    fn the_scheme_names_are_the_enums_and_off() {
+        let (off, rest) = SCHEMES.split_last().unwrap();
+        assert_eq!(*off, SCHEME_OFF);
+        assert_eq!(rest, Scheme::VARIANTS);
+    }
+
     use super::*;
 
     #[test]

@@ -54,10 +54,7 @@ pub(super) fn wall_params(
     Some(WallParams {
         beta_max_velocity: w.float("beta_max_velocity")?,
         beta_max_phi: w.float("beta_max_phi")?,
-        guard: match w.name("guard")? {
-            "stop" => WallGuard::Stop,
-            _ => WallGuard::Reflect,
-        },
+        guard: w.name("guard")?.parse::<WallGuard>().ok()?,
         repulsion_range: range,
         repulsion_energy: energy,
     })

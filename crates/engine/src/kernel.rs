@@ -10,7 +10,18 @@
 use std::f64::consts::PI;
 
 /// Which kernel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum KernelKind {
     /// M4 cubic spline, Eq. (4) (default).
     #[default]
@@ -213,11 +224,7 @@ impl KernelKind {
 
     /// The name used in configuration files.
     pub fn name(self) -> &'static str {
-        match self {
-            Self::CubicSpline => "cubic_spline",
-            Self::Lucy => "lucy",
-            Self::WendlandC2 => "wendland_c2",
-        }
+        self.into()
     }
 }
 

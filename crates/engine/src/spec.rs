@@ -8,7 +8,10 @@ use crate::geometry::SimBox;
 use crate::kernel::KernelKind;
 
 /// How the solute mass fraction evolves (MODEL §4.3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, strum::EnumString, strum::IntoStaticStr, strum::VariantNames,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum Scheme {
     /// Exact GENERIC drift (chemical-potential differences plus the Itô term); stationary law ∝ exp(S).
     Generic,
@@ -17,16 +20,22 @@ pub enum Scheme {
 }
 
 /// Entropy of mixing per particle (MODEL §4.2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, strum::EnumString, strum::IntoStaticStr, strum::VariantNames,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum Entropy {
-    /// Stirling form of the paper, Eq. (6): μ = ln(φ/(1−φ)).
-    Stirling,
     /// Exact binomial counting: μ = ψ(Nφ+1) − ψ(N(1−φ)+1).
     Binomial,
+    /// Stirling form of the paper, Eq. (6): μ = ln(φ/(1−φ)).
+    Stirling,
 }
 
 /// Pair mobility Ψ_ij (MODEL §4.2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, strum::EnumString, strum::IntoStaticStr, strum::VariantNames,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum Mobility {
     /// Ψ = 2 a_i a_j / (a_i + a_j), a = φ(1−φ) (paper).
     Harmonic,
@@ -65,7 +74,18 @@ pub struct SoluteParams {
 }
 
 /// Equation of state p(ρ) (MODEL §3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum EosKind {
     /// p = c²(ρ − ρ_0) + p_b.
     #[default]
@@ -103,7 +123,18 @@ impl Default for Eos {
 }
 
 /// Initial velocities of a lattice.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum InitialVelocity {
     /// All zero.
     #[default]
@@ -153,7 +184,10 @@ impl Default for NeighbourParams {
 }
 
 /// Whether particles move.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, strum::EnumString, strum::IntoStaticStr, strum::VariantNames,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum Motion {
     /// Positions frozen on their lattice (paper Sec. IV case 1); Euler–Maruyama for φ.
     Fixed,
@@ -209,7 +243,18 @@ impl WallSpec {
 }
 
 /// What to do when a fluid particle crosses a wall plane.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum WallGuard {
     /// Mirror the particle back across the plane and reverse its normal velocity relative to
     /// the wall (counted as a wall crossing).
@@ -295,11 +340,19 @@ pub struct InterfaceSpec {
 
 /// Where a split puts its daughters and how fast they move (MODEL §8, Eq. (32)), and where a
 /// merge puts the merged particle (Eq. (33)).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum SplitPlacement {
-    /// The paper's Eq. (32): one draw of the displacements, uniform in the ball of radius h; the
-    /// daughters move with the parent's velocity. Merged particles at the centre of mass (33).
-    Paper,
     /// K draws of Eq. (32) in the ball of radius h/2
     /// ([`BOLTZMANN_BALL`](crate::multiscale::BOLTZMANN_BALL)); one of them taken with probability
     /// ∝ exp(−ΔU_k/k_BT), ΔU_k the change of the conservative energy it would make; the daughters'
@@ -308,6 +361,9 @@ pub enum SplitPlacement {
     /// radius h/4 around it ([`MERGE_BALL`](crate::multiscale::MERGE_BALL); momentum kept).
     #[default]
     Boltzmann,
+    /// The paper's Eq. (32): one draw of the displacements, uniform in the ball of radius h; the
+    /// daughters move with the parent's velocity. Merged particles at the centre of mass (33).
+    Paper,
 }
 
 impl InterfaceSpec {
@@ -399,7 +455,18 @@ pub struct RunParams {
 }
 
 /// How the solute mass fraction is advanced when particles move.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum SoluteIntegrator {
     /// Operator splitting: after each momentum step, one Euler–Maruyama step of φ at the new
     /// positions and densities, with Brownian-bridge sub-steps (MODEL §4.5) — φ never leaves

@@ -150,24 +150,15 @@ pub struct Summary {
 }
 
 fn scheme_name(s: Scheme) -> &'static str {
-    match s {
-        Scheme::Generic => "generic",
-        Scheme::Paper => "paper",
-    }
+    s.into()
 }
 
 fn entropy_name(e: Entropy) -> &'static str {
-    match e {
-        Entropy::Binomial => "binomial",
-        Entropy::Stirling => "stirling",
-    }
+    e.into()
 }
 
 fn mobility_name(m: Mobility) -> &'static str {
-    match m {
-        Mobility::Harmonic => "harmonic",
-        Mobility::Arithmetic => "arithmetic",
-    }
+    m.into()
 }
 
 impl Summary {
@@ -235,10 +226,7 @@ impl Summary {
             mobility,
             exact_law_entropy: entropy_name(out.theory_entropy),
             samples: out.samples,
-            motion: match spec.run.motion {
-                mesomix_engine::spec::Motion::Fixed => "fixed",
-                mesomix_engine::spec::Motion::Moving => "moving",
-            },
+            motion: spec.run.motion.into(),
             kinetic_temperature: out.averages.temperature,
             kinetic_temperature_xyz: out.averages.temperature_xyz,
             momentum_final: ps.momentum(),
