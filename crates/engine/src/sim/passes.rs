@@ -1,0 +1,565 @@
+//! The passes of a time step, each a method that reads and writes what its [`Pass`] says, and
+//! the ordered lists that make a step ([`MOVING_STEP`]) and a force evaluation ([`EVALUATE`]).
+//! The step is the list: adding a pass is a variant, its method and its place in the list.
+
+use super::*;
+
+/// One pass of a moving step. [`MOVING_STEP`] is the step, [`EVALUATE`] the force evaluation
+/// (also run once at set-up). Each pass names what it reads and writes; the comments marked
+/// *exchange* and *reduction* are where a distributed run (issue #18) communicates: a halo
+/// exchange of the ghosts' values a pass reads, or a global reduction of what it decides on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pass {
+    /// Reads v, a, R; writes r, ṽ, φ̃ (velocity-Verlet drift, MODEL §7). *Reduction*: the
+    /// first particle that moved too far.
+    Drift,
+    /// Reads r, the walls; writes r, v, ṽ of particles across a wall plane (MODEL §6).
+    WallGuard,
+    /// Reads r, h and their values at the last build; writes the pair list (and the storage
+    /// order). *Reduction*: the largest displacement and support growth. *Exchange*: migration
+    /// and ghost positions at a rebuild.
+    Neighbours,
+    /// Keeps a, R and the wall influx of the last evaluation for the kick.
+    KeepLast,
+    /// Reads r, m, h, the pairs; writes ρ, ν and the wall factors. *Exchange* after: ρ, ν.
+    Densities,
+    /// Reads ρ; writes p.
+    Pressures,
+    /// Reads r, ṽ, m, ρ, p, h, the wall factors; writes the pair forces and the solute pair
+    /// constants (and adds the grad-h pair forces). *Exchange* before: ṽ, p (and ψ for grad-h).
+    PairForces,
+    /// Reads the pair forces, r, m, the body force; writes a′.
+    Accelerations,
+    /// Reads ν; writes h (variable h only, for the next step).
+    SmoothingLengths,
+    /// Reads φ̃, m, the pair constants; writes R′ and the wall influx (`groot_warren` solute
+    /// only). *Exchange* before: φ̃, μ. *Reduction*: the wall influx.
+    SoluteRates,
+    /// Reads a, a′ (R, R′); writes v (φ); checks. *Reduction*: the first bad particle.
+    Kick,
+    /// Reads φ, m, ρ, the pairs; writes φ (the `split` solute step). *Exchange* before: φ, ρ.
+    Solute,
+    /// Reads the particles near the interfaces; splits and merges them (MODEL §8), then
+    /// rebuilds the list and refreshes ρ and p. *Exchange*: the particles of an event across a
+    /// subdomain boundary.
+    SplitMerge,
+}
+
+/// The passes of one force evaluation, in order.
+pub const EVALUATE: [Pass; 6] = [
+    Pass::Densities,
+    Pass::Pressures,
+    Pass::PairForces,
+    Pass::Accelerations,
+    Pass::SmoothingLengths,
+    Pass::SoluteRates,
+];
+
+/// The passes of a moving step (Groot–Warren velocity-Verlet, MODEL §7), in order.
+pub const MOVING_STEP: [Pass; 13] = [
+    Pass::Drift,
+    Pass::WallGuard,
+    Pass::Neighbours,
+    Pass::KeepLast,
+    Pass::Densities,
+    Pass::Pressures,
+    Pass::PairForces,
+    Pass::Accelerations,
+    Pass::SmoothingLengths,
+    Pass::SoluteRates,
+    Pass::Kick,
+    Pass::Solute,
+    Pass::SplitMerge,
+];
+
+impl Simulation {
+    /// One force evaluation at the current positions: the passes [`EVALUATE`] (densities,
+    /// pressures, pair forces, accelerations a′ with ṽ, smoothing lengths, solute rates R′ with
+    /// φ̃); noise keyed by `step`.
+    pub(super) fn evaluate(&mut self, flow: &mut Flow, step: u64) {
+        for pass in EVALUATE {
+            self.run_evaluation_pass(pass, flow, step);
+        }
+    }
+
+    fn run_evaluation_pass(&mut self, pass: Pass, flow: &mut Flow, step: u64) {
+        match pass {
+            Pass::Densities => self.densities_pass(),
+            Pass::Pressures => self.pressures_pass(flow),
+            Pass::PairForces => self.pair_forces_pass(flow, step),
+            Pass::Accelerations => self.accelerations_pass(flow),
+            Pass::SmoothingLengths => self.smoothing_lengths_pass(),
+            Pass::SoluteRates => self.solute_rates_pass(flow, step),
+            _ => unreachable!("{pass:?} is not a pass of a force evaluation"),
+        }
+    }
+
+    /// [`Pass::Densities`]: ρ and ν by summation (Eqs. (3), (34)), then the wall factors of the
+    /// pairs at these positions.
+    fn densities_pass(&mut self) {
+        compute_densities_with(
+            &mut self.scratch.density,
+            &mut self.particles,
+            &self.pairs,
+            &self.spec.sim_box,
+            self.spec.kernel,
+        );
+        self.update_boundary();
+    }
+
+    /// [`Pass::Pressures`]: p(ρ) per particle.
+    fn pressures_pass(&mut self, flow: &mut Flow) {
+        let n = self.particles.len();
+        let spec = &self.spec;
+        let ps = &self.particles;
+        flow.pressure.resize(n, 0.0);
+        flow.pressure
+            .par_iter_mut()
+            .zip(&ps.rho)
+            .for_each(|(p, &rho)| *p = pressure(&spec.fluid.eos, rho));
+    }
+
+    /// [`Pass::PairForces`]: the pressure, viscous (with ṽ and the walls' β) and random pair
+    /// forces, the solute pair constants c_ij from the same F, and the grad-h pair forces.
+    fn pair_forces_pass(&mut self, flow: &mut Flow, step: u64) {
+        let spec = &self.spec;
+        let boundary = self.boundary.as_ref();
+        let ps = &self.particles;
+        // Solute pair constants: keys once per list build, c_ij from the force pass's F.
+        let sp = &mut self.solute_pairs;
+        if spec.solute.is_some() {
+            if sp.keys_of_build != Some(self.counters.list_builds) {
+                sp.build_keys(ps, &self.pairs);
+                sp.keys_of_build = Some(self.counters.list_builds);
+            }
+            sp.coeff.resize(self.pairs.len(), 0.0);
+        }
+        flow.pair_force.resize(self.pairs.len(), V3::default());
+        let inputs = ForceInputs {
+            pos: &ps.pos,
+            vel: &flow.vel_pred,
+            mass: &ps.mass,
+            rho: &ps.rho,
+            p: &flow.pressure,
+            h: &ps.h,
+            tag: &ps.tag,
+            beta: boundary.map(|b| b.velocity.as_slice()),
+        };
+        let noise = (spec.fluid.temperature > 0.0).then(|| {
+            (
+                Stream::new(spec.run.seed, Purpose::Velocity, step),
+                spec.run.dt,
+            )
+        });
+        pair_forces(
+            &flow.params,
+            &self.pairs,
+            &spec.sim_box,
+            spec.kernel,
+            &inputs,
+            noise,
+            &mut flow.pair_force,
+            spec.solute.is_some().then_some(sp.coeff.as_mut_slice()),
+            &mut self.scratch.force,
+        );
+        if spec.smoothing.variable && spec.smoothing.grad_h {
+            crate::grad_h::add_pair_forces(
+                ps,
+                &flow.pressure,
+                &self.pairs,
+                &spec.sim_box,
+                spec.kernel,
+                &mut flow.pair_force,
+                &mut self.scratch.grad_h,
+            );
+        }
+    }
+
+    /// [`Pass::Accelerations`]: the antisymmetric reduction of the pair forces, the walls'
+    /// repulsion and the body force (a run-time control) → a′.
+    fn accelerations_pass(&mut self, flow: &mut Flow) {
+        let n = self.particles.len();
+        let ps = &self.particles;
+        flow.force.resize(n, V3::default());
+        reduce_antisymmetric(&self.pairs.incidence, &flow.pair_force, &mut flow.force);
+        flow.acc.resize(n, [0.0; 3]);
+        let g = self.controls.body_force;
+        let walls = self.walls.any().then_some(&self.walls);
+        let force = &flow.force;
+        flow.acc
+            .par_chunks_mut(PARTICLE_CHUNK)
+            .enumerate()
+            .for_each(|(c, acc)| {
+                for (k, a) in acc.iter_mut().enumerate() {
+                    let i = c * PARTICLE_CHUNK + k;
+                    let m = ps.mass[i];
+                    *a = if ps.kind[i] == Kind::Fluid {
+                        let mut f = force[i].0;
+                        if let Some(walls) = walls {
+                            let fw = repulsion(ps.pos[i], walls);
+                            f = [f[0] + fw[0], f[1] + fw[1], f[2] + fw[2]];
+                        }
+                        [f[0] / m + g[0], f[1] / m + g[1], f[2] / m + g[2]]
+                    } else {
+                        [0.0; 3]
+                    };
+                }
+            });
+    }
+
+    /// [`Pass::SmoothingLengths`]: with a variable h (MODEL §2), h_i = h_0 ν_i^(−1/3) from this
+    /// density pass, used from the next step on.
+    fn smoothing_lengths_pass(&mut self) {
+        let n = self.particles.len();
+        let spec = &self.spec;
+        if spec.smoothing.variable {
+            // MODEL §2: h_i = h_0 ν_i^(−1/3) from this density pass, used from the next step on.
+            let h0 = spec.smoothing.h0;
+            let ps = &mut self.particles;
+            for i in 0..n {
+                if ps.kind[i] == Kind::Fluid {
+                    ps.h[i] = h0 * ps.nu[i].cbrt().recip();
+                }
+            }
+        }
+    }
+
+    /// [`Pass::SoluteRates`]: with `solute_integrator = "groot_warren"`, the solute rates R′ (with
+    /// φ̃) and the wall influx; zero rates otherwise.
+    fn solute_rates_pass(&mut self, flow: &mut Flow, step: u64) {
+        let n = self.particles.len();
+        let spec = &self.spec;
+        let boundary = self.boundary.as_ref();
+        let sp = &self.solute_pairs;
+        let ps = &self.particles;
+        flow.rate.resize(n, 0.0);
+        let gw_solute = spec.run.solute_integrator == SoluteIntegrator::GrootWarren;
+        if let Some(params) = spec.solute.as_ref().filter(|_| gw_solute) {
+            let dt = spec.run.dt;
+            flow.mu.resize(n, 0.0);
+            flow.flux.resize(self.pairs.len(), 0.0);
+            if params.scheme == Scheme::Generic {
+                chemical_potentials(params, &flow.phi_pred, &ps.mass, &mut flow.mu);
+            }
+            let w = Increments::Draw {
+                stream: Stream::new(spec.run.seed, Purpose::Solute, step),
+                sqrt_dt: dt.sqrt(),
+            };
+            pair_fluxes(
+                params,
+                &self.pairs,
+                sp,
+                boundary,
+                &flow.phi_pred,
+                &ps.mass,
+                &flow.mu,
+                w,
+                dt,
+                &mut flow.flux,
+            );
+            flow.wall_rate = boundary.map_or(0.0, |b| b.wall_influx(&flow.flux)) / dt;
+            let inc = &self.pairs.incidence;
+            let flux = &flow.flux;
+            flow.rate.par_iter_mut().enumerate().for_each(|(i, r)| {
+                *r = if ps.kind[i] == Kind::Fluid {
+                    net_flux(inc.of(i), flux) / (ps.mass[i] * dt)
+                } else {
+                    0.0
+                };
+            });
+        }
+    }
+
+    /// A moving step: the passes of [`MOVING_STEP`], in order (MODEL §7).
+    pub(super) fn step_moving(&mut self, flow: &mut Flow) -> Result<SoluteStepReport, StepError> {
+        let step = self.counters.steps;
+        let mut report = SoluteStepReport::default();
+        for pass in MOVING_STEP {
+            match pass {
+                Pass::Drift => self.drift_pass(flow, step)?,
+                Pass::WallGuard => self.wall_guard_pass(flow, step)?,
+                Pass::Neighbours => self.neighbours_pass(flow, step)?,
+                Pass::KeepLast => {
+                    flow.acc_old.clone_from(&flow.acc);
+                    flow.rate_old.clone_from(&flow.rate);
+                    flow.wall_rate_old = flow.wall_rate;
+                }
+                Pass::Densities
+                | Pass::Pressures
+                | Pass::PairForces
+                | Pass::Accelerations
+                | Pass::SmoothingLengths
+                | Pass::SoluteRates => self.run_evaluation_pass(pass, flow, step + 1),
+                Pass::Kick => report.excursions = self.kick_pass(flow, step)?,
+                Pass::Solute => report = self.solute_pass(flow, step, report.excursions)?,
+                Pass::SplitMerge => self.split_merge(flow)?,
+            }
+        }
+        Ok(report)
+    }
+
+    /// [`Pass::Drift`]: r ← r + Δt v + ½Δt² a; ṽ = v + λΔt a, φ̃ = φ + λΔt R; a displacement
+    /// over half the smallest support stops the run.
+    fn drift_pass(&mut self, flow: &mut Flow, step: u64) -> Result<(), StepError> {
+        let dt = self.spec.run.dt;
+        let lambda = flow.lambda;
+        let half_support = 0.5
+            * self.spec.kernel.support(
+                self.particles
+                    .h
+                    .iter()
+                    .cloned()
+                    .fold(f64::INFINITY, f64::min),
+            );
+        // Positions, predicted velocities and mass fractions.
+        let ps = &mut self.particles;
+        flow.vel_pred.resize(ps.len(), [0.0; 3]);
+        flow.phi_pred.resize(ps.len(), 0.0);
+        // In fixed chunks of particles (each writes only its own), the first offender in index
+        // order reported: the same for any thread count.
+        let limit2 = half_support * half_support;
+        let (kind, vel, phi) = (&ps.kind, &ps.vel, &ps.phi);
+        let (acc, rate) = (&flow.acc, &flow.rate);
+        let too_far: Option<(usize, f64)> = ps
+            .pos
+            .par_chunks_mut(PARTICLE_CHUNK)
+            .zip(flow.vel_pred.par_chunks_mut(PARTICLE_CHUNK))
+            .zip(flow.phi_pred.par_chunks_mut(PARTICLE_CHUNK))
+            .enumerate()
+            .map(|(c, ((pos, vel_pred), phi_pred))| {
+                let mut first = None;
+                for (k, r) in pos.iter_mut().enumerate() {
+                    let i = c * PARTICLE_CHUNK + k;
+                    if kind[i] != Kind::Fluid {
+                        vel_pred[k] = vel[i];
+                        phi_pred[k] = phi[i];
+                        continue;
+                    }
+                    let (v, a) = (vel[i], acc[i]);
+                    let mut d2 = 0.0;
+                    for x in 0..3 {
+                        let d = dt * v[x] + 0.5 * dt * dt * a[x];
+                        r[x] += d;
+                        d2 += d * d;
+                        vel_pred[k][x] = v[x] + lambda * dt * a[x];
+                    }
+                    if d2 > limit2 && first.is_none() {
+                        first = Some((i, d2.sqrt()));
+                    }
+                    phi_pred[k] = phi[i] + lambda * dt * rate[i];
+                }
+                first
+            })
+            .reduce(|| None, |a, b| a.or(b));
+        if let Some((i, d)) = too_far {
+            return Err(StepError::Unstable {
+                step,
+                tag: ps.tag[i],
+                what: format!(
+                    "moved {d:.3} in one step, more than half the smallest kernel support ({half_support:.3}); reduce run.dt"
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// [`Pass::WallGuard`]: a fluid particle found across a wall plane is reflected back (or the
+    /// run stops, `walls.guard = "stop"`), and counted.
+    fn wall_guard_pass(&mut self, flow: &mut Flow, step: u64) -> Result<(), StepError> {
+        let ps = &mut self.particles;
+        // No penetration (MODEL §6): a fluid particle across a wall plane is reflected back (or
+        // the run stops), and counted.
+        for c in crossings(ps, &self.walls) {
+            self.counters.wall_crossings += 1;
+            let Some(wall) = self.walls.by_group[c.wall] else {
+                continue;
+            };
+            if self.walls.params.guard == WallGuard::Stop {
+                return Err(StepError::Unstable {
+                    step,
+                    tag: c.tag,
+                    what: format!(
+                        "crossed the plane of the wall of lattice.{} by {:.4} (walls.guard = \"stop\"); reduce run.dt, or raise the wall pressure (eos.background_pressure)",
+                        c.wall, c.depth
+                    ),
+                });
+            }
+            let i = c.index;
+            reflect(
+                &mut ps.pos[i],
+                &mut [&mut ps.vel[i], &mut flow.vel_pred[i]],
+                &wall.spec,
+                &self.spec.sim_box,
+            );
+        }
+        Ok(())
+    }
+
+    /// [`Pass::Neighbours`]: the Verlet list rebuilt (and the storage re-sorted every
+    /// `sort_every` builds) when some pair inside the support could be missing.
+    fn neighbours_pass(&mut self, flow: &mut Flow, step: u64) -> Result<(), StepError> {
+        let ps = &self.particles;
+        // every pair within max(2h_i, 2h_j) now must have been within
+        // max(2h_i, 2h_j) + skin at the build: rebuild when 2·max displacement + the largest growth
+        // of a support reaches the skin.
+        let max_disp2 = ps
+            .pos
+            .par_iter()
+            .zip(&flow.ref_pos)
+            .map(|(r, r0)| (0..3).map(|k| (r[k] - r0[k]).powi(2)).sum::<f64>())
+            .reduce(|| 0.0, f64::max);
+        let growth =
+            ps.h.iter()
+                .zip(&flow.ref_h)
+                .map(|(&h, &h0)| self.spec.kernel.support(h) - self.spec.kernel.support(h0))
+                .fold(0.0, f64::max);
+        let skin = self.spec.neighbour.skin;
+        if 2.0 * max_disp2.sqrt() + growth >= skin {
+            self.rebuild_moving(flow, step, "")?;
+        }
+        Ok(())
+    }
+
+    /// [`Pass::Kick`]: v ← v + ½Δt (a + a′) (and φ with `groot_warren` solute); the checks
+    /// (non-finite values, densities outside [ρ_0/4, 4ρ_0]). Returns the φ excursions.
+    fn kick_pass(&mut self, flow: &mut Flow, step: u64) -> Result<u64, StepError> {
+        let dt = self.spec.run.dt;
+        let (acc_old, rate_old) = (&flow.acc_old, &flow.rate_old);
+        // Correct velocities and mass fractions.
+        let ps = &mut self.particles;
+        let rho0 = self.spec.fluid.eos.density;
+        let gw_solute = self.spec.solute.is_some()
+            && self.spec.run.solute_integrator == SoluteIntegrator::GrootWarren;
+        let sane = |v: &[f64; 3], phi: f64, rho: f64| {
+            (!gw_solute || (0.0..=1.0).contains(&phi))
+                && v.iter().all(|x| x.is_finite())
+                && rho >= rho0 / DENSITY_SANITY
+                && rho <= rho0 * DENSITY_SANITY
+        };
+        // The update in fixed chunks of particles; a chunk reports whether something is wrong,
+        // and then the serial scan below names it exactly as before.
+        let (kind, rho, acc_new, rate_new) = (&ps.kind, &ps.rho, &flow.acc, &flow.rate);
+        let suspect = ps
+            .vel
+            .par_chunks_mut(PARTICLE_CHUNK)
+            .zip(ps.phi.par_chunks_mut(PARTICLE_CHUNK))
+            .enumerate()
+            .map(|(c, (vel, phi))| {
+                let mut suspect = false;
+                for (k, v) in vel.iter_mut().enumerate() {
+                    let i = c * PARTICLE_CHUNK + k;
+                    if kind[i] != Kind::Fluid {
+                        continue;
+                    }
+                    let (a0, a1) = (acc_old[i], acc_new[i]);
+                    for x in 0..3 {
+                        v[x] += 0.5 * dt * (a0[x] + a1[x]);
+                    }
+                    if gw_solute {
+                        phi[k] += 0.5 * dt * (rate_old[i] + rate_new[i]);
+                    }
+                    suspect |= !sane(v, phi[k], rho[i]);
+                }
+                suspect
+            })
+            .reduce(|| false, |a, b| a | b);
+        let mut bad: Option<(usize, &'static str, f64)> = None;
+        let mut excursions = 0u64;
+        for i in (0..ps.len()).filter(|_| suspect) {
+            if ps.kind[i] != Kind::Fluid {
+                continue;
+            }
+            if gw_solute && !(0.0..=1.0).contains(&ps.phi[i]) {
+                excursions += 1;
+                bad.get_or_insert((i, "solute mass fraction", ps.phi[i]));
+            }
+            let v = ps.vel[i];
+            if !(v[0].is_finite() && v[1].is_finite() && v[2].is_finite()) {
+                bad = Some((i, "velocity", v[0] + v[1] + v[2]));
+            }
+            let rho = ps.rho[i];
+            if !(rho >= rho0 / DENSITY_SANITY && rho <= rho0 * DENSITY_SANITY) {
+                bad.get_or_insert((i, "mass density", rho));
+            }
+        }
+        if let Some((i, what, value)) = bad {
+            let tag = ps.tag[i];
+            return Err(match what {
+                "solute mass fraction" if value.is_finite() => StepError::PhiOutOfBounds {
+                    step,
+                    tag,
+                    phi: value,
+                    why: "with moving particles (no sub-stepping there yet); reduce run.dt",
+                },
+                "mass density" if value.is_finite() => StepError::Unstable {
+                    step,
+                    tag,
+                    what: format!(
+                        "mass density {value:.4} is outside [{:.3}, {:.3}] (ρ_0/{DENSITY_SANITY}, {DENSITY_SANITY}ρ_0); reduce run.dt or check the equation of state",
+                        rho0 / DENSITY_SANITY,
+                        rho0 * DENSITY_SANITY
+                    ),
+                },
+                _ => StepError::NonFinite {
+                    step,
+                    tag,
+                    quantity: what,
+                    value,
+                },
+            });
+        }
+        Ok(excursions)
+    }
+
+    /// [`Pass::Solute`]: with `solute_integrator = "split"` (the default), one Euler–Maruyama
+    /// step of φ at the new positions (with the bridge sub-steps); the report of the step.
+    fn solute_pass(
+        &mut self,
+        flow: &mut Flow,
+        step: u64,
+        excursions: u64,
+    ) -> Result<SoluteStepReport, StepError> {
+        let dt = self.spec.run.dt;
+        // Operator-split solute step at the new positions (default).
+        if let (Some(params), SoluteIntegrator::Split) =
+            (&self.spec.solute, self.spec.run.solute_integrator)
+        {
+            let s = SoluteStep {
+                params,
+                pairs: &self.pairs,
+                sp: &self.solute_pairs,
+                boundary: self.boundary.as_ref(),
+                seed: self.spec.run.seed,
+                step,
+            };
+            return self.solute_stepper.step(&s, &mut self.particles, dt);
+        }
+        Ok(SoluteStepReport {
+            excursions,
+            refinements: 0,
+            wall_solute: 0.5 * dt * (flow.wall_rate_old + flow.wall_rate),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_moving_step_runs_every_pass_once_with_the_evaluation_in_one_piece() {
+        for (k, p) in MOVING_STEP.iter().enumerate() {
+            assert!(!MOVING_STEP[k + 1..].contains(p), "{p:?} twice");
+        }
+        assert!(
+            MOVING_STEP
+                .windows(EVALUATE.len())
+                .any(|w| w == EVALUATE.as_slice()),
+            "the force evaluation is not contiguous in the step"
+        );
+        let at = |p: Pass| MOVING_STEP.iter().position(|&q| q == p).unwrap();
+        assert!(at(Pass::Neighbours) < at(Pass::Densities));
+        assert!(at(Pass::KeepLast) < at(Pass::Accelerations));
+        assert!(at(Pass::Accelerations) < at(Pass::Kick));
+    }
+}
