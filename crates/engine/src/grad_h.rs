@@ -30,7 +30,7 @@ use crate::sweep::{PAIR_CHUNK, PARTICLE_CHUNK};
 
 /// r_ij and |r_ij| of pair `q` if it lies within 2 max(h_i, h_j), beyond which every kernel
 /// term of this module vanishes.
-#[inline]
+#[inline(always)]
 fn in_reach(
     ps: &Particles,
     pairs: &PairList,
