@@ -545,19 +545,26 @@ impl Simulation {
     }
 
     fn step_fixed(&mut self) -> Result<SoluteStepReport, StepError> {
-        let Some(params) = &self.spec.solute else {
-            return Ok(SoluteStepReport::default());
-        };
+        self.solute_euler_maruyama(self.counters.steps)
+            .unwrap_or(Ok(SoluteStepReport::default()))
+    }
+
+    /// One Euler–Maruyama step of φ (MODEL §4, with the Brownian-bridge sub-steps) at the current
+    /// positions and densities, noise keyed by `step`; `None` without solute.
+    fn solute_euler_maruyama(&mut self, step: u64) -> Option<Result<SoluteStepReport, StepError>> {
+        let params = self.spec.solute.as_ref()?;
         let s = SoluteStep {
             params,
             pairs: &self.pairs,
             sp: &self.solute_pairs,
             boundary: self.boundary.as_ref(),
             seed: self.spec.run.seed,
-            step: self.counters.steps,
+            step,
         };
-        self.solute_stepper
-            .step(&s, &mut self.particles, self.spec.run.dt)
+        Some(
+            self.solute_stepper
+                .step(&s, &mut self.particles, self.spec.run.dt),
+        )
     }
 
     /// Add the velocity field `f(position)` to every fluid particle: an impulse between steps, for

@@ -521,18 +521,10 @@ impl Simulation {
     ) -> Result<SoluteStepReport, StepError> {
         let dt = self.spec.run.dt;
         // Operator-split solute step at the new positions (default).
-        if let (Some(params), SoluteIntegrator::Split) =
-            (&self.spec.solute, self.spec.run.solute_integrator)
+        if self.spec.run.solute_integrator == SoluteIntegrator::Split
+            && let Some(report) = self.solute_euler_maruyama(step)
         {
-            let s = SoluteStep {
-                params,
-                pairs: &self.pairs,
-                sp: &self.solute_pairs,
-                boundary: self.boundary.as_ref(),
-                seed: self.spec.run.seed,
-                step,
-            };
-            return self.solute_stepper.step(&s, &mut self.particles, dt);
+            return report;
         }
         Ok(SoluteStepReport {
             excursions,
