@@ -140,8 +140,10 @@ fn events_fire_before_their_step_and_are_recorded() {
     .unwrap();
     assert_eq!(out.events_fired, [(2, 0), (1, 20), (3, 21), (0, 30)]);
     assert_eq!(reported, out.events_fired);
-    // The last one applied (event 0, g = 1) is in force at the end.
-    assert_eq!(out.sim.spec().fluid.body_force, [1.0, 0.0, 0.0]);
+    // The last one applied (event 0, g = 1) is in force at the end, as a run-time control; the
+    // spec keeps the configured value.
+    assert_eq!(out.sim.controls().body_force, [1.0, 0.0, 0.0]);
+    assert_eq!(out.sim.spec(), &cfg.sim);
 
     // Summary: the new keys, with a closed balance and no walls.
     let s: serde_json::Value = serde_json::from_str(&Summary::new(&out, 1).to_json()).unwrap();
