@@ -105,38 +105,40 @@ impl Particles {
 
     /// Remove the particle at storage index `i` (the last particle moves into its slot).
     pub fn swap_remove(&mut self, i: usize) {
-        self.tag.swap_remove(i);
-        self.kind.swap_remove(i);
-        self.pos.swap_remove(i);
-        self.vel.swap_remove(i);
-        self.mass.swap_remove(i);
-        self.phi.swap_remove(i);
-        self.h.swap_remove(i);
-        self.rho.swap_remove(i);
-        self.nu.swap_remove(i);
-        self.group.swap_remove(i);
+        struct SwapRemove(usize);
+        impl FieldOp for SwapRemove {
+            fn apply<T: Copy>(&mut self, v: &mut Vec<T>) {
+                v.swap_remove(self.0);
+            }
+        }
+        self.each_field(&mut SwapRemove(i));
+    }
+
+    /// Apply `op` to every per-particle array: the one list of the store's fields, so that
+    /// reordering, filtering and removing treat every field alike (a new field is added here and
+    /// in [`Particles::push`]).
+    pub fn each_field(&mut self, op: &mut impl FieldOp) {
+        op.apply(&mut self.tag);
+        op.apply(&mut self.kind);
+        op.apply(&mut self.pos);
+        op.apply(&mut self.vel);
+        op.apply(&mut self.mass);
+        op.apply(&mut self.phi);
+        op.apply(&mut self.h);
+        op.apply(&mut self.rho);
+        op.apply(&mut self.nu);
+        op.apply(&mut self.group);
     }
 
     /// Keep the particles with `keep[i]` (in their storage order), drop the others.
     pub fn retain_mask(&mut self, keep: &[bool]) {
-        fn apply<T>(v: &mut Vec<T>, keep: &[bool]) {
-            let mut k = 0;
-            v.retain(|_| {
-                let r = keep[k];
-                k += 1;
-                r
-            });
+        struct Retain<'a>(&'a [bool]);
+        impl FieldOp for Retain<'_> {
+            fn apply<T: Copy>(&mut self, v: &mut Vec<T>) {
+                retain_mask(v, self.0);
+            }
         }
-        apply(&mut self.tag, keep);
-        apply(&mut self.kind, keep);
-        apply(&mut self.pos, keep);
-        apply(&mut self.vel, keep);
-        apply(&mut self.mass, keep);
-        apply(&mut self.phi, keep);
-        apply(&mut self.h, keep);
-        apply(&mut self.rho, keep);
-        apply(&mut self.nu, keep);
-        apply(&mut self.group, keep);
+        self.each_field(&mut Retain(keep));
     }
 
     /// Total mass of fluid particles.
@@ -149,20 +151,13 @@ impl Particles {
         self.permute_with(order, &mut PermuteScratch::default());
     }
 
-    /// [`Particles::permute`] through the spare arrays of `scratch` (no allocation once they have
-    /// grown to the particle count).
+    /// [`Particles::permute`] with the bookkeeping array in `scratch` (no allocation once it has
+    /// grown to the particle count): every field is permuted in place, cycle by cycle.
     pub fn permute_with(&mut self, order: &[usize], scratch: &mut PermuteScratch) {
-        let s = scratch;
-        permute_vec(&mut self.tag, order, &mut s.u64s);
-        permute_vec(&mut self.kind, order, &mut s.kinds);
-        permute_vec(&mut self.pos, order, &mut s.v3s);
-        permute_vec(&mut self.vel, order, &mut s.v3s);
-        permute_vec(&mut self.mass, order, &mut s.f64s);
-        permute_vec(&mut self.phi, order, &mut s.f64s);
-        permute_vec(&mut self.h, order, &mut s.f64s);
-        permute_vec(&mut self.rho, order, &mut s.f64s);
-        permute_vec(&mut self.nu, order, &mut s.f64s);
-        permute_vec(&mut self.group, order, &mut s.u32s);
+        self.each_field(&mut Permute {
+            order,
+            done: &mut scratch.done,
+        });
     }
 
     /// Total solute Σ m_i φ_i over fluid particles (walls are Dirichlet reservoirs).
@@ -196,40 +191,101 @@ impl Particles {
     }
 }
 
-/// Spare arrays, one per element type, through which [`Particles::permute_with`] (and the
-/// integrator's per-particle arrays) reorder without allocating: each field is gathered into the
-/// spare of its type, and the two are swapped.
+/// An operation applied alike to every per-particle array of a store
+/// ([`Particles::each_field`]).
+pub trait FieldOp {
+    /// Apply the operation to one array.
+    fn apply<T: Copy>(&mut self, v: &mut Vec<T>);
+}
+
+/// The bookkeeping of in-place permutations ([`Particles::permute_with`], and the integrator's
+/// per-particle arrays), kept so that a reorder does not allocate.
 #[derive(Debug, Clone, Default)]
 pub struct PermuteScratch {
-    f64s: Vec<f64>,
-    v3s: Vec<[f64; 3]>,
-    u64s: Vec<u64>,
-    u32s: Vec<u32>,
-    kinds: Vec<Kind>,
+    done: Vec<bool>,
+}
+
+/// Reorders arrays in place: `v[k] ← v[order[k]]`.
+pub struct Permute<'a> {
+    /// The permutation.
+    pub order: &'a [usize],
+    /// Scratch: which slots hold their final value.
+    pub done: &'a mut Vec<bool>,
+}
+
+impl FieldOp for Permute<'_> {
+    fn apply<T: Copy>(&mut self, v: &mut Vec<T>) {
+        permute_in_place(v, self.order, self.done);
+    }
 }
 
 impl PermuteScratch {
-    /// Reorder an `f64` array (see [`permute_vec`]).
-    pub fn f64s(&mut self, v: &mut Vec<f64>, order: &[usize]) {
-        permute_vec(v, order, &mut self.f64s);
-    }
-
-    /// Reorder a `[f64; 3]` array (see [`permute_vec`]).
-    pub fn v3s(&mut self, v: &mut Vec<[f64; 3]>, order: &[usize]) {
-        permute_vec(v, order, &mut self.v3s);
+    /// A [`Permute`] of `order` with this scratch.
+    pub fn by<'a>(&'a mut self, order: &'a [usize]) -> Permute<'a> {
+        Permute {
+            order,
+            done: &mut self.done,
+        }
     }
 }
 
-/// `v[k] ← v[order[k]]` through `spare` (which ends up holding the old array, for the next call).
-pub fn permute_vec<T: Copy>(v: &mut Vec<T>, order: &[usize], spare: &mut Vec<T>) {
-    spare.clear();
-    spare.extend(order.iter().map(|&k| v[k]));
-    std::mem::swap(v, spare);
+/// `v[k] ← v[order[k]]` (a permutation of 0..v.len()) in place, following each cycle once; `done`
+/// is scratch. Pure data movement: the values are the same bits as a gather into a new array.
+pub fn permute_in_place<T: Copy>(v: &mut [T], order: &[usize], done: &mut Vec<bool>) {
+    debug_assert_eq!(v.len(), order.len());
+    done.clear();
+    done.resize(v.len(), false);
+    for start in 0..v.len() {
+        if done[start] {
+            continue;
+        }
+        let first = v[start];
+        let mut k = start;
+        loop {
+            done[k] = true;
+            let src = order[k];
+            if src == start {
+                v[k] = first;
+                break;
+            }
+            v[k] = v[src];
+            k = src;
+        }
+    }
+}
+
+/// Keep the elements with `keep[i]`, in order.
+pub fn retain_mask<T>(v: &mut Vec<T>, keep: &[bool]) {
+    let mut k = 0;
+    v.retain(|_| {
+        let r = keep[k];
+        k += 1;
+        r
+    });
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_in_place_permutation_equals_the_gather() {
+        let n = 97;
+        // A permutation with cycles of many lengths (and fixed points).
+        let mut order: Vec<usize> = (0..n).collect();
+        let mut k = 7u64;
+        for i in (1..n).rev() {
+            k = k
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            order.swap(i, (k >> 33) as usize % (i + 1));
+        }
+        let v: Vec<[f64; 3]> = (0..n).map(|i| [i as f64, -(i as f64), 0.5]).collect();
+        let want: Vec<[f64; 3]> = order.iter().map(|&k| v[k]).collect();
+        let mut got = v.clone();
+        permute_in_place(&mut got, &order, &mut Vec::new());
+        assert_eq!(got, want);
+    }
 
     fn p(x: f64) -> NewParticle {
         NewParticle {

@@ -791,25 +791,16 @@ pub fn apply_changes(
     }
     particles.retain_mask(&keep);
     for (v, add) in carried.iter_mut().zip(new3) {
-        retain(v, &keep);
+        crate::particles::retain_mask(v, &keep);
         v.extend(add);
     }
     for (v, add) in rates.iter_mut().zip(new1) {
-        retain(v, &keep);
+        crate::particles::retain_mask(v, &keep);
         v.extend(add);
     }
     for (p, _) in &changes.add {
         particles.push(*p);
     }
-}
-
-fn retain<T>(v: &mut Vec<T>, keep: &[bool]) {
-    let mut k = 0;
-    v.retain(|_| {
-        let r = keep[k];
-        k += 1;
-        r
-    });
 }
 
 #[cfg(test)]

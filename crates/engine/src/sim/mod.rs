@@ -27,7 +27,7 @@ use crate::momentum::{ForceInputs, ForceScratch, MomentumParams, pair_forces};
 use crate::multiscale;
 use crate::neighbour::{BuildScratch, NeighbourError, PairList, build_pairs_into};
 use crate::noise::{Purpose, Stream};
-use crate::particles::{Kind, Particles, PermuteScratch};
+use crate::particles::{FieldOp, Kind, Particles, PermuteScratch};
 use crate::setup::particles_from_lattices;
 use crate::spec::{Action, Integrator, Motion, Scheme, SimSpec, SoluteIntegrator, WallGuard};
 use crate::sweep::{PARTICLE_CHUNK, net_flux, reduce_antisymmetric};
@@ -137,15 +137,18 @@ impl Flow {
     /// Reorder the per-particle arrays like [`Particles::permute`].
     fn permute(&mut self, order: &[usize], scratch: &mut PermuteScratch) {
         let n = order.len();
-        for v in [&mut self.acc, &mut self.vel_pred] {
-            if v.len() == n {
-                scratch.v3s(v, order);
-            }
+        let mut op = scratch.by(order);
+        if self.acc.len() == n {
+            op.apply(&mut self.acc);
         }
-        for v in [&mut self.rate, &mut self.phi_pred] {
-            if v.len() == n {
-                scratch.f64s(v, order);
-            }
+        if self.vel_pred.len() == n {
+            op.apply(&mut self.vel_pred);
+        }
+        if self.rate.len() == n {
+            op.apply(&mut self.rate);
+        }
+        if self.phi_pred.len() == n {
+            op.apply(&mut self.phi_pred);
         }
     }
 }
