@@ -1,6 +1,6 @@
 //! No heap allocation in a moving step after the first (issue #17): every pass keeps its buffers
 //! in the simulation (the pair list and the cell sort of a rebuild, the density, force and grad-h
-//! scratch, the spatial sort's spare arrays, the wall factors), so a long run does not churn the
+//! scratch, the spatial sort's order and bookkeeping, the wall factors), so a long run does not churn the
 //! allocator, and a GPU or MPI pass can own its buffers the same way. Counted with a global
 //! allocator that counts every `alloc` and `realloc` of the test process.
 //!
