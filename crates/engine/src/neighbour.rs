@@ -452,9 +452,10 @@ pub struct BuildScratch {
     incidence_fill: Vec<u32>,
 }
 
-/// Set `v` to `n` copies of `value`'s slots (contents unspecified beyond `value` for new ones),
-/// reusing its allocation; when it must grow past a capacity it already had, with 1/8 headroom,
-/// so that the small fluctuations of a pair count from one build to the next do not reallocate.
+/// Resize `v` to `n` elements (the new ones `value`, the kept ones as they were: callers
+/// overwrite them), reusing its allocation; when it must grow past a capacity it already had, it
+/// takes 1/8 headroom, so that the small fluctuations of a pair count from one build to the next
+/// do not reallocate.
 pub fn resize_reusing<T: Clone>(v: &mut Vec<T>, n: usize, value: T) {
     if n > v.capacity() && v.capacity() > 0 {
         v.reserve_exact(n + n / 8 - v.len());
