@@ -112,7 +112,7 @@ fill='dd if=/dev/zero of="$mnt/filler" bs=64k 2>/dev/null || true'
 run_case full-checkpoint checkpoint.mmx "$fill" output.checkpoint_every=50
 run_case full-frame checkpoint.mmx "$fill" output.checkpoint_every=50 output.xyz_every=5
 run_case read-only checkpoint.mmx 'chmod a-w "$dir"' output.checkpoint_every=50
-run_case removed checkpoint.mmx 'rm -rf "$mnt/removed"' output.checkpoint_every=50 output.xyz_every=5
+run_case removed checkpoint.mmx 'until rm -rf "$mnt/removed" 2>/dev/null; do sleep 0.01; done' output.checkpoint_every=50 output.xyz_every=5
 
 printf "%b" "$table"
 if [ $fail = 0 ]; then

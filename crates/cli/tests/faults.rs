@@ -252,7 +252,7 @@ fn an_output_directory_removed_mid_run_stops_it_with_the_reason() {
             std::thread::sleep(Duration::from_millis(20));
         }
         std::thread::sleep(Duration::from_millis(200));
-        std::fs::remove_dir_all(&out).unwrap();
+        remove_while_written(&out);
         // It must stop by itself within seconds (the next checkpoint or frame).
         let deadline = Instant::now() + Duration::from_secs(60);
         let status = loop {
@@ -351,4 +351,17 @@ fn a_corrupted_or_truncated_checkpoint_is_refused_before_anything_is_written() {
         text.contains("a valid mesomix checkpoint") && text.contains("at step 20, 1000 particles"),
         "{text}"
     );
+}
+
+/// Remove `dir` while a run writes into it: the run may create a file between the listing and the
+/// `rmdir` (ENOTEMPTY), so try again until the directory is gone.
+fn remove_while_written(dir: &Path) {
+    for _ in 0..500 {
+        match std::fs::remove_dir_all(dir) {
+            Ok(()) => return,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return,
+            Err(_) => std::thread::sleep(Duration::from_millis(2)),
+        }
+    }
+    panic!("{} could not be removed", dir.display());
 }
