@@ -3,66 +3,58 @@
 use crate::geometry::SimBox;
 use crate::kernel::{KernelKind, Prepared};
 use crate::neighbour::{PairList, Shifts};
-use crate::noise::LANES;
+use crate::noise::{LANES, PairWords};
 use crate::particles::Particles;
-use crate::simd::{Lanes, wide};
-use crate::sweep::{PAIR_CHUNK, PARTICLE_CHUNK};
+use crate::sweep::{PARTICLE_CHUNK, PairTerm, sweep_pairs};
 use rayon::prelude::*;
 
 /// Largest pair list for which the uniform-h density pass keeps one kernel value per pair
 /// (16 M pairs, 128 MiB); above it the gather pass evaluates the kernel from both ends instead.
 pub const MAX_BUFFERED_PAIRS: usize = 1 << 24;
 
-/// W_p = W(r_p, h) of the pairs `p0..p0 + out.len()` (uniform h, cubic-spline or other kernel;
-/// 0 at and beyond the support), [`LANES`] pairs at a time: r² by gather, then the kernel on all
-/// lanes at once ([`Prepared::w_lanes`]).
-struct PairKernel<'a> {
+/// W_p = W(r_p, h) of a pair at one uniform smoothing length, as a pair term of
+/// [`sweep_pairs`]: culled (W = 0) at and beyond the support, the kernel on all lanes at once
+/// ([`Prepared::w_lanes`]).
+struct KernelTerm<'a> {
     pairs: &'a PairList,
     pos: &'a [[f64; 3]],
-    shifts: &'a Shifts,
-    kp: &'a Prepared,
-    p0: usize,
-    out: &'a mut [f64],
+    shifts: Shifts,
+    kp: Prepared,
 }
 
-impl Lanes for PairKernel<'_> {
-    type Output = ();
+/// r² of up to [`LANES`] pairs.
+struct R2Batch([f64; LANES]);
+
+impl Default for R2Batch {
+    fn default() -> Self {
+        Self([1.0; LANES])
+    }
+}
+
+impl PairTerm for KernelTerm<'_> {
+    type Batch = R2Batch;
+    type Value = f64;
 
     #[inline(always)]
-    fn run(self) {
-        let Self {
-            pairs,
-            pos,
-            shifts,
-            kp,
-            p0,
-            out,
-        } = self;
-        for (b, out) in out.chunks_mut(LANES).enumerate() {
-            let q0 = p0 + b * LANES;
-            let m = out.len();
-            let (pi, pj, img) = (
-                &pairs.i[q0..q0 + m],
-                &pairs.j[q0..q0 + m],
-                &pairs.image[q0..q0 + m],
-            );
-            // Lanes past m (the chunk's last block) hold r² = 0, computed and dropped.
-            let mut r2 = [0.0f64; LANES];
-            for k in 0..m {
-                let d = shifts.displacement(pos[pi[k] as usize], pos[pj[k] as usize], img[k]);
-                r2[k] = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            }
-            let mut r = [0.0f64; LANES];
-            for l in 0..LANES {
-                r[l] = r2[l].sqrt();
-            }
-            let w = kp.w_lanes(&r);
-            let mut wp = [0.0f64; LANES];
-            for l in 0..LANES {
-                wp[l] = if r2[l] < kp.support2 { w[l] } else { 0.0 };
-            }
-            out.copy_from_slice(&wp[..m]);
+    fn gather(&self, p: usize, l: usize, batch: &mut R2Batch) -> bool {
+        let pairs = self.pairs;
+        let d = self.shifts.displacement(
+            self.pos[pairs.i[p] as usize],
+            self.pos[pairs.j[p] as usize],
+            pairs.image[p],
+        );
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        batch.0[l] = r2;
+        r2 < self.kp.support2
+    }
+
+    #[inline(always)]
+    fn evaluate(&self, b: &R2Batch, _: &[usize; LANES], _: usize, _: &mut PairWords) -> [f64; LANES] {
+        let mut r = [0.0f64; LANES];
+        for l in 0..LANES {
+            r[l] = b.0[l].sqrt();
         }
+        self.kp.w_lanes(&r)
     }
 }
 
@@ -149,22 +141,16 @@ fn densities(
         // zero W beyond the support changes nothing), so the bits are the same.
         let kp = kernel.prepared(h0);
         let w0 = kp.w(0.0);
-        let shifts = Shifts::new(sim_box);
         let wp = &mut scratch.pair_w;
         wp.clear();
         wp.resize(pairs.len(), 0.0);
-        wp.par_chunks_mut(PAIR_CHUNK)
-            .enumerate()
-            .for_each(|(c, chunk)| {
-                wide(PairKernel {
-                    pairs,
-                    pos,
-                    shifts: &shifts,
-                    kp: &kp,
-                    p0: c * PAIR_CHUNK,
-                    out: chunk,
-                })
-            });
+        let term = KernelTerm {
+            pairs,
+            pos,
+            shifts: Shifts::new(sim_box),
+            kp,
+        };
+        sweep_pairs(&term, wp.as_mut_slice());
         sums.for_each(|(c, (rho_c, nu_c))| {
             for k in 0..rho_c.len() {
                 let a = c * PARTICLE_CHUNK + k;

@@ -12,9 +12,8 @@ use crate::mobility::{mobility, mobility_lanes};
 use crate::neighbour::PairList;
 use crate::noise::{LANES, PairWords, Stream, oriented_pair_counter};
 use crate::particles::Particles;
-use crate::simd::{Lanes, wide};
 use crate::spec::{Scheme, SoluteParams};
-use crate::sweep::PAIR_CHUNK;
+use crate::sweep::{PAIR_CHUNK, PairTerm, sweep_pairs};
 use crate::walls::{PairBoundary, WallEnd};
 use rayon::prelude::*;
 
@@ -155,31 +154,23 @@ pub fn pair_fluxes(
     dt: f64,
     out: &mut [f64],
 ) {
-    out.par_chunks_mut(PAIR_CHUNK)
-        .enumerate()
-        .for_each(|(c, chunk)| {
-            wide(FluxChunk {
-                params,
-                pairs,
-                sp,
-                boundary,
-                phi,
-                mass,
-                mu,
-                w,
-                dt,
-                p0: c * PAIR_CHUNK,
-                out: chunk,
-            })
-        });
+    let term = FluxTerm {
+        params,
+        pairs,
+        sp,
+        boundary,
+        phi,
+        mass,
+        mu,
+        w,
+        dt,
+    };
+    sweep_pairs(&term, out);
 }
 
-/// Pairs with c_ij ≠ 0 waiting for their flux in [`pair_fluxes`]: up to [`LANES`], structure of
-/// arrays. Fluid–wall pairs come with their drift and G computed (`wall`).
+/// Pairs with c_ij ≠ 0 waiting for their flux: up to [`LANES`], structure of arrays. Fluid–wall
+/// pairs come with their drift and G computed (`wall`).
 struct FluxBatch {
-    len: usize,
-    /// Slot of the pair in its chunk.
-    slot: [u32; LANES],
     cij: [f64; LANES],
     phi_i: [f64; LANES],
     phi_j: [f64; LANES],
@@ -197,8 +188,6 @@ struct FluxBatch {
 impl Default for FluxBatch {
     fn default() -> Self {
         Self {
-            len: 0,
-            slot: [0; LANES],
             cij: [0.0; LANES],
             phi_i: [0.5; LANES],
             phi_j: [0.5; LANES],
@@ -212,8 +201,8 @@ impl Default for FluxBatch {
     }
 }
 
-/// The pairs `p0..p0 + out.len()` of [`pair_fluxes`] as lane work for [`wide`].
-struct FluxChunk<'a> {
+/// The solute flux of MODEL §4.3 (and §6 at walls) as a pair term of [`sweep_pairs`].
+struct FluxTerm<'a> {
     params: &'a SoluteParams,
     pairs: &'a PairList,
     sp: &'a SolutePairs,
@@ -223,16 +212,18 @@ struct FluxChunk<'a> {
     mu: &'a [f64],
     w: Increments<'a>,
     dt: f64,
-    p0: usize,
-    out: &'a mut [f64],
 }
 
-impl Lanes for FluxChunk<'_> {
-    type Output = ();
+impl PairTerm for FluxTerm<'_> {
+    type Batch = FluxBatch;
+    type Value = f64;
 
+    /// Cull pairs with c_ij = 0 (beyond the support, in a Verlet list with skin), wall–wall pairs
+    /// and fluid–wall pairs with β = 0: they carry no flux and draw nothing. A fluid–wall pair
+    /// gets its linear drift and G here (Eq. (30)).
     #[inline(always)]
-    fn run(self) {
-        let FluxChunk {
+    fn gather(&self, p: usize, l: usize, batch: &mut FluxBatch) -> bool {
+        let FluxTerm {
             params,
             pairs,
             sp,
@@ -240,134 +231,101 @@ impl Lanes for FluxChunk<'_> {
             phi,
             mass,
             mu,
-            w,
-            dt,
-            p0,
-            out: chunk,
-        } = self;
+            ..
+        } = *self;
+        let (d, m0) = (params.diffusivity, params.molecule_mass);
+        let cij = sp.coeff[p];
+        if cij == 0.0 {
+            return false;
+        }
+        let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
+        let end = boundary.map_or(WallEnd::None, |bd| bd.wall_end[p]);
+        if end != WallEnd::None {
+            let beta = boundary.map_or(0.0, |bd| bd.phi[p]);
+            if end == WallEnd::Both || beta == 0.0 {
+                return false;
+            }
+            let (psi, dpsi_i, dpsi_j) = mobility(params.mobility, phi[a], phi[b]);
+            let ito = match (params.scheme, end) {
+                (Scheme::Paper, _) => 0.0,
+                (Scheme::Generic, WallEnd::J) => dpsi_i / mass[a],
+                (Scheme::Generic, _) => -dpsi_j / mass[b],
+            };
+            batch.wall[l] = true;
+            batch.wall_drift[l] =
+                beta * (-2.0 * d * cij * (phi[a] - phi[b]) + 2.0 * m0 * d * cij * ito);
+            batch.wall_g[l] = (4.0 * m0 * d * psi * cij * beta).sqrt();
+        } else {
+            batch.wall[l] = false;
+        }
+        batch.cij[l] = cij;
+        batch.phi_i[l] = phi[a];
+        batch.phi_j[l] = phi[b];
+        if params.scheme == Scheme::Generic {
+            batch.dmu[l] = mu[a] - mu[b];
+            batch.mass_i[l] = mass[a];
+            batch.mass_j[l] = mass[b];
+        }
+        true
+    }
+
+    /// Eqs. (18)–(22), all lanes at once: Ψ_ij, G_ij = √(4m_0DΨ_ij c_ij), the drift (paper, or
+    /// GENERIC + Itô), J = drift·dt + G·w with w = ±√dt ξ from the pair's stream (or given);
+    /// fluid–wall lanes take their gathered drift and G.
+    #[inline(always)]
+    fn evaluate(
+        &self,
+        b: &FluxBatch,
+        pair: &[usize; LANES],
+        n: usize,
+        words: &mut PairWords,
+    ) -> [f64; LANES] {
+        let (params, sp, dt) = (self.params, self.sp, self.dt);
         let d = params.diffusivity;
         let m0 = params.molecule_mass;
-        let mut batch = FluxBatch::default();
-        let mut words = PairWords::default();
-        for k in 0..chunk.len() {
-            let p = p0 + k;
-            let cij = sp.coeff[p];
-            // Pairs with c_ij = 0 (beyond the support, in a Verlet list with skin) carry no flux
-            // and draw nothing.
-            if cij == 0.0 {
-                chunk[k] = 0.0;
-                continue;
-            }
-            let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
-            let end = boundary.map_or(WallEnd::None, |bd| bd.wall_end[p]);
-            // (batch.len < LANES here; the mask lets the compiler drop the bounds checks.)
-            let l = batch.len & (LANES - 1);
-            if end != WallEnd::None {
-                let beta = boundary.map_or(0.0, |bd| bd.phi[p]);
-                if end == WallEnd::Both || beta == 0.0 {
-                    chunk[k] = 0.0;
-                    continue;
+        let [psi, dpsi_i, dpsi_j] = mobility_lanes(params.mobility, &b.phi_i, &b.phi_j);
+        let mut drift = [0.0; LANES];
+        let mut g = [0.0; LANES];
+        for l in 0..LANES {
+            let cij = b.cij[l];
+            let dr = match params.scheme {
+                Scheme::Paper => -2.0 * d * cij * (b.phi_i[l] - b.phi_j[l]),
+                Scheme::Generic => {
+                    let chem = -2.0 * d * psi[l] * cij * b.dmu[l];
+                    let chem = if psi[l] > 0.0 { chem } else { 0.0 };
+                    // (Dividing by the masses keeps the bits of ∂Ψ/m.)
+                    chem + 2.0 * m0 * d * cij * (dpsi_i[l] / b.mass_i[l] - dpsi_j[l] / b.mass_j[l])
                 }
-                let (psi, dpsi_i, dpsi_j) = mobility(params.mobility, phi[a], phi[b]);
-                let ito = match (params.scheme, end) {
-                    (Scheme::Paper, _) => 0.0,
-                    (Scheme::Generic, WallEnd::J) => dpsi_i / mass[a],
-                    (Scheme::Generic, _) => -dpsi_j / mass[b],
-                };
-                batch.wall[l] = true;
-                batch.wall_drift[l] =
-                    beta * (-2.0 * d * cij * (phi[a] - phi[b]) + 2.0 * m0 * d * cij * ito);
-                batch.wall_g[l] = (4.0 * m0 * d * psi * cij * beta).sqrt();
-            } else {
-                batch.wall[l] = false;
-            }
-            batch.slot[l] = k as u32;
-            batch.cij[l] = cij;
-            batch.phi_i[l] = phi[a];
-            batch.phi_j[l] = phi[b];
-            if params.scheme == Scheme::Generic {
-                batch.dmu[l] = mu[a] - mu[b];
-                batch.mass_i[l] = mass[a];
-                batch.mass_j[l] = mass[b];
-            }
-            batch.len += 1;
-            if batch.len == LANES {
-                flux_batch(&mut batch, params, sp, w, dt, p0, &mut words, chunk);
-            }
+            };
+            let gl = (4.0 * m0 * d * psi[l] * cij).sqrt();
+            drift[l] = if b.wall[l] { b.wall_drift[l] } else { dr };
+            g[l] = if b.wall[l] { b.wall_g[l] } else { gl };
         }
-        flux_batch(&mut batch, params, sp, w, dt, p0, &mut words, chunk);
-    }
-}
-
-/// Eqs. (18)–(22) for the pairs of `batch`, all lanes at once: Ψ_ij, G_ij = √(4m_0DΨ_ij c_ij),
-/// the drift (paper, or GENERIC + Itô), J = drift·dt + G·w with w = ±√dt ξ from the pair's stream
-/// (or given); fluid–wall lanes take their precomputed drift and G.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn flux_batch(
-    batch: &mut FluxBatch,
-    params: &SoluteParams,
-    sp: &SolutePairs,
-    w: Increments<'_>,
-    dt: f64,
-    p0: usize,
-    words: &mut PairWords,
-    chunk: &mut [f64],
-) {
-    let n = batch.len;
-    batch.len = 0;
-    if n == 0 {
-        return;
-    }
-    let b = &*batch;
-    let d = params.diffusivity;
-    let m0 = params.molecule_mass;
-    let [psi, dpsi_i, dpsi_j] = mobility_lanes(params.mobility, &b.phi_i, &b.phi_j);
-    let mut drift = [0.0; LANES];
-    let mut g = [0.0; LANES];
-    for l in 0..LANES {
-        let cij = b.cij[l];
-        let dr = match params.scheme {
-            Scheme::Paper => -2.0 * d * cij * (b.phi_i[l] - b.phi_j[l]),
-            Scheme::Generic => {
-                let chem = -2.0 * d * psi[l] * cij * b.dmu[l];
-                let chem = if psi[l] > 0.0 { chem } else { 0.0 };
-                // (inv_m_* hold the masses: dividing keeps the bits of ∂Ψ/m.)
-                chem + 2.0 * m0 * d * cij * (dpsi_i[l] / b.mass_i[l] - dpsi_j[l] / b.mass_j[l])
-            }
-        };
-        let gl = (4.0 * m0 * d * psi[l] * cij).sqrt();
-        drift[l] = if b.wall[l] { b.wall_drift[l] } else { dr };
-        g[l] = if b.wall[l] { b.wall_g[l] } else { gl };
-    }
-    match w {
-        Increments::Given(wv) => {
-            for l in 0..n {
-                let k = b.slot[l] as usize;
-                chunk[k] = drift[l] * dt + g[l] * wv[p0 + k];
-            }
-        }
-        Increments::Draw { stream, sqrt_dt } => {
-            let mut ctr = [[0u32; LANES]; 4];
-            let mut orient = [0.0; LANES];
-            for l in 0..n {
-                let p = p0 + b.slot[l] as usize;
-                let k = sp.counter[p];
-                for (w, c) in ctr.iter_mut().enumerate() {
-                    c[l] = (k >> (32 * w)) as u32;
+        let mut j = [0.0; LANES];
+        match self.w {
+            Increments::Given(wv) => {
+                for l in 0..n {
+                    j[l] = drift[l] * dt + g[l] * wv[pair[l]];
                 }
-                orient[l] = sp.orient[p];
             }
-            words.fill_words(&stream, &ctr, 1);
-            let [xi] = words.normals::<1>(n);
-            let mut j = [0.0; LANES];
-            for l in 0..LANES {
-                j[l] = drift[l] * dt + g[l] * (orient[l] * sqrt_dt * xi[l]);
-            }
-            for l in 0..n {
-                chunk[b.slot[l] as usize] = j[l];
+            Increments::Draw { stream, sqrt_dt } => {
+                let mut ctr = [[0u32; LANES]; 4];
+                let mut orient = [0.0; LANES];
+                for l in 0..n {
+                    let k = sp.counter[pair[l]];
+                    for (w, c) in ctr.iter_mut().enumerate() {
+                        c[l] = (k >> (32 * w)) as u32;
+                    }
+                    orient[l] = sp.orient[pair[l]];
+                }
+                words.fill_words(&stream, &ctr, 1);
+                let [xi] = words.normals::<1>(n);
+                for l in 0..LANES {
+                    j[l] = drift[l] * dt + g[l] * (orient[l] * sqrt_dt * xi[l]);
+                }
             }
         }
+        j
     }
 }
 

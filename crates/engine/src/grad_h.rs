@@ -26,7 +26,8 @@ use crate::geometry::{SimBox, V3};
 use crate::kernel::KernelKind;
 use crate::neighbour::PairList;
 use crate::particles::{Kind, Particles};
-use crate::sweep::{PAIR_CHUNK, PARTICLE_CHUNK};
+use crate::noise::{LANES, PairWords};
+use crate::sweep::{Accumulate, PARTICLE_CHUNK, PairTerm, sweep_pairs};
 
 /// r_ij and |r_ij| of pair `q` if it lies within 2 max(h_i, h_j), beyond which every kernel
 /// term of this module vanishes.
@@ -129,24 +130,85 @@ pub fn add_pair_forces(
     scratch: &mut GradHScratch,
 ) {
     psi_into(ps, p, pairs, sim_box, kernel, scratch);
-    let psi: &[f64] = &scratch.psi;
-    pair_force
-        .par_chunks_mut(PAIR_CHUNK)
-        .enumerate()
-        .for_each(|(c, chunk)| {
-            for (k, pf) in chunk.iter_mut().enumerate() {
-                let q = c * PAIR_CHUNK + k;
-                let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
-                if psi[i] == 0.0 && psi[j] == 0.0 {
-                    continue;
-                }
-                let Some((d, r)) = in_reach(ps, pairs, sim_box, kernel, q) else {
-                    continue;
-                };
-                let c = -(psi[i] * kernel.f(r, ps.h[i]) + psi[j] * kernel.f(r, ps.h[j]));
-                *pf += V3(d.map(|x| c * x));
-            }
-        });
+    let term = GradHTerm {
+        ps,
+        pairs,
+        sim_box,
+        kernel,
+        psi: &scratch.psi,
+    };
+    sweep_pairs(&term, Accumulate(pair_force));
+}
+
+/// The grad-h pair force −[ψ_i F(r_ij, h_i) + ψ_j F(r_ij, h_j)] r_ij as a pair term of
+/// [`sweep_pairs`] (added on top of the force of Eq. (23)).
+struct GradHTerm<'a> {
+    ps: &'a Particles,
+    pairs: &'a PairList,
+    sim_box: &'a SimBox,
+    kernel: KernelKind,
+    psi: &'a [f64],
+}
+
+/// The inputs of up to [`LANES`] pairs of the grad-h force.
+struct GradHBatch {
+    /// r_ij, by component.
+    d: [[f64; LANES]; 3],
+    r: [f64; LANES],
+    h_i: [f64; LANES],
+    h_j: [f64; LANES],
+    psi_i: [f64; LANES],
+    psi_j: [f64; LANES],
+}
+
+impl Default for GradHBatch {
+    fn default() -> Self {
+        Self {
+            d: [[0.0; LANES]; 3],
+            r: [1.0; LANES],
+            h_i: [1.0; LANES],
+            h_j: [1.0; LANES],
+            psi_i: [0.0; LANES],
+            psi_j: [0.0; LANES],
+        }
+    }
+}
+
+impl PairTerm for GradHTerm<'_> {
+    type Batch = GradHBatch;
+    type Value = V3;
+
+    /// Cull pairs of two particles without ψ (walls) and beyond 2 max(h_i, h_j).
+    #[inline(always)]
+    fn gather(&self, q: usize, l: usize, b: &mut GradHBatch) -> bool {
+        let (ps, pairs, psi) = (self.ps, self.pairs, self.psi);
+        let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
+        if psi[i] == 0.0 && psi[j] == 0.0 {
+            return false;
+        }
+        let Some((d, r)) = in_reach(ps, pairs, self.sim_box, self.kernel, q) else {
+            return false;
+        };
+        for (x, dx) in d.into_iter().enumerate() {
+            b.d[x][l] = dx;
+        }
+        b.r[l] = r;
+        (b.h_i[l], b.h_j[l]) = (ps.h[i], ps.h[j]);
+        (b.psi_i[l], b.psi_j[l]) = (psi[i], psi[j]);
+        true
+    }
+
+    #[inline(always)]
+    fn evaluate(&self, b: &GradHBatch, _: &[usize; LANES], _: usize, _: &mut PairWords) -> [V3; LANES] {
+        let kernel = self.kernel;
+        let mut out = [V3::default(); LANES];
+        for l in 0..LANES {
+            let c = -(b.psi_i[l] * kernel.f(b.r[l], b.h_i[l])
+                + b.psi_j[l] * kernel.f(b.r[l], b.h_j[l]));
+            out[l] = V3([b.d[0][l] * c, b.d[1][l] * c, b.d[2][l] * c]);
+        }
+        out
+    }
 }
 
 #[cfg(test)]

@@ -12,8 +12,8 @@ use crate::kernel::{KernelKind, Prepared};
 use crate::neighbour::{PairList, Shifts};
 use crate::noise::{LANES, PairWords, Stream, oriented_pair_counter_words};
 use crate::particles::Tag;
-use crate::simd::{Lanes, wide};
-use crate::sweep::PAIR_CHUNK;
+use crate::sweep::{PAIR_CHUNK, PairSink, PairTerm, sweep_pairs};
+use rayon::iter::Either;
 use rayon::prelude::*;
 
 /// Viscous coefficients and temperature of the momentum equation.
@@ -59,12 +59,9 @@ pub struct ForceInputs<'a> {
     pub beta: Option<&'a [f64]>,
 }
 
-/// Pairs inside the support waiting for their force in [`pair_forces`]: up to [`LANES`] of them,
-/// with the per-particle factors already combined, structure of arrays.
+/// Pairs inside the support waiting for their force: up to [`LANES`] of them, with the
+/// per-particle factors already combined, structure of arrays.
 struct Batch {
-    len: usize,
-    /// Slot of the pair in its chunk.
-    slot: [u32; LANES],
     /// r_ij, by component.
     d: [[f64; LANES]; 3],
     /// |r_ij|².
@@ -92,8 +89,6 @@ struct Batch {
 impl Default for Batch {
     fn default() -> Self {
         Self {
-            len: 0,
-            slot: [0; LANES],
             d: [[0.0; LANES]; 3],
             r2: [1.0; LANES],
             h: [1.0; LANES],
@@ -121,80 +116,8 @@ struct Consts {
     kernel: KernelKind,
     /// The kernel at the one smoothing length of all particles, if there is one.
     uniform: Option<Prepared>,
-}
-
-/// Eqs. (23)–(29) for the pairs of `batch`, all lanes at once (the lane loops vectorise): the
-/// pressure and viscous force on i, m_i m_j (p_i/ρ_i² + p_j/ρ_j²) F r − V_iV_jF [a v + b e (e·v)],
-/// plus (with noise) N_ij/Δt = amp [√a ξ + (√(a+b) − √a)(e·ξ) e], amp = ±√(β V_iV_jF)
-/// √(2k_BTΔt)/Δt, written to the pairs' slots of `out`; and c_ij = m_i m_j F/(ρ_iρ_j) to `coeff`
-/// (unless it is empty). A pair with F = 0 or r = 0 gets no force and no noise.
-#[inline(always)]
-fn eval_batch(
-    batch: &mut Batch,
-    k: &Consts,
-    words: &mut PairWords,
-    out: &mut [V3],
-    coeff: &mut [f64],
-) {
-    let n = batch.len;
-    batch.len = 0;
-    if n == 0 {
-        return;
-    }
-    let b = &*batch;
-    let mut r = [0.0; LANES];
-    let mut inv_r = [0.0; LANES];
-    for l in 0..LANES {
-        r[l] = b.r2[l].sqrt();
-        inv_r[l] = 1.0 / r[l];
-    }
-    let f = match k.uniform {
-        Some(kp) => kp.f_recip_lanes(&r, &inv_r),
-        None => std::array::from_fn(|l| k.kernel.f(r[l], b.h[l])),
-    };
-    if !coeff.is_empty() {
-        for l in 0..n {
-            coeff[b.slot[l] as usize] = b.mm[l] * f[l] / b.rr[l];
-        }
-    }
-    // The pairs' three normals (the noise-free pass draws none).
-    let xi = match k.noise {
-        Some(stream) => {
-            words.fill_words(&stream, &b.ctr, 2);
-            words.normals::<3>(n)
-        }
-        None => [[0.0; LANES]; 3],
-    };
-    let has_noise = k.noise.is_some();
-    let mut force = [[0.0; LANES]; 3];
-    for l in 0..LANES {
-        let e = [
-            b.d[0][l] * inv_r[l],
-            b.d[1][l] * inv_r[l],
-            b.d[2][l] * inv_r[l],
-        ];
-        let v = [b.v[0][l], b.v[1][l], b.v[2][l]];
-        let pres = b.mm[l] * b.pp[l] * f[l];
-        let vvf = b.vv[l] * f[l];
-        let ev = e[0] * v[0] + e[1] * v[1] + e[2] * v[2];
-        // Momentum increment over dt, as a force; oriented to the smaller tag.
-        let amp = b.orient[l] * (b.beta[l] * vvf).sqrt() * k.noise_scale;
-        let ex = e[0] * xi[0][l] + e[1] * xi[1][l] + e[2] * xi[2][l];
-        // Pairs with β = 0 (and the noise-free pass) draw nothing, and keep their bits: they add
-        // −0, the exact identity of IEEE addition (+0 would turn a −0 into +0).
-        let noisy = has_noise & (b.beta[l] > 0.0);
-        // No force at all where F = 0 or r = 0.
-        let acts = (f[l] != 0.0) & (r[l] != 0.0);
-        for x in 0..3 {
-            let fx = pres * b.d[x][l] - vvf * (k.a * v[x] + k.b * e[x] * ev);
-            let dn = amp * (k.sqrt_a * xi[x][l] + (k.sqrt_ab - k.sqrt_a) * ex * e[x]);
-            let total = fx + if noisy { dn } else { -0.0 };
-            force[x][l] = if acts { total } else { 0.0 };
-        }
-    }
-    for l in 0..n {
-        out[b.slot[l] as usize] = V3([force[0][l], force[1][l], force[2][l]]);
-    }
+    /// Whether c_ij is wanted.
+    want_coeff: bool,
 }
 
 /// The buffers of the force pass, kept between steps so that a step does not allocate.
@@ -217,72 +140,40 @@ struct Part {
     vol: f64,
 }
 
-/// What one chunk of the force pass reads.
-struct Chunk<'a> {
+/// Eq. (23) with the walls' Eq. (30) as a pair term of [`sweep_pairs`]; a pair's value is its
+/// force on i and c_ij.
+struct ForceTerm<'a> {
     pairs: &'a PairList,
     inp: &'a ForceInputs<'a>,
     part: &'a [Part],
-    shifts: &'a Shifts,
-    consts: &'a Consts,
+    shifts: Shifts,
+    consts: Consts,
 }
 
-/// [`force_chunk`] as lane work for [`wide`] (AVX2 where the CPU has it: four f64 lanes per
-/// register and no FMA, so the same bits).
-struct ForceChunk<'a> {
-    ctx: &'a Chunk<'a>,
-    p0: usize,
-    chunk: &'a mut [V3],
-    cchunk: &'a mut [f64],
-}
+impl PairTerm for ForceTerm<'_> {
+    type Batch = Batch;
+    type Value = (V3, f64);
 
-impl Lanes for ForceChunk<'_> {
-    type Output = ();
-
+    /// Cull at the support 2h_ij; gather r_ij, the combined per-particle factors, β v_ij and
+    /// the noise key.
     #[inline(always)]
-    fn run(self) {
-        force_chunk(self.ctx, self.p0, self.chunk, self.cchunk);
-    }
-}
-
-/// The pairs `p0..p0 + chunk.len()` of [`pair_forces`]: a pair beyond the support gets zero at
-/// once, the others wait in a [`Batch`] for [`eval_batch`].
-#[inline(always)]
-fn force_chunk(ctx: &Chunk<'_>, p0: usize, chunk: &mut [V3], cchunk: &mut [f64]) {
-    let Chunk {
-        pairs,
-        inp,
-        part,
-        shifts,
-        consts,
-    } = *ctx;
-    let kernel = consts.kernel;
-    let want_coeff = !cchunk.is_empty();
-    let mut batch = Batch::default();
-    let mut words = PairWords::default();
-    for k in 0..chunk.len() {
-        let p = p0 + k;
+    fn gather(&self, p: usize, l: usize, batch: &mut Batch) -> bool {
+        let (pairs, inp, consts) = (self.pairs, self.inp, &self.consts);
         let (i, j) = (pairs.i[p] as usize, pairs.j[p] as usize);
-        let (a, b) = (&part[i], &part[j]);
-        let d = shifts.displacement(a.pos, b.pos, pairs.image[p]);
+        let (a, b) = (&self.part[i], &self.part[j]);
+        let d = self.shifts.displacement(a.pos, b.pos, pairs.image[p]);
         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         let (hij, support2) = match consts.uniform {
             Some(kp) => (kp.h, kp.support2),
             None => {
                 let hij = 0.5 * (inp.h[i] + inp.h[j]);
-                (hij, kernel.support(hij).powi(2))
+                (hij, consts.kernel.support(hij).powi(2))
             }
         };
         if r2 >= support2 {
             // F = 0 at and beyond the support.
-            chunk[k] = V3::default();
-            if want_coeff {
-                cchunk[k] = 0.0;
-            }
-            continue;
+            return false;
         }
-        // (batch.len < LANES here; the mask lets the compiler drop the bounds checks.)
-        let l = batch.len & (LANES - 1);
-        batch.slot[l] = k as u32;
         batch.r2[l] = r2;
         if consts.uniform.is_none() {
             batch.h[l] = hij;
@@ -304,12 +195,114 @@ fn force_chunk(ctx: &Chunk<'_>, p0: usize, chunk: &mut [V3], cchunk: &mut [f64])
                 c[l] = w;
             }
         }
-        batch.len += 1;
-        if batch.len == LANES {
-            eval_batch(&mut batch, consts, &mut words, chunk, cchunk);
+        true
+    }
+
+    /// Eqs. (23)–(29), all lanes at once: the pressure and viscous force on i,
+    /// m_i m_j (p_i/ρ_i² + p_j/ρ_j²) F r − V_iV_jF [a v + b e (e·v)], plus (with noise)
+    /// N_ij/Δt = amp [√a ξ + (√(a+b) − √a)(e·ξ) e], amp = ±√(β V_iV_jF) √(2k_BTΔt)/Δt; and
+    /// c_ij = m_i m_j F/(ρ_iρ_j) (if wanted). A pair with F = 0 or r = 0 gets no force and no
+    /// noise.
+    #[inline(always)]
+    fn evaluate(
+        &self,
+        b: &Batch,
+        _: &[usize; LANES],
+        n: usize,
+        words: &mut PairWords,
+    ) -> [(V3, f64); LANES] {
+        let k = &self.consts;
+        let mut r = [0.0; LANES];
+        let mut inv_r = [0.0; LANES];
+        for l in 0..LANES {
+            r[l] = b.r2[l].sqrt();
+            inv_r[l] = 1.0 / r[l];
+        }
+        let f = match k.uniform {
+            Some(kp) => kp.f_recip_lanes(&r, &inv_r),
+            None => std::array::from_fn(|l| k.kernel.f(r[l], b.h[l])),
+        };
+        let mut coeff = [0.0; LANES];
+        if k.want_coeff {
+            for l in 0..LANES {
+                coeff[l] = b.mm[l] * f[l] / b.rr[l];
+            }
+        }
+        // The pairs' three normals (the noise-free pass draws none).
+        let xi = match k.noise {
+            Some(stream) => {
+                words.fill_words(&stream, &b.ctr, 2);
+                words.normals::<3>(n)
+            }
+            None => [[0.0; LANES]; 3],
+        };
+        let has_noise = k.noise.is_some();
+        let mut out = [(V3::default(), 0.0); LANES];
+        for l in 0..LANES {
+            let e = [
+                b.d[0][l] * inv_r[l],
+                b.d[1][l] * inv_r[l],
+                b.d[2][l] * inv_r[l],
+            ];
+            let v = [b.v[0][l], b.v[1][l], b.v[2][l]];
+            let pres = b.mm[l] * b.pp[l] * f[l];
+            let vvf = b.vv[l] * f[l];
+            let ev = e[0] * v[0] + e[1] * v[1] + e[2] * v[2];
+            // Momentum increment over dt, as a force; oriented to the smaller tag.
+            let amp = b.orient[l] * (b.beta[l] * vvf).sqrt() * k.noise_scale;
+            let ex = e[0] * xi[0][l] + e[1] * xi[1][l] + e[2] * xi[2][l];
+            // Pairs with β = 0 (and the noise-free pass) draw nothing, and keep their bits: they add
+            // −0, the exact identity of IEEE addition (+0 would turn a −0 into +0).
+            let noisy = has_noise & (b.beta[l] > 0.0);
+            // No force at all where F = 0 or r = 0.
+            let acts = (f[l] != 0.0) & (r[l] != 0.0);
+            let mut force = [0.0; 3];
+            for x in 0..3 {
+                let fx = pres * b.d[x][l] - vvf * (k.a * v[x] + k.b * e[x] * ev);
+                let dn = amp * (k.sqrt_a * xi[x][l] + (k.sqrt_ab - k.sqrt_a) * ex * e[x]);
+                let total = fx + if noisy { dn } else { -0.0 };
+                force[x] = if acts { total } else { 0.0 };
+            }
+            out[l] = (V3(force), coeff[l]);
+        }
+        out
+    }
+}
+
+/// The force pass's sink: each pair's force, and its c_ij where wanted; a culled pair gets zero in
+/// both.
+struct ForceSink<'a> {
+    force: &'a mut [V3],
+    coeff: Option<&'a mut [f64]>,
+}
+
+impl<'a> PairSink<(V3, f64)> for ForceSink<'a> {
+    type Chunk = (&'a mut [V3], Option<&'a mut [f64]>);
+    fn len(&self) -> usize {
+        self.force.len()
+    }
+    fn chunks(self) -> impl IndexedParallelIterator<Item = Self::Chunk> {
+        let force = self.force.par_chunks_mut(PAIR_CHUNK);
+        match self.coeff {
+            Some(coeff) => Either::Left(
+                force
+                    .zip(coeff.par_chunks_mut(PAIR_CHUNK))
+                    .map(|(f, c)| (f, Some(c))),
+            ),
+            None => Either::Right(force.map(|f| (f, None))),
         }
     }
-    eval_batch(&mut batch, consts, &mut words, chunk, cchunk);
+    #[inline(always)]
+    fn put(chunk: &mut Self::Chunk, k: usize, (f, c): (V3, f64)) {
+        chunk.0[k] = f;
+        if let Some(cc) = &mut chunk.1 {
+            cc[k] = c;
+        }
+    }
+    #[inline(always)]
+    fn cull(chunk: &mut Self::Chunk, k: usize) {
+        Self::put(chunk, k, (V3::default(), 0.0));
+    }
 }
 
 /// Pair forces on particle i of every pair (j gets the negative), Eq. (23) with the random
@@ -319,10 +312,8 @@ fn force_chunk(ctx: &Chunk<'_>, p0: usize, chunk: &mut [V3], cchunk: &mut [f64])
 /// With `coeff`, also c_ij = m_i m_j F_ij/(ρ_i ρ_j) of every pair (the solute pair constant,
 /// `diffusion::SolutePairs::coeff`), from the same F.
 ///
-/// Each chunk of pairs is walked in order: a pair beyond the support gets zero at once, the others
-/// wait in a [`Batch`] of [`LANES`] whose forces and noise [`eval_batch`] computes together. Every
-/// pair's result depends on the pair alone (its noise on its Philox counter), so neither the
-/// batching nor the thread count changes a bit.
+/// One [`sweep_pairs`] of the pair term; every pair's result depends on the pair alone (its noise
+/// on its Philox counter), so neither the batching nor the thread count changes a bit.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_forces(
     params: &MomentumParams,
@@ -335,7 +326,6 @@ pub fn pair_forces(
     coeff: Option<&mut [f64]>,
     scratch: &mut ForceScratch,
 ) {
-    let shifts = Shifts::new(sim_box);
     // Per particle, packed so that a pair end is one gather: r, ṽ, m, ρ, p/ρ² and V = m/ρ.
     let part = &mut scratch.part;
     part.clear();
@@ -354,47 +344,29 @@ pub fn pair_forces(
                 vol: inp.mass[i] / rho,
             };
         });
-    let part: &[Part] = part;
-    let consts = Consts {
-        a: params.a,
-        b: params.b,
-        sqrt_a: params.a.max(0.0).sqrt(),
-        sqrt_ab: (params.a + params.b).max(0.0).sqrt(),
-        noise_scale: noise.map_or(0.0, |(_, dt)| (2.0 * params.kt * dt).sqrt() / dt),
-        noise: noise.map(|(s, _)| s),
-        kernel,
-        // One smoothing length everywhere (no multiscale): h_ij = h, normalisations once.
-        uniform: inp
-            .h
-            .first()
-            .filter(|&&h0| inp.h.iter().all(|&x| x == h0))
-            .map(|&h0| kernel.prepared(h0)),
+    let term = ForceTerm {
+        pairs,
+        inp,
+        part,
+        shifts: Shifts::new(sim_box),
+        consts: Consts {
+            a: params.a,
+            b: params.b,
+            sqrt_a: params.a.max(0.0).sqrt(),
+            sqrt_ab: (params.a + params.b).max(0.0).sqrt(),
+            noise_scale: noise.map_or(0.0, |(_, dt)| (2.0 * params.kt * dt).sqrt() / dt),
+            noise: noise.map(|(s, _)| s),
+            kernel,
+            // One smoothing length everywhere (no multiscale): h_ij = h, normalisations once.
+            uniform: inp
+                .h
+                .first()
+                .filter(|&&h0| inp.h.iter().all(|&x| x == h0))
+                .map(|&h0| kernel.prepared(h0)),
+            want_coeff: coeff.is_some(),
+        },
     };
-    let body = |c: usize, chunk: &mut [V3], cchunk: &mut [f64]| {
-        let ctx = Chunk {
-            pairs,
-            inp,
-            part,
-            shifts: &shifts,
-            consts: &consts,
-        };
-        wide(ForceChunk {
-            ctx: &ctx,
-            p0: c * PAIR_CHUNK,
-            chunk,
-            cchunk,
-        });
-    };
-    if let Some(coeff) = coeff {
-        out.par_chunks_mut(PAIR_CHUNK)
-            .zip(coeff.par_chunks_mut(PAIR_CHUNK))
-            .enumerate()
-            .for_each(|(c, (chunk, cc))| body(c, chunk, cc));
-    } else {
-        out.par_chunks_mut(PAIR_CHUNK)
-            .enumerate()
-            .for_each(|(c, chunk)| body(c, chunk, &mut []));
-    }
+    sweep_pairs(&term, ForceSink { force: out, coeff });
 }
 
 #[cfg(test)]
