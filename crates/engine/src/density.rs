@@ -49,7 +49,13 @@ impl PairTerm for KernelTerm<'_> {
     }
 
     #[inline(always)]
-    fn evaluate(&self, b: &R2Batch, _: &[usize; LANES], _: usize, _: &mut PairWords) -> [f64; LANES] {
+    fn evaluate(
+        &self,
+        b: &R2Batch,
+        _: &[usize; LANES],
+        _: usize,
+        _: &mut PairWords,
+    ) -> [f64; LANES] {
         let mut r = [0.0f64; LANES];
         for l in 0..LANES {
             r[l] = b.0[l].sqrt();

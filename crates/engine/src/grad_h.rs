@@ -25,8 +25,8 @@ use rayon::prelude::*;
 use crate::geometry::{SimBox, V3};
 use crate::kernel::KernelKind;
 use crate::neighbour::PairList;
-use crate::particles::{Kind, Particles};
 use crate::noise::{LANES, PairWords};
+use crate::particles::{Kind, Particles};
 use crate::sweep::{Accumulate, PARTICLE_CHUNK, PairTerm, sweep_pairs};
 
 /// r_ij and |r_ij| of pair `q` if it lies within 2 max(h_i, h_j), beyond which every kernel
@@ -199,7 +199,13 @@ impl PairTerm for GradHTerm<'_> {
     }
 
     #[inline(always)]
-    fn evaluate(&self, b: &GradHBatch, _: &[usize; LANES], _: usize, _: &mut PairWords) -> [V3; LANES] {
+    fn evaluate(
+        &self,
+        b: &GradHBatch,
+        _: &[usize; LANES],
+        _: usize,
+        _: &mut PairWords,
+    ) -> [V3; LANES] {
         let kernel = self.kernel;
         let mut out = [V3::default(); LANES];
         for l in 0..LANES {

@@ -1,10 +1,13 @@
-//! Time integrators.
+//! Time integrators: [`groot_warren::GrootWarren`] for the moving particles (MODEL §7) and
+//! [`SoluteEulerMaruyama`] for the solute.
 //!
 //! For fixed particles (paper Sec. IV case 1) the solute equation is advanced by Euler–Maruyama
 //! (MODEL §7). When a step would take some φ outside [0, 1] the step is redone with sub-steps whose
 //! noise is a Brownian-bridge refinement of the same Wiener increments (MODEL §4.5, after
 //! Sotiropoulos & Kaznessis 2008), so the driving Brownian path — and with it the statistics — is
 //! unchanged; only the discretisation is refined where it failed.
+
+pub mod groot_warren;
 
 use crate::diffusion::{
     Increments, SolutePairs, chemical_potentials, draw_increments, pair_fluxes,

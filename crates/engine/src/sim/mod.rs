@@ -22,6 +22,7 @@ use crate::density::{DensityScratch, compute_densities, compute_densities_with};
 use crate::diffusion::{Increments, SolutePairs, chemical_potentials, pair_fluxes};
 use crate::eos::{pressure, pressures};
 use crate::geometry::V3;
+use crate::integrate::groot_warren::GrootWarren;
 use crate::integrate::{SoluteEulerMaruyama, SoluteStep, SoluteStepReport, StepError};
 use crate::momentum::{ForceInputs, ForceScratch, MomentumParams, pair_forces};
 use crate::multiscale;
@@ -89,7 +90,8 @@ pub const DENSITY_SANITY: f64 = 4.0;
 #[derive(Debug, Default)]
 struct Flow {
     params: MomentumParams,
-    lambda: f64,
+    /// The velocity-Verlet integrator of the moving particles (MODEL §7).
+    integrator: GrootWarren,
     /// Accelerations a of the last force evaluation.
     acc: Vec<[f64; 3]>,
     /// Those of the evaluation before (scratch of the velocity correction).
@@ -129,7 +131,10 @@ impl Flow {
                 spec.fluid.bulk_viscosity,
                 spec.fluid.temperature,
             ),
-            lambda,
+            integrator: GrootWarren {
+                dt: spec.run.dt,
+                lambda,
+            },
             ..Flow::default()
         }
     }

@@ -3,6 +3,7 @@
 //! The step is the list: adding a pass is a variant, its method and its place in the list.
 
 use super::*;
+use crate::integrate::groot_warren::{Drift, Kick};
 
 /// One pass of a moving step. [`MOVING_STEP`] is the step, [`EVALUATE`] the force evaluation
 /// (also run once at set-up). Each pass names what it reads and writes; the comments marked
@@ -301,8 +302,6 @@ impl Simulation {
     /// [`Pass::Drift`]: r ← r + Δt v + ½Δt² a; ṽ = v + λΔt a, φ̃ = φ + λΔt R; a displacement
     /// over half the smallest support stops the run.
     fn drift_pass(&mut self, flow: &mut Flow, step: u64) -> Result<(), StepError> {
-        let dt = self.spec.run.dt;
-        let lambda = flow.lambda;
         let half_support = 0.5
             * self.spec.kernel.support(
                 self.particles
@@ -315,42 +314,19 @@ impl Simulation {
         let ps = &mut self.particles;
         flow.vel_pred.resize(ps.len(), [0.0; 3]);
         flow.phi_pred.resize(ps.len(), 0.0);
-        // In fixed chunks of particles (each writes only its own), the first offender in index
-        // order reported: the same for any thread count.
-        let limit2 = half_support * half_support;
-        let (kind, vel, phi) = (&ps.kind, &ps.vel, &ps.phi);
-        let (acc, rate) = (&flow.acc, &flow.rate);
-        let too_far: Option<(usize, f64)> = ps
-            .pos
-            .par_chunks_mut(PARTICLE_CHUNK)
-            .zip(flow.vel_pred.par_chunks_mut(PARTICLE_CHUNK))
-            .zip(flow.phi_pred.par_chunks_mut(PARTICLE_CHUNK))
-            .enumerate()
-            .map(|(c, ((pos, vel_pred), phi_pred))| {
-                let mut first = None;
-                for (k, r) in pos.iter_mut().enumerate() {
-                    let i = c * PARTICLE_CHUNK + k;
-                    if kind[i] != Kind::Fluid {
-                        vel_pred[k] = vel[i];
-                        phi_pred[k] = phi[i];
-                        continue;
-                    }
-                    let (v, a) = (vel[i], acc[i]);
-                    let mut d2 = 0.0;
-                    for x in 0..3 {
-                        let d = dt * v[x] + 0.5 * dt * dt * a[x];
-                        r[x] += d;
-                        d2 += d * d;
-                        vel_pred[k][x] = v[x] + lambda * dt * a[x];
-                    }
-                    if d2 > limit2 && first.is_none() {
-                        first = Some((i, d2.sqrt()));
-                    }
-                    phi_pred[k] = phi[i] + lambda * dt * rate[i];
-                }
-                first
-            })
-            .reduce(|| None, |a, b| a.or(b));
+        let too_far = flow.integrator.drift(
+            Drift {
+                kind: &ps.kind,
+                pos: &mut ps.pos,
+                vel: &ps.vel,
+                phi: &ps.phi,
+                acc: &flow.acc,
+                rate: &flow.rate,
+                vel_pred: &mut flow.vel_pred,
+                phi_pred: &mut flow.phi_pred,
+            },
+            half_support,
+        );
         if let Some((i, d)) = too_far {
             return Err(StepError::Unstable {
                 step,
@@ -423,46 +399,34 @@ impl Simulation {
     /// [`Pass::Kick`]: v ← v + ½Δt (a + a′) (and φ with `groot_warren` solute); the checks
     /// (non-finite values, densities outside [ρ_0/4, 4ρ_0]). Returns the φ excursions.
     fn kick_pass(&mut self, flow: &mut Flow, step: u64) -> Result<u64, StepError> {
-        let dt = self.spec.run.dt;
         let (acc_old, rate_old) = (&flow.acc_old, &flow.rate_old);
         // Correct velocities and mass fractions.
         let ps = &mut self.particles;
         let rho0 = self.spec.fluid.eos.density;
         let gw_solute = self.spec.solute.is_some()
             && self.spec.run.solute_integrator == SoluteIntegrator::GrootWarren;
-        let sane = |v: &[f64; 3], phi: f64, rho: f64| {
+        let rho = &ps.rho;
+        let sane = |v: &[f64; 3], phi: f64, i: usize| {
             (!gw_solute || (0.0..=1.0).contains(&phi))
                 && v.iter().all(|x| x.is_finite())
-                && rho >= rho0 / DENSITY_SANITY
-                && rho <= rho0 * DENSITY_SANITY
+                && rho[i] >= rho0 / DENSITY_SANITY
+                && rho[i] <= rho0 * DENSITY_SANITY
         };
         // The update in fixed chunks of particles; a chunk reports whether something is wrong,
         // and then the serial scan below names it exactly as before.
-        let (kind, rho, acc_new, rate_new) = (&ps.kind, &ps.rho, &flow.acc, &flow.rate);
-        let suspect = ps
-            .vel
-            .par_chunks_mut(PARTICLE_CHUNK)
-            .zip(ps.phi.par_chunks_mut(PARTICLE_CHUNK))
-            .enumerate()
-            .map(|(c, (vel, phi))| {
-                let mut suspect = false;
-                for (k, v) in vel.iter_mut().enumerate() {
-                    let i = c * PARTICLE_CHUNK + k;
-                    if kind[i] != Kind::Fluid {
-                        continue;
-                    }
-                    let (a0, a1) = (acc_old[i], acc_new[i]);
-                    for x in 0..3 {
-                        v[x] += 0.5 * dt * (a0[x] + a1[x]);
-                    }
-                    if gw_solute {
-                        phi[k] += 0.5 * dt * (rate_old[i] + rate_new[i]);
-                    }
-                    suspect |= !sane(v, phi[k], rho[i]);
-                }
-                suspect
-            })
-            .reduce(|| false, |a, b| a | b);
+        let suspect = flow.integrator.kick(
+            Kick {
+                kind: &ps.kind,
+                vel: &mut ps.vel,
+                phi: &mut ps.phi,
+                acc_old,
+                acc_new: &flow.acc,
+                rate_old,
+                rate_new: &flow.rate,
+                solute: gw_solute,
+            },
+            sane,
+        );
         let mut bad: Option<(usize, &'static str, f64)> = None;
         let mut excursions = 0u64;
         for i in (0..ps.len()).filter(|_| suspect) {

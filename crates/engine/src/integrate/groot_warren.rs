@@ -1,0 +1,150 @@
+//! The Groot–Warren modified velocity-Verlet integrator of the moving particles (MODEL §7):
+//!
+//! - drift: r ← r + Δt v + ½Δt² a, ṽ = v + λΔt a (and φ̃ = φ + λΔt R);
+//! - forces a′ (and rates R′) at the new positions with ṽ (φ̃);
+//! - kick: v ← v + ½Δt (a + a′) (and φ ← φ + ½Δt (R + R′) with `solute_integrator = "groot_warren"`).
+//!
+//! λ = ½ is plain velocity-Verlet; Groot & Warren (1997) recommend λ = 0.65 for DPD. Wall
+//! particles do not move: their ṽ and φ̃ are their v and φ. Both halves work on fixed chunks of
+//! particles (each writing only its own), so the bits do not depend on the thread count.
+
+use crate::particles::Kind;
+use crate::sweep::PARTICLE_CHUNK;
+use rayon::prelude::*;
+
+/// Groot–Warren velocity-Verlet with step `dt` and prediction factor `lambda` (MODEL §7). (The
+/// default, Δt = 0, is a placeholder until the spec's values are set.)
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct GrootWarren {
+    /// Δt.
+    pub dt: f64,
+    /// λ of the velocity prediction.
+    pub lambda: f64,
+}
+
+/// What the drift reads and writes, per particle.
+pub struct Drift<'a> {
+    /// Fluid or wall.
+    pub kind: &'a [Kind],
+    /// Positions (advanced).
+    pub pos: &'a mut [[f64; 3]],
+    /// Velocities v.
+    pub vel: &'a [[f64; 3]],
+    /// Mass fractions φ.
+    pub phi: &'a [f64],
+    /// Accelerations a of the last force evaluation.
+    pub acc: &'a [[f64; 3]],
+    /// Solute rates R of the last evaluation.
+    pub rate: &'a [f64],
+    /// Predicted velocities ṽ (written).
+    pub vel_pred: &'a mut [[f64; 3]],
+    /// Predicted mass fractions φ̃ (written).
+    pub phi_pred: &'a mut [f64],
+}
+
+/// What the kick reads and writes, per particle.
+pub struct Kick<'a> {
+    /// Fluid or wall.
+    pub kind: &'a [Kind],
+    /// Velocities (corrected).
+    pub vel: &'a mut [[f64; 3]],
+    /// Mass fractions (corrected when `solute` is set).
+    pub phi: &'a mut [f64],
+    /// Accelerations a of the evaluation before the drift.
+    pub acc_old: &'a [[f64; 3]],
+    /// Accelerations a′ at the new positions.
+    pub acc_new: &'a [[f64; 3]],
+    /// Solute rates R before the drift.
+    pub rate_old: &'a [f64],
+    /// Solute rates R′ at the new positions.
+    pub rate_new: &'a [f64],
+    /// Whether φ is integrated here too (`solute_integrator = "groot_warren"`).
+    pub solute: bool,
+}
+
+impl GrootWarren {
+    /// The drift half of MODEL §7 on every fluid particle. Returns the first particle (in index
+    /// order, so the same for any thread count) whose displacement exceeds `limit`, with the
+    /// displacement.
+    pub fn drift(&self, s: Drift<'_>, limit: f64) -> Option<(usize, f64)> {
+        let (dt, lambda) = (self.dt, self.lambda);
+        let limit2 = limit * limit;
+        let Drift {
+            kind,
+            pos,
+            vel,
+            phi,
+            acc,
+            rate,
+            vel_pred,
+            phi_pred,
+        } = s;
+        pos.par_chunks_mut(PARTICLE_CHUNK)
+            .zip(vel_pred.par_chunks_mut(PARTICLE_CHUNK))
+            .zip(phi_pred.par_chunks_mut(PARTICLE_CHUNK))
+            .enumerate()
+            .map(|(c, ((pos, vel_pred), phi_pred))| {
+                let mut first = None;
+                for (k, r) in pos.iter_mut().enumerate() {
+                    let i = c * PARTICLE_CHUNK + k;
+                    if kind[i] != Kind::Fluid {
+                        vel_pred[k] = vel[i];
+                        phi_pred[k] = phi[i];
+                        continue;
+                    }
+                    let (v, a) = (vel[i], acc[i]);
+                    let mut d2 = 0.0;
+                    for x in 0..3 {
+                        let d = dt * v[x] + 0.5 * dt * dt * a[x];
+                        r[x] += d;
+                        d2 += d * d;
+                        vel_pred[k][x] = v[x] + lambda * dt * a[x];
+                    }
+                    if d2 > limit2 && first.is_none() {
+                        first = Some((i, d2.sqrt()));
+                    }
+                    phi_pred[k] = phi[i] + lambda * dt * rate[i];
+                }
+                first
+            })
+            .reduce(|| None, |a, b| a.or(b))
+    }
+
+    /// The kick half of MODEL §7 on every fluid particle. `sane(v, φ, i)` checks a particle
+    /// after its update; returns whether some particle failed it (the caller then names it).
+    pub fn kick(&self, s: Kick<'_>, sane: impl Fn(&[f64; 3], f64, usize) -> bool + Sync) -> bool {
+        let dt = self.dt;
+        let Kick {
+            kind,
+            vel,
+            phi,
+            acc_old,
+            acc_new,
+            rate_old,
+            rate_new,
+            solute,
+        } = s;
+        vel.par_chunks_mut(PARTICLE_CHUNK)
+            .zip(phi.par_chunks_mut(PARTICLE_CHUNK))
+            .enumerate()
+            .map(|(c, (vel, phi))| {
+                let mut suspect = false;
+                for (k, v) in vel.iter_mut().enumerate() {
+                    let i = c * PARTICLE_CHUNK + k;
+                    if kind[i] != Kind::Fluid {
+                        continue;
+                    }
+                    let (a0, a1) = (acc_old[i], acc_new[i]);
+                    for x in 0..3 {
+                        v[x] += 0.5 * dt * (a0[x] + a1[x]);
+                    }
+                    if solute {
+                        phi[k] += 0.5 * dt * (rate_old[i] + rate_new[i]);
+                    }
+                    suspect |= !sane(v, phi[k], i);
+                }
+                suspect
+            })
+            .reduce(|| false, |a, b| a | b)
+    }
+}
