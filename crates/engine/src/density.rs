@@ -56,11 +56,7 @@ impl PairTerm for KernelTerm<'_> {
         _: usize,
         _: &mut PairWords,
     ) -> [f64; LANES] {
-        let mut r = [0.0f64; LANES];
-        for l in 0..LANES {
-            r[l] = b.0[l].sqrt();
-        }
-        self.kp.w_lanes(&r)
+        self.kp.w_lanes(&b.0.map(f64::sqrt))
     }
 }
 

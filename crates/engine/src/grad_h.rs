@@ -207,13 +207,11 @@ impl PairTerm for GradHTerm<'_> {
         _: &mut PairWords,
     ) -> [V3; LANES] {
         let kernel = self.kernel;
-        let mut out = [V3::default(); LANES];
-        for l in 0..LANES {
+        std::array::from_fn(|l| {
             let c = -(b.psi_i[l] * kernel.f(b.r[l], b.h_i[l])
                 + b.psi_j[l] * kernel.f(b.r[l], b.h_j[l]));
-            out[l] = V3([b.d[0][l] * c, b.d[1][l] * c, b.d[2][l] * c]);
-        }
-        out
+            V3([b.d[0][l] * c, b.d[1][l] * c, b.d[2][l] * c])
+        })
     }
 }
 
