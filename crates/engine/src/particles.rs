@@ -8,9 +8,17 @@
 /// Unique, never-reused particle identity.
 pub type Tag = u64;
 
+/// Calls `$m!(tag, kind, …)` with the store's fields: the one list of them. A new per-particle
+/// field is added here (and to the struct and [`Particles::push`]); every whole-store operation
+/// (permute, retain, remove, pack, unpack) then carries it.
+macro_rules! store_fields {
+    ($m:ident) => {
+        $m!(tag, kind, pos, vel, mass, phi, h, rho, nu, group)
+    };
+}
+
 /// What a particle is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Kind {
     /// Fluid particle: integrated.
     #[default]
@@ -21,7 +29,6 @@ pub enum Kind {
 
 /// The particle store.
 #[derive(Debug, Clone, Default, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Particles {
     /// Unique tags.
     pub tag: Vec<Tag>,
@@ -107,34 +114,125 @@ impl Particles {
     pub fn swap_remove(&mut self, i: usize) {
         struct SwapRemove(usize);
         impl FieldOp for SwapRemove {
-            fn apply<T: Copy>(&mut self, v: &mut Vec<T>) {
+            fn apply<T: Field>(&mut self, _: &'static str, v: &mut Vec<T>) {
                 v.swap_remove(self.0);
             }
         }
         self.each_field(&mut SwapRemove(i));
     }
 
-    /// Apply `op` to every per-particle array: the one list of the store's fields, so that
-    /// reordering, filtering and removing treat every field alike (a new field is added here and
-    /// in [`Particles::push`]).
+    /// Apply `op` to every per-particle array, in the order of [`FIELDS`], so that reordering,
+    /// filtering, removing and packing treat every field alike.
     pub fn each_field(&mut self, op: &mut impl FieldOp) {
-        op.apply(&mut self.tag);
-        op.apply(&mut self.kind);
-        op.apply(&mut self.pos);
-        op.apply(&mut self.vel);
-        op.apply(&mut self.mass);
-        op.apply(&mut self.phi);
-        op.apply(&mut self.h);
-        op.apply(&mut self.rho);
-        op.apply(&mut self.nu);
-        op.apply(&mut self.group);
+        macro_rules! apply {
+            ($($f:ident),*) => { $( op.apply(stringify!($f), &mut self.$f); )* };
+        }
+        store_fields!(apply);
+    }
+
+    /// Show `op` every per-particle array, read only, in the order of [`FIELDS`].
+    pub fn visit_fields(&self, op: &mut impl FieldVisit) {
+        macro_rules! visit {
+            ($($f:ident),*) => { $( op.visit(stringify!($f), &self.$f); )* };
+        }
+        store_fields!(visit);
+    }
+
+    /// Append the particles at storage indices `indices` to `buf` as one contiguous record:
+    /// field by field in the order of [`FIELDS`], each value in its little-endian bytes
+    /// ([`Field`]), [`Particles::packed_size`] bytes per particle. The form in which particles
+    /// travel (a checkpoint; later a migration or a ghost exchange between ranks); values come
+    /// back bit for bit from [`Particles::unpack`].
+    pub fn pack(&self, indices: &[usize], buf: &mut Vec<u8>) {
+        struct Pack<'a> {
+            indices: &'a [usize],
+            buf: &'a mut Vec<u8>,
+        }
+        impl FieldVisit for Pack<'_> {
+            fn visit<T: Field>(&mut self, _: &'static str, v: &[T]) {
+                self.buf.reserve(self.indices.len() * T::BYTES);
+                for &i in self.indices {
+                    v[i].put(self.buf);
+                }
+            }
+        }
+        self.visit_fields(&mut Pack { indices, buf });
+    }
+
+    /// Bytes per particle of [`Particles::pack`].
+    pub fn packed_size() -> usize {
+        struct Size(usize);
+        impl FieldOp for Size {
+            fn apply<T: Field>(&mut self, _: &'static str, _: &mut Vec<T>) {
+                self.0 += T::BYTES;
+            }
+        }
+        let mut size = Size(0);
+        Particles::default().each_field(&mut size);
+        size.0
+    }
+
+    /// Append `count` particles packed by [`Particles::pack`] (their tags included; the next
+    /// fresh tag moves past them). The whole of `buf` must be those particles.
+    pub fn unpack(&mut self, buf: &[u8], count: usize) -> Result<(), PackError> {
+        let want = count.saturating_mul(Self::packed_size());
+        if buf.len() != want {
+            return Err(PackError::Length {
+                count,
+                want,
+                got: buf.len(),
+            });
+        }
+        struct Unpack<'a> {
+            buf: &'a [u8],
+            count: usize,
+            bad: Option<&'static str>,
+        }
+        impl FieldOp for Unpack<'_> {
+            fn apply<T: Field>(&mut self, name: &'static str, v: &mut Vec<T>) {
+                let (column, rest) = self.buf.split_at(self.count * T::BYTES);
+                self.buf = rest;
+                v.reserve(self.count);
+                for b in column.chunks_exact(T::BYTES) {
+                    match T::get(b) {
+                        Some(x) => v.push(x),
+                        None => {
+                            self.bad.get_or_insert(name);
+                            v.push(T::default());
+                        }
+                    }
+                }
+            }
+        }
+        let n0 = self.len();
+        let mut op = Unpack {
+            buf,
+            count,
+            bad: None,
+        };
+        self.each_field(&mut op);
+        if let Some(field) = op.bad {
+            self.retain_mask(&(0..self.len()).map(|i| i < n0).collect::<Vec<_>>());
+            return Err(PackError::Value(field));
+        }
+        if let Some(&max) = self.tag[n0..].iter().max() {
+            self.next_tag = self.next_tag.max(max + 1);
+        }
+        Ok(())
+    }
+
+    /// Set the tag the next added particle gets (a restored store continues the numbering of the
+    /// run that saved it; never below one past the largest tag held).
+    pub fn set_next_tag(&mut self, next: Tag) {
+        let held = self.tag.iter().max().map_or(0, |&t| t + 1);
+        self.next_tag = next.max(held);
     }
 
     /// Keep the particles with `keep[i]` (in their storage order), drop the others.
     pub fn retain_mask(&mut self, keep: &[bool]) {
         struct Retain<'a>(&'a [bool]);
         impl FieldOp for Retain<'_> {
-            fn apply<T: Copy>(&mut self, v: &mut Vec<T>) {
+            fn apply<T: Field>(&mut self, _: &'static str, v: &mut Vec<T>) {
                 retain_mask(v, self.0);
             }
         }
@@ -191,11 +289,114 @@ impl Particles {
     }
 }
 
+/// The store's field names, in the order [`Particles::each_field`] and [`Particles::pack`] use.
+pub const FIELDS: &[&str] = {
+    macro_rules! names {
+        ($($f:ident),*) => { &[$(stringify!($f)),*] };
+    }
+    store_fields!(names)
+};
+
+/// The element type of a per-particle array: plain data with a fixed little-endian byte form
+/// (for [`Particles::pack`]).
+pub trait Field: Copy + Default + 'static {
+    /// Bytes of one value.
+    const BYTES: usize;
+    /// Append the value's bytes.
+    fn put(&self, out: &mut Vec<u8>);
+    /// The value of exactly [`Field::BYTES`] bytes (`None`: not a valid value).
+    fn get(b: &[u8]) -> Option<Self>;
+}
+
+impl Field for f64 {
+    const BYTES: usize = 8;
+    fn put(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+    fn get(b: &[u8]) -> Option<Self> {
+        Some(f64::from_le_bytes(b.try_into().ok()?))
+    }
+}
+
+impl Field for u64 {
+    const BYTES: usize = 8;
+    fn put(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+    fn get(b: &[u8]) -> Option<Self> {
+        Some(u64::from_le_bytes(b.try_into().ok()?))
+    }
+}
+
+impl Field for u32 {
+    const BYTES: usize = 4;
+    fn put(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+    fn get(b: &[u8]) -> Option<Self> {
+        Some(u32::from_le_bytes(b.try_into().ok()?))
+    }
+}
+
+impl Field for [f64; 3] {
+    const BYTES: usize = 24;
+    fn put(&self, out: &mut Vec<u8>) {
+        for x in self {
+            x.put(out);
+        }
+    }
+    fn get(b: &[u8]) -> Option<Self> {
+        (b.len() == 24)
+            .then(|| std::array::from_fn(|k| f64::get(&b[8 * k..8 * k + 8]).unwrap_or(0.0)))
+    }
+}
+
+impl Field for Kind {
+    const BYTES: usize = 1;
+    fn put(&self, out: &mut Vec<u8>) {
+        out.push(match self {
+            Kind::Fluid => 0,
+            Kind::Wall => 1,
+        });
+    }
+    fn get(b: &[u8]) -> Option<Self> {
+        match b {
+            [0] => Some(Kind::Fluid),
+            [1] => Some(Kind::Wall),
+            _ => None,
+        }
+    }
+}
+
+/// Why packed particles could not be unpacked.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PackError {
+    /// The buffer does not hold exactly the particles it should.
+    #[error("{count} packed particles take {want} bytes, the buffer has {got}")]
+    Length {
+        /// Particles expected.
+        count: usize,
+        /// Bytes they take.
+        want: usize,
+        /// Bytes given.
+        got: usize,
+    },
+    /// A value that no particle can have (a kind other than fluid or wall).
+    #[error("an invalid value of the particle field `{0}`")]
+    Value(&'static str),
+}
+
 /// An operation applied alike to every per-particle array of a store
 /// ([`Particles::each_field`]).
 pub trait FieldOp {
-    /// Apply the operation to one array.
-    fn apply<T: Copy>(&mut self, v: &mut Vec<T>);
+    /// Apply the operation to the array of the field `name`.
+    fn apply<T: Field>(&mut self, name: &'static str, v: &mut Vec<T>);
+}
+
+/// A read-only look at every per-particle array of a store ([`Particles::visit_fields`]).
+pub trait FieldVisit {
+    /// Look at the array of the field `name`.
+    fn visit<T: Field>(&mut self, name: &'static str, v: &[T]);
 }
 
 /// The bookkeeping of in-place permutations ([`Particles::permute_with`], and the integrator's
@@ -214,7 +415,7 @@ pub struct Permute<'a> {
 }
 
 impl FieldOp for Permute<'_> {
-    fn apply<T: Copy>(&mut self, v: &mut Vec<T>) {
+    fn apply<T: Field>(&mut self, _: &'static str, v: &mut Vec<T>) {
         permute_in_place(v, self.order, self.done);
     }
 }
@@ -297,6 +498,49 @@ mod tests {
             h: 1.0,
             group: 0,
         }
+    }
+
+    #[test]
+    fn packed_particles_come_back_bit_for_bit_with_every_field() {
+        let mut ps = Particles::new();
+        for k in 0..5 {
+            let mut q = p(k as f64 * 0.37);
+            q.kind = if k % 2 == 0 { Kind::Fluid } else { Kind::Wall };
+            q.vel = [-0.0, 1e-300, f64::MIN_POSITIVE];
+            q.group = k;
+            ps.push(q);
+        }
+        ps.rho
+            .iter_mut()
+            .enumerate()
+            .for_each(|(i, r)| *r = 0.1 * i as f64);
+        ps.nu[3] = f64::NAN;
+        let mut buf = Vec::new();
+        ps.pack(&[4, 1, 3], &mut buf);
+        assert_eq!(buf.len(), 3 * Particles::packed_size());
+        let mut back = Particles::new();
+        back.unpack(&buf, 3).unwrap();
+        assert_eq!(back.tag, vec![4, 1, 3]);
+        for (k, &i) in [4usize, 1, 3].iter().enumerate() {
+            let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+            assert!(same(back.nu[k], ps.nu[i]) && same(back.rho[k], ps.rho[i]));
+            assert_eq!(back.pos[k].map(f64::to_bits), ps.pos[i].map(f64::to_bits));
+            assert_eq!(back.vel[k].map(f64::to_bits), ps.vel[i].map(f64::to_bits));
+            assert_eq!((back.kind[k], back.group[k]), (ps.kind[i], ps.group[i]));
+        }
+        // The next fresh tag is past the unpacked ones; a corrupt kind is refused and leaves the
+        // store as it was.
+        assert_eq!(back.push(p(0.0)), 5);
+        let kind_at = 3 * 8; // after the three tags
+        buf[kind_at] = 7;
+        let n = back.len();
+        assert_eq!(back.unpack(&buf, 3), Err(PackError::Value("kind")));
+        assert_eq!(back.len(), n);
+        assert!(matches!(
+            back.unpack(&buf[1..], 3),
+            Err(PackError::Length { .. })
+        ));
+        assert_eq!(FIELDS.len(), 10);
     }
 
     #[test]

@@ -1,29 +1,35 @@
 //! Checkpoints: the full state of a run, to continue it bit for bit (`mesomix run FILE --restart
 //! OUT/checkpoint.mmx`).
 //!
-//! # File format (version 1)
+//! # File format (version 4)
 //!
 //! ```text
 //! offset  size  content
 //! 0       8     magic  b"MESOMIX\x1a"
-//! 8       4     format version, u32 little-endian (1)
+//! 8       4     format version, u32 little-endian (4)
 //! 12      8     body length in bytes, u64 little-endian
 //! 20      8     FNV-1a 64 of the body, u64 little-endian
-//! 28      …     body: a `Body` in postcard's wire format (serde data model; f64 as their
+//! 28      …     body: a `BodyV4` in postcard's wire format (serde data model; f64 as their
 //!               8 IEEE-754 bytes, little-endian, so values round-trip bit for bit)
 //! ```
 //!
 //! The body holds the program version that wrote it, the resolved configuration text (to refuse a
-//! restart whose physics differs), the engine's [`SimState`] and the runner's [`RunState`]. Any
-//! change to those types bumps [`FORMAT_VERSION`]; a reader refuses other versions with a message
-//! rather than misreading them.
+//! restart whose physics differs), the engine's state and the runner's [`RunState`]. The engine's
+//! state travels in transfer types of this module, not as the engine's own types (which do not
+//! serialise themselves): the particles as the store's packed record
+//! (`Particles::pack`, with the field names, so a file from a store with other fields is refused
+//! by name), the counters and the integrator's memory as plain structs. A change to any of these
+//! bumps [`FORMAT_VERSION`]. Version 3 files (mesomix before the transfer types: the engine's
+//! types in serde's derived form) are still read; other versions are refused with a message rather
+//! than misread.
 //!
 //! Files are written atomically: to `NAME.tmp` in the same directory, flushed to disk, then renamed
 //! over `NAME` (and the directory synced), so a run killed at any moment leaves either the previous
 //! complete checkpoint or the new one, never a torn file.
 
 use crate::state::RunState;
-use mesomix_engine::sim::SimState;
+use mesomix_engine::particles::{FIELDS, Particles};
+use mesomix_engine::sim::{Counters, FlowState, SimState};
 use serde::{Deserialize, Serialize};
 use std::hash::Hasher;
 use std::io::Write;
@@ -31,15 +37,16 @@ use std::path::{Path, PathBuf};
 
 /// First bytes of every checkpoint file.
 pub const MAGIC: [u8; 8] = *b"MESOMIX\x1a";
-/// Version of the layout described in the module docs (2: the split energy counter of MODEL §8).
-pub const FORMAT_VERSION: u32 = 3;
+/// Version of the layout described in the module docs (2: the split energy counter of MODEL §8;
+/// 4: the transfer types).
+pub const FORMAT_VERSION: u32 = 4;
 /// Header size in bytes.
 const HEADER: usize = 28;
 /// The file name runs write into their output directory.
 pub const FILE_NAME: &str = "checkpoint.mmx";
 
 /// Everything a checkpoint holds.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone)]
 pub struct Checkpoint {
     /// `mesomix` version that wrote it (informational).
     pub program_version: String,
@@ -84,9 +91,276 @@ fn checksum(bytes: &[u8]) -> u64 {
     h.finish()
 }
 
+/// The body of a version-4 file.
+#[derive(Serialize, Deserialize)]
+struct BodyV4 {
+    program_version: String,
+    resolved_config: String,
+    step: u64,
+    particles: PackedParticles,
+    counters: CountersV4,
+    solute_through_walls: f64,
+    flow: Option<FlowV4>,
+    run: RunState,
+}
+
+/// The particle store as its packed record (`Particles::pack` of every particle in storage
+/// order) with the names of its fields.
+#[derive(Serialize, Deserialize)]
+struct PackedParticles {
+    fields: Vec<String>,
+    count: u64,
+    next_tag: u64,
+    bytes: Vec<u8>,
+}
+
+/// `Counters` as plain data (version 3 and 4 alike).
+#[derive(Serialize, Deserialize)]
+struct CountersV4 {
+    steps: u64,
+    phi_out_of_bounds: u64,
+    bridge_refinements: u64,
+    list_builds: u64,
+    wall_crossings: u64,
+    splits: u64,
+    merges: u64,
+    split_clips: u64,
+    merge_waits: u64,
+    split_energy: f64,
+    merge_energy: f64,
+}
+
+/// `FlowState` as plain data (version 3 and 4 alike).
+#[derive(Serialize, Deserialize)]
+struct FlowV4 {
+    acc: Vec<[f64; 3]>,
+    rate: Vec<f64>,
+    wall_rate: f64,
+    ref_pos: Vec<[f64; 3]>,
+    ref_h: Vec<f64>,
+    builds_since_sort: u64,
+}
+
+impl From<&Counters> for CountersV4 {
+    fn from(c: &Counters) -> Self {
+        Self {
+            steps: c.steps,
+            phi_out_of_bounds: c.phi_out_of_bounds,
+            bridge_refinements: c.bridge_refinements,
+            list_builds: c.list_builds,
+            wall_crossings: c.wall_crossings,
+            splits: c.splits,
+            merges: c.merges,
+            split_clips: c.split_clips,
+            merge_waits: c.merge_waits,
+            split_energy: c.split_energy,
+            merge_energy: c.merge_energy,
+        }
+    }
+}
+
+impl From<CountersV4> for Counters {
+    fn from(c: CountersV4) -> Self {
+        Self {
+            steps: c.steps,
+            phi_out_of_bounds: c.phi_out_of_bounds,
+            bridge_refinements: c.bridge_refinements,
+            list_builds: c.list_builds,
+            wall_crossings: c.wall_crossings,
+            splits: c.splits,
+            merges: c.merges,
+            split_clips: c.split_clips,
+            merge_waits: c.merge_waits,
+            split_energy: c.split_energy,
+            merge_energy: c.merge_energy,
+        }
+    }
+}
+
+impl From<&FlowState> for FlowV4 {
+    fn from(f: &FlowState) -> Self {
+        Self {
+            acc: f.acc.clone(),
+            rate: f.rate.clone(),
+            wall_rate: f.wall_rate,
+            ref_pos: f.ref_pos.clone(),
+            ref_h: f.ref_h.clone(),
+            builds_since_sort: f.builds_since_sort,
+        }
+    }
+}
+
+impl From<FlowV4> for FlowState {
+    fn from(f: FlowV4) -> Self {
+        Self {
+            acc: f.acc,
+            rate: f.rate,
+            wall_rate: f.wall_rate,
+            ref_pos: f.ref_pos,
+            ref_h: f.ref_h,
+            builds_since_sort: f.builds_since_sort,
+        }
+    }
+}
+
+impl BodyV4 {
+    fn from_checkpoint(c: &Checkpoint) -> Self {
+        let ps = &c.sim.particles;
+        let mut bytes = Vec::with_capacity(ps.len() * Particles::packed_size());
+        ps.pack(&(0..ps.len()).collect::<Vec<_>>(), &mut bytes);
+        Self {
+            program_version: c.program_version.clone(),
+            resolved_config: c.resolved_config.clone(),
+            step: c.step,
+            particles: PackedParticles {
+                fields: FIELDS.iter().map(|&f| f.to_owned()).collect(),
+                count: ps.len() as u64,
+                next_tag: ps.next_tag(),
+                bytes,
+            },
+            counters: (&c.sim.counters).into(),
+            solute_through_walls: c.sim.solute_through_walls,
+            flow: c.sim.flow.as_ref().map(FlowV4::from),
+            run: c.run.clone(),
+        }
+    }
+
+    fn into_checkpoint(self) -> Result<Checkpoint, String> {
+        let p = self.particles;
+        if p.fields != FIELDS {
+            return Err(format!(
+                "its particles have the fields {:?}, this mesomix's have {FIELDS:?}",
+                p.fields
+            ));
+        }
+        let mut particles = Particles::new();
+        particles
+            .unpack(&p.bytes, p.count as usize)
+            .map_err(|e| format!("its particles: {e}"))?;
+        particles.set_next_tag(p.next_tag);
+        Ok(Checkpoint {
+            program_version: self.program_version,
+            resolved_config: self.resolved_config,
+            step: self.step,
+            sim: SimState {
+                particles,
+                counters: self.counters.into(),
+                solute_through_walls: self.solute_through_walls,
+                flow: self.flow.map(FlowState::from),
+            },
+            run: self.run,
+        })
+    }
+}
+
+/// Version 3: the engine's types in serde's derived form (field order as declared then).
+mod v3 {
+    use super::{CountersV4, FlowV4};
+    use crate::state::RunState;
+    use mesomix_engine::particles::{Kind, NewParticle, Particles};
+    use serde::Deserialize;
+
+    #[derive(Deserialize)]
+    enum KindV3 {
+        Fluid,
+        Wall,
+    }
+
+    #[derive(Deserialize)]
+    struct ParticlesV3 {
+        tag: Vec<u64>,
+        kind: Vec<KindV3>,
+        pos: Vec<[f64; 3]>,
+        vel: Vec<[f64; 3]>,
+        mass: Vec<f64>,
+        phi: Vec<f64>,
+        h: Vec<f64>,
+        rho: Vec<f64>,
+        nu: Vec<f64>,
+        group: Vec<u32>,
+        next_tag: u64,
+    }
+
+    #[derive(Deserialize)]
+    struct SimStateV3 {
+        particles: ParticlesV3,
+        counters: CountersV4,
+        solute_through_walls: f64,
+        flow: Option<FlowV4>,
+    }
+
+    /// The body of a version-3 file.
+    #[derive(Deserialize)]
+    pub(super) struct BodyV3 {
+        program_version: String,
+        resolved_config: String,
+        step: u64,
+        sim: SimStateV3,
+        run: RunState,
+    }
+
+    impl BodyV3 {
+        /// The same state as a version-4 body.
+        pub(super) fn upgrade(self) -> Result<super::Checkpoint, String> {
+            let p = self.sim.particles;
+            let n = p.tag.len();
+            let lens = [
+                p.kind.len(),
+                p.pos.len(),
+                p.vel.len(),
+                p.mass.len(),
+                p.phi.len(),
+                p.h.len(),
+                p.rho.len(),
+                p.nu.len(),
+                p.group.len(),
+            ];
+            if lens.iter().any(|&l| l != n) {
+                return Err(format!(
+                    "particle fields of unequal length ({n} tags, {lens:?})"
+                ));
+            }
+            // Rebuild the store through its own API, then restore the saved tags, densities and
+            // numbering (push gives fresh tags and zero densities).
+            let mut ps = Particles::new();
+            for i in 0..n {
+                ps.push(NewParticle {
+                    kind: match p.kind[i] {
+                        KindV3::Fluid => Kind::Fluid,
+                        KindV3::Wall => Kind::Wall,
+                    },
+                    pos: p.pos[i],
+                    vel: p.vel[i],
+                    mass: p.mass[i],
+                    phi: p.phi[i],
+                    h: p.h[i],
+                    group: p.group[i],
+                });
+            }
+            ps.tag = p.tag;
+            ps.rho = p.rho;
+            ps.nu = p.nu;
+            ps.set_next_tag(p.next_tag);
+            Ok(super::Checkpoint {
+                program_version: self.program_version,
+                resolved_config: self.resolved_config,
+                step: self.step,
+                sim: mesomix_engine::sim::SimState {
+                    particles: ps,
+                    counters: self.sim.counters.into(),
+                    solute_through_walls: self.sim.solute_through_walls,
+                    flow: self.sim.flow.map(Into::into),
+                },
+                run: self.run,
+            })
+        }
+    }
+}
+
 /// The file's bytes: header + body.
 pub fn encode(c: &Checkpoint) -> Vec<u8> {
-    let body = postcard::to_stdvec(c).expect("checkpoint types serialise");
+    let body =
+        postcard::to_stdvec(&BodyV4::from_checkpoint(c)).expect("checkpoint types serialise");
     let mut out = Vec::with_capacity(HEADER + body.len());
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
@@ -114,9 +388,9 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
         w
     };
     let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-    if version != FORMAT_VERSION {
+    if version != FORMAT_VERSION && version != 3 {
         return Err(invalid(format!(
-            "format version {version}; this mesomix ({}) reads version {FORMAT_VERSION} — \
+            "format version {version}; this mesomix ({}) reads versions 3 and {FORMAT_VERSION} — \
              continue the run with the mesomix version that wrote it",
             env!("CARGO_PKG_VERSION")
         )));
@@ -133,7 +407,13 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
     if checksum(body) != sum {
         return Err(invalid("checksum mismatch (corrupted file)".into()));
     }
-    postcard::from_bytes(body).map_err(|e| invalid(format!("cannot decode the body: {e}")))
+    let undecodable = |e: postcard::Error| invalid(format!("cannot decode the body: {e}"));
+    if version == 3 {
+        let old: v3::BodyV3 = postcard::from_bytes(body).map_err(undecodable)?;
+        return old.upgrade().map_err(invalid);
+    }
+    let body: BodyV4 = postcard::from_bytes(body).map_err(undecodable)?;
+    body.into_checkpoint().map_err(invalid)
 }
 
 /// Write `c` to `path` atomically (temporary file in the same directory, fsync, rename, fsync of

@@ -193,6 +193,30 @@ fn a_restart_with_different_physics_is_refused_naming_the_keys() {
     mesomix_run::runner::check_restart(&base(&["run.steps=40", "output.xyz_every=5"]), &c).unwrap();
 }
 
+/// A version-3 checkpoint (the engine's types in serde's derived form, before the transfer types
+/// of version 4) still continues its run: `tests/data/couette_v3.mmx` was written by mesomix at
+/// commit 0814d35 with `mesomix run examples/couette.toml --set run.equilibration_steps=10 --set
+/// run.steps=30`, and the same version's uninterrupted run with `run.steps=60` ended at the
+/// trajectory hash aa98192e13e72b90. The restart must end there too, and a version-4 file
+/// written from it must read back to the same state.
+#[test]
+fn a_version_3_checkpoint_continues_the_run_that_wrote_it() {
+    let set = ["run.equilibration_steps=10".into(), "run.steps=60".into()];
+    let cfg = example("couette", &set);
+    let v3 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/couette_v3.mmx");
+    let saved = checkpoint::read(&v3).unwrap();
+    assert_eq!(saved.step, 40);
+    let again = checkpoint::decode(&checkpoint::encode(&saved), &v3).unwrap();
+    assert_eq!(again.sim, saved.sim);
+    let resumed = session(&cfg, 1, None, Some(&v3)).unwrap();
+    assert_eq!(
+        format!("{:016x}", resumed.trajectory_hash),
+        "aa98192e13e72b90"
+    );
+    let full = session(&cfg, 1, None, None).unwrap();
+    assert_eq!(full.trajectory_hash, resumed.trajectory_hash);
+}
+
 #[test]
 fn truncated_or_corrupted_checkpoints_are_refused() {
     let dir = tempfile::tempdir().unwrap();

@@ -54,7 +54,6 @@ pub enum SetupError {
 
 /// Counters accumulated over a run.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Counters {
     /// Steps taken.
     pub steps: u64,
@@ -144,16 +143,16 @@ impl Flow {
         let n = order.len();
         let mut op = scratch.by(order);
         if self.acc.len() == n {
-            op.apply(&mut self.acc);
+            op.apply("acc", &mut self.acc);
         }
         if self.vel_pred.len() == n {
-            op.apply(&mut self.vel_pred);
+            op.apply("vel_pred", &mut self.vel_pred);
         }
         if self.rate.len() == n {
-            op.apply(&mut self.rate);
+            op.apply("rate", &mut self.rate);
         }
         if self.phi_pred.len() == n {
-            op.apply(&mut self.phi_pred);
+            op.apply("phi_pred", &mut self.phi_pred);
         }
     }
 }
@@ -231,7 +230,6 @@ fn pair_list_into(
 /// pressures) are not stored: [`Simulation::restore`] recomputes them from these fields exactly
 /// as the uninterrupted run computed them.
 #[derive(Debug, Clone, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct SimState {
     /// The particles (all fields, storage order included).
     pub particles: Particles,
@@ -245,7 +243,6 @@ pub struct SimState {
 
 /// The velocity-Verlet memory of a moving run (MODEL §7) and the neighbour-list bookkeeping.
 #[derive(Debug, Clone, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct FlowState {
     /// Accelerations a of the last force evaluation.
     pub acc: Vec<[f64; 3]>,
