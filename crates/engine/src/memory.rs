@@ -6,8 +6,8 @@
 //!
 //! | what | bytes | when |
 //! |---|---|---|
-//! | particle store (tag, kind, pos, vel, mass, φ, h, ρ, ν, group) + incidence offsets | 105 / particle | always; ×2 with interfaces (the arrays grow by doubling when splits add particles) |
-//! | integrator state (a, R, p, reference positions and h, ṽ, φ̃, forces, μ) | 136 / particle | moving |
+//! | particle store (tag, kind, pos, vel, mass, φ, h, ρ, ν, group, a, R) + incidence offsets | 137 / particle | always; ×2 with interfaces (the arrays grow by doubling when splits add particles) |
+//! | integrator state (p, reference positions and h, ṽ, φ̃, a and R of the evaluation before, forces, μ) | 136 / particle | moving |
 //! | grad-h (Λ, ∂ν/∂h) | 24 / particle | variable h with grad-h |
 //! | pair list (i, j, image) + incidence entries | 19 / pair | always |
 //! | solute pair constants (coefficient, orientation, noise counter) + the noise increments | 40 / pair | solute |
@@ -24,7 +24,7 @@
 use crate::spec::{Motion, SimSpec};
 
 /// Bytes per particle of the particle store and its incidence offsets.
-const STORE: f64 = 105.0;
+const STORE: f64 = 137.0;
 /// Bytes per particle of the moving integrator's state and scratch.
 const FLOW: f64 = 136.0;
 /// Bytes per particle of the grad-h force's per-particle sums.

@@ -13,7 +13,7 @@ pub type Tag = u64;
 /// (permute, retain, remove, pack, unpack) then carries it.
 macro_rules! store_fields {
     ($m:ident) => {
-        $m!(tag, kind, pos, vel, mass, phi, h, rho, nu, group)
+        $m!(tag, kind, pos, vel, mass, phi, h, rho, nu, group, acc, rate)
     };
 }
 
@@ -50,6 +50,12 @@ pub struct Particles {
     pub nu: Vec<f64>,
     /// Index of the lattice the particle came from (its wall, for wall particles).
     pub group: Vec<u32>,
+    /// Accelerations a_i of the last force evaluation: the velocity-Verlet memory of a moving
+    /// run (MODEL §7; zero for fixed particles and walls).
+    pub acc: Vec<[f64; 3]>,
+    /// Solute rates R_i = dφ_i/dt of the last evaluation (`solute_integrator = "groot_warren"`;
+    /// zero otherwise).
+    pub rate: Vec<f64>,
     next_tag: Tag,
 }
 
@@ -107,6 +113,8 @@ impl Particles {
         self.rho.push(0.0);
         self.nu.push(0.0);
         self.group.push(p.group);
+        self.acc.push([0.0; 3]);
+        self.rate.push(0.0);
         tag
     }
 
@@ -540,7 +548,7 @@ mod tests {
             back.unpack(&buf[1..], 3),
             Err(PackError::Length { .. })
         ));
-        assert_eq!(FIELDS.len(), 10);
+        assert_eq!(FIELDS.len(), 12);
     }
 
     #[test]

@@ -366,7 +366,7 @@ fn plan_now(sim: &Simulation) -> (Changes, SplitMergeReport) {
 /// kept ones) equals the momentum before, to round-off.
 fn assert_momentum_kept(ps: &Particles, changes: &Changes) {
     let mut after = ps.clone();
-    apply_changes(&mut after, &mut [], &mut [], changes);
+    apply_changes(&mut after, changes);
     let scale: f64 = (0..ps.len())
         .map(|i| ps.mass[i] * ps.vel[i].iter().map(|v| v.abs()).sum::<f64>())
         .sum();

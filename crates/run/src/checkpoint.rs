@@ -130,11 +130,9 @@ struct CountersV4 {
     merge_energy: f64,
 }
 
-/// `FlowState` as plain data (version 3 and 4 alike).
+/// `FlowState` as plain data (the accelerations and rates are the particles' fields).
 #[derive(Serialize, Deserialize)]
 struct FlowV4 {
-    acc: Vec<[f64; 3]>,
-    rate: Vec<f64>,
     wall_rate: f64,
     ref_pos: Vec<[f64; 3]>,
     ref_h: Vec<f64>,
@@ -180,8 +178,6 @@ impl From<CountersV4> for Counters {
 impl From<&FlowState> for FlowV4 {
     fn from(f: &FlowState) -> Self {
         Self {
-            acc: f.acc.clone(),
-            rate: f.rate.clone(),
             wall_rate: f.wall_rate,
             ref_pos: f.ref_pos.clone(),
             ref_h: f.ref_h.clone(),
@@ -193,8 +189,6 @@ impl From<&FlowState> for FlowV4 {
 impl From<FlowV4> for FlowState {
     fn from(f: FlowV4) -> Self {
         Self {
-            acc: f.acc,
-            rate: f.rate,
             wall_rate: f.wall_rate,
             ref_pos: f.ref_pos,
             ref_h: f.ref_h,
@@ -255,7 +249,7 @@ impl BodyV4 {
 
 /// Version 3: the engine's types in serde's derived form (field order as declared then).
 mod v3 {
-    use super::{CountersV4, FlowV4};
+    use super::CountersV4;
     use crate::state::RunState;
     use mesomix_engine::particles::{Kind, NewParticle, Particles};
     use serde::Deserialize;
@@ -281,12 +275,23 @@ mod v3 {
         next_tag: u64,
     }
 
+    /// The integrator's memory, a and R per particle included.
+    #[derive(Deserialize)]
+    struct FlowV3 {
+        acc: Vec<[f64; 3]>,
+        rate: Vec<f64>,
+        wall_rate: f64,
+        ref_pos: Vec<[f64; 3]>,
+        ref_h: Vec<f64>,
+        builds_since_sort: u64,
+    }
+
     #[derive(Deserialize)]
     struct SimStateV3 {
         particles: ParticlesV3,
         counters: CountersV4,
         solute_through_walls: f64,
-        flow: Option<FlowV4>,
+        flow: Option<FlowV3>,
     }
 
     /// The body of a version-3 file.
@@ -341,6 +346,26 @@ mod v3 {
             ps.rho = p.rho;
             ps.nu = p.nu;
             ps.set_next_tag(p.next_tag);
+            let flow = match self.sim.flow {
+                Some(f) => {
+                    if f.acc.len() != n || f.rate.len() != n {
+                        return Err(format!(
+                            "integrator arrays of length {} and {} for {n} particles",
+                            f.acc.len(),
+                            f.rate.len()
+                        ));
+                    }
+                    ps.acc = f.acc;
+                    ps.rate = f.rate;
+                    Some(mesomix_engine::sim::FlowState {
+                        wall_rate: f.wall_rate,
+                        ref_pos: f.ref_pos,
+                        ref_h: f.ref_h,
+                        builds_since_sort: f.builds_since_sort,
+                    })
+                }
+                None => None,
+            };
             Ok(super::Checkpoint {
                 program_version: self.program_version,
                 resolved_config: self.resolved_config,
@@ -349,7 +374,7 @@ mod v3 {
                     particles: ps,
                     counters: self.sim.counters.into(),
                     solute_through_walls: self.sim.solute_through_walls,
-                    flow: self.sim.flow.map(Into::into),
+                    flow,
                 },
                 run: self.run,
             })

@@ -2,7 +2,8 @@
 //! in the simulation (the pair list and the cell sort of a rebuild, the density, force and grad-h
 //! scratch, the spatial sort's order and bookkeeping, the wall factors), so a long run does not churn the
 //! allocator, and a GPU or MPI pass can own its buffers the same way. Counted with a global
-//! allocator that counts every `alloc` and `realloc` of the test process.
+//! allocator that counts every `alloc` and `realloc` made on the threads of the simulation's
+//! thread pool (not the test harness's, nor another test's set-up running meanwhile).
 //!
 //! The exception, by construction: a split/merge step that changes the particle set allocates
 //! (the plan's records, and the particle arrays when the count passes their capacity). With more
@@ -13,18 +14,38 @@
 use mesomix_config::{RunConfig, load_str, parse_overrides};
 use mesomix_engine::sim::Simulation;
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// Counts allocations, and hands every call to the system allocator.
+/// Counts the allocations of the threads that opted in ([`COUNTED`]), and hands every call to
+/// the system allocator.
 struct Counting;
 
 static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+/// The pool whose threads count now (0: none).
+static COUNTING_POOL: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    /// The pool this thread belongs to (0: not a simulation pool's thread); a const-initialised
+    /// `Cell`, so reading it never allocates.
+    static POOL: Cell<u64> = const { Cell::new(0) };
+}
+
+/// Count one allocation if this thread belongs to the pool being counted (the threads of an
+/// earlier test's pool, still winding down, do not count).
+fn note() {
+    let pool = POOL.with(Cell::get);
+    if pool != 0 && pool == COUNTING_POOL.load(Ordering::Relaxed) {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
+}
 
 // SAFETY: every method forwards its arguments unchanged to `System`, which upholds the
 // `GlobalAlloc` contract; the counter touches no memory that is handed out.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        note();
         // SAFETY: the caller's `layout` obligations are passed on unchanged.
         unsafe { System.alloc(layout) }
     }
@@ -33,7 +54,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        note();
         // SAFETY: as for `dealloc`; `new_size` is the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -64,10 +85,14 @@ static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn count(cfg: &RunConfig, steps: usize, threads: usize) -> Steps {
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    static NEXT_POOL: AtomicU64 = AtomicU64::new(1);
+    let id = NEXT_POOL.fetch_add(1, Ordering::Relaxed);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
+        .start_handler(move |_| POOL.with(|c| c.set(id)))
         .build()
         .unwrap();
+    COUNTING_POOL.store(id, Ordering::Relaxed);
     pool.install(|| {
         let mut sim = Simulation::new(cfg.sim.clone()).unwrap();
         sim.step().unwrap();

@@ -742,45 +742,32 @@ fn split_displacements(stream: &Stream, tag: u64, n: usize, h: f64, first: u32) 
     ds
 }
 
-/// Apply `changes` to the particles and to every per-particle array the caller carries
-/// (`carried`: accelerations and the like, combined with the weights of [`Changes::add`]). Kept
-/// particles keep their relative storage order; new ones are appended in plan order, with fresh
-/// tags.
-pub fn apply_changes(
-    particles: &mut Particles,
-    carried: &mut [&mut Vec<[f64; 3]>],
-    rates: &mut [&mut Vec<f64>],
-    changes: &Changes,
-) {
+/// Apply `changes` to the particle store (every field: removals through the store's one field
+/// list; a new particle's acceleration and solute rate are its sources' combined with the weights
+/// of [`Changes::add`]). Kept particles keep their relative storage order; new ones are appended
+/// in plan order, with fresh tags.
+pub fn apply_changes(particles: &mut Particles, changes: &Changes) {
     let n = particles.len();
-    // New particles' carried values, computed before anything moves.
-    let new3: Vec<Vec<[f64; 3]>> = carried
+    // The new particles' accelerations and solute rates (the integrator's memory, MODEL §7):
+    // the weighted sums of their sources', computed before anything moves.
+    let (acc, rate) = (&particles.acc, &particles.rate);
+    let new_acc: Vec<[f64; 3]> = changes
+        .add
         .iter()
-        .map(|v| {
-            changes
-                .add
-                .iter()
-                .map(|(_, w)| {
-                    let mut s = [0.0; 3];
-                    for &(j, x) in w {
-                        for a in 0..3 {
-                            s[a] += x * v[j][a];
-                        }
-                    }
-                    s
-                })
-                .collect()
+        .map(|(_, w)| {
+            let mut s = [0.0; 3];
+            for &(j, x) in w {
+                for a in 0..3 {
+                    s[a] += x * acc[j][a];
+                }
+            }
+            s
         })
         .collect();
-    let new1: Vec<Vec<f64>> = rates
+    let new_rate: Vec<f64> = changes
+        .add
         .iter()
-        .map(|v| {
-            changes
-                .add
-                .iter()
-                .map(|(_, w)| w.iter().map(|&(j, x)| x * v[j]).sum())
-                .collect()
-        })
+        .map(|(_, w)| w.iter().map(|&(j, x)| x * rate[j]).sum())
         .collect();
     for &(i, v) in &changes.velocities {
         particles.vel[i] = v;
@@ -790,17 +777,12 @@ pub fn apply_changes(
         keep[i] = false;
     }
     particles.retain_mask(&keep);
-    for (v, add) in carried.iter_mut().zip(new3) {
-        crate::particles::retain_mask(v, &keep);
-        v.extend(add);
-    }
-    for (v, add) in rates.iter_mut().zip(new1) {
-        crate::particles::retain_mask(v, &keep);
-        v.extend(add);
-    }
+    let first = particles.len();
     for (p, _) in &changes.add {
         particles.push(*p);
     }
+    particles.acc[first..].copy_from_slice(&new_acc);
+    particles.rate[first..].copy_from_slice(&new_rate);
 }
 
 #[cfg(test)]

@@ -91,14 +91,11 @@ struct Flow {
     params: MomentumParams,
     /// The velocity-Verlet integrator of the moving particles (MODEL §7).
     integrator: GrootWarren,
-    /// Accelerations a of the last force evaluation.
-    acc: Vec<[f64; 3]>,
-    /// Those of the evaluation before (scratch of the velocity correction).
+    /// The accelerations of the evaluation before (scratch of the velocity correction; those of
+    /// the last evaluation are the store's `acc`).
     acc_old: Vec<[f64; 3]>,
-    /// The solute rates of the evaluation before (scratch).
+    /// The solute rates of the evaluation before (scratch; the last are the store's `rate`).
     rate_old: Vec<f64>,
-    /// Solute rates R = dφ/dt (noise included as increment/Δt) of the last evaluation.
-    rate: Vec<f64>,
     /// Rate of solute entering the fluid through the walls at the last evaluation.
     wall_rate: f64,
     /// That of the evaluation before (scratch of the solute balance).
@@ -138,18 +135,13 @@ impl Flow {
         }
     }
 
-    /// Reorder the per-particle arrays like [`Particles::permute`].
+    /// Reorder the per-particle scratch that lives across passes (the predictions ṽ, φ̃) like
+    /// [`Particles::permute`].
     fn permute(&mut self, order: &[usize], scratch: &mut PermuteScratch) {
         let n = order.len();
         let mut op = scratch.by(order);
-        if self.acc.len() == n {
-            op.apply("acc", &mut self.acc);
-        }
         if self.vel_pred.len() == n {
             op.apply("vel_pred", &mut self.vel_pred);
-        }
-        if self.rate.len() == n {
-            op.apply("rate", &mut self.rate);
         }
         if self.phi_pred.len() == n {
             op.apply("phi_pred", &mut self.phi_pred);
@@ -241,13 +233,10 @@ pub struct SimState {
     pub flow: Option<FlowState>,
 }
 
-/// The velocity-Verlet memory of a moving run (MODEL §7) and the neighbour-list bookkeeping.
+/// The velocity-Verlet memory of a moving run (MODEL §7) beyond the particle store (which holds
+/// each particle's a and R) and the neighbour-list bookkeeping.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FlowState {
-    /// Accelerations a of the last force evaluation.
-    pub acc: Vec<[f64; 3]>,
-    /// Solute rates R of the last evaluation.
-    pub rate: Vec<f64>,
     /// Rate of solute entering through the walls at the last evaluation.
     pub wall_rate: f64,
     /// Positions at the last list build (the list is rebuilt from them on restore).
@@ -377,12 +366,9 @@ impl Simulation {
             sim.spec.kernel,
         );
         if sim.flow.is_some() {
-            let n = sim.particles.len();
             let mut flow = sim.flow.take().expect("moving");
             flow.phi_pred = sim.particles.phi.clone();
             flow.vel_pred = sim.particles.vel.clone();
-            flow.acc = vec![[0.0; 3]; n];
-            flow.rate = vec![0.0; n];
             sim.evaluate(&mut flow, 0);
             sim.flow = Some(flow);
         } else {
@@ -398,8 +384,6 @@ impl Simulation {
             counters: self.counters,
             solute_through_walls: self.solute_through_walls,
             flow: self.flow.as_ref().map(|f| FlowState {
-                acc: f.acc.clone(),
-                rate: f.rate.clone(),
                 wall_rate: f.wall_rate,
                 ref_pos: f.ref_pos.clone(),
                 ref_h: f.ref_h.clone(),
@@ -433,6 +417,8 @@ impl Simulation {
             particles.rho.len(),
             particles.nu.len(),
             particles.group.len(),
+            particles.acc.len(),
+            particles.rate.len(),
         ];
         if fields.iter().any(|&l| l != n) {
             return Err(SetupError::Restore(format!(
@@ -442,15 +428,13 @@ impl Simulation {
         let flow = match (moving, saved) {
             (false, None) => None,
             (true, Some(f)) => {
-                let lens = [f.acc.len(), f.rate.len(), f.ref_pos.len(), f.ref_h.len()];
+                let lens = [f.ref_pos.len(), f.ref_h.len()];
                 if lens.iter().any(|&l| l != n) {
                     return Err(SetupError::Restore(format!(
                         "integrator arrays of length {lens:?} for {n} particles"
                     )));
                 }
                 Some(Flow {
-                    acc: f.acc,
-                    rate: f.rate,
                     wall_rate: f.wall_rate,
                     ref_pos: f.ref_pos,
                     ref_h: f.ref_h,
@@ -646,12 +630,7 @@ impl Simulation {
             self.particles.momentum(),
             self.particles.solute(),
         );
-        multiscale::apply_changes(
-            &mut self.particles,
-            &mut [&mut flow.acc],
-            &mut [&mut flow.rate],
-            &changes,
-        );
+        multiscale::apply_changes(&mut self.particles, &changes);
         #[cfg(debug_assertions)]
         {
             let ps = &self.particles;

@@ -180,24 +180,24 @@ impl Simulation {
     /// repulsion and the body force (a run-time control) → a′.
     fn accelerations_pass(&mut self, flow: &mut Flow) {
         let n = self.particles.len();
-        let ps = &self.particles;
         flow.force.resize(n, V3::default());
         reduce_antisymmetric(&self.pairs.incidence, &flow.pair_force, &mut flow.force);
-        flow.acc.resize(n, [0.0; 3]);
         let g = self.controls.body_force;
         let walls = self.walls.any().then_some(&self.walls);
         let force = &flow.force;
-        flow.acc
+        let ps = &mut self.particles;
+        let (mass, kind, pos) = (&ps.mass, &ps.kind, &ps.pos);
+        ps.acc
             .par_chunks_mut(PARTICLE_CHUNK)
             .enumerate()
             .for_each(|(c, acc)| {
                 for (k, a) in acc.iter_mut().enumerate() {
                     let i = c * PARTICLE_CHUNK + k;
-                    let m = ps.mass[i];
-                    *a = if ps.kind[i] == Kind::Fluid {
+                    let m = mass[i];
+                    *a = if kind[i] == Kind::Fluid {
                         let mut f = force[i].0;
                         if let Some(walls) = walls {
-                            let fw = repulsion(ps.pos[i], walls);
+                            let fw = repulsion(pos[i], walls);
                             f = [f[0] + fw[0], f[1] + fw[1], f[2] + fw[2]];
                         }
                         [f[0] / m + g[0], f[1] / m + g[1], f[2] / m + g[2]]
@@ -232,8 +232,7 @@ impl Simulation {
         let spec = &self.spec;
         let boundary = self.boundary.as_ref();
         let sp = &self.solute_pairs;
-        let ps = &self.particles;
-        flow.rate.resize(n, 0.0);
+        let ps = &mut self.particles;
         let gw_solute = spec.run.solute_integrator == SoluteIntegrator::GrootWarren;
         if let Some(params) = spec.solute.as_ref().filter(|_| gw_solute) {
             let dt = spec.run.dt;
@@ -261,9 +260,10 @@ impl Simulation {
             flow.wall_rate = boundary.map_or(0.0, |b| b.wall_influx(&flow.flux)) / dt;
             let inc = &self.pairs.incidence;
             let flux = &flow.flux;
-            flow.rate.par_iter_mut().enumerate().for_each(|(i, r)| {
-                *r = if ps.kind[i] == Kind::Fluid {
-                    net_flux(inc.of(i), flux) / (ps.mass[i] * dt)
+            let (kind, mass) = (&ps.kind, &ps.mass);
+            ps.rate.par_iter_mut().enumerate().for_each(|(i, r)| {
+                *r = if kind[i] == Kind::Fluid {
+                    net_flux(inc.of(i), flux) / (mass[i] * dt)
                 } else {
                     0.0
                 };
@@ -281,8 +281,8 @@ impl Simulation {
                 Pass::WallGuard => self.wall_guard_pass(flow, step)?,
                 Pass::Neighbours => self.neighbours_pass(flow, step)?,
                 Pass::KeepLast => {
-                    flow.acc_old.clone_from(&flow.acc);
-                    flow.rate_old.clone_from(&flow.rate);
+                    flow.acc_old.clone_from(&self.particles.acc);
+                    flow.rate_old.clone_from(&self.particles.rate);
                     flow.wall_rate_old = flow.wall_rate;
                 }
                 Pass::Densities
@@ -320,8 +320,8 @@ impl Simulation {
                 pos: &mut ps.pos,
                 vel: &ps.vel,
                 phi: &ps.phi,
-                acc: &flow.acc,
-                rate: &flow.rate,
+                acc: &ps.acc,
+                rate: &ps.rate,
                 vel_pred: &mut flow.vel_pred,
                 phi_pred: &mut flow.phi_pred,
             },
@@ -420,9 +420,9 @@ impl Simulation {
                 vel: &mut ps.vel,
                 phi: &mut ps.phi,
                 acc_old,
-                acc_new: &flow.acc,
+                acc_new: &ps.acc,
                 rate_old,
-                rate_new: &flow.rate,
+                rate_new: &ps.rate,
                 solute: gw_solute,
             },
             sane,
