@@ -10,6 +10,7 @@
 //! (`kernel`, `density`, `eos`, `entropy`, `mobility`, `diffusion`, `momentum`), noise (`noise`), run-time instruction-set selection (`simd`), time stepping
 //! (`integrate`, `sim`), set-up (`setup`, `spec`) and analysis (`stats`, `theory`, `hash`).
 
+pub mod comm;
 pub mod density;
 pub mod diffusion;
 pub mod entropy;

@@ -18,6 +18,7 @@
 //!
 //! Observation (statistics, outputs) is done by the caller between steps; it only reads the state.
 
+use crate::comm::{Comm, Halo, SingleProcess};
 use crate::density::{DensityScratch, compute_densities, compute_densities_with};
 use crate::diffusion::{Increments, SolutePairs, chemical_potentials, pair_fluxes};
 use crate::eos::{pressure, pressures};
@@ -271,6 +272,9 @@ pub struct Simulation {
     scratch: Scratch,
     /// What events change (the spec keeps the values the run started with).
     controls: Controls,
+    /// The other ranks of a distributed run (halo exchanges and reductions; `SingleProcess`
+    /// here).
+    comm: std::sync::Arc<dyn Comm>,
 }
 
 /// The run-time controls: the values an event may change during a run (MODEL §6, a wall's
@@ -345,6 +349,7 @@ impl Simulation {
             boundary: None,
             scratch: Scratch::default(),
             controls: Controls::from_spec(&spec),
+            comm: std::sync::Arc::new(SingleProcess),
             particles,
             flow,
             spec,
@@ -471,6 +476,7 @@ impl Simulation {
             boundary: None,
             scratch: Scratch::default(),
             controls: Controls::from_spec(&spec),
+            comm: std::sync::Arc::new(SingleProcess),
             particles,
             flow,
             spec,

@@ -86,7 +86,10 @@ impl Simulation {
     fn run_evaluation_pass(&mut self, pass: Pass, flow: &mut Flow, step: u64) {
         match pass {
             Pass::Densities => self.densities_pass(),
-            Pass::Pressures => self.pressures_pass(flow),
+            Pass::Pressures => {
+                self.pressures_pass(flow);
+                self.comm.halo(Halo::Densities, &mut self.particles);
+            }
             Pass::PairForces => self.pair_forces_pass(flow, step),
             Pass::Accelerations => self.accelerations_pass(flow),
             Pass::SmoothingLengths => self.smoothing_lengths_pass(),
@@ -278,7 +281,10 @@ impl Simulation {
         for pass in MOVING_STEP {
             match pass {
                 Pass::Drift => self.drift_pass(flow, step)?,
-                Pass::WallGuard => self.wall_guard_pass(flow, step)?,
+                Pass::WallGuard => {
+                    self.wall_guard_pass(flow, step)?;
+                    self.comm.halo(Halo::Drifted, &mut self.particles);
+                }
                 Pass::Neighbours => self.neighbours_pass(flow, step)?,
                 Pass::KeepLast => {
                     flow.acc_old.clone_from(&self.particles.acc);
@@ -292,7 +298,10 @@ impl Simulation {
                 | Pass::SmoothingLengths
                 | Pass::SoluteRates => self.run_evaluation_pass(pass, flow, step + 1),
                 Pass::Kick => report.excursions = self.kick_pass(flow, step)?,
-                Pass::Solute => report = self.solute_pass(flow, step, report.excursions)?,
+                Pass::Solute => {
+                    self.comm.halo(Halo::Solute, &mut self.particles);
+                    report = self.solute_pass(flow, step, report.excursions)?;
+                }
                 Pass::SplitMerge => self.split_merge(flow)?,
             }
         }
@@ -327,7 +336,9 @@ impl Simulation {
             },
             half_support,
         );
-        if let Some((i, d)) = too_far {
+        if self.comm.any(too_far.is_some())
+            && let Some((i, d)) = too_far
+        {
             return Err(StepError::Unstable {
                 step,
                 tag: ps.tag[i],
@@ -389,6 +400,7 @@ impl Simulation {
                 .zip(&flow.ref_h)
                 .map(|(&h, &h0)| self.spec.kernel.support(h) - self.spec.kernel.support(h0))
                 .fold(0.0, f64::max);
+        let (max_disp2, growth) = (self.comm.max(max_disp2), self.comm.max(growth));
         let skin = self.spec.neighbour.skin;
         if 2.0 * max_disp2.sqrt() + growth >= skin {
             self.rebuild_moving(flow, step, "")?;
@@ -429,6 +441,7 @@ impl Simulation {
         );
         let mut bad: Option<(usize, &'static str, f64)> = None;
         let mut excursions = 0u64;
+        let suspect = self.comm.any(suspect);
         for i in (0..ps.len()).filter(|_| suspect) {
             if ps.kind[i] != Kind::Fluid {
                 continue;
