@@ -103,6 +103,37 @@ pub enum RunError {
         /// The checkpoint written, if any.
         checkpoint: Option<PathBuf>,
     },
+    /// [`Run::advance`] was asked for more steps than the plan has left.
+    #[error(
+        "cannot advance {steps} steps from step {step}: the run ends at step {total} \
+         (run.equilibration_steps + run.steps), {} steps on; raise run.steps for a longer run",
+        total.saturating_sub(*step)
+    )]
+    Beyond {
+        /// Steps done.
+        step: u64,
+        /// Steps asked for.
+        steps: u64,
+        /// Steps of the whole run.
+        total: u64,
+    },
+    /// [`Run::finish`] before the end of the plan.
+    #[error(
+        "the run is at step {step} of {total}: advance the remaining {} steps before finishing it",
+        total.saturating_sub(*step)
+    )]
+    Unfinished {
+        /// Steps done.
+        step: u64,
+        /// Steps of the whole run.
+        total: u64,
+    },
+    /// A run whose step failed was asked to go on (its state is that of the failure).
+    #[error("step {step} of this run failed; it cannot go on")]
+    Failed {
+        /// The step that failed (steps done before it).
+        step: u64,
+    },
     /// A step failed (instability, bounds).
     #[error("{error}")]
     Step {
@@ -341,8 +372,11 @@ pub struct RunOptions<'a> {
 
 /// The general runner: [`run_with_observer`] plus checkpoints, restart and a stop request
 /// (see [`RunOptions`]). A restarted run continues at the checkpoint's step up to
-/// `equilibration_steps + steps` of `cfg`, which must fit the checkpoint ([`check_restart`]); the observer is not shown the restored state (the run that
-/// wrote the checkpoint showed it), so trajectories of the two runs concatenate exactly.
+/// `equilibration_steps + steps` of `cfg`, which must fit the checkpoint ([`check_restart`]); the
+/// observer is not shown the restored state (the run that wrote the checkpoint showed it), so
+/// trajectories of the two runs concatenate exactly.
+///
+/// It is [`Run::new`], one [`Run::advance`] over the remaining steps and [`Run::finish`].
 pub fn run_session(
     cfg: &RunConfig,
     init: impl FnOnce(&mut Particles),
@@ -350,207 +384,424 @@ pub fn run_session(
     progress: &mut dyn FnMut(&Progress),
     observer: &mut Observer<'_>,
 ) -> Result<RunOutcome, RunError> {
-    let run = cfg.sim.run;
-    let plan = &cfg.plan;
-    let total = plan.equilibration_steps + plan.steps;
-    let m0 = cfg.sim.fluid.molecule_mass;
-    let restarted_from_step = opts.restart.as_ref().map(|c| c.step);
-    let restarted = restarted_from_step.is_some();
-    let (mut sim, mut st) = match opts.restart {
-        Some(c) => restore(cfg, c)?,
-        None => {
-            let sim = Simulation::new_with(cfg.sim.clone(), init)?;
-            let st = fresh_state(cfg, &sim);
-            (sim, st)
-        }
-    };
-    let first = sim.counters().steps;
-    let every = (total / opts.reports.max(1)).max(1);
-    // At most ~5000 thermo rows, on sampling steps.
-    let thermo_every = plan.sample_every * (total / plan.sample_every / 5000).max(1);
-    let phase_of = |step: u64| {
-        if step < plan.equilibration_steps {
+    let mut run = Run::new(cfg, init, opts)?;
+    run.advance(run.remaining(), progress, observer)?;
+    run.finish()
+}
+
+/// A run in progress: the simulation of a configuration with the runner's bookkeeping around
+/// it, advanced in as many calls as the caller likes.
+///
+/// This is the one step loop of mesomix: [`run_session`] (and so the CLI) advances it once over
+/// the whole plan, the validations advance it phase by phase and sample the states through their
+/// observers, and a caller that interleaves several runs (a timing comparison) advances each in
+/// turn. Per step, [`Run::advance`] does what the run plan asks (see [`run`] for the event and
+/// sampling rules): the stop request, the progress report, the events due, `Simulation::step`,
+/// the thermo row, the production sample (φ statistics, averages, profiles), the observer and
+/// the periodic checkpoint. Splitting a run into several `advance` calls gives the same
+/// trajectory and the same outcome as one call.
+///
+/// The run's length is its plan's, `equilibration_steps + steps`: `advance` refuses to go past
+/// it ([`RunError::Beyond`]; raise `run.steps` for a longer run), and [`Run::finish`] wants it
+/// reached ([`RunError::Unfinished`]). The lifetime is that of the stop flag in [`RunOptions`]
+/// (`Run<'static>` without one).
+#[derive(Debug)]
+pub struct Run<'a> {
+    /// The configuration run (owned: the run outlives the caller's borrow).
+    cfg: RunConfig,
+    sim: Simulation,
+    st: RunState,
+    checkpoint: Option<CheckpointPlan>,
+    stop: Option<&'a AtomicBool>,
+    /// Steps done when this session started (the checkpoint's step of a restart, else 0).
+    first: u64,
+    /// Steps of the whole run, `equilibration_steps + steps`.
+    total: u64,
+    /// Steps between progress reports.
+    report_every: u64,
+    /// Steps between thermo rows.
+    thermo_every: u64,
+    restarted_from_step: Option<u64>,
+    /// Whether the observer has been shown the initial state (true from the start for a restart).
+    shown_initial: bool,
+    /// Wall-clock seconds spent in `advance` and `finish` by this session so far.
+    seconds: f64,
+    /// `Some(step)`: step `step` failed, and the state is that of the failure.
+    failed: Option<u64>,
+}
+
+impl<'a> Run<'a> {
+    /// Build the run of `cfg`: its simulation with `init` applied to the initial particles (see
+    /// `Simulation::new_with`), or, with `opts.restart`, the state of that checkpoint (checked
+    /// against `cfg` by [`check_restart`]; its fired events are re-applied and `init` is not
+    /// used). No step is taken.
+    pub fn new(
+        cfg: &RunConfig,
+        init: impl FnOnce(&mut Particles),
+        opts: RunOptions<'a>,
+    ) -> Result<Self, RunError> {
+        let plan = &cfg.plan;
+        let total = plan.total_steps();
+        let restarted_from_step = opts.restart.as_ref().map(|c| c.step);
+        let (sim, st) = match opts.restart {
+            Some(c) => restore(cfg, c)?,
+            None => {
+                let sim = Simulation::new_with(cfg.sim.clone(), init)?;
+                let st = fresh_state(cfg, &sim);
+                (sim, st)
+            }
+        };
+        Ok(Self {
+            first: sim.counters().steps,
+            total,
+            report_every: (total / opts.reports.max(1)).max(1),
+            // At most ~5000 thermo rows, on sampling steps.
+            thermo_every: plan.sample_every * (total / plan.sample_every / 5000).max(1),
+            shown_initial: restarted_from_step.is_some(),
+            restarted_from_step,
+            checkpoint: opts.checkpoint,
+            stop: opts.stop,
+            cfg: cfg.clone(),
+            sim,
+            st,
+            seconds: 0.0,
+            failed: None,
+        })
+    }
+
+    /// The simulation now (read-only: what the run does to it goes through the run).
+    pub fn sim(&self) -> &Simulation {
+        &self.sim
+    }
+
+    /// The configuration being run.
+    pub fn config(&self) -> &RunConfig {
+        &self.cfg
+    }
+
+    /// The runner's accumulators so far (statistics, thermo log, profiles, events fired).
+    pub fn state(&self) -> &RunState {
+        &self.st
+    }
+
+    /// Steps done since the start of the run (a restarted run counts the steps before its
+    /// checkpoint).
+    pub fn steps_done(&self) -> u64 {
+        self.sim.counters().steps
+    }
+
+    /// Steps of the whole run, `equilibration_steps + steps` of the plan.
+    pub fn total_steps(&self) -> u64 {
+        self.total
+    }
+
+    /// Steps left to the end of the plan.
+    pub fn remaining(&self) -> u64 {
+        self.total.saturating_sub(self.steps_done())
+    }
+
+    /// Simulated time now (`steps_done() × Δt`).
+    pub fn time(&self) -> f64 {
+        self.sim.time()
+    }
+
+    /// The phase of the current state, as the observer is told it: `Production` from
+    /// `equilibration_steps` steps on.
+    pub fn phase(&self) -> Phase {
+        self.phase_of(self.steps_done())
+    }
+
+    fn phase_of(&self, step: u64) -> Phase {
+        if step < self.cfg.plan.equilibration_steps {
             Phase::Equilibration
         } else {
             Phase::Production
         }
-    };
-    if !restarted {
-        observer(&sim, 0, phase_of(0))?;
     }
-    let save = |sim: &Simulation, st: &RunState, elapsed: f64| -> Result<(), RunError> {
-        if let Some(plan) = &opts.checkpoint {
-            log::debug!(
-                "checkpoint at step {} → {}",
-                sim.counters().steps,
-                plan.path.display()
-            );
-            let mut run = st.clone();
-            run.wall_seconds += elapsed;
-            checkpoint::write_atomic(
-                &plan.path,
-                &Checkpoint {
-                    program_version: env!("CARGO_PKG_VERSION").to_owned(),
-                    resolved_config: cfg.resolved.clone(),
-                    step: sim.counters().steps,
-                    sim: sim.state(),
-                    run,
-                },
-            )?;
+
+    /// Add the velocity field `f(position)` to every fluid particle now, between steps
+    /// (`Simulation::add_velocity_field`: an impulse whose relaxation a validation follows).
+    /// Unlike an event it is not part of the configuration: a checkpoint written later holds the
+    /// changed velocities, but a restart from an earlier checkpoint does not repeat it.
+    pub fn add_velocity_field(&mut self, f: impl Fn([f64; 3]) -> [f64; 3]) {
+        self.sim.add_velocity_field(f);
+    }
+
+    /// Seconds of stepping of this session: the earlier calls' and the current call's since
+    /// `t0` (what the progress reports' rates are over).
+    fn session_seconds(&self, t0: Instant) -> f64 {
+        self.seconds + t0.elapsed().as_secs_f64()
+    }
+
+    /// Seconds of stepping of the whole run: this session's and those before the checkpoint of
+    /// a restart.
+    fn elapsed(&self, t0: Instant) -> f64 {
+        self.st.wall_seconds + self.session_seconds(t0)
+    }
+
+    /// Take `steps` more steps (0 is allowed), reporting progress through `progress` and
+    /// showing `observer` the state after each step (`(simulation, steps done, phase)`, after
+    /// the sampling of that step and before the events due at the next). The first call of a
+    /// fresh run shows it the initial state (step 0) first.
+    ///
+    /// Events, sampling, thermo rows and profiles follow the plan as in [`run`]; checkpoints are
+    /// written every `checkpoint.every` steps (not at the end of the run: that one is
+    /// [`Run::finish`]'s). When the call reaches the end of the plan it sends the closing
+    /// progress report (`done == total`).
+    ///
+    /// Errors: [`RunError::Beyond`] when the plan ends before `steps` more (nothing is done);
+    /// [`RunError::Interrupted`] on the stop request, before a step, after writing a checkpoint
+    /// (if planned; the run may be advanced again); [`RunError::Step`] when a step fails (the
+    /// run then refuses to go on, [`RunError::Failed`]); an observer's or a checkpoint's error
+    /// (the step is done and counted; the run may go on).
+    pub fn advance(
+        &mut self,
+        steps: u64,
+        progress: &mut dyn FnMut(&Progress),
+        observer: &mut Observer<'_>,
+    ) -> Result<(), RunError> {
+        if let Some(step) = self.failed {
+            return Err(RunError::Failed { step });
         }
-        Ok(())
-    };
-    let events = &cfg.plan.events;
-    let start = Instant::now();
-    for done in first..total {
-        if opts.stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
-            save(&sim, &st, start.elapsed().as_secs_f64())?;
-            return Err(RunError::Interrupted {
+        let done = self.steps_done();
+        let end = done.saturating_add(steps);
+        if end > self.total {
+            return Err(RunError::Beyond {
                 step: done,
-                checkpoint: opts.checkpoint.as_ref().map(|p| p.path.clone()),
+                steps,
+                total: self.total,
             });
         }
-        let phase = phase_of(done);
-        if done.is_multiple_of(every) {
-            progress(&Progress {
-                phase,
-                done,
-                total,
-                first,
-                elapsed: start.elapsed().as_secs_f64(),
-                event: None,
-                thermo: st.thermo.last().copied(),
-                phi: phi_progress(&st, m0),
-            });
+        let t0 = Instant::now();
+        let result = self.advance_to(end, t0, progress, observer);
+        self.seconds += t0.elapsed().as_secs_f64();
+        result
+    }
+
+    /// The loop of [`Run::advance`], up to `end` steps done; `t0` is the call's start.
+    fn advance_to(
+        &mut self,
+        end: u64,
+        t0: Instant,
+        progress: &mut dyn FnMut(&Progress),
+        observer: &mut Observer<'_>,
+    ) -> Result<(), RunError> {
+        let (total, first) = (self.total, self.first);
+        let m0 = self.cfg.sim.fluid.molecule_mass;
+        let dt = self.cfg.sim.run.dt;
+        if !self.shown_initial {
+            self.shown_initial = true;
+            observer(&self.sim, 0, self.phase_of(0))?;
         }
-        if !st.pending.is_empty() {
-            let now = sim.time();
-            let mut k = 0;
-            while k < st.pending.len() {
-                let i = st.pending[k];
-                let due = match events[i].at {
-                    EventTime::Step(n) => done >= n,
-                    EventTime::Time(t) => now >= t - 1e-9 * run.dt,
-                };
-                if !due {
-                    k += 1;
-                    continue;
-                }
-                st.pending.remove(k);
-                for a in &events[i].actions {
-                    sim.apply(a);
-                }
-                st.events_fired.push((i, done));
+        for done in self.steps_done()..end {
+            if self.stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+                self.save(self.elapsed(t0))?;
+                return Err(RunError::Interrupted {
+                    step: done,
+                    checkpoint: self.checkpoint.as_ref().map(|p| p.path.clone()),
+                });
+            }
+            let phase = self.phase_of(done);
+            if done.is_multiple_of(self.report_every) {
                 progress(&Progress {
                     phase,
                     done,
                     total,
                     first,
-                    elapsed: start.elapsed().as_secs_f64(),
-                    event: Some(i),
-                    thermo: st.thermo.last().copied(),
-                    phi: Vec::new(),
+                    elapsed: self.session_seconds(t0),
+                    event: None,
+                    thermo: self.st.thermo.last().copied(),
+                    phi: phi_progress(&self.st, m0),
                 });
             }
-        }
-        if let Err(error) = sim.step() {
-            return Err(RunError::Step {
-                error,
-                frame: Box::new(sim.particles().clone()),
-            });
-        }
-        let k = done + 1;
-        observer(&sim, k, phase_of(k))?;
-        if k.is_multiple_of(thermo_every) {
-            st.thermo.push(thermo_row(&sim));
-        }
-        if phase == Phase::Production {
-            let k = done + 1 - plan.equilibration_steps;
-            if k.is_multiple_of(plan.sample_every) {
-                st.stats.sample(sim.particles());
-                st.averages.add(&thermo_row(&sim));
-                let t = k as f64 * run.dt;
-                for p in &mut st.profiles {
-                    p.sample(sim.particles(), t);
+            if !self.st.pending.is_empty() {
+                let events = &self.cfg.plan.events;
+                let now = self.sim.time();
+                let mut k = 0;
+                while k < self.st.pending.len() {
+                    let i = self.st.pending[k];
+                    let due = match events[i].at {
+                        EventTime::Step(n) => done >= n,
+                        EventTime::Time(t) => now >= t - 1e-9 * dt,
+                    };
+                    if !due {
+                        k += 1;
+                        continue;
+                    }
+                    self.st.pending.remove(k);
+                    for a in &events[i].actions {
+                        self.sim.apply(a);
+                    }
+                    self.st.events_fired.push((i, done));
+                    progress(&Progress {
+                        phase,
+                        done,
+                        total,
+                        first,
+                        elapsed: self.session_seconds(t0),
+                        event: Some(i),
+                        thermo: self.st.thermo.last().copied(),
+                        phi: Vec::new(),
+                    });
                 }
             }
+            if let Err(error) = self.sim.step() {
+                self.failed = Some(done);
+                return Err(RunError::Step {
+                    error,
+                    frame: Box::new(self.sim.particles().clone()),
+                });
+            }
+            let k = done + 1;
+            if k.is_multiple_of(self.thermo_every) {
+                self.st.thermo.push(thermo_row(&self.sim));
+            }
+            if phase == Phase::Production {
+                let plan = &self.cfg.plan;
+                let kp = k - plan.equilibration_steps;
+                if kp.is_multiple_of(plan.sample_every) {
+                    let ps = self.sim.particles();
+                    self.st.stats.sample(ps);
+                    self.st.averages.add(&thermo_row(&self.sim));
+                    let t = kp as f64 * dt;
+                    for p in &mut self.st.profiles {
+                        p.sample(ps, t);
+                    }
+                }
+            }
+            // The observer after the bookkeeping: an observer only reads the state, so the
+            // order changes nothing, and an observer's error leaves the step fully counted.
+            observer(&self.sim, k, self.phase_of(k))?;
+            if let Some(plan) = &self.checkpoint
+                && plan.every > 0
+                && k.is_multiple_of(plan.every)
+                && k < total
+            {
+                self.save(self.elapsed(t0))?;
+            }
         }
-        if let Some(plan) = &opts.checkpoint
-            && plan.every > 0
-            && k.is_multiple_of(plan.every)
-            && k < total
-        {
-            save(&sim, &st, start.elapsed().as_secs_f64())?;
+        if end == total {
+            progress(&Progress {
+                phase: Phase::Production,
+                done: total,
+                total,
+                first,
+                elapsed: self.elapsed(t0),
+                event: None,
+                thermo: self.st.thermo.last().copied(),
+                phi: phi_progress(&self.st, m0),
+            });
         }
+        Ok(())
     }
-    save(&sim, &st, start.elapsed().as_secs_f64())?;
-    let phi_last = phi_progress(&st, m0);
-    let RunState {
-        stats,
-        thermo,
-        averages,
-        profiles,
-        events_fired,
-        solute_initial,
-        mass_initial,
-        momentum_initial,
-        phi_bar,
-        wall_seconds: wall_before,
-        ..
-    } = st;
-    let wall_seconds = wall_before + start.elapsed().as_secs_f64();
-    progress(&Progress {
-        phase: Phase::Production,
-        done: total,
-        total,
-        first,
-        elapsed: wall_seconds,
-        event: None,
-        thermo: thermo.last().copied(),
-        phi: phi_last,
-    });
-    let t_end = plan.steps as f64 * run.dt;
-    let profiles = profiles.into_iter().map(|p| p.finish(t_end)).collect();
 
-    let groups = stats.results();
-    let sizes: Vec<GroupSize> = groups
-        .iter()
-        .map(|g| GroupSize {
-            mass: g.mass,
-            count: g.count,
+    /// Write the checkpoint, if planned, with `elapsed` seconds of stepping so far.
+    fn save(&self, elapsed: f64) -> Result<(), RunError> {
+        if let Some(plan) = &self.checkpoint {
+            log::debug!(
+                "checkpoint at step {} → {}",
+                self.sim.counters().steps,
+                plan.path.display()
+            );
+            let mut run = self.st.clone();
+            run.wall_seconds = elapsed;
+            checkpoint::write_atomic(
+                &plan.path,
+                &Checkpoint {
+                    program_version: env!("CARGO_PKG_VERSION").to_owned(),
+                    resolved_config: self.cfg.resolved.clone(),
+                    step: self.sim.counters().steps,
+                    sim: self.sim.state(),
+                    run,
+                },
+            )?;
+        }
+        Ok(())
+    }
+
+    /// End the run: write the final checkpoint (if planned) and collect the outcome (statistics
+    /// against theory, averages, profiles closed at the end of production, counters, hash).
+    ///
+    /// Errors: [`RunError::Unfinished`] before the end of the plan (advance the
+    /// [`Run::remaining`] steps first), [`RunError::Failed`] after a failed step, and a
+    /// checkpoint's error.
+    pub fn finish(self) -> Result<RunOutcome, RunError> {
+        if let Some(step) = self.failed {
+            return Err(RunError::Failed { step });
+        }
+        let step = self.steps_done();
+        if step < self.total {
+            return Err(RunError::Unfinished {
+                step,
+                total: self.total,
+            });
+        }
+        let t0 = Instant::now();
+        self.save(self.elapsed(t0))?;
+        let wall_seconds = self.elapsed(t0);
+        let Self {
+            cfg,
+            sim,
+            st,
+            restarted_from_step,
+            ..
+        } = self;
+        let m0 = cfg.sim.fluid.molecule_mass;
+        let RunState {
+            stats,
+            thermo,
+            averages,
+            profiles,
+            events_fired,
+            solute_initial,
+            mass_initial,
+            momentum_initial,
+            phi_bar,
+            ..
+        } = st;
+        let t_end = cfg.plan.steps as f64 * cfg.sim.run.dt;
+        let profiles = profiles.into_iter().map(|p| p.finish(t_end)).collect();
+
+        let groups = stats.results();
+        let sizes: Vec<GroupSize> = groups
+            .iter()
+            .map(|g| GroupSize {
+                mass: g.mass,
+                count: g.count,
+            })
+            .collect();
+        let th_entropy = cfg
+            .sim
+            .solute
+            .map(|s| theory_entropy(s.scheme, s.entropy))
+            .unwrap_or(Entropy::Binomial);
+        let predictions = stationary_groups(th_entropy, m0, &sizes, solute_initial);
+        let eq31 = groups
+            .iter()
+            .map(|g| eq31_variance(phi_bar, g.mass, m0))
+            .collect();
+        Ok(RunOutcome {
+            trajectory_hash: trajectory_hash(sim.particles()),
+            counters: sim.counters(),
+            events_fired,
+            profiles,
+            solute_through_walls: sim.solute_through_walls(),
+            wall_crossings: sim.counters().wall_crossings,
+            restarted_from_step,
+            samples: stats.samples(),
+            thermo,
+            averages: averages.finish(),
+            plan: cfg.plan,
+            sim,
+            groups,
+            predictions,
+            eq31,
+            theory_entropy: th_entropy,
+            solute_initial,
+            mass_initial,
+            momentum_initial,
+            phi_bar,
+            wall_seconds,
         })
-        .collect();
-    let th_entropy = cfg
-        .sim
-        .solute
-        .map(|s| theory_entropy(s.scheme, s.entropy))
-        .unwrap_or(Entropy::Binomial);
-    let predictions = stationary_groups(th_entropy, m0, &sizes, solute_initial);
-    let eq31 = groups
-        .iter()
-        .map(|g| eq31_variance(phi_bar, g.mass, m0))
-        .collect();
-    Ok(RunOutcome {
-        plan: cfg.plan.clone(),
-        trajectory_hash: trajectory_hash(sim.particles()),
-        counters: sim.counters(),
-        events_fired,
-        profiles,
-        solute_through_walls: sim.solute_through_walls(),
-        wall_crossings: sim.counters().wall_crossings,
-        restarted_from_step,
-        samples: stats.samples(),
-        thermo,
-        averages: averages.finish(),
-        sim,
-        groups,
-        predictions,
-        eq31,
-        theory_entropy: th_entropy,
-        solute_initial,
-        mass_initial,
-        momentum_initial,
-        phi_bar,
-        wall_seconds,
-    })
+    }
 }
