@@ -17,9 +17,8 @@
 //! interface minus that of the fine ones (the deviation, not φ itself, so that the local slope of
 //! the profile does not enter), with its error from the replica scatter.
 
-use crate::{ValidateError, case_config, run_jobs, start, step};
+use crate::{ValidateError, advance, case_config, run_jobs, start};
 use mesomix_engine::particles::{Kind, Particles};
-use mesomix_engine::spec::Action;
 use mesomix_engine::stats::correlated_stderr;
 use mesomix_engine::theory::eq31_variance;
 use mesomix_run::plot::{Figure, PlotError, draw_legend};
@@ -278,23 +277,37 @@ impl Setup<'_> {
         }
     }
 
-    fn text_with_run(&self, walls: (f64, f64), dt: f64, seed: u64) -> String {
+    /// The case's configuration text: walls at φ = `walls`, a run of `steps` steps of `dt`, and
+    /// `events` (`[[event]]` tables, or nothing) after the `[run]` table.
+    fn text_with_run(
+        &self,
+        walls: (f64, f64),
+        dt: f64,
+        steps: u64,
+        seed: u64,
+        events: &str,
+    ) -> String {
         let motion = if self.moving { "moving" } else { "fixed" };
-        (self.text)(walls, &super::walls::run_text(motion, dt, 1, seed))
+        let run = super::walls::run_text(motion, dt, steps, seed) + events;
+        (self.text)(walls, &run)
     }
 
     fn replica(&self, seed: u64) -> Result<Replica, ValidateError> {
         let label = format!("{} seed {seed}", self.name);
         let nb = self.bins();
         // Equilibrium next to the walls (both at 0.4), sampled over the second half.
-        let cfg = case_config(&label, &self.text_with_run((PHI0, PHI0), self.dt_eq, seed))?;
-        let mut sim = start(&label, &cfg, |_| {})?;
         let n_eq = (self.t_eq / self.dt_eq).round() as u64;
+        let text = self.text_with_run((PHI0, PHI0), self.dt_eq, n_eq, seed, "");
+        let cfg = case_config(&label, &text)?;
+        let mut run = start(&label, &cfg, |_| {})?;
         let every_eq = ((1.0 / self.dt_eq).round() as u64).max(1);
         let mut var_series = vec![Vec::new(); nb];
         let mut temp_series = vec![Vec::new(); nb];
-        for k in 0..n_eq {
-            step(&mut sim, &label)?;
+        // The state after step k + 1 (k = 0, 1, …) for k ≥ n_eq/2 a multiple of `every_eq`.
+        advance(&mut run, &label, n_eq, &mut |sim, done| {
+            let Some(k) = done.checked_sub(1) else {
+                return;
+            };
             if k >= n_eq / 2 && k % every_eq == 0 {
                 let ps = sim.particles();
                 let mut acc = vec![(0.0, 0.0, 0.0); nb];
@@ -312,32 +325,34 @@ impl Setup<'_> {
                     }
                 }
             }
-        }
-        let mut crossings = sim.counters().wall_crossings;
-        // Transient: t_pre at φ = 0.4 (the lattice melts when moving), then the switch.
+        })?;
+        let mut crossings = run.sim().counters().wall_crossings;
+        // Transient: t_pre at φ = 0.4 (the lattice melts when moving), then the switch of the
+        // upper wall (an event before step n_pre); t counts from there.
         let dt = self.dt;
-        let cfg = case_config(&label, &self.text_with_run((PHI0, PHI0), dt, seed))?;
-        let mut sim = start(&label, &cfg, |_| {})?;
-        let solute0 = sim.particles().solute();
-        let every = ((1.0 / dt).round() as u64).max(1);
-        for _ in 0..(self.t_pre / dt).round() as u64 {
-            step(&mut sim, &label)?;
-        }
-        let c0 = sim.counters();
-        // Switch the upper wall; t counts from here.
-        sim.apply(&Action::WallPhi {
-            lattice: self.upper_wall,
-            phi: PHI0 + DPHI,
-        });
+        let n_pre = (self.t_pre / dt).round() as u64;
         let ts = &self.targets;
-        let mut acc = vec![vec![(0.0, 0.0, 0.0); nb]; ts.len()];
-        let mut band = vec![[(0.0, 0.0, 0.0); 2]; ts.len()];
         let t_end = window(*ts.last().expect("targets")).1;
         let n = (t_end / dt).round() as u64;
-        for k in 1..=n {
-            step(&mut sim, &label)?;
+        let switch = format!(
+            "[[event]]\nat_step = {n_pre}\nset = {{ \"lattice.{}.phi\" = {} }}\n",
+            self.upper_wall,
+            PHI0 + DPHI
+        );
+        let text = self.text_with_run((PHI0, PHI0), dt, n_pre + n, seed, &switch);
+        let cfg = case_config(&label, &text)?;
+        let mut run = start(&label, &cfg, |_| {})?;
+        let solute0 = run.sim().particles().solute();
+        let every = ((1.0 / dt).round() as u64).max(1);
+        advance(&mut run, &label, n_pre, &mut |_, _| {})?;
+        let c0 = run.sim().counters();
+        let mut acc = vec![vec![(0.0, 0.0, 0.0); nb]; ts.len()];
+        let mut band = vec![[(0.0, 0.0, 0.0); 2]; ts.len()];
+        // The state k = 1, …, n steps after the switch, for k a multiple of `every`.
+        advance(&mut run, &label, n, &mut |sim, done| {
+            let k = done - n_pre;
             if k % every != 0 {
-                continue;
+                return;
             }
             let t = k as f64 * dt;
             for (j, &target) in ts.iter().enumerate() {
@@ -346,31 +361,33 @@ impl Setup<'_> {
                     self.accumulate(sim.particles(), t, &mut acc[j], &mut band[j]);
                 }
             }
-        }
+        })?;
+        let sim = run.sim();
         let c1 = sim.counters();
         let mut balance =
             (sim.particles().solute() - solute0 - sim.solute_through_walls()).abs() / solute0;
         crossings += c1.wall_crossings;
         // Steady state: start from the linear profile, relax, average.
-        let cfg = case_config(
-            &label,
-            &self.text_with_run((PHI0, PHI0 + DPHI), dt, seed + 1000),
-        )?;
+        let n_relax = (self.t_relax / dt).round() as u64;
+        let n_ss = (self.t_steady / dt).round() as u64;
+        let text = self.text_with_run((PHI0, PHI0 + DPHI), dt, n_relax + n_ss, seed + 1000, "");
+        let cfg = case_config(&label, &text)?;
         let l = self.l;
-        let mut sim = start(&label, &cfg, |ps| {
+        let mut run = start(&label, &cfg, |ps| {
             for i in 0..ps.len() {
                 if ps.kind[i] == Kind::Fluid {
                     ps.phi[i] = PHI0 + DPHI * ((ps.pos[i][2] - WALL) / l).clamp(0.0, 1.0);
                 }
             }
         })?;
-        let solute0 = sim.particles().solute();
+        let solute0 = run.sim().particles().solute();
         let mut steady = vec![(0.0, 0.0, 0.0); nb];
         let mut band_steady = [(0.0, 0.0, 0.0); 2];
-        let n_relax = (self.t_relax / dt).round() as u64;
-        let n_ss = (self.t_steady / dt).round() as u64;
-        for k in 0..n_relax + n_ss {
-            step(&mut sim, &label)?;
+        // The state after step k + 1 (k = 0, 1, …) for k ≥ n_relax a multiple of `every`.
+        advance(&mut run, &label, n_relax + n_ss, &mut |sim, done| {
+            let Some(k) = done.checked_sub(1) else {
+                return;
+            };
             if k >= n_relax && k % every == 0 {
                 self.accumulate(
                     sim.particles(),
@@ -379,7 +396,8 @@ impl Setup<'_> {
                     &mut band_steady,
                 );
             }
-        }
+        })?;
+        let sim = run.sim();
         balance = balance
             .max((sim.particles().solute() - solute0 - sim.solute_through_walls()).abs() / solute0);
         crossings += sim.counters().wall_crossings;

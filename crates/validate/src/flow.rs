@@ -17,7 +17,7 @@
 //! plane waves through the lattice that the single-wave sum leaves out). The default case uses h = 1.5a at 20³
 //! particles per wavelength.
 
-use crate::{ValidateError, case_config, run_jobs, start, step, write_report};
+use crate::{ValidateError, advance, case_config, run_jobs, start, write_report};
 use mesomix_engine::sim::Simulation;
 use mesomix_run::output::{create_dir, write_text};
 use mesomix_run::plot::{Figure, PlotError, draw_legend, draw_to};
@@ -144,7 +144,7 @@ pub fn taylor_green(quick: bool, out: &Path) -> Result<TaylorGreenReport, Valida
     let steps = (t_end / dt) as u64;
     let cfg = case_config("taylor-green", &config_text(cells, h_over_a, dt, steps))?;
     let k = 2.0 * std::f64::consts::PI / L;
-    let mut sim = start("taylor-green", &cfg, |ps| {
+    let mut run = start("taylor-green", &cfg, |ps| {
         for i in 0..ps.len() {
             let (x, y) = (ps.pos[i][0], ps.pos[i][1]);
             ps.vel[i] = [
@@ -154,18 +154,17 @@ pub fn taylor_green(quick: bool, out: &Path) -> Result<TaylorGreenReport, Valida
             ];
         }
     })?;
-    let mut samples = vec![(0.0, amplitude(&sim, k))];
+    let mut samples = vec![(0.0, amplitude(run.sim(), k))];
     let mut rho_sum = 0.0;
     let mut rho_n = 0.0;
-    for s in 1..=steps {
-        step(&mut sim, "taylor-green")?;
-        if s % 10 == 0 {
-            samples.push((sim.time(), amplitude(&sim, k)));
+    advance(&mut run, "taylor-green", steps, &mut |sim, s| {
+        if s > 0 && s % 10 == 0 {
+            samples.push((sim.time(), amplitude(sim, k)));
             let ps = sim.particles();
             rho_sum += ps.rho.iter().sum::<f64>() / ps.len() as f64;
             rho_n += 1.0;
         }
-    }
+    })?;
     // Fit ln A = c − r t over t ≥ 1 (after the pressure field has adjusted to the initial
     // velocities, a sound-crossing time of the vortex).
     let pts: Vec<(f64, f64)> = samples
@@ -199,7 +198,7 @@ pub fn taylor_green(quick: bool, out: &Path) -> Result<TaylorGreenReport, Valida
     let _ = writeln!(
         table,
         "| {} | {h_over_a} | {:.2} | {dt} | {rate:.5} | {theory:.5} | {:+.2} % | {lattice_theory:.5} | {:+.2} % | {} |",
-        sim.particles().len(),
+        run.sim().particles().len(),
         k * h,
         100.0 * error,
         100.0 * lattice_error,
@@ -440,10 +439,8 @@ fn equilibrium_case(
     let steps = (production / dt).round() as u64;
     let eq = (equilibration / dt).round() as u64;
     let cfg = case_config(&label, &case2_text(dt, steps, eq, seed))?;
-    let mut sim = start(&label, &cfg, |_| {})?;
-    for _ in 0..eq {
-        step(&mut sim, &label)?;
-    }
+    let mut run = start(&label, &cfg, |_| {})?;
+    advance(&mut run, &label, eq, &mut |_, _| {})?;
     let mass = 100.0;
     let sigma_v = (1.0f64 / mass).sqrt();
     let bins = 60;
@@ -453,12 +450,13 @@ fn equilibrium_case(
     let mut t_series: [Vec<f64>; 3] = Default::default();
     let (mut rel_std, mut rho_mean, mut samples) = (0.0, 0.0, 0.0);
     let every = ((0.1 / dt).round() as u64).max(1);
-    for s in 0..steps {
-        step(&mut sim, &label)?;
+    // The state after production step s + 1 (s = 0, 1, …) for s a multiple of `every`.
+    advance(&mut run, &label, steps, &mut |sim, done| {
+        let s = done - eq - 1;
         if s % every != 0 {
-            continue;
+            return;
         }
-        let row = mesomix_run::runner::thermo_row(&sim);
+        let row = mesomix_run::runner::thermo_row(sim);
         for (series, t) in t_series.iter_mut().zip(row.temperature_xyz) {
             series.push(t);
         }
@@ -475,7 +473,7 @@ fn equilibrium_case(
                 }
             }
         }
-    }
+    })?;
     let total = hist.iter().sum::<u64>() + outside;
     let width = 2.0 * vmax / bins as f64;
     let maxwell = (0..bins)
@@ -788,15 +786,14 @@ fn wave_decay(eta: f64, zeta: f64, seed: u64) -> Result<WaveRun, ValidateError> 
             &format!("bulk_viscosity = {zeta}"),
         );
     let cfg = case_config(&label, &text)?;
-    let mut sim = start(&label, &cfg, |_| {})?;
-    for _ in 0..cfg.plan.equilibration_steps {
-        step(&mut sim, &label)?;
-    }
+    let mut run = start(&label, &cfg, |_| {})?;
+    let eq = cfg.plan.equilibration_steps;
+    advance(&mut run, &label, eq, &mut |_, _| {})?;
     let k = std::f64::consts::TAU / 50.0;
     let u = 0.1;
     // (wave axis, velocity component)
     let waves = [(2usize, 0usize), (0, 1), (1, 2)];
-    sim.add_velocity_field(|r| {
+    run.add_velocity_field(|r| {
         let mut dv = [0.0; 3];
         for &(ax, comp) in &waves {
             dv[comp] += u * (k * r[ax]).sin();
@@ -815,23 +812,20 @@ fn wave_decay(eta: f64, zeta: f64, seed: u64) -> Result<WaveRun, ValidateError> 
     };
     let mut curves: Vec<Vec<(f64, f64)>> = waves
         .iter()
-        .map(|&(a, c)| vec![(0.0, amplitude(&sim, a, c))])
+        .map(|&(a, c)| vec![(0.0, amplitude(run.sim(), a, c))])
         .collect();
     let (mut rho, mut n) = (0.0, 0.0);
-    for s in 1..=cfg.plan.steps {
-        step(&mut sim, &label)?;
+    advance(&mut run, &label, cfg.plan.steps, &mut |sim, done| {
+        let s = done - eq;
         if s % 10 == 0 {
             for (w, &(a, c)) in waves.iter().enumerate() {
-                curves[w].push((
-                    sim.time() - cfg.plan.equilibration_steps as f64 * dt,
-                    amplitude(&sim, a, c),
-                ));
+                curves[w].push((sim.time() - eq as f64 * dt, amplitude(sim, a, c)));
             }
             let ps = sim.particles();
             rho += ps.rho.iter().sum::<f64>() / ps.len() as f64;
             n += 1.0;
         }
-    }
+    })?;
     Ok((curves, rho / n))
 }
 

@@ -12,7 +12,8 @@ pub mod multiscale_diffusion;
 pub mod walls;
 
 use mesomix_config::{RunConfig, load_str};
-use mesomix_run::runner::{self, RunOutcome};
+use mesomix_engine::sim::Simulation;
+use mesomix_run::runner::{self, Run, RunOutcome};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -84,28 +85,37 @@ pub fn write_report(
     Ok(())
 }
 
-/// One step of a validation's own loop; a failure becomes a [`ValidateError::Run`] for `case`.
-pub fn step(sim: &mut mesomix_engine::sim::Simulation, case: &str) -> Result<(), ValidateError> {
-    sim.step().map(|_| ()).map_err(|error| ValidateError::Run {
-        case: case.to_owned(),
-        source: runner::RunError::Step {
-            error,
-            frame: Box::new(sim.particles().clone()),
-        },
-    })
-}
-
-/// Build the simulation of a validation case (with `init` applied to the initial particles).
+/// The run of a validation case: its configuration's [`runner::Run`] (no checkpoints, no stop
+/// request), with `init` applied to the initial particles. A validation samples the states
+/// through the observers it gives [`advance`].
 pub fn start(
     case: &str,
     cfg: &RunConfig,
     init: impl FnOnce(&mut mesomix_engine::particles::Particles),
-) -> Result<mesomix_engine::sim::Simulation, ValidateError> {
-    mesomix_engine::sim::Simulation::new_with(cfg.sim.clone(), init).map_err(|e| {
-        ValidateError::Run {
-            case: case.to_owned(),
-            source: e.into(),
-        }
+) -> Result<Run<'static>, ValidateError> {
+    Run::new(cfg, init, runner::RunOptions::default()).map_err(|source| ValidateError::Run {
+        case: case.to_owned(),
+        source,
+    })
+}
+
+/// Take `steps` steps of `run` ([`Run::advance`], without progress reports), showing
+/// `observer` the state after each step as `(simulation, steps done since the start of the
+/// run)` (the first call of a run shows it the initial state, step 0, first); a failure becomes
+/// a [`ValidateError::Run`] for `case`.
+pub fn advance(
+    run: &mut Run<'_>,
+    case: &str,
+    steps: u64,
+    observer: &mut dyn FnMut(&Simulation, u64),
+) -> Result<(), ValidateError> {
+    run.advance(steps, &mut |_| {}, &mut |sim, step, _| {
+        observer(sim, step);
+        Ok(())
+    })
+    .map_err(|source| ValidateError::Run {
+        case: case.to_owned(),
+        source,
     })
 }
 

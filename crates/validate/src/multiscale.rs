@@ -19,7 +19,7 @@
 //! variances are held to the Stirling law's (MODEL §4.4: the paper scheme gives nearly the same).
 //! Background pressure p_b = 0 (at p_b = c²ρ_0 the particles are jammed: docs/validation.md).
 
-use crate::{ValidateError, case_config, run_jobs, start, step, write_report};
+use crate::{ValidateError, advance, case_config, run_jobs, start, write_report};
 use mesomix_engine::multiscale::{Zone, nearest_interface, zone};
 use mesomix_engine::spec::Entropy;
 use mesomix_engine::stats::correlated_stderr;
@@ -156,7 +156,15 @@ const LZ: f64 = 100.0;
 const BINS: usize = 20;
 const DT: f64 = 0.02;
 
-fn case_text(o: &EquilibriumOptions, scheme: &str, entropy: &str, phi: f64, seed: u64) -> String {
+/// The case's configuration, `equilibration` steps and then `steps` sampled ones.
+fn case_text(
+    o: &EquilibriumOptions,
+    scheme: &str,
+    entropy: &str,
+    phi: f64,
+    seed: u64,
+    (equilibration, steps): (u64, u64),
+) -> String {
     let w = o.width;
     let n = (w / 5.0).round() as usize;
     let coarse_mass = 100.0 * f64::from(o.split);
@@ -211,8 +219,8 @@ split_placement = "{placement}"
 [run]
 motion = "moving"
 dt = {DT}
-equilibration_steps = 0
-steps = 1
+equilibration_steps = {equilibration}
+steps = {steps}
 sample_every = 1
 seed = {seed}
 "#,
@@ -241,23 +249,24 @@ fn equilibrium_case(
     seed: u64,
 ) -> Result<MultiscaleRow, ValidateError> {
     let label = format!("multiscale {scheme}/{entropy} φ̄ = {phi_bar}");
-    let cfg = case_config(&label, &case_text(o, scheme, entropy, phi_bar, seed))?;
-    let mut sim = start(&label, &cfg, |_| {})?;
-    let ps = sim.particles();
-    let (m0, s0) = (ps.fluid_mass(), ps.solute());
-    let p_scale: f64 = ps
-        .fluid_indices()
-        .map(|i| ps.mass[i] * ps.vel[i].iter().map(|v| v.abs()).sum::<f64>())
-        .sum();
     let (t_eq, t_prod) = if o.quick {
         (150.0, 250.0)
     } else {
         (200.0, 800.0)
     };
-    for _ in 0..(t_eq / DT).round() as u64 {
-        step(&mut sim, &label)?;
-    }
-    let c0 = sim.counters();
+    let n_eq = (t_eq / DT).round() as u64;
+    let n_prod = (t_prod / DT).round() as u64;
+    let text = case_text(o, scheme, entropy, phi_bar, seed, (n_eq, n_prod));
+    let cfg = case_config(&label, &text)?;
+    let mut run = start(&label, &cfg, |_| {})?;
+    let ps = run.sim().particles();
+    let (m0, s0) = (ps.fluid_mass(), ps.solute());
+    let p_scale: f64 = ps
+        .fluid_indices()
+        .map(|i| ps.mass[i] * ps.vel[i].iter().map(|v| v.abs()).sum::<f64>())
+        .sum();
+    advance(&mut run, &label, n_eq, &mut |_, _| {})?;
+    let c0 = run.sim().counters();
     let interfaces = cfg.sim.interfaces.clone();
     let b = cfg.sim.sim_box;
     let coarse_mass = interfaces[0].coarse_mass();
@@ -278,12 +287,12 @@ fn equilibrium_case(
     let mut bins_counts = vec![(0.0, 0.0); BINS];
     let mut bins_t: Vec<Vec<f64>> = vec![Vec::new(); BINS];
     let every = (0.5 / DT).round() as u64;
-    let n_prod = (t_prod / DT).round() as u64;
     let mut samples = 0.0;
-    for k in 0..n_prod {
-        step(&mut sim, &label)?;
+    // The state after production step k + 1 (k = 0, 1, …) for k a multiple of `every`.
+    advance(&mut run, &label, n_prod, &mut |sim, done| {
+        let k = done - n_eq - 1;
         if k % every != 0 {
-            continue;
+            return;
         }
         samples += 1.0;
         let ps = sim.particles();
@@ -340,9 +349,9 @@ fn equilibrium_case(
                 bins_t[b].push(t.0 / t.1);
             }
         }
-    }
-    let c1 = sim.counters();
-    let ps = sim.particles();
+    })?;
+    let c1 = run.sim().counters();
+    let ps = run.sim().particles();
     let p = ps.momentum();
     let conservation = (
         (ps.fluid_mass() - m0).abs() / m0,

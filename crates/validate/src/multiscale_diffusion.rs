@@ -20,7 +20,7 @@
 
 use crate::diffusion::{Band, DiffusionFigure, DiffusionReport, Setup, WALL};
 use crate::walls::{channel_text, run_text, wall_case_head};
-use crate::{ValidateError, run_jobs, start, step, write_report};
+use crate::{ValidateError, advance, run_jobs, start, write_report};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -168,42 +168,39 @@ fn all_fine_text(w: f64, walls: (f64, f64), grad_h: bool, run: &str) -> String {
 
 /// Time the set-ups of `cases` on the calling thread: `warm` steps each, then `steps` timed steps
 /// each, in alternating blocks of `block` steps (so that a changing load of the machine affects
-/// all of them alike).
+/// all of them alike). Each case's configuration plans at least `warm + steps` steps; the time is
+/// that of `Run::advance`, the runner's bookkeeping included.
 fn time_cases(
     cases: &[(&str, String)],
     warm: u64,
     steps: u64,
     block: u64,
 ) -> Result<Vec<Cost>, ValidateError> {
-    let mut sims = Vec::new();
+    let mut runs = Vec::new();
     for (case, text) in cases {
         let cfg = super::case_config(case, text)?;
-        let mut sim = start(case, &cfg, |_| {})?;
-        for _ in 0..warm {
-            step(&mut sim, case)?;
-        }
-        sims.push(sim);
+        let mut run = start(case, &cfg, |_| {})?;
+        advance(&mut run, case, warm, &mut |_, _| {})?;
+        runs.push(run);
     }
     let mut secs = vec![0.0; cases.len()];
     let mut fluid = vec![0.0; cases.len()];
     let mut done = 0;
     while done < steps {
         let n = block.min(steps - done);
-        for (k, sim) in sims.iter_mut().enumerate() {
+        for (k, run) in runs.iter_mut().enumerate() {
             let t0 = std::time::Instant::now();
-            for _ in 0..n {
-                step(sim, cases[k].0)?;
-            }
+            advance(run, cases[k].0, n, &mut |_, _| {})?;
             secs[k] += t0.elapsed().as_secs_f64();
-            fluid[k] += n as f64 * sim.particles().fluid_indices().count() as f64;
+            fluid[k] += n as f64 * run.sim().particles().fluid_indices().count() as f64;
         }
         done += n;
     }
-    Ok(sims
+    Ok(runs
         .iter()
         .enumerate()
-        .map(|(k, sim)| {
-            let ps = sim.particles();
+        .map(|(k, run)| {
+            let ps = run.sim().particles();
             let walls = ps.len() - ps.fluid_indices().count();
             let fluid = fluid[k] / steps as f64;
             Cost {
@@ -284,7 +281,7 @@ pub fn multiscale_diffusion(
         Length::Smoke => (2.0, 6.0),
     };
     let (warm, steps) = ((t_warm / DT).round() as u64, (t_time / DT).round() as u64);
-    let run = run_text("moving", DT, 1, 77);
+    let run = run_text("moving", DT, warm + steps, 77);
     let cases = [
         ("multiscale", sec6_text(w, (0.4, 0.4), o, &run)),
         ("all fine", all_fine_text(w, (0.4, 0.4), o.grad_h, &run)),

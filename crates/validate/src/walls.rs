@@ -16,7 +16,7 @@
 
 use crate::diffusion::{COLORS, DiffusionFigure, Setup, WALL};
 pub use crate::diffusion::{DiffusionReport, EquilibriumBins, ProfileRow, exact_profile};
-use crate::{ValidateError, case_config, run_jobs, start, step, write_report};
+use crate::{ValidateError, advance, case_config, run_jobs, start, write_report};
 use mesomix_engine::particles::Kind;
 use mesomix_engine::stats::correlated_stderr;
 use mesomix_run::plot::{Figure, PlotError, draw_legend};
@@ -126,7 +126,8 @@ wall_velocity = [{u_wall}, 0.0, 0.0]
     )
 }
 
-/// A `[run]` table with no equilibration (the validations step the simulation themselves).
+/// A `[run]` table of `steps` steps with no equilibration (the validations advance their runs
+/// phase by phase and sample the states through observers).
 pub(super) fn run_text(motion: &str, dt: f64, steps: u64, seed: u64) -> String {
     format!(
         "[run]\nmotion = \"{motion}\"\ndt = {dt}\nequilibration_steps = 0\nsteps = {steps}\nsample_every = 1\nseed = {seed}\n"
@@ -322,7 +323,7 @@ fn shear_case(
         }
     );
     let width = 25.0;
-    let dt = 0.05;
+    let dt: f64 = 0.05;
     // Drives: u_max ≈ 0.8 (Mach 0.16) with fluctuations (thermal speed 0.1), 0.08 without.
     let drive = match (flow, fluctuating) {
         (Shear::Couette, true) => 1.0,
@@ -333,6 +334,13 @@ fn shear_case(
     let (u_wall, g) = match flow {
         Shear::Couette => (drive, 0.0),
         Shear::Poiseuille => (0.0, drive),
+    };
+    // The large-mass limit starts on the lattice (a melted arrangement frozen at k_BT = 0
+    // reorders under shear: measured 2.8 % (Couette) and 8.6 % (Poiseuille) off).
+    let n_melt = if fluctuating {
+        (100.0 / dt).round() as u64
+    } else {
+        0
     };
     // Melt the start lattice at k_BT = 1 (both cases), with the flow drive off.
     let melt = case_config(
@@ -346,30 +354,29 @@ fn shear_case(
             0.0,
             0.0,
             NO_SOLUTE,
-            &run_text("moving", dt, 1, seed),
+            &run_text("moving", dt, n_melt.max(1), seed),
         ),
     )?;
-    let mut sim = start(&label, &melt, |_| {})?;
-    // The large-mass limit starts on the lattice (a melted arrangement frozen at k_BT = 0
-    // reorders under shear: measured 2.8 % (Couette) and 8.6 % (Poiseuille) off).
-    let n_melt = if fluctuating {
-        (100.0 / dt).round() as u64
-    } else {
-        0
-    };
-    for _ in 0..n_melt {
-        step(&mut sim, &label)?;
-    }
+    let mut run = start(&label, &melt, |_| {})?;
+    advance(&mut run, &label, n_melt, &mut |_, _| {})?;
     let melted: Vec<[f64; 3]> = {
-        let ps = sim.particles();
+        let ps = run.sim().particles();
         let mut by_tag = vec![[0.0; 3]; ps.len()];
         for i in 0..ps.len() {
             by_tag[ps.tag[i] as usize] = ps.pos[i];
         }
         by_tag
     };
-    let mut crossings = sim.counters().wall_crossings;
+    let mut crossings = run.sim().counters().wall_crossings;
     let temperature = if fluctuating { 1.0 } else { 0.0 };
+    // Develop: slowest viscous mode τ = L²/(ν π²) = 68 (Couette) or L²/(4... ) ≤ 68: 8τ.
+    let n_dev = (550.0 * (l / L_SHEAR).powi(2) / dt).round() as u64;
+    let t_avg = if fluctuating {
+        if quick { 400.0 } else { 1500.0 }
+    } else {
+        50.0
+    };
+    let n_avg = (t_avg / dt).round() as u64;
     let cfg = case_config(
         &label,
         &channel_text(
@@ -381,10 +388,10 @@ fn shear_case(
             g,
             0.0,
             NO_SOLUTE,
-            &run_text("moving", dt, 1, seed + 1),
+            &run_text("moving", dt, n_dev + n_avg, seed + 1),
         ),
     )?;
-    let mut sim = start(&label, &cfg, |ps| {
+    let mut run = start(&label, &cfg, |ps| {
         for i in 0..ps.len() {
             ps.pos[i] = melted[ps.tag[i] as usize];
             if fluctuating && ps.kind[i] == Kind::Fluid {
@@ -394,22 +401,17 @@ fn shear_case(
             }
         }
     })?;
-    // Develop: slowest viscous mode τ = L²/(ν π²) = 68 (Couette) or L²/(4... ) ≤ 68: 8τ.
-    let n_dev = (550.0 * (l / L_SHEAR).powi(2) / dt).round() as u64;
-    let t_avg = if fluctuating {
-        if quick { 400.0 } else { 1500.0 }
-    } else {
-        50.0
-    };
-    let n_avg = (t_avg / dt).round() as u64;
     let every = ((1.0 / dt).round() as u64).max(1);
     let mut series: Vec<Vec<f64>> = vec![Vec::new(); bins];
     let mut sums = vec![(0.0f64, 0.0f64, 0.0f64); bins];
     let (mut tsum, mut tn) = (0.0f64, 0.0f64);
-    for k in 0..n_dev + n_avg {
-        step(&mut sim, &label)?;
+    // The state after step k + 1 (k = 0, 1, …) for k ≥ n_dev a multiple of `every`.
+    advance(&mut run, &label, n_dev + n_avg, &mut |sim, done| {
+        let Some(k) = done.checked_sub(1) else {
+            return;
+        };
         if k < n_dev || k % every != 0 {
-            continue;
+            return;
         }
         let ps = sim.particles();
         let mut per = vec![(0.0, 0.0); bins];
@@ -430,8 +432,8 @@ fn shear_case(
                 s.push(p.0 / p.1);
             }
         }
-    }
-    crossings += sim.counters().wall_crossings;
+    })?;
+    crossings += run.sim().counters().wall_crossings;
     let um = u_max(flow, drive, l);
     let z: Vec<f64> = (0..bins)
         .map(|b| WALL + (b as f64 + 0.5) * l / bins as f64)
