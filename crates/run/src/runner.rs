@@ -1,7 +1,9 @@
 //! Drive one run: build the simulation, equilibrate, sample, and collect what the outputs need.
 //!
-//! The loop lives here, not in the engine, so that the engine stays free of I/O and of clocks;
-//! progress is reported through a callback the caller turns into a bar or log lines.
+//! The loop lives here, in [`Run`], not in the engine, so that the engine stays free of I/O and
+//! of clocks; progress is reported through a callback the caller turns into a bar or log lines.
+//! [`run_session`] and its wrappers run a whole plan in one call; a caller that samples between
+//! phases, or interleaves runs, advances a [`Run`] itself.
 
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
 use crate::profile::{Profile, ProfileAccumulator, profile_names};
@@ -356,7 +358,7 @@ pub struct CheckpointPlan {
     pub every: u64,
 }
 
-/// How [`run_session`] runs: progress, checkpoints, restart, stop request.
+/// How a [`Run`] (and so [`run_session`]) runs: progress, checkpoints, restart, stop request.
 #[derive(Debug, Default)]
 pub struct RunOptions<'a> {
     /// About how many progress reports over the run.
