@@ -351,7 +351,7 @@ impl Setup<'_> {
         // The state k = 1, …, n steps after the switch, for k a multiple of `every`.
         advance(&mut run, &label, n, &mut |sim, done| {
             let k = done - n_pre;
-            if k % every != 0 {
+            if !k.is_multiple_of(every) {
                 return;
             }
             let t = k as f64 * dt;

@@ -453,7 +453,7 @@ fn equilibrium_case(
     // The state after production step s + 1 (s = 0, 1, …) for s a multiple of `every`.
     advance(&mut run, &label, steps, &mut |sim, done| {
         let s = done - eq - 1;
-        if s % every != 0 {
+        if !s.is_multiple_of(every) {
             return;
         }
         let row = mesomix_run::runner::thermo_row(sim);

@@ -291,7 +291,7 @@ fn equilibrium_case(
     // The state after production step k + 1 (k = 0, 1, …) for k a multiple of `every`.
     advance(&mut run, &label, n_prod, &mut |sim, done| {
         let k = done - n_eq - 1;
-        if k % every != 0 {
+        if !k.is_multiple_of(every) {
             return;
         }
         samples += 1.0;
