@@ -476,7 +476,7 @@ fn check_prints_the_estimated_peak_memory() {
     // 1000 particles × (store + integrator), ~38 pairs each, the checkpoint buffer, the program.
     assert!(
         text.contains("estimated peak memory: ")
-            && text.contains("1000 particles × 241 B")
+            && text.contains("1000 particles × 273 B")
             && text.contains("pairs × 91 B"),
         "{text}"
     );
@@ -503,7 +503,7 @@ fn a_run_that_cannot_fit_is_refused_at_once_with_the_estimate() {
     assert!(
         err.contains("this run needs about ")
             && err.contains(" TiB of memory, more than the")
-            && err.contains("512000000 particles × 241 B")
+            && err.contains("512000000 particles × 273 B")
             && err.contains("lattice.N.cells")
             && err.contains("--force"),
         "{err}"
