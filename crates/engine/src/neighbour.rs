@@ -25,7 +25,9 @@ pub struct PairList {
     pub j: Vec<u32>,
     /// Periodic image of `j` used by the pair: r_ij = pos_i − pos_j − image ∘ L.
     pub image: Vec<[i8; 3]>,
-    /// For each particle, the pairs it belongs to, in increasing pair order.
+    /// For each particle, the pairs it belongs to: in increasing pair order as built, in the
+    /// order of the partners' tags after [`PairList::order_by_partner`] (what the simulation
+    /// uses).
     pub incidence: Incidence,
 }
 
@@ -35,6 +37,32 @@ pub struct PairList {
 pub struct Incidence {
     offsets: Vec<u32>,
     entries: Vec<u32>,
+}
+
+/// Sort the entries of particles `a0..a1` (whose entries start at `base`) by `key`, each
+/// particle's on its own, splitting the range in halves across threads.
+fn sort_ranges<K: Ord>(
+    entries: &mut [u32],
+    offsets: &[u32],
+    base: u32,
+    a0: usize,
+    a1: usize,
+    key: &(impl Fn(u32) -> K + Sync),
+) {
+    const LEAF: usize = 512;
+    if a1 - a0 <= LEAF {
+        for a in a0..a1 {
+            let (lo, hi) = (offsets[a] - base, offsets[a + 1] - base);
+            entries[lo as usize..hi as usize].sort_unstable_by_key(|&e| key(e));
+        }
+        return;
+    }
+    let mid = a0 + (a1 - a0) / 2;
+    let (left, right) = entries.split_at_mut((offsets[mid] - base) as usize);
+    rayon::join(
+        || sort_ranges(left, offsets, base, a0, mid, key),
+        || sort_ranges(right, offsets, offsets[mid], mid, a1, key),
+    );
 }
 
 impl Incidence {
@@ -84,6 +112,34 @@ impl Incidence {
 }
 
 impl PairList {
+    /// Order every particle's incident pairs by (partner's tag, periodic image of the partner as
+    /// seen from the particle). Every per-particle sum of the engine walks a particle's incident
+    /// pairs, so after this each sum adds its terms in an order fixed by the particles' tags —
+    /// not by the storage order, the cell sort, the pair list's order or (later) the subdomain
+    /// a rank holds. Together with pair values that depend on their pair alone and change sign
+    /// exactly with its orientation, a step is then the same bit for bit for any storage order
+    /// (tested in `crates/run/tests/storage_order.rs`). The keys are unique, so the order is
+    /// total; the sort runs in parallel over ranges of particles and allocates nothing.
+    pub fn order_by_partner(&mut self, tags: &[crate::particles::Tag]) {
+        let PairList {
+            i,
+            j,
+            image,
+            incidence,
+        } = self;
+        let n = incidence.offsets.len().saturating_sub(1);
+        let key = |e: u32| {
+            let p = (e >> 1) as usize;
+            if e & 1 == 0 {
+                (tags[j[p] as usize], image[p])
+            } else {
+                let s = image[p];
+                (tags[i[p] as usize], [-s[0], -s[1], -s[2]])
+            }
+        };
+        sort_ranges(&mut incidence.entries, &incidence.offsets, 0, 0, n, &key);
+    }
+
     /// Number of pairs.
     pub fn len(&self) -> usize {
         self.i.len()

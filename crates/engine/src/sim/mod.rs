@@ -183,6 +183,7 @@ fn rebuild(
     // The list's arrays are rebuilt in place (the per-pair arrays of the passes keep theirs too:
     // the memory estimate counts them all at once).
     pair_list_into(pairs, scratch, &particles.pos, &particles.h, spec, moving)?;
+    pairs.order_by_partner(&particles.tag);
     counters.list_builds += 1;
     Ok(())
 }
@@ -462,10 +463,11 @@ impl Simulation {
         };
         // The list of the last build: from its reference positions for moving particles, from
         // the (never changing) positions for fixed ones.
-        let pairs = match &flow {
+        let mut pairs = match &flow {
             Some(f) => pair_list(&f.ref_pos, &f.ref_h, &spec, true)?,
             None => pair_list(&particles.pos, &particles.h, &spec, false)?,
         };
+        pairs.order_by_partner(&particles.tag);
         let mut sim = Self {
             pairs,
             solute_pairs: SolutePairs::default(),
