@@ -3,7 +3,18 @@
 //! The hashes below were recorded on main at 8d50fb7 (before the architecture work began) and
 //! are the contract of every refactor: a change that moves one of them must say which sum it
 //! reordered and why, and show the statistics unchanged (docs/validation.md), before the value
-//! here is replaced. They are not physics results: the physics is tested against theory in the
+//! here is replaced.
+//!
+//! One change has replaced them since: every particle's sums in the order of its partners' tags
+//! (`PairList::order_by_partner`, the groundwork of issue #18's rank-independent runs). It
+//! reorders the per-particle sums of every moving run (the density, force, grad-h and solute
+//! sums), so the moving examples and the `flow`/`flow+solute` bench hashes moved; the fixed ones
+//! (`checkerboard`, `fixed_lattice`, `solute`) kept theirs, their lists being built in tag order
+//! already. The 8d50fb7 values were: couette 6e8ca6435df0fde5, diffusion_walls bd53932cc1e77c46,
+//! flow_case2 158a83e19ab48808, multiscale_sec5 0ea04f7137a9db95, multiscale_sec6
+//! fd1b854fefdddf3e, poiseuille 3ae82c3c4c149df5; bench flow da10671519f6a48d / 659e2b026d81157d,
+//! flow+solute f39a34d81941bb8b / e0bc3aee207b9c27 (N = 1000 / 8000). The validations before and
+//! after are compared in docs/validation.md ("Sums in tag order"). They are not physics results: the physics is tested against theory in the
 //! validations and the engine's tests; these only pin the floating-point trajectory.
 //!
 //! Each example runs shortened (20 + 60 steps, an event moved to t = 1, profile windows of 2 time
@@ -17,13 +28,13 @@ use common::{example, hash_of, mesomix};
 /// (example file, trajectory_hash after 20 + 60 steps).
 const EXAMPLES: [(&str, &str); 8] = [
     ("checkerboard.toml", "81e98ad70eca344f"),
-    ("couette.toml", "6e8ca6435df0fde5"),
-    ("diffusion_walls.toml", "bd53932cc1e77c46"),
+    ("couette.toml", "d22af792fdc00240"),
+    ("diffusion_walls.toml", "7f58eaaa31420551"),
     ("fixed_lattice.toml", "dd9ef031943fc6b5"),
-    ("flow_case2.toml", "158a83e19ab48808"),
-    ("multiscale_sec5.toml", "0ea04f7137a9db95"),
-    ("multiscale_sec6.toml", "fd1b854fefdddf3e"),
-    ("poiseuille.toml", "3ae82c3c4c149df5"),
+    ("flow_case2.toml", "cb7dd630cdaae8a5"),
+    ("multiscale_sec5.toml", "716a6a412e898aba"),
+    ("multiscale_sec6.toml", "a6238119c4bafd5d"),
+    ("poiseuille.toml", "7c11a7ab346d3353"),
 ];
 
 #[test]
@@ -78,11 +89,11 @@ fn every_example_keeps_its_trajectory_hash() {
 fn the_reference_fluid_keeps_its_bench_hashes() {
     // (particles, case, hash) from `mesomix bench --n N --steps 150 --seconds 0 --warmup 0 --hash`.
     let want = [
-        (1000, "flow", "da10671519f6a48d"),
-        (1000, "flow+solute", "f39a34d81941bb8b"),
+        (1000, "flow", "792b98b9378164f9"),
+        (1000, "flow+solute", "9ef9e45d5264519f"),
         (1000, "solute", "7fe33ae9cdff95d5"),
-        (8000, "flow", "659e2b026d81157d"),
-        (8000, "flow+solute", "e0bc3aee207b9c27"),
+        (8000, "flow", "21161f22cfc51500"),
+        (8000, "flow+solute", "dc7979513775633c"),
         (8000, "solute", "0ab956a7dbc37a31"),
     ];
     let o = mesomix()

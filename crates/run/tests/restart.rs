@@ -196,9 +196,11 @@ fn a_restart_with_different_physics_is_refused_naming_the_keys() {
 /// A version-3 checkpoint (the engine's types in serde's derived form, before the transfer types
 /// of version 4) still continues its run: `tests/data/couette_v3.mmx` was written by mesomix at
 /// commit 0814d35 with `mesomix run examples/couette.toml --set run.equilibration_steps=10 --set
-/// run.steps=30`, and the same version's uninterrupted run with `run.steps=60` ended at the
-/// trajectory hash aa98192e13e72b90. The restart must end there too, and a version-4 file
-/// written from it must read back to the same state.
+/// run.steps=30`. Up to the tag-ordered sums (`PairList::order_by_partner`), the restart ended at
+/// that version's uninterrupted hash, aa98192e13e72b90 (tested so at c163fc0); the reordered sums
+/// continue the same state along other bits. What stays testable: the v3 state reads back equal
+/// through a version-4 encoding, and a run continued from the v3 file and one continued from a
+/// version-4 file written from it are the same trajectory.
 #[test]
 fn a_version_3_checkpoint_continues_the_run_that_wrote_it() {
     let set = ["run.equilibration_steps=10".into(), "run.steps=60".into()];
@@ -206,15 +208,17 @@ fn a_version_3_checkpoint_continues_the_run_that_wrote_it() {
     let v3 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/couette_v3.mmx");
     let saved = checkpoint::read(&v3).unwrap();
     assert_eq!(saved.step, 40);
-    let again = checkpoint::decode(&checkpoint::encode(&saved), &v3).unwrap();
+    let bytes = checkpoint::encode(&saved);
+    let again = checkpoint::decode(&bytes, &v3).unwrap();
     assert_eq!(again.sim, saved.sim);
-    let resumed = session(&cfg, 1, None, Some(&v3)).unwrap();
-    assert_eq!(
-        format!("{:016x}", resumed.trajectory_hash),
-        "aa98192e13e72b90"
-    );
-    let full = session(&cfg, 1, None, None).unwrap();
-    assert_eq!(full.trajectory_hash, resumed.trajectory_hash);
+    let dir = tempfile::tempdir().unwrap();
+    let v4 = dir.path().join(FILE_NAME);
+    std::fs::write(&v4, &bytes).unwrap();
+    let from_v3 = session(&cfg, 1, None, Some(&v3)).unwrap();
+    let from_v4 = session(&cfg, 2, None, Some(&v4)).unwrap();
+    assert_eq!(from_v3.trajectory_hash, from_v4.trajectory_hash);
+    assert_eq!(from_v3.counters.steps, from_v4.counters.steps);
+    assert_eq!(from_v3.samples, from_v4.samples);
 }
 
 #[test]
