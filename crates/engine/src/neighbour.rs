@@ -40,20 +40,39 @@ pub struct Incidence {
 }
 
 /// Sort the entries of particles `a0..a1` (whose entries start at `base`) by `key`, each
-/// particle's on its own, splitting the range in halves across threads.
-fn sort_ranges<K: Ord>(
+/// particle's on its own, splitting the range in halves across threads. The keys of a particle's
+/// entries are computed once into a buffer on the stack (`STACK` entries; a particle with more
+/// sorts by recomputing them), so the sort compares plain integers.
+fn sort_ranges(
     entries: &mut [u32],
     offsets: &[u32],
     base: u32,
     a0: usize,
     a1: usize,
-    key: &(impl Fn(u32) -> K + Sync),
+    key: &(impl Fn(u32) -> (u64, u32) + Sync),
 ) {
     const LEAF: usize = 512;
+    const STACK: usize = 256;
     if a1 - a0 <= LEAF {
+        let mut buf = [((0u64, 0u32), 0u32); STACK];
         for a in a0..a1 {
-            let (lo, hi) = (offsets[a] - base, offsets[a + 1] - base);
-            entries[lo as usize..hi as usize].sort_unstable_by_key(|&e| key(e));
+            let (lo, hi) = (
+                (offsets[a] - base) as usize,
+                (offsets[a + 1] - base) as usize,
+            );
+            let es = &mut entries[lo..hi];
+            if es.len() > STACK {
+                es.sort_unstable_by_key(|&e| key(e));
+                continue;
+            }
+            let keyed = &mut buf[..es.len()];
+            for (k, &e) in keyed.iter_mut().zip(es.iter()) {
+                *k = (key(e), e);
+            }
+            keyed.sort_unstable();
+            for (e, &(_, x)) in es.iter_mut().zip(keyed.iter()) {
+                *e = x;
+            }
         }
         return;
     }
@@ -63,6 +82,12 @@ fn sort_ranges<K: Ord>(
         || sort_ranges(left, offsets, base, a0, mid, key),
         || sort_ranges(right, offsets, offsets[mid], mid, a1, key),
     );
+}
+
+/// An order-preserving code of a periodic image (each component's `i8` order, x first).
+fn image_code(s: [i8; 3]) -> u32 {
+    s.iter()
+        .fold(0u32, |c, &x| (c << 8) | u32::from((x as u8) ^ 0x80))
 }
 
 impl Incidence {
@@ -131,10 +156,10 @@ impl PairList {
         let key = |e: u32| {
             let p = (e >> 1) as usize;
             if e & 1 == 0 {
-                (tags[j[p] as usize], image[p])
+                (tags[j[p] as usize], image_code(image[p]))
             } else {
                 let s = image[p];
-                (tags[i[p] as usize], [-s[0], -s[1], -s[2]])
+                (tags[i[p] as usize], image_code([-s[0], -s[1], -s[2]]))
             }
         };
         sort_ranges(&mut incidence.entries, &incidence.offsets, 0, 0, n, &key);
