@@ -55,3 +55,147 @@ impl Comm for SingleProcess {
     }
     fn halo(&self, _: Halo, _: &mut Particles) {}
 }
+
+/// Moving bytes between the ranks of a distributed run: all a decomposed run asks of MPI. A
+/// rank's buffers are opaque here (packed particle records, `Particles::pack`); who sends what to
+/// whom is decided by the decomposition (`crate::domain`), the same for every transport.
+///
+/// [`ThreadTransport`] runs the ranks as threads of one process (the tests of the decomposition
+/// need no MPI); the `mesomix-mpi` crate implements it over MPI.
+pub trait Transport: Send + Sync + std::fmt::Debug {
+    /// This rank's number (0-based).
+    fn rank(&self) -> usize;
+    /// The number of ranks.
+    fn ranks(&self) -> usize;
+    /// Every rank sends `send[r]` to rank `r` (its own entry included) and receives what rank
+    /// `q` sent it in `recv[q]`; both slices have one buffer per rank. Collective: every rank
+    /// calls it, in the same order. The send buffers are left empty or as they were.
+    fn exchange(&self, send: &mut [Vec<u8>], recv: &mut [Vec<u8>]);
+    /// The largest `x` over all ranks (collective).
+    fn max(&self, x: f64) -> f64;
+    /// Whether any rank has `x` set (collective).
+    fn any(&self, x: bool) -> bool;
+}
+
+/// One rank of a group of ranks that are threads of one process, exchanging through shared
+/// mailboxes and a barrier. [`ThreadTransport::group`] makes the group; each thread takes one.
+#[derive(Debug)]
+pub struct ThreadTransport {
+    rank: usize,
+    shared: std::sync::Arc<Shared>,
+}
+
+/// The mailboxes of a [`ThreadTransport`] group: slot `from × ranks + to`.
+#[derive(Debug)]
+struct Shared {
+    ranks: usize,
+    slots: std::sync::Mutex<Vec<Vec<u8>>>,
+    values: std::sync::Mutex<Vec<f64>>,
+    barrier: std::sync::Barrier,
+}
+
+impl ThreadTransport {
+    /// A group of `ranks` transports, rank `r` at index `r`.
+    pub fn group(ranks: usize) -> Vec<Self> {
+        let shared = std::sync::Arc::new(Shared {
+            ranks,
+            slots: std::sync::Mutex::new(vec![Vec::new(); ranks * ranks]),
+            values: std::sync::Mutex::new(vec![0.0; ranks]),
+            barrier: std::sync::Barrier::new(ranks),
+        });
+        (0..ranks)
+            .map(|rank| Self {
+                rank,
+                shared: shared.clone(),
+            })
+            .collect()
+    }
+
+    /// Every rank posts `x`; returns all ranks' values in rank order.
+    fn all_values(&self, x: f64, fold: impl Fn(f64, f64) -> f64) -> f64 {
+        let s = &*self.shared;
+        s.values.lock().expect("no rank panics holding the lock")[self.rank] = x;
+        s.barrier.wait();
+        let v = s
+            .values
+            .lock()
+            .expect("no rank panics holding the lock")
+            .iter()
+            .copied()
+            .reduce(fold)
+            .expect("a group has at least one rank");
+        s.barrier.wait();
+        v
+    }
+}
+
+impl Transport for ThreadTransport {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+    fn ranks(&self) -> usize {
+        self.shared.ranks
+    }
+    fn exchange(&self, send: &mut [Vec<u8>], recv: &mut [Vec<u8>]) {
+        let s = &*self.shared;
+        let n = s.ranks;
+        assert!(send.len() == n && recv.len() == n, "one buffer per rank");
+        {
+            let mut slots = s.slots.lock().expect("no rank panics holding the lock");
+            for (to, buf) in send.iter_mut().enumerate() {
+                std::mem::swap(&mut slots[self.rank * n + to], buf);
+            }
+        }
+        s.barrier.wait();
+        {
+            let mut slots = s.slots.lock().expect("no rank panics holding the lock");
+            for (from, buf) in recv.iter_mut().enumerate() {
+                buf.clear();
+                std::mem::swap(&mut slots[from * n + self.rank], buf);
+            }
+        }
+        s.barrier.wait();
+    }
+    fn max(&self, x: f64) -> f64 {
+        self.all_values(x, f64::max)
+    }
+    fn any(&self, x: bool) -> bool {
+        self.all_values(if x { 1.0 } else { 0.0 }, f64::max) > 0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thread_ranks_exchange_every_buffer_and_reduce() {
+        let n = 3;
+        let got: Vec<_> = std::thread::scope(|s| {
+            let hs: Vec<_> = ThreadTransport::group(n)
+                .into_iter()
+                .map(|t| {
+                    s.spawn(move || {
+                        let me = t.rank();
+                        let mut send: Vec<Vec<u8>> =
+                            (0..n).map(|to| vec![me as u8, to as u8]).collect();
+                        let mut recv = vec![Vec::new(); n];
+                        t.exchange(&mut send, &mut recv);
+                        let m = t.max(me as f64 * 1.5);
+                        let any = t.any(me == 1);
+                        let none = t.any(false);
+                        (recv, m, any, none)
+                    })
+                })
+                .collect();
+            hs.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        for (me, (recv, m, any, none)) in got.into_iter().enumerate() {
+            for (from, buf) in recv.iter().enumerate() {
+                assert_eq!(buf, &vec![from as u8, me as u8]);
+            }
+            assert_eq!(m, 3.0);
+            assert!(any && !none);
+        }
+    }
+}

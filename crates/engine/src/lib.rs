@@ -12,6 +12,7 @@
 
 pub mod comm;
 pub mod density;
+pub mod domain;
 pub mod diffusion;
 pub mod entropy;
 pub mod eos;
