@@ -12,8 +12,8 @@
 
 pub mod comm;
 pub mod density;
-pub mod domain;
 pub mod diffusion;
+pub mod domain;
 pub mod entropy;
 pub mod eos;
 pub mod geometry;
