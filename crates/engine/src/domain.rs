@@ -110,12 +110,26 @@ impl Decomposition {
         c[0] + self.grid[0] * (c[1] + self.grid[1] * c[2])
     }
 
-    /// The lower and upper corners of `rank`'s subdomain.
+    /// The lower and upper corners of `rank`'s subdomain. Along a bounded axis the first and
+    /// last subdomains reach to −∞ and +∞ (wall particles outside `[0, L)` are theirs, as
+    /// [`Decomposition::owner`] has it).
     pub fn bounds(&self, rank: usize) -> ([f64; 3], [f64; 3]) {
         let c = self.coords(rank);
-        let l = self.sim_box.lengths;
-        let lo = std::array::from_fn(|k| l[k] * c[k] as f64 / self.grid[k] as f64);
-        let hi = std::array::from_fn(|k| l[k] * (c[k] + 1) as f64 / self.grid[k] as f64);
+        let (l, p, periodic) = (self.sim_box.lengths, self.grid, self.sim_box.periodic);
+        let lo = std::array::from_fn(|k| {
+            if c[k] == 0 && !periodic[k] {
+                f64::NEG_INFINITY
+            } else {
+                l[k] * c[k] as f64 / p[k] as f64
+            }
+        });
+        let hi = std::array::from_fn(|k| {
+            if c[k] + 1 == p[k] && !periodic[k] {
+                f64::INFINITY
+            } else {
+                l[k] * (c[k] + 1) as f64 / p[k] as f64
+            }
+        });
         (lo, hi)
     }
 

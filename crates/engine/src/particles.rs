@@ -236,6 +236,17 @@ impl Particles {
         self.next_tag = next.max(held);
     }
 
+    /// Keep the first `n` particles, drop the rest (a rank's ghosts, after its owned particles).
+    pub fn truncate(&mut self, n: usize) {
+        struct Truncate(usize);
+        impl FieldOp for Truncate {
+            fn apply<T: Field>(&mut self, _: &'static str, v: &mut Vec<T>) {
+                v.truncate(self.0);
+            }
+        }
+        self.each_field(&mut Truncate(n));
+    }
+
     /// Keep the particles with `keep[i]` (in their storage order), drop the others.
     pub fn retain_mask(&mut self, keep: &[bool]) {
         struct Retain<'a>(&'a [bool]);
