@@ -11,6 +11,8 @@ pub mod files;
 #[cfg(feature = "h5md")]
 pub mod h5md;
 pub mod memory;
+#[cfg(feature = "mpi")]
+pub mod mpi;
 pub mod output;
 pub mod plot;
 pub mod profile;
