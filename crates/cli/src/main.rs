@@ -191,9 +191,28 @@ fn error_chain(e: &anyhow::Error) -> String {
     msg
 }
 
+/// The number of processes of the MPI job this process was started in, from the launchers'
+/// environment (Open MPI's `OMPI_COMM_WORLD_SIZE`, MPICH's and Slurm's `PMI_SIZE`); 1 outside one.
+fn mpi_job_size() -> usize {
+    ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE"]
+        .iter()
+        .filter_map(|k| std::env::var(k).ok()?.parse().ok())
+        .max()
+        .unwrap_or(1)
+}
+
 fn real_main() -> Result<ExitCode> {
     let cli = Cli::parse();
     logging::init();
+    let procs = mpi_job_size();
+    if procs > 1 {
+        anyhow::bail!(
+            "started as one of {procs} MPI processes, but this mesomix runs a simulation in one \
+             process (distributed runs, issue #18, are not finished): every process would run the \
+             whole system into the same output directory. Run it without mpirun, and use \
+             --threads for the cores of one machine"
+        );
+    }
     match cli.command {
         Command::Bench(args) => bench::main(args).map(|()| ExitCode::SUCCESS),
         Command::Checkpoint { file, step } => {

@@ -527,3 +527,34 @@ fn a_run_that_cannot_fit_is_refused_at_once_with_the_estimate() {
         "{text}"
     );
 }
+
+/// Started by mpirun with several processes, a build that runs on one process refuses before it
+/// writes anything, instead of running the whole system once per process into one directory.
+#[test]
+fn several_mpi_processes_are_refused_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("out");
+    let out = mesomix()
+        .arg("run")
+        .arg(flow_example())
+        .arg("--out")
+        .arg(&out_dir)
+        .env("OMPI_COMM_WORLD_SIZE", "3")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("one of 3 MPI processes") && err.contains("without mpirun"),
+        "{err}"
+    );
+    assert!(!out_dir.exists());
+    // One process of an MPI job is an ordinary run.
+    let out = mesomix()
+        .args(["check"])
+        .arg(flow_example())
+        .env("OMPI_COMM_WORLD_SIZE", "1")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+}
