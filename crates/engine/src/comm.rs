@@ -16,7 +16,7 @@ pub enum Halo {
     /// After the drift and the wall guard: r, h and the predictions ṽ, φ̃ (the ghosts of the
     /// coming force evaluation).
     Drifted,
-    /// After the density and pressure passes: ρ, ν and p (the pair forces and grad-h read them).
+    /// After the density pass: ρ and ν (the pressures, the pair forces and grad-h read them).
     Densities,
     /// Before the operator-split solute step: φ (with ρ from [`Halo::Densities`]).
     Solute,
@@ -34,6 +34,22 @@ pub trait Comm: Send + Sync + std::fmt::Debug {
     fn any(&self, x: bool) -> bool;
     /// Refresh the ghosts' `halo` values from their owners (the owned particles unchanged).
     fn halo(&self, halo: Halo, particles: &mut Particles);
+    /// At the start of a run, from the whole initial system (every rank makes the same one):
+    /// keep the particles this rank owns and make its ghosts.
+    fn start(&self, particles: &mut Particles) {
+        let _ = particles;
+    }
+    /// At a list build, with positions wrapped: move the owned particles that left this rank's
+    /// subdomain to their owners and make the ghosts afresh. The particles' storage after it:
+    /// owned first, then ghosts.
+    fn redistribute(&self, particles: &mut Particles) {
+        let _ = particles;
+    }
+    /// How many of the stored particles this rank owns (stored first; the rest are ghosts).
+    /// `None`: all of them (one process).
+    fn owned(&self) -> Option<usize> {
+        None
+    }
 }
 
 /// One process owning every particle: no ghosts, reductions are the identity.

@@ -94,6 +94,24 @@ impl Decomposition {
         })
     }
 
+    /// The decomposition of a run of `spec` over `ranks` ranks: ghost width the largest list
+    /// cutoff of its lattices (support of the largest h + skin), widened by 10⁻⁹ of itself so that
+    /// a partner at the cutoff to the last bit is a ghost too; every axis may be split. (With a
+    /// variable h the supports grow during a run; decomposed runs do not take one yet.)
+    pub fn for_spec(spec: &crate::spec::SimSpec, ranks: usize) -> Result<Self, DecompositionError> {
+        let h_max = spec
+            .lattices
+            .iter()
+            .map(|l| l.smoothing_length)
+            .fold(0.0, f64::max);
+        let skin = match spec.run.motion {
+            crate::spec::Motion::Moving => spec.neighbour.skin,
+            crate::spec::Motion::Fixed => 0.0,
+        };
+        let w = (spec.kernel.support(h_max) + skin) * (1.0 + 1e-9);
+        Self::choose(spec.sim_box, ranks, w, [true; 3])
+    }
+
     /// The number of subdomains (ranks).
     pub fn ranks(&self) -> usize {
         self.grid.iter().product()

@@ -13,7 +13,7 @@
 //! count. Which storage slot a particle lands in does not change a trajectory: each particle's
 //! sums run in its partners' tag order (`PairList::order_by_partner`).
 
-use crate::comm::Transport;
+use crate::comm::{Comm, Halo, Transport};
 use crate::domain::Decomposition;
 use crate::particles::{PackError, Particles};
 
@@ -151,6 +151,94 @@ impl GhostLayer {
             counts.push(count);
         }
         Ok(counts)
+    }
+}
+
+/// The [`Comm`] of one rank of a decomposed run: its transport, the decomposition, and the ghost
+/// layer the exchanges maintain. Every halo exchange sends whole store records (all fields), so
+/// each point of the step refreshes every value a ghost has.
+#[derive(Debug)]
+pub struct Decomposed {
+    transport: Box<dyn Transport>,
+    decomposition: Decomposition,
+    layer: std::sync::Mutex<GhostLayer>,
+}
+
+impl Decomposed {
+    /// The comm of the rank of `transport` in `decomposition` (which must have as many
+    /// subdomains as the transport has ranks).
+    pub fn new(transport: Box<dyn Transport>, decomposition: Decomposition) -> Self {
+        assert_eq!(
+            transport.ranks(),
+            decomposition.ranks(),
+            "one subdomain per rank"
+        );
+        Self {
+            transport,
+            decomposition,
+            layer: std::sync::Mutex::new(GhostLayer::default()),
+        }
+    }
+
+    /// The decomposition.
+    pub fn decomposition(&self) -> &Decomposition {
+        &self.decomposition
+    }
+
+    /// The transport.
+    pub fn transport(&self) -> &dyn Transport {
+        &*self.transport
+    }
+
+    fn layer(&self) -> std::sync::MutexGuard<'_, GhostLayer> {
+        self.layer
+            .lock()
+            .expect("no pass panics holding the ghost layer")
+    }
+}
+
+/// Records packed by this build's store fail to unpack only if the transport corrupted them.
+const CORRUPT: &str = "the transport delivers the records it was given";
+
+impl Comm for Decomposed {
+    fn rank(&self) -> usize {
+        self.transport.rank()
+    }
+    fn ranks(&self) -> usize {
+        self.transport.ranks()
+    }
+    fn max(&self, x: f64) -> f64 {
+        self.transport.max(x)
+    }
+    fn any(&self, x: bool) -> bool {
+        self.transport.any(x)
+    }
+    fn halo(&self, _: Halo, particles: &mut Particles) {
+        self.layer()
+            .refresh(&*self.transport, particles)
+            .expect(CORRUPT);
+    }
+    fn start(&self, particles: &mut Particles) {
+        let me = self.transport.rank();
+        let keep: Vec<bool> = particles
+            .pos
+            .iter()
+            .map(|&r| self.decomposition.owner(r) == me)
+            .collect();
+        particles.retain_mask(&keep);
+        let mut layer = self.layer();
+        *layer = GhostLayer::new(particles);
+        layer
+            .rebuild(&self.decomposition, &*self.transport, particles)
+            .expect(CORRUPT);
+    }
+    fn redistribute(&self, particles: &mut Particles) {
+        self.layer()
+            .rebuild(&self.decomposition, &*self.transport, particles)
+            .expect(CORRUPT);
+    }
+    fn owned(&self) -> Option<usize> {
+        Some(self.layer().owned())
     }
 }
 

@@ -40,6 +40,9 @@ pub struct Drift<'a> {
     pub vel_pred: &'a mut [[f64; 3]],
     /// Predicted mass fractions φ̃ (written).
     pub phi_pred: &'a mut [f64],
+    /// Only particles below this index are checked against the displacement limit (a rank's
+    /// owned particles; its ghosts move as their owners say).
+    pub checked: usize,
 }
 
 /// What the kick reads and writes, per particle.
@@ -78,6 +81,7 @@ impl GrootWarren {
             rate,
             vel_pred,
             phi_pred,
+            checked,
         } = s;
         pos.par_chunks_mut(PARTICLE_CHUNK)
             .zip(vel_pred.par_chunks_mut(PARTICLE_CHUNK))
@@ -100,7 +104,7 @@ impl GrootWarren {
                         d2 += d * d;
                         vel_pred[k][x] = v[x] + lambda * dt * a[x];
                     }
-                    if d2 > limit2 && first.is_none() {
+                    if d2 > limit2 && i < checked && first.is_none() {
                         first = Some((i, d2.sqrt()));
                     }
                     phi_pred[k] = phi[i] + lambda * dt * rate[i];
@@ -108,6 +112,37 @@ impl GrootWarren {
                 first
             })
             .reduce(|| None, |a, b| a.or(b))
+    }
+
+    /// The predictions of the drift alone, ṽ = v + λΔt a and φ̃ = φ + λΔt R (a wall particle's
+    /// are its v and φ), for the particles `range`: the same arithmetic as [`GrootWarren::drift`],
+    /// so a rank that holds a copy of a particle (a ghost, or one that has just migrated) gets
+    /// its owner's predictions bit for bit.
+    #[allow(clippy::too_many_arguments)]
+    pub fn predict(
+        &self,
+        range: std::ops::Range<usize>,
+        kind: &[Kind],
+        vel: &[[f64; 3]],
+        phi: &[f64],
+        acc: &[[f64; 3]],
+        rate: &[f64],
+        vel_pred: &mut [[f64; 3]],
+        phi_pred: &mut [f64],
+    ) {
+        let (dt, lambda) = (self.dt, self.lambda);
+        for i in range {
+            if kind[i] != Kind::Fluid {
+                vel_pred[i] = vel[i];
+                phi_pred[i] = phi[i];
+                continue;
+            }
+            let (v, a) = (vel[i], acc[i]);
+            for x in 0..3 {
+                vel_pred[i][x] = v[x] + lambda * dt * a[x];
+            }
+            phi_pred[i] = phi[i] + lambda * dt * rate[i];
+        }
     }
 
     /// The kick half of MODEL §7 on every fluid particle. `sane(v, φ, i)` checks a particle

@@ -152,6 +152,7 @@ impl Flow {
 
 /// Wrap positions, re-sort particles if due (moving runs), and build the pair list with cutoff
 /// support + skin (skin only when moving).
+#[allow(clippy::too_many_arguments)]
 fn rebuild(
     particles: &mut Particles,
     pairs: &mut PairList,
@@ -159,6 +160,7 @@ fn rebuild(
     flow: Option<&mut Flow>,
     counters: &mut Counters,
     scratch: &mut Scratch,
+    comm: &dyn Comm,
 ) -> Result<(), NeighbourError> {
     let b = spec.sim_box;
     particles.pos.par_iter_mut().for_each(|r| *r = b.wrap(*r));
@@ -166,9 +168,13 @@ fn rebuild(
     if let Some(flow) = flow {
         let every = spec.neighbour.sort_every;
         if every > 0 && flow.builds_since_sort.is_multiple_of(every) {
-            let h_max = particles.h.iter().cloned().fold(0.0, f64::max);
+            // The largest h of the whole system: the same cells on every rank. Only the owned
+            // particles are sorted (the ghosts are dropped and made again just below).
+            let h_max = comm.max(particles.h.iter().cloned().fold(0.0, f64::max));
+            let owned = comm.owned().unwrap_or(particles.len());
             spatial_order(
                 particles,
+                owned,
                 spec.kernel.support(h_max),
                 &b,
                 &mut scratch.order,
@@ -177,8 +183,30 @@ fn rebuild(
             flow.permute(&scratch.order, &mut scratch.permute);
         }
         flow.builds_since_sort += 1;
+        // A decomposed run: migration and fresh ghosts (owned particles first), after the sort
+        // (the ghost lists name storage slots); the drift's predictions travel as the values they
+        // are made from and are made again here, by the same arithmetic.
+        comm.redistribute(particles);
+        if comm.ranks() > 1 {
+            let n = particles.len();
+            flow.vel_pred.resize(n, [0.0; 3]);
+            flow.phi_pred.resize(n, 0.0);
+            let ps = &*particles;
+            flow.integrator.predict(
+                0..n,
+                &ps.kind,
+                &ps.vel,
+                &ps.phi,
+                &ps.acc,
+                &ps.rate,
+                &mut flow.vel_pred,
+                &mut flow.phi_pred,
+            );
+        }
         flow.ref_pos.clone_from(&particles.pos);
         flow.ref_h.clone_from(&particles.h);
+    } else {
+        comm.redistribute(particles);
     }
     // The list's arrays are rebuilt in place (the per-pair arrays of the passes keep theirs too:
     // the memory estimate counts them all at once).
@@ -327,6 +355,52 @@ impl Simulation {
     /// As [`Simulation::new`], with `init` applied to the particles made from the lattices before
     /// anything is computed from them (e.g. an initial velocity field for a validation).
     pub fn new_with(spec: SimSpec, init: impl FnOnce(&mut Particles)) -> Result<Self, SetupError> {
+        Self::build(spec, init, std::sync::Arc::new(SingleProcess))
+    }
+
+    /// One rank of a decomposed run (issue #18): as [`Simulation::new`], with `comm` (an
+    /// [`crate::exchange::Decomposed`]) for the exchanges and reductions. Every rank makes the
+    /// whole initial system, keeps what it owns and takes ghosts; from there each step gives
+    /// every owned particle the bits the one-process run gives it.
+    ///
+    /// Not yet with walls, interfaces (split/merge), fixed particles or the operator-split solute
+    /// step (whose Brownian-bridge refinement is a decision over the whole system): those are
+    /// refused.
+    pub fn new_decomposed(
+        spec: SimSpec,
+        comm: std::sync::Arc<dyn Comm>,
+    ) -> Result<Self, SetupError> {
+        if comm.ranks() > 1 {
+            let unsupported = [
+                (
+                    spec.run.motion == Motion::Fixed,
+                    "a decomposed run of fixed particles",
+                ),
+                (
+                    spec.lattices.iter().any(|l| l.wall.is_some()),
+                    "a decomposed run with walls",
+                ),
+                (
+                    !spec.interfaces.is_empty(),
+                    "a decomposed run with interfaces (split and merge)",
+                ),
+                (
+                    spec.solute.is_some() && spec.run.solute_integrator == SoluteIntegrator::Split,
+                    "a decomposed run with run.solute_integrator = \"split\" (use \"groot_warren\")",
+                ),
+            ];
+            if let Some(&(_, what)) = unsupported.iter().find(|(bad, _)| *bad) {
+                return Err(SetupError::Unsupported(what));
+            }
+        }
+        Self::build(spec, |_| {}, comm)
+    }
+
+    fn build(
+        spec: SimSpec,
+        init: impl FnOnce(&mut Particles),
+        comm: std::sync::Arc<dyn Comm>,
+    ) -> Result<Self, SetupError> {
         let mut particles =
             particles_from_lattices(&spec.lattices, spec.fluid.temperature, spec.run.seed);
         init(&mut particles);
@@ -340,6 +414,7 @@ impl Simulation {
         for i in 0..particles.len() {
             particles.pos[i] = spec.sim_box.wrap(particles.pos[i]);
         }
+        comm.start(&mut particles);
         let mut sim = Self {
             pairs: PairList::default(),
             solute_pairs: SolutePairs::default(),
@@ -350,7 +425,7 @@ impl Simulation {
             boundary: None,
             scratch: Scratch::default(),
             controls: Controls::from_spec(&spec),
-            comm: std::sync::Arc::new(SingleProcess),
+            comm,
             particles,
             flow,
             spec,
@@ -363,6 +438,7 @@ impl Simulation {
             flow.as_mut(),
             &mut sim.counters,
             &mut sim.scratch,
+            &*sim.comm,
         )?;
         sim.flow = flow;
         compute_densities(
@@ -588,6 +664,7 @@ impl Simulation {
             Some(flow),
             &mut self.counters,
             &mut self.scratch,
+            &*self.comm,
         )
         .map_err(|e| StepError::Unstable {
             step,
@@ -703,9 +780,15 @@ impl Simulation {
         self.solute_through_walls
     }
 
-    /// The particle state (read-only: observers never change it).
+    /// The particle state (read-only: observers never change it). In a decomposed run, this
+    /// rank's store: its [`owned`](Self::owned) particles first, then its ghosts.
     pub fn particles(&self) -> &Particles {
         &self.particles
+    }
+
+    /// How many of [`particles`](Self::particles) this rank owns (all of them in one process).
+    pub fn owned(&self) -> usize {
+        self.comm.owned().unwrap_or(self.particles.len())
     }
 
     /// Pressures p(ρ) of the last force evaluation (moving runs; empty for fixed ones).
@@ -740,8 +823,15 @@ impl Simulation {
     }
 }
 
-/// Storage order for locality: by cell of side `cell` (z, y, x), then by tag (into `order`).
-fn spatial_order(ps: &Particles, cell: f64, b: &crate::geometry::SimBox, order: &mut Vec<usize>) {
+/// Storage order for locality: the first `owned` particles by cell of side `cell` (z, y, x), then
+/// by tag, the rest (a rank's ghosts) where they are (into `order`).
+fn spatial_order(
+    ps: &Particles,
+    owned: usize,
+    cell: f64,
+    b: &crate::geometry::SimBox,
+    order: &mut Vec<usize>,
+) {
     let n: [usize; 3] = std::array::from_fn(|k| ((b.lengths[k] / cell).floor() as usize).max(1));
     let key = |i: usize| {
         let c: [usize; 3] = std::array::from_fn(|k| {
@@ -751,5 +841,5 @@ fn spatial_order(ps: &Particles, cell: f64, b: &crate::geometry::SimBox, order: 
     };
     order.clear();
     order.extend(0..ps.len());
-    order.sort_unstable_by_key(|&i| key(i));
+    order[..owned].sort_unstable_by_key(|&i| key(i));
 }

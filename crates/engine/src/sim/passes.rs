@@ -85,11 +85,11 @@ impl Simulation {
 
     fn run_evaluation_pass(&mut self, pass: Pass, flow: &mut Flow, step: u64) {
         match pass {
-            Pass::Densities => self.densities_pass(),
-            Pass::Pressures => {
-                self.pressures_pass(flow);
+            Pass::Densities => {
+                self.densities_pass();
                 self.comm.halo(Halo::Densities, &mut self.particles);
             }
+            Pass::Pressures => self.pressures_pass(flow),
             Pass::PairForces => self.pair_forces_pass(flow, step),
             Pass::Accelerations => self.accelerations_pass(flow),
             Pass::SmoothingLengths => self.smoothing_lengths_pass(),
@@ -284,6 +284,7 @@ impl Simulation {
                 Pass::WallGuard => {
                     self.wall_guard_pass(flow, step)?;
                     self.comm.halo(Halo::Drifted, &mut self.particles);
+                    self.predict_ghosts(flow);
                 }
                 Pass::Neighbours => self.neighbours_pass(flow, step)?,
                 Pass::KeepLast => {
@@ -308,18 +309,44 @@ impl Simulation {
         Ok(report)
     }
 
+    /// After the [`Halo::Drifted`] exchange of a decomposed run: the ghosts' predictions ṽ, φ̃
+    /// from their owners' v, a, φ, R, as their owners' drift made them (nothing in one process).
+    fn predict_ghosts(&mut self, flow: &mut Flow) {
+        let n = self.particles.len();
+        let owned = self.owned();
+        if owned == n {
+            return;
+        }
+        let ps = &self.particles;
+        flow.vel_pred.resize(n, [0.0; 3]);
+        flow.phi_pred.resize(n, 0.0);
+        flow.integrator.predict(
+            owned..n,
+            &ps.kind,
+            &ps.vel,
+            &ps.phi,
+            &ps.acc,
+            &ps.rate,
+            &mut flow.vel_pred,
+            &mut flow.phi_pred,
+        );
+    }
+
     /// [`Pass::Drift`]: r ← r + Δt v + ½Δt² a; ṽ = v + λΔt a, φ̃ = φ + λΔt R; a displacement
     /// over half the smallest support stops the run.
     fn drift_pass(&mut self, flow: &mut Flow, step: u64) -> Result<(), StepError> {
-        let half_support = 0.5
-            * self.spec.kernel.support(
-                self.particles
-                    .h
-                    .iter()
-                    .cloned()
-                    .fold(f64::INFINITY, f64::min),
-            );
+        // The smallest h of the whole system (a minimum, exact in any order of the ranks).
+        let h_min = -self.comm.max(
+            -self
+                .particles
+                .h
+                .iter()
+                .cloned()
+                .fold(f64::INFINITY, f64::min),
+        );
+        let half_support = 0.5 * self.spec.kernel.support(h_min);
         // Positions, predicted velocities and mass fractions.
+        let checked = self.owned();
         let ps = &mut self.particles;
         flow.vel_pred.resize(ps.len(), [0.0; 3]);
         flow.phi_pred.resize(ps.len(), 0.0);
@@ -333,6 +360,7 @@ impl Simulation {
                 rate: &ps.rate,
                 vel_pred: &mut flow.vel_pred,
                 phi_pred: &mut flow.phi_pred,
+                checked,
             },
             half_support,
         );
@@ -412,6 +440,7 @@ impl Simulation {
     /// (non-finite values, densities outside [ρ_0/4, 4ρ_0]). Returns the φ excursions.
     fn kick_pass(&mut self, flow: &mut Flow, step: u64) -> Result<u64, StepError> {
         let (acc_old, rate_old) = (&flow.acc_old, &flow.rate_old);
+        let owned = self.owned();
         // Correct velocities and mass fractions.
         let ps = &mut self.particles;
         let rho0 = self.spec.fluid.eos.density;
@@ -442,7 +471,7 @@ impl Simulation {
         let mut bad: Option<(usize, &'static str, f64)> = None;
         let mut excursions = 0u64;
         let suspect = self.comm.any(suspect);
-        for i in (0..ps.len()).filter(|_| suspect) {
+        for i in (0..owned).filter(|_| suspect) {
             if ps.kind[i] != Kind::Fluid {
                 continue;
             }

@@ -1,0 +1,179 @@
+//! A decomposed run (issue #18): R ranks as threads of one process (`ThreadTransport`), each
+//! owning the particles of its subdomain and holding ghosts, give every particle the bits the
+//! one-process run gives it — for R = 1, 2, 3, 4 and with migration and list rebuilds in the
+//! window. The MPI transport carries the same buffers (`examples/mpi_exchange` in mesomix-run
+//! checks it under mpirun).
+
+use mesomix_engine::comm::{ThreadTransport, Transport};
+use mesomix_engine::domain::Decomposition;
+use mesomix_engine::exchange::Decomposed;
+use mesomix_engine::geometry::SimBox;
+use mesomix_engine::hash::trajectory_hash;
+use mesomix_engine::kernel::KernelKind;
+use mesomix_engine::particles::Particles;
+use mesomix_engine::sim::{SetupError, Simulation};
+use mesomix_engine::spec::*;
+use std::sync::Arc;
+
+/// The paper's case 2 (MODEL §10's reference fluid at 10³ particles, h = 6 in a 50³ box), with a
+/// thin skin, a long step, the lattice's planes 0.05 below the subdomain faces and a body force,
+/// so that the window holds list builds, spatial sorts and particles crossing subdomain faces.
+fn case2(solute: bool) -> SimSpec {
+    SimSpec {
+        sim_box: SimBox::new([50.0; 3], [true; 3]),
+        kernel: KernelKind::CubicSpline,
+        fluid: FluidParams {
+            temperature: 1.0,
+            molecule_mass: 1.0,
+            diffusivity: 1.0,
+            shear_viscosity: 1.967,
+            bulk_viscosity: 0.966,
+            eos: Eos::default(),
+            body_force: [0.1, 0.1, 0.2],
+        },
+        solute: solute.then_some(SoluteParams {
+            scheme: Scheme::Generic,
+            entropy: Entropy::Binomial,
+            mobility: Mobility::Harmonic,
+            diffusivity: 1.0,
+            molecule_mass: 1.0,
+            bounds: BoundsPolicy::Stop,
+        }),
+        lattices: vec![LatticeSpec {
+            lo: [-2.55; 3],
+            hi: [47.45; 3],
+            cells: [10; 3],
+            mass: 100.0,
+            phi: 0.5,
+            velocity: InitialVelocity::Thermal,
+            smoothing_length: 6.0,
+            alternate_mass: None,
+            wall: None,
+        }],
+        run: RunParams {
+            motion: Motion::Moving,
+            dt: 0.02,
+            seed: 11,
+            integrator: Integrator::default(),
+            solute_integrator: if solute {
+                SoluteIntegrator::GrootWarren
+            } else {
+                SoluteIntegrator::default()
+            },
+        },
+        neighbour: NeighbourParams {
+            skin: 0.1,
+            sort_every: 3,
+        },
+        walls: Default::default(),
+        smoothing: Default::default(),
+        interfaces: Vec::new(),
+    }
+}
+
+/// `steps` steps on `ranks` thread ranks; the owned particles of all ranks gathered into one
+/// store, with the list builds and the particles that changed rank along the way.
+fn decomposed(spec: &SimSpec, ranks: usize, steps: u64) -> (Particles, u64, usize) {
+    let d = Decomposition::for_spec(spec, ranks).unwrap();
+    let out: Vec<(Vec<u8>, usize, u64, Vec<u64>)> = std::thread::scope(|s| {
+        let hs: Vec<_> = ThreadTransport::group(ranks)
+            .into_iter()
+            .map(|t| {
+                let spec = spec.clone();
+                s.spawn(move || {
+                    let comm = Arc::new(Decomposed::new(Box::new(t), d));
+                    let mut sim = Simulation::new_decomposed(spec, comm).unwrap();
+                    let first: Vec<u64> = sim.particles().tag[..sim.owned()].to_vec();
+                    for _ in 0..steps {
+                        sim.step().unwrap();
+                    }
+                    let owned = sim.owned();
+                    let mut buf = Vec::new();
+                    sim.particles()
+                        .pack(&(0..owned).collect::<Vec<_>>(), &mut buf);
+                    (buf, owned, sim.counters().list_builds, first)
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let mut all = Particles::new();
+    let mut moved = 0;
+    for (buf, owned, _, first) in &out {
+        let mut ps = Particles::new();
+        ps.unpack(buf, *owned).unwrap();
+        moved += ps.tag.iter().filter(|t| !first.contains(t)).count();
+        all.unpack(buf, *owned).unwrap();
+    }
+    (all, out[0].2, moved)
+}
+
+fn check(solute: bool) {
+    let spec = case2(solute);
+    let steps = 150;
+    let mut one = Simulation::new(spec.clone()).unwrap();
+    for _ in 0..steps {
+        one.step().unwrap();
+    }
+    let want = trajectory_hash(one.particles());
+    for ranks in 1..=4 {
+        let (all, builds, moved) = decomposed(&spec, ranks, steps);
+        assert_eq!(
+            all.len(),
+            one.particles().len(),
+            "{ranks} ranks: particles lost"
+        );
+        assert_eq!(
+            builds,
+            one.counters().list_builds,
+            "{ranks} ranks: list builds"
+        );
+        if ranks > 1 {
+            assert!(
+                moved > 0,
+                "{ranks} ranks: no particle changed rank in the window"
+            );
+        }
+        let got = trajectory_hash(&all);
+        eprintln!("{ranks} ranks: {builds} builds, {moved} particles changed rank");
+        assert_eq!(
+            format!("{got:016x}"),
+            format!("{want:016x}"),
+            "{ranks} ranks ({builds} builds, {moved} particles changed rank)"
+        );
+        // Every field, not only those the hash reads.
+        let by_tag = |ps: &Particles| {
+            let mut buf = Vec::new();
+            ps.pack(&ps.indices_by_tag(), &mut buf);
+            buf
+        };
+        assert!(
+            by_tag(&all) == by_tag(one.particles()),
+            "{ranks} ranks: a field differs"
+        );
+    }
+}
+
+#[test]
+fn the_reference_fluid_is_the_same_on_one_to_four_ranks() {
+    check(false);
+}
+
+#[test]
+fn with_groot_warren_solute_it_is_the_same_on_one_to_four_ranks() {
+    check(true);
+}
+
+#[test]
+fn what_a_decomposed_run_cannot_do_yet_is_refused() {
+    let mut spec = case2(true);
+    spec.run.solute_integrator = SoluteIntegrator::Split;
+    let t = ThreadTransport::group(2).into_iter().next().unwrap();
+    let d = Decomposition::for_spec(&spec, t.ranks()).unwrap();
+    let err =
+        Simulation::new_decomposed(spec, Arc::new(Decomposed::new(Box::new(t), d))).unwrap_err();
+    assert!(
+        matches!(err, SetupError::Unsupported(w) if w.contains("split")),
+        "{err}"
+    );
+}
