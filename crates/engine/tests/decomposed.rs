@@ -1,7 +1,7 @@
 //! A decomposed run (issue #18): R ranks as threads of one process (`ThreadTransport`), each
 //! owning the particles of its subdomain and holding ghosts, give every particle the bits the
-//! one-process run gives it — for R = 1, 2, 3, 4 and with migration and list rebuilds in the
-//! window. The MPI transport carries the same buffers (`examples/mpi_exchange` in mesomix-run
+//! one-process run gives it — for (R, T) ∈ {1, 2, 3, 4} × {1, 2} (T worker threads per rank) and
+//! with migration and list rebuilds in the window. The MPI transport carries the same buffers (`examples/mpi_exchange` in mesomix-run
 //! checks it under mpirun).
 
 use mesomix_engine::comm::{ThreadTransport, Transport};
@@ -71,9 +71,10 @@ fn case2(solute: bool) -> SimSpec {
     }
 }
 
-/// `steps` steps on `ranks` thread ranks; the owned particles of all ranks gathered into one
-/// store, with the list builds and the particles that changed rank along the way.
-fn decomposed(spec: &SimSpec, ranks: usize, steps: u64) -> (Particles, u64, usize) {
+/// `steps` steps on `ranks` thread ranks, each with a pool of `threads` worker threads; the owned
+/// particles of all ranks gathered into one store, with the list builds and the particles that
+/// changed rank along the way.
+fn decomposed(spec: &SimSpec, ranks: usize, threads: usize, steps: u64) -> (Particles, u64, usize) {
     let d = Decomposition::for_spec(spec, ranks).unwrap();
     let out: Vec<(Vec<u8>, usize, u64, Vec<u64>)> = std::thread::scope(|s| {
         let hs: Vec<_> = ThreadTransport::group(ranks)
@@ -81,17 +82,23 @@ fn decomposed(spec: &SimSpec, ranks: usize, steps: u64) -> (Particles, u64, usiz
             .map(|t| {
                 let spec = spec.clone();
                 s.spawn(move || {
-                    let comm = Arc::new(Decomposed::new(Box::new(t), d));
-                    let mut sim = Simulation::new_decomposed(spec, comm).unwrap();
-                    let first: Vec<u64> = sim.particles().tag[..sim.owned()].to_vec();
-                    for _ in 0..steps {
-                        sim.step().unwrap();
-                    }
-                    let owned = sim.owned();
-                    let mut buf = Vec::new();
-                    sim.particles()
-                        .pack(&(0..owned).collect::<Vec<_>>(), &mut buf);
-                    (buf, owned, sim.counters().list_builds, first)
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads)
+                        .build()
+                        .unwrap();
+                    pool.install(|| {
+                        let comm = Arc::new(Decomposed::new(Box::new(t), d));
+                        let mut sim = Simulation::new_decomposed(spec, comm).unwrap();
+                        let first: Vec<u64> = sim.particles().tag[..sim.owned()].to_vec();
+                        for _ in 0..steps {
+                            sim.step().unwrap();
+                        }
+                        let owned = sim.owned();
+                        let mut buf = Vec::new();
+                        sim.particles()
+                            .pack(&(0..owned).collect::<Vec<_>>(), &mut buf);
+                        (buf, owned, sim.counters().list_builds, first)
+                    })
                 })
             })
             .collect();
@@ -116,8 +123,8 @@ fn check(solute: bool) {
         one.step().unwrap();
     }
     let want = trajectory_hash(one.particles());
-    for ranks in 1..=4 {
-        let (all, builds, moved) = decomposed(&spec, ranks, steps);
+    for (ranks, threads) in (1..=4).flat_map(|r| [(r, 1), (r, 2)]) {
+        let (all, builds, moved) = decomposed(&spec, ranks, threads, steps);
         assert_eq!(
             all.len(),
             one.particles().len(),
@@ -135,11 +142,13 @@ fn check(solute: bool) {
             );
         }
         let got = trajectory_hash(&all);
-        eprintln!("{ranks} ranks: {builds} builds, {moved} particles changed rank");
+        eprintln!(
+            "{ranks} ranks × {threads} threads: {builds} builds, {moved} particles changed rank"
+        );
         assert_eq!(
             format!("{got:016x}"),
             format!("{want:016x}"),
-            "{ranks} ranks ({builds} builds, {moved} particles changed rank)"
+            "{ranks} ranks × {threads} threads ({builds} builds, {moved} particles changed rank)"
         );
         // Every field, not only those the hash reads.
         let by_tag = |ps: &Particles| {
