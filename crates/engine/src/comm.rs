@@ -50,6 +50,14 @@ pub trait Comm: Send + Sync + std::fmt::Debug {
     fn owned(&self) -> Option<usize> {
         None
     }
+    /// The smallest `x` over all ranks (exact in any order).
+    fn min_u64(&self, x: u64) -> u64 {
+        x
+    }
+    /// The sum of `x` over all ranks (exact: integers).
+    fn sum_u64(&self, x: u64) -> u64 {
+        x
+    }
 }
 
 /// One process owning every particle: no ghosts, reductions are the identity.
@@ -91,6 +99,16 @@ pub trait Transport: Send + Sync + std::fmt::Debug {
     fn max(&self, x: f64) -> f64;
     /// Whether any rank has `x` set (collective).
     fn any(&self, x: bool) -> bool;
+    /// Every rank's `x`, in rank order (collective): one exchange of eight bytes to each rank.
+    fn gather_u64(&self, x: u64) -> Vec<u64> {
+        let n = self.ranks();
+        let mut send: Vec<Vec<u8>> = (0..n).map(|_| x.to_le_bytes().to_vec()).collect();
+        let mut recv = vec![Vec::new(); n];
+        self.exchange(&mut send, &mut recv);
+        recv.iter()
+            .map(|b| u64::from_le_bytes(b[..8].try_into().expect("eight bytes from every rank")))
+            .collect()
+    }
 }
 
 /// One rank of a group of ranks that are threads of one process, exchanging through shared

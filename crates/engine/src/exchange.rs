@@ -240,6 +240,12 @@ impl Comm for Decomposed {
     fn owned(&self) -> Option<usize> {
         Some(self.layer().owned())
     }
+    fn min_u64(&self, x: u64) -> u64 {
+        self.transport.gather_u64(x).into_iter().min().unwrap_or(x)
+    }
+    fn sum_u64(&self, x: u64) -> u64 {
+        self.transport.gather_u64(x).into_iter().sum()
+    }
 }
 
 #[cfg(test)]

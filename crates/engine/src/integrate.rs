@@ -94,6 +94,12 @@ pub struct SoluteStep<'a> {
     pub seed: u64,
     /// Step number (keys the noise).
     pub step: u64,
+    /// The other ranks of a decomposed run: the excursion count and the first offender are
+    /// global, and the ghosts' φ is refreshed between Brownian-bridge sub-steps.
+    pub comm: &'a dyn crate::comm::Comm,
+    /// The particles below this index are this rank's own (checked for excursions); the rest
+    /// are ghosts.
+    pub owned: usize,
 }
 
 impl SoluteEulerMaruyama {
@@ -141,8 +147,13 @@ impl SoluteEulerMaruyama {
     ) -> Result<(), StepError> {
         let out = self.trial_update(s, particles, dt, Increments::Given(w));
         if let Some((first, count)) = out {
-            let phi = self.trial[first];
-            let tag = particles.tag[first];
+            // The offender with the smallest tag, over all ranks; its owner tells its value.
+            let tag = s.comm.min_u64(first.map_or(u64::MAX, |i| particles.tag[i]));
+            let mine = first.filter(|&i| particles.tag[i] == tag);
+            let phi = f64::from_bits(
+                s.comm
+                    .min_u64(mine.map_or(u64::MAX, |i| self.trial[i].to_bits())),
+            );
             if !phi.is_finite() {
                 return Err(StepError::NonFinite {
                     step: s.step,
@@ -203,6 +214,8 @@ impl SoluteEulerMaruyama {
         }
         std::mem::swap(&mut particles.phi, &mut self.trial);
         report.wall_solute += self.wall_influx(s);
+        // The next sub-step reads the ghosts' φ: their owners' (no-op in one process).
+        s.comm.halo(crate::comm::Halo::Solute, particles);
         Ok(())
     }
 
@@ -211,15 +224,16 @@ impl SoluteEulerMaruyama {
         s.boundary.map_or(0.0, |b| b.wall_influx(&self.flux))
     }
 
-    /// Compute φ + Δφ into `self.trial`; return the first offending index and the number of
-    /// fluid particles outside [0, 1] (or non-finite), if any.
+    /// Compute φ + Δφ into `self.trial`; if some owned particle of any rank is outside [0, 1]
+    /// (or non-finite): this rank's offender with the smallest tag (if it has one) and the
+    /// number of offenders over all ranks.
     fn trial_update(
         &mut self,
         s: &SoluteStep<'_>,
         particles: &Particles,
         dt: f64,
         w: Increments<'_>,
-    ) -> Option<(usize, u64)> {
+    ) -> Option<(Option<usize>, u64)> {
         if s.params.scheme == Scheme::Generic {
             chemical_potentials(s.params, &particles.phi, &particles.mass, &mut self.mu);
         }
@@ -249,14 +263,17 @@ impl SoluteEulerMaruyama {
                     phi[i]
                 };
             });
-        let mut first = None;
+        let mut first: Option<usize> = None;
         let mut count = 0u64;
-        for (i, &t) in self.trial.iter().enumerate() {
+        for (i, &t) in self.trial[..s.owned].iter().enumerate() {
             if !(0.0..=1.0).contains(&t) {
                 count += 1;
-                first.get_or_insert(i);
+                if first.is_none_or(|f| particles.tag[i] < particles.tag[f]) {
+                    first = Some(i);
+                }
             }
         }
-        first.map(|f| (f, count))
+        let count = s.comm.sum_u64(count);
+        (count > 0).then_some((first, count))
     }
 }

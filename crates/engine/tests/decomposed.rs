@@ -18,7 +18,7 @@ use std::sync::Arc;
 /// The paper's case 2 (MODEL §10's reference fluid at 10³ particles, h = 6 in a 50³ box), with a
 /// thin skin, a long step, the lattice's planes 0.05 below the subdomain faces and a body force,
 /// so that the window holds list builds, spatial sorts and particles crossing subdomain faces.
-fn case2(solute: bool) -> SimSpec {
+fn case2(solute: Option<SoluteIntegrator>, phi: f64) -> SimSpec {
     SimSpec {
         sim_box: SimBox::new([50.0; 3], [true; 3]),
         kernel: KernelKind::CubicSpline,
@@ -31,20 +31,20 @@ fn case2(solute: bool) -> SimSpec {
             eos: Eos::default(),
             body_force: [0.1, 0.1, 0.2],
         },
-        solute: solute.then_some(SoluteParams {
+        solute: solute.map(|_| SoluteParams {
             scheme: Scheme::Generic,
             entropy: Entropy::Binomial,
             mobility: Mobility::Harmonic,
             diffusivity: 1.0,
             molecule_mass: 1.0,
-            bounds: BoundsPolicy::Stop,
+            bounds: BoundsPolicy::Substep { max_depth: 30 },
         }),
         lattices: vec![LatticeSpec {
             lo: [-2.55; 3],
             hi: [47.45; 3],
             cells: [10; 3],
             mass: 100.0,
-            phi: 0.5,
+            phi,
             velocity: InitialVelocity::Thermal,
             smoothing_length: 6.0,
             alternate_mass: None,
@@ -55,11 +55,7 @@ fn case2(solute: bool) -> SimSpec {
             dt: 0.02,
             seed: 11,
             integrator: Integrator::default(),
-            solute_integrator: if solute {
-                SoluteIntegrator::GrootWarren
-            } else {
-                SoluteIntegrator::default()
-            },
+            solute_integrator: solute.unwrap_or_default(),
         },
         neighbour: NeighbourParams {
             skin: 0.1,
@@ -115,8 +111,9 @@ fn decomposed(spec: &SimSpec, ranks: usize, threads: usize, steps: u64) -> (Part
     (all, out[0].2, moved)
 }
 
-fn check(solute: bool) {
-    let spec = case2(solute);
+/// The one-process run against (R, T) ∈ {1..4} × {1, 2}; returns the one-process counters.
+fn check(solute: Option<SoluteIntegrator>, phi: f64) -> mesomix_engine::sim::Counters {
+    let spec = case2(solute, phi);
     let steps = 150;
     let mut one = Simulation::new(spec.clone()).unwrap();
     for _ in 0..steps {
@@ -161,28 +158,50 @@ fn check(solute: bool) {
             "{ranks} ranks: a field differs"
         );
     }
+    one.counters()
 }
 
 #[test]
 fn the_reference_fluid_is_the_same_on_one_to_four_ranks() {
-    check(false);
+    check(None, 0.5);
 }
 
 #[test]
 fn with_groot_warren_solute_it_is_the_same_on_one_to_four_ranks() {
-    check(true);
+    check(Some(SoluteIntegrator::GrootWarren), 0.5);
+}
+
+/// The operator-split solute step at φ̄ = 0.01, where Euler–Maruyama trials leave [0, 1] and the
+/// Brownian bridge refines whole steps: the decision is global, and the ghosts' φ is refreshed
+/// between sub-steps.
+#[test]
+fn with_the_split_solute_step_and_its_bridge_it_is_the_same_on_one_to_four_ranks() {
+    let c = check(Some(SoluteIntegrator::Split), 0.01);
+    assert!(
+        c.bridge_refinements > 0,
+        "no refinement in the window: {c:?}"
+    );
 }
 
 #[test]
 fn what_a_decomposed_run_cannot_do_yet_is_refused() {
-    let mut spec = case2(true);
-    spec.run.solute_integrator = SoluteIntegrator::Split;
+    let mut spec = case2(None, 0.5);
+    spec.interfaces = vec![InterfaceSpec {
+        axis: 2,
+        center: 25.0,
+        widths: [2.0, 2.0, 2.0],
+        fine_below: true,
+        fine_mass: 50.0,
+        split: 2,
+        placement: SplitPlacement::default(),
+        candidates: 1,
+    }];
     let t = ThreadTransport::group(2).into_iter().next().unwrap();
     let d = Decomposition::for_spec(&spec, t.ranks()).unwrap();
     let err =
         Simulation::new_decomposed(spec, Arc::new(Decomposed::new(Box::new(t), d))).unwrap_err();
     assert!(
-        matches!(err, SetupError::Unsupported(w) if w.contains("split")),
+        matches!(err, SetupError::Unsupported(w) if w.contains("interfaces")),
         "{err}"
     );
 }

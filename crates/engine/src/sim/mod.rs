@@ -363,9 +363,7 @@ impl Simulation {
     /// whole initial system, keeps what it owns and takes ghosts; from there each step gives
     /// every owned particle the bits the one-process run gives it.
     ///
-    /// Not yet with walls, interfaces (split/merge), fixed particles or the operator-split solute
-    /// step (whose Brownian-bridge refinement is a decision over the whole system): those are
-    /// refused.
+    /// Not yet with walls, interfaces (split/merge) or fixed particles: those are refused.
     pub fn new_decomposed(
         spec: SimSpec,
         comm: std::sync::Arc<dyn Comm>,
@@ -383,10 +381,6 @@ impl Simulation {
                 (
                     !spec.interfaces.is_empty(),
                     "a decomposed run with interfaces (split and merge)",
-                ),
-                (
-                    spec.solute.is_some() && spec.run.solute_integrator == SoluteIntegrator::Split,
-                    "a decomposed run with run.solute_integrator = \"split\" (use \"groot_warren\")",
                 ),
             ];
             if let Some(&(_, what)) = unsupported.iter().find(|(bad, _)| *bad) {
@@ -633,6 +627,8 @@ impl Simulation {
             boundary: self.boundary.as_ref(),
             seed: self.spec.run.seed,
             step,
+            comm: &*self.comm,
+            owned: self.comm.owned().unwrap_or(self.particles.len()),
         };
         Some(
             self.solute_stepper
