@@ -553,7 +553,22 @@ pub fn build_pairs_into(
     cutoff: &[f64],
     sim_box: &SimBox,
 ) -> Result<(), NeighbourError> {
+    build_pairs_of_owned_into(list, scratch, pos, cutoff, sim_box, pos.len())
+}
+
+/// [`build_pairs_into`] listing only the pairs with an endpoint below `owned` (a rank's owned
+/// particles, stored first; the pairs between two ghosts are never needed). The pairs listed are
+/// those of the full list with `i < owned`, in the same order.
+pub fn build_pairs_of_owned_into(
+    list: &mut PairList,
+    scratch: &mut BuildScratch,
+    pos: &[[f64; 3]],
+    cutoff: &[f64],
+    sim_box: &SimBox,
+    owned: usize,
+) -> Result<(), NeighbourError> {
     let n = pos.len();
+    let owned = owned.min(n);
     list.i.clear();
     list.j.clear();
     list.image.clear();
@@ -623,7 +638,7 @@ pub fn build_pairs_into(
     };
     // Two passes, count then fill, straight into the final arrays: no per-particle vectors, so
     // the peak memory of a build is the list itself (large N).
-    resize_reusing(&mut s.counts, n, 0);
+    resize_reusing(&mut s.counts, owned, 0);
     s.counts
         .par_chunks_mut(BUILD_CHUNK)
         .enumerate()
@@ -636,11 +651,11 @@ pub fn build_pairs_into(
         });
     s.offsets.clear();
     s.offsets.push(0usize);
-    for k in 0..n {
+    for k in 0..owned {
         let next = s.offsets[k] + s.counts[k];
         s.offsets.push(next);
     }
-    let total = s.offsets[n];
+    let total = s.offsets[owned];
     if total > MAX_PAIRS {
         list.incidence.rebuild(0, &[], &[], &mut s.incidence_fill);
         return Err(NeighbourError::TooManyPairs { pairs: total });
@@ -653,8 +668,8 @@ pub fn build_pairs_into(
     fill_chunks(
         &cells,
         &s.offsets,
-        0..n.div_ceil(BUILD_CHUNK),
-        n,
+        0..owned.div_ceil(BUILD_CHUNK),
+        owned,
         (&mut list.i, &mut list.j, &mut list.image),
     );
     list.incidence
@@ -671,6 +686,9 @@ fn fill_chunks(
     n: usize,
     (i, j, image): (&mut [u32], &mut [u32], &mut [[i8; 3]]),
 ) {
+    if chunks.is_empty() {
+        return;
+    }
     if chunks.len() == 1 {
         let a0 = chunks.start * BUILD_CHUNK;
         let a1 = (a0 + BUILD_CHUNK).min(n);
@@ -780,6 +798,47 @@ mod tests {
                 }
             }
             prop_assert!(seen.iter().all(|&c| c == 2));
+        }
+    }
+
+    /// The list of the first `owned` particles is the full list's pairs with `i < owned`, in the
+    /// same order, and its incidence table has every particle (ghosts included) with those pairs.
+    #[test]
+    fn a_list_of_owned_particles_is_the_full_list_without_ghost_pairs() {
+        let b = SimBox::new([7.0, 6.0, 8.0], [true, false, true]);
+        let mut seed = 5u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let pos: Vec<[f64; 3]> = (0..400)
+            .map(|_| [7.0 * next(), 6.0 * next(), 8.0 * next()])
+            .collect();
+        let cut = vec![1.5; pos.len()];
+        let full = build_pairs(&pos, &cut, &b).unwrap();
+        for owned in [0, 1, 150, 399, 400] {
+            let mut part = PairList::default();
+            build_pairs_of_owned_into(
+                &mut part,
+                &mut BuildScratch::default(),
+                &pos,
+                &cut,
+                &b,
+                owned,
+            )
+            .unwrap();
+            let want: Vec<_> = (0..full.len())
+                .filter(|&p| (full.i[p] as usize) < owned)
+                .map(|p| (full.i[p], full.j[p], full.image[p]))
+                .collect();
+            let got: Vec<_> = (0..part.len())
+                .map(|p| (part.i[p], part.j[p], part.image[p]))
+                .collect();
+            assert_eq!(got, want, "owned = {owned}");
+            let degree: usize = (0..pos.len()).map(|a| part.incidence.degree(a)).sum();
+            assert_eq!(degree, 2 * part.len());
         }
     }
 

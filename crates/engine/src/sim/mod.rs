@@ -27,7 +27,7 @@ use crate::integrate::groot_warren::GrootWarren;
 use crate::integrate::{SoluteEulerMaruyama, SoluteStep, SoluteStepReport, StepError};
 use crate::momentum::{ForceInputs, ForceScratch, MomentumParams, pair_forces};
 use crate::multiscale;
-use crate::neighbour::{BuildScratch, NeighbourError, PairList, build_pairs_into};
+use crate::neighbour::{BuildScratch, NeighbourError, PairList, build_pairs_of_owned_into};
 use crate::noise::{Purpose, Stream};
 use crate::particles::{FieldOp, Kind, Particles, PermuteScratch};
 use crate::setup::particles_from_lattices;
@@ -210,7 +210,16 @@ fn rebuild(
     }
     // The list's arrays are rebuilt in place (the per-pair arrays of the passes keep theirs too:
     // the memory estimate counts them all at once).
-    pair_list_into(pairs, scratch, &particles.pos, &particles.h, spec, moving)?;
+    let owned = comm.owned().unwrap_or(particles.len());
+    pair_list_into(
+        pairs,
+        scratch,
+        &particles.pos,
+        &particles.h,
+        spec,
+        moving,
+        owned,
+    )?;
     pairs.order_by_partner(&particles.tag);
     counters.list_builds += 1;
     Ok(())
@@ -226,11 +235,20 @@ fn pair_list(
     moving: bool,
 ) -> Result<PairList, NeighbourError> {
     let mut list = PairList::default();
-    pair_list_into(&mut list, &mut Scratch::default(), pos, h, spec, moving)?;
+    pair_list_into(
+        &mut list,
+        &mut Scratch::default(),
+        pos,
+        h,
+        spec,
+        moving,
+        pos.len(),
+    )?;
     Ok(list)
 }
 
-/// [`pair_list`] into `list` with the buffers of `scratch`.
+/// [`pair_list`] into `list` with the buffers of `scratch`, only the pairs with an endpoint among
+/// the first `owned` particles (a rank's own; all of them in one process).
 fn pair_list_into(
     list: &mut PairList,
     scratch: &mut Scratch,
@@ -238,13 +256,21 @@ fn pair_list_into(
     h: &[f64],
     spec: &SimSpec,
     moving: bool,
+    owned: usize,
 ) -> Result<(), NeighbourError> {
     let skin = if moving { spec.neighbour.skin } else { 0.0 };
     scratch.cut.clear();
     scratch
         .cut
         .extend(h.iter().map(|&h| spec.kernel.support(h) + skin));
-    build_pairs_into(list, &mut scratch.build, pos, &scratch.cut, &spec.sim_box)
+    build_pairs_of_owned_into(
+        list,
+        &mut scratch.build,
+        pos,
+        &scratch.cut,
+        &spec.sim_box,
+        owned,
+    )
 }
 
 /// Everything a simulation needs to continue bit for bit from between two steps (the engine's
