@@ -288,13 +288,8 @@ mod tests {
         for r in 0..12 {
             assert_eq!(d.rank_at(d.coords(r)), r);
         }
-        let mut seed = 1u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::testing::Uniform::new(1u64);
+        let mut next = || rng.next_f64();
         for _ in 0..2000 {
             let p = [6.0 * next(), 8.0 * next(), 10.0 * next()];
             let r = d.owner(p);
@@ -320,13 +315,8 @@ mod tests {
         let d = Decomposition::choose(b, 6, 1.5, [true; 3]).unwrap();
         let l = b.lengths;
         let mut out = Vec::new();
-        let mut seed = 7u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::testing::Uniform::new(7u64);
+        let mut next = || rng.next_f64();
         for _ in 0..500 {
             let p = [6.0 * next(), 6.0 * next(), 9.0 * next()];
             let owner = d.owner(p);

@@ -257,13 +257,8 @@ mod tests {
 
     /// `n` particles at pseudo-random positions of `b` (walls below and above a bounded z).
     fn scattered(b: &SimBox, n: usize, seed: u64) -> Particles {
-        let mut s = seed;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::testing::Uniform::new(seed);
+        let mut next = || rng.next_f64();
         let mut ps = Particles::new();
         for k in 0..n {
             let pos = std::array::from_fn(|a| b.lengths[a] * (1.2 * next() - 0.1));

@@ -35,5 +35,6 @@ pub mod simd;
 pub mod spec;
 pub mod stats;
 pub mod sweep;
+pub mod testing;
 pub mod theory;
 pub mod walls;

@@ -781,8 +781,8 @@ mod tests {
             let sim_box = SimBox::new(lengths, periodic);
             let min_len = lengths.iter().cloned().fold(f64::INFINITY, f64::min);
             // Deterministic pseudo-random positions and cutoffs from the seed.
-            let mut s = seed;
-            let mut next = || { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (s >> 11) as f64 / (1u64 << 53) as f64 };
+            let mut rng = crate::testing::Uniform::new(seed);
+            let mut next = || rng.next_f64();
             let pos: Vec<[f64; 3]> = (0..n).map(|_| [next() * lengths[0], next() * lengths[1], next() * lengths[2]]).collect();
             let cutoff: Vec<f64> = (0..n).map(|_| min_len * (0.2 + 0.8 * next())).collect();
             let list = build_pairs(&pos, &cutoff, &sim_box).unwrap();
@@ -806,13 +806,8 @@ mod tests {
     #[test]
     fn a_list_of_owned_particles_is_the_full_list_without_ghost_pairs() {
         let b = SimBox::new([7.0, 6.0, 8.0], [true, false, true]);
-        let mut seed = 5u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::testing::Uniform::new(5u64);
+        let mut next = || rng.next_f64();
         let pos: Vec<[f64; 3]> = (0..400)
             .map(|_| [7.0 * next(), 6.0 * next(), 8.0 * next()])
             .collect();

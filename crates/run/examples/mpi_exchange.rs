@@ -18,13 +18,8 @@ use std::process::ExitCode;
 
 /// 3000 particles at pseudo-random places of the box (some beyond the bounded z, as walls are).
 fn scattered(b: &SimBox) -> Particles {
-    let mut s = 12345u64;
-    let mut next = || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = mesomix_engine::testing::Uniform::new(12345u64);
+    let mut next = || rng.next_f64();
     let mut ps = Particles::new();
     for k in 0..3000 {
         let pos = b.wrap(std::array::from_fn(|a| {

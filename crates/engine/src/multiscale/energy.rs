@@ -416,13 +416,8 @@ mod tests {
         let reach = 7.0;
         let loc = Locality::new(&ps, &b, reach);
         let mut placed = Placed::new(&loc, &b);
-        let mut k = 12345u64;
-        let mut next = || {
-            k = k
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (k >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::testing::Uniform::new(12345u64);
+        let mut next = || rng.next_f64();
         let pts: Vec<[f64; 3]> = (0..400)
             .map(|_| [40.0 * next(), 30.0 * next(), 25.0 * next()])
             .collect();

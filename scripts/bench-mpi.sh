@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Strong scaling of a decomposed run (issue #18): the reference fluid (MODEL §10, examples/flow_case2
+# at N = n³ with the lattice spacing 5, solute on or off) on R MPI ranks × T threads against the
+# one-process run with T threads, each pair in one mpirun job (examples/mpi_run: the decomposed run,
+# then the one-process run on rank 0, same steps; the two must be bit-identical or the job fails).
+# Prints each pair's times and the median ratio.
+#
+# Usage: scripts/bench-mpi.sh [--n 20] [--steps 300] [--ranks 2] [--threads 1] [--pairs 5] [--solute off|split]
+# Needs the mpi feature's packages (Debian: libopenmpi-dev openmpi-bin libclang-dev).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+n=20 steps=300 ranks=2 threads=1 pairs=5 solute=off
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --n) n=$2; shift 2 ;;
+        --steps) steps=$2; shift 2 ;;
+        --ranks) ranks=$2; shift 2 ;;
+        --threads) threads=$2; shift 2 ;;
+        --pairs) pairs=$2; shift 2 ;;
+        --solute) solute=$2; shift 2 ;;
+        *) echo "unknown option $1" >&2; exit 2 ;;
+    esac
+done
+cargo build --release -q -p mesomix-run --features mpi --example mpi_run
+l=$((5 * n))
+sets=(--set "box.lengths=[$l.0,$l.0,$l.0]" --set "lattice.0.hi=[$l.0,$l.0,$l.0]"
+      --set "lattice.0.cells=[$n,$n,$n]" --set neighbour.skin=0.2)
+if [ "$solute" = off ]; then sets+=(--set concentration.scheme=off); fi
+echo "# $(lscpu | grep 'Model name' | sed 's/  */ /g'); N = $((n * n * n)), $steps steps, $ranks ranks × $threads threads vs 1 × $threads, solute $solute"
+ratios=()
+for k in $(seq "$pairs"); do
+    out=$(OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 RAYON_NUM_THREADS=$threads \
+        mpirun --oversubscribe -x RAYON_NUM_THREADS -x OMPI_MCA_mpi_yield_when_idle=1 -n "$ranks" \
+        target/release/examples/mpi_run examples/flow_case2.toml "$steps" "${sets[@]}")
+    line=$(grep "one process:" <<<"$out")
+    one=$(sed 's/.*one process: \([0-9.]*\) s.*/\1/' <<<"$line")
+    many=$(sed 's/.*ranks: \([0-9.]*\) s.*/\1/' <<<"$line")
+    r=$(python3 -c "print(f'{$one / $many:.3f}')")
+    ratios+=("$r")
+    echo "pair $k: one process $one s, $ranks ranks $many s, speed-up $r"
+    [ "$k" = 1 ] && grep -E "rank [0-9]+:|exchange:" <<<"$out"
+done
+python3 -c "import statistics,sys; v=[float(x) for x in sys.argv[1:]]; print(f'median speed-up {statistics.median(v):.3f} over {len(v)} pairs (min {min(v):.3f}, max {max(v):.3f})')" "${ratios[@]}"
