@@ -111,9 +111,19 @@ fn decomposed(spec: &SimSpec, ranks: usize, threads: usize, steps: u64) -> (Part
     (all, out[0].2, moved)
 }
 
+/// The split solute step at φ̄ = 0.01 with `edit` applied to the spec, checked as [`check`].
+fn check_spec(edit: impl FnOnce(&mut SimSpec)) -> mesomix_engine::sim::Counters {
+    let mut spec = case2(Some(SoluteIntegrator::Split), 0.01);
+    edit(&mut spec);
+    check_with(spec)
+}
+
 /// The one-process run against (R, T) ∈ {1..4} × {1, 2}; returns the one-process counters.
 fn check(solute: Option<SoluteIntegrator>, phi: f64) -> mesomix_engine::sim::Counters {
-    let spec = case2(solute, phi);
+    check_with(case2(solute, phi))
+}
+
+fn check_with(spec: SimSpec) -> mesomix_engine::sim::Counters {
     let steps = 150;
     let mut one = Simulation::new(spec.clone()).unwrap();
     for _ in 0..steps {
@@ -132,7 +142,7 @@ fn check(solute: Option<SoluteIntegrator>, phi: f64) -> mesomix_engine::sim::Cou
             one.counters().list_builds,
             "{ranks} ranks: list builds"
         );
-        if ranks > 1 {
+        if ranks > 1 && spec.run.motion == Motion::Moving {
             assert!(
                 moved > 0,
                 "{ranks} ranks: no particle changed rank in the window"
@@ -177,6 +187,20 @@ fn with_groot_warren_solute_it_is_the_same_on_one_to_four_ranks() {
 #[test]
 fn with_the_split_solute_step_and_its_bridge_it_is_the_same_on_one_to_four_ranks() {
     let c = check(Some(SoluteIntegrator::Split), 0.01);
+    assert!(
+        c.bridge_refinements > 0,
+        "no refinement in the window: {c:?}"
+    );
+}
+
+/// Fixed particles (paper Sec. IV case 1) with the split solute step near φ = 0: one list for the
+/// run, ghosts' densities once, their φ before every step and between the bridge sub-steps.
+#[test]
+fn fixed_particles_with_the_solute_bridge_are_the_same_on_one_to_four_ranks() {
+    let c = check_spec(|s| {
+        s.run.motion = Motion::Fixed;
+        s.run.dt = 0.05;
+    });
     assert!(
         c.bridge_refinements > 0,
         "no refinement in the window: {c:?}"

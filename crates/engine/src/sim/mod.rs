@@ -389,17 +389,13 @@ impl Simulation {
     /// whole initial system, keeps what it owns and takes ghosts; from there each step gives
     /// every owned particle the bits the one-process run gives it.
     ///
-    /// Not yet with walls, interfaces (split/merge) or fixed particles: those are refused.
+    /// Not yet with walls or interfaces (split/merge): those are refused.
     pub fn new_decomposed(
         spec: SimSpec,
         comm: std::sync::Arc<dyn Comm>,
     ) -> Result<Self, SetupError> {
         if comm.ranks() > 1 {
             let unsupported = [
-                (
-                    spec.run.motion == Motion::Fixed,
-                    "a decomposed run of fixed particles",
-                ),
                 (
                     spec.lattices.iter().any(|l| l.wall.is_some()),
                     "a decomposed run with walls",
@@ -467,6 +463,8 @@ impl Simulation {
             &sim.spec.sim_box,
             sim.spec.kernel,
         );
+        // The ghosts' densities from their owners (the fixed pair constants read them).
+        sim.comm.halo(Halo::Densities, &mut sim.particles);
         if sim.flow.is_some() {
             let mut flow = sim.flow.take().expect("moving");
             flow.phi_pred = sim.particles.phi.clone();
@@ -638,6 +636,7 @@ impl Simulation {
     }
 
     fn step_fixed(&mut self) -> Result<SoluteStepReport, StepError> {
+        self.comm.halo(Halo::Solute, &mut self.particles);
         self.solute_euler_maruyama(self.counters.steps)
             .unwrap_or(Ok(SoluteStepReport::default()))
     }
