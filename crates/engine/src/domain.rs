@@ -194,11 +194,38 @@ impl Decomposition {
 
     /// The ranks other than `owner` that hold a particle at `pos` as a ghost (those whose
     /// subdomain lies within the ghost width of it), in increasing order, written into `out`.
+    /// Only the (at most 26) subdomains next to the one containing `pos` are tested: every
+    /// subdomain is at least the ghost width thick along a split axis ([`Decomposition::choose`]),
+    /// so none further away can be within reach. O(1) per particle for any number of ranks.
     pub fn ghost_ranks(&self, pos: [f64; 3], owner: usize, out: &mut Vec<usize>) {
         out.clear();
-        out.extend(
-            (0..self.ranks()).filter(|&r| r != owner && self.distance(pos, r) < self.ghost_width),
-        );
+        let c: [usize; 3] = std::array::from_fn(|k| self.cell(k, pos[k]));
+        let near = |k: usize| {
+            let (p, periodic) = (self.grid[k] as i64, self.sim_box.periodic[k]);
+            let mut v = [usize::MAX; 3];
+            for (slot, d) in v.iter_mut().zip(-1i64..=1) {
+                let x = c[k] as i64 + d;
+                if periodic {
+                    *slot = x.rem_euclid(p) as usize;
+                } else if (0..p).contains(&x) {
+                    *slot = x as usize;
+                }
+            }
+            v
+        };
+        let (nx, ny, nz) = (near(0), near(1), near(2));
+        for &z in nz.iter().filter(|&&z| z != usize::MAX) {
+            for &y in ny.iter().filter(|&&y| y != usize::MAX) {
+                for &x in nx.iter().filter(|&&x| x != usize::MAX) {
+                    let r = self.rank_at([x, y, z]);
+                    if r != owner && self.distance(pos, r) < self.ghost_width {
+                        out.push(r);
+                    }
+                }
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
     }
 }
 
@@ -305,6 +332,33 @@ mod tests {
         assert_eq!(d.coords(d.owner([1.0, 1.0, 10.5]))[2], d.grid[2] - 1);
         // Periodic axes wrap.
         assert_eq!(d.owner([-0.1, 1.0, 1.0]), d.owner([5.9, 1.0, 1.0]));
+    }
+
+    /// The neighbour-only search finds what a scan of every rank finds.
+    #[test]
+    fn ghost_ranks_come_from_the_next_subdomains_only() {
+        for (b, ranks, w) in [
+            (SimBox::new([30.0, 30.0, 30.0], [true; 3]), 27, 4.0),
+            (
+                SimBox::new([30.0, 20.0, 40.0], [true, true, false]),
+                24,
+                4.0,
+            ),
+            (SimBox::new([10.0, 10.0, 10.0], [true; 3]), 8, 4.9),
+        ] {
+            let d = Decomposition::choose(b, ranks, w, [true; 3]).unwrap();
+            let mut rng = crate::testing::Uniform::new(3);
+            let mut out = Vec::new();
+            for _ in 0..3000 {
+                let p = b.wrap(rng.point(b.lengths));
+                let owner = d.owner(p);
+                d.ghost_ranks(p, owner, &mut out);
+                let all: Vec<usize> = (0..d.ranks())
+                    .filter(|&r| r != owner && d.distance(p, r) < w)
+                    .collect();
+                assert_eq!(out, all, "{p:?} in grid {:?}", d.grid);
+            }
+        }
     }
 
     /// The ghost rule against its definition: a particle is a ghost of rank r exactly when some
