@@ -34,8 +34,14 @@ pub trait Comm: Send + Sync + std::fmt::Debug {
     fn any(&self, x: bool) -> bool;
     /// Refresh the ghosts' `halo` values from their owners (the owned particles unchanged).
     fn halo(&self, halo: Halo, particles: &mut Particles);
-    /// At the start of a run, from the whole initial system (every rank makes the same one):
-    /// keep the particles this rank owns and make its ghosts.
+    /// Whether this rank owns a particle at `pos` (a position of the box, wrapped or not): at the
+    /// start, each rank makes only the lattice sites it owns. One process owns everything.
+    fn owns(&self, pos: [f64; 3]) -> bool {
+        let _ = pos;
+        true
+    }
+    /// At the start of a run, from the initial particles this rank made (all, or those it
+    /// [`owns`](Comm::owns)): keep the particles this rank owns and make its ghosts.
     fn start(&self, particles: &mut Particles) {
         let _ = particles;
     }

@@ -218,6 +218,10 @@ impl Comm for Decomposed {
             .refresh(&*self.transport, particles)
             .expect(CORRUPT);
     }
+    fn owns(&self, pos: [f64; 3]) -> bool {
+        let b = self.decomposition.sim_box;
+        self.decomposition.owner(b.wrap(pos)) == self.transport.rank()
+    }
     fn start(&self, particles: &mut Particles) {
         let me = self.transport.rank();
         let keep: Vec<bool> = particles

@@ -12,9 +12,21 @@ use crate::spec::{InitialVelocity, LatticeSpec};
 /// tag), so they do not depend on storage order; then the centre-of-mass velocity of those
 /// particles is removed so that their total momentum is zero.
 pub fn particles_from_lattices(lattices: &[LatticeSpec], temperature: f64, seed: u64) -> Particles {
+    particles_from_lattices_where(lattices, temperature, seed, |_| true)
+}
+
+/// One lattice site: its tag, kind, position, velocity before the centre-of-mass correction,
+/// mass, and whether its velocity is thermal (and so corrected).
+struct Site {
+    tag: u64,
+    particle: NewParticle,
+    thermal: bool,
+}
+
+/// Every site of `lattices` in tag order (see [`particles_from_lattices`]), made one at a time.
+fn sites(lattices: &[LatticeSpec], temperature: f64, seed: u64, mut each: impl FnMut(Site)) {
     let stream = Stream::new(seed, Purpose::InitialVelocity, 0);
-    let mut ps = Particles::new();
-    let mut thermal = Vec::new();
+    let mut tag = 0u64;
     for (group, lat) in lattices.iter().enumerate() {
         let a = lat.spacing();
         for iz in 0..lat.cells[2] {
@@ -22,7 +34,6 @@ pub fn particles_from_lattices(lattices: &[LatticeSpec], temperature: f64, seed:
                 for ix in 0..lat.cells[0] {
                     let c = [ix, iy, iz];
                     let mass = lat.mass_at(c);
-                    let tag = ps.next_tag();
                     let vel = match (lat.wall, lat.velocity) {
                         (Some(w), _) => w.velocity,
                         (None, InitialVelocity::Zero) => [0.0; 3],
@@ -32,41 +43,113 @@ pub fn particles_from_lattices(lattices: &[LatticeSpec], temperature: f64, seed:
                             [s * xi[0], s * xi[1], s * xi[2]]
                         }
                     };
-                    let i = ps.len();
-                    ps.push(NewParticle {
-                        kind: if lat.wall.is_some() {
-                            Kind::Wall
-                        } else {
-                            Kind::Fluid
+                    each(Site {
+                        tag,
+                        particle: NewParticle {
+                            kind: if lat.wall.is_some() {
+                                Kind::Wall
+                            } else {
+                                Kind::Fluid
+                            },
+                            pos: std::array::from_fn(|k| lat.lo[k] + (c[k] as f64 + 0.5) * a[k]),
+                            vel,
+                            mass,
+                            phi: lat.phi,
+                            h: lat.smoothing_length,
+                            group: group as u32,
                         },
-                        pos: std::array::from_fn(|k| lat.lo[k] + (c[k] as f64 + 0.5) * a[k]),
-                        vel,
-                        mass,
-                        phi: lat.phi,
-                        h: lat.smoothing_length,
-                        group: group as u32,
+                        thermal: lat.wall.is_none() && lat.velocity == InitialVelocity::Thermal,
                     });
-                    if lat.wall.is_none() && lat.velocity == InitialVelocity::Thermal {
-                        thermal.push(i);
-                    }
+                    tag += 1;
                 }
             }
         }
     }
-    // Remove the centre-of-mass velocity of the thermal particles.
-    let m_tot: f64 = thermal.iter().map(|&i| ps.mass[i]).sum();
-    if m_tot > 0.0 {
-        let mut p = [0.0; 3];
-        for &i in &thermal {
+}
+
+/// [`particles_from_lattices`] keeping only the sites whose position satisfies `keep` (a rank of
+/// a decomposed run makes only its own), each with the tag and the velocity it has in the whole
+/// system: the centre-of-mass velocity is summed over every site in tag order first (a pass that
+/// stores nothing), so a rank holds O(N/R) particles at the start and the same bits as one process.
+pub fn particles_from_lattices_where(
+    lattices: &[LatticeSpec],
+    temperature: f64,
+    seed: u64,
+    keep: impl Fn([f64; 3]) -> bool,
+) -> Particles {
+    // Remove the centre-of-mass velocity of the thermal particles: their total mass and momentum,
+    // summed in tag order.
+    let mut m_tot = 0.0;
+    let mut p = [0.0; 3];
+    sites(lattices, temperature, seed, |s| {
+        if s.thermal {
+            m_tot += s.particle.mass;
+        }
+    });
+    sites(lattices, temperature, seed, |s| {
+        if s.thermal {
             for (k, pk) in p.iter_mut().enumerate() {
-                *pk += ps.mass[i] * ps.vel[i][k];
+                *pk += s.particle.mass * s.particle.vel[k];
             }
         }
-        for &i in &thermal {
+    });
+    let mut ps = Particles::new();
+    let mut count = 0;
+    sites(lattices, temperature, seed, |mut s| {
+        count = s.tag + 1;
+        if !keep(s.particle.pos) {
+            return;
+        }
+        if s.thermal && m_tot > 0.0 {
             for (k, pk) in p.iter().enumerate() {
-                ps.vel[i][k] -= pk / m_tot;
+                s.particle.vel[k] -= pk / m_tot;
             }
         }
-    }
+        ps.set_next_tag(s.tag);
+        ps.push(s.particle);
+    });
+    // New particles (splits) continue after the whole system's tags.
+    ps.set_next_tag(count);
     ps
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sites kept by a partition of space, put together, are the whole system bit for bit
+    /// (tags, positions, velocities after the centre-of-mass correction), and each part continues
+    /// the whole system's tag numbering.
+    #[test]
+    fn a_partition_of_the_sites_is_the_whole_system() {
+        let lat = |lo: f64, hi: f64, mass: f64| LatticeSpec {
+            lo: [0.0, 0.0, lo],
+            hi: [20.0, 20.0, hi],
+            cells: [4, 4, 3],
+            mass,
+            phi: 0.3,
+            velocity: InitialVelocity::Thermal,
+            smoothing_length: 6.0,
+            alternate_mass: None,
+            wall: None,
+        };
+        let lattices = [lat(0.0, 15.0, 100.0), lat(15.0, 30.0, 50.0)];
+        let whole = particles_from_lattices(&lattices, 1.0, 9);
+        let mut parts = Particles::new();
+        for (lo, hi) in [(f64::MIN, 7.0), (7.0, 21.0), (21.0, f64::MAX)] {
+            let part =
+                particles_from_lattices_where(&lattices, 1.0, 9, |r| lo <= r[2] && r[2] < hi);
+            assert_eq!(part.next_tag(), whole.len() as u64);
+            let mut buf = Vec::new();
+            part.pack(&(0..part.len()).collect::<Vec<_>>(), &mut buf);
+            parts.unpack(&buf, part.len()).unwrap();
+        }
+        let by_tag = |ps: &Particles| {
+            let mut b = Vec::new();
+            ps.pack(&ps.indices_by_tag(), &mut b);
+            b
+        };
+        assert_eq!(parts.len(), whole.len());
+        assert!(by_tag(&parts) == by_tag(&whole));
+    }
 }

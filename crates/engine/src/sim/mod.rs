@@ -30,7 +30,7 @@ use crate::multiscale;
 use crate::neighbour::{BuildScratch, NeighbourError, PairList, build_pairs_of_owned_into};
 use crate::noise::{Purpose, Stream};
 use crate::particles::{FieldOp, Kind, Particles, PermuteScratch};
-use crate::setup::particles_from_lattices;
+use crate::setup::particles_from_lattices_where;
 use crate::spec::{Action, Integrator, Motion, Scheme, SimSpec, SoluteIntegrator, WallGuard};
 use crate::sweep::{PARTICLE_CHUNK, net_flux, reduce_antisymmetric};
 use crate::walls::{PairBoundary, Walls, crossings, reflect, repulsion};
@@ -386,8 +386,8 @@ impl Simulation {
 
     /// One rank of a decomposed run (issue #18): as [`Simulation::new`], with `comm` (an
     /// [`crate::exchange::Decomposed`]) for the exchanges and reductions. Every rank makes the
-    /// whole initial system, keeps what it owns and takes ghosts; from there each step gives
-    /// every owned particle the bits the one-process run gives it.
+    /// lattice sites it owns (with the tags and velocities of the whole system) and takes ghosts;
+    /// from there each step gives every owned particle the bits the one-process run gives it.
     ///
     /// Not yet with walls or interfaces (split/merge): those are refused.
     pub fn new_decomposed(
@@ -417,10 +417,16 @@ impl Simulation {
         init: impl FnOnce(&mut Particles),
         comm: std::sync::Arc<dyn Comm>,
     ) -> Result<Self, SetupError> {
-        let mut particles =
-            particles_from_lattices(&spec.lattices, spec.fluid.temperature, spec.run.seed);
+        // Each rank makes only the sites it owns (all of them in one process).
+        let mut particles = particles_from_lattices_where(
+            &spec.lattices,
+            spec.fluid.temperature,
+            spec.run.seed,
+            |r| comm.owns(r),
+        );
         init(&mut particles);
-        if particles.is_empty() {
+        // (A rank may own none; the system may not be empty.)
+        if comm.sum_u64(particles.len() as u64) == 0 {
             return Err(SetupError::Empty);
         }
         let flow = match spec.run.motion {
