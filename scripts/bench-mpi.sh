@@ -3,13 +3,15 @@
 # at N = n³ with the lattice spacing 5, solute on or off) on R MPI ranks × T threads against the
 # one-process run with T threads, each pair in one mpirun job (examples/mpi_run: the decomposed run,
 # then the one-process run on rank 0, same steps; the two must be bit-identical or the job fails).
-# Prints each pair's times and the median ratio.
+# Prints each pair's times and the median ratio. With --lammps LMP (../shared/tools/build-lammps-sdpd
+# prints the path), each round also runs LAMMPS's SDPD on 1 and on `--ranks` ranks
+# (../shared/tools/in.sdpd_bench, same N, steps and skin 0.2; solute off), side by side.
 #
-# Usage: scripts/bench-mpi.sh [--n 20] [--steps 300] [--ranks 2] [--threads 1] [--pairs 5] [--solute off|split]
+# Usage: scripts/bench-mpi.sh [--n 20] [--steps 300] [--ranks 2] [--threads 1] [--pairs 5] [--solute off|split] [--lammps LMP]
 # Needs the mpi feature's packages (Debian: libopenmpi-dev openmpi-bin libclang-dev).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-n=20 steps=300 ranks=2 threads=1 pairs=5 solute=off
+n=20 steps=300 ranks=2 threads=1 pairs=5 solute=off lammps=
 while [ $# -gt 0 ]; do
     case "$1" in
         --n) n=$2; shift 2 ;;
@@ -18,6 +20,7 @@ while [ $# -gt 0 ]; do
         --threads) threads=$2; shift 2 ;;
         --pairs) pairs=$2; shift 2 ;;
         --solute) solute=$2; shift 2 ;;
+        --lammps) lammps=$2; shift 2 ;;
         *) echo "unknown option $1" >&2; exit 2 ;;
     esac
 done
@@ -39,5 +42,16 @@ for k in $(seq "$pairs"); do
     ratios+=("$r")
     echo "pair $k: one process $one s, $ranks ranks $many s, speed-up $r"
     [ "$k" = 1 ] && grep -E "rank [0-9]+:|exchange:" <<<"$out"
+    if [ -n "$lammps" ]; then
+        input=${LAMMPS_INPUT:-../shared/tools/in.sdpd_bench}
+        for np in 1 "$ranks"; do
+            OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 mpirun --oversubscribe -np "$np" \
+                "$lammps" -in "$input" -var n "$n" -var nsteps "$steps" -var skin 0.2 -log none \
+                -screen "target/lammps-$np.out" >/dev/null
+        done
+        l1=$(awk '/^Loop time/ {print $4}' target/lammps-1.out)
+        lr=$(awk '/^Loop time/ {print $4}' "target/lammps-$ranks.out")
+        echo "        LAMMPS 1 rank $l1 s, $ranks ranks $lr s; mesomix / LAMMPS: $(python3 -c "print(f'{$l1 / $one:.2f}× on 1, {$lr / $many:.2f}× on $ranks')")"
+    fi
 done
 python3 -c "import statistics,sys; v=[float(x) for x in sys.argv[1:]]; print(f'median speed-up {statistics.median(v):.3f} over {len(v)} pairs (min {min(v):.3f}, max {max(v):.3f})')" "${ratios[@]}"
