@@ -48,13 +48,14 @@ fn run() -> Result<bool, Box<dyn std::error::Error>> {
     let spec = cfg.sim;
     let (me, ranks) = (mpi.rank(), mpi.ranks());
     let d = Decomposition::for_spec(&spec, ranks)?;
-    let comm = Arc::new(Decomposed::new(Box::new(mpi), d));
+    let comm = Arc::new(Decomposed::new(Box::new(mpi.clone()), d));
     let mut sim = Simulation::new_decomposed(spec.clone(), comm.clone())?;
     let t0 = Instant::now();
     for _ in 0..steps {
         sim.step()?;
     }
     let secs = t0.elapsed().as_secs_f64();
+    let ex = mpi.stats();
     let owned = sim.owned();
     let ghosts = sim.particles().len() - owned;
     // The owned particles of every rank to rank 0, with (owned, ghosts, seconds).
@@ -63,7 +64,14 @@ fn run() -> Result<bool, Box<dyn std::error::Error>> {
         .pack(&(0..owned).collect::<Vec<_>>(), &mut buf);
     let mut send = vec![Vec::new(); ranks];
     let mut head = Vec::new();
-    for x in [owned as u64, ghosts as u64, secs.to_bits()] {
+    for x in [
+        owned as u64,
+        ghosts as u64,
+        secs.to_bits(),
+        ex.exchanges,
+        ex.bytes_sent,
+        ex.seconds.to_bits(),
+    ] {
         head.extend_from_slice(&x.to_le_bytes());
     }
     send[0] = [head, buf].concat();
@@ -81,8 +89,9 @@ fn run() -> Result<bool, Box<dyn std::error::Error>> {
             word(b, 1) as usize,
             f64::from_bits(word(b, 2)),
         );
-        all.unpack(&b[24..], o)?;
-        rows.push((r, o, g, s));
+        let (calls, bytes, xs) = (word(b, 3), word(b, 4), f64::from_bits(word(b, 5)));
+        all.unpack(&b[48..], o)?;
+        rows.push((r, o, g, s, calls, bytes, xs));
     }
     let t1 = Instant::now();
     let mut one = Simulation::new(spec)?;
@@ -104,11 +113,13 @@ fn run() -> Result<bool, Box<dyn std::error::Error>> {
         d.grid,
         d.ghost_width
     );
-    for (r, o, g, s) in &rows {
+    for (r, o, g, s, calls, bytes, xs) in &rows {
         println!(
-            "  rank {r}: {o} owned, {g} ghosts ({:.2} per owned), {:.3} s for the steps",
+            "  rank {r}: {o} owned, {g} ghosts ({:.2} per owned), {s:.3} s for the steps, of which \
+             {xs:.3} s ({:.1} %) in {calls} exchanges sending {:.1} B per owned particle per step",
             *g as f64 / *o as f64,
-            s
+            100.0 * xs / s,
+            *bytes as f64 / (*o as f64 * steps as f64)
         );
     }
     let ghosts: usize = rows.iter().map(|r| r.2).sum();

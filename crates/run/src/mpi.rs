@@ -12,6 +12,7 @@ use mpi::datatype::{Partition, PartitionMut};
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 use mpi::{Count, Threading};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// MPI could not be started.
 #[derive(Debug, thiserror::Error)]
@@ -35,11 +36,31 @@ impl std::fmt::Debug for MpiSession {
     }
 }
 
-/// This rank's view of `MPI_COMM_WORLD` as a [`Transport`].
-#[derive(Debug, Clone, Copy)]
+/// This rank's view of `MPI_COMM_WORLD` as a [`Transport`], counting what it moves.
+#[derive(Debug, Clone)]
 pub struct MpiTransport {
     rank: usize,
     ranks: usize,
+    counts: std::sync::Arc<Counts>,
+}
+
+/// What a transport has done so far (this rank).
+#[derive(Debug, Default)]
+struct Counts {
+    exchanges: AtomicU64,
+    bytes_sent: AtomicU64,
+    nanos: AtomicU64,
+}
+
+/// [`MpiTransport::stats`]: this rank's exchanges so far.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExchangeStats {
+    /// Collective exchanges (halo refreshes, migrations, ghost layers, gathers).
+    pub exchanges: u64,
+    /// Bytes this rank sent to other ranks (its own buffer not counted).
+    pub bytes_sent: u64,
+    /// Wall-clock seconds inside the exchanges (waiting for the slowest rank included).
+    pub seconds: f64,
 }
 
 impl MpiTransport {
@@ -54,6 +75,7 @@ impl MpiTransport {
         let t = Self {
             rank: world.rank() as usize,
             ranks: world.size() as usize,
+            counts: Default::default(),
         };
         Ok((
             MpiSession {
@@ -61,6 +83,15 @@ impl MpiTransport {
             },
             t,
         ))
+    }
+
+    /// The exchanges this rank has made so far, their bytes and their time.
+    pub fn stats(&self) -> ExchangeStats {
+        ExchangeStats {
+            exchanges: self.counts.exchanges.load(Ordering::Relaxed),
+            bytes_sent: self.counts.bytes_sent.load(Ordering::Relaxed),
+            seconds: self.counts.nanos.load(Ordering::Relaxed) as f64 * 1e-9,
+        }
     }
 
     /// `MPI_COMM_WORLD`. A handle, not a resource: taken afresh at each call, so that the
@@ -90,6 +121,13 @@ impl Transport for MpiTransport {
         self.ranks
     }
     fn exchange(&self, send: &mut [Vec<u8>], recv: &mut [Vec<u8>]) {
+        let t0 = std::time::Instant::now();
+        let sent: usize = send
+            .iter()
+            .enumerate()
+            .filter(|&(r, _)| r != self.rank)
+            .map(|(_, b)| b.len())
+            .sum();
         let world = self.world();
         let n = self.ranks;
         assert!(send.len() == n && recv.len() == n, "one buffer per rank");
@@ -121,6 +159,11 @@ impl Transport for MpiTransport {
             buf.extend_from_slice(&flat_recv[at..at + c as usize]);
             at += c as usize;
         }
+        let c = &self.counts;
+        c.exchanges.fetch_add(1, Ordering::Relaxed);
+        c.bytes_sent.fetch_add(sent as u64, Ordering::Relaxed);
+        c.nanos
+            .fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
     }
     fn max(&self, x: f64) -> f64 {
         let mut y = 0.0;

@@ -300,7 +300,12 @@ impl Simulation {
                 | Pass::SoluteRates => self.run_evaluation_pass(pass, flow, step + 1),
                 Pass::Kick => report.excursions = self.kick_pass(flow, step)?,
                 Pass::Solute => {
-                    self.comm.halo(Halo::Solute, &mut self.particles);
+                    // The split solute step reads the ghosts' φ (nothing else does here).
+                    if self.spec.solute.is_some()
+                        && self.spec.run.solute_integrator == SoluteIntegrator::Split
+                    {
+                        self.comm.halo(Halo::Solute, &mut self.particles);
+                    }
                     report = self.solute_pass(flow, step, report.excursions)?;
                 }
                 Pass::SplitMerge => self.split_merge(flow)?,
