@@ -8,7 +8,7 @@
 //! particles do not move: their ṽ and φ̃ are their v and φ. Both halves work on fixed chunks of
 //! particles (each writing only its own), so the bits do not depend on the thread count.
 
-use crate::particles::Kind;
+use crate::particles::{Kind, Particles};
 use crate::sweep::PARTICLE_CHUNK;
 use rayon::prelude::*;
 
@@ -70,7 +70,7 @@ impl GrootWarren {
     /// order, so the same for any thread count) whose displacement exceeds `limit`, with the
     /// displacement.
     pub fn drift(&self, s: Drift<'_>, limit: f64) -> Option<(usize, f64)> {
-        let (dt, lambda) = (self.dt, self.lambda);
+        let dt = self.dt;
         let limit2 = limit * limit;
         let Drift {
             kind,
@@ -91,9 +91,9 @@ impl GrootWarren {
                 let mut first = None;
                 for (k, r) in pos.iter_mut().enumerate() {
                     let i = c * PARTICLE_CHUNK + k;
+                    (vel_pred[k], phi_pred[k]) =
+                        self.predicted(kind[i], vel[i], acc[i], phi[i], rate[i]);
                     if kind[i] != Kind::Fluid {
-                        vel_pred[k] = vel[i];
-                        phi_pred[k] = phi[i];
                         continue;
                     }
                     let (v, a) = (vel[i], acc[i]);
@@ -102,46 +102,51 @@ impl GrootWarren {
                         let d = dt * v[x] + 0.5 * dt * dt * a[x];
                         r[x] += d;
                         d2 += d * d;
-                        vel_pred[k][x] = v[x] + lambda * dt * a[x];
                     }
                     if d2 > limit2 && i < checked && first.is_none() {
                         first = Some((i, d2.sqrt()));
                     }
-                    phi_pred[k] = phi[i] + lambda * dt * rate[i];
                 }
                 first
             })
             .reduce(|| None, |a, b| a.or(b))
     }
 
-    /// The predictions of the drift alone, ṽ = v + λΔt a and φ̃ = φ + λΔt R (a wall particle's
-    /// are its v and φ), for the particles `range`: the same arithmetic as [`GrootWarren::drift`],
-    /// so a rank that holds a copy of a particle (a ghost, or one that has just migrated) gets
-    /// its owner's predictions bit for bit.
-    #[allow(clippy::too_many_arguments)]
+    /// The drift's predictions of one particle: ṽ = v + λΔt a and φ̃ = φ + λΔt R for a fluid
+    /// particle, v and φ for a wall particle.
+    #[inline(always)]
+    fn predicted(
+        &self,
+        kind: Kind,
+        v: [f64; 3],
+        a: [f64; 3],
+        phi: f64,
+        rate: f64,
+    ) -> ([f64; 3], f64) {
+        if kind != Kind::Fluid {
+            return (v, phi);
+        }
+        let (dt, lambda) = (self.dt, self.lambda);
+        (
+            std::array::from_fn(|x| v[x] + lambda * dt * a[x]),
+            phi + lambda * dt * rate,
+        )
+    }
+
+    /// The predictions of the drift alone for the particles `range` of `ps` (into `vel_pred`,
+    /// `phi_pred`): the same arithmetic as [`GrootWarren::drift`], so a rank that holds a copy
+    /// of a particle (a ghost, or one that has just migrated) gets its owner's predictions bit
+    /// for bit.
     pub fn predict(
         &self,
+        ps: &Particles,
         range: std::ops::Range<usize>,
-        kind: &[Kind],
-        vel: &[[f64; 3]],
-        phi: &[f64],
-        acc: &[[f64; 3]],
-        rate: &[f64],
         vel_pred: &mut [[f64; 3]],
         phi_pred: &mut [f64],
     ) {
-        let (dt, lambda) = (self.dt, self.lambda);
         for i in range {
-            if kind[i] != Kind::Fluid {
-                vel_pred[i] = vel[i];
-                phi_pred[i] = phi[i];
-                continue;
-            }
-            let (v, a) = (vel[i], acc[i]);
-            for x in 0..3 {
-                vel_pred[i][x] = v[x] + lambda * dt * a[x];
-            }
-            phi_pred[i] = phi[i] + lambda * dt * rate[i];
+            (vel_pred[i], phi_pred[i]) =
+                self.predicted(ps.kind[i], ps.vel[i], ps.acc[i], ps.phi[i], ps.rate[i]);
         }
     }
 

@@ -136,6 +136,15 @@ impl Flow {
         }
     }
 
+    /// The drift's predictions ṽ, φ̃ of the particles `range` made again from their v, a, φ, R
+    /// (a decomposed run's ghosts and migrants; the arrays sized to the store).
+    fn predict(&mut self, ps: &Particles, range: std::ops::Range<usize>) {
+        self.vel_pred.resize(ps.len(), [0.0; 3]);
+        self.phi_pred.resize(ps.len(), 0.0);
+        self.integrator
+            .predict(ps, range, &mut self.vel_pred, &mut self.phi_pred);
+    }
+
     /// Reorder the per-particle scratch that lives across passes (the predictions ṽ, φ̃) like
     /// [`Particles::permute`].
     fn permute(&mut self, order: &[usize], scratch: &mut PermuteScratch) {
@@ -188,20 +197,7 @@ fn rebuild(
         // are made from and are made again here, by the same arithmetic.
         comm.redistribute(particles);
         if comm.ranks() > 1 {
-            let n = particles.len();
-            flow.vel_pred.resize(n, [0.0; 3]);
-            flow.phi_pred.resize(n, 0.0);
-            let ps = &*particles;
-            flow.integrator.predict(
-                0..n,
-                &ps.kind,
-                &ps.vel,
-                &ps.phi,
-                &ps.acc,
-                &ps.rate,
-                &mut flow.vel_pred,
-                &mut flow.phi_pred,
-            );
+            flow.predict(particles, 0..particles.len());
         }
         flow.ref_pos.clone_from(&particles.pos);
         flow.ref_h.clone_from(&particles.h);

@@ -317,24 +317,10 @@ impl Simulation {
     /// After the [`Halo::Drifted`] exchange of a decomposed run: the ghosts' predictions ṽ, φ̃
     /// from their owners' v, a, φ, R, as their owners' drift made them (nothing in one process).
     fn predict_ghosts(&mut self, flow: &mut Flow) {
-        let n = self.particles.len();
         let owned = self.owned();
-        if owned == n {
-            return;
+        if owned < self.particles.len() {
+            flow.predict(&self.particles, owned..self.particles.len());
         }
-        let ps = &self.particles;
-        flow.vel_pred.resize(n, [0.0; 3]);
-        flow.phi_pred.resize(n, 0.0);
-        flow.integrator.predict(
-            owned..n,
-            &ps.kind,
-            &ps.vel,
-            &ps.phi,
-            &ps.acc,
-            &ps.rate,
-            &mut flow.vel_pred,
-            &mut flow.phi_pred,
-        );
     }
 
     /// [`Pass::Drift`]: r ← r + Δt v + ½Δt² a; ṽ = v + λΔt a, φ̃ = φ + λΔt R; a displacement
