@@ -124,6 +124,41 @@ impl GhostLayer {
         Ok(())
     }
 
+    /// [`GhostLayer::refresh`] of the store fields named in `fields` only, written over the
+    /// ghosts' slots (the other fields of a ghost do not change between list builds). Collective.
+    pub fn refresh_fields(
+        &mut self,
+        t: &dyn Transport,
+        ps: &mut Particles,
+        fields: &[&str],
+    ) -> Result<(), ExchangeError> {
+        for (buf, list) in self.send_buf.iter_mut().zip(&self.sends) {
+            buf.clear();
+            ps.pack_fields(fields, list, buf);
+        }
+        t.exchange(&mut self.send_buf, &mut self.recv_buf);
+        let size = Particles::packed_size_of(fields);
+        let mut at = self.owned;
+        for (from, (buf, &count)) in self.recv_buf.iter().zip(&self.received).enumerate() {
+            let fail = |source| ExchangeError {
+                rank: t.rank(),
+                from,
+                source,
+            };
+            if buf.len() != count * size {
+                return Err(fail(PackError::Length {
+                    count,
+                    want: count * size,
+                    got: buf.len(),
+                }));
+            }
+            ps.unpack_fields_into(fields, buf, at, count)
+                .map_err(fail)?;
+            at += count;
+        }
+        Ok(())
+    }
+
     /// Pack `sends[r]` for every rank `r` and exchange the buffers.
     fn send_all(&mut self, t: &dyn Transport, ps: &Particles) {
         for (buf, list) in self.send_buf.iter_mut().zip(&self.sends) {
@@ -155,8 +190,9 @@ impl GhostLayer {
 }
 
 /// The [`Comm`] of one rank of a decomposed run: its transport, the decomposition, and the ghost
-/// layer the exchanges maintain. Every halo exchange sends whole store records (all fields), so
-/// each point of the step refreshes every value a ghost has.
+/// layer the exchanges maintain. A list build sends whole store records; a halo exchange sends
+/// the fields that can have changed since (r, v, φ, h, a, R after the drift; ρ, ν after the
+/// densities; φ around the solute step).
 #[derive(Debug)]
 pub struct Decomposed {
     transport: Box<dyn Transport>,
@@ -213,9 +249,16 @@ impl Comm for Decomposed {
     fn any(&self, x: bool) -> bool {
         self.transport.any(x)
     }
-    fn halo(&self, _: Halo, particles: &mut Particles) {
+    fn halo(&self, halo: Halo, particles: &mut Particles) {
+        // What changes on an owner between list builds, at each point of the step (a ghost's
+        // tag, kind, mass and group do not).
+        let fields: &[&str] = match halo {
+            Halo::Drifted => &["pos", "vel", "phi", "h", "acc", "rate"],
+            Halo::Densities => &["rho", "nu"],
+            Halo::Solute => &["phi"],
+        };
         self.layer()
-            .refresh(&*self.transport, particles)
+            .refresh_fields(&*self.transport, particles, fields)
             .expect(CORRUPT);
     }
     fn owns(&self, pos: [f64; 3]) -> bool {

@@ -152,19 +152,105 @@ impl Particles {
     /// travel (a checkpoint; later a migration or a ghost exchange between ranks); values come
     /// back bit for bit from [`Particles::unpack`].
     pub fn pack(&self, indices: &[usize], buf: &mut Vec<u8>) {
+        self.pack_fields(FIELDS, indices, buf);
+    }
+
+    /// [`Particles::pack`] of the fields named in `fields` only (in the order of [`FIELDS`]):
+    /// what a halo exchange sends when only those values have changed since the ghosts were made.
+    pub fn pack_fields(&self, fields: &[&str], indices: &[usize], buf: &mut Vec<u8>) {
         struct Pack<'a> {
+            fields: &'a [&'a str],
             indices: &'a [usize],
             buf: &'a mut Vec<u8>,
         }
         impl FieldVisit for Pack<'_> {
-            fn visit<T: Field>(&mut self, _: &'static str, v: &[T]) {
+            fn visit<T: Field>(&mut self, name: &'static str, v: &[T]) {
+                if !self.fields.contains(&name) {
+                    return;
+                }
                 self.buf.reserve(self.indices.len() * T::BYTES);
                 for &i in self.indices {
                     v[i].put(self.buf);
                 }
             }
         }
-        self.visit_fields(&mut Pack { indices, buf });
+        self.visit_fields(&mut Pack {
+            fields,
+            indices,
+            buf,
+        });
+    }
+
+    /// Bytes per particle of [`Particles::pack_fields`] with `fields`.
+    pub fn packed_size_of(fields: &[&str]) -> usize {
+        struct Size<'a>(&'a [&'a str], usize);
+        impl FieldOp for Size<'_> {
+            fn apply<T: Field>(&mut self, name: &'static str, _: &mut Vec<T>) {
+                if self.0.contains(&name) {
+                    self.1 += T::BYTES;
+                }
+            }
+        }
+        let mut size = Size(fields, 0);
+        Particles::default().each_field(&mut size);
+        size.1
+    }
+
+    /// Overwrite the fields named in `fields` of the particles `start..start + count` with the
+    /// values `buf` holds, as [`Particles::pack_fields`] packed them (the other fields, and the
+    /// other particles, unchanged).
+    pub fn unpack_fields_into(
+        &mut self,
+        fields: &[&str],
+        buf: &[u8],
+        start: usize,
+        count: usize,
+    ) -> Result<(), PackError> {
+        let want = count.saturating_mul(Self::packed_size_of(fields));
+        if buf.len() != want || start + count > self.len() {
+            return Err(PackError::Length {
+                count,
+                want,
+                got: buf.len(),
+            });
+        }
+        struct Into<'a> {
+            fields: &'a [&'a str],
+            buf: &'a [u8],
+            slots: std::ops::Range<usize>,
+            bad: Option<&'static str>,
+        }
+        impl FieldOp for Into<'_> {
+            fn apply<T: Field>(&mut self, name: &'static str, v: &mut Vec<T>) {
+                if !self.fields.contains(&name) {
+                    return;
+                }
+                let (column, rest) = self.buf.split_at(self.slots.len() * T::BYTES);
+                self.buf = rest;
+                for (x, b) in v[self.slots.clone()]
+                    .iter_mut()
+                    .zip(column.chunks_exact(T::BYTES))
+                {
+                    match T::get(b) {
+                        Some(y) => *x = y,
+                        None => {
+                            self.bad.get_or_insert(name);
+                        }
+                    }
+                }
+            }
+        }
+        let mut op = Into {
+            fields,
+            buf,
+            slots: start..start + count,
+            bad: None,
+        };
+        self.each_field(&mut op);
+        match op.bad {
+            Some(field) => Err(PackError::Value(field)),
+            None => Ok(()),
+        }
     }
 
     /// Bytes per particle of [`Particles::pack`].
@@ -560,6 +646,42 @@ mod tests {
             Err(PackError::Length { .. })
         ));
         assert_eq!(FIELDS.len(), 12);
+    }
+
+    /// Some fields of some particles, packed and written over other slots: those fields of those
+    /// slots change, bit for bit, and nothing else does.
+    #[test]
+    fn packed_fields_overwrite_only_their_fields_of_their_slots() {
+        let mut ps = Particles::new();
+        for k in 0..6 {
+            ps.push(p(k as f64 * 0.5));
+        }
+        ps.rho
+            .iter_mut()
+            .enumerate()
+            .for_each(|(i, r)| *r = 1.0 + i as f64);
+        let before = ps.clone();
+        let fields = ["pos", "rho"];
+        assert_eq!(Particles::packed_size_of(&fields), 24 + 8);
+        let mut buf = Vec::new();
+        ps.pack_fields(&fields, &[0, 1], &mut buf);
+        assert_eq!(buf.len(), 2 * 32);
+        ps.unpack_fields_into(&fields, &buf, 4, 2).unwrap();
+        for (dst, src) in [(4, 0), (5, 1)] {
+            assert_eq!(ps.pos[dst], before.pos[src]);
+            assert_eq!(ps.rho[dst], before.rho[src]);
+            assert_eq!(ps.vel[dst], before.vel[dst]);
+            assert_eq!(ps.tag[dst], before.tag[dst]);
+        }
+        assert_eq!(ps.pos[..4], before.pos[..4]);
+        assert!(matches!(
+            ps.unpack_fields_into(&fields, &buf, 5, 2),
+            Err(PackError::Length { .. })
+        ));
+        assert!(matches!(
+            ps.unpack_fields_into(&fields, &buf[1..], 4, 2),
+            Err(PackError::Length { .. })
+        ));
     }
 
     #[test]
