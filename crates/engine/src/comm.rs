@@ -64,6 +64,16 @@ pub trait Comm: Send + Sync + std::fmt::Debug {
     fn sum_u64(&self, x: u64) -> u64 {
         x
     }
+    /// Every rank's `bytes`, in rank order, on rank 0 (`Some` there, `None` on the others):
+    /// what the outputs of a run are written from. Collective.
+    fn gather(&self, bytes: Vec<u8>) -> Option<Vec<Vec<u8>>> {
+        Some(vec![bytes])
+    }
+    /// Every rank's `bytes`, in rank order, on every rank (small messages: an error's text).
+    /// Collective.
+    fn all_gather(&self, bytes: Vec<u8>) -> Vec<Vec<u8>> {
+        vec![bytes]
+    }
 }
 
 /// One process owning every particle: no ghosts, reductions are the identity.

@@ -293,6 +293,21 @@ impl Comm for Decomposed {
     fn sum_u64(&self, x: u64) -> u64 {
         self.transport.gather_u64(x).into_iter().sum()
     }
+    fn gather(&self, bytes: Vec<u8>) -> Option<Vec<Vec<u8>>> {
+        let n = self.transport.ranks();
+        let mut send = vec![Vec::new(); n];
+        send[0] = bytes;
+        let mut recv = vec![Vec::new(); n];
+        self.transport.exchange(&mut send, &mut recv);
+        (self.transport.rank() == 0).then_some(recv)
+    }
+    fn all_gather(&self, bytes: Vec<u8>) -> Vec<Vec<u8>> {
+        let n = self.transport.ranks();
+        let mut send = vec![bytes; n];
+        let mut recv = vec![Vec::new(); n];
+        self.transport.exchange(&mut send, &mut recv);
+        recv
+    }
 }
 
 #[cfg(test)]

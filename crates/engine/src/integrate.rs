@@ -70,6 +70,39 @@ pub enum StepError {
         /// Its value.
         value: f64,
     },
+    /// A decomposed run: the failure another rank found (its message), so that every rank stops
+    /// with the same one.
+    #[error("{message}")]
+    Elsewhere {
+        /// Step number.
+        step: u64,
+        /// Tag of the offending particle.
+        tag: Tag,
+        /// The failing rank's message.
+        message: String,
+    },
+}
+
+impl StepError {
+    /// The tag of the particle the error is about.
+    pub fn tag(&self) -> Tag {
+        match *self {
+            StepError::PhiOutOfBounds { tag, .. }
+            | StepError::Unstable { tag, .. }
+            | StepError::NonFinite { tag, .. }
+            | StepError::Elsewhere { tag, .. } => tag,
+        }
+    }
+
+    /// The step the error happened at.
+    pub fn step(&self) -> u64 {
+        match *self {
+            StepError::PhiOutOfBounds { step, .. }
+            | StepError::Unstable { step, .. }
+            | StepError::NonFinite { step, .. }
+            | StepError::Elsewhere { step, .. } => step,
+        }
+    }
 }
 
 /// Euler–Maruyama for the solute on fixed particles, with Brownian-bridge sub-stepping.

@@ -229,3 +229,118 @@ fn what_a_decomposed_run_cannot_do_yet_is_refused() {
         "{err}"
     );
 }
+
+/// `body(comm)` on `ranks` thread ranks of `spec`'s decomposition, one worker thread each; the
+/// ranks' results in rank order.
+fn on_ranks<T: Send>(
+    spec: &SimSpec,
+    ranks: usize,
+    body: impl Fn(Arc<Decomposed>) -> T + Sync,
+) -> Vec<T> {
+    let d = Decomposition::for_spec(spec, ranks).unwrap();
+    std::thread::scope(|s| {
+        let body = &body;
+        let hs: Vec<_> = ThreadTransport::group(ranks)
+            .into_iter()
+            .map(|t| {
+                let d = d.clone();
+                s.spawn(move || {
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(1)
+                        .build()
+                        .unwrap();
+                    pool.install(|| body(Arc::new(Decomposed::new(Box::new(t), d))))
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    })
+}
+
+/// A state saved on R ranks (gathered in tag order on rank 0) continues on any R′ — one process
+/// included — with the bits of the uninterrupted run, and a one-process state continues on R′
+/// ranks: ownership and ghosts are remade from the positions of the last list build.
+#[test]
+fn a_state_saved_on_three_ranks_continues_on_one_two_and_four() {
+    for spec in [
+        case2(Some(SoluteIntegrator::Split), 0.01),
+        SimSpec {
+            run: RunParams {
+                motion: Motion::Fixed,
+                dt: 0.05,
+                ..case2(None, 0.0).run
+            },
+            ..case2(Some(SoluteIntegrator::Split), 0.01)
+        },
+    ] {
+        let (first, rest) = (70, 80);
+        let mut one = Simulation::new(spec.clone()).unwrap();
+        for _ in 0..first {
+            one.step().unwrap();
+        }
+        let one_state = one.state();
+        for _ in 0..rest {
+            one.step().unwrap();
+        }
+        let want = trajectory_hash(one.particles());
+        let saved = on_ranks(&spec, 3, |comm| {
+            let mut sim = Simulation::new_decomposed(spec.clone(), comm).unwrap();
+            for _ in 0..first {
+                sim.step().unwrap();
+            }
+            sim.gather_state()
+        });
+        let saved = saved.into_iter().next().unwrap().expect("rank 0 gathers");
+        assert_eq!(saved.particles.len(), one.particles().len());
+        // One process, from the three ranks' state.
+        let mut again = Simulation::restore(spec.clone(), saved.clone()).unwrap();
+        for _ in 0..rest {
+            again.step().unwrap();
+        }
+        assert_eq!(trajectory_hash(again.particles()), want, "3 ranks → 1");
+        assert_eq!(again.counters(), one.counters(), "3 ranks → 1: counters");
+        for (ranks, from) in [(2, &saved), (4, &saved), (3, &one_state)] {
+            let got = on_ranks(&spec, ranks, |comm| {
+                let mut sim =
+                    Simulation::restore_decomposed(spec.clone(), from.clone(), comm).unwrap();
+                for _ in 0..rest {
+                    sim.step().unwrap();
+                }
+                (sim.gather_state(), sim.counters())
+            });
+            let (state, counters) = got.into_iter().next().unwrap();
+            let state = state.expect("rank 0 gathers");
+            assert_eq!(
+                trajectory_hash(&state.particles),
+                want,
+                "{ranks} ranks, from {} particles",
+                from.particles.len()
+            );
+            assert_eq!(counters, one.counters(), "{ranks} ranks: counters");
+        }
+    }
+}
+
+/// A run that becomes unstable on one rank stops on every rank, at the same step and with the
+/// same message (that of the rank that found it), so no rank waits for the others forever.
+#[test]
+fn an_instability_on_one_rank_stops_every_rank_with_one_message() {
+    let mut spec = case2(None, 0.5);
+    spec.run.dt = 2.0;
+    let mut one = Simulation::new(spec.clone()).unwrap();
+    let want = (0..50).find_map(|_| one.step().err()).expect("unstable");
+    let got = on_ranks(&spec, 3, |comm| {
+        let mut sim = Simulation::new_decomposed(spec.clone(), comm).unwrap();
+        (0..50).find_map(|_| sim.step().err().map(|e| e.to_string()))
+    });
+    eprintln!("one process: {want}\n3 ranks: {got:?}");
+    let first = got[0].clone().expect("rank 0 stops");
+    assert!(
+        got.iter().all(|g| g.as_deref() == Some(first.as_str())),
+        "{got:?}"
+    );
+    assert!(
+        first.starts_with(&format!("step {}:", want.step())),
+        "{first} vs {want}"
+    );
+}

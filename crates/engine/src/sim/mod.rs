@@ -391,21 +391,27 @@ impl Simulation {
         comm: std::sync::Arc<dyn Comm>,
     ) -> Result<Self, SetupError> {
         if comm.ranks() > 1 {
-            let unsupported = [
-                (
-                    spec.lattices.iter().any(|l| l.wall.is_some()),
-                    "a decomposed run with walls",
-                ),
-                (
-                    !spec.interfaces.is_empty(),
-                    "a decomposed run with interfaces (split and merge)",
-                ),
-            ];
-            if let Some(&(_, what)) = unsupported.iter().find(|(bad, _)| *bad) {
-                return Err(SetupError::Unsupported(what));
-            }
+            Self::refuse_undecomposable(&spec)?;
         }
         Self::build(spec, |_| {}, comm)
+    }
+
+    /// What a decomposed run does not do yet: walls, interfaces.
+    fn refuse_undecomposable(spec: &SimSpec) -> Result<(), SetupError> {
+        let unsupported = [
+            (
+                spec.lattices.iter().any(|l| l.wall.is_some()),
+                "a decomposed run with walls",
+            ),
+            (
+                !spec.interfaces.is_empty(),
+                "a decomposed run with interfaces (split and merge)",
+            ),
+        ];
+        match unsupported.iter().find(|(bad, _)| *bad) {
+            Some(&(_, what)) => Err(SetupError::Unsupported(what)),
+            None => Ok(()),
+        }
     }
 
     fn build(
@@ -504,58 +510,20 @@ impl Simulation {
             solute_through_walls,
             flow: saved,
         } = state;
-        let n = particles.len();
-        if n == 0 {
-            return Err(SetupError::Empty);
-        }
         let moving = spec.run.motion == Motion::Moving;
-        let fields = [
-            particles.kind.len(),
-            particles.pos.len(),
-            particles.vel.len(),
-            particles.mass.len(),
-            particles.phi.len(),
-            particles.h.len(),
-            particles.rho.len(),
-            particles.nu.len(),
-            particles.group.len(),
-            particles.acc.len(),
-            particles.rate.len(),
-        ];
-        if fields.iter().any(|&l| l != n) {
-            return Err(SetupError::Restore(format!(
-                "particle fields of unequal length ({n} tags, {fields:?})"
-            )));
-        }
+        check_saved_lengths_of(&particles, saved.as_ref(), moving)?;
         let flow = match (moving, saved) {
             (false, None) => None,
-            (true, Some(f)) => {
-                let lens = [f.ref_pos.len(), f.ref_h.len()];
-                if lens.iter().any(|&l| l != n) {
-                    return Err(SetupError::Restore(format!(
-                        "integrator arrays of length {lens:?} for {n} particles"
-                    )));
-                }
-                Some(Flow {
-                    wall_rate: f.wall_rate,
-                    ref_pos: f.ref_pos,
-                    ref_h: f.ref_h,
-                    vel_pred: particles.vel.clone(),
-                    phi_pred: particles.phi.clone(),
-                    builds_since_sort: f.builds_since_sort,
-                    ..Flow::for_spec(&spec)
-                })
-            }
-            (true, None) => {
-                return Err(SetupError::Restore(
-                    "saved with fixed particles, restored with run.motion = \"moving\"".into(),
-                ));
-            }
-            (false, Some(_)) => {
-                return Err(SetupError::Restore(
-                    "saved with moving particles, restored with run.motion = \"fixed\"".into(),
-                ));
-            }
+            (true, Some(f)) => Some(Flow {
+                wall_rate: f.wall_rate,
+                ref_pos: f.ref_pos,
+                ref_h: f.ref_h,
+                vel_pred: particles.vel.clone(),
+                phi_pred: particles.phi.clone(),
+                builds_since_sort: f.builds_since_sort,
+                ..Flow::for_spec(&spec)
+            }),
+            _ => unreachable!("check_saved_lengths_of refuses a motion mismatch"),
         };
         // The list of the last build: from its reference positions for moving particles, from
         // the (never changing) positions for fixed ones.
@@ -595,6 +563,188 @@ impl Simulation {
             }
         }
         Ok(sim)
+    }
+
+    /// One rank of a decomposed run continued from `state` (saved by a run on any number of
+    /// ranks: [`Simulation::state`] of one process, [`Simulation::gather_state`] of several):
+    /// every rank is given the whole state, keeps the particles it owns and takes its ghosts as
+    /// the list build before the save made them — by the positions and smoothing lengths of that
+    /// build — so the next [`step`](Self::step) gives every owned particle the bits the saved
+    /// run's next step gave it. Collective.
+    pub fn restore_decomposed(
+        spec: SimSpec,
+        state: SimState,
+        comm: std::sync::Arc<dyn Comm>,
+    ) -> Result<Self, SetupError> {
+        if comm.ranks() == 1 {
+            return Self::restore(spec, state);
+        }
+        Self::refuse_undecomposable(&spec)?;
+        check_saved_lengths(&state, spec.run.motion == Motion::Moving)?;
+        let SimState {
+            particles: saved,
+            counters,
+            solute_through_walls,
+            flow: saved_flow,
+        } = state;
+        // Ownership and ghosts by the positions (and h) of the last list build.
+        let mut particles = saved.clone();
+        if let Some(f) = &saved_flow {
+            particles.pos.clone_from(&f.ref_pos);
+            particles.h.clone_from(&f.ref_h);
+        }
+        comm.start(&mut particles);
+        let owned = comm.owned().unwrap_or(particles.len());
+        let (ref_pos, ref_h) = (particles.pos.clone(), particles.h.clone());
+        // The owned particles' values now, from the saved store (by tag).
+        let by_tag = saved.indices_by_tag();
+        let slots: Vec<usize> = particles.tag[..owned]
+            .iter()
+            .map(|t| by_tag[by_tag.partition_point(|&j| saved.tag[j] < *t)])
+            .collect();
+        let mut buf = Vec::new();
+        saved.pack(&slots, &mut buf);
+        particles
+            .unpack_fields_into(crate::particles::FIELDS, &buf, 0, owned)
+            .map_err(|e| SetupError::Restore(e.to_string()))?;
+        particles.set_next_tag(saved.next_tag());
+        drop(saved);
+        // The ghosts' values now from their owners.
+        comm.halo(Halo::Drifted, &mut particles);
+        comm.halo(Halo::Densities, &mut particles);
+        let flow = saved_flow.map(|f| Flow {
+            wall_rate: f.wall_rate,
+            vel_pred: particles.vel.clone(),
+            phi_pred: particles.phi.clone(),
+            builds_since_sort: f.builds_since_sort,
+            pressure: pressures(&spec.fluid.eos, &particles.rho),
+            ref_pos,
+            ref_h,
+            ..Flow::for_spec(&spec)
+        });
+        let mut pairs = PairList::default();
+        {
+            let pos = flow.as_ref().map_or(&particles.pos, |f| &f.ref_pos);
+            let h = flow.as_ref().map_or(&particles.h, |f| &f.ref_h);
+            pair_list_into(
+                &mut pairs,
+                &mut Scratch::default(),
+                pos,
+                h,
+                &spec,
+                flow.is_some(),
+                owned,
+            )?;
+        }
+        pairs.order_by_partner(&particles.tag);
+        let mut sim = Self {
+            pairs,
+            solute_pairs: SolutePairs::default(),
+            solute_stepper: SoluteEulerMaruyama::default(),
+            counters,
+            solute_through_walls,
+            walls: Walls::from_lattices(&spec.lattices, spec.walls),
+            boundary: None,
+            scratch: Scratch::default(),
+            controls: Controls::from_spec(&spec),
+            comm,
+            particles,
+            flow,
+            spec,
+        };
+        if sim.flow.is_none() {
+            compute_densities(
+                &mut sim.particles,
+                &sim.pairs,
+                &sim.spec.sim_box,
+                sim.spec.kernel,
+            );
+            sim.comm.halo(Halo::Densities, &mut sim.particles);
+            sim.fixed_pair_constants();
+        }
+        Ok(sim)
+    }
+
+    /// The whole system's state on rank 0 (`Some` there, `None` on the other ranks): every rank's
+    /// owned particles with their integrator memory, in tag order, the counters (the same on
+    /// every rank) — what a decomposed run checkpoints, restorable on any number of ranks
+    /// ([`Simulation::restore_decomposed`], or [`Simulation::restore`] in one process). One
+    /// process: [`Simulation::state`] in tag order. Collective.
+    pub fn gather_state(&self) -> Option<SimState> {
+        let owned = self.owned();
+        let flow = self.flow.as_ref();
+        let mut buf = Vec::new();
+        buf.extend_from_slice(&(owned as u64).to_le_bytes());
+        buf.extend_from_slice(&self.particles.next_tag().to_le_bytes());
+        let all: Vec<usize> = (0..owned).collect();
+        self.particles.pack(&all, &mut buf);
+        if let Some(f) = flow {
+            for i in 0..owned {
+                for x in f.ref_pos[i].iter().chain([&f.ref_h[i]]) {
+                    buf.extend_from_slice(&x.to_le_bytes());
+                }
+            }
+        }
+        let parts = self.comm.gather(buf)?;
+        let mut particles = Particles::new();
+        let (mut ref_pos, mut ref_h) = (Vec::new(), Vec::new());
+        let mut next_tag = 0;
+        let word = |b: &[u8]| u64::from_le_bytes(b[..8].try_into().expect("eight bytes"));
+        for b in &parts {
+            let count = word(b) as usize;
+            next_tag = next_tag.max(word(&b[8..]));
+            let end = 16 + count * Particles::packed_size();
+            particles
+                .unpack(&b[16..end], count)
+                .expect("records packed by this build unpack");
+            if flow.is_some() {
+                for r in b[end..].chunks_exact(32) {
+                    let x = |k: usize| f64::from_le_bytes(r[8 * k..8 * k + 8].try_into().unwrap());
+                    ref_pos.push([x(0), x(1), x(2)]);
+                    ref_h.push(x(3));
+                }
+            }
+        }
+        particles.set_next_tag(next_tag);
+        let order = particles.indices_by_tag();
+        particles.permute(&order);
+        let flow = flow.map(|f| FlowState {
+            wall_rate: f.wall_rate,
+            ref_pos: order.iter().map(|&i| ref_pos[i]).collect(),
+            ref_h: order.iter().map(|&i| ref_h[i]).collect(),
+            builds_since_sort: f.builds_since_sort,
+        });
+        Some(SimState {
+            particles,
+            counters: self.counters,
+            solute_through_walls: self.solute_through_walls,
+            flow,
+        })
+    }
+
+    /// Every rank's owned particles, all store fields, on rank 0, appended to `into` in rank
+    /// order (true there; false on the other ranks, `into` untouched): what observers of a
+    /// decomposed run read. One process: a copy of the store. Collective.
+    pub fn gather_particles_into(&self, into: &mut Particles) -> bool {
+        let owned = self.owned();
+        let all: Vec<usize> = (0..owned).collect();
+        let mut buf = Vec::with_capacity(owned * Particles::packed_size());
+        self.particles.pack(&all, &mut buf);
+        let Some(parts) = self.comm.gather(buf) else {
+            return false;
+        };
+        let size = Particles::packed_size();
+        for b in &parts {
+            into.unpack(b, b.len() / size)
+                .expect("records packed by this build unpack");
+        }
+        true
+    }
+
+    /// The other ranks of the run (halo exchanges, reductions, gathers; one process:
+    /// [`SingleProcess`]).
+    pub fn comm(&self) -> &dyn Comm {
+        &*self.comm
     }
 
     /// Fixed particles: the solute pair constants and wall factors, computed once (positions and
@@ -843,6 +993,60 @@ impl Simulation {
     /// Simulated time.
     pub fn time(&self) -> f64 {
         self.counters.steps as f64 * self.spec.run.dt
+    }
+}
+
+/// A saved state's arrays all of one length, not empty, and its integrator memory present
+/// exactly when the particles move.
+fn check_saved_lengths(state: &SimState, moving: bool) -> Result<(), SetupError> {
+    check_saved_lengths_of(&state.particles, state.flow.as_ref(), moving)
+}
+
+/// [`check_saved_lengths`] of the parts of a state.
+fn check_saved_lengths_of(
+    particles: &Particles,
+    saved: Option<&FlowState>,
+    moving: bool,
+) -> Result<(), SetupError> {
+    let n = particles.len();
+    if n == 0 {
+        return Err(SetupError::Empty);
+    }
+    let fields = [
+        particles.kind.len(),
+        particles.pos.len(),
+        particles.vel.len(),
+        particles.mass.len(),
+        particles.phi.len(),
+        particles.h.len(),
+        particles.rho.len(),
+        particles.nu.len(),
+        particles.group.len(),
+        particles.acc.len(),
+        particles.rate.len(),
+    ];
+    if fields.iter().any(|&l| l != n) {
+        return Err(SetupError::Restore(format!(
+            "particle fields of unequal length ({n} tags, {fields:?})"
+        )));
+    }
+    match (moving, saved) {
+        (false, None) => Ok(()),
+        (true, Some(f)) => {
+            let lens = [f.ref_pos.len(), f.ref_h.len()];
+            if lens.iter().any(|&l| l != n) {
+                return Err(SetupError::Restore(format!(
+                    "integrator arrays of length {lens:?} for {n} particles"
+                )));
+            }
+            Ok(())
+        }
+        (true, None) => Err(SetupError::Restore(
+            "saved with fixed particles, restored with run.motion = \"moving\"".into(),
+        )),
+        (false, Some(_)) => Err(SetupError::Restore(
+            "saved with moving particles, restored with run.motion = \"fixed\"".into(),
+        )),
     }
 }
 

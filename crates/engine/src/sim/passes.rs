@@ -355,18 +355,45 @@ impl Simulation {
             },
             half_support,
         );
-        if self.comm.any(too_far.is_some())
-            && let Some((i, d)) = too_far
-        {
-            return Err(StepError::Unstable {
-                step,
-                tag: ps.tag[i],
-                what: format!(
-                    "moved {d:.3} in one step, more than half the smallest kernel support ({half_support:.3}); reduce run.dt"
-                ),
-            });
+        let error = too_far.map(|(i, d)| StepError::Unstable {
+            step,
+            tag: ps.tag[i],
+            what: format!(
+                "moved {d:.3} in one step, more than half the smallest kernel support ({half_support:.3}); reduce run.dt"
+            ),
+        });
+        self.fail_together(step, error)
+    }
+
+    /// Every rank stops with the same error when any rank found one: the error about the smallest
+    /// tag, its owner's message on the others ([`StepError::Elsewhere`]). One process: `error`.
+    /// Collective.
+    pub(super) fn fail_together(
+        &self,
+        step: u64,
+        error: Option<StepError>,
+    ) -> Result<(), StepError> {
+        if self.comm.ranks() == 1 {
+            return error.map_or(Ok(()), Err);
         }
-        Ok(())
+        if !self.comm.any(error.is_some()) {
+            return Ok(());
+        }
+        let tag = self
+            .comm
+            .min_u64(error.as_ref().map_or(u64::MAX, StepError::tag));
+        let mine = error.filter(|e| e.tag() == tag);
+        let text = mine.as_ref().map(ToString::to_string).unwrap_or_default();
+        let said = self.comm.all_gather(text.into_bytes());
+        Err(mine.unwrap_or_else(|| StepError::Elsewhere {
+            step,
+            tag,
+            message: said
+                .into_iter()
+                .map(|b| String::from_utf8_lossy(&b).into_owned())
+                .find(|m| !m.is_empty())
+                .unwrap_or_else(|| format!("step {step}: another rank stopped the run")),
+        }))
     }
 
     /// [`Pass::WallGuard`]: a fluid particle found across a wall plane is reflected back (or the
@@ -479,9 +506,9 @@ impl Simulation {
                 bad.get_or_insert((i, "mass density", rho));
             }
         }
-        if let Some((i, what, value)) = bad {
+        let error = bad.map(|(i, what, value)| {
             let tag = ps.tag[i];
-            return Err(match what {
+            match what {
                 "solute mass fraction" if value.is_finite() => StepError::PhiOutOfBounds {
                     step,
                     tag,
@@ -503,8 +530,9 @@ impl Simulation {
                     quantity: what,
                     value,
                 },
-            });
-        }
+            }
+        });
+        self.fail_together(step, error)?;
         Ok(excursions)
     }
 
