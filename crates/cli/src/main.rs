@@ -573,6 +573,7 @@ fn run(
         reports: if bar.is_some() { 1000 } else { 10 },
         restart,
         stop: Some(&STOP),
+        comm: None,
     };
     let result = session::run_in_dir(request, &mut on_progress);
     if let Some(b) = &bar {

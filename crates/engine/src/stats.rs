@@ -199,10 +199,20 @@ impl PhiStats {
         Self { groups, taken: 0 }
     }
 
-    /// Record one sample of every fluid particle's φ.
+    /// Record one sample of every fluid particle's φ (summed in tag order).
     pub fn sample(&mut self, particles: &Particles) {
+        self.sample_in(particles, &particles.indices_by_tag());
+    }
+
+    /// [`PhiStats::sample`] with the particles' storage indices in tag order given (`order`):
+    /// the sums then do not depend on the storage order, nor on how a decomposed run gathered
+    /// the particles.
+    pub fn sample_in(&mut self, particles: &Particles, order: &[usize]) {
         let mut sums = vec![(0.0f64, 0.0f64, 0usize); self.groups.len()];
-        for i in particles.fluid_indices() {
+        for &i in order {
+            if particles.kind[i] != crate::particles::Kind::Fluid {
+                continue;
+            }
             let m = particles.mass[i];
             if let Some(k) = self.groups.iter().position(|g| g.mass == m) {
                 let phi = particles.phi[i];

@@ -361,6 +361,12 @@ impl ProfileAccumulator {
     /// Add one sample: the fluid particles of `ps` at production time `t` (time since the start
     /// of production). Closes the current window first if `t` lies beyond its end.
     pub fn sample(&mut self, ps: &Particles, t: f64) {
+        self.sample_in(ps, &ps.indices_by_tag(), t);
+    }
+
+    /// [`ProfileAccumulator::sample`] with the storage indices of `ps` in tag order given
+    /// (`order`): the bin sums run in tag order, whatever the storage order.
+    pub fn sample_in(&mut self, ps: &Particles, order: &[usize], t: f64) {
         let k = self.window_of(t);
         let k = match self.current {
             Some(c) if k > c => {
@@ -376,7 +382,7 @@ impl ProfileAccumulator {
         for s in &mut self.scratch {
             *s = BinSums::default();
         }
-        for i in 0..ps.len() {
+        for &i in order {
             if ps.kind[i] != Kind::Fluid {
                 continue;
             }

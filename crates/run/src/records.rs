@@ -1,7 +1,11 @@
 //! Plain records of a run that several modules share (progress, logs, plots, checkpoints): a
 //! leaf module, so that none of them depends on the runner for its types.
 
+use mesomix_engine::eos::pressure;
+use mesomix_engine::particles::{Kind, Particles};
 use mesomix_engine::sim::Simulation;
+use mesomix_engine::spec::Eos;
+use mesomix_engine::spec::Motion;
 use serde::{Deserialize, Serialize};
 
 /// Which part of the run a progress report is about.
@@ -37,7 +41,31 @@ pub struct ThermoRow {
 /// The thermodynamic state of the fluid particles now.
 pub fn thermo_row(sim: &Simulation) -> ThermoRow {
     let ps = sim.particles();
-    let idx: Vec<usize> = ps.fluid_indices().collect();
+    let moving = sim.spec().run.motion == Motion::Moving;
+    thermo_row_of(
+        ps,
+        &ps.indices_by_tag(),
+        moving.then_some(&sim.spec().fluid.eos),
+        sim.counters().steps,
+        sim.time(),
+    )
+}
+
+/// [`thermo_row`] of the whole system's particles `ps` (any storage order; `order` their
+/// indices in tag order, which the sums follow) after `step` steps at `time`; with `eos` (moving
+/// particles) the pressure p(ρ_i) of each, else 0.
+pub fn thermo_row_of(
+    ps: &Particles,
+    order: &[usize],
+    eos: Option<&Eos>,
+    step: u64,
+    time: f64,
+) -> ThermoRow {
+    let idx: Vec<usize> = order
+        .iter()
+        .copied()
+        .filter(|&i| ps.kind[i] == Kind::Fluid)
+        .collect();
     let n = idx.len() as f64;
     let dof = (n - 1.0).max(1.0);
     let temperature_xyz: [f64; 3] = std::array::from_fn(|k| {
@@ -52,21 +80,19 @@ pub fn thermo_row(sim: &Simulation) -> ThermoRow {
         .map(|&i| (ps.rho[i] - density_mean).powi(2))
         .sum::<f64>()
         / n;
-    let p = sim.pressures();
-    let pressure = if p.is_empty() {
-        0.0
-    } else {
-        idx.iter().map(|&i| p[i]).sum::<f64>() / n
+    let pressure = match eos {
+        None => 0.0,
+        Some(eos) => idx.iter().map(|&i| pressure(eos, ps.rho[i])).sum::<f64>() / n,
     };
     ThermoRow {
-        step: sim.counters().steps,
-        time: sim.time(),
+        step,
+        time,
         temperature: temperature_xyz.iter().sum::<f64>() / 3.0,
         temperature_xyz,
         pressure,
         density_mean,
         density_std: density_var.sqrt(),
-        solute: ps.solute(),
+        solute: idx.iter().map(|&i| ps.mass[i] * ps.phi[i]).sum(),
     }
 }
 

@@ -7,10 +7,11 @@
 
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
 use crate::profile::{Profile, ProfileAccumulator, profile_names};
-pub use crate::records::{Phase, ThermoRow, thermo_row};
+pub use crate::records::{Phase, ThermoRow, thermo_row, thermo_row_of};
 pub use crate::state::{Averages, RunState};
 use mesomix_config::EventTime;
 use mesomix_config::RunConfig;
+use mesomix_engine::comm::Comm;
 use mesomix_engine::hash::trajectory_hash;
 use mesomix_engine::integrate::StepError;
 use mesomix_engine::particles::Particles;
@@ -19,6 +20,7 @@ use mesomix_engine::spec::{Entropy, Scheme};
 use mesomix_engine::stats::{GroupResult, PhiStats};
 use mesomix_engine::theory::{GroupPrediction, GroupSize, eq31_variance, stationary_groups};
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -136,6 +138,10 @@ pub enum RunError {
         /// The step that failed (steps done before it).
         step: u64,
     },
+    /// A decomposed run: rank 0 could not write an output or a checkpoint (its own error says
+    /// what), so the other ranks stop with it.
+    #[error("rank 0 could not write the run's outputs; its message says why")]
+    OnRankZero,
     /// A step failed (instability, bounds).
     #[error("{error}")]
     Step {
@@ -192,13 +198,82 @@ pub struct RunOutcome {
     pub wall_crossings: u64,
     /// Step of the checkpoint the run continued from (`None`: a fresh run).
     pub restarted_from_step: Option<u64>,
+    /// The whole system at the end (summed in tag order: the same for any decomposition).
+    pub last: FinalState,
 }
 
-/// The runner's state at the start of a fresh run.
-fn fresh_state(cfg: &RunConfig, sim: &Simulation) -> RunState {
-    let ps = sim.particles();
-    let solute_initial = ps.solute();
-    let mass_initial = ps.fluid_mass();
+/// The whole system's particles at the end of a run, summed in tag order (on rank 0 of a
+/// decomposed run, from the gathered particles).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FinalState {
+    /// Particles, walls included.
+    pub particles: usize,
+    /// Fluid particles.
+    pub fluid: usize,
+    /// Σ m φ over the fluid.
+    pub solute: f64,
+    /// Σ m over the fluid.
+    pub mass: f64,
+    /// Σ m v over the fluid.
+    pub momentum: [f64; 3],
+    /// Σ m |v| over the fluid (the scale of momentum round-off).
+    pub momentum_scale: f64,
+    /// Pairs in the lists, over all ranks (a pair across two subdomains counts on both).
+    pub pairs: u64,
+}
+
+/// What a frame writer does for [`Run`]: say when a frame is due and write the whole system's
+/// particles then. A decomposed run gathers its particles on rank 0 only when a frame is due,
+/// and only rank 0 writes.
+pub trait FrameSink: std::fmt::Debug + Send {
+    /// Whether a frame is due after `step` steps in `phase`.
+    fn due(&self, step: u64, phase: Phase) -> bool;
+    /// Write the frame of `particles` (the whole system, any storage order) at `time`.
+    fn write(
+        &mut self,
+        particles: &Particles,
+        time: f64,
+        step: u64,
+    ) -> Result<(), crate::files::OutputError>;
+}
+
+impl FrameSink for crate::trajectory::TrajectoryWriter {
+    fn due(&self, step: u64, phase: Phase) -> bool {
+        crate::trajectory::TrajectoryWriter::due(self, step, phase)
+    }
+    fn write(
+        &mut self,
+        particles: &Particles,
+        time: f64,
+        step: u64,
+    ) -> Result<(), crate::files::OutputError> {
+        self.write_frame(particles, time, step)
+    }
+}
+
+/// Σ over the fluid particles of `ps` in the tag order `order`: (solute, mass, momentum).
+fn fluid_sums(ps: &Particles, order: &[usize]) -> (f64, f64, [f64; 3]) {
+    let (mut solute, mut mass, mut momentum) = (0.0, 0.0, [0.0; 3]);
+    for &i in order {
+        if ps.kind[i] != mesomix_engine::particles::Kind::Fluid {
+            continue;
+        }
+        solute += ps.mass[i] * ps.phi[i];
+        mass += ps.mass[i];
+        for (p, v) in momentum.iter_mut().zip(ps.vel[i]) {
+            *p += ps.mass[i] * v;
+        }
+    }
+    (solute, mass, momentum)
+}
+
+/// The runner's state at the start of a fresh run, from the whole system's particles `ps`
+/// (`order`: their indices in tag order) at `time` (none on the ranks of a decomposed run other
+/// than 0: they keep no statistics).
+fn fresh_state(cfg: &RunConfig, view: Option<(&Particles, &[usize])>, time: f64) -> RunState {
+    let empty = Particles::new();
+    let (ps, order) = view.unwrap_or((&empty, &[]));
+    let (solute_initial, mass_initial, momentum_initial) = fluid_sums(ps, order);
     let phi_bar = solute_initial / mass_initial;
     let m0 = cfg.sim.fluid.molecule_mass;
     // Histogram range: φ̄ ± 6σ of Eq. (31), inside [0, 1].
@@ -208,7 +283,10 @@ fn fresh_state(cfg: &RunConfig, sim: &Simulation) -> RunState {
     };
     RunState {
         stats: PhiStats::new(ps, cfg.output.histogram_bins, range),
-        thermo: vec![thermo_row(sim)],
+        thermo: match view {
+            Some(_) => vec![thermo_row_of(ps, order, eos_of(cfg), 0, time)],
+            None => Vec::new(),
+        },
         averages: Averages::default(),
         profiles: cfg
             .output
@@ -221,10 +299,15 @@ fn fresh_state(cfg: &RunConfig, sim: &Simulation) -> RunState {
         events_fired: Vec::new(),
         solute_initial,
         mass_initial,
-        momentum_initial: ps.momentum(),
+        momentum_initial,
         phi_bar,
         wall_seconds: 0.0,
     }
+}
+
+/// The equation of state the thermo rows' pressures come from (moving particles only).
+fn eos_of(cfg: &RunConfig) -> Option<&mesomix_engine::spec::Eos> {
+    (cfg.sim.run.motion == mesomix_engine::spec::Motion::Moving).then_some(&cfg.sim.fluid.eos)
 }
 
 /// Whether `cfg` may continue from checkpoint `c`: the same physics (only `run.steps` and
@@ -272,9 +355,16 @@ pub fn check_restart(cfg: &RunConfig, c: &Checkpoint) -> Result<(), RunError> {
 
 /// The simulation and runner state of checkpoint `c`, checked against `cfg` ([`check_restart`]);
 /// fired events are re-applied.
-fn restore(cfg: &RunConfig, c: Checkpoint) -> Result<(Simulation, RunState), RunError> {
+fn restore(
+    cfg: &RunConfig,
+    c: Checkpoint,
+    comm: Option<Arc<dyn Comm>>,
+) -> Result<(Simulation, RunState), RunError> {
     check_restart(cfg, &c)?;
-    let mut sim = Simulation::restore(cfg.sim.clone(), c.sim)?;
+    let mut sim = match comm {
+        Some(comm) => Simulation::restore_decomposed(cfg.sim.clone(), c.sim, comm)?,
+        None => Simulation::restore(cfg.sim.clone(), c.sim)?,
+    };
     for &(i, _) in &c.run.events_fired {
         let Some(event) = cfg.plan.events.get(i) else {
             return Err(RunError::Restart(format!(
@@ -368,8 +458,18 @@ pub struct RunOptions<'a> {
     /// Continue from this checkpoint instead of the initial state (`init` is then not used).
     pub restart: Option<Checkpoint>,
     /// Checked between steps: when set, the run writes a checkpoint (if planned) and stops with
-    /// [`RunError::Interrupted`] (Ctrl-C / SIGTERM).
+    /// [`RunError::Interrupted`] (Ctrl-C / SIGTERM). In a decomposed run, set on any rank stops
+    /// every rank at the same step.
     pub stop: Option<&'a AtomicBool>,
+    /// Trajectory frames, written on their triggers from the whole system's particles (in a
+    /// decomposed run gathered on rank 0, which alone writes).
+    pub frames: Option<&'a mut dyn FrameSink>,
+    /// One rank of a decomposed run (issue #18): the simulation is
+    /// `Simulation::new_decomposed` (or `restore_decomposed`) with this comm, `init` is not
+    /// applied, and the statistics, outputs and checkpoints are rank 0's, from the particles of
+    /// every rank gathered in tag order — the same numbers, bit for bit, as one process gives.
+    /// Every rank makes the same calls on its `Run`.
+    pub comm: Option<Arc<dyn Comm>>,
 }
 
 /// The general runner: [`run_with_observer`] plus checkpoints, restart and a stop request
@@ -430,6 +530,72 @@ pub struct Run<'a> {
     seconds: f64,
     /// `Some(step)`: step `step` failed, and the state is that of the failure.
     failed: Option<u64>,
+    frames: Option<&'a mut dyn FrameSink>,
+    /// What the statistics read: the whole system's particles in tag order.
+    view: View,
+}
+
+/// The whole system as the runner's statistics and outputs read it: the store's indices in tag
+/// order (one process), or the particles of every rank gathered on rank 0 (a decomposed run).
+#[derive(Debug, Default)]
+struct View {
+    /// A decomposed run's gathered particles (rank 0; empty elsewhere and in one process).
+    gathered: Particles,
+    /// Indices of the viewed particles in tag order.
+    by_tag: Vec<usize>,
+    /// (list builds, particles) when `by_tag` was made for a one-process store (its storage
+    /// order changes only at list builds).
+    key: Option<(u64, usize)>,
+    /// Steps done when the view was last refreshed.
+    at: Option<u64>,
+    /// Whether this rank holds the view (one process, or rank 0).
+    here: bool,
+}
+
+impl View {
+    /// Bring the view to the state of `sim` (collective in a decomposed run); whether this rank
+    /// holds it.
+    fn refresh(&mut self, sim: &Simulation) -> bool {
+        let step = sim.counters().steps;
+        if self.at == Some(step) {
+            return self.here;
+        }
+        self.at = Some(step);
+        if sim.comm().ranks() == 1 {
+            let ps = sim.particles();
+            let key = (sim.counters().list_builds, ps.len());
+            if self.key != Some(key) {
+                self.key = Some(key);
+                self.by_tag = ps.indices_by_tag();
+            }
+            self.here = true;
+        } else {
+            self.gathered.truncate(0);
+            self.here = sim.gather_particles_into(&mut self.gathered);
+            if self.here {
+                self.by_tag.clear();
+                self.by_tag.extend(0..self.gathered.len());
+                let tags = &self.gathered.tag;
+                self.by_tag.sort_unstable_by_key(|&i| tags[i]);
+            }
+        }
+        self.here
+    }
+
+    /// Forget the view (the state changed between steps: an event, an impulse).
+    fn invalidate(&mut self) {
+        self.at = None;
+    }
+
+    /// The particles and their tag order (after a [`View::refresh`] that returned true).
+    fn get<'s>(&'s self, sim: &'s Simulation) -> (&'s Particles, &'s [usize]) {
+        let ps = if sim.comm().ranks() == 1 {
+            sim.particles()
+        } else {
+            &self.gathered
+        };
+        (ps, &self.by_tag)
+    }
 }
 
 impl<'a> Run<'a> {
@@ -445,11 +611,16 @@ impl<'a> Run<'a> {
         let plan = &cfg.plan;
         let total = plan.total_steps();
         let restarted_from_step = opts.restart.as_ref().map(|c| c.step);
+        let mut view = View::default();
         let (sim, st) = match opts.restart {
-            Some(c) => restore(cfg, c)?,
+            Some(c) => restore(cfg, c, opts.comm)?,
             None => {
-                let sim = Simulation::new_with(cfg.sim.clone(), init)?;
-                let st = fresh_state(cfg, &sim);
+                let sim = match opts.comm {
+                    Some(comm) => Simulation::new_decomposed(cfg.sim.clone(), comm)?,
+                    None => Simulation::new_with(cfg.sim.clone(), init)?,
+                };
+                let here = view.refresh(&sim);
+                let st = fresh_state(cfg, here.then(|| view.get(&sim)), sim.time());
                 (sim, st)
             }
         };
@@ -468,6 +639,8 @@ impl<'a> Run<'a> {
             st,
             seconds: 0.0,
             failed: None,
+            frames: opts.frames,
+            view,
         })
     }
 
@@ -527,6 +700,26 @@ impl<'a> Run<'a> {
     /// changed velocities, but a restart from an earlier checkpoint does not repeat it.
     pub fn add_velocity_field(&mut self, f: impl Fn([f64; 3]) -> [f64; 3]) {
         self.sim.add_velocity_field(f);
+        self.view.invalidate();
+    }
+
+    /// Whether this process keeps the run's statistics and writes its outputs: rank 0 of a
+    /// decomposed run, and a run in one process.
+    pub fn is_root(&self) -> bool {
+        self.sim.comm().rank() == 0
+    }
+
+    /// In a decomposed run, every rank learns whether rank 0's `result` failed: rank 0 returns
+    /// its error, the others [`RunError::OnRankZero`]. One process: `result`. Collective.
+    fn together(&self, result: Result<(), RunError>) -> Result<(), RunError> {
+        if self.sim.comm().ranks() == 1 {
+            return result;
+        }
+        if self.sim.comm().any(result.is_err()) {
+            result?;
+            return Err(RunError::OnRankZero);
+        }
+        Ok(())
     }
 
     /// Seconds of stepping of this session: the earlier calls' and the current call's since
@@ -594,9 +787,13 @@ impl<'a> Run<'a> {
         if !self.shown_initial {
             self.shown_initial = true;
             observer(&self.sim, 0, self.phase_of(0))?;
+            let r = self.write_frame(0);
+            self.together(r)?;
         }
+        let decomposed = self.sim.comm().ranks() > 1;
         for done in self.steps_done()..end {
-            if self.stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+            let stop = self.stop.is_some_and(|s| s.load(Ordering::SeqCst));
+            if (decomposed && self.sim.comm().any(stop)) || (!decomposed && stop) {
                 self.save(self.elapsed(t0))?;
                 return Err(RunError::Interrupted {
                     step: done,
@@ -634,6 +831,7 @@ impl<'a> Run<'a> {
                     for a in &events[i].actions {
                         self.sim.apply(a);
                     }
+                    self.view.invalidate();
                     self.st.events_fired.push((i, done));
                     progress(&Progress {
                         phase,
@@ -649,31 +847,39 @@ impl<'a> Run<'a> {
             }
             if let Err(error) = self.sim.step() {
                 self.failed = Some(done);
+                // (Every rank of a decomposed run fails at the same step: the frame is gathered.)
+                let mut frame = Particles::new();
+                self.sim.gather_particles_into(&mut frame);
                 return Err(RunError::Step {
                     error,
-                    frame: Box::new(self.sim.particles().clone()),
+                    frame: Box::new(frame),
                 });
             }
             let k = done + 1;
-            if k.is_multiple_of(self.thermo_every) {
-                self.st.thermo.push(thermo_row(&self.sim));
-            }
-            if phase == Phase::Production {
-                let plan = &self.cfg.plan;
-                let kp = k - plan.equilibration_steps;
-                if kp.is_multiple_of(plan.sample_every) {
-                    let ps = self.sim.particles();
-                    self.st.stats.sample(ps);
-                    self.st.averages.add(&thermo_row(&self.sim));
-                    let t = kp as f64 * dt;
+            let thermo = k.is_multiple_of(self.thermo_every);
+            let plan = &self.cfg.plan;
+            let sample = phase == Phase::Production
+                && (k - plan.equilibration_steps).is_multiple_of(plan.sample_every);
+            if (thermo || sample) && self.view.refresh(&self.sim) {
+                let (ps, order) = self.view.get(&self.sim);
+                let row = thermo_row_of(ps, order, eos_of(&self.cfg), k, self.sim.time());
+                if thermo {
+                    self.st.thermo.push(row);
+                }
+                if sample {
+                    self.st.stats.sample_in(ps, order);
+                    self.st.averages.add(&row);
+                    let t = (k - plan.equilibration_steps) as f64 * dt;
                     for p in &mut self.st.profiles {
-                        p.sample(ps, t);
+                        p.sample_in(ps, order, t);
                     }
                 }
             }
             // The observer after the bookkeeping: an observer only reads the state, so the
             // order changes nothing, and an observer's error leaves the step fully counted.
             observer(&self.sim, k, self.phase_of(k))?;
+            let r = self.write_frame(k);
+            self.together(r)?;
             if let Some(plan) = &self.checkpoint
                 && plan.every > 0
                 && k.is_multiple_of(plan.every)
@@ -697,28 +903,56 @@ impl<'a> Run<'a> {
         Ok(())
     }
 
-    /// Write the checkpoint, if planned, with `elapsed` seconds of stepping so far.
-    fn save(&self, elapsed: f64) -> Result<(), RunError> {
-        if let Some(plan) = &self.checkpoint {
-            log::debug!(
-                "checkpoint at step {} → {}",
-                self.sim.counters().steps,
-                plan.path.display()
-            );
-            let mut run = self.st.clone();
-            run.wall_seconds = elapsed;
-            checkpoint::write_atomic(
-                &plan.path,
-                &Checkpoint {
-                    program_version: env!("CARGO_PKG_VERSION").to_owned(),
-                    resolved_config: self.cfg.resolved.clone(),
-                    step: self.sim.counters().steps,
-                    sim: self.sim.state(),
-                    run,
-                },
-            )?;
+    /// The frames due after `step` steps, if any (collective in a decomposed run: the
+    /// particles are gathered on rank 0, which writes).
+    fn write_frame(&mut self, step: u64) -> Result<(), RunError> {
+        let phase = self.phase_of(step);
+        let Some(frames) = self.frames.as_deref_mut() else {
+            return Ok(());
+        };
+        if !frames.due(step, phase) || !self.view.refresh(&self.sim) {
+            return Ok(());
         }
+        let (ps, _) = self.view.get(&self.sim);
+        frames.write(ps, self.sim.time(), step)?;
         Ok(())
+    }
+
+    /// Write the checkpoint, if planned, with `elapsed` seconds of stepping so far (a decomposed
+    /// run: the state gathered on rank 0 in tag order, which writes it; collective).
+    fn save(&self, elapsed: f64) -> Result<(), RunError> {
+        let Some(plan) = &self.checkpoint else {
+            return Ok(());
+        };
+        let sim = if self.sim.comm().ranks() == 1 {
+            Some(self.sim.state())
+        } else {
+            self.sim.gather_state()
+        };
+        let result = match sim {
+            None => Ok(()),
+            Some(sim) => {
+                log::debug!(
+                    "checkpoint at step {} → {}",
+                    self.sim.counters().steps,
+                    plan.path.display()
+                );
+                let mut run = self.st.clone();
+                run.wall_seconds = elapsed;
+                checkpoint::write_atomic(
+                    &plan.path,
+                    &Checkpoint {
+                        program_version: env!("CARGO_PKG_VERSION").to_owned(),
+                        resolved_config: self.cfg.resolved.clone(),
+                        step: self.sim.counters().steps,
+                        sim,
+                        run,
+                    },
+                )
+                .map_err(RunError::from)
+            }
+        };
+        self.together(result)
     }
 
     /// End the run: write the final checkpoint (if planned) and collect the outcome (statistics
@@ -727,7 +961,7 @@ impl<'a> Run<'a> {
     /// Errors: [`RunError::Unfinished`] before the end of the plan (advance the
     /// [`Run::remaining`] steps first), [`RunError::Failed`] after a failed step, and a
     /// checkpoint's error.
-    pub fn finish(self) -> Result<RunOutcome, RunError> {
+    pub fn finish(mut self) -> Result<RunOutcome, RunError> {
         if let Some(step) = self.failed {
             return Err(RunError::Failed { step });
         }
@@ -741,6 +975,33 @@ impl<'a> Run<'a> {
         let t0 = Instant::now();
         self.save(self.elapsed(t0))?;
         let wall_seconds = self.elapsed(t0);
+        let mut view = std::mem::take(&mut self.view);
+        view.invalidate();
+        let pairs = self.sim.comm().sum_u64(self.sim.pairs().len() as u64);
+        let (last, trajectory_hash) = if view.refresh(&self.sim) {
+            let (ps, order) = view.get(&self.sim);
+            let (solute, mass, momentum) = fluid_sums(ps, order);
+            let fluid: Vec<usize> = order
+                .iter()
+                .copied()
+                .filter(|&i| ps.kind[i] == mesomix_engine::particles::Kind::Fluid)
+                .collect();
+            let last = FinalState {
+                particles: ps.len(),
+                fluid: fluid.len(),
+                solute,
+                mass,
+                momentum,
+                momentum_scale: fluid
+                    .iter()
+                    .map(|&i| ps.mass[i] * ps.vel[i].iter().map(|v| v * v).sum::<f64>().sqrt())
+                    .sum(),
+                pairs,
+            };
+            (last, trajectory_hash(ps))
+        } else {
+            (FinalState::default(), 0)
+        };
         let Self {
             cfg,
             sim,
@@ -783,7 +1044,8 @@ impl<'a> Run<'a> {
             .map(|g| eq31_variance(phi_bar, g.mass, m0))
             .collect();
         Ok(RunOutcome {
-            trajectory_hash: trajectory_hash(sim.particles()),
+            trajectory_hash,
+            last,
             counters: sim.counters(),
             events_fired,
             profiles,

@@ -207,6 +207,9 @@ pub struct Request<'a> {
     pub restart: Option<Checkpoint>,
     /// Checked between steps: when set, the run writes a checkpoint and stops.
     pub stop: Option<&'a AtomicBool>,
+    /// One rank of a decomposed run (`RunOptions::comm`): every rank calls [`run_in_dir`] with
+    /// the same request; rank 0 alone writes files.
+    pub comm: Option<std::sync::Arc<dyn mesomix_engine::comm::Comm>>,
 }
 
 /// A run that reached its end, with what it wrote.
@@ -236,23 +239,27 @@ pub fn run_in_dir(
         .num_threads(req.threads)
         .build()
         .map_err(|e| SessionError::ThreadPool(e.to_string()))?;
-    let mut trajectory =
-        TrajectoryWriter::new(out, &cfg.output, &cfg.sim.sim_box).map_err(|e| failed(chain(&e)))?;
+    let root = req.comm.as_ref().is_none_or(|c| c.rank() == 0);
+    // Rank 0 writes the frames (the other ranks' writer is off: its triggers alone are read).
+    let mut trajectory = if root {
+        TrajectoryWriter::new(out, &cfg.output, &cfg.sim.sim_box).map_err(|e| failed(chain(&e)))?
+    } else {
+        TrajectoryWriter::triggers_only(&cfg.output)
+    };
     let checkpoint = out.join(checkpoint::FILE_NAME);
     let opts = RunOptions {
         reports: req.reports,
-        checkpoint: Some(CheckpointPlan {
+        checkpoint: root.then(|| CheckpointPlan {
             path: checkpoint.clone(),
             every: cfg.output.checkpoint_every,
         }),
         restart: req.restart,
         stop: req.stop,
+        frames: Some(&mut trajectory),
+        comm: req.comm,
     };
-    let result = pool.install(|| {
-        runner::run_session(cfg, |_| {}, opts, progress, &mut |sim, step, phase| {
-            trajectory.maybe_write(sim, step, phase).map(|_| ())
-        })
-    });
+    let result =
+        pool.install(|| runner::run_session(cfg, |_| {}, opts, progress, &mut |_, _, _| Ok(())));
     let frames = {
         let (xyz, vtk) = trajectory.frames();
         (xyz, vtk, trajectory.h5md_frames())

@@ -165,10 +165,10 @@ impl Summary {
     /// Summarise a finished run that used `threads` worker threads.
     pub fn new(out: &RunOutcome, threads: usize) -> Self {
         let spec = out.sim.spec();
-        let ps = out.sim.particles();
-        let n = ps.len();
+        let last = &out.last;
+        let n = last.particles;
         let total_steps = out.plan.total_steps();
-        let solute_final = ps.solute();
+        let solute_final = last.solute;
         let groups = out
             .groups
             .iter()
@@ -214,7 +214,7 @@ impl Summary {
             threads,
             wall_seconds: out.wall_seconds,
             particle_steps_per_second: per_s(n as f64 * total_steps as f64),
-            pair_updates_per_second: per_s(out.sim.pairs().len() as f64 * total_steps as f64),
+            pair_updates_per_second: per_s(last.pairs as f64 * total_steps as f64),
             solute_initial: out.solute_initial,
             solute_final,
             solute_relative_change: (solute_final - out.solute_initial) / out.solute_initial,
@@ -229,11 +229,8 @@ impl Summary {
             motion: spec.run.motion.into(),
             kinetic_temperature: out.averages.temperature,
             kinetic_temperature_xyz: out.averages.temperature_xyz,
-            momentum_final: ps.momentum(),
-            momentum_scale: ps
-                .fluid_indices()
-                .map(|i| ps.mass[i] * ps.vel[i].iter().map(|v| v * v).sum::<f64>().sqrt())
-                .sum(),
+            momentum_final: last.momentum,
+            momentum_scale: last.momentum_scale,
             density_mean: out.averages.density_mean,
             density_rel_std: out.averages.density_rel_std,
             pressure_mean: out.averages.pressure,
@@ -254,9 +251,9 @@ impl Summary {
                 0.0
             },
             mass_initial: out.mass_initial,
-            mass_final: ps.fluid_mass(),
+            mass_final: last.mass,
             momentum_initial: out.momentum_initial,
-            particles_final: ps.fluid_indices().count(),
+            particles_final: last.fluid,
             restarted_from_step: out.restarted_from_step,
             solute_through_walls: out.solute_through_walls,
             solute_balance_error: (solute_final - out.solute_initial - out.solute_through_walls)

@@ -282,6 +282,8 @@ pub struct TrajectoryWriter {
     #[cfg(feature = "h5md")]
     h5md: Option<crate::h5md::H5mdWriter>,
     last_step: Option<u64>,
+    /// [`TrajectoryWriter::triggers_only`]: writes nothing.
+    silent: bool,
 }
 
 impl TrajectoryWriter {
@@ -303,6 +305,7 @@ impl TrajectoryWriter {
             #[cfg(feature = "h5md")]
             h5md: None,
             last_step: None,
+            silent: false,
         };
         if w.is_active() {
             create_dir(dir)?;
@@ -330,6 +333,26 @@ impl TrajectoryWriter {
         Ok(w)
     }
 
+    /// A writer that knows the triggers of `opts` and writes nothing (the ranks of a decomposed
+    /// run other than 0 ask it when frames are due, to gather the particles on rank 0 then).
+    pub fn triggers_only(opts: &OutputOptions) -> Self {
+        Self {
+            dir: PathBuf::new(),
+            sim_box: SimBox::new([1.0; 3], [true; 3]),
+            xyz_every: opts.xyz_every,
+            vtk_every: opts.vtk_every,
+            phase: opts.trajectory_phase,
+            xyz: None,
+            xyz_frames: 0,
+            vtk_frames: Vec::new(),
+            h5md_every: opts.h5md_every,
+            #[cfg(feature = "h5md")]
+            h5md: None,
+            last_step: None,
+            silent: true,
+        }
+    }
+
     /// Whether a writer with these options writes anything at all.
     pub fn is_active(&self) -> bool {
         self.xyz_every > 0 || self.vtk_every > 0 || self.h5md_every > 0
@@ -346,37 +369,52 @@ impl TrajectoryWriter {
         step: u64,
         phase: Phase,
     ) -> Result<bool, OutputError> {
+        if !self.due(step, phase) {
+            return Ok(false);
+        }
+        self.write_frame(sim.particles(), sim.time(), step)?;
+        Ok(true)
+    }
+
+    /// Whether a frame is due after `step` steps in `phase` (the rule of
+    /// [`TrajectoryWriter::maybe_write`]): a decomposed run gathers the particles only then.
+    pub fn due(&self, step: u64, phase: Phase) -> bool {
         let allowed = match self.phase {
             TrajectoryPhase::All => true,
             TrajectoryPhase::Production => phase == Phase::Production,
         };
-        if !allowed || self.last_step == Some(step) {
-            return Ok(false);
-        }
+        let due = |every: u64| every > 0 && step.is_multiple_of(every);
+        allowed
+            && self.last_step != Some(step)
+            && (due(self.xyz_every) || due(self.vtk_every) || due(self.h5md_every))
+    }
+
+    /// Write the frames due after `step` steps (see [`TrajectoryWriter::due`]) of the particles
+    /// `ps` (the whole system, any storage order: frames list particles in tag order) at `time`.
+    pub fn write_frame(&mut self, ps: &Particles, time: f64, step: u64) -> Result<(), OutputError> {
         let due = |every: u64| every > 0 && step.is_multiple_of(every);
         let (xyz, vtk, h5md) = (
             due(self.xyz_every),
             due(self.vtk_every),
             due(self.h5md_every),
         );
-        if !(xyz || vtk || h5md) {
-            return Ok(false);
-        }
         self.last_step = Some(step);
-        let time = sim.time();
+        if self.silent {
+            return Ok(());
+        }
         if xyz {
-            self.write_xyz(sim.particles(), time, step)?;
+            self.write_xyz(ps, time, step)?;
         }
         if vtk {
-            self.write_vtk(sim.particles(), time, step)?;
+            self.write_vtk(ps, time, step)?;
         }
         #[cfg(feature = "h5md")]
         if let (true, Some(w)) = (h5md, self.h5md.as_mut()) {
-            w.write_frame(sim.particles(), time, step)?;
+            w.write_frame(ps, time, step)?;
         }
         #[cfg(not(feature = "h5md"))]
         let _ = h5md;
-        Ok(true)
+        Ok(())
     }
 
     fn write_xyz(&mut self, ps: &Particles, time: f64, step: u64) -> Result<(), OutputError> {
@@ -430,6 +468,9 @@ impl TrajectoryWriter {
     /// `.vtp` frames in order).
     pub fn finish(mut self) -> Result<Vec<PathBuf>, OutputError> {
         let mut files = Vec::new();
+        if self.silent {
+            return Ok(files);
+        }
         if let Some((path, mut w, _)) = self.xyz.take() {
             w.flush().map_err(|source| OutputError {
                 path: path.clone(),

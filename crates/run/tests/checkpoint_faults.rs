@@ -42,8 +42,7 @@ fn checkpoint_bytes(dir: &Path) -> Vec<u8> {
             path: ckpt.clone(),
             every: 0,
         }),
-        restart: None,
-        stop: None,
+        ..RunOptions::default()
     };
     run_session(&cfg, |_| {}, opts, &mut |_| {}, &mut |_, _, _| Ok(())).unwrap();
     std::fs::read(&ckpt).unwrap()

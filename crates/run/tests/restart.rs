@@ -40,7 +40,7 @@ fn session(
             every: 0,
         }),
         restart: restart.map(|p| checkpoint::read(p).unwrap()),
-        stop: None,
+        ..RunOptions::default()
     };
     pool.install(|| run_session(cfg, |_| {}, opts, &mut |_| {}, &mut |_, _, _| Ok(())))
 }
