@@ -249,7 +249,8 @@ pub fn run_in_dir(
     let checkpoint = out.join(checkpoint::FILE_NAME);
     let opts = RunOptions {
         reports: req.reports,
-        checkpoint: root.then(|| CheckpointPlan {
+        // Every rank: a decomposed run gathers the state on rank 0, which alone writes it.
+        checkpoint: Some(CheckpointPlan {
             path: checkpoint.clone(),
             every: cfg.output.checkpoint_every,
         }),

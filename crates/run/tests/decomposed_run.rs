@@ -1,0 +1,175 @@
+//! A decomposed run through the runner (issue #18): R ranks as threads of one process
+//! (`ThreadTransport`), each a `Run` with `RunOptions::comm`, give on rank 0 the outcome of the
+//! one-process run bit for bit — trajectory hash, φ statistics, thermo log, averages, profiles,
+//! final sums, counters — and a checkpoint written on R ranks continues on R′ ranks (one process
+//! included) into the uninterrupted run. `mpirun` runs the same code over MPI (`.ci/run`).
+
+use mesomix_config::{RunConfig, load_file, parse_overrides};
+use mesomix_engine::comm::ThreadTransport;
+use mesomix_engine::domain::Decomposition;
+use mesomix_engine::exchange::Decomposed;
+use mesomix_run::checkpoint::{self, FILE_NAME};
+use mesomix_run::profile::ProfileSpec;
+use mesomix_run::runner::{CheckpointPlan, RunOptions, RunOutcome, run_session};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// `examples/<name>.toml` with the overrides and a profile along z.
+fn example(name: &str, set: &[&str]) -> RunConfig {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples")
+        .join(format!("{name}.toml"));
+    let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+    let mut cfg = load_file(&path, &parse_overrides(&set).unwrap())
+        .unwrap_or_else(|e| panic!("{}", e.render(name, "")));
+    cfg.output.profiles = vec![ProfileSpec {
+        axis: 2,
+        bins: 5,
+        window: None,
+    }];
+    cfg
+}
+
+/// `cfg` on `ranks` thread ranks (one worker thread each; `ranks = 0`: one process without a
+/// comm), checkpointing into `ckpt` at the end when given and continuing from `restart` when
+/// given; rank 0's outcome.
+fn run(cfg: &RunConfig, ranks: usize, ckpt: Option<&Path>, restart: Option<&Path>) -> RunOutcome {
+    let opts = |comm| RunOptions {
+        reports: 1,
+        checkpoint: ckpt.map(|p| CheckpointPlan {
+            path: p.to_owned(),
+            every: 0,
+        }),
+        restart: restart.map(|p| checkpoint::read(p).unwrap()),
+        comm,
+        ..RunOptions::default()
+    };
+    let go = |comm| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            run_session(cfg, |_| {}, opts(comm), &mut |_| {}, &mut |_, _, _| Ok(())).unwrap()
+        })
+    };
+    if ranks == 0 {
+        return go(None);
+    }
+    let d = Decomposition::for_spec(&cfg.sim, ranks).unwrap();
+    let mut outs: Vec<RunOutcome> = std::thread::scope(|s| {
+        let hs: Vec<_> = ThreadTransport::group(ranks)
+            .into_iter()
+            .map(|t| {
+                let d = d.clone();
+                let go = &go;
+                s.spawn(move || {
+                    let comm: Arc<dyn mesomix_engine::comm::Comm> =
+                        Arc::new(Decomposed::new(Box::new(t), d));
+                    go(Some(comm))
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    outs.swap_remove(0)
+}
+
+/// Everything the outputs are made of, equal bit for bit (Debug text: f64 bits exactly, NaN
+/// equal to itself).
+fn same(a: &RunOutcome, b: &RunOutcome, what: &str) {
+    assert_eq!(
+        format!("{:016x}", a.trajectory_hash),
+        format!("{:016x}", b.trajectory_hash),
+        "{what}: trajectory"
+    );
+    let parts = |o: &RunOutcome| {
+        [
+            format!("{:?}", o.groups),
+            format!("{:?}", o.thermo),
+            format!("{:?}", o.averages),
+            format!("{:?}", o.profiles),
+            format!("{:?}", o.last),
+            format!("{:?}", o.counters),
+            format!(
+                "{:?}",
+                (
+                    o.solute_initial,
+                    o.mass_initial,
+                    o.momentum_initial,
+                    o.samples
+                )
+            ),
+        ]
+    };
+    let names = [
+        "φ statistics",
+        "thermo log",
+        "averages",
+        "profiles",
+        "final sums",
+        "counters",
+        "initial sums",
+    ];
+    for ((x, y), n) in parts(a).iter().zip(parts(b)).zip(names) {
+        // (The final pair count sums each rank's list: a pair across two subdomains counts
+        // on both, so it is compared apart.)
+        if n == "final sums" {
+            let cut = |s: &str| s[..s.find("pairs").unwrap_or(s.len())].to_owned();
+            assert_eq!(cut(x), cut(&y), "{what}: {n}");
+        } else {
+            assert_eq!(x, &y, "{what}: {n}");
+        }
+    }
+}
+
+#[test]
+fn moving_particles_give_the_one_process_outcome_on_two_to_four_ranks() {
+    // The Sec. IV case 2 fluid at Δt = 0.05: list builds, re-sorts and migration in the window.
+    let cfg = example(
+        "flow_case2",
+        &["run.dt=0.05", "run.equilibration_steps=40", "run.steps=160"],
+    );
+    let one = run(&cfg, 0, None, None);
+    assert!(one.counters.list_builds > 4, "{:?}", one.counters);
+    for ranks in 1..=4 {
+        same(
+            &run(&cfg, ranks, None, None),
+            &one,
+            &format!("{ranks} ranks"),
+        );
+    }
+}
+
+#[test]
+fn fixed_particles_give_the_one_process_outcome_on_three_ranks() {
+    let cfg = example(
+        "fixed_lattice",
+        &["run.equilibration_steps=30", "run.steps=120"],
+    );
+    let one = run(&cfg, 0, None, None);
+    same(&run(&cfg, 3, None, None), &one, "3 ranks");
+}
+
+#[test]
+fn a_checkpoint_written_on_three_ranks_continues_on_two_and_on_one() {
+    let with = |steps: u64| {
+        example(
+            "flow_case2",
+            &[
+                "run.dt=0.05",
+                "run.equilibration_steps=40",
+                &format!("run.steps={steps}"),
+            ],
+        )
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join(FILE_NAME);
+    let full = run(&with(200), 0, None, None);
+    run(&with(90), 3, Some(&ckpt), None);
+    for ranks in [2, 0] {
+        let resumed = run(&with(200), ranks, None, Some(&ckpt));
+        assert_eq!(resumed.restarted_from_step, Some(130));
+        same(&resumed, &full, &format!("3 ranks → {ranks} ranks"));
+    }
+}
