@@ -17,6 +17,8 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 mod bench;
+#[cfg(feature = "mpi")]
+mod distributed;
 
 #[derive(Parser)]
 #[command(
@@ -35,33 +37,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run a simulation from a TOML file.
-    Run {
-        /// Configuration file.
-        file: PathBuf,
-        /// Output directory (default: results/<file stem>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Worker threads (default: all cores). Results are bit-identical for any value.
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Override a key of the file, e.g. --set run.steps=1000 --set lattice.0.phi=0.3.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// No progress output.
-        #[arg(long, short)]
-        quiet: bool,
-        /// Continue from a checkpoint (OUT/checkpoint.mmx of an earlier run of the same FILE) up
-        /// to run.steps, which counts the whole run. Only run.steps and [output] may differ.
-        #[arg(long, value_name = "CHECKPOINT")]
-        restart: Option<PathBuf>,
-        /// Replace the outputs of an earlier run in the output directory (refused otherwise).
-        #[arg(long)]
-        overwrite: bool,
-        /// Run even if the estimated peak memory (`mesomix check` prints it) exceeds the memory
-        /// available on this machine.
-        #[arg(long)]
-        force: bool,
-    },
+    Run(RunArgs),
     /// Validate a configuration file and list every problem in it.
     Check {
         /// Configuration file.
@@ -164,15 +140,51 @@ fn placement_name(p: &str) -> &'static str {
     if p == "paper" { "paper" } else { "boltzmann" }
 }
 
+/// The arguments of `mesomix run`.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Configuration file.
+    file: PathBuf,
+    /// Output directory (default: results/<file stem>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Worker threads (default: all cores). Results are bit-identical for any value.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Override a key of the file, e.g. --set run.steps=1000 --set lattice.0.phi=0.3.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// No progress output.
+    #[arg(long, short)]
+    quiet: bool,
+    /// Continue from a checkpoint (OUT/checkpoint.mmx of an earlier run of the same FILE) up
+    /// to run.steps, which counts the whole run. Only run.steps and [output] may differ.
+    #[arg(long, value_name = "CHECKPOINT")]
+    restart: Option<PathBuf>,
+    /// Replace the outputs of an earlier run in the output directory (refused otherwise).
+    #[arg(long)]
+    overwrite: bool,
+    /// Run even if the estimated peak memory (`mesomix check` prints it) exceeds the memory
+    /// available on this machine.
+    #[arg(long)]
+    force: bool,
+}
+
 fn main() -> ExitCode {
     match real_main() {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {}", error_chain(&e));
+            if !SILENT.load(Ordering::SeqCst) {
+                eprintln!("error: {}", error_chain(&e));
+            }
             ExitCode::FAILURE
         }
     }
 }
+
+/// Set on the ranks of a distributed run other than 0: rank 0 alone prints (the same
+/// configuration and the same decisions give every rank the same outcome).
+static SILENT: AtomicBool = AtomicBool::new(false);
 
 /// The error and its causes joined by `: `, leaving out a cause whose text its parent already
 /// ends with (e.g. `cannot write PATH: Is a directory` over the I/O error itself).
@@ -201,16 +213,114 @@ fn mpi_job_size() -> usize {
         .unwrap_or(1)
 }
 
+/// One rank of a distributed run (`mpirun -n R mesomix run …`, feature `mpi`).
+struct Ranks {
+    /// The exchanges and reductions of this rank.
+    comm: std::sync::Arc<dyn mesomix_engine::comm::Comm>,
+    /// This rank's exchanges so far (count, bytes, time), as a phrase for the closing report.
+    exchanges: Box<dyn Fn() -> String>,
+}
+
+/// `mesomix run` of the loaded `cfg`: in one process (`ranks` = `None`) or as one rank of a
+/// distributed run, every rank calling it with the same arguments. What only rank 0 checks (the
+/// output directory, the memory) it shares with the others, so that every rank stops or none.
+fn run_loaded(args: RunArgs, cfg: RunConfig, ranks: Option<Ranks>) -> Result<ExitCode> {
+    let RunArgs {
+        file,
+        out,
+        threads,
+        quiet,
+        restart,
+        overwrite,
+        force,
+        ..
+    } = args;
+    let root = ranks.as_ref().is_none_or(|r| r.comm.rank() == 0);
+    let agree = |bad: bool| ranks.as_ref().map_or(bad, |r| r.comm.any(bad));
+    let out = out.unwrap_or_else(|| default_out(&file));
+    let threads = threads.unwrap_or_else(|| match &ranks {
+        // The ranks on one machine share its cores.
+        Some(_) => (default_threads() / mpi_local_size()).max(1),
+        None => default_threads(),
+    });
+    let restart = restart.map(|path| mesomix_run::checkpoint::read(&path).map(|c| (path, c)));
+    if agree(matches!(restart, Some(Err(_)))) {
+        restart.transpose()?;
+        bail!("another rank could not read the checkpoint given to --restart");
+    }
+    let restart = restart.transpose()?;
+    // Everything that can refuse the run does so before anything is allocated or written.
+    let flight = session::Preflight {
+        out: &out,
+        overwrite,
+        force,
+    };
+    let verdict = if root {
+        session::preflight(
+            &cfg,
+            restart.as_ref().map(|(p, c)| (p.as_path(), c)),
+            flight,
+        )
+    } else {
+        Ok(Vec::new())
+    };
+    if agree(verdict.is_err()) {
+        verdict?;
+        return Ok(ExitCode::FAILURE);
+    }
+    for w in verdict? {
+        eprintln!("warning: {w}");
+    }
+    run(
+        &file,
+        &cfg,
+        &out,
+        threads,
+        quiet || !root,
+        restart.map(|(_, c)| c),
+        ranks,
+    )
+}
+
+/// The processes of this MPI job on this machine (Open MPI's `OMPI_COMM_WORLD_LOCAL_SIZE`,
+/// Slurm's `SLURM_NTASKS_PER_NODE`; 1 when neither says).
+fn mpi_local_size() -> usize {
+    [
+        "OMPI_COMM_WORLD_LOCAL_SIZE",
+        "MPI_LOCALNRANKS",
+        "SLURM_NTASKS_PER_NODE",
+    ]
+    .iter()
+    .find_map(|k| std::env::var(k).ok()?.parse().ok())
+    .unwrap_or(1usize)
+    .max(1)
+}
+
 fn real_main() -> Result<ExitCode> {
     let cli = Cli::parse();
     logging::init();
     let procs = mpi_job_size();
     if procs > 1 {
-        anyhow::bail!(
-            "started as one of {procs} MPI processes, but this mesomix runs a simulation in one \
-             process (distributed runs, issue #18, are not finished): every process would run the \
-             whole system into the same output directory. Run it without mpirun, and use \
-             --threads for the cores of one machine"
+        // Rank 0 alone says what went wrong (every rank finds the same).
+        let rank: usize = ["OMPI_COMM_WORLD_RANK", "PMI_RANK"]
+            .iter()
+            .find_map(|k| std::env::var(k).ok()?.parse().ok())
+            .unwrap_or(0);
+        SILENT.store(rank != 0, Ordering::SeqCst);
+        #[cfg(feature = "mpi")]
+        return match cli.command {
+            Command::Run(args) => distributed::run(args),
+            _ => bail!(
+                "started as one of {procs} MPI processes: only `mesomix run` runs distributed; run \
+                 the other commands as one process (without mpirun)"
+            ),
+        };
+        #[cfg(not(feature = "mpi"))]
+        bail!(
+            "started as one of {procs} MPI processes, but this mesomix was built without MPI: \
+             every process would run the whole system into the same output directory. Build it \
+             with `cargo build --release --features mpi` (README, \"Distributed runs\"), or run \
+             it without mpirun and use --threads for the cores of one machine"
         );
     }
     match cli.command {
@@ -224,38 +334,11 @@ fn real_main() -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run {
-            file,
-            out,
-            threads,
-            set,
-            quiet,
-            restart,
-            overwrite,
-            force,
-        } => {
-            let Some(cfg) = load(&file, &set)? else {
+        Command::Run(args) => {
+            let Some(cfg) = load(&args.file, &args.set)? else {
                 return Ok(ExitCode::from(2));
             };
-            let out = out.unwrap_or_else(|| default_out(&file));
-            let threads = threads.unwrap_or_else(default_threads);
-            let restart = restart
-                .map(|path| mesomix_run::checkpoint::read(&path).map(|c| (path, c)))
-                .transpose()?;
-            // Everything that can refuse the run does so before anything is allocated or written.
-            let flight = session::Preflight {
-                out: &out,
-                overwrite,
-                force,
-            };
-            for w in session::preflight(
-                &cfg,
-                restart.as_ref().map(|(p, c)| (p.as_path(), c)),
-                flight,
-            )? {
-                eprintln!("warning: {w}");
-            }
-            run(&file, &cfg, &out, threads, quiet, restart.map(|(_, c)| c))
+            run_loaded(args, cfg, None)
         }
         Command::Check { file, set } => match load(&file, &set)? {
             Some(cfg) => {
@@ -437,7 +520,11 @@ fn default_out(file: &Path) -> PathBuf {
 
 /// Load and validate; on problems print them all (rustc style) and return None.
 fn load(file: &Path, set: &[String]) -> Result<Option<RunConfig>> {
-    let print = |e: &ConfigError, name: &str, text: &str| eprint!("{}", e.render(name, text));
+    let print = |e: &ConfigError, name: &str, text: &str| {
+        if !SILENT.load(Ordering::SeqCst) {
+            eprint!("{}", e.render(name, text));
+        }
+    };
     let overrides = match config::parse_overrides(set) {
         Ok(o) => o,
         Err(e) => {
@@ -454,6 +541,9 @@ fn load(file: &Path, set: &[String]) -> Result<Option<RunConfig>> {
         Err(e) => {
             print(&e, &file.display().to_string(), &text);
             let n = e.problems.len();
+            if SILENT.load(Ordering::SeqCst) {
+                return Ok(None);
+            }
             eprintln!(
                 "{n} problem{} in {}",
                 if n == 1 { "" } else { "s" },
@@ -475,7 +565,9 @@ fn install_stop_handler() {
             eprintln!("\nsecond interrupt: exiting without a checkpoint");
             std::process::exit(130);
         }
-        eprintln!("\ninterrupt: writing a checkpoint and stopping after this step");
+        if !SILENT.load(Ordering::SeqCst) {
+            eprintln!("\ninterrupt: writing a checkpoint and stopping after this step");
+        }
     });
     if let Err(e) = result {
         eprintln!("warning: cannot install the Ctrl-C handler ({e}); Ctrl-C will not checkpoint");
@@ -521,7 +613,9 @@ fn run(
     threads: usize,
     quiet: bool,
     restart: Option<mesomix_run::checkpoint::Checkpoint>,
+    ranks: Option<Ranks>,
 ) -> Result<ExitCode> {
+    let root = ranks.as_ref().is_none_or(|r| r.comm.rank() == 0);
     // A failure once writing has begun: the error, then the checkpoint to continue from.
     let failed = |e: anyhow::Error| {
         let msg = format!(
@@ -533,13 +627,34 @@ fn run(
         anyhow::anyhow!(msg)
     };
     install_stop_handler();
-    session::prepare_dir(out, cfg).map_err(|e| failed(e.into()))?;
-    let log_path = logging::open_run_log(out, &cfg.resolved)
-        .with_context(|| format!("cannot write {}", out.join("log.txt").display()))
-        .map_err(failed)?;
+    // Rank 0 makes the directory and the run log before any rank steps.
+    let prepared = if root {
+        session::prepare_dir(out, cfg)
+            .map_err(|e| failed(e.into()))
+            .and_then(|()| {
+                logging::open_run_log(out, &cfg.resolved)
+                    .with_context(|| format!("cannot write {}", out.join("log.txt").display()))
+                    .map_err(failed)
+            })
+            .map(Some)
+    } else {
+        Ok(None)
+    };
+    if ranks
+        .as_ref()
+        .is_some_and(|r| r.comm.any(prepared.is_err()))
+    {
+        prepared?;
+        return Ok(ExitCode::FAILURE);
+    }
+    let log_path = prepared?;
     let n: usize = cfg.sim.lattices.iter().map(|l| l.count()).sum();
+    let on = match &ranks {
+        Some(r) => format!("{} ranks × {threads} threads", r.comm.ranks()),
+        None => format!("{threads} threads"),
+    };
     log::info!(
-        "{} particles at the start, {} + {} steps of dt = {}, {threads} threads, output in {}",
+        "{} particles at the start, {} + {} steps of dt = {}, {on}, output in {}",
         n,
         cfg.plan.equilibration_steps,
         cfg.plan.steps,
@@ -573,7 +688,7 @@ fn run(
         reports: if bar.is_some() { 1000 } else { 10 },
         restart,
         stop: Some(&STOP),
-        comm: None,
+        comm: ranks.as_ref().map(|r| r.comm.clone()),
     };
     let result = session::run_in_dir(request, &mut on_progress);
     if let Some(b) = &bar {
@@ -583,7 +698,9 @@ fn run(
         Ok(done) => done,
         Err(e @ session::SessionError::Interrupted(_)) => {
             log::warn!("{e}");
-            eprintln!("{e}");
+            if root {
+                eprintln!("{e}");
+            }
             return Ok(ExitCode::from(130));
         }
         Err(e) => {
@@ -591,7 +708,24 @@ fn run(
             bail!(e.to_string());
         }
     };
-    for line in session::report_lines(cfg, out, &done, threads, &[log_path]) {
+    let mut lines = session::report_lines(
+        cfg,
+        out,
+        &done,
+        threads,
+        &log_path.into_iter().collect::<Vec<_>>(),
+    );
+    if let Some(r) = &ranks {
+        lines.insert(
+            1,
+            format!(
+                "  {} MPI ranks × {threads} threads; rank 0: {}",
+                r.comm.ranks(),
+                (r.exchanges)()
+            ),
+        );
+    }
+    for line in lines {
         log::info!("{line}");
         if !quiet {
             eprintln!("{line}");

@@ -243,7 +243,6 @@ fn on_ranks<T: Send>(
         let hs: Vec<_> = ThreadTransport::group(ranks)
             .into_iter()
             .map(|t| {
-                let d = d.clone();
                 s.spawn(move || {
                     let pool = rayon::ThreadPoolBuilder::new()
                         .num_threads(1)

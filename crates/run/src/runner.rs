@@ -200,6 +200,8 @@ pub struct RunOutcome {
     pub restarted_from_step: Option<u64>,
     /// The whole system at the end (summed in tag order: the same for any decomposition).
     pub last: FinalState,
+    /// Ranks of the run (1: one process).
+    pub ranks: usize,
 }
 
 /// The whole system's particles at the end of a run, summed in tag order (on rank 0 of a
@@ -1046,6 +1048,7 @@ impl<'a> Run<'a> {
         Ok(RunOutcome {
             trajectory_hash,
             last,
+            ranks: sim.comm().ranks(),
             counters: sim.counters(),
             events_fired,
             profiles,

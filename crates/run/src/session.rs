@@ -269,14 +269,18 @@ pub fn run_in_dir(
     let outcome = match result {
         Ok(o) => o,
         Err(RunError::Step { error, frame }) => {
-            let last_frame = write_xyz_frame(
-                out,
-                "last_frame.xyz",
-                &frame,
-                &cfg.sim.sim_box,
-                &error.to_string(),
-            )
-            .map_err(|e| failed(chain(&e)))?;
+            let last_frame = if root {
+                write_xyz_frame(
+                    out,
+                    "last_frame.xyz",
+                    &frame,
+                    &cfg.sim.sim_box,
+                    &error.to_string(),
+                )
+                .map_err(|e| failed(chain(&e)))?
+            } else {
+                out.join("last_frame.xyz")
+            };
             return Err(SessionError::Stopped {
                 error: error.to_string(),
                 last_frame,
@@ -287,7 +291,12 @@ pub fn run_in_dir(
         Err(e) => return Err(failed(chain(&e))),
     };
     let trajectory_files = trajectory_files.map_err(|e| failed(chain(&e)))?;
-    let mut files = write_run_outputs(out, &outcome, req.threads).map_err(|e| failed(chain(&e)))?;
+    // (Rank 0 alone writes; the other ranks of a decomposed run hold no statistics.)
+    let mut files = if root {
+        write_run_outputs(out, &outcome, req.threads).map_err(|e| failed(chain(&e)))?
+    } else {
+        Vec::new()
+    };
     files.extend(trajectory_files);
     Ok(Finished {
         outcome,

@@ -63,8 +63,10 @@ pub struct Summary {
     pub dt: f64,
     /// Seed.
     pub seed: u64,
-    /// Worker threads.
+    /// Worker threads (per rank in a decomposed run).
     pub threads: usize,
+    /// MPI ranks (1: one process).
+    pub ranks: usize,
     /// Wall-clock seconds of the stepping loop.
     pub wall_seconds: f64,
     /// particles × (equilibration + production steps) / wall_seconds.
@@ -212,6 +214,7 @@ impl Summary {
             dt: spec.run.dt,
             seed: spec.run.seed,
             threads,
+            ranks: out.ranks,
             wall_seconds: out.wall_seconds,
             particle_steps_per_second: per_s(n as f64 * total_steps as f64),
             pair_updates_per_second: per_s(last.pairs as f64 * total_steps as f64),

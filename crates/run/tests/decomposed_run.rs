@@ -61,7 +61,6 @@ fn run(cfg: &RunConfig, ranks: usize, ckpt: Option<&Path>, restart: Option<&Path
         let hs: Vec<_> = ThreadTransport::group(ranks)
             .into_iter()
             .map(|t| {
-                let d = d.clone();
                 let go = &go;
                 s.spawn(move || {
                     let comm: Arc<dyn mesomix_engine::comm::Comm> =

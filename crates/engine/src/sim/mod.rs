@@ -396,8 +396,9 @@ impl Simulation {
         Self::build(spec, |_| {}, comm)
     }
 
-    /// What a decomposed run does not do yet: walls, interfaces.
-    fn refuse_undecomposable(spec: &SimSpec) -> Result<(), SetupError> {
+    /// Whether `spec` can run decomposed over several ranks: not yet with walls or interfaces
+    /// ([`SetupError::Unsupported`] names which).
+    pub fn refuse_undecomposable(spec: &SimSpec) -> Result<(), SetupError> {
         let unsupported = [
             (
                 spec.lattices.iter().any(|l| l.wall.is_some()),
