@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# `mpirun -n R mesomix run` against the one-process run (issue #18): for R in RANKS, every output
-# file is byte-identical — thermo log, histograms, profiles, plots, XYZ and VTK frames, and
+# `mpirun -n R mesomix run` against the one-process run (issue #18): for R in RANKS, for the
+# reference fluid (with and without solute near φ = 0), the walled channel with a Dirichlet switch
+# and reflected crossings, and fixed particles of two masses, every output file is byte-identical — thermo log, histograms, profiles, plots, XYZ and VTK frames, and
 # summary.json apart from its timing keys and `ranks`; a checkpoint written on 3 ranks continues
 # on 2 ranks and in one process into the uninterrupted run; mass, momentum and solute are
 # conserved to 1e-12 (relative) over --long steps on 4 ranks.
@@ -72,6 +73,12 @@ FLOW=(--set run.dt=0.05 --set run.equilibration_steps=40 --set run.steps=160
       --set profile.0.axis=z --set profile.0.bins=5)
 run_case flow examples/flow_case2.toml "${FLOW[@]}"
 run_case flow-dilute examples/flow_case2.toml "${FLOW[@]}" --set lattice.0.phi=0.01
+# The Sec. VI channel: walls, the upper wall's Dirichlet switch (an event), hot and without the
+# wall repulsion so that particles cross the planes and are reflected.
+run_case walls examples/diffusion_walls.toml --set run.equilibration_steps=40 --set run.steps=100 \
+    --set event.0.at_time=4.0 --set walls.repulsion_energy=0 --set fluid.temperature=20 \
+    --set output.xyz_every=50
+python3 -c "import json,sys; c=json.load(open('$OUT/walls-1/summary.json'))['wall_crossings']; print(f'  walls: {c} crossings reflected'); sys.exit(c == 0)"
 run_case fixed examples/checkerboard.toml --set run.equilibration_steps=30 --set run.steps=300 \
     --set output.xyz_every=100 --set profile.0.axis=x --set profile.0.bins=4
 

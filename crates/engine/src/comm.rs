@@ -64,6 +64,11 @@ pub trait Comm: Send + Sync + std::fmt::Debug {
     fn sum_u64(&self, x: u64) -> u64 {
         x
     }
+    /// The sum of the fixed-point partial sums `x` over all ranks (exact: integers; see
+    /// `crate::exact`).
+    fn sum_fixed(&self, x: crate::exact::FixedSum) -> crate::exact::FixedSum {
+        x
+    }
     /// Every rank's `bytes`, in rank order, on rank 0 (`Some` there, `None` on the others):
     /// what the outputs of a run are written from. Collective.
     fn gather(&self, bytes: Vec<u8>) -> Option<Vec<Vec<u8>>> {

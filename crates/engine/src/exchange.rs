@@ -253,7 +253,7 @@ impl Comm for Decomposed {
         // What changes on an owner between list builds, at each point of the step (a ghost's
         // tag, kind, mass and group do not).
         let fields: &[&str] = match halo {
-            Halo::Drifted => &["pos", "vel", "phi", "h", "acc", "rate"],
+            Halo::Drifted => &["pos", "vel", "phi", "h", "vel_pred", "phi_pred"],
             Halo::Densities => &["rho", "nu"],
             Halo::Solute => &["phi"],
         };
@@ -292,6 +292,18 @@ impl Comm for Decomposed {
     }
     fn sum_u64(&self, x: u64) -> u64 {
         self.transport.gather_u64(x).into_iter().sum()
+    }
+    fn sum_fixed(&self, x: crate::exact::FixedSum) -> crate::exact::FixedSum {
+        self.all_gather(x.raw().to_le_bytes().to_vec())
+            .iter()
+            .map(|b| {
+                let raw = i128::from_le_bytes(b[..16].try_into().expect("sixteen bytes"));
+                crate::exact::FixedSum::from_raw(raw)
+            })
+            .fold(
+                crate::exact::FixedSum::default(),
+                crate::exact::FixedSum::merge,
+            )
     }
     fn gather(&self, bytes: Vec<u8>) -> Option<Vec<Vec<u8>>> {
         let n = self.transport.ranks();

@@ -254,7 +254,8 @@ impl SoluteEulerMaruyama {
 
     /// Solute into the fluid through the walls in the last accepted trial.
     fn wall_influx(&self, s: &SoluteStep<'_>) -> f64 {
-        s.boundary.map_or(0.0, |b| b.wall_influx(&self.flux))
+        s.boundary
+            .map_or(0.0, |b| b.wall_influx(&self.flux, s.comm))
     }
 
     /// Compute φ + Δφ into `self.trial`; if some owned particle of any rank is outside [0, 1]

@@ -16,6 +16,7 @@ pub mod diffusion;
 pub mod domain;
 pub mod entropy;
 pub mod eos;
+pub mod exact;
 pub mod exchange;
 pub mod geometry;
 pub mod grad_h;

@@ -6,8 +6,8 @@
 //!
 //! | what | bytes | when |
 //! |---|---|---|
-//! | particle store (tag, kind, pos, vel, mass, φ, h, ρ, ν, group, a, R) + incidence offsets | 137 / particle | always; ×2 with interfaces (the arrays grow by doubling when splits add particles) |
-//! | integrator state (p, reference positions and h, ṽ, φ̃, a and R of the evaluation before, forces, μ) | 136 / particle | moving |
+//! | particle store (tag, kind, pos, vel, mass, φ, h, ρ, ν, group, a, R, ṽ, φ̃) + incidence offsets | 169 / particle | always; ×2 with interfaces (the arrays grow by doubling when splits add particles) |
+//! | integrator state (p, reference positions and h, a and R of the evaluation before, forces, μ) | 104 / particle | moving |
 //! | grad-h (Λ, ∂ν/∂h) | 24 / particle | variable h with grad-h |
 //! | pair list (i, j, image) + incidence entries | 19 / pair | always |
 //! | solute pair constants (coefficient, orientation, noise counter) + the noise increments | 40 / pair | solute |
@@ -24,9 +24,9 @@
 use crate::spec::{Motion, SimSpec};
 
 /// Bytes per particle of the particle store and its incidence offsets.
-const STORE: f64 = 137.0;
+const STORE: f64 = 169.0;
 /// Bytes per particle of the moving integrator's state and scratch.
-const FLOW: f64 = 136.0;
+const FLOW: f64 = 104.0;
 /// Bytes per particle of the grad-h force's per-particle sums.
 const GRAD_H: f64 = 24.0;
 /// Bytes per pair of the list and its incidence entries.

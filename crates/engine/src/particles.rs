@@ -13,7 +13,9 @@ pub type Tag = u64;
 /// (permute, retain, remove, pack, unpack) then carries it.
 macro_rules! store_fields {
     ($m:ident) => {
-        $m!(tag, kind, pos, vel, mass, phi, h, rho, nu, group, acc, rate)
+        $m!(
+            tag, kind, pos, vel, mass, phi, h, rho, nu, group, acc, rate, vel_pred, phi_pred
+        )
     };
 }
 
@@ -56,8 +58,20 @@ pub struct Particles {
     /// Solute rates R_i = dφ_i/dt of the last evaluation (`solute_integrator = "groot_warren"`;
     /// zero otherwise).
     pub rate: Vec<f64>,
+    /// Predicted velocities ṽ_i = v_i + λΔt a_i of the drift, which the pair forces of the step
+    /// read (MODEL §7; a crossed particle's is reflected with its v). Transient: made afresh by
+    /// every drift, so not kept in a checkpoint ([`TRANSIENT`]); a store field so that migrants
+    /// and ghosts carry them.
+    pub vel_pred: Vec<[f64; 3]>,
+    /// Predicted mass fractions φ̃_i = φ_i + λΔt R_i of the drift (`groot_warren` solute; the
+    /// φ otherwise). Transient like [`Particles::vel_pred`].
+    pub phi_pred: Vec<f64>,
     next_tag: Tag,
 }
+
+/// The store fields a drift makes afresh: a checkpoint does not keep them (they are not read
+/// between two steps).
+pub const TRANSIENT: &[&str] = &["vel_pred", "phi_pred"];
 
 /// The data of one new particle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -115,7 +129,18 @@ impl Particles {
         self.group.push(p.group);
         self.acc.push([0.0; 3]);
         self.rate.push(0.0);
+        self.vel_pred.push(p.vel);
+        self.phi_pred.push(p.phi);
         tag
+    }
+
+    /// The store fields a checkpoint keeps: [`FIELDS`] without the [`TRANSIENT`] ones.
+    pub fn persistent_fields() -> Vec<&'static str> {
+        FIELDS
+            .iter()
+            .copied()
+            .filter(|f| !TRANSIENT.contains(f))
+            .collect()
     }
 
     /// Remove the particle at storage index `i` (the last particle moves into its slot).
@@ -269,7 +294,18 @@ impl Particles {
     /// Append `count` particles packed by [`Particles::pack`] (their tags included; the next
     /// fresh tag moves past them). The whole of `buf` must be those particles.
     pub fn unpack(&mut self, buf: &[u8], count: usize) -> Result<(), PackError> {
-        let want = count.saturating_mul(Self::packed_size());
+        self.unpack_fields(FIELDS, buf, count)
+    }
+
+    /// [`Particles::unpack`] of records packed by [`Particles::pack_fields`] with `fields`: the
+    /// other fields of the appended particles take their default (zero) values.
+    pub fn unpack_fields(
+        &mut self,
+        fields: &[&str],
+        buf: &[u8],
+        count: usize,
+    ) -> Result<(), PackError> {
+        let want = count.saturating_mul(Self::packed_size_of(fields));
         if buf.len() != want {
             return Err(PackError::Length {
                 count,
@@ -278,12 +314,17 @@ impl Particles {
             });
         }
         struct Unpack<'a> {
+            fields: &'a [&'a str],
             buf: &'a [u8],
             count: usize,
             bad: Option<&'static str>,
         }
         impl FieldOp for Unpack<'_> {
             fn apply<T: Field>(&mut self, name: &'static str, v: &mut Vec<T>) {
+                if !self.fields.contains(&name) {
+                    v.resize(v.len() + self.count, T::default());
+                    return;
+                }
                 let (column, rest) = self.buf.split_at(self.count * T::BYTES);
                 self.buf = rest;
                 v.reserve(self.count);
@@ -300,6 +341,7 @@ impl Particles {
         }
         let n0 = self.len();
         let mut op = Unpack {
+            fields,
             buf,
             count,
             bad: None,
@@ -645,7 +687,17 @@ mod tests {
             back.unpack(&buf[1..], 3),
             Err(PackError::Length { .. })
         ));
-        assert_eq!(FIELDS.len(), 12);
+        assert_eq!(FIELDS.len(), 14);
+        // A checkpoint's records leave out the drift's predictions: they come back as zeros.
+        let fields = Particles::persistent_fields();
+        assert_eq!(fields.len(), 12);
+        let mut buf = Vec::new();
+        ps.pack_fields(&fields, &[4, 1], &mut buf);
+        let mut back = Particles::new();
+        back.unpack_fields(&fields, &buf, 2).unwrap();
+        assert_eq!(back.vel[1].map(f64::to_bits), ps.vel[1].map(f64::to_bits));
+        assert_eq!((back.vel_pred[1], back.phi_pred[1]), ([0.0; 3], 0.0));
+        assert_eq!(back.len(), 2);
     }
 
     /// Some fields of some particles, packed and written over other slots: those fields of those

@@ -119,7 +119,8 @@ pub struct PairBoundary {
     /// Factor on the solute drift difference (√ of it on the solute noise): as `velocity` with
     /// β_max of the φ condition.
     pub phi: Vec<f64>,
-    /// Indices of the fluid–wall pairs, in increasing order (for the solute balance).
+    /// Indices of the fluid–wall pairs whose fluid end this rank owns, in increasing order
+    /// (for the solute balance).
     pub wall_pairs: Vec<u32>,
 }
 
@@ -127,13 +128,14 @@ impl PairBoundary {
     /// Evaluate the factors for the current pair list and positions.
     pub fn build(particles: &Particles, pairs: &PairList, walls: &Walls) -> Self {
         let mut out = Self::default();
-        out.update(particles, pairs, walls);
+        out.update(particles, pairs, walls, particles.len());
         out
     }
 
     /// [`PairBoundary::build`] into the arrays already held (no allocation once they are as
-    /// long as the pair list).
-    pub fn update(&mut self, particles: &Particles, pairs: &PairList, walls: &Walls) {
+    /// long as the pair list); the balance's pairs are those whose fluid end is among the first
+    /// `owned` particles (a rank's own; all of them in one process).
+    pub fn update(&mut self, particles: &Particles, pairs: &PairList, walls: &Walls, owned: usize) {
         let n = pairs.len();
         let out = self;
         for (v, fill) in [(&mut out.velocity, 1.0), (&mut out.phi, 1.0)] {
@@ -177,24 +179,30 @@ impl PairBoundary {
                 }
             });
         out.wall_pairs.clear();
-        out.wall_pairs.extend(
-            (0..n as u32).filter(|&p| matches!(out.wall_end[p as usize], WallEnd::I | WallEnd::J)),
-        );
+        out.wall_pairs.extend((0..n as u32).filter(|&p| {
+            let p = p as usize;
+            match out.wall_end[p] {
+                WallEnd::J => (pairs.i[p] as usize) < owned,
+                WallEnd::I => (pairs.j[p] as usize) < owned,
+                _ => false,
+            }
+        }));
     }
 
     /// Net solute entering the fluid through the walls from pair fluxes `flux` (flux into the
-    /// pair's i), summed over the fluid–wall pairs in increasing order (deterministic).
-    pub fn wall_influx(&self, flux: &[f64]) -> f64 {
-        self.wall_pairs
-            .iter()
-            .map(|&p| {
-                let p = p as usize;
-                match self.wall_end[p] {
-                    WallEnd::J => flux[p],
-                    _ => -flux[p],
-                }
-            })
-            .sum()
+    /// pair's i), over the fluid–wall pairs of every rank: an exact fixed-point sum
+    /// ([`crate::exact`]), so the same bits for any order of the pairs and any decomposition.
+    /// Collective in a decomposed run.
+    pub fn wall_influx(&self, flux: &[f64], comm: &dyn crate::comm::Comm) -> f64 {
+        let mut sum = crate::exact::FixedSum::default();
+        for &p in &self.wall_pairs {
+            let p = p as usize;
+            sum.add(match self.wall_end[p] {
+                WallEnd::J => flux[p],
+                _ => -flux[p],
+            });
+        }
+        comm.sum_fixed(sum).value()
     }
 }
 
@@ -231,14 +239,15 @@ pub struct Crossing {
     pub depth: f64,
 }
 
-/// MODEL §6, no penetration: find fluid particles that are across a wall plane (d_f < 0) while
-/// facing the wall lattice, in storage order.
-pub fn crossings(particles: &Particles, walls: &Walls) -> Vec<Crossing> {
+/// MODEL §6, no penetration: find the fluid particles among the first `owned` (a rank's own; all
+/// in one process) that are across a wall plane (d_f < 0) while facing the wall lattice, in
+/// storage order.
+pub fn crossings(particles: &Particles, owned: usize, walls: &Walls) -> Vec<Crossing> {
     let mut out = Vec::new();
     if !walls.any() {
         return out;
     }
-    for i in particles.fluid_indices() {
+    for i in particles.fluid_indices().take_while(|&i| i < owned) {
         let r = particles.pos[i];
         for (g, w) in walls.by_group.iter().enumerate() {
             let Some(w) = w else { continue };

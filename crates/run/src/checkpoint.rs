@@ -28,7 +28,7 @@
 //! complete checkpoint or the new one, never a torn file.
 
 use crate::state::RunState;
-use mesomix_engine::particles::{FIELDS, Particles};
+use mesomix_engine::particles::Particles;
 use mesomix_engine::sim::{Counters, FlowState, SimState};
 use serde::{Deserialize, Serialize};
 use std::hash::Hasher;
@@ -200,14 +200,16 @@ impl From<FlowV4> for FlowState {
 impl BodyV4 {
     fn from_checkpoint(c: &Checkpoint) -> Self {
         let ps = &c.sim.particles;
-        let mut bytes = Vec::with_capacity(ps.len() * Particles::packed_size());
-        ps.pack(&(0..ps.len()).collect::<Vec<_>>(), &mut bytes);
+        // (Not the transient predictions of the drift: the next step makes them afresh.)
+        let fields = Particles::persistent_fields();
+        let mut bytes = Vec::with_capacity(ps.len() * Particles::packed_size_of(&fields));
+        ps.pack_fields(&fields, &(0..ps.len()).collect::<Vec<_>>(), &mut bytes);
         Self {
             program_version: c.program_version.clone(),
             resolved_config: c.resolved_config.clone(),
             step: c.step,
             particles: PackedParticles {
-                fields: FIELDS.iter().map(|&f| f.to_owned()).collect(),
+                fields: fields.iter().map(|&f| f.to_owned()).collect(),
                 count: ps.len() as u64,
                 next_tag: ps.next_tag(),
                 bytes,
@@ -221,16 +223,20 @@ impl BodyV4 {
 
     fn into_checkpoint(self) -> Result<Checkpoint, String> {
         let p = self.particles;
-        if p.fields != FIELDS {
+        let fields = Particles::persistent_fields();
+        if p.fields != fields {
             return Err(format!(
-                "its particles have the fields {:?}, this mesomix's have {FIELDS:?}",
+                "its particles have the fields {:?}, this mesomix's have {fields:?}",
                 p.fields
             ));
         }
         let mut particles = Particles::new();
         particles
-            .unpack(&p.bytes, p.count as usize)
+            .unpack_fields(&fields, &p.bytes, p.count as usize)
             .map_err(|e| format!("its particles: {e}"))?;
+        // The predictions as a new particle has them (the next drift makes them afresh).
+        particles.vel_pred.clone_from(&particles.vel);
+        particles.phi_pred.clone_from(&particles.phi);
         particles.set_next_tag(p.next_tag);
         Ok(Checkpoint {
             program_version: self.program_version,

@@ -172,3 +172,58 @@ fn a_checkpoint_written_on_three_ranks_continues_on_two_and_on_one() {
         same(&resumed, &full, &format!("3 ranks → {ranks} ranks"));
     }
 }
+
+/// Walls (issue #18's acceptance): the Sec. VI channel between two wall lattices with the
+/// upper wall's Dirichlet switch (an event) during the run, and the Couette flow's moving walls:
+/// rank 0's outcome is the one-process one on 2–4 ranks — the wall guard's reflections, the
+/// crossings counted over the ranks, and the solute through the walls (an exact sum) included.
+#[test]
+fn walls_with_a_dirichlet_switch_and_moving_walls_give_the_one_process_outcome() {
+    for (name, set) in [
+        (
+            "diffusion_walls",
+            &[
+                "run.equilibration_steps=60",
+                "run.steps=240",
+                "event.0.at_time=4.0",
+                "walls.guard=\"reflect\"",
+            ][..],
+        ),
+        (
+            "couette",
+            &["run.equilibration_steps=40", "run.steps=160"][..],
+        ),
+        // Hot, without the repulsion: particles cross the wall planes and are reflected.
+        (
+            "diffusion_walls",
+            &[
+                "run.equilibration_steps=40",
+                "run.steps=100",
+                "event.0.at_time=4.0",
+                "walls.repulsion_energy=0",
+                "fluid.temperature=20",
+            ][..],
+        ),
+    ] {
+        let cfg = example(name, set);
+        let one = run(&cfg, 0, None, None);
+        if set.contains(&"walls.repulsion_energy=0") {
+            assert!(one.wall_crossings > 0, "{name}: no crossing to reflect");
+        }
+        assert_eq!(one.events_fired.len(), cfg.plan.events.len(), "{name}");
+        eprintln!(
+            "{name}: {} list builds, {} wall crossings, solute through walls {:e}",
+            one.counters.list_builds, one.wall_crossings, one.solute_through_walls
+        );
+        for ranks in 2..=4 {
+            let got = run(&cfg, ranks, None, None);
+            same(&got, &one, &format!("{name}, {ranks} ranks"));
+            assert_eq!(
+                got.solute_through_walls.to_bits(),
+                one.solute_through_walls.to_bits(),
+                "{name}, {ranks} ranks: solute through the walls"
+            );
+            assert_eq!(got.events_fired, one.events_fired);
+        }
+    }
+}

@@ -8,7 +8,7 @@
 //! particles do not move: their ṽ and φ̃ are their v and φ. Both halves work on fixed chunks of
 //! particles (each writing only its own), so the bits do not depend on the thread count.
 
-use crate::particles::{Kind, Particles};
+use crate::particles::Kind;
 use crate::sweep::PARTICLE_CHUNK;
 use rayon::prelude::*;
 
@@ -131,23 +131,6 @@ impl GrootWarren {
             std::array::from_fn(|x| v[x] + lambda * dt * a[x]),
             phi + lambda * dt * rate,
         )
-    }
-
-    /// The predictions of the drift alone for the particles `range` of `ps` (into `vel_pred`,
-    /// `phi_pred`): the same arithmetic as [`GrootWarren::drift`], so a rank that holds a copy
-    /// of a particle (a ghost, or one that has just migrated) gets its owner's predictions bit
-    /// for bit.
-    pub fn predict(
-        &self,
-        ps: &Particles,
-        range: std::ops::Range<usize>,
-        vel_pred: &mut [[f64; 3]],
-        phi_pred: &mut [f64],
-    ) {
-        for i in range {
-            (vel_pred[i], phi_pred[i]) =
-                self.predicted(ps.kind[i], ps.vel[i], ps.acc[i], ps.phi[i], ps.rate[i]);
-        }
     }
 
     /// The kick half of MODEL §7 on every fluid particle. `sane(v, φ, i)` checks a particle

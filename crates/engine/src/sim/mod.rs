@@ -29,7 +29,7 @@ use crate::momentum::{ForceInputs, ForceScratch, MomentumParams, pair_forces};
 use crate::multiscale;
 use crate::neighbour::{BuildScratch, NeighbourError, PairList, build_pairs_of_owned_into};
 use crate::noise::{Purpose, Stream};
-use crate::particles::{FieldOp, Kind, Particles, PermuteScratch};
+use crate::particles::{Kind, Particles, PermuteScratch};
 use crate::setup::particles_from_lattices_where;
 use crate::spec::{Action, Integrator, Motion, Scheme, SimSpec, SoluteIntegrator, WallGuard};
 use crate::sweep::{PARTICLE_CHUNK, net_flux, reduce_antisymmetric};
@@ -107,9 +107,6 @@ struct Flow {
     ref_pos: Vec<[f64; 3]>,
     /// Smoothing lengths at the last list build.
     ref_h: Vec<f64>,
-    /// Predicted velocities ṽ and mass fractions φ̃ (scratch).
-    vel_pred: Vec<[f64; 3]>,
-    phi_pred: Vec<f64>,
     pair_force: Vec<V3>,
     force: Vec<V3>,
     flux: Vec<f64>,
@@ -133,28 +130,6 @@ impl Flow {
                 lambda,
             },
             ..Flow::default()
-        }
-    }
-
-    /// The drift's predictions ṽ, φ̃ of the particles `range` made again from their v, a, φ, R
-    /// (a decomposed run's ghosts and migrants; the arrays sized to the store).
-    fn predict(&mut self, ps: &Particles, range: std::ops::Range<usize>) {
-        self.vel_pred.resize(ps.len(), [0.0; 3]);
-        self.phi_pred.resize(ps.len(), 0.0);
-        self.integrator
-            .predict(ps, range, &mut self.vel_pred, &mut self.phi_pred);
-    }
-
-    /// Reorder the per-particle scratch that lives across passes (the predictions ṽ, φ̃) like
-    /// [`Particles::permute`].
-    fn permute(&mut self, order: &[usize], scratch: &mut PermuteScratch) {
-        let n = order.len();
-        let mut op = scratch.by(order);
-        if self.vel_pred.len() == n {
-            op.apply("vel_pred", &mut self.vel_pred);
-        }
-        if self.phi_pred.len() == n {
-            op.apply("phi_pred", &mut self.phi_pred);
         }
     }
 }
@@ -189,16 +164,11 @@ fn rebuild(
                 &mut scratch.order,
             );
             particles.permute_with(&scratch.order, &mut scratch.permute);
-            flow.permute(&scratch.order, &mut scratch.permute);
         }
         flow.builds_since_sort += 1;
         // A decomposed run: migration and fresh ghosts (owned particles first), after the sort
-        // (the ghost lists name storage slots); the drift's predictions travel as the values they
-        // are made from and are made again here, by the same arithmetic.
+        // (the ghost lists name storage slots); the drift's predictions travel in the store.
         comm.redistribute(particles);
-        if comm.ranks() > 1 {
-            flow.predict(particles, 0..particles.len());
-        }
         flow.ref_pos.clone_from(&particles.pos);
         flow.ref_h.clone_from(&particles.h);
     } else {
@@ -385,7 +355,7 @@ impl Simulation {
     /// lattice sites it owns (with the tags and velocities of the whole system) and takes ghosts;
     /// from there each step gives every owned particle the bits the one-process run gives it.
     ///
-    /// Not yet with walls or interfaces (split/merge): those are refused.
+    /// Not yet with interfaces (split/merge): those are refused.
     pub fn new_decomposed(
         spec: SimSpec,
         comm: std::sync::Arc<dyn Comm>,
@@ -396,19 +366,13 @@ impl Simulation {
         Self::build(spec, |_| {}, comm)
     }
 
-    /// Whether `spec` can run decomposed over several ranks: not yet with walls or interfaces
-    /// ([`SetupError::Unsupported`] names which).
+    /// Whether `spec` can run decomposed over several ranks: not yet with interfaces
+    /// ([`SetupError::Unsupported`] says so).
     pub fn refuse_undecomposable(spec: &SimSpec) -> Result<(), SetupError> {
-        let unsupported = [
-            (
-                spec.lattices.iter().any(|l| l.wall.is_some()),
-                "a decomposed run with walls",
-            ),
-            (
-                !spec.interfaces.is_empty(),
-                "a decomposed run with interfaces (split and merge)",
-            ),
-        ];
+        let unsupported = [(
+            !spec.interfaces.is_empty(),
+            "a decomposed run with interfaces (split and merge)",
+        )];
         match unsupported.iter().find(|(bad, _)| *bad) {
             Some(&(_, what)) => Err(SetupError::Unsupported(what)),
             None => Ok(()),
@@ -476,8 +440,9 @@ impl Simulation {
         sim.comm.halo(Halo::Densities, &mut sim.particles);
         if sim.flow.is_some() {
             let mut flow = sim.flow.take().expect("moving");
-            flow.phi_pred = sim.particles.phi.clone();
-            flow.vel_pred = sim.particles.vel.clone();
+            // The first evaluation's "predictions" are the initial values (a = 0, R = 0).
+            sim.particles.vel_pred.clone_from(&sim.particles.vel);
+            sim.particles.phi_pred.clone_from(&sim.particles.phi);
             sim.evaluate(&mut flow, 0);
             sim.flow = Some(flow);
         } else {
@@ -519,8 +484,6 @@ impl Simulation {
                 wall_rate: f.wall_rate,
                 ref_pos: f.ref_pos,
                 ref_h: f.ref_h,
-                vel_pred: particles.vel.clone(),
-                phi_pred: particles.phi.clone(),
                 builds_since_sort: f.builds_since_sort,
                 ..Flow::for_spec(&spec)
             }),
@@ -615,8 +578,6 @@ impl Simulation {
         comm.halo(Halo::Densities, &mut particles);
         let flow = saved_flow.map(|f| Flow {
             wall_rate: f.wall_rate,
-            vel_pred: particles.vel.clone(),
-            phi_pred: particles.phi.clone(),
             builds_since_sort: f.builds_since_sort,
             pressure: pressures(&spec.fluid.eos, &particles.rho),
             ref_pos,
@@ -766,9 +727,10 @@ impl Simulation {
             self.boundary = None;
             return;
         }
+        let owned = self.owned();
         self.boundary
             .get_or_insert_with(PairBoundary::default)
-            .update(&self.particles, &self.pairs, &self.walls);
+            .update(&self.particles, &self.pairs, &self.walls, owned);
     }
 
     /// Advance one time step.

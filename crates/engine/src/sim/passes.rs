@@ -15,6 +15,8 @@ pub enum Pass {
     /// first particle that moved too far.
     Drift,
     /// Reads r, the walls; writes r, v, ṽ of particles across a wall plane (MODEL §6).
+    /// *Reduction*: the crossings (and with `walls.guard = "stop"` the first). *Exchange* after:
+    /// r, v, φ, h, ṽ, φ̃ (`Halo::Drifted`).
     WallGuard,
     /// Reads r, h and their values at the last build; writes the pair list (and the storage
     /// order). *Reduction*: the largest displacement and support growth. *Exchange*: migration
@@ -141,7 +143,7 @@ impl Simulation {
         flow.pair_force.resize(self.pairs.len(), V3::default());
         let inputs = ForceInputs {
             pos: &ps.pos,
-            vel: &flow.vel_pred,
+            vel: &self.particles.vel_pred,
             mass: &ps.mass,
             rho: &ps.rho,
             p: &flow.pressure,
@@ -242,7 +244,7 @@ impl Simulation {
             flow.mu.resize(n, 0.0);
             flow.flux.resize(self.pairs.len(), 0.0);
             if params.scheme == Scheme::Generic {
-                chemical_potentials(params, &flow.phi_pred, &ps.mass, &mut flow.mu);
+                chemical_potentials(params, &ps.phi_pred, &ps.mass, &mut flow.mu);
             }
             let w = Increments::Draw {
                 stream: Stream::new(spec.run.seed, Purpose::Solute, step),
@@ -253,14 +255,14 @@ impl Simulation {
                 &self.pairs,
                 sp,
                 boundary,
-                &flow.phi_pred,
+                &ps.phi_pred,
                 &ps.mass,
                 &flow.mu,
                 w,
                 dt,
                 &mut flow.flux,
             );
-            flow.wall_rate = boundary.map_or(0.0, |b| b.wall_influx(&flow.flux)) / dt;
+            flow.wall_rate = boundary.map_or(0.0, |b| b.wall_influx(&flow.flux, &*self.comm)) / dt;
             let inc = &self.pairs.incidence;
             let flux = &flow.flux;
             let (kind, mass) = (&ps.kind, &ps.mass);
@@ -282,9 +284,8 @@ impl Simulation {
             match pass {
                 Pass::Drift => self.drift_pass(flow, step)?,
                 Pass::WallGuard => {
-                    self.wall_guard_pass(flow, step)?;
+                    self.wall_guard_pass(step)?;
                     self.comm.halo(Halo::Drifted, &mut self.particles);
-                    self.predict_ghosts(flow);
                 }
                 Pass::Neighbours => self.neighbours_pass(flow, step)?,
                 Pass::KeepLast => {
@@ -314,15 +315,6 @@ impl Simulation {
         Ok(report)
     }
 
-    /// After the [`Halo::Drifted`] exchange of a decomposed run: the ghosts' predictions ṽ, φ̃
-    /// from their owners' v, a, φ, R, as their owners' drift made them (nothing in one process).
-    fn predict_ghosts(&mut self, flow: &mut Flow) {
-        let owned = self.owned();
-        if owned < self.particles.len() {
-            flow.predict(&self.particles, owned..self.particles.len());
-        }
-    }
-
     /// [`Pass::Drift`]: r ← r + Δt v + ½Δt² a; ṽ = v + λΔt a, φ̃ = φ + λΔt R; a displacement
     /// over half the smallest support stops the run.
     fn drift_pass(&mut self, flow: &mut Flow, step: u64) -> Result<(), StepError> {
@@ -339,8 +331,6 @@ impl Simulation {
         // Positions, predicted velocities and mass fractions.
         let checked = self.owned();
         let ps = &mut self.particles;
-        flow.vel_pred.resize(ps.len(), [0.0; 3]);
-        flow.phi_pred.resize(ps.len(), 0.0);
         let too_far = flow.integrator.drift(
             Drift {
                 kind: &ps.kind,
@@ -349,8 +339,8 @@ impl Simulation {
                 phi: &ps.phi,
                 acc: &ps.acc,
                 rate: &ps.rate,
-                vel_pred: &mut flow.vel_pred,
-                phi_pred: &mut flow.phi_pred,
+                vel_pred: &mut ps.vel_pred,
+                phi_pred: &mut ps.phi_pred,
                 checked,
             },
             half_support,
@@ -397,30 +387,36 @@ impl Simulation {
     }
 
     /// [`Pass::WallGuard`]: a fluid particle found across a wall plane is reflected back (or the
-    /// run stops, `walls.guard = "stop"`), and counted.
-    fn wall_guard_pass(&mut self, flow: &mut Flow, step: u64) -> Result<(), StepError> {
-        let ps = &mut self.particles;
+    /// run stops, `walls.guard = "stop"`), and counted (over all ranks). Each rank reflects its
+    /// own; the ghosts get the reflected r, v, ṽ with the [`Halo::Drifted`] exchange after it.
+    fn wall_guard_pass(&mut self, step: u64) -> Result<(), StepError> {
+        if !self.walls.any() {
+            return Ok(());
+        }
         // No penetration (MODEL §6): a fluid particle across a wall plane is reflected back (or
         // the run stops), and counted.
-        for c in crossings(ps, &self.walls) {
-            self.counters.wall_crossings += 1;
+        let found = crossings(&self.particles, self.owned(), &self.walls);
+        self.counters.wall_crossings += self.comm.sum_u64(found.len() as u64);
+        if self.walls.params.guard == WallGuard::Stop {
+            let error = found.first().map(|c| StepError::Unstable {
+                step,
+                tag: c.tag,
+                what: format!(
+                    "crossed the plane of the wall of lattice.{} by {:.4} (walls.guard = \"stop\"); reduce run.dt, or raise the wall pressure (eos.background_pressure)",
+                    c.wall, c.depth
+                ),
+            });
+            self.fail_together(step, error)?;
+        }
+        let ps = &mut self.particles;
+        for c in found {
             let Some(wall) = self.walls.by_group[c.wall] else {
                 continue;
             };
-            if self.walls.params.guard == WallGuard::Stop {
-                return Err(StepError::Unstable {
-                    step,
-                    tag: c.tag,
-                    what: format!(
-                        "crossed the plane of the wall of lattice.{} by {:.4} (walls.guard = \"stop\"); reduce run.dt, or raise the wall pressure (eos.background_pressure)",
-                        c.wall, c.depth
-                    ),
-                });
-            }
             let i = c.index;
             reflect(
                 &mut ps.pos[i],
-                &mut [&mut ps.vel[i], &mut flow.vel_pred[i]],
+                &mut [&mut ps.vel[i], &mut ps.vel_pred[i]],
                 &wall.spec,
                 &self.spec.sim_box,
             );
