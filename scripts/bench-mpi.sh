@@ -7,11 +7,15 @@
 # prints the path), each round also runs LAMMPS's SDPD on 1 and on `--ranks` ranks
 # (../shared/tools/in.sdpd_bench, same N, steps and skin 0.2; solute off), side by side.
 #
-# Usage: scripts/bench-mpi.sh [--n 20] [--steps 300] [--ranks 2] [--threads 1] [--pairs 5] [--solute off|split] [--lammps LMP]
+# With --cli, each pair is two whole `mesomix run` processes instead (one process, then `mpirun -n
+# R mesomix run`, the runner's gathers for statistics and the outputs included; times are the
+# stepping loops' `wall_seconds` of summary.json, whose other keys the two runs must share).
+#
+# Usage: scripts/bench-mpi.sh [--n 20] [--steps 300] [--ranks 2] [--threads 1] [--pairs 5] [--solute off|split] [--lammps LMP] [--cli]
 # Needs the mpi feature's packages (Debian: libopenmpi-dev openmpi-bin libclang-dev).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-n=20 steps=300 ranks=2 threads=1 pairs=5 solute=off lammps=
+n=20 steps=300 ranks=2 threads=1 pairs=5 solute=off lammps= cli=
 while [ $# -gt 0 ]; do
     case "$1" in
         --n) n=$2; shift 2 ;;
@@ -21,10 +25,12 @@ while [ $# -gt 0 ]; do
         --pairs) pairs=$2; shift 2 ;;
         --solute) solute=$2; shift 2 ;;
         --lammps) lammps=$2; shift 2 ;;
+        --cli) cli=1; shift ;;
         *) echo "unknown option $1" >&2; exit 2 ;;
     esac
 done
 cargo build --release -q -p mesomix-run --features mpi --example mpi_run
+[ -n "$cli" ] && cargo build --release -q -p mesomix --features mpi
 l=$((5 * n))
 sets=(--set "box.lengths=[$l.0,$l.0,$l.0]" --set "lattice.0.hi=[$l.0,$l.0,$l.0]"
       --set "lattice.0.cells=[$n,$n,$n]" --set neighbour.skin=0.2)
@@ -32,16 +38,35 @@ if [ "$solute" = off ]; then sets+=(--set concentration.scheme=off); fi
 echo "# $(lscpu | grep 'Model name' | sed 's/  */ /g'); N = $((n * n * n)), $steps steps, $ranks ranks × $threads threads vs 1 × $threads, solute $solute"
 ratios=()
 for k in $(seq "$pairs"); do
-    out=$(OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 RAYON_NUM_THREADS=$threads \
-        mpirun --oversubscribe -x RAYON_NUM_THREADS -x OMPI_MCA_mpi_yield_when_idle=1 -n "$ranks" \
-        target/release/examples/mpi_run examples/flow_case2.toml "$steps" "${sets[@]}")
-    line=$(grep "one process:" <<<"$out")
-    one=$(sed 's/.*one process: \([0-9.]*\) s.*/\1/' <<<"$line")
-    many=$(sed 's/.*ranks: \([0-9.]*\) s.*/\1/' <<<"$line")
+    if [ -n "$cli" ]; then
+        run=(run examples/flow_case2.toml --threads "$threads" -q --overwrite "${sets[@]}"
+             --set run.equilibration_steps=0 --set run.steps="$steps")
+        target/release/mesomix "${run[@]}" --out target/bench-cli-1
+        OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 mpirun --oversubscribe \
+            -x OMPI_MCA_mpi_yield_when_idle=1 -n "$ranks" target/release/mesomix "${run[@]}" \
+            --out "target/bench-cli-$ranks"
+        read -r one many < <(python3 - target/bench-cli-1 "target/bench-cli-$ranks" <<'PY'
+import json, sys
+a, b = (json.load(open(f"{d}/summary.json")) for d in sys.argv[1:3])
+loose = {"ranks", "threads", "wall_seconds", "particle_steps_per_second", "pair_updates_per_second"}
+if {k: v for k, v in a.items() if k not in loose} != {k: v for k, v in b.items() if k not in loose}:
+    sys.exit("the distributed run's summary differs from the one-process run's")
+print(a["wall_seconds"], b["wall_seconds"])
+PY
+)
+        out=""
+    else
+        out=$(OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 RAYON_NUM_THREADS=$threads \
+            mpirun --oversubscribe -x RAYON_NUM_THREADS -x OMPI_MCA_mpi_yield_when_idle=1 -n "$ranks" \
+            target/release/examples/mpi_run examples/flow_case2.toml "$steps" "${sets[@]}")
+        line=$(grep "one process:" <<<"$out")
+        one=$(sed 's/.*one process: \([0-9.]*\) s.*/\1/' <<<"$line")
+        many=$(sed 's/.*ranks: \([0-9.]*\) s.*/\1/' <<<"$line")
+    fi
     r=$(python3 -c "print(f'{$one / $many:.3f}')")
     ratios+=("$r")
     echo "pair $k: one process $one s, $ranks ranks $many s, speed-up $r"
-    [ "$k" = 1 ] && grep -E "rank [0-9]+:|exchange:" <<<"$out"
+    [ "$k" = 1 ] && [ -n "$out" ] && grep -E "rank [0-9]+:|exchange:" <<<"$out"
     if [ -n "$lammps" ]; then
         input=${LAMMPS_INPUT:-../shared/tools/in.sdpd_bench}
         for np in 1 "$ranks"; do
