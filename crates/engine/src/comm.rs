@@ -64,6 +64,17 @@ pub trait Comm: Send + Sync + std::fmt::Debug {
     fn sum_u64(&self, x: u64) -> u64 {
         x
     }
+    /// Refresh the ghosts' entries of the per-particle array `values` (indexed like the store)
+    /// from their owners' entries (grad-h's ψ, a pass's own sums). One process: nothing.
+    /// Collective.
+    fn halo_values(&self, values: &mut [f64]) {
+        let _ = values;
+    }
+    /// The ghost width of a decomposed run (`None`: one process, no ghosts): a list cutoff
+    /// beyond it would miss partners.
+    fn ghost_width(&self) -> Option<f64> {
+        None
+    }
     /// The sum of the fixed-point partial sums `x` over all ranks (exact: integers; see
     /// `crate::exact`).
     fn sum_fixed(&self, x: crate::exact::FixedSum) -> crate::exact::FixedSum {

@@ -44,6 +44,10 @@ pub enum DecompositionError {
     },
 }
 
+/// With a variable h, the ghost width allows supports this much larger than the lattices' (h
+/// follows ν^(−1/3): a 25 % larger support is a number density half the lattice's).
+pub const VARIABLE_H_ROOM: f64 = 1.25;
+
 /// A grid of `grid[0] × grid[1] × grid[2]` equal subdomains of a box; rank
 /// `r = x + grid[0] (y + grid[1] z)` holds the subdomain with grid coordinates `(x, y, z)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -95,9 +99,9 @@ impl Decomposition {
     }
 
     /// The decomposition of a run of `spec` over `ranks` ranks: ghost width the largest list
-    /// cutoff of its lattices (support of the largest h + skin), widened by 10⁻⁹ of itself so that
-    /// a partner at the cutoff to the last bit is a ghost too; every axis may be split. (With a
-    /// variable h the supports grow during a run; decomposed runs do not take one yet.)
+    /// cutoff of its lattices (support of the largest h + skin; with a variable h, support ×
+    /// [`VARIABLE_H_ROOM`] + skin), widened by 10⁻⁹ of itself so that a partner at the cutoff to
+    /// the last bit is a ghost too; every axis may be split.
     pub fn for_spec(spec: &crate::spec::SimSpec, ranks: usize) -> Result<Self, DecompositionError> {
         let h_max = spec
             .lattices
@@ -108,7 +112,14 @@ impl Decomposition {
             crate::spec::Motion::Moving => spec.neighbour.skin,
             crate::spec::Motion::Fixed => 0.0,
         };
-        let w = (spec.kernel.support(h_max) + skin) * (1.0 + 1e-9);
+        // A variable h moves with the density (MODEL §2): room for supports 25 % above the
+        // lattices' (each list build checks that none has outgrown it).
+        let room = if spec.smoothing.variable {
+            VARIABLE_H_ROOM
+        } else {
+            1.0
+        };
+        let w = (room * spec.kernel.support(h_max) + skin) * (1.0 + 1e-9);
         Self::choose(spec.sim_box, ranks, w, [true; 3])
     }
 

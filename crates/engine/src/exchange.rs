@@ -159,6 +159,41 @@ impl GhostLayer {
         Ok(())
     }
 
+    /// [`GhostLayer::refresh_fields`] of a per-particle array that is not a store field
+    /// (`values`, indexed like the store): the ghosts' entries from their owners'. Collective.
+    pub fn refresh_values(
+        &mut self,
+        t: &dyn Transport,
+        values: &mut [f64],
+    ) -> Result<(), ExchangeError> {
+        for (buf, list) in self.send_buf.iter_mut().zip(&self.sends) {
+            buf.clear();
+            for &i in list {
+                buf.extend_from_slice(&values[i].to_le_bytes());
+            }
+        }
+        t.exchange(&mut self.send_buf, &mut self.recv_buf);
+        let mut at = self.owned;
+        for (from, (buf, &count)) in self.recv_buf.iter().zip(&self.received).enumerate() {
+            if buf.len() != 8 * count || at + count > values.len() {
+                return Err(ExchangeError {
+                    rank: t.rank(),
+                    from,
+                    source: PackError::Length {
+                        count,
+                        want: 8 * count,
+                        got: buf.len(),
+                    },
+                });
+            }
+            for (v, b) in values[at..at + count].iter_mut().zip(buf.chunks_exact(8)) {
+                *v = f64::from_le_bytes(b.try_into().expect("eight bytes"));
+            }
+            at += count;
+        }
+        Ok(())
+    }
+
     /// Pack `sends[r]` for every rank `r` and exchange the buffers.
     fn send_all(&mut self, t: &dyn Transport, ps: &Particles) {
         for (buf, list) in self.send_buf.iter_mut().zip(&self.sends) {
@@ -260,6 +295,14 @@ impl Comm for Decomposed {
         self.layer()
             .refresh_fields(&*self.transport, particles, fields)
             .expect(CORRUPT);
+    }
+    fn halo_values(&self, values: &mut [f64]) {
+        self.layer()
+            .refresh_values(&*self.transport, values)
+            .expect(CORRUPT);
+    }
+    fn ghost_width(&self) -> Option<f64> {
+        Some(self.decomposition.ghost_width)
     }
     fn owns(&self, pos: [f64; 3]) -> bool {
         let b = self.decomposition.sim_box;

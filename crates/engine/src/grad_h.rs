@@ -128,8 +128,11 @@ pub fn add_pair_forces(
     kernel: KernelKind,
     pair_force: &mut [V3],
     scratch: &mut GradHScratch,
+    comm: &dyn crate::comm::Comm,
 ) {
     psi_into(ps, p, pairs, sim_box, kernel, scratch);
+    // A ghost's sums are its owner's (its own list lacks its ghost partners).
+    comm.halo_values(&mut scratch.psi);
     let term = GradHTerm {
         ps,
         pairs,
@@ -305,6 +308,7 @@ mod tests {
             KernelKind::CubicSpline,
             &mut pair_force,
             &mut GradHScratch::default(),
+            &crate::comm::SingleProcess,
         );
         let mut total = vec![V3::default(); ps.len()];
         reduce_antisymmetric(&pairs.incidence, &pair_force, &mut total);

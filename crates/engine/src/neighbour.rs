@@ -233,6 +233,19 @@ pub enum NeighbourError {
         /// The offending value.
         cutoff: f64,
     },
+    /// A decomposed run whose largest list cutoff has outgrown the ghost width (a variable h
+    /// grew): partners beyond the ghosts would be missed.
+    #[error(
+        "the largest kernel support + skin ({cutoff:.4}) has grown beyond the ghost width \
+         ({width:.4}) of this decomposition, so partners on other ranks would be missed; run on \
+         fewer ranks (wider subdomains allow a wider ghost layer) or in one process"
+    )]
+    GhostWidth {
+        /// The largest cutoff now.
+        cutoff: f64,
+        /// The ghost width.
+        width: f64,
+    },
     /// More pairs than the list can index ([`MAX_PAIRS`]: the incidence table stores a pair's
     /// index in 31 bits).
     #[error(

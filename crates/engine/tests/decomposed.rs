@@ -207,6 +207,21 @@ fn fixed_particles_with_the_solute_bridge_are_the_same_on_one_to_four_ranks() {
     );
 }
 
+/// A variable smoothing length with the grad-h force (MODEL §2; the Sec. V box's set-up without
+/// its interfaces): h follows each particle's ν, the ghosts' h come with the drift's halo, and
+/// grad-h's per-particle sums ψ of the ghosts from their owners (a ghost's own list lacks its
+/// ghost partners).
+#[test]
+fn a_variable_smoothing_length_with_grad_h_is_the_same_on_one_to_four_ranks() {
+    let mut spec = case2(Some(SoluteIntegrator::Split), 0.5);
+    spec.smoothing = SmoothingParams {
+        variable: true,
+        h0: 1.2,
+        grad_h: true,
+    };
+    check_with(spec);
+}
+
 #[test]
 fn what_a_decomposed_run_cannot_do_yet_is_refused() {
     let mut spec = case2(None, 0.5);

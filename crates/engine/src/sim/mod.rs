@@ -177,6 +177,14 @@ fn rebuild(
     // The list's arrays are rebuilt in place (the per-pair arrays of the passes keep theirs too:
     // the memory estimate counts them all at once).
     let owned = comm.owned().unwrap_or(particles.len());
+    if let Some(width) = comm.ghost_width() {
+        let skin = if moving { spec.neighbour.skin } else { 0.0 };
+        let h_max = particles.h[..owned].iter().copied().fold(0.0, f64::max);
+        let cutoff = comm.max(spec.kernel.support(h_max) + skin);
+        if cutoff > width {
+            return Err(NeighbourError::GhostWidth { cutoff, width });
+        }
+    }
     pair_list_into(
         pairs,
         scratch,

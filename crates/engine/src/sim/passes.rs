@@ -177,6 +177,7 @@ impl Simulation {
                 spec.kernel,
                 &mut flow.pair_force,
                 &mut self.scratch.grad_h,
+                &*self.comm,
             );
         }
     }
