@@ -4,11 +4,10 @@
 //! gathered in tag order), so a run on R ranks writes what the run in one process writes.
 
 use crate::{Ranks, RunArgs, SILENT, load, run_loaded};
-use anyhow::{Result, bail};
+use anyhow::Result;
 use mesomix_engine::comm::Transport;
 use mesomix_engine::domain::Decomposition;
 use mesomix_engine::exchange::Decomposed;
-use mesomix_engine::sim::Simulation;
 use mesomix_run::mpi::MpiTransport;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -24,13 +23,6 @@ pub fn run(args: RunArgs) -> Result<ExitCode> {
     let Some(cfg) = load(&args.file, &args.set)? else {
         return Ok(ExitCode::from(2));
     };
-    if let Err(e) = Simulation::refuse_undecomposable(&cfg.sim) {
-        bail!(
-            "{e}: run {} as one process (without mpirun), with --threads for the cores of one \
-             machine",
-            args.file.display()
-        );
-    }
     let decomposition = Decomposition::for_spec(&cfg.sim, ranks)?;
     log::info!(
         "rank {rank} of {ranks}: subdomain grid {:?}",

@@ -51,6 +51,11 @@ pub trait Comm: Send + Sync + std::fmt::Debug {
     fn redistribute(&self, particles: &mut Particles) {
         let _ = particles;
     }
+    /// The store now holds this rank's owned particles only (a split/merge step replaced them,
+    /// ghosts dropped): a list build follows, which makes the ghosts again.
+    fn replaced(&self, particles: &Particles) {
+        let _ = particles;
+    }
     /// How many of the stored particles this rank owns (stored first; the rest are ghosts).
     /// `None`: all of them (one process).
     fn owned(&self) -> Option<usize> {

@@ -322,6 +322,14 @@ impl Comm for Decomposed {
             .rebuild(&self.decomposition, &*self.transport, particles)
             .expect(CORRUPT);
     }
+    fn replaced(&self, particles: &Particles) {
+        let mut layer = self.layer();
+        layer.owned = particles.len();
+        for s in &mut layer.sends {
+            s.clear();
+        }
+        layer.received.clear();
+    }
     fn redistribute(&self, particles: &mut Particles) {
         self.layer()
             .rebuild(&self.decomposition, &*self.transport, particles)

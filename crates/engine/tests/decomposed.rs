@@ -4,14 +4,14 @@
 //! with migration and list rebuilds in the window. The MPI transport carries the same buffers (`examples/mpi_exchange` in mesomix-run
 //! checks it under mpirun).
 
-use mesomix_engine::comm::{ThreadTransport, Transport};
+use mesomix_engine::comm::ThreadTransport;
 use mesomix_engine::domain::Decomposition;
 use mesomix_engine::exchange::Decomposed;
 use mesomix_engine::geometry::SimBox;
 use mesomix_engine::hash::trajectory_hash;
 use mesomix_engine::kernel::KernelKind;
 use mesomix_engine::particles::Particles;
-use mesomix_engine::sim::{SetupError, Simulation};
+use mesomix_engine::sim::Simulation;
 use mesomix_engine::spec::*;
 use std::sync::Arc;
 
@@ -220,29 +220,6 @@ fn a_variable_smoothing_length_with_grad_h_is_the_same_on_one_to_four_ranks() {
         grad_h: true,
     };
     check_with(spec);
-}
-
-#[test]
-fn what_a_decomposed_run_cannot_do_yet_is_refused() {
-    let mut spec = case2(None, 0.5);
-    spec.interfaces = vec![InterfaceSpec {
-        axis: 2,
-        center: 25.0,
-        widths: [2.0, 2.0, 2.0],
-        fine_below: true,
-        fine_mass: 50.0,
-        split: 2,
-        placement: SplitPlacement::default(),
-        candidates: 1,
-    }];
-    let t = ThreadTransport::group(2).into_iter().next().unwrap();
-    let d = Decomposition::for_spec(&spec, t.ranks()).unwrap();
-    let err =
-        Simulation::new_decomposed(spec, Arc::new(Decomposed::new(Box::new(t), d))).unwrap_err();
-    assert!(
-        matches!(err, SetupError::Unsupported(w) if w.contains("interfaces")),
-        "{err}"
-    );
 }
 
 /// `body(comm)` on `ranks` thread ranks of `spec`'s decomposition, one worker thread each; the

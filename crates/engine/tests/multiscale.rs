@@ -358,6 +358,8 @@ fn plan_now(sim: &Simulation) -> (Changes, SplitMergeReport) {
             variable_h0: spec.smoothing.variable.then_some(spec.smoothing.h0),
             seed: spec.run.seed,
             step: 7,
+            h_widest: mesomix_engine::multiscale::h_extent(sim.particles()).0,
+            h_min: mesomix_engine::multiscale::h_extent(sim.particles()).1,
         },
     )
 }
@@ -470,6 +472,8 @@ fn merges_conserve_and_the_boltzmann_placement_stays_near_the_centre_of_mass() {
                     variable_h0: Some(1.2),
                     seed: 5,
                     step: 3,
+                    h_widest: mesomix_engine::multiscale::h_extent(ps).0,
+                    h_min: mesomix_engine::multiscale::h_extent(ps).1,
                 },
             );
             assert!(report.merges > 20, "{report:?}");

@@ -227,3 +227,60 @@ fn walls_with_a_dirichlet_switch_and_moving_walls_give_the_one_process_outcome()
         }
     }
 }
+
+/// The Sec. V multiscale box (variable h with grad-h, two interfaces, splits and merges from the
+/// first steps on): rank 0's outcome is the one-process one on 2–4 ranks, with the splits and
+/// merges of particles near subdomain boundaries decided as one process decides them.
+#[test]
+fn the_multiscale_box_with_splits_and_merges_gives_the_one_process_outcome() {
+    let cfg = example(
+        "multiscale_sec5",
+        &["run.equilibration_steps=20", "run.steps=130"],
+    );
+    let one = run(&cfg, 0, None, None);
+    let c = one.counters;
+    eprintln!(
+        "multiscale_sec5: {} splits, {} merges, {} waits, {} list builds",
+        c.splits, c.merges, c.merge_waits, c.list_builds
+    );
+    assert!(c.splits > 0 && c.merges > 0, "{c:?}");
+    for ranks in 2..=4 {
+        let (crossing, removed) = across_subdomains(&cfg, ranks);
+        eprintln!(
+            "{ranks} ranks: {crossing} of the {removed} particles removed by splits and merges \
+             lay within the ghost width of another subdomain"
+        );
+        assert!(
+            crossing > 0,
+            "{ranks} ranks: no split or merge at a subdomain boundary"
+        );
+        same(
+            &run(&cfg, ranks, None, None),
+            &one,
+            &format!("{ranks} ranks"),
+        );
+    }
+}
+
+/// Over the one-process run of `cfg`: of the particles that splits and merges removed (parents,
+/// merge members; by their positions before the step), how many lay within the ghost width of
+/// another rank's subdomain in the decomposition over `ranks` (were ghosts there): events at a
+/// subdomain boundary, whose members and neighbours are on several ranks.
+fn across_subdomains(cfg: &RunConfig, ranks: usize) -> (usize, usize) {
+    let d = Decomposition::for_spec(&cfg.sim, ranks).unwrap();
+    let mut sim = mesomix_engine::sim::Simulation::new(cfg.sim.clone()).unwrap();
+    let (mut crossing, mut removed) = (0, 0);
+    for _ in 0..cfg.plan.total_steps() {
+        let before = sim.particles().clone();
+        let radius = d.ghost_width;
+        sim.step().unwrap();
+        let now: std::collections::HashSet<u64> = sim.particles().tag.iter().copied().collect();
+        for i in (0..before.len()).filter(|&i| !now.contains(&before.tag[i])) {
+            let r = cfg.sim.sim_box.wrap(before.pos[i]);
+            let me = d.owner(r);
+            removed += 1;
+            crossing += usize::from((0..ranks).any(|q| q != me && d.distance(r, q) < radius));
+        }
+    }
+    (crossing, removed)
+}

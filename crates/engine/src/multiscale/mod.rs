@@ -155,6 +155,56 @@ pub struct PlanContext<'a> {
     pub seed: u64,
     /// Step number (keys the split stream).
     pub step: u64,
+    /// The largest h of the whole system (walls included).
+    pub h_widest: f64,
+    /// The smallest h of the whole system.
+    pub h_min: f64,
+}
+
+/// The largest and the smallest h of `ps` ([`PlanContext::h_widest`], [`PlanContext::h_min`] of
+/// a one-process pass).
+pub fn h_extent(ps: &Particles) -> (f64, f64) {
+    h_extent_of(&ps.h)
+}
+
+/// The largest and the smallest of the smoothing lengths `h`.
+pub fn h_extent_of(h: &[f64]) -> (f64, f64) {
+    h.iter()
+        .fold((0.0, f64::INFINITY), |(hi, lo), &h| (hi.max(h), lo.min(h)))
+}
+
+/// Whether particle `i` of `ps` is a candidate of the pass: a fluid particle in a zone it must
+/// leave — a coarse one in the refining zone or beyond on the fine side (it splits), a fine one in
+/// the coarsening zone or beyond (it merges). Its interface then.
+pub fn candidate<'f>(
+    ps: &Particles,
+    i: usize,
+    interfaces: &'f [InterfaceSpec],
+    sim_box: &SimBox,
+) -> Option<(&'f InterfaceSpec, bool)> {
+    if ps.kind[i] != Kind::Fluid {
+        return None;
+    }
+    let (k, u) = nearest_interface(interfaces, ps.pos[i], sim_box)?;
+    let f = &interfaces[k];
+    let z = zone(f, u);
+    if ps.mass[i] == f.fine_mass && matches!(z, Zone::Coarsening | Zone::CoarseBulk) {
+        Some((f, true))
+    } else if ps.mass[i] == f.coarse_mass() && matches!(z, Zone::Refining | Zone::FineBulk) {
+        Some((f, false))
+    } else {
+        None
+    }
+}
+
+/// How far from its candidates [`plan`] reads particles, at most, with `h_widest` the largest h:
+/// the locality radius of the pass (a split's ball, ≤ [`BOLTZMANN_BALL`]·h, or a merge's reach,
+/// two supports to the members' centre of mass + [`MERGE_BALL`]·h, each + one support for the
+/// densities it changes) and one support more (those densities' own neighbours), bounded by
+/// 4 supports + h. A decomposed run gathers every particle within it of a candidate, and the
+/// pass over them decides what the pass over the whole system does.
+pub fn influence_radius(h_widest: f64, kernel: KernelKind) -> f64 {
+    (4.0 * kernel.support(h_widest) + h_widest) * (1.0 + 1e-9)
 }
 
 /// Decide the splits and merges for the current state (MODEL §8); the particles are not changed
@@ -174,18 +224,7 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
     let sim_box = ctx.sim_box;
     let n = ps.len();
     let in_zone = |i: usize, fine: bool| -> Option<&InterfaceSpec> {
-        if ps.kind[i] != Kind::Fluid {
-            return None;
-        }
-        let (k, u) = nearest_interface(interfaces, ps.pos[i], sim_box)?;
-        let f = &interfaces[k];
-        let z = zone(f, u);
-        let ok = if fine {
-            ps.mass[i] == f.fine_mass && matches!(z, Zone::Coarsening | Zone::CoarseBulk)
-        } else {
-            ps.mass[i] == f.coarse_mass() && matches!(z, Zone::Refining | Zone::FineBulk)
-        };
-        ok.then_some(f)
+        candidate(ps, i, interfaces, sim_box).and_then(|(f, merges)| (merges == fine).then_some(f))
     };
     // Most steps have no particle in a zone it must leave: nothing to plan, nothing allocated.
     if !(0..n).any(|i| in_zone(i, false).is_some() || in_zone(i, true).is_some()) {
@@ -198,7 +237,7 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
         .collect();
     // The densities a split can change: every particle within its ball (radius r) plus the
     // widest kernel support.
-    let h_widest = ps.h.iter().copied().fold(0.0, f64::max);
+    let h_widest = ctx.h_widest;
     let wide = ctx.kernel.support(h_widest);
     let reach = |r: f64| r + wide;
     let ball = |i: usize, f: &InterfaceSpec| match f.placement {
@@ -222,10 +261,7 @@ pub fn plan(particles: &Particles, ctx: &PlanContext<'_>) -> (Changes, SplitMerg
         .map(|r| Locality::new(ps, sim_box, r));
     // The range a settled h of a new particle is kept in (its neighbours are found within the
     // support of the widest h).
-    let h_range = (
-        0.5 * ps.h.iter().copied().fold(f64::INFINITY, f64::min),
-        h_widest,
-    );
+    let h_range = (0.5 * ctx.h_min, h_widest);
     let energy = EnergyContext {
         particles: ps,
         sim_box,

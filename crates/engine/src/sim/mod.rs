@@ -363,28 +363,11 @@ impl Simulation {
     /// lattice sites it owns (with the tags and velocities of the whole system) and takes ghosts;
     /// from there each step gives every owned particle the bits the one-process run gives it.
     ///
-    /// Not yet with interfaces (split/merge): those are refused.
     pub fn new_decomposed(
         spec: SimSpec,
         comm: std::sync::Arc<dyn Comm>,
     ) -> Result<Self, SetupError> {
-        if comm.ranks() > 1 {
-            Self::refuse_undecomposable(&spec)?;
-        }
         Self::build(spec, |_| {}, comm)
-    }
-
-    /// Whether `spec` can run decomposed over several ranks: not yet with interfaces
-    /// ([`SetupError::Unsupported`] says so).
-    pub fn refuse_undecomposable(spec: &SimSpec) -> Result<(), SetupError> {
-        let unsupported = [(
-            !spec.interfaces.is_empty(),
-            "a decomposed run with interfaces (split and merge)",
-        )];
-        match unsupported.iter().find(|(bad, _)| *bad) {
-            Some(&(_, what)) => Err(SetupError::Unsupported(what)),
-            None => Ok(()),
-        }
     }
 
     fn build(
@@ -551,7 +534,6 @@ impl Simulation {
         if comm.ranks() == 1 {
             return Self::restore(spec, state);
         }
-        Self::refuse_undecomposable(&spec)?;
         check_saved_lengths(&state, spec.run.motion == Motion::Moving)?;
         let SimState {
             particles: saved,
@@ -821,15 +803,51 @@ impl Simulation {
     /// changes, rebuild the pair list and refresh densities and pressures (so observers see a
     /// consistent state). Accelerations and rates are carried: daughters inherit them, merged
     /// particles take mass-weighted averages (MODEL §7).
+    ///
+    /// A decomposed run plans the same pass on every rank over the particles within
+    /// [`multiscale::influence_radius`] of the candidates of all ranks, gathered in tag order
+    /// (ARCHITECTURE.md, "Split and merge across subdomains"): the pass reads nothing farther, so
+    /// it decides what the one-process pass decides, new tags included; each rank then keeps the
+    /// outcome's particles in its subdomain.
     fn split_merge(&mut self, flow: &mut Flow) -> Result<(), StepError> {
         if self.spec.interfaces.is_empty() {
             return Ok(());
         }
         let step = self.counters.steps;
+        let owned = self.owned();
+        let (hi, lo) = multiscale::h_extent_of(&self.particles.h[..owned]);
+        let (h_widest, h_min) = (self.comm.max(hi), -self.comm.max(-lo));
+        let decomposed = self.comm.ranks() > 1;
+        let gathered = if decomposed {
+            match self.gather_candidates_neighbourhood(h_widest) {
+                Some(g) => Some(g),
+                None => return Ok(()),
+            }
+        } else {
+            None
+        };
+        let (ps, fresh_pairs) = match &gathered {
+            Some(g) => {
+                // Every pair within support + skin now (the pass keeps partners within the
+                // support by distance, so any list that holds those proposes the same).
+                let wrapped: Vec<[f64; 3]> =
+                    g.pos.iter().map(|&r| self.spec.sim_box.wrap(r)).collect();
+                let mut list = pair_list(&wrapped, &g.h, &self.spec, true).map_err(|e| {
+                    StepError::Unstable {
+                        step,
+                        tag: 0,
+                        what: format!("neighbour search for split/merge failed: {e}"),
+                    }
+                })?;
+                list.order_by_partner(&g.tag);
+                (g, Some(list))
+            }
+            None => (&self.particles, None),
+        };
         let (changes, report) = multiscale::plan(
-            &self.particles,
+            ps,
             &multiscale::PlanContext {
-                pairs: &self.pairs,
+                pairs: fresh_pairs.as_ref().unwrap_or(&self.pairs),
                 interfaces: &self.spec.interfaces,
                 sim_box: &self.spec.sim_box,
                 kernel: self.spec.kernel,
@@ -842,8 +860,11 @@ impl Simulation {
                     .then_some(self.spec.smoothing.h0),
                 seed: self.spec.run.seed,
                 step,
+                h_widest,
+                h_min,
             },
         );
+        // (The same report on every rank: it is the whole system's.)
         self.counters.splits += report.splits;
         self.counters.merges += report.merges;
         self.counters.split_clips += report.clipped;
@@ -853,13 +874,108 @@ impl Simulation {
         if changes.is_empty() {
             return Ok(());
         }
+        match gathered {
+            Some(mut g) => {
+                let was = g.tag.clone();
+                multiscale::apply_changes(&mut g, &changes);
+                // Drop this rank's particles the pass saw, keep the outcome's in its subdomain.
+                let ps = &mut self.particles;
+                ps.truncate(owned);
+                let keep: Vec<bool> = ps
+                    .tag
+                    .iter()
+                    .map(|t| was.binary_search(t).is_err())
+                    .collect();
+                ps.retain_mask(&keep);
+                let mine: Vec<usize> = (0..g.len()).filter(|&i| self.comm.owns(g.pos[i])).collect();
+                let mut buf = Vec::new();
+                g.pack(&mine, &mut buf);
+                ps.unpack(&buf, mine.len())
+                    .expect("records packed by this build unpack");
+                ps.set_next_tag(g.next_tag());
+                self.comm.replaced(ps);
+            }
+            None => self.apply_changes_checked(&changes),
+        }
+        self.rebuild_moving(flow, step, " after split/merge")?;
+        compute_densities(
+            &mut self.particles,
+            &self.pairs,
+            &self.spec.sim_box,
+            self.spec.kernel,
+        );
+        self.comm.halo(Halo::Densities, &mut self.particles);
+        flow.pressure = pressures(&self.spec.fluid.eos, &self.particles.rho);
+        Ok(())
+    }
+
+    /// A decomposed run's split/merge: every rank's owned particles within
+    /// [`multiscale::influence_radius`] of a candidate of any rank, on every rank, in tag order,
+    /// with the whole system's next tag (`None` when no rank has a candidate). Collective.
+    fn gather_candidates_neighbourhood(&self, h_widest: f64) -> Option<Particles> {
+        let (ps, b) = (&self.particles, &self.spec.sim_box);
+        let owned = self.owned();
+        let ifaces = &self.spec.interfaces;
+        let mine: Vec<usize> = (0..owned)
+            .filter(|&i| multiscale::candidate(ps, i, ifaces, b).is_some())
+            .collect();
+        if !self.comm.any(!mine.is_empty()) {
+            return None;
+        }
+        let mut buf = Vec::new();
+        for &i in &mine {
+            for x in ps.pos[i] {
+                buf.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+        let centres: Vec<[f64; 3]> = self
+            .comm
+            .all_gather(buf)
+            .iter()
+            .flat_map(|b| {
+                b.chunks_exact(24)
+                    .map(|r| {
+                        std::array::from_fn(|k| {
+                            f64::from_le_bytes(r[8 * k..8 * k + 8].try_into().expect("eight"))
+                        })
+                    })
+                    .collect::<Vec<[f64; 3]>>()
+            })
+            .collect();
+        let d2 = multiscale::influence_radius(h_widest, self.spec.kernel).powi(2);
+        let near: Vec<usize> = (0..owned)
+            .filter(|&i| {
+                centres.iter().any(|&c| {
+                    let d = b.min_image(ps.pos[i], c);
+                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < d2
+                })
+            })
+            .collect();
+        let mut buf = Vec::with_capacity(near.len() * Particles::packed_size());
+        ps.pack(&near, &mut buf);
+        let next = u64::MAX - self.comm.min_u64(u64::MAX - ps.next_tag());
+        let mut g = Particles::new();
+        let size = Particles::packed_size();
+        for b in self.comm.all_gather(buf) {
+            g.unpack(&b, b.len() / size)
+                .expect("records packed by this build unpack");
+        }
+        let order = g.indices_by_tag();
+        g.permute(&order);
+        g.set_next_tag(next);
+        Some(g)
+    }
+
+    /// One process: apply the pass's `changes` to the store (checking, in debug builds, that
+    /// mass, momentum and solute are kept).
+    fn apply_changes_checked(&mut self, changes: &multiscale::Changes) {
         #[cfg(debug_assertions)]
         let before = (
             self.particles.fluid_mass(),
             self.particles.momentum(),
             self.particles.solute(),
         );
-        multiscale::apply_changes(&mut self.particles, &changes);
+        multiscale::apply_changes(&mut self.particles, changes);
         #[cfg(debug_assertions)]
         {
             let ps = &self.particles;
@@ -877,15 +993,6 @@ impl Simulation {
                 );
             }
         }
-        self.rebuild_moving(flow, step, " after split/merge")?;
-        compute_densities(
-            &mut self.particles,
-            &self.pairs,
-            &self.spec.sim_box,
-            self.spec.kernel,
-        );
-        flow.pressure = pressures(&self.spec.fluid.eos, &self.particles.rho);
-        Ok(())
     }
 
     /// Apply a scheduled change (an action of one of the run plan's events) between steps.
