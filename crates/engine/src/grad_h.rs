@@ -118,21 +118,38 @@ fn psi_into(
         });
 }
 
-/// Add the grad-h force of every pair (on its particle i; −it on j) to `pair_force`, the
-/// per-pair forces that [`crate::sweep::reduce_antisymmetric`] sums into particle forces.
-pub fn add_pair_forces(
+/// ψ of every particle into `scratch` (what [`add_pair_forces`] reads; a decomposed run
+/// refreshes the ghosts' from their owners between the two, [`GradHScratch::psi_mut`]).
+pub fn prepare(
     ps: &Particles,
     p: &[f64],
     pairs: &PairList,
     sim_box: &SimBox,
     kernel: KernelKind,
-    pair_force: &mut [V3],
     scratch: &mut GradHScratch,
-    comm: &dyn crate::comm::Comm,
 ) {
     psi_into(ps, p, pairs, sim_box, kernel, scratch);
-    // A ghost's sums are its owner's (its own list lacks its ghost partners).
-    comm.halo_values(&mut scratch.psi);
+}
+
+impl GradHScratch {
+    /// ψ per particle, as [`prepare`] made it (a ghost's sums are its owner's only after a halo:
+    /// its own list lacks its ghost partners).
+    pub fn psi_mut(&mut self) -> &mut [f64] {
+        &mut self.psi
+    }
+}
+
+/// Add the grad-h force of every pair (on its particle i; −it on j) to `pair_force`, the
+/// per-pair forces that [`crate::sweep::reduce_antisymmetric`] sums into particle forces, with
+/// the ψ of [`prepare`].
+pub fn add_pair_forces(
+    ps: &Particles,
+    pairs: &PairList,
+    sim_box: &SimBox,
+    kernel: KernelKind,
+    pair_force: &mut [V3],
+    scratch: &GradHScratch,
+) {
     let term = GradHTerm {
         ps,
         pairs,
@@ -300,15 +317,15 @@ mod tests {
         }
         let mut pf = vec![V3::default(); ps.len()];
         reduce_antisymmetric(&pairs.incidence, &pair_force, &mut pf);
+        let mut scratch = GradHScratch::default();
+        prepare(&ps, &p, &pairs, &b, KernelKind::CubicSpline, &mut scratch);
         add_pair_forces(
             &ps,
-            &p,
             &pairs,
             &b,
             KernelKind::CubicSpline,
             &mut pair_force,
-            &mut GradHScratch::default(),
-            &crate::comm::SingleProcess,
+            &scratch,
         );
         let mut total = vec![V3::default(); ps.len()];
         reduce_antisymmetric(&pairs.incidence, &pair_force, &mut total);

@@ -169,15 +169,24 @@ impl Simulation {
             &mut self.scratch.force,
         );
         if spec.smoothing.variable && spec.smoothing.grad_h {
-            crate::grad_h::add_pair_forces(
+            let scratch = &mut self.scratch.grad_h;
+            crate::grad_h::prepare(
                 ps,
                 &flow.pressure,
                 &self.pairs,
                 &spec.sim_box,
                 spec.kernel,
+                scratch,
+            );
+            // The ghosts' ψ from their owners (a ghost's list lacks its ghost partners).
+            self.comm.halo_values(scratch.psi_mut());
+            crate::grad_h::add_pair_forces(
+                ps,
+                &self.pairs,
+                &spec.sim_box,
+                spec.kernel,
                 &mut flow.pair_force,
-                &mut self.scratch.grad_h,
-                &*self.comm,
+                scratch,
             );
         }
     }
