@@ -30,10 +30,23 @@ fn example(name: &str, set: &[&str]) -> RunConfig {
     cfg
 }
 
-/// `cfg` on `ranks` thread ranks (one worker thread each; `ranks = 0`: one process without a
-/// comm), checkpointing into `ckpt` at the end when given and continuing from `restart` when
-/// given; rank 0's outcome.
+/// `cfg` on `ranks` thread ranks (`ranks = 0`: one process without a comm, one worker thread),
+/// with two worker threads per rank on an even number of ranks and one on an odd number (so the
+/// tests below see (R, T) = (2, 2), (3, 1), (4, 2)), checkpointing into `ckpt` at the end when
+/// given and continuing from `restart` when given; rank 0's outcome.
 fn run(cfg: &RunConfig, ranks: usize, ckpt: Option<&Path>, restart: Option<&Path>) -> RunOutcome {
+    let threads = if ranks > 0 && ranks % 2 == 0 { 2 } else { 1 };
+    run_on(cfg, ranks, threads, ckpt, restart)
+}
+
+/// [`run`] with `threads` worker threads per rank.
+fn run_on(
+    cfg: &RunConfig,
+    ranks: usize,
+    threads: usize,
+    ckpt: Option<&Path>,
+    restart: Option<&Path>,
+) -> RunOutcome {
     let opts = |comm| RunOptions {
         reports: 1,
         checkpoint: ckpt.map(|p| CheckpointPlan {
@@ -46,7 +59,7 @@ fn run(cfg: &RunConfig, ranks: usize, ckpt: Option<&Path>, restart: Option<&Path
     };
     let go = |comm| {
         let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
+            .num_threads(threads)
             .build()
             .unwrap();
         pool.install(|| {
@@ -131,12 +144,10 @@ fn moving_particles_give_the_one_process_outcome_on_two_to_four_ranks() {
     );
     let one = run(&cfg, 0, None, None);
     assert!(one.counters.list_builds > 4, "{:?}", one.counters);
-    for ranks in 1..=4 {
-        same(
-            &run(&cfg, ranks, None, None),
-            &one,
-            &format!("{ranks} ranks"),
-        );
+    for ranks in 1..=4 {}
+    for (ranks, threads) in (1..=4).flat_map(|r| [(r, 1), (r, 2)]) {
+        let got = run_on(&cfg, ranks, threads, None, None);
+        same(&got, &one, &format!("{ranks} ranks × {threads} threads"));
     }
 }
 
@@ -215,13 +226,21 @@ fn walls_with_a_dirichlet_switch_and_moving_walls_give_the_one_process_outcome()
             "{name}: {} list builds, {} wall crossings, solute through walls {:e}",
             one.counters.list_builds, one.wall_crossings, one.solute_through_walls
         );
-        for ranks in 2..=4 {
-            let got = run(&cfg, ranks, None, None);
-            same(&got, &one, &format!("{name}, {ranks} ranks"));
+        // The Dirichlet switch on every (R, T) ∈ {1, …, 4} × {1, 2}; the others on (2, 2),
+        // (3, 1), (4, 2).
+        let grid: Vec<(usize, usize)> = if name == "diffusion_walls" && set.len() == 4 {
+            (1..=4).flat_map(|r| [(r, 1), (r, 2)]).collect()
+        } else {
+            vec![(2, 2), (3, 1), (4, 2)]
+        };
+        for (ranks, threads) in grid {
+            let got = run_on(&cfg, ranks, threads, None, None);
+            let ranks = format!("{ranks} ranks × {threads} threads");
+            same(&got, &one, &format!("{name}, {ranks}"));
             assert_eq!(
                 got.solute_through_walls.to_bits(),
                 one.solute_through_walls.to_bits(),
-                "{name}, {ranks} ranks: solute through the walls"
+                "{name}, {ranks}: solute through the walls"
             );
             assert_eq!(got.events_fired, one.events_fired);
         }
