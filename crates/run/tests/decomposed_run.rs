@@ -35,7 +35,11 @@ fn example(name: &str, set: &[&str]) -> RunConfig {
 /// tests below see (R, T) = (2, 2), (3, 1), (4, 2)), checkpointing into `ckpt` at the end when
 /// given and continuing from `restart` when given; rank 0's outcome.
 fn run(cfg: &RunConfig, ranks: usize, ckpt: Option<&Path>, restart: Option<&Path>) -> RunOutcome {
-    let threads = if ranks > 0 && ranks % 2 == 0 { 2 } else { 1 };
+    let threads = if ranks > 0 && ranks.is_multiple_of(2) {
+        2
+    } else {
+        1
+    };
     run_on(cfg, ranks, threads, ckpt, restart)
 }
 
@@ -136,7 +140,7 @@ fn same(a: &RunOutcome, b: &RunOutcome, what: &str) {
 }
 
 #[test]
-fn moving_particles_give_the_one_process_outcome_on_two_to_four_ranks() {
+fn moving_particles_give_the_one_process_outcome_on_one_to_four_ranks_and_threads() {
     // The Sec. IV case 2 fluid at Δt = 0.05: list builds, re-sorts and migration in the window.
     let cfg = example(
         "flow_case2",
@@ -144,7 +148,6 @@ fn moving_particles_give_the_one_process_outcome_on_two_to_four_ranks() {
     );
     let one = run(&cfg, 0, None, None);
     assert!(one.counters.list_builds > 4, "{:?}", one.counters);
-    for ranks in 1..=4 {}
     for (ranks, threads) in (1..=4).flat_map(|r| [(r, 1), (r, 2)]) {
         let got = run_on(&cfg, ranks, threads, None, None);
         same(&got, &one, &format!("{ranks} ranks × {threads} threads"));
@@ -263,8 +266,19 @@ fn the_multiscale_box_with_splits_and_merges_gives_the_one_process_outcome() {
         c.splits, c.merges, c.merge_waits, c.list_builds
     );
     assert!(c.splits > 0 && c.merges > 0, "{c:?}");
+    let removed_at = removed_positions(&cfg);
     for ranks in 2..=4 {
-        let (crossing, removed) = across_subdomains(&cfg, ranks);
+        let d = Decomposition::for_spec(&cfg.sim, ranks).unwrap();
+        let removed = removed_at.len();
+        // Within the ghost width of another rank's subdomain: the event's members and
+        // neighbours are on several ranks.
+        let crossing = removed_at
+            .iter()
+            .filter(|&&r| {
+                let me = d.owner(r);
+                (0..ranks).any(|q| q != me && d.distance(r, q) < d.ghost_width)
+            })
+            .count();
         eprintln!(
             "{ranks} ranks: {crossing} of the {removed} particles removed by splits and merges \
              lay within the ghost width of another subdomain"
@@ -273,33 +287,27 @@ fn the_multiscale_box_with_splits_and_merges_gives_the_one_process_outcome() {
             crossing > 0,
             "{ranks} ranks: no split or merge at a subdomain boundary"
         );
-        same(
-            &run(&cfg, ranks, None, None),
-            &one,
-            &format!("{ranks} ranks"),
-        );
+    }
+    for (ranks, threads) in (1..=4).flat_map(|r| [(r, 1), (r, 2)]) {
+        let got = run_on(&cfg, ranks, threads, None, None);
+        same(&got, &one, &format!("{ranks} ranks × {threads} threads"));
     }
 }
 
-/// Over the one-process run of `cfg`: of the particles that splits and merges removed (parents,
-/// merge members; by their positions before the step), how many lay within the ghost width of
-/// another rank's subdomain in the decomposition over `ranks` (were ghosts there): events at a
-/// subdomain boundary, whose members and neighbours are on several ranks.
-fn across_subdomains(cfg: &RunConfig, ranks: usize) -> (usize, usize) {
-    let d = Decomposition::for_spec(&cfg.sim, ranks).unwrap();
+/// The positions (wrapped; those before the step) of the particles that splits and merges
+/// removed over the one-process run of `cfg`: split parents and merge members.
+fn removed_positions(cfg: &RunConfig) -> Vec<[f64; 3]> {
     let mut sim = mesomix_engine::sim::Simulation::new(cfg.sim.clone()).unwrap();
-    let (mut crossing, mut removed) = (0, 0);
+    let mut out = Vec::new();
     for _ in 0..cfg.plan.total_steps() {
         let before = sim.particles().clone();
-        let radius = d.ghost_width;
         sim.step().unwrap();
         let now: std::collections::HashSet<u64> = sim.particles().tag.iter().copied().collect();
-        for i in (0..before.len()).filter(|&i| !now.contains(&before.tag[i])) {
-            let r = cfg.sim.sim_box.wrap(before.pos[i]);
-            let me = d.owner(r);
-            removed += 1;
-            crossing += usize::from((0..ranks).any(|q| q != me && d.distance(r, q) < radius));
-        }
+        out.extend(
+            (0..before.len())
+                .filter(|&i| !now.contains(&before.tag[i]))
+                .map(|i| cfg.sim.sim_box.wrap(before.pos[i])),
+        );
     }
-    (crossing, removed)
+    out
 }

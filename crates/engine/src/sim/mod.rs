@@ -895,7 +895,11 @@ impl Simulation {
                 ps.set_next_tag(g.next_tag());
                 self.comm.replaced(ps);
             }
-            None => self.apply_changes_checked(&changes),
+            None => {
+                self.apply_changes_checked(&changes);
+                // (A decomposed run on one rank: its ghost layer counts the new store.)
+                self.comm.replaced(&self.particles);
+            }
         }
         self.rebuild_moving(flow, step, " after split/merge")?;
         compute_densities(
