@@ -3,7 +3,7 @@
 //! alone prints, writes the outputs and the checkpoints (from the particles of every rank,
 //! gathered in tag order), so a run on R ranks writes what the run in one process writes.
 
-use crate::{Ranks, RunArgs, SILENT, load, run_loaded};
+use crate::run_command::{Ranks, RunArgs, SILENT, load, run_loaded};
 use anyhow::Result;
 use mesomix_engine::comm::Transport;
 use mesomix_engine::domain::Decomposition;
