@@ -292,21 +292,7 @@ impl TrajectoryWriter {
     /// `vtk/` directory for the formats that are on, so that an unwritable place is reported
     /// before the run starts; with both off it touches nothing.
     pub fn new(dir: &Path, opts: &OutputOptions, sim_box: &SimBox) -> Result<Self, OutputError> {
-        let mut w = Self {
-            dir: dir.to_owned(),
-            sim_box: *sim_box,
-            xyz_every: opts.xyz_every,
-            vtk_every: opts.vtk_every,
-            phase: opts.trajectory_phase,
-            xyz: None,
-            xyz_frames: 0,
-            vtk_frames: Vec::new(),
-            h5md_every: opts.h5md_every,
-            #[cfg(feature = "h5md")]
-            h5md: None,
-            last_step: None,
-            silent: false,
-        };
+        let mut w = Self::unopened(dir, opts, sim_box, false);
         if w.is_active() {
             create_dir(dir)?;
         }
@@ -336,9 +322,14 @@ impl TrajectoryWriter {
     /// A writer that knows the triggers of `opts` and writes nothing (the ranks of a decomposed
     /// run other than 0 ask it when frames are due, to gather the particles on rank 0 then).
     pub fn triggers_only(opts: &OutputOptions) -> Self {
+        Self::unopened(Path::new(""), opts, &SimBox::new([1.0; 3], [true; 3]), true)
+    }
+
+    /// A writer with the triggers of `opts` and no file open yet.
+    fn unopened(dir: &Path, opts: &OutputOptions, sim_box: &SimBox, silent: bool) -> Self {
         Self {
-            dir: PathBuf::new(),
-            sim_box: SimBox::new([1.0; 3], [true; 3]),
+            dir: dir.to_owned(),
+            sim_box: *sim_box,
             xyz_every: opts.xyz_every,
             vtk_every: opts.vtk_every,
             phase: opts.trajectory_phase,
@@ -349,7 +340,7 @@ impl TrajectoryWriter {
             #[cfg(feature = "h5md")]
             h5md: None,
             last_step: None,
-            silent: true,
+            silent,
         }
     }
 

@@ -395,21 +395,14 @@ impl Simulation {
             particles.pos[i] = spec.sim_box.wrap(particles.pos[i]);
         }
         comm.start(&mut particles);
-        let mut sim = Self {
-            pairs: PairList::default(),
-            solute_pairs: SolutePairs::default(),
-            solute_stepper: SoluteEulerMaruyama::default(),
-            counters: Counters::default(),
-            solute_through_walls: 0.0,
-            walls: Walls::from_lattices(&spec.lattices, spec.walls),
-            boundary: None,
-            scratch: Scratch::default(),
-            controls: Controls::from_spec(&spec),
-            comm,
-            particles,
-            flow,
+        let mut sim = Self::assemble(
             spec,
-        };
+            particles,
+            PairList::default(),
+            flow,
+            (Counters::default(), 0.0),
+            comm,
+        );
         let mut flow = sim.flow.take();
         rebuild(
             &mut sim.particles,
@@ -487,21 +480,14 @@ impl Simulation {
             None => pair_list(&particles.pos, &particles.h, &spec, false)?,
         };
         pairs.order_by_partner(&particles.tag);
-        let mut sim = Self {
-            pairs,
-            solute_pairs: SolutePairs::default(),
-            solute_stepper: SoluteEulerMaruyama::default(),
-            counters,
-            solute_through_walls,
-            walls: Walls::from_lattices(&spec.lattices, spec.walls),
-            boundary: None,
-            scratch: Scratch::default(),
-            controls: Controls::from_spec(&spec),
-            comm: std::sync::Arc::new(SingleProcess),
-            particles,
-            flow,
+        let mut sim = Self::assemble(
             spec,
-        };
+            particles,
+            pairs,
+            flow,
+            (counters, solute_through_walls),
+            std::sync::Arc::new(SingleProcess),
+        );
         match sim.flow.as_mut() {
             Some(f) => {
                 // ρ was saved; p(ρ) as the last evaluation (or split/merge) computed it.
@@ -518,6 +504,33 @@ impl Simulation {
             }
         }
         Ok(sim)
+    }
+
+    /// A simulation from its parts (the pass buffers empty, the controls the spec's — a restored
+    /// run's caller re-applies its fired events).
+    fn assemble(
+        spec: SimSpec,
+        particles: Particles,
+        pairs: PairList,
+        flow: Option<Flow>,
+        (counters, solute_through_walls): (Counters, f64),
+        comm: std::sync::Arc<dyn Comm>,
+    ) -> Self {
+        Self {
+            pairs,
+            solute_pairs: SolutePairs::default(),
+            solute_stepper: SoluteEulerMaruyama::default(),
+            counters,
+            solute_through_walls,
+            walls: Walls::from_lattices(&spec.lattices, spec.walls),
+            boundary: None,
+            scratch: Scratch::default(),
+            controls: Controls::from_spec(&spec),
+            comm,
+            particles,
+            flow,
+            spec,
+        }
     }
 
     /// One rank of a decomposed run continued from `state` (saved by a run on any number of
@@ -589,21 +602,14 @@ impl Simulation {
             )?;
         }
         pairs.order_by_partner(&particles.tag);
-        let mut sim = Self {
-            pairs,
-            solute_pairs: SolutePairs::default(),
-            solute_stepper: SoluteEulerMaruyama::default(),
-            counters,
-            solute_through_walls,
-            walls: Walls::from_lattices(&spec.lattices, spec.walls),
-            boundary: None,
-            scratch: Scratch::default(),
-            controls: Controls::from_spec(&spec),
-            comm,
-            particles,
-            flow,
+        let mut sim = Self::assemble(
             spec,
-        };
+            particles,
+            pairs,
+            flow,
+            (counters, solute_through_walls),
+            comm,
+        );
         if sim.flow.is_none() {
             compute_densities(
                 &mut sim.particles,
