@@ -221,6 +221,31 @@ fn pair_list(
     Ok(list)
 }
 
+/// The pair list of the last list build of a restored state, ordered by partner tag: from the
+/// reference positions and h of that build for moving particles, from the (never changing)
+/// positions for fixed ones; only pairs with an endpoint among the first `owned` particles.
+fn last_build_pairs(
+    particles: &Particles,
+    flow: Option<&Flow>,
+    spec: &SimSpec,
+    owned: usize,
+) -> Result<PairList, NeighbourError> {
+    let pos = flow.map_or(&particles.pos, |f| &f.ref_pos);
+    let h = flow.map_or(&particles.h, |f| &f.ref_h);
+    let mut pairs = PairList::default();
+    pair_list_into(
+        &mut pairs,
+        &mut Scratch::default(),
+        pos,
+        h,
+        spec,
+        flow.is_some(),
+        owned,
+    )?;
+    pairs.order_by_partner(&particles.tag);
+    Ok(pairs)
+}
+
 /// [`pair_list`] into `list` with the buffers of `scratch`, only the pairs with an endpoint among
 /// the first `owned` particles (a rank's own; all of them in one process).
 fn pair_list_into(
@@ -473,13 +498,7 @@ impl Simulation {
             }),
             _ => unreachable!("check_saved_lengths_of refuses a motion mismatch"),
         };
-        // The list of the last build: from its reference positions for moving particles, from
-        // the (never changing) positions for fixed ones.
-        let mut pairs = match &flow {
-            Some(f) => pair_list(&f.ref_pos, &f.ref_h, &spec, true)?,
-            None => pair_list(&particles.pos, &particles.h, &spec, false)?,
-        };
-        pairs.order_by_partner(&particles.tag);
+        let pairs = last_build_pairs(&particles, flow.as_ref(), &spec, particles.len())?;
         let mut sim = Self::assemble(
             spec,
             particles,
@@ -587,21 +606,7 @@ impl Simulation {
             ref_h,
             ..Flow::for_spec(&spec)
         });
-        let mut pairs = PairList::default();
-        {
-            let pos = flow.as_ref().map_or(&particles.pos, |f| &f.ref_pos);
-            let h = flow.as_ref().map_or(&particles.h, |f| &f.ref_h);
-            pair_list_into(
-                &mut pairs,
-                &mut Scratch::default(),
-                pos,
-                h,
-                &spec,
-                flow.is_some(),
-                owned,
-            )?;
-        }
-        pairs.order_by_partner(&particles.tag);
+        let pairs = last_build_pairs(&particles, flow.as_ref(), &spec, owned)?;
         let mut sim = Self::assemble(
             spec,
             particles,
