@@ -80,10 +80,11 @@ pub trait Comm: Send + Sync + std::fmt::Debug {
     fn ghost_width(&self) -> Option<f64> {
         None
     }
-    /// The sum of the fixed-point partial sums `x` over all ranks (exact: integers; see
-    /// `crate::exact`).
-    fn sum_fixed(&self, x: crate::exact::FixedSum) -> crate::exact::FixedSum {
-        x
+    /// Replace every rank's `tally` with the slot-wise sum of the tallies of all ranks (exact:
+    /// integers; see `crate::exact`). Every rank lays its tally out the same way. One process:
+    /// nothing. Collective.
+    fn sum_tally(&self, tally: &mut crate::exact::Tally) {
+        let _ = tally;
     }
     /// Every rank's `bytes`, in rank order, on rank 0 (`Some` there, `None` on the others):
     /// what the outputs of a run are written from. Collective.

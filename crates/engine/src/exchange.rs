@@ -344,17 +344,16 @@ impl Comm for Decomposed {
     fn sum_u64(&self, x: u64) -> u64 {
         self.transport.gather_u64(x).into_iter().sum()
     }
-    fn sum_fixed(&self, x: crate::exact::FixedSum) -> crate::exact::FixedSum {
-        self.all_gather(x.raw().to_le_bytes().to_vec())
-            .iter()
-            .map(|b| {
-                let raw = i128::from_le_bytes(b[..16].try_into().expect("sixteen bytes"));
-                crate::exact::FixedSum::from_raw(raw)
-            })
-            .fold(
-                crate::exact::FixedSum::default(),
-                crate::exact::FixedSum::merge,
-            )
+    fn sum_tally(&self, tally: &mut crate::exact::Tally) {
+        let mine = tally.to_bytes();
+        let mut total = crate::exact::Tally {
+            sums: vec![Default::default(); tally.sums.len()],
+            counts: vec![0; tally.counts.len()],
+        };
+        for bytes in self.all_gather(mine) {
+            total.merge(&tally.from_bytes_like(&bytes).expect(CORRUPT));
+        }
+        *tally = total;
     }
     fn gather(&self, bytes: Vec<u8>) -> Option<Vec<Vec<u8>>> {
         let n = self.transport.ranks();

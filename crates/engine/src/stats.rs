@@ -3,7 +3,49 @@
 //! Writers and analyzers read the state and never change it. A group is the set of fluid particles
 //! of one mass (compared with exact bit equality, as masses are copied, never recomputed).
 
+use crate::comm::Comm;
+use crate::exact::{Tally, TallyReader};
 use crate::particles::{Kind, Particles};
+
+/// The fluid masses among the first `owned` particles of every rank that are not in `known`,
+/// in the order of their smallest tag: the order in which a sweep over the whole system in tag
+/// order meets them (masses compared with bit equality). Collective in a decomposed run (one
+/// `any`, and a gather only when some rank met a new mass).
+pub fn new_masses(particles: &Particles, owned: usize, known: &[f64], comm: &dyn Comm) -> Vec<f64> {
+    // (mass, smallest tag) of the masses new here.
+    let mut found: Vec<(f64, u64)> = Vec::new();
+    for i in 0..owned {
+        let m = particles.mass[i];
+        if particles.kind[i] != Kind::Fluid || known.contains(&m) {
+            continue;
+        }
+        let tag = particles.tag[i];
+        match found.iter_mut().find(|f| f.0 == m) {
+            Some(f) => f.1 = f.1.min(tag),
+            None => found.push((m, tag)),
+        }
+    }
+    if comm.ranks() > 1 && comm.any(!found.is_empty()) {
+        let bytes = found
+            .iter()
+            .flat_map(|(m, t)| m.to_le_bytes().into_iter().chain(t.to_le_bytes()))
+            .collect();
+        let mut all: Vec<(f64, u64)> = Vec::new();
+        for from in comm.all_gather(bytes) {
+            for rec in from.chunks_exact(16) {
+                let m = f64::from_le_bytes(rec[..8].try_into().expect("8 bytes"));
+                let t = u64::from_le_bytes(rec[8..].try_into().expect("8 bytes"));
+                match all.iter_mut().find(|f| f.0 == m) {
+                    Some(f) => f.1 = f.1.min(t),
+                    None => all.push((m, t)),
+                }
+            }
+        }
+        found = all;
+    }
+    found.sort_by_key(|f| f.1);
+    found.into_iter().map(|f| f.0).collect()
+}
 
 /// A time series of per-sample group averages, kept at bounded memory by merging neighbouring
 /// entries pairwise (doubling the bin width) whenever it reaches [`Series::CAP`] entries.
@@ -103,12 +145,16 @@ impl Histogram {
 
     /// Add one value.
     pub fn add(&mut self, x: f64) {
-        let b = ((x - self.lo) / (self.hi - self.lo) * self.counts.len() as f64).floor();
-        if b >= 0.0 && (b as usize) < self.counts.len() {
-            self.counts[b as usize] += 1;
-        } else {
-            self.outside += 1;
+        match self.bin(x) {
+            Some(b) => self.counts[b] += 1,
+            None => self.outside += 1,
         }
+    }
+
+    /// The bin of `x` (`None`: outside [lo, hi), or NaN).
+    pub fn bin(&self, x: f64) -> Option<usize> {
+        let b = ((x - self.lo) / (self.hi - self.lo) * self.counts.len() as f64).floor();
+        (b >= 0.0 && (b as usize) < self.counts.len()).then_some(b as usize)
     }
 
     /// Bin width.
@@ -175,18 +221,19 @@ pub struct PhiStats {
 }
 
 impl PhiStats {
-    /// Accumulators for the masses present in `particles`; each group's histogram range comes
-    /// from `range(mass)` with `bins` bins.
+    /// Accumulators for the masses present in `particles` (one process); each group's histogram
+    /// range comes from `range(mass)` with `bins` bins.
     pub fn new(particles: &Particles, bins: usize, range: impl Fn(f64) -> (f64, f64)) -> Self {
-        let mut masses: Vec<f64> = Vec::new();
-        for i in particles.indices_by_tag() {
-            if particles.kind[i] == Kind::Fluid && !masses.contains(&particles.mass[i]) {
-                masses.push(particles.mass[i]);
-            }
-        }
+        let masses = new_masses(particles, particles.len(), &[], &crate::comm::SingleProcess);
+        Self::with_masses(&masses, bins, range)
+    }
+
+    /// Accumulators for the groups of `masses`, in that order (a decomposed run: the masses of
+    /// every rank, [`new_masses`]).
+    pub fn with_masses(masses: &[f64], bins: usize, range: impl Fn(f64) -> (f64, f64)) -> Self {
         let groups = masses
-            .into_iter()
-            .map(|mass| {
+            .iter()
+            .map(|&mass| {
                 let (lo, hi) = range(mass);
                 GroupAccumulator {
                     mass,
@@ -199,30 +246,59 @@ impl PhiStats {
         Self { groups, taken: 0 }
     }
 
-    /// Record one sample of every fluid particle's φ (summed in tag order).
+    /// Record one sample of every fluid particle's φ (one process).
     pub fn sample(&mut self, particles: &Particles) {
-        self.sample_in(particles, &particles.indices_by_tag());
+        let mut tally = Tally::new();
+        self.tally(particles, particles.len(), &mut tally);
+        self.add(&mut TallyReader::new(&tally));
     }
 
-    /// [`PhiStats::sample`] with the particles' storage indices in tag order given (`order`):
-    /// the sums then do not depend on the storage order, nor on how a decomposed run gathered
-    /// the particles.
-    pub fn sample_in(&mut self, particles: &Particles, order: &[usize]) {
-        let mut sums = vec![(0.0f64, 0.0f64, 0usize); self.groups.len()];
-        for &i in order {
-            if particles.kind[i] != crate::particles::Kind::Fluid {
+    /// Open this sample's slots in `tally` and add the first `owned` particles of `particles`
+    /// (a rank's own; ghosts are stored after them) to them: per group Σφ, Σφ², the count and
+    /// the histogram's counts. Summed over the ranks ([`crate::comm::Comm::sum_tally`]) and read
+    /// back by [`PhiStats::add`], it is the sample of the whole system, the same bits for any
+    /// decomposition.
+    pub fn tally(&self, particles: &Particles, owned: usize, tally: &mut Tally) {
+        let bins = |g: &GroupAccumulator| g.histogram.counts.len() + 1;
+        let sums = tally.open_sums(2 * self.groups.len());
+        let counts = tally.open_counts(self.groups.iter().map(|g| 1 + bins(g)).sum());
+        let mut first_count = Vec::with_capacity(self.groups.len());
+        let mut at = counts;
+        for g in &self.groups {
+            first_count.push(at);
+            at += 1 + bins(g);
+        }
+        for i in 0..owned {
+            if particles.kind[i] != Kind::Fluid {
                 continue;
             }
             let m = particles.mass[i];
-            if let Some(k) = self.groups.iter().position(|g| g.mass == m) {
-                let phi = particles.phi[i];
-                sums[k].0 += phi;
-                sums[k].1 += phi * phi;
-                sums[k].2 += 1;
-                self.groups[k].histogram.add(phi);
-            }
+            let Some(k) = self.groups.iter().position(|g| g.mass == m) else {
+                continue;
+            };
+            let phi = particles.phi[i];
+            tally.sums[sums + 2 * k].add(phi);
+            tally.sums[sums + 2 * k + 1].add(phi * phi);
+            let c = first_count[k];
+            tally.counts[c] += 1;
+            let h = &self.groups[k].histogram;
+            let slot = h.bin(phi).unwrap_or(h.counts.len());
+            tally.counts[c + 1 + slot] += 1;
         }
-        for (g, (s1, s2, n)) in self.groups.iter_mut().zip(sums) {
+    }
+
+    /// Take the sample whose sums [`PhiStats::tally`] opened, from the reduced tally (read in
+    /// the order the slots were opened).
+    pub fn add(&mut self, r: &mut TallyReader<'_>) {
+        let moments: Vec<(f64, f64)> = self.groups.iter().map(|_| (r.sum(), r.sum())).collect();
+        for (g, (s1, s2)) in self.groups.iter_mut().zip(moments) {
+            let n = r.count() as usize;
+            let bins = g.histogram.counts.len();
+            let counts = r.counts(bins + 1);
+            for (c, add) in g.histogram.counts.iter_mut().zip(counts) {
+                *c += add;
+            }
+            g.histogram.outside += counts[bins];
             g.last_count = n;
             if n > 0 {
                 g.series.push(s1 / n as f64, s2 / n as f64);

@@ -194,15 +194,17 @@ impl PairBoundary {
     /// ([`crate::exact`]), so the same bits for any order of the pairs and any decomposition.
     /// Collective in a decomposed run.
     pub fn wall_influx(&self, flux: &[f64], comm: &dyn crate::comm::Comm) -> f64 {
-        let mut sum = crate::exact::FixedSum::default();
+        let mut tally = crate::exact::Tally::new();
+        tally.open_sums(1);
         for &p in &self.wall_pairs {
             let p = p as usize;
-            sum.add(match self.wall_end[p] {
+            tally.sums[0].add(match self.wall_end[p] {
                 WallEnd::J => flux[p],
                 _ => -flux[p],
             });
         }
-        comm.sum_fixed(sum).value()
+        comm.sum_tally(&mut tally);
+        tally.sums[0].value()
     }
 }
 

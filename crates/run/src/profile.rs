@@ -65,6 +65,8 @@
 
 use crate::files::{OutputError, create_dir, write_text};
 use crate::plot::{Figure, PlotError, draw_legend, draw_to};
+use mesomix_engine::comm::Comm;
+use mesomix_engine::exact::{Tally, TallyReader};
 use mesomix_engine::particles::{Kind, Particles};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -301,6 +303,10 @@ pub struct ProfileAccumulator {
     masses: Vec<f64>,
     /// Per bin, per mass: particle-samples in the current window.
     mass_counts: Vec<Vec<u64>>,
+    /// Masses met for the first time by the sample being taken ([`ProfileAccumulator::prepare`]),
+    /// joining `masses` when it is added (empty between samples).
+    #[serde(skip)]
+    incoming: Vec<f64>,
 }
 
 impl ProfileAccumulator {
@@ -323,6 +329,7 @@ impl ProfileAccumulator {
             masses: Vec::new(),
             mass_counts: vec![Vec::new(); bins],
             windows: Vec::new(),
+            incoming: Vec::new(),
         }
     }
 
@@ -359,14 +366,67 @@ impl ProfileAccumulator {
     }
 
     /// Add one sample: the fluid particles of `ps` at production time `t` (time since the start
-    /// of production). Closes the current window first if `t` lies beyond its end.
+    /// of production), in one process. Closes the current window first if `t` lies beyond its
+    /// end.
     pub fn sample(&mut self, ps: &Particles, t: f64) {
-        self.sample_in(ps, &ps.indices_by_tag(), t);
+        let one = mesomix_engine::comm::SingleProcess;
+        self.prepare(ps, ps.len(), &one);
+        let mut tally = Tally::new();
+        self.tally(ps, ps.len(), &mut tally);
+        self.add(&mut TallyReader::new(&tally), t);
     }
 
-    /// [`ProfileAccumulator::sample`] with the storage indices of `ps` in tag order given
-    /// (`order`): the bin sums run in tag order, whatever the storage order.
-    pub fn sample_in(&mut self, ps: &Particles, order: &[usize], t: f64) {
+    /// First of a sample's three parts (then [`ProfileAccumulator::tally`], the reduction and
+    /// [`ProfileAccumulator::add`]): learn the particle masses that the first `owned` fluid
+    /// particles of `ps` of every rank bring for the first time, in order of their smallest tag
+    /// (`mesomix_engine::stats::new_masses`; collective in a decomposed run).
+    pub fn prepare(&mut self, ps: &Particles, owned: usize, comm: &dyn Comm) {
+        let mut known = self.masses.clone();
+        known.extend_from_slice(&self.incoming);
+        let new = mesomix_engine::stats::new_masses(ps, owned, &known, comm);
+        self.incoming.extend(new);
+    }
+
+    /// Open this sample's slots in `tally` and add the fluid particles among the first `owned`
+    /// of `ps` (a rank's own) to them: per bin Σ m, Σ m φ, Σ ρ, Σ h, Σ m v (exact sums), the
+    /// count and the count of each mass. Summed over the ranks and read back by
+    /// [`ProfileAccumulator::add`], the sample of the whole system, the same bits for any
+    /// decomposition.
+    pub fn tally(&self, ps: &Particles, owned: usize, tally: &mut Tally) {
+        let bins = self.bins_len();
+        let nm = self.masses.len() + self.incoming.len();
+        let s0 = tally.open_sums(7 * bins);
+        let c0 = tally.open_counts((1 + nm) * bins);
+        for i in 0..owned {
+            if ps.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let b = self.bin_of(ps.pos[i][self.spec.axis]);
+            let m = ps.mass[i];
+            let g = self
+                .masses
+                .iter()
+                .chain(&self.incoming)
+                .position(|&x| x == m)
+                .expect("prepare met every mass");
+            let s = &mut tally.sums[s0 + 7 * b..s0 + 7 * (b + 1)];
+            s[0].add(m);
+            s[1].add(m * ps.phi[i]);
+            s[2].add(ps.rho[i]);
+            s[3].add(ps.h[i]);
+            for d in 0..3 {
+                s[4 + d].add(m * ps.vel[i][d]);
+            }
+            let c = c0 + (1 + nm) * b;
+            tally.counts[c] += 1;
+            tally.counts[c + 1 + g] += 1;
+        }
+    }
+
+    /// Take the sample at production time `t` whose slots [`ProfileAccumulator::tally`]
+    /// opened, from the reduced tally. Closes the current window first if `t` lies beyond its
+    /// end.
+    pub fn add(&mut self, r: &mut TallyReader<'_>, t: f64) {
         let k = self.window_of(t);
         let k = match self.current {
             Some(c) if k > c => {
@@ -378,36 +438,29 @@ impl ProfileAccumulator {
             None => k,
         };
         self.current = Some(k);
+        let incoming = std::mem::take(&mut self.incoming);
+        self.masses.extend(incoming);
+        let nm = self.masses.len();
 
         for s in &mut self.scratch {
-            *s = BinSums::default();
-        }
-        for &i in order {
-            if ps.kind[i] != Kind::Fluid {
-                continue;
-            }
-            let b = self.bin_of(ps.pos[i][self.spec.axis]);
-            let m = ps.mass[i];
-            let g = match self.masses.iter().position(|&x| x == m) {
-                Some(g) => g,
-                None => {
-                    self.masses.push(m);
-                    self.masses.len() - 1
-                }
+            let v: [f64; 7] = std::array::from_fn(|_| r.sum());
+            *s = BinSums {
+                count: 0,
+                mass: v[0],
+                mphi: v[1],
+                rho: v[2],
+                h: v[3],
+                mv: [v[4], v[5], v[6]],
             };
-            let counts = &mut self.mass_counts[b];
-            if counts.len() <= g {
-                counts.resize(g + 1, 0);
+        }
+        for (s, counts) in self.scratch.iter_mut().zip(&mut self.mass_counts) {
+            let c = r.counts(1 + nm);
+            s.count = c[0];
+            if counts.len() < nm {
+                counts.resize(nm, 0);
             }
-            counts[g] += 1;
-            let s = &mut self.scratch[b];
-            s.count += 1;
-            s.mass += m;
-            s.mphi += m * ps.phi[i];
-            s.rho += ps.rho[i];
-            s.h += ps.h[i];
-            for d in 0..3 {
-                s.mv[d] += m * ps.vel[i][d];
+            for (a, b) in counts.iter_mut().zip(&c[1..]) {
+                *a += b;
             }
         }
         for ((tot, s), bt) in self.sums.iter_mut().zip(&self.scratch).zip(&mut self.batch) {
@@ -881,6 +934,29 @@ mod tests {
             profile_names(&[s(2), s(0), s(2), s(2)]),
             ["z", "x", "z_p2", "z_p3"]
         );
+    }
+
+    /// A sample tallied in two parts (two ranks' particles) and merged gives the bits of the
+    /// sample of all particles at once: the sums are exact.
+    #[test]
+    fn a_sample_in_parts_is_the_sample_of_the_whole() {
+        let ps = particles();
+        let mut whole = ProfileAccumulator::new(spec(None), "z", 4.0);
+        whole.sample(&ps, 1.0);
+        let mut parts = ProfileAccumulator::new(spec(None), "z", 4.0);
+        parts.prepare(&ps, ps.len(), &mesomix_engine::comm::SingleProcess);
+        let mut rest = Particles::new();
+        for i in [3, 2] {
+            rest.push(particle(ps.kind[i], ps.pos[i][2], ps.mass[i], ps.phi[i]));
+        }
+        rest.rho = vec![ps.rho[3], ps.rho[2]];
+        let (mut a, mut b) = (Tally::new(), Tally::new());
+        parts.tally(&ps, 2, &mut a);
+        parts.tally(&rest, 2, &mut b);
+        a.merge(&b);
+        parts.add(&mut TallyReader::new(&a), 1.0);
+        let (w, p) = (whole.finish(1.0), parts.finish(1.0));
+        assert_eq!(format!("{:?}", w.windows), format!("{:?}", p.windows));
     }
 
     #[test]

@@ -7,14 +7,15 @@
 
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
 use crate::profile::{Profile, ProfileAccumulator, profile_names};
-pub use crate::records::{Phase, ThermoRow, thermo_row, thermo_row_of};
+pub use crate::records::{Phase, ThermoRow, thermo_from, thermo_row, tally_thermo};
 pub use crate::state::{Averages, RunState};
 use mesomix_config::EventTime;
 use mesomix_config::RunConfig;
 use mesomix_engine::comm::Comm;
 use mesomix_engine::hash::trajectory_hash;
 use mesomix_engine::integrate::StepError;
-use mesomix_engine::particles::Particles;
+use mesomix_engine::exact::{Tally, TallyReader};
+use mesomix_engine::particles::{Kind, Particles};
 use mesomix_engine::sim::{Counters, SetupError, Simulation};
 use mesomix_engine::spec::{Entropy, Scheme};
 use mesomix_engine::stats::{GroupResult, PhiStats};
@@ -253,42 +254,83 @@ impl FrameSink for crate::trajectory::TrajectoryWriter {
     }
 }
 
-/// Σ over the fluid particles of `ps` in the tag order `order`: (solute, mass, momentum).
-fn fluid_sums(ps: &Particles, order: &[usize]) -> (f64, f64, [f64; 3]) {
-    let (mut solute, mut mass, mut momentum) = (0.0, 0.0, [0.0; 3]);
-    for &i in order {
-        if ps.kind[i] != mesomix_engine::particles::Kind::Fluid {
+/// Open the slots of the whole system's totals in `tally` and add the first `owned` particles
+/// of `ps` (a rank's own) to them: over the fluid Σ m φ, Σ m, Σ m v, Σ m |v|; the particles and
+/// the fluid particles. Exact sums: the same bits for any decomposition. [`Totals::read`] reads
+/// them back.
+fn tally_totals(ps: &Particles, owned: usize, tally: &mut Tally) {
+    let s = tally.open_sums(6);
+    let c = tally.open_counts(2);
+    tally.counts[c] += owned as u64;
+    for i in 0..owned {
+        if ps.kind[i] != Kind::Fluid {
             continue;
         }
-        solute += ps.mass[i] * ps.phi[i];
-        mass += ps.mass[i];
-        for (p, v) in momentum.iter_mut().zip(ps.vel[i]) {
-            *p += ps.mass[i] * v;
+        let (m, v) = (ps.mass[i], ps.vel[i]);
+        tally.sums[s].add(m * ps.phi[i]);
+        tally.sums[s + 1].add(m);
+        for k in 0..3 {
+            tally.sums[s + 2 + k].add(m * v[k]);
         }
+        tally.sums[s + 5].add(m * v.iter().map(|x| x * x).sum::<f64>().sqrt());
+        tally.counts[c + 1] += 1;
     }
-    (solute, mass, momentum)
 }
 
-/// The runner's state at the start of a fresh run, from the whole system's particles `ps`
-/// (`order`: their indices in tag order) at `time` (none on the ranks of a decomposed run other
-/// than 0: they keep no statistics).
-fn fresh_state(cfg: &RunConfig, view: Option<(&Particles, &[usize])>, time: f64) -> RunState {
-    let empty = Particles::new();
-    let (ps, order) = view.unwrap_or((&empty, &[]));
-    let (solute_initial, mass_initial, momentum_initial) = fluid_sums(ps, order);
-    let phi_bar = solute_initial / mass_initial;
+/// The whole system's totals, from the slots [`tally_totals`] opened.
+#[derive(Debug, Clone, Copy)]
+struct Totals {
+    solute: f64,
+    mass: f64,
+    momentum: [f64; 3],
+    momentum_scale: f64,
+    particles: usize,
+    fluid: usize,
+}
+
+impl Totals {
+    /// Read the slots of [`tally_totals`] (after the reduction).
+    fn read(r: &mut TallyReader<'_>) -> Self {
+        let (solute, mass) = (r.sum(), r.sum());
+        let momentum = std::array::from_fn(|_| r.sum());
+        let momentum_scale = r.sum();
+        Self {
+            solute,
+            mass,
+            momentum,
+            momentum_scale,
+            particles: r.count() as usize,
+            fluid: r.count() as usize,
+        }
+    }
+
+    /// The totals of `sim`'s whole system now (collective in a decomposed run).
+    fn of(sim: &Simulation) -> Self {
+        let ps = sim.particles();
+        let mut tally = Tally::new();
+        tally_totals(ps, sim.comm().owned().unwrap_or(ps.len()), &mut tally);
+        sim.comm().sum_tally(&mut tally);
+        Self::read(&mut TallyReader::new(&tally))
+    }
+}
+
+/// The runner's state at the start of a fresh run of `sim` (collective in a decomposed run:
+/// every rank keeps the same statistics, summed over the ranks, and rank 0 writes them).
+fn fresh_state(cfg: &RunConfig, sim: &Simulation) -> RunState {
+    let totals = Totals::of(sim);
+    let phi_bar = totals.solute / totals.mass;
     let m0 = cfg.sim.fluid.molecule_mass;
     // Histogram range: φ̄ ± 6σ of Eq. (31), inside [0, 1].
     let range = |m: f64| {
         let s = eq31_variance(phi_bar, m, m0).sqrt();
         ((phi_bar - 6.0 * s).max(0.0), (phi_bar + 6.0 * s).min(1.0))
     };
+    let ps = sim.particles();
+    let owned = sim.comm().owned().unwrap_or(ps.len());
+    let masses = mesomix_engine::stats::new_masses(ps, owned, &[], sim.comm());
     RunState {
-        stats: PhiStats::new(ps, cfg.output.histogram_bins, range),
-        thermo: match view {
-            Some(_) => vec![thermo_row_of(ps, order, eos_of(cfg), 0, time)],
-            None => Vec::new(),
-        },
+        stats: PhiStats::with_masses(&masses, cfg.output.histogram_bins, range),
+        thermo: vec![thermo_row(sim)],
         averages: Averages::default(),
         profiles: cfg
             .output
@@ -299,17 +341,12 @@ fn fresh_state(cfg: &RunConfig, view: Option<(&Particles, &[usize])>, time: f64)
             .collect(),
         pending: (0..cfg.plan.events.len()).collect(),
         events_fired: Vec::new(),
-        solute_initial,
-        mass_initial,
-        momentum_initial,
+        solute_initial: totals.solute,
+        mass_initial: totals.mass,
+        momentum_initial: totals.momentum,
         phi_bar,
         wall_seconds: 0.0,
     }
-}
-
-/// The equation of state the thermo rows' pressures come from (moving particles only).
-fn eos_of(cfg: &RunConfig) -> Option<&mesomix_engine::spec::Eos> {
-    (cfg.sim.run.motion == mesomix_engine::spec::Motion::Moving).then_some(&cfg.sim.fluid.eos)
 }
 
 /// Whether `cfg` may continue from checkpoint `c`: the same physics (only `run.steps` and
@@ -537,17 +574,13 @@ pub struct Run<'a> {
     view: View,
 }
 
-/// The whole system as the runner's statistics and outputs read it: the store's indices in tag
-/// order (one process), or the particles of every rank gathered on rank 0 (a decomposed run).
+/// The whole system's particles, for what reads them all at once (frames, the final hash): the
+/// store itself in one process, the particles of every rank gathered on rank 0 in a decomposed
+/// run (the statistics do not need it: each rank sums its own, [`Run::record`]).
 #[derive(Debug, Default)]
 struct View {
     /// A decomposed run's gathered particles (rank 0; empty elsewhere and in one process).
     gathered: Particles,
-    /// Indices of the viewed particles in tag order.
-    by_tag: Vec<usize>,
-    /// (list builds, particles) when `by_tag` was made for a one-process store (its storage
-    /// order changes only at list builds).
-    key: Option<(u64, usize)>,
     /// Steps done when the view was last refreshed.
     at: Option<u64>,
     /// Whether this rank holds the view (one process, or rank 0).
@@ -564,22 +597,10 @@ impl View {
         }
         self.at = Some(step);
         if sim.comm().ranks() == 1 {
-            let ps = sim.particles();
-            let key = (sim.counters().list_builds, ps.len());
-            if self.key != Some(key) {
-                self.key = Some(key);
-                self.by_tag = ps.indices_by_tag();
-            }
             self.here = true;
         } else {
             self.gathered.truncate(0);
             self.here = sim.gather_particles_into(&mut self.gathered);
-            if self.here {
-                self.by_tag.clear();
-                self.by_tag.extend(0..self.gathered.len());
-                let tags = &self.gathered.tag;
-                self.by_tag.sort_unstable_by_key(|&i| tags[i]);
-            }
         }
         self.here
     }
@@ -589,14 +610,14 @@ impl View {
         self.at = None;
     }
 
-    /// The particles and their tag order (after a [`View::refresh`] that returned true).
-    fn get<'s>(&'s self, sim: &'s Simulation) -> (&'s Particles, &'s [usize]) {
-        let ps = if sim.comm().ranks() == 1 {
+    /// The whole system's particles, in any storage order (after a [`View::refresh`] that
+    /// returned true).
+    fn get<'s>(&'s self, sim: &'s Simulation) -> &'s Particles {
+        if sim.comm().ranks() == 1 {
             sim.particles()
         } else {
             &self.gathered
-        };
-        (ps, &self.by_tag)
+        }
     }
 }
 
@@ -613,7 +634,6 @@ impl<'a> Run<'a> {
         let plan = &cfg.plan;
         let total = plan.total_steps();
         let restarted_from_step = opts.restart.as_ref().map(|c| c.step);
-        let mut view = View::default();
         let (sim, st) = match opts.restart {
             Some(c) => restore(cfg, c, opts.comm)?,
             None => {
@@ -621,8 +641,7 @@ impl<'a> Run<'a> {
                     Some(comm) => Simulation::new_decomposed(cfg.sim.clone(), comm)?,
                     None => Simulation::new_with(cfg.sim.clone(), init)?,
                 };
-                let here = view.refresh(&sim);
-                let st = fresh_state(cfg, here.then(|| view.get(&sim)), sim.time());
+                let st = fresh_state(cfg, &sim);
                 (sim, st)
             }
         };
@@ -642,7 +661,7 @@ impl<'a> Run<'a> {
             seconds: 0.0,
             failed: None,
             frames: opts.frames,
-            view,
+            view: View::default(),
         })
     }
 
@@ -862,20 +881,8 @@ impl<'a> Run<'a> {
             let plan = &self.cfg.plan;
             let sample = phase == Phase::Production
                 && (k - plan.equilibration_steps).is_multiple_of(plan.sample_every);
-            if (thermo || sample) && self.view.refresh(&self.sim) {
-                let (ps, order) = self.view.get(&self.sim);
-                let row = thermo_row_of(ps, order, eos_of(&self.cfg), k, self.sim.time());
-                if thermo {
-                    self.st.thermo.push(row);
-                }
-                if sample {
-                    self.st.stats.sample_in(ps, order);
-                    self.st.averages.add(&row);
-                    let t = (k - plan.equilibration_steps) as f64 * dt;
-                    for p in &mut self.st.profiles {
-                        p.sample_in(ps, order, t);
-                    }
-                }
+            if thermo || sample {
+                self.record(k, thermo, sample);
             }
             // The observer after the bookkeeping: an observer only reads the state, so the
             // order changes nothing, and an observer's error leaves the step fully counted.
@@ -905,6 +912,42 @@ impl<'a> Run<'a> {
         Ok(())
     }
 
+    /// The bookkeeping after `k` steps: the thermo row (with `thermo`) and the production
+    /// sample (with `sample`: φ statistics, averages, profiles). Each rank sums its own
+    /// particles into one tally, reduced over the ranks in one message (collective in a
+    /// decomposed run): every rank keeps the same statistics, the one-process bits.
+    fn record(&mut self, k: u64, thermo: bool, sample: bool) {
+        let (sim, st) = (&self.sim, &mut self.st);
+        let ps = sim.particles();
+        let comm = sim.comm();
+        let owned = comm.owned().unwrap_or(ps.len());
+        let eos = &self.cfg.sim.fluid.eos;
+        let moving = self.cfg.sim.run.motion == mesomix_engine::spec::Motion::Moving;
+        let mut tally = Tally::new();
+        tally_thermo(ps, owned, eos, moving, &mut tally);
+        if sample {
+            st.stats.tally(ps, owned, &mut tally);
+            for p in &mut st.profiles {
+                p.prepare(ps, owned, comm);
+                p.tally(ps, owned, &mut tally);
+            }
+        }
+        comm.sum_tally(&mut tally);
+        let mut r = TallyReader::new(&tally);
+        let row = thermo_from(&mut r, eos, k, sim.time());
+        if thermo {
+            st.thermo.push(row);
+        }
+        if sample {
+            st.stats.add(&mut r);
+            st.averages.add(&row);
+            let t = (k - self.cfg.plan.equilibration_steps) as f64 * self.cfg.sim.run.dt;
+            for p in &mut st.profiles {
+                p.add(&mut r, t);
+            }
+        }
+    }
+
     /// The frames due after `step` steps, if any (collective in a decomposed run: the
     /// particles are gathered on rank 0, which writes).
     fn write_frame(&mut self, step: u64) -> Result<(), RunError> {
@@ -915,7 +958,7 @@ impl<'a> Run<'a> {
         if !frames.due(step, phase) || !self.view.refresh(&self.sim) {
             return Ok(());
         }
-        let (ps, _) = self.view.get(&self.sim);
+        let ps = self.view.get(&self.sim);
         frames.write(ps, self.sim.time(), step)?;
         Ok(())
     }
@@ -977,32 +1020,25 @@ impl<'a> Run<'a> {
         let t0 = Instant::now();
         self.save(self.elapsed(t0))?;
         let wall_seconds = self.elapsed(t0);
+        let pairs = self.sim.comm().sum_u64(self.sim.pairs().len() as u64);
+        let totals = Totals::of(&self.sim);
+        let last = FinalState {
+            particles: totals.particles,
+            fluid: totals.fluid,
+            solute: totals.solute,
+            mass: totals.mass,
+            momentum: totals.momentum,
+            momentum_scale: totals.momentum_scale,
+            pairs,
+        };
+        // The hash reads the whole system in tag order: the one gather of a decomposed run's
+        // ending (rank 0 holds it; the other ranks report 0).
         let mut view = std::mem::take(&mut self.view);
         view.invalidate();
-        let pairs = self.sim.comm().sum_u64(self.sim.pairs().len() as u64);
-        let (last, trajectory_hash) = if view.refresh(&self.sim) {
-            let (ps, order) = view.get(&self.sim);
-            let (solute, mass, momentum) = fluid_sums(ps, order);
-            let fluid: Vec<usize> = order
-                .iter()
-                .copied()
-                .filter(|&i| ps.kind[i] == mesomix_engine::particles::Kind::Fluid)
-                .collect();
-            let last = FinalState {
-                particles: ps.len(),
-                fluid: fluid.len(),
-                solute,
-                mass,
-                momentum,
-                momentum_scale: fluid
-                    .iter()
-                    .map(|&i| ps.mass[i] * ps.vel[i].iter().map(|v| v * v).sum::<f64>().sqrt())
-                    .sum(),
-                pairs,
-            };
-            (last, trajectory_hash(ps))
+        let trajectory_hash = if view.refresh(&self.sim) {
+            trajectory_hash(view.get(&self.sim))
         } else {
-            (FinalState::default(), 0)
+            0
         };
         let Self {
             cfg,
