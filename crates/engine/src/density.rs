@@ -76,9 +76,11 @@ pub fn compute_densities(
     kernel: KernelKind,
 ) {
     let mut scratch = DensityScratch::default();
+    let all = particles.len();
     densities(
         &mut scratch,
         particles,
+        all,
         pairs,
         sim_box,
         kernel,
@@ -94,10 +96,13 @@ pub struct DensityScratch {
 }
 
 /// [`compute_densities`] with its buffers in `scratch` (no allocation once they have grown to
-/// the pair list's length).
+/// the pair list's length), for the first `owned` particles only: a decomposed run's ghosts
+/// (stored after them, their pairs incomplete) get theirs from their owners, and the others keep
+/// their values until then.
 pub fn compute_densities_with(
     scratch: &mut DensityScratch,
     particles: &mut Particles,
+    owned: usize,
     pairs: &PairList,
     sim_box: &SimBox,
     kernel: KernelKind,
@@ -105,6 +110,7 @@ pub fn compute_densities_with(
     densities(
         scratch,
         particles,
+        owned,
         pairs,
         sim_box,
         kernel,
@@ -116,6 +122,7 @@ pub fn compute_densities_with(
 fn densities(
     scratch: &mut DensityScratch,
     particles: &mut Particles,
+    owned: usize,
     pairs: &PairList,
     sim_box: &SimBox,
     kernel: KernelKind,
@@ -127,10 +134,10 @@ fn densities(
     // Each particle's two sums go straight to its own slots of ρ and ν.
     particles.rho.resize(n, 0.0);
     particles.nu.resize(n, 0.0);
-    let sums = particles
-        .rho
+    let owned = owned.min(n);
+    let sums = particles.rho[..owned]
         .par_chunks_mut(PARTICLE_CHUNK)
-        .zip(particles.nu.par_chunks_mut(PARTICLE_CHUNK))
+        .zip(particles.nu[..owned].par_chunks_mut(PARTICLE_CHUNK))
         .enumerate();
     let uniform = h.first().filter(|&&h0| h.iter().all(|&x| x == h0));
     // The per-pair buffer of the uniform path costs 8 bytes a pair; for very large lists the
@@ -259,9 +266,11 @@ mod tests {
         let pairs = build_pairs(&ps.pos, &cut, &sim_box).unwrap();
         compute_densities(&mut ps, &pairs, &sim_box, kernel);
         let buffered = (ps.rho.clone(), ps.nu.clone());
+        let all = ps.len();
         densities(
             &mut DensityScratch::default(),
             &mut ps,
+            all,
             &pairs,
             &sim_box,
             kernel,

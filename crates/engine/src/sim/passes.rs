@@ -103,9 +103,11 @@ impl Simulation {
     /// [`Pass::Densities`]: ρ and ν by summation (Eqs. (3), (34)), then the wall factors of the
     /// pairs at these positions.
     fn densities_pass(&mut self) {
+        let owned = self.owned();
         compute_densities_with(
             &mut self.scratch.density,
             &mut self.particles,
+            owned,
             &self.pairs,
             &self.spec.sim_box,
             self.spec.kernel,
@@ -193,16 +195,23 @@ impl Simulation {
 
     /// [`Pass::Accelerations`]: the antisymmetric reduction of the pair forces, the walls'
     /// repulsion and the body force (a run-time control) → a′.
+    ///
+    /// Only the owned particles: a ghost's pairs are incomplete, and what a ghost needs of the
+    /// step (r, v, ṽ after the next drift) comes from its owner, so its a′ is left as it was.
     fn accelerations_pass(&mut self, flow: &mut Flow) {
-        let n = self.particles.len();
+        let (n, owned) = (self.particles.len(), self.owned());
         flow.force.resize(n, V3::default());
-        reduce_antisymmetric(&self.pairs.incidence, &flow.pair_force, &mut flow.force);
+        reduce_antisymmetric(
+            &self.pairs.incidence,
+            &flow.pair_force,
+            &mut flow.force[..owned],
+        );
         let g = self.controls.body_force;
         let walls = self.walls.any().then_some(&self.walls);
         let force = &flow.force;
         let ps = &mut self.particles;
         let (mass, kind, pos) = (&ps.mass, &ps.kind, &ps.pos);
-        ps.acc
+        ps.acc[..owned]
             .par_chunks_mut(PARTICLE_CHUNK)
             .enumerate()
             .for_each(|(c, acc)| {
@@ -276,7 +285,9 @@ impl Simulation {
             let inc = &self.pairs.incidence;
             let flux = &flow.flux;
             let (kind, mass) = (&ps.kind, &ps.mass);
-            ps.rate.par_iter_mut().enumerate().for_each(|(i, r)| {
+            // The owned particles' R′ (a ghost's comes from its owner with φ̃ after the drift).
+            let owned = self.comm.owned().unwrap_or(n);
+            ps.rate[..owned].par_iter_mut().enumerate().for_each(|(i, r)| {
                 *r = if kind[i] == Kind::Fluid {
                     net_flux(inc.of(i), flux) / (mass[i] * dt)
                 } else {
