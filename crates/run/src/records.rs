@@ -46,7 +46,13 @@ pub fn thermo_row(sim: &Simulation) -> ThermoRow {
     let moving = sim.spec().run.motion == Motion::Moving;
     let eos = &sim.spec().fluid.eos;
     let mut tally = Tally::new();
-    tally_thermo(ps, sim.comm().owned().unwrap_or(ps.len()), eos, moving, &mut tally);
+    tally_thermo(
+        ps,
+        sim.comm().owned().unwrap_or(ps.len()),
+        eos,
+        moving,
+        &mut tally,
+    );
     sim.comm().sum_tally(&mut tally);
     thermo_from(
         &mut TallyReader::new(&tally),

@@ -7,14 +7,14 @@
 
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
 use crate::profile::{Profile, ProfileAccumulator, profile_names};
-pub use crate::records::{Phase, ThermoRow, thermo_from, thermo_row, tally_thermo};
+pub use crate::records::{Phase, ThermoRow, tally_thermo, thermo_from, thermo_row};
 pub use crate::state::{Averages, RunState};
 use mesomix_config::EventTime;
 use mesomix_config::RunConfig;
 use mesomix_engine::comm::Comm;
+use mesomix_engine::exact::{Tally, TallyReader};
 use mesomix_engine::hash::trajectory_hash;
 use mesomix_engine::integrate::StepError;
-use mesomix_engine::exact::{Tally, TallyReader};
 use mesomix_engine::particles::{Kind, Particles};
 use mesomix_engine::sim::{Counters, SetupError, Simulation};
 use mesomix_engine::spec::{Entropy, Scheme};
@@ -240,6 +240,21 @@ pub trait FrameSink: std::fmt::Debug + Send {
     ) -> Result<(), crate::files::OutputError>;
 }
 
+/// A borrowed sink (the caller keeps the writer and reads it after the run).
+impl<T: FrameSink + ?Sized> FrameSink for &mut T {
+    fn due(&self, step: u64, phase: Phase) -> bool {
+        (**self).due(step, phase)
+    }
+    fn write(
+        &mut self,
+        particles: &Particles,
+        time: f64,
+        step: u64,
+    ) -> Result<(), crate::files::OutputError> {
+        (**self).write(particles, time, step)
+    }
+}
+
 impl FrameSink for crate::trajectory::TrajectoryWriter {
     fn due(&self, step: u64, phase: Phase) -> bool {
         crate::trajectory::TrajectoryWriter::due(self, step, phase)
@@ -269,8 +284,8 @@ fn tally_totals(ps: &Particles, owned: usize, tally: &mut Tally) {
         let (m, v) = (ps.mass[i], ps.vel[i]);
         tally.sums[s].add(m * ps.phi[i]);
         tally.sums[s + 1].add(m);
-        for k in 0..3 {
-            tally.sums[s + 2 + k].add(m * v[k]);
+        for (slot, vk) in tally.sums[s + 2..s + 5].iter_mut().zip(v) {
+            slot.add(m * vk);
         }
         tally.sums[s + 5].add(m * v.iter().map(|x| x * x).sum::<f64>().sqrt());
         tally.counts[c + 1] += 1;
@@ -502,7 +517,7 @@ pub struct RunOptions<'a> {
     pub stop: Option<&'a AtomicBool>,
     /// Trajectory frames, written on their triggers from the whole system's particles (in a
     /// decomposed run gathered on rank 0, which alone writes).
-    pub frames: Option<&'a mut dyn FrameSink>,
+    pub frames: Option<Box<dyn FrameSink + 'a>>,
     /// One rank of a decomposed run (issue #18): the simulation is
     /// `Simulation::new_decomposed` (or `restore_decomposed`) with this comm, `init` is not
     /// applied, and the statistics, outputs and checkpoints are rank 0's, from the particles of
@@ -569,7 +584,7 @@ pub struct Run<'a> {
     seconds: f64,
     /// `Some(step)`: step `step` failed, and the state is that of the failure.
     failed: Option<u64>,
-    frames: Option<&'a mut dyn FrameSink>,
+    frames: Option<Box<dyn FrameSink + 'a>>,
     /// What the statistics read: the whole system's particles in tag order.
     view: View,
 }
@@ -722,6 +737,26 @@ impl<'a> Run<'a> {
     pub fn add_velocity_field(&mut self, f: impl Fn([f64; 3]) -> [f64; 3]) {
         self.sim.add_velocity_field(f);
         self.view.invalidate();
+    }
+
+    /// Set the fluid particles' φ now, between steps, in tag order (`Simulation::set_fluid_phi`:
+    /// checked first, nothing changed on an error). Like [`Run::add_velocity_field`], not part
+    /// of the configuration: a checkpoint written later holds the new values.
+    pub fn set_fluid_phi(&mut self, phi: &[f64]) -> Result<(), mesomix_engine::sim::SetStateError> {
+        self.sim.set_fluid_phi(phi)?;
+        self.view.invalidate();
+        Ok(())
+    }
+
+    /// Set the fluid particles' velocities now, between steps, in tag order
+    /// (`Simulation::set_fluid_velocities`; as [`Run::set_fluid_phi`]).
+    pub fn set_fluid_velocities(
+        &mut self,
+        vel: &[[f64; 3]],
+    ) -> Result<(), mesomix_engine::sim::SetStateError> {
+        self.sim.set_fluid_velocities(vel)?;
+        self.view.invalidate();
+        Ok(())
     }
 
     /// Whether this process keeps the run's statistics and writes its outputs: rank 0 of a
@@ -966,9 +1001,21 @@ impl<'a> Run<'a> {
     /// Write the checkpoint, if planned, with `elapsed` seconds of stepping so far (a decomposed
     /// run: the state gathered on rank 0 in tag order, which writes it; collective).
     fn save(&self, elapsed: f64) -> Result<(), RunError> {
-        let Some(plan) = &self.checkpoint else {
-            return Ok(());
-        };
+        match &self.checkpoint {
+            None => Ok(()),
+            Some(plan) => self.checkpoint_to(&plan.path, elapsed),
+        }
+    }
+
+    /// Write a checkpoint of the run now to `path` (atomically: a temporary file, then renamed),
+    /// from which a run of the same configuration continues bit for bit (`RunOptions::restart`).
+    /// Collective in a decomposed run (rank 0 writes).
+    pub fn write_checkpoint(&self, path: &std::path::Path) -> Result<(), RunError> {
+        self.checkpoint_to(path, self.st.wall_seconds + self.seconds)
+    }
+
+    /// The checkpoint of the state now, with `elapsed` seconds of stepping, written to `path`.
+    fn checkpoint_to(&self, path: &std::path::Path, elapsed: f64) -> Result<(), RunError> {
         let sim = if self.sim.comm().ranks() == 1 {
             Some(self.sim.state())
         } else {
@@ -980,12 +1027,12 @@ impl<'a> Run<'a> {
                 log::debug!(
                     "checkpoint at step {} → {}",
                     self.sim.counters().steps,
-                    plan.path.display()
+                    path.display()
                 );
                 let mut run = self.st.clone();
                 run.wall_seconds = elapsed;
                 checkpoint::write_atomic(
-                    &plan.path,
+                    path,
                     &Checkpoint {
                         program_version: env!("CARGO_PKG_VERSION").to_owned(),
                         resolved_config: self.cfg.resolved.clone(),

@@ -256,7 +256,7 @@ pub fn run_in_dir(
         }),
         restart: req.restart,
         stop: req.stop,
-        frames: Some(&mut trajectory),
+        frames: Some(Box::new(&mut trajectory)),
         comm: req.comm,
     };
     let result =

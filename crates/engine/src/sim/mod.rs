@@ -53,6 +53,37 @@ pub enum SetupError {
     Restore(String),
 }
 
+/// Why a state could not be set between steps ([`Simulation::set_fluid_phi`],
+/// [`Simulation::set_fluid_velocities`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SetStateError {
+    /// Not one value per particle.
+    #[error("{values} values for {particles} particles: give one per particle, in tag order")]
+    Length {
+        /// Values given.
+        values: usize,
+        /// Particles.
+        particles: usize,
+    },
+    /// A value out of its range.
+    #[error("value {index} (particle tag {tag}): {what} = {value} is not {expected}")]
+    Value {
+        /// Its position in the values (tag order).
+        index: usize,
+        /// The particle's tag.
+        tag: u64,
+        /// The quantity.
+        what: &'static str,
+        /// The value.
+        value: f64,
+        /// What it should be.
+        expected: &'static str,
+    },
+    /// A decomposed run's state is set on its ranks, not here.
+    #[error("the state of a decomposed run cannot be set between steps")]
+    Decomposed,
+}
+
 /// Counters accumulated over a run.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Counters {
@@ -790,6 +821,79 @@ impl Simulation {
                 }
             }
         }
+    }
+
+    /// Set the φ of the fluid particles between steps: `phi[k]` for the particle of the k-th
+    /// smallest tag (the order of `Particles::indices_by_tag`), one value per particle, walls
+    /// included (their entries are not used: a wall's φ is its boundary value, changed by an
+    /// event). Values are checked first — each must be finite and in [0, 1] — and nothing is
+    /// changed unless all are. As for [`Simulation::add_velocity_field`], the rates of the last
+    /// evaluation are kept. One process only.
+    pub fn set_fluid_phi(&mut self, phi: &[f64]) -> Result<(), SetStateError> {
+        let order = self.order_for_set(phi.len())?;
+        let ps = &self.particles;
+        for (k, &i) in order.iter().enumerate() {
+            let x = phi[k];
+            if ps.kind[i] == Kind::Fluid && !(x.is_finite() && (0.0..=1.0).contains(&x)) {
+                return Err(SetStateError::Value {
+                    index: k,
+                    tag: ps.tag[i],
+                    what: "φ",
+                    value: x,
+                    expected: "a finite value in [0, 1]",
+                });
+            }
+        }
+        for (k, &i) in order.iter().enumerate() {
+            if self.particles.kind[i] == Kind::Fluid {
+                self.particles.phi[i] = phi[k];
+            }
+        }
+        Ok(())
+    }
+
+    /// Set the velocities of the fluid particles between steps, in tag order as
+    /// [`Simulation::set_fluid_phi`] (walls' entries not used: their motion is the wall's).
+    /// Every component must be finite; nothing changes unless all are. The forces of the last
+    /// evaluation are kept. One process only.
+    pub fn set_fluid_velocities(&mut self, vel: &[[f64; 3]]) -> Result<(), SetStateError> {
+        let order = self.order_for_set(vel.len())?;
+        let ps = &self.particles;
+        for (k, &i) in order.iter().enumerate() {
+            if let Some(&x) = vel[k].iter().find(|x| !x.is_finite())
+                && ps.kind[i] == Kind::Fluid
+            {
+                return Err(SetStateError::Value {
+                    index: k,
+                    tag: ps.tag[i],
+                    what: "a velocity component",
+                    value: x,
+                    expected: "a finite value",
+                });
+            }
+        }
+        for (k, &i) in order.iter().enumerate() {
+            if self.particles.kind[i] == Kind::Fluid {
+                self.particles.vel[i] = vel[k];
+            }
+        }
+        Ok(())
+    }
+
+    /// The store's indices in tag order, for a set of `values` values (checked: one process, one
+    /// value per particle).
+    fn order_for_set(&self, values: usize) -> Result<Vec<usize>, SetStateError> {
+        if self.comm.ranks() > 1 {
+            return Err(SetStateError::Decomposed);
+        }
+        let n = self.particles.len();
+        if values != n {
+            return Err(SetStateError::Length {
+                values,
+                particles: n,
+            });
+        }
+        Ok(self.particles.indices_by_tag())
     }
 
     /// Rebuild the pair list of a moving run; a failure stops the run at `step`.

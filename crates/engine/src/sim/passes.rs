@@ -287,13 +287,16 @@ impl Simulation {
             let (kind, mass) = (&ps.kind, &ps.mass);
             // The owned particles' R′ (a ghost's comes from its owner with φ̃ after the drift).
             let owned = self.comm.owned().unwrap_or(n);
-            ps.rate[..owned].par_iter_mut().enumerate().for_each(|(i, r)| {
-                *r = if kind[i] == Kind::Fluid {
-                    net_flux(inc.of(i), flux) / (mass[i] * dt)
-                } else {
-                    0.0
-                };
-            });
+            ps.rate[..owned]
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(i, r)| {
+                    *r = if kind[i] == Kind::Fluid {
+                        net_flux(inc.of(i), flux) / (mass[i] * dt)
+                    } else {
+                        0.0
+                    };
+                });
         }
     }
 
