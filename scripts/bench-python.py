@@ -6,7 +6,10 @@
    same configuration through `mesomix.run(...)` in a fresh Python process (interpreter start,
    numpy import, the module, the outputs written — everything), `--steps` production steps, one
    thread each. Prints each pair's wall times and the median ratio Python / CLI.
-2. Array access: a fixed lattice of about `--particles` particles; the time of reading each
+2. Where the Python side's time goes, in one process (no machine noise in it): the seconds of
+   `Simulation.run` over the same 10⁵ steps against the seconds inside the Rust stepping calls
+   (what the GIL-released chunks took), and the import of the module.
+3. Array access: a fixed lattice of about `--particles` particles; the time of reading each
    array (the first read of a state sorts the tags; later reads reuse the order) and of
    `set_phi`, median of 5 reads.
 
@@ -39,6 +42,21 @@ def timed(args, **kw) -> float:
     return time.perf_counter() - t0
 
 
+class _Timed:
+    """The extension's simulation with its stepping calls timed (the seconds they return)."""
+
+    def __init__(self, sim, log):
+        self._sim, self._log = sim, log
+
+    def advance(self, k):
+        s = self._sim.advance(k)
+        self._log.append(s)
+        return s
+
+    def __getattr__(self, name):
+        return getattr(self._sim, name)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=100000)
@@ -64,11 +82,27 @@ def main() -> int:
             assert ha == hb, (ha, hb)
             ratios.append(b / a)
             print(f"pair {k + 1}: CLI {a:.2f} s, Python {b:.2f} s, Python / CLI {b / a:.4f} (hash {ha})")
-        print(f"median Python / CLI {statistics.median(ratios):.4f} over {len(ratios)} pairs "
-              f"({args.steps} steps of {cfg.name}, one thread)")
+        if ratios:
+            print(f"median Python / CLI {statistics.median(ratios):.4f} over {len(ratios)} pairs "
+                  f"({args.steps} steps of {cfg.name}, one thread)")
 
-    import numpy as np
+    t0 = time.perf_counter()
     import mesomix
+    t_import = time.perf_counter() - t0
+    bare = timed([sys.executable, "-c", "pass"])
+    with_import = timed([sys.executable, "-c", "import mesomix"])
+    print(f"# import mesomix (numpy included): {t_import:.3f} s in this process; a fresh "
+          f"interpreter {bare:.3f} s, with the import {with_import:.3f} s")
+    sim = mesomix.Simulation.from_file(cfg, set=sets, threads=1)
+    inner = []
+    advance = sim._sim.advance
+    sim._sim = _Timed(sim._sim, inner)
+    t0 = time.perf_counter()
+    sim.run()
+    total = time.perf_counter() - t0
+    print(f"# Simulation.run over {args.steps} steps: {total:.3f} s, of which {sum(inner):.3f} s "
+          f"in {len(inner)} stepping calls: Python's share {100 * (total - sum(inner)) / total:.3f} %")
+    del advance
 
     n = round(args.particles ** (1 / 3))
     side = 3.125 * n  # the example's lattice spacing

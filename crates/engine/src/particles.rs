@@ -357,6 +357,15 @@ impl Particles {
         Ok(())
     }
 
+    /// Add a particle with a tag of at least `from` (exactly `from` when no held tag is `from` or
+    /// more: the lattice sites of a decomposed start, pushed in increasing tag order with gaps);
+    /// its tag. O(1), where [`Particles::set_next_tag`] scans the held tags.
+    pub fn push_from_tag(&mut self, from: Tag, p: NewParticle) -> Tag {
+        // Every held tag is below `next_tag` (push and set_next_tag keep it so): unique.
+        self.next_tag = self.next_tag.max(from);
+        self.push(p)
+    }
+
     /// Set the tag the next added particle gets (a restored store continues the numbering of the
     /// run that saved it; never below one past the largest tag held).
     pub fn set_next_tag(&mut self, next: Tag) {
@@ -430,7 +439,25 @@ impl Particles {
 
     /// Storage indices sorted by tag (for order-independent output and hashing).
     pub fn indices_by_tag(&self) -> Vec<usize> {
-        let mut idx: Vec<usize> = (0..self.len()).collect();
+        let n = self.len();
+        let (lo, hi) = self
+            .tag
+            .iter()
+            .fold((Tag::MAX, 0), |(lo, hi), &t| (lo.min(t), hi.max(t)));
+        // Tags are unique and, but for the particles split and merged away, dense: a table
+        // indexed by tag orders them in O(n) (a run's state, read every sample, has 10⁶ of
+        // them); a sparse or repeated set falls back to the sort.
+        if n > 0 && hi - lo < 2 * n as u64 {
+            let mut slot = vec![usize::MAX; (hi - lo + 1) as usize];
+            for (i, &t) in self.tag.iter().enumerate() {
+                slot[(t - lo) as usize] = i;
+            }
+            let idx: Vec<usize> = slot.into_iter().filter(|&i| i != usize::MAX).collect();
+            if idx.len() == n {
+                return idx;
+            }
+        }
+        let mut idx: Vec<usize> = (0..n).collect();
         idx.sort_unstable_by_key(|&i| self.tag[i]);
         idx
     }
@@ -633,6 +660,40 @@ mod tests {
         let mut got = v.clone();
         permute_in_place(&mut got, &order, &mut Vec::new());
         assert_eq!(got, want);
+    }
+
+    /// The table path (dense tags, with gaps) and the sort (sparse or repeated tags) give the
+    /// order of a plain sort by tag.
+    #[test]
+    fn indices_by_tag_is_the_sort_by_tag_for_dense_sparse_and_repeated_tags() {
+        let sorted = |ps: &Particles| {
+            let mut idx: Vec<usize> = (0..ps.len()).collect();
+            idx.sort_by_key(|&i| ps.tag[i]);
+            idx
+        };
+        for tags in [
+            vec![5u64, 3, 9, 4, 8, 6, 7], // dense, shuffled
+            vec![40, 3, 17, 9],           // gaps within 2n
+            vec![1_000_000, 3, 77, 5],    // sparse
+            vec![2, 2, 1],                // repeated (never in a run)
+        ] {
+            let mut ps = Particles::new();
+            for (j, &t) in tags.iter().enumerate() {
+                ps.push(p(j as f64));
+                ps.tag[j] = t;
+            }
+            let got = ps.indices_by_tag();
+            let want = sorted(&ps);
+            let key = |v: &[usize]| v.iter().map(|&i| ps.tag[i]).collect::<Vec<_>>();
+            assert_eq!(key(&got), key(&want), "{tags:?}");
+            let mut seen = got.clone();
+            seen.sort_unstable();
+            assert_eq!(
+                seen,
+                (0..ps.len()).collect::<Vec<_>>(),
+                "a permutation: {tags:?}"
+            );
+        }
     }
 
     fn p(x: f64) -> NewParticle {

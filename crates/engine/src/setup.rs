@@ -105,8 +105,7 @@ pub fn particles_from_lattices_where(
                 s.particle.vel[k] -= pk / m_tot;
             }
         }
-        ps.set_next_tag(s.tag);
-        ps.push(s.particle);
+        ps.push_from_tag(s.tag, s.particle);
     });
     // New particles (splits) continue after the whole system's tags.
     ps.set_next_tag(count);

@@ -179,8 +179,8 @@ struct Simulation {
     /// The output directory (frames on their triggers, the outputs at the end).
     out: Option<PathBuf>,
     writer: Option<Arc<Mutex<TrajectoryWriter>>>,
-    /// The store's indices in tag order, for (list builds, particles, steps) — the storage
-    /// order changes only at list builds.
+    /// The store's indices in tag order, for (list builds, particles): the storage order of one
+    /// process changes only at list builds (a split or merge is followed by one).
     order: Option<((u64, usize), Vec<usize>)>,
 }
 
@@ -194,7 +194,6 @@ impl Simulation {
     }
 
     fn run_mut(&mut self) -> PyResult<&mut Run<'static>> {
-        self.order = None;
         self.slot()
             .ok_or_else(|| RunError_::new_err("the run is finished: read its summary"))
     }
@@ -209,18 +208,26 @@ impl Simulation {
         }
     }
 
-    /// The tag order, cached between list builds.
-    fn tag_order(&mut self) -> PyResult<Vec<usize>> {
+    /// The tag order (cached between list builds) and the particles.
+    fn tag_order(&mut self) -> PyResult<(&[usize], &Particles)> {
         let sim = self.sim()?;
         let key = (sim.counters().list_builds, sim.particles().len());
-        if let Some((k, order)) = &self.order
-            && *k == key
-        {
-            return Ok(order.clone());
+        if self.order.as_ref().is_none_or(|(k, _)| *k != key) {
+            let order = self.sim()?.particles().indices_by_tag();
+            self.order = Some((key, order));
         }
-        let order = self.sim()?.particles().indices_by_tag();
-        self.order = Some((key, order.clone()));
-        Ok(order)
+        let run = self.run.get_mut().unwrap_or_else(|p| p.into_inner());
+        let ps = match (run.as_ref(), &self.outcome) {
+            (Some(r), _) => r.sim().particles(),
+            (None, Some(o)) => o.sim.particles(),
+            _ => return Err(RunError_::new_err("no state")),
+        };
+        let order = self
+            .order
+            .as_ref()
+            .map(|(_, o)| o.as_slice())
+            .unwrap_or_default();
+        Ok((order, ps))
     }
 }
 
@@ -322,7 +329,6 @@ impl Simulation {
 
     /// Take `steps` steps with the GIL released; the seconds they took.
     fn advance(&mut self, py: Python<'_>, steps: u64) -> PyResult<f64> {
-        self.order = None;
         let Self { pool, run, .. } = self;
         let run = run
             .get_mut()
@@ -428,8 +434,7 @@ impl Simulation {
     /// A per-particle field in tag order as little-endian bytes: `pos`, `vel` (3 × f64),
     /// `phi`, `mass`, `h`, `rho` (f64), `tag` (u64), `kind` (u8: 0 fluid, 1 wall).
     fn field<'py>(&mut self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyByteArray>> {
-        let order = self.tag_order()?;
-        let ps = self.sim()?.particles();
+        let (order, ps) = self.tag_order()?;
         let n = order.len();
         let scalar = |v: &Vec<f64>| {
             bytes_of(py, n, 8, |k, c| {
