@@ -830,26 +830,14 @@ impl Simulation {
     /// changed unless all are. As for [`Simulation::add_velocity_field`], the rates of the last
     /// evaluation are kept. One process only.
     pub fn set_fluid_phi(&mut self, phi: &[f64]) -> Result<(), SetStateError> {
-        let order = self.order_for_set(phi.len())?;
-        let ps = &self.particles;
-        for (k, &i) in order.iter().enumerate() {
-            let x = phi[k];
-            if ps.kind[i] == Kind::Fluid && !(x.is_finite() && (0.0..=1.0).contains(&x)) {
-                return Err(SetStateError::Value {
-                    index: k,
-                    tag: ps.tag[i],
-                    what: "φ",
-                    value: x,
-                    expected: "a finite value in [0, 1]",
-                });
-            }
-        }
-        for (k, &i) in order.iter().enumerate() {
-            if self.particles.kind[i] == Kind::Fluid {
-                self.particles.phi[i] = phi[k];
-            }
-        }
-        Ok(())
+        let bad = |x: &f64| {
+            (!(x.is_finite() && (0.0..=1.0).contains(x))).then_some((
+                *x,
+                "φ",
+                "a finite value in [0, 1]",
+            ))
+        };
+        self.set_fluid(phi, bad, |ps| &mut ps.phi)
     }
 
     /// Set the velocities of the fluid particles between steps, in tag order as
@@ -857,24 +845,46 @@ impl Simulation {
     /// Every component must be finite; nothing changes unless all are. The forces of the last
     /// evaluation are kept. One process only.
     pub fn set_fluid_velocities(&mut self, vel: &[[f64; 3]]) -> Result<(), SetStateError> {
-        let order = self.order_for_set(vel.len())?;
+        let bad = |v: &[f64; 3]| {
+            v.iter()
+                .find(|x| !x.is_finite())
+                .map(|&x| (x, "a velocity component", "a finite value"))
+        };
+        self.set_fluid(vel, bad, |ps| &mut ps.vel)
+    }
+
+    /// Set `field` of the fluid particles from `values` in tag order, after checking every
+    /// fluid value with `bad` (the value, the quantity and what it should be, for a bad one).
+    fn set_fluid<T: Copy>(
+        &mut self,
+        values: &[T],
+        bad: impl Fn(&T) -> Option<(f64, &'static str, &'static str)>,
+        field: impl Fn(&mut Particles) -> &mut Vec<T>,
+    ) -> Result<(), SetStateError> {
+        let order = self.order_for_set(values.len())?;
         let ps = &self.particles;
         for (k, &i) in order.iter().enumerate() {
-            if let Some(&x) = vel[k].iter().find(|x| !x.is_finite())
-                && ps.kind[i] == Kind::Fluid
-            {
+            if ps.kind[i] != Kind::Fluid {
+                continue;
+            }
+            if let Some((value, what, expected)) = bad(&values[k]) {
                 return Err(SetStateError::Value {
                     index: k,
                     tag: ps.tag[i],
-                    what: "a velocity component",
-                    value: x,
-                    expected: "a finite value",
+                    what,
+                    value,
+                    expected,
                 });
             }
         }
+        let fluid: Vec<bool> = order
+            .iter()
+            .map(|&i| self.particles.kind[i] == Kind::Fluid)
+            .collect();
+        let out = field(&mut self.particles);
         for (k, &i) in order.iter().enumerate() {
-            if self.particles.kind[i] == Kind::Fluid {
-                self.particles.vel[i] = vel[k];
+            if fluid[k] {
+                out[i] = values[k];
             }
         }
         Ok(())
