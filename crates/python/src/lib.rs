@@ -262,9 +262,13 @@ fn f64s(b: &[u8]) -> PyResult<Vec<f64>> {
 impl Simulation {
     /// A simulation of the TOML `text` (named `source` in messages) with `set` overrides, on
     /// `threads` threads (0: all cores), continuing `restart` (a checkpoint path) if given,
-    /// writing frames and outputs under `out` if given. No step is taken.
+    /// writing frames and outputs under `out` if given. Refused before anything is allocated or
+    /// written, as `mesomix run` refuses: a memory estimate over what the machine has (unless
+    /// `force`), a restart that does not fit, an earlier run's outputs in `out` (unless
+    /// `overwrite`). No step is taken.
     #[new]
-    #[pyo3(signature = (text, source, set, threads, restart, out))]
+    #[pyo3(signature = (text, source, set, threads, restart, out, overwrite, force))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         text: &str,
@@ -273,6 +277,8 @@ impl Simulation {
         threads: usize,
         restart: Option<PathBuf>,
         out: Option<PathBuf>,
+        overwrite: bool,
+        force: bool,
     ) -> PyResult<Self> {
         let cfg = load(py, text, source, &set)?;
         let threads = if threads == 0 {
@@ -285,9 +291,25 @@ impl Simulation {
             .build()
             .map_err(|e| RunError_::new_err(e.to_string()))?;
         let restart = match restart {
-            Some(p) => Some(checkpoint::read(&p).map_err(|e| run_error(&RunError::from(e)))?),
+            Some(p) => Some((
+                checkpoint::read(&p).map_err(|e| run_error(&RunError::from(e)))?,
+                p,
+            )),
             None => None,
         };
+        let here = PathBuf::from(".");
+        mesomix_run::session::preflight(
+            &cfg,
+            restart.as_ref().map(|(c, p)| (p.as_path(), c)),
+            mesomix_run::session::Preflight {
+                out: out.as_deref().unwrap_or(&here),
+                // Without an output directory nothing is written: nothing to protect.
+                overwrite: overwrite || out.is_none(),
+                force,
+            },
+        )
+        .map_err(|e| RunError_::new_err(e.to_string()))?;
+        let restart = restart.map(|(c, _)| c);
         let writer = match &out {
             Some(dir) => {
                 mesomix_run::session::prepare_dir(dir, &cfg)

@@ -197,6 +197,7 @@ def test_the_outputs_in_a_directory_are_the_clis(tmp_path):
     cli = cli_summary(tmp_path, "walls", threads=1)
     summary = mesomix.run(EXAMPLES / file, tmp_path / "py", set=overrides, threads=1)
     assert summary["trajectory_hash"] == cli["trajectory_hash"]
+    assert summary["trajectory_hash"] == cli["trajectory_hash"]
     cli_dir, py_dir = tmp_path / "cli-walls-1", tmp_path / "py"
     # Every file of the CLI but its log of messages (log.txt), byte for byte but the summary's
     # timing keys and the checkpoint's (its runner state holds the wall-clock seconds).
@@ -210,6 +211,26 @@ def test_the_outputs_in_a_directory_are_the_clis(tmp_path):
     a = mesomix.Simulation.from_file(EXAMPLES / file, set=overrides, restart=py_dir / "checkpoint.mmx")
     b = mesomix.Simulation.from_file(EXAMPLES / file, set=overrides, restart=cli_dir / "checkpoint.mmx")
     assert a.trajectory_hash == b.trajectory_hash == cli["trajectory_hash"]
+
+
+def test_an_earlier_runs_outputs_are_kept_unless_overwrite(tmp_path):
+    file, overrides = CASES["fixed"]
+    first = mesomix.run(EXAMPLES / file, tmp_path / "out", set=overrides, threads=1)
+    before = (tmp_path / "out" / "summary.json").read_bytes()
+    with pytest.raises(mesomix.RunError, match="summary.json"):
+        mesomix.run(EXAMPLES / file, tmp_path / "out", set=overrides, threads=1)
+    assert (tmp_path / "out" / "summary.json").read_bytes() == before, "nothing was written"
+    again = mesomix.run(EXAMPLES / file, tmp_path / "out", set=overrides, threads=1, overwrite=True)
+    assert again["trajectory_hash"] == first["trajectory_hash"]
+
+
+def test_a_run_too_big_for_the_machine_is_refused_before_it_allocates():
+    file, _ = CASES["fixed"]
+    n = 900  # 7.3e8 particles: hundreds of GiB (under the 1e9 the configuration allows)
+    side = 3.125 * n
+    with pytest.raises(mesomix.RunError, match="memory"):
+        mesomix.Simulation.from_file(EXAMPLES / file, set={
+            "box.lengths": [side] * 3, "lattice.0.hi": [side] * 3, "lattice.0.cells": [n] * 3})
 
 
 def test_profiles_and_thermo_are_arrays():

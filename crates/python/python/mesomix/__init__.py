@@ -83,16 +83,19 @@ def check(config: Union[PathLike, Mapping[str, Any], None] = None, *, toml: Opti
 
 def run(config: Union[PathLike, Mapping[str, Any], None] = None, out: PathLike = "out", *,
         toml: Optional[str] = None, set: Overrides = None, threads: int = 0,
-        restart: Optional[PathLike] = None) -> Dict[str, Any]:
+        restart: Optional[PathLike] = None, overwrite: bool = False,
+        force: bool = False) -> Dict[str, Any]:
     """Run a configuration into ``out`` as ``mesomix run CONFIG --out OUT`` does.
 
     The output files of the CLI are written (summary.json, thermo.csv, histograms, profiles,
     plots, frames on their triggers, checkpoints every ``output.checkpoint_every`` steps and at
     the end; not the CLI's log.txt). Ctrl-C writes the checkpoint and raises
     ``KeyboardInterrupt`` (continue with ``restart=OUT/checkpoint.mmx``). Returns the summary
-    as a dict. ``threads=0`` uses every core.
+    as a dict. ``threads=0`` uses every core; ``overwrite`` and ``force`` as ``--overwrite``
+    and ``--force`` (see :class:`Simulation`).
     """
-    sim = Simulation(config, toml=toml, set=set, threads=threads, restart=restart, out=out)
+    sim = Simulation(config, toml=toml, set=set, threads=threads, restart=restart, out=out,
+                     overwrite=overwrite, force=force)
     try:
         sim.run()
     except KeyboardInterrupt:
@@ -115,20 +118,25 @@ class Simulation:
 
     def __init__(self, config: Union[PathLike, Mapping[str, Any], None] = None, *,
                  toml: Optional[str] = None, set: Overrides = None, threads: int = 0,
-                 restart: Optional[PathLike] = None, out: Optional[PathLike] = None):
+                 restart: Optional[PathLike] = None, out: Optional[PathLike] = None,
+                 overwrite: bool = False, force: bool = False):
         """A simulation of ``config`` (a TOML file's path or a dict) or of ``toml`` (TOML text).
 
         ``set``: overrides as ``mesomix run --set`` takes them (``{"run.steps": 100}`` or
         ``["run.steps=100"]``). ``threads``: 0 for every core. ``restart``: a checkpoint to
         continue (bit-identical to the run that wrote it). ``out``: a directory for the frames
         on their triggers (``output.xyz_every`` …) and, at :meth:`finish`, every output file of
-        the CLI. Raises :class:`ConfigError` for a configuration with problems.
+        the CLI. Raises :class:`ConfigError` for a configuration with problems, and
+        :class:`RunError` before anything is allocated or written, as ``mesomix run`` does, for
+        a run whose memory estimate exceeds what the machine has (``force=True`` runs it
+        anyway), a restart that does not fit the configuration, or an earlier run's outputs in
+        ``out`` (``overwrite=True`` replaces them).
         """
         text, source = _source(config, toml)
         self._sim = _mesomix.Simulation(
             text, source, _overrides(set), int(threads),
             None if restart is None else os.fspath(restart),
-            None if out is None else os.fspath(out))
+            None if out is None else os.fspath(out), bool(overwrite), bool(force))
         self._summary: Optional[Dict[str, Any]] = None
         self._chunk = 1
 
