@@ -430,6 +430,65 @@ mod tests {
         })
     }
 
+    /// Over thread ranks that each hold every R-th particle, the masses met first are ordered
+    /// by their smallest tag as in one process, and a tally sums to the one-process bits.
+    #[test]
+    fn first_masses_and_tallies_over_ranks_are_the_one_process_ones() {
+        let b = SimBox::new([9.0, 8.0, 12.0], [true, true, false]);
+        let mut all = scattered(&b, 300, 5);
+        // Masses whose first tags differ from rank to rank; one mass is known already.
+        for i in 0..all.len() {
+            all.mass[i] = [3.0, 1.0, 7.0, 1.0, 2.5, 9.0][(i * 7 + i / 50) % 6];
+        }
+        let known = [2.5];
+        let one = crate::comm::SingleProcess;
+        let want = crate::stats::new_masses(&all, all.len(), &known, &one);
+        let total = |ps: &Particles, n: usize| {
+            let mut t = crate::exact::Tally::new();
+            t.open_sums(1);
+            t.open_counts(1);
+            for i in 0..n {
+                t.sums[0].add(ps.mass[i] * ps.phi[i]);
+                t.counts[0] += 1;
+            }
+            t
+        };
+        let want_tally = total(&all, all.len());
+        for ranks in 1..=4 {
+            let d = Decomposition::choose(b, ranks, 2.2, [true; 3]).unwrap();
+            std::thread::scope(|s| {
+                let hs: Vec<_> = ThreadTransport::group(ranks)
+                    .into_iter()
+                    .map(|t| {
+                        let (all, known) = (&all, &known);
+                        s.spawn(move || {
+                            let me = t.rank();
+                            let mine: Vec<usize> =
+                                (0..all.len()).filter(|i| i % ranks == me).collect();
+                            let mut buf = Vec::new();
+                            all.pack(&mine, &mut buf);
+                            let mut ps = Particles::new();
+                            ps.unpack(&buf, mine.len()).unwrap();
+                            let comm = Decomposed::new(Box::new(t), d);
+                            let masses = crate::stats::new_masses(&ps, ps.len(), known, &comm);
+                            let mut tally = total(&ps, ps.len());
+                            crate::comm::Comm::sum_tally(&comm, &mut tally);
+                            (masses, tally)
+                        })
+                    })
+                    .collect();
+                for h in hs {
+                    let (masses, tally) = h.join().unwrap();
+                    assert_eq!(masses, want, "{ranks} ranks");
+                    assert_eq!(tally, want_tally, "{ranks} ranks");
+                }
+            });
+        }
+        // Tags 1, 2, 5 and 6 are the first fluid particles of masses 1, 7, 9 and 3 (tag 0 is a
+        // wall, tag 4 of the known mass).
+        assert_eq!(want, [1.0, 7.0, 9.0, 3.0]);
+    }
+
     #[test]
     fn every_particle_has_one_owner_and_every_partner_is_present() {
         let b = SimBox::new([9.0, 8.0, 12.0], [true, true, false]);
