@@ -209,6 +209,7 @@ pub fn spec(kind: Kind, side: usize) -> SimSpec {
             },
             smoothing_length: 6.0,
             alternate_mass: None,
+            arrangement: Default::default(),
             wall: None,
         }],
         run: RunParams {

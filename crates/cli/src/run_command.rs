@@ -368,8 +368,14 @@ pub(crate) fn run(
         );
     }
     for line in lines {
-        log::info!("{line}");
-        if !quiet {
+        // Warnings are printed even with --quiet.
+        let warning = line.starts_with("warning:");
+        if warning {
+            log::warn!("{line}");
+        } else {
+            log::info!("{line}");
+        }
+        if !quiet || (warning && root) {
             eprintln!("{line}");
         }
     }

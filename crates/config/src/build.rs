@@ -4,8 +4,9 @@
 use mesomix_engine::geometry::SimBox;
 use mesomix_engine::kernel::KernelKind;
 use mesomix_engine::spec::{
-    BoundsPolicy, Entropy, Eos, EosKind, FluidParams, InitialVelocity, Integrator, LatticeSpec,
-    Mobility, Motion, NeighbourParams, RunParams, Scheme, SimSpec, SoluteIntegrator, SoluteParams,
+    Arrangement, BoundsPolicy, Entropy, Eos, EosKind, FluidParams, InitialVelocity, Integrator,
+    LatticeSpec, Mobility, Motion, NeighbourParams, RunParams, Scheme, SimSpec, SoluteIntegrator,
+    SoluteParams,
 };
 
 use crate::common::RunSection;
@@ -305,11 +306,14 @@ fn lattice(l: &mut Values, ctx: &mut Ctx) -> Option<LatticeSpec> {
     if !ordered {
         return None;
     }
+    let arrangement = l.name("arrangement")?.parse::<Arrangement>().ok()?;
     let h = match l.float("smoothing_length") {
         Some(h) => h,
         None if l.get("smoothing_length").is_none() => {
+            // The mean particle spacing n^(−1/3): the cell for simple cubic.
+            let per_cell = arrangement.basis().len() as f64;
             let a = (0..3)
-                .map(|k| (hi[k] - lo[k]) / cells[k] as f64)
+                .map(|k| (hi[k] - lo[k]) / cells[k] as f64 / per_cell.cbrt())
                 .fold(0.0, f64::max);
             let h = schema::DEFAULT_H_OVER_SPACING * a;
             if !(h.is_finite() && h > 0.0) {
@@ -343,6 +347,7 @@ fn lattice(l: &mut Values, ctx: &mut Ctx) -> Option<LatticeSpec> {
         lo,
         hi,
         cells,
+        arrangement,
         mass: l.float("mass")?,
         phi: l.float("phi")?,
         velocity: l.name("velocity")?.parse::<InitialVelocity>().ok()?,
@@ -739,7 +744,9 @@ fn count_check(lattices: &[Option<LatticeSpec>], ctx: &mut Ctx) {
         let n = l
             .cells
             .iter()
-            .try_fold(1u128, |acc, &c| acc.checked_mul(c as u128));
+            .try_fold(l.arrangement.basis().len() as u128, |acc, &c| {
+                acc.checked_mul(c as u128)
+            });
         total = n.and_then(|n| total.checked_add(n)).unwrap_or(u128::MAX);
     }
     if total > u128::from(schema::MAX_PARTICLES) {

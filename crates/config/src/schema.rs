@@ -4,8 +4,8 @@
 use crate::tree::fmt_float;
 use mesomix_engine::kernel::KernelKind;
 use mesomix_engine::spec::{
-    Entropy, EosKind, InitialVelocity, Mobility, Motion, SoluteIntegrator, SplitPlacement,
-    WallGuard,
+    Arrangement, Entropy, EosKind, InitialVelocity, Mobility, Motion, SoluteIntegrator,
+    SplitPlacement, WallGuard,
 };
 use strum::VariantNames;
 
@@ -454,6 +454,8 @@ pub(crate) const SOLUTE_INTEGRATORS: &[&str] = SoluteIntegrator::VARIANTS;
 pub(crate) const EOS_KINDS: &[&str] = EosKind::VARIANTS;
 /// The `[[lattice]] velocity` values.
 pub(crate) const VELOCITIES: &[&str] = InitialVelocity::VARIANTS;
+/// The `[[lattice]] arrangement` values.
+pub(crate) const ARRANGEMENTS: &[&str] = Arrangement::VARIANTS;
 /// The `run.integrator.kind` values.
 pub(crate) const INTEGRATORS: &[&str] = &["groot_warren"];
 /// The `[[lattice]] kind` values.
@@ -788,6 +790,20 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         example: "[8, 8, 8]",
         doc: "Number of cells (particles) along each axis.",
         hint: "every axis needs at least one particle",
+    },
+    KeyDesc {
+        section: "lattice",
+        key: "arrangement",
+        ty: Ty::Enum(ARRANGEMENTS),
+        default: Default::Str("simple_cubic"),
+        range: Range::ANY,
+        example: "\"bcc\"",
+        doc: "The particles' places in each of the `cells`: `simple_cubic` (one at the centre) or \
+              `bcc` (two, at a/4 and 3a/4 along each axis: body-centred cubic, 2 × cells \
+              particles). With a large background pressure a simple-cubic start melts slowly and \
+              heats the fluid for ~100 time units; a bcc start at the same number density is \
+              stable (docs/equilibration.md). Fluid lattices only.",
+        hint: "",
     },
     KeyDesc {
         section: "lattice",

@@ -69,6 +69,19 @@ pub(super) fn lattice_kind_checks(lvals: &[Values], ctx: &mut Ctx) {
         match lv.name("kind") {
             Some("wall") => {
                 first_wall.get_or_insert(lv);
+                if lv.given("arrangement") && lv.name("arrangement") != Some("simple_cubic") {
+                    ctx.report(
+                        lv.dotted("arrangement"),
+                        &lv.origin("arrangement"),
+                        format!(
+                            "{} = \"{}\" is not allowed on a wall: wall lattices are simple \
+                             cubic (their layers set the wall's plane and repulsion range)",
+                            lv.dotted("arrangement"),
+                            lv.name("arrangement").unwrap_or("?")
+                        ),
+                        Some(format!("remove {}", lv.dotted("arrangement"))),
+                    );
+                }
                 if lv.name("velocity") == Some("thermal") {
                     ctx.report(
                         lv.dotted("velocity"),

@@ -778,7 +778,8 @@ fn walls_events_and_profiles_reach_the_spec() {
     assert!(
         c.resolved.contains(
             "[[lattice]]\nkind = \"wall\"\nlo = [0.0, 0.0, 0.0]\nhi = [50.0, 50.0, 15.0]\n\
-             cells = [10, 10, 3]\nmass = 100.0\nphi = 0.4\nsmoothing_length = 6.0\n\
+             cells = [10, 10, 3]\narrangement = \"simple_cubic\"\nmass = 100.0\nphi = 0.4\n\
+             smoothing_length = 6.0\n\
              velocity = \"zero\"\nwall_axis = \"z\"\nwall_plane = 15.0\n\
              wall_velocity = [0.0, 0.0, 0.0]\n"
         ),

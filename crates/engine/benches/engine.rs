@@ -87,6 +87,7 @@ impl Case {
             velocity: InitialVelocity::Zero,
             smoothing_length: H,
             alternate_mass: None,
+            arrangement: Default::default(),
             wall: None,
         }
     }

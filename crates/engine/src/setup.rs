@@ -4,8 +4,9 @@ use crate::noise::{Purpose, Stream, normals4};
 use crate::particles::{Kind, NewParticle, Particles};
 use crate::spec::{InitialVelocity, LatticeSpec};
 
-/// Fill a particle store from cell-centred lattices, in input order, x fastest then y then z.
-/// Tags are assigned in that order, starting at 0.
+/// Fill a particle store from cell-centred lattices, in input order, x fastest then y then z
+/// (the sites of a cell, `Arrangement::basis`, innermost). Tags are assigned in that order,
+/// starting at 0.
 ///
 /// Lattices with `velocity = Thermal` get Maxwell velocities at `temperature`: each component
 /// √(k_BT/m) ξ with ξ from the particle's own counter stream (seed, initial-velocity purpose,
@@ -32,35 +33,37 @@ fn sites(lattices: &[LatticeSpec], temperature: f64, seed: u64, mut each: impl F
         for iz in 0..lat.cells[2] {
             for iy in 0..lat.cells[1] {
                 for ix in 0..lat.cells[0] {
-                    let c = [ix, iy, iz];
-                    let mass = lat.mass_at(c);
-                    let vel = match (lat.wall, lat.velocity) {
-                        (Some(w), _) => w.velocity,
-                        (None, InitialVelocity::Zero) => [0.0; 3],
-                        (None, InitialVelocity::Thermal) => {
-                            let xi = normals4(stream.particle_words(tag, 0));
-                            let s = (temperature / mass).sqrt();
-                            [s * xi[0], s * xi[1], s * xi[2]]
-                        }
-                    };
-                    each(Site {
-                        tag,
-                        particle: NewParticle {
-                            kind: if lat.wall.is_some() {
-                                Kind::Wall
-                            } else {
-                                Kind::Fluid
+                    for &b in lat.arrangement.basis() {
+                        let c = [ix, iy, iz];
+                        let mass = lat.mass_at(c);
+                        let vel = match (lat.wall, lat.velocity) {
+                            (Some(w), _) => w.velocity,
+                            (None, InitialVelocity::Zero) => [0.0; 3],
+                            (None, InitialVelocity::Thermal) => {
+                                let xi = normals4(stream.particle_words(tag, 0));
+                                let s = (temperature / mass).sqrt();
+                                [s * xi[0], s * xi[1], s * xi[2]]
+                            }
+                        };
+                        each(Site {
+                            tag,
+                            particle: NewParticle {
+                                kind: if lat.wall.is_some() {
+                                    Kind::Wall
+                                } else {
+                                    Kind::Fluid
+                                },
+                                pos: std::array::from_fn(|k| lat.lo[k] + (c[k] as f64 + b) * a[k]),
+                                vel,
+                                mass,
+                                phi: lat.phi,
+                                h: lat.smoothing_length,
+                                group: group as u32,
                             },
-                            pos: std::array::from_fn(|k| lat.lo[k] + (c[k] as f64 + 0.5) * a[k]),
-                            vel,
-                            mass,
-                            phi: lat.phi,
-                            h: lat.smoothing_length,
-                            group: group as u32,
-                        },
-                        thermal: lat.wall.is_none() && lat.velocity == InitialVelocity::Thermal,
-                    });
-                    tag += 1;
+                            thermal: lat.wall.is_none() && lat.velocity == InitialVelocity::Thermal,
+                        });
+                        tag += 1;
+                    }
                 }
             }
         }
@@ -130,6 +133,7 @@ mod tests {
             velocity: InitialVelocity::Thermal,
             smoothing_length: 6.0,
             alternate_mass: None,
+            arrangement: Default::default(),
             wall: None,
         };
         let lattices = [lat(0.0, 15.0, 100.0), lat(15.0, 30.0, 50.0)];

@@ -195,15 +195,52 @@ pub enum Motion {
     Moving,
 }
 
-/// A cell-centred simple-cubic lattice of identical particles filling `[lo, hi)`.
+/// How the particles of a lattice sit in its cells.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
+#[strum(serialize_all = "snake_case")]
+pub enum Arrangement {
+    /// One particle at the centre of each cell: a simple-cubic lattice.
+    #[default]
+    SimpleCubic,
+    /// Two particles per cell, at a/4 and 3a/4 along each axis of the cell: a body-centred
+    /// cubic lattice (with cubic cells). At the same number density its SPH pressure energy
+    /// Σ m e(ρ) is lower than the simple-cubic one's, and with a large background pressure it
+    /// is stable where a simple-cubic start melts and releases heat (docs/equilibration.md).
+    Bcc,
+}
+
+impl Arrangement {
+    /// The particles' positions in a cell, as fractions of the cell along each axis.
+    pub fn basis(self) -> &'static [f64] {
+        match self {
+            Self::SimpleCubic => &[0.5],
+            Self::Bcc => &[0.25, 0.75],
+        }
+    }
+}
+
+/// A cell-centred lattice of identical particles filling `[lo, hi)` (simple cubic, or body-centred
+/// cubic with two particles per cell).
 #[derive(Debug, Clone, PartialEq)]
 pub struct LatticeSpec {
     /// Lower corner.
     pub lo: [f64; 3],
     /// Upper corner (exclusive).
     pub hi: [f64; 3],
-    /// Number of cells (particles) along each axis.
+    /// Number of cells along each axis (one particle per cell, or two with `Bcc`).
     pub cells: [usize; 3],
+    /// The particles' places in each cell.
+    pub arrangement: Arrangement,
     /// Mass of each particle.
     pub mass: f64,
     /// Initial solute mass fraction of each particle.
@@ -212,7 +249,8 @@ pub struct LatticeSpec {
     pub velocity: InitialVelocity,
     /// Smoothing length h of each particle (kernel support is 2h).
     pub smoothing_length: f64,
-    /// If set, particles with odd ix+iy+iz get this mass instead (a checkerboard of two masses).
+    /// If set, particles of cells with odd ix+iy+iz get this mass instead (a checkerboard of two
+    /// masses; both particles of a `Bcc` cell share it).
     pub alternate_mass: Option<f64>,
     /// `Some`: the lattice is a wall of frozen particles (MODEL §6); `phi` is then its Dirichlet
     /// value.
@@ -433,9 +471,16 @@ impl LatticeSpec {
         }
     }
 
+    /// The mean distance between neighbouring particles, n^(−1/3) for the number density n (the
+    /// cell size for a simple-cubic lattice), along each axis.
+    pub fn mean_spacing(&self) -> [f64; 3] {
+        let per_cell = self.arrangement.basis().len() as f64;
+        self.spacing().map(|a| a / per_cell.cbrt())
+    }
+
     /// Number of particles the lattice creates.
     pub fn count(&self) -> usize {
-        self.cells.iter().product()
+        self.cells.iter().product::<usize>() * self.arrangement.basis().len()
     }
 }
 

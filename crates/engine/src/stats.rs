@@ -47,42 +47,158 @@ pub fn new_masses(particles: &Particles, owned: usize, known: &[f64], comm: &dyn
     found.into_iter().map(|f| f.0).collect()
 }
 
-/// A time series of per-sample group averages, kept at bounded memory by merging neighbouring
-/// entries pairwise (doubling the bin width) whenever it reaches [`Series::CAP`] entries.
-#[derive(Debug, Clone, Default, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-struct Series {
-    /// Per bin: (mean φ, mean φ²) over the group, averaged over the bin's samples.
-    bins: Vec<(f64, f64)>,
-    /// Samples per bin (a power of two).
-    width: usize,
-    /// Partial bin being filled: sums and count.
-    open: (f64, f64, usize),
+/// What a [`Series`] holds per entry: a value that can be added and divided (a scalar, or the
+/// pair (mean φ, mean φ²) of a group).
+pub trait SeriesEntry: Copy + Default {
+    /// `self + other`, component by component.
+    fn plus(self, other: Self) -> Self;
+    /// `self / w`, component by component.
+    fn over(self, w: f64) -> Self;
+    /// `0.5 × self`, component by component.
+    fn half(self) -> Self;
 }
 
-impl Series {
-    const CAP: usize = 1 << 16;
+impl SeriesEntry for f64 {
+    fn plus(self, other: Self) -> Self {
+        self + other
+    }
+    fn over(self, w: f64) -> Self {
+        self / w
+    }
+    fn half(self) -> Self {
+        0.5 * self
+    }
+}
 
-    fn push(&mut self, m1: f64, m2: f64) {
+impl SeriesEntry for (f64, f64) {
+    fn plus(self, other: Self) -> Self {
+        (self.0 + other.0, self.1 + other.1)
+    }
+    fn over(self, w: f64) -> Self {
+        (self.0 / w, self.1 / w)
+    }
+    fn half(self) -> Self {
+        (0.5 * self.0, 0.5 * self.1)
+    }
+}
+
+/// A time series of per-sample values, kept at bounded memory by merging neighbouring entries
+/// pairwise (doubling the bin width) whenever it reaches [`Series::CAP`] entries: each entry is
+/// the mean of `width` consecutive samples (a block average), the last partial block is held
+/// apart until it fills.
+#[derive(Debug, Clone, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Series<T> {
+    /// Per bin: the mean of the bin's samples.
+    bins: Vec<T>,
+    /// Samples per bin (a power of two; 0 before the first sample).
+    width: usize,
+    /// Partial bin being filled: sum and count.
+    open: (T, usize),
+}
+
+impl<T: SeriesEntry> Series<T> {
+    /// Entries at which the bins are merged pairwise.
+    pub const CAP: usize = 1 << 16;
+
+    /// Add one sample.
+    pub fn push(&mut self, x: T) {
         if self.width == 0 {
             self.width = 1;
         }
-        self.open.0 += m1;
-        self.open.1 += m2;
-        self.open.2 += 1;
-        if self.open.2 == self.width {
-            let w = self.width as f64;
-            self.bins.push((self.open.0 / w, self.open.1 / w));
-            self.open = (0.0, 0.0, 0);
+        self.open.0 = self.open.0.plus(x);
+        self.open.1 += 1;
+        if self.open.1 == self.width {
+            self.bins.push(self.open.0.over(self.width as f64));
+            self.open = (T::default(), 0);
             if self.bins.len() == Self::CAP {
                 self.bins = self
                     .bins
                     .chunks_exact(2)
-                    .map(|c| (0.5 * (c[0].0 + c[1].0), 0.5 * (c[0].1 + c[1].1)))
+                    .map(|c| c[0].plus(c[1]).half())
                     .collect();
                 self.width *= 2;
             }
         }
+    }
+
+    /// The closed bins, oldest first (each the mean of [`Series::width`] samples).
+    pub fn bins(&self) -> &[T] {
+        &self.bins
+    }
+
+    /// Samples per bin.
+    pub fn width(&self) -> usize {
+        self.width.max(1)
+    }
+}
+
+/// The mean of a series with its standard error from the integrated autocorrelation time
+/// ([`correlated_stderr`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Mean over the closed bins.
+    pub mean: f64,
+    /// Its standard error (NaN with fewer than 8 bins).
+    pub stderr: f64,
+    /// τ_int in samples (bins × bin width; NaN with fewer than 8 bins).
+    pub tau_samples: f64,
+}
+
+/// First half of a series against its second half: a stationary series has |z| ≲ 2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Drift {
+    /// The first half's estimate.
+    pub first: Estimate,
+    /// The second half's estimate.
+    pub second: Estimate,
+    /// (second − first) / √(σ₁² + σ₂²).
+    pub z: f64,
+}
+
+impl Series<f64> {
+    /// Fewest bins per half for [`Series::drift`] to judge (each half's τ_int needs 8).
+    pub const DRIFT_MIN_BINS: usize = 16;
+
+    /// The mean over the closed bins with its correlated standard error.
+    pub fn estimate(&self) -> Estimate {
+        estimate(&self.bins, self.width() as f64)
+    }
+
+    /// The first half of the closed bins against the second (an odd last bin left out); `None`
+    /// with fewer than [`Series::DRIFT_MIN_BINS`] bins per half, too short to tell.
+    pub fn drift(&self) -> Option<Drift> {
+        let half = self.bins.len() / 2;
+        if half < Self::DRIFT_MIN_BINS {
+            return None;
+        }
+        let w = self.width() as f64;
+        let first = estimate(&self.bins[..half], w);
+        let second = estimate(&self.bins[half..2 * half], w);
+        let sigma = first.stderr.hypot(second.stderr);
+        let z = if sigma > 0.0 {
+            (second.mean - first.mean) / sigma
+        } else if second.mean == first.mean {
+            0.0
+        } else {
+            f64::INFINITY.copysign(second.mean - first.mean)
+        };
+        Some(Drift { first, second, z })
+    }
+}
+
+/// The [`Estimate`] of block means `x` of `width` samples each.
+fn estimate(x: &[f64], width: f64) -> Estimate {
+    let mean = if x.is_empty() {
+        f64::NAN
+    } else {
+        x.iter().sum::<f64>() / x.len() as f64
+    };
+    let (stderr, tau) = correlated_stderr(x);
+    Estimate {
+        mean,
+        stderr,
+        tau_samples: tau * width,
     }
 }
 
@@ -184,7 +300,7 @@ impl Histogram {
 pub struct GroupAccumulator {
     /// Particle mass of the group.
     pub mass: f64,
-    series: Series,
+    series: Series<(f64, f64)>,
     /// Histogram of φ over all samples.
     pub histogram: Histogram,
     last_count: usize,
@@ -301,7 +417,7 @@ impl PhiStats {
             g.histogram.outside += counts[bins];
             g.last_count = n;
             if n > 0 {
-                g.series.push(s1 / n as f64, s2 / n as f64);
+                g.series.push((s1 / n as f64, s2 / n as f64));
             }
         }
         self.taken += 1;
@@ -369,14 +485,81 @@ mod tests {
         assert!((err / expect - 1.0).abs() < 0.1, "err {err} vs {expect}");
     }
 
+    /// An AR(1) series with τ_int = 9 and unit innovations (uniform, variance 1).
+    fn ar1(n: usize, seed: u64) -> Vec<f64> {
+        let a = 0.8;
+        let mut x = 0.0;
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let u = ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 12f64.sqrt();
+                x = a * x + u;
+                x
+            })
+            .collect()
+    }
+
+    #[test]
+    fn drift_tells_a_stationary_series_from_a_relaxing_one() {
+        // Stationary AR(1) (τ_int = 9 samples, σ_x = 1.67): over 40 independent series the
+        // halves' z is a standard normal if the errors are right; a relaxing series (an
+        // exponential decay of amplitude 2 and time constant n/4 added: half means 0.865 and
+        // 0.117) drifts by (0.117 − 0.865)/√2 σ(half) = −0.748/0.071 ≈ −10.6σ, σ(half) =
+        // √(σ_x² τ / (n/2)) = √(2.78 × 9 / 10⁴).
+        let n = 20_000;
+        let zs: Vec<f64> = (0..40)
+            .map(|k| {
+                let mut s = Series::<f64>::default();
+                for x in ar1(n, 1000 + k) {
+                    s.push(x);
+                }
+                s.drift().expect("long enough").z
+            })
+            .collect();
+        let mean_sq = zs.iter().map(|z| z * z).sum::<f64>() / zs.len() as f64;
+        // ⟨z²⟩ = 1 ± √(2/40) = 1 ± 0.22 for correct errors; the band is ±3 of those σ (an error
+        // bar off by 1.4× in either direction fails).
+        assert!((mean_sq - 1.0).abs() < 0.67, "⟨z²⟩ = {mean_sq}");
+        assert!(zs.iter().all(|z| z.abs() < 4.0), "{zs:?}");
+        let mut s = Series::<f64>::default();
+        for (t, x) in ar1(n, 7).into_iter().enumerate() {
+            s.push(x + 2.0 * (-(t as f64) / (n as f64 / 4.0)).exp());
+        }
+        let d = s.drift().unwrap();
+        assert!(d.z < -5.0, "z = {}", d.z);
+        // Too short to tell: fewer than 16 bins per half.
+        let mut short = Series::<f64>::default();
+        for x in ar1(31, 3) {
+            short.push(x);
+        }
+        assert!(short.drift().is_none());
+    }
+
+    #[test]
+    fn series_estimate_is_the_correlated_error_of_its_samples() {
+        let xs = ar1(50_000, 11);
+        let mut s = Series::<f64>::default();
+        for &x in &xs {
+            s.push(x);
+        }
+        let e = s.estimate();
+        let (err, tau) = correlated_stderr(&xs);
+        assert_eq!(e.mean, xs.iter().sum::<f64>() / xs.len() as f64);
+        assert_eq!(e.stderr, err);
+        assert_eq!(e.tau_samples, tau);
+    }
+
     #[test]
     fn series_merges_pairs_at_capacity() {
-        let mut s = Series::default();
-        for k in 0..(Series::CAP + 10) {
-            s.push(k as f64, 0.0);
+        let mut s = Series::<(f64, f64)>::default();
+        for k in 0..(Series::<(f64, f64)>::CAP + 10) {
+            s.push((k as f64, 0.0));
         }
         assert_eq!(s.width, 2);
-        assert_eq!(s.bins.len(), Series::CAP / 2 + 5);
+        assert_eq!(s.bins.len(), Series::<(f64, f64)>::CAP / 2 + 5);
         assert_eq!(s.bins[0].0, 0.5);
     }
 }

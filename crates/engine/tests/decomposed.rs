@@ -48,6 +48,7 @@ fn case2(solute: Option<SoluteIntegrator>, phi: f64) -> SimSpec {
             velocity: InitialVelocity::Thermal,
             smoothing_length: 6.0,
             alternate_mass: None,
+            arrangement: Default::default(),
             wall: None,
         }],
         run: RunParams {

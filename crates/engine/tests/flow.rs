@@ -40,6 +40,7 @@ fn case2(dt: f64, solute: bool, seed: u64) -> SimSpec {
             velocity: InitialVelocity::Thermal,
             smoothing_length: 6.0,
             alternate_mass: None,
+            arrangement: Default::default(),
             wall: None,
         }],
         run: RunParams {

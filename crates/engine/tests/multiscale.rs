@@ -101,6 +101,7 @@ fn slab(width: f64, (z0, z1): (f64, f64), cells: [usize; 3], m: f64, h: f64) -> 
         velocity: InitialVelocity::Thermal,
         smoothing_length: h,
         alternate_mass: None,
+        arrangement: Default::default(),
         wall: None,
     }
 }

@@ -26,6 +26,7 @@ fn slab(w: f64, z0: f64, z1: f64, phi: f64, wall: Option<WallSpec>) -> LatticeSp
         velocity: InitialVelocity::Zero,
         smoothing_length: H,
         alternate_mass: None,
+        arrangement: Default::default(),
         wall,
     }
 }

@@ -1,15 +1,15 @@
 //! Checkpoints: the full state of a run, to continue it bit for bit (`mesomix run FILE --restart
 //! OUT/checkpoint.mmx`).
 //!
-//! # File format (version 4)
+//! # File format (version 5)
 //!
 //! ```text
 //! offset  size  content
 //! 0       8     magic  b"MESOMIX\x1a"
-//! 8       4     format version, u32 little-endian (4)
+//! 8       4     format version, u32 little-endian (5)
 //! 12      8     body length in bytes, u64 little-endian
 //! 20      8     FNV-1a 64 of the body, u64 little-endian
-//! 28      …     body: a `BodyV4` in postcard's wire format (serde data model; f64 as their
+//! 28      …     body: a `Body` in postcard's wire format (serde data model; f64 as their
 //!               8 IEEE-754 bytes, little-endian, so values round-trip bit for bit)
 //! ```
 //!
@@ -27,7 +27,7 @@
 //! over `NAME` (and the directory synced), so a run killed at any moment leaves either the previous
 //! complete checkpoint or the new one, never a torn file.
 
-use crate::state::RunState;
+use crate::state::{RunState, ThermoSeries};
 use mesomix_engine::particles::Particles;
 use mesomix_engine::sim::{Counters, FlowState, SimState};
 use serde::{Deserialize, Serialize};
@@ -38,8 +38,9 @@ use std::path::{Path, PathBuf};
 /// First bytes of every checkpoint file.
 pub const MAGIC: [u8; 8] = *b"MESOMIX\x1a";
 /// Version of the layout described in the module docs (2: the split energy counter of MODEL §8;
-/// 4: the transfer types).
-pub const FORMAT_VERSION: u32 = 4;
+/// 4: the transfer types; 5: the thermodynamic series of the production samples,
+/// `RunState::series`, at the end of the body).
+pub const FORMAT_VERSION: u32 = 5;
 /// Header size in bytes.
 const HEADER: usize = 28;
 /// The file name runs write into their output directory.
@@ -91,9 +92,9 @@ fn checksum(bytes: &[u8]) -> u64 {
     h.finish()
 }
 
-/// The body of a version-4 file.
+/// The body of a version-5 file (version 4 without the runner's `series` at the very end).
 #[derive(Serialize, Deserialize)]
-struct BodyV4 {
+struct Body {
     program_version: String,
     resolved_config: String,
     step: u64,
@@ -197,7 +198,7 @@ impl From<FlowV4> for FlowState {
     }
 }
 
-impl BodyV4 {
+impl Body {
     fn from_checkpoint(c: &Checkpoint) -> Self {
         let ps = &c.sim.particles;
         // (Not the transient predictions of the drift: the next step makes them afresh.)
@@ -390,8 +391,7 @@ mod v3 {
 
 /// The file's bytes: header + body.
 pub fn encode(c: &Checkpoint) -> Vec<u8> {
-    let body =
-        postcard::to_stdvec(&BodyV4::from_checkpoint(c)).expect("checkpoint types serialise");
+    let body = postcard::to_stdvec(&Body::from_checkpoint(c)).expect("checkpoint types serialise");
     let mut out = Vec::with_capacity(HEADER + body.len());
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
@@ -419,9 +419,9 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
         w
     };
     let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-    if version != FORMAT_VERSION && version != 3 {
+    if !(3..=FORMAT_VERSION).contains(&version) {
         return Err(invalid(format!(
-            "format version {version}; this mesomix ({}) reads versions 3 and {FORMAT_VERSION} — \
+            "format version {version}; this mesomix ({}) reads versions 3 to {FORMAT_VERSION} — \
              continue the run with the mesomix version that wrote it",
             env!("CARGO_PKG_VERSION")
         )));
@@ -439,11 +439,23 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
         return Err(invalid("checksum mismatch (corrupted file)".into()));
     }
     let undecodable = |e: postcard::Error| invalid(format!("cannot decode the body: {e}"));
+    // Versions 3 and 4 end with the runner's state without its last field, `series` (added in
+    // 5). postcard writes a struct as its fields one after the other, with no length or
+    // framing, and `run` is the last field of both old bodies; so an old body followed by the
+    // bytes of an empty `ThermoSeries` is the body of the same state with no series sampled.
+    let padded;
+    let body = if version < 5 {
+        let empty = postcard::to_stdvec(&ThermoSeries::default()).expect("series serialise");
+        padded = [body, &empty].concat();
+        &padded[..]
+    } else {
+        body
+    };
     if version == 3 {
         let old: v3::BodyV3 = postcard::from_bytes(body).map_err(undecodable)?;
         return old.upgrade().map_err(invalid);
     }
-    let body: BodyV4 = postcard::from_bytes(body).map_err(undecodable)?;
+    let body: Body = postcard::from_bytes(body).map_err(undecodable)?;
     body.into_checkpoint().map_err(invalid)
 }
 
@@ -489,6 +501,18 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
 }
 
 /// Keys a restart may change: the run length and everything about output.
+/// A key of the resolved configuration that older checkpoints' configurations lack, with the
+/// value their runs had (the default, as `flatten` writes it): `lattice.N.arrangement` (added
+/// with format 5).
+fn added_later(key: &str) -> Option<(String, &'static str)> {
+    let mut parts = key.split('.');
+    let (Some("lattice"), Some(n), Some(_)) = (parts.next(), parts.next(), parts.next()) else {
+        return None;
+    };
+    n.parse::<usize>().ok()?;
+    Some((format!("lattice.{n}.arrangement"), "\"simple_cubic\""))
+}
+
 fn may_differ(key: &str) -> bool {
     key == "run.steps" || key == "output" || key.starts_with("output.") || key == "profile"
 }
@@ -531,7 +555,20 @@ pub fn physics_differences(saved: &str, resolved: &str) -> Vec<(String, String, 
         out.into_iter()
             .collect::<std::collections::BTreeMap<_, _>>()
     };
-    let (a, b) = (parse(saved), parse(resolved));
+    let (mut a, mut b) = (parse(saved), parse(resolved));
+    // Keys added since a checkpoint was written are absent from its configuration: its run had
+    // their default.
+    for (key, default) in a
+        .iter()
+        .chain(b.iter())
+        .filter_map(|(k, _)| added_later(k))
+        .collect::<Vec<_>>()
+    {
+        for side in [&mut a, &mut b] {
+            side.entry(key.clone())
+                .or_insert_with(|| default.to_owned());
+        }
+    }
     let absent = || "(absent)".to_owned();
     let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
     keys.sort();

@@ -8,7 +8,7 @@
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
 use crate::profile::{Profile, ProfileAccumulator, profile_names};
 pub use crate::records::{Phase, ThermoRow, tally_thermo, thermo_from, thermo_row};
-pub use crate::state::{Averages, RunState};
+pub use crate::state::{Averages, RunState, ThermoEstimates, ThermoSeries};
 use mesomix_config::EventTime;
 use mesomix_config::RunConfig;
 use mesomix_engine::comm::Comm;
@@ -188,6 +188,8 @@ pub struct RunOutcome {
     pub thermo: Vec<ThermoRow>,
     /// Time averages over production samples.
     pub averages: Averages,
+    /// Their error bars and the check that production was stationary.
+    pub estimates: ThermoEstimates,
     /// Events that fired: (index into `SimSpec::events`, step before which it was applied), in
     /// firing order.
     pub events_fired: Vec<(usize, u64)>,
@@ -360,6 +362,7 @@ fn fresh_state(cfg: &RunConfig, sim: &Simulation) -> RunState {
         mass_initial: totals.mass,
         momentum_initial: totals.momentum,
         phi_bar,
+        series: ThermoSeries::default(),
         wall_seconds: 0.0,
     }
 }
@@ -976,6 +979,7 @@ impl<'a> Run<'a> {
         if sample {
             st.stats.add(&mut r);
             st.averages.add(&row);
+            st.series.add(&row);
             let t = (k - self.cfg.plan.equilibration_steps) as f64 * self.cfg.sim.run.dt;
             for p in &mut st.profiles {
                 p.add(&mut r, t);
@@ -1105,6 +1109,7 @@ impl<'a> Run<'a> {
             mass_initial,
             momentum_initial,
             phi_bar,
+            series,
             ..
         } = st;
         let t_end = cfg.plan.steps as f64 * cfg.sim.run.dt;
@@ -1141,6 +1146,7 @@ impl<'a> Run<'a> {
             samples: stats.samples(),
             thermo,
             averages: averages.finish(),
+            estimates: series.estimates(cfg.sim.run.motion == mesomix_engine::spec::Motion::Moving),
             plan: cfg.plan,
             sim,
             groups,

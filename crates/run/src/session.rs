@@ -393,16 +393,40 @@ pub fn report_lines(
         ));
     }
     if s.motion == "moving" {
+        let pm = |e: Option<f64>| e.map(|e| format!(" ± {e:.1e}")).unwrap_or_default();
         said.push(format!(
-            "  T_kin = {:.4} (x {:.4}, y {:.4}, z {:.4}); <ρ> = {:.4}, δρ/ρ = {:.4}; <p> = {:.4}",
+            "  T_kin = {:.4}{} (x {:.4}, y {:.4}, z {:.4}); <ρ> = {:.5}{}, δρ/ρ = {:.4}; <p> = {:.4}{}",
             s.kinetic_temperature,
+            pm(s.kinetic_temperature_stderr),
             s.kinetic_temperature_xyz[0],
             s.kinetic_temperature_xyz[1],
             s.kinetic_temperature_xyz[2],
             s.density_mean,
+            pm(s.density_mean_stderr),
             s.density_rel_std,
-            s.pressure_mean
+            s.pressure_mean,
+            pm(s.pressure_mean_stderr)
         ));
+        match &s.equilibration_check {
+            Some(c) if c.stationary => said.push(format!(
+                "  production stationary: first and second halves agree within {}σ ({})",
+                c.sigmas,
+                c.quantities
+                    .iter()
+                    .map(|q| format!("{} {:+.1}σ", q.quantity, q.z))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )),
+            Some(_) => {}
+            None => said.push(
+                "  production too short to check that it was stationary (fewer than 32 sample \
+                 blocks)"
+                    .to_owned(),
+            ),
+        }
+    }
+    for w in &s.warnings {
+        said.push(format!("warning: {w}"));
     }
     said.push(format!(
         "φ excursions refined: {}; solute change {:.1e}; hash {}",

@@ -3,7 +3,7 @@
 
 use crate::profile::ProfileAccumulator;
 use crate::records::ThermoRow;
-use mesomix_engine::stats::PhiStats;
+use mesomix_engine::stats::{Drift, Estimate, PhiStats, Series};
 use serde::{Deserialize, Serialize};
 
 /// Time averages of the thermodynamic state over the production samples.
@@ -74,4 +74,80 @@ pub struct RunState {
     pub phi_bar: f64,
     /// Wall-clock seconds of stepping before this session.
     pub wall_seconds: f64,
+    /// The production samples' kinetic temperature, pressure and density as series, for their
+    /// error bars and the equilibration check (empty in runs restarted from a format-4
+    /// checkpoint until they sample).
+    pub series: ThermoSeries,
+}
+
+/// The production samples of the thermodynamic state as bounded block series
+/// ([`mesomix_engine::stats::Series`]): the error bars of [`Averages`] and the drift check.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ThermoSeries {
+    /// Kinetic temperature per sample.
+    pub temperature: Series<f64>,
+    /// Mean pressure per sample.
+    pub pressure: Series<f64>,
+    /// Mean density per sample.
+    pub density: Series<f64>,
+}
+
+/// The error bars of the production averages and the check that production was stationary.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ThermoEstimates {
+    /// Kinetic temperature (`None` for fixed particles).
+    pub temperature: Option<Estimate>,
+    /// Mean pressure (`None` for fixed particles).
+    pub pressure: Option<Estimate>,
+    /// Mean density (`None` for fixed particles).
+    pub density: Option<Estimate>,
+    /// First against second half of production, per quantity checked (`kinetic_temperature`,
+    /// `density`, `pressure`); empty when production is too short to tell.
+    pub drifts: Vec<(&'static str, Drift)>,
+}
+
+impl ThermoEstimates {
+    /// A drift beyond this many σ between the halves of production says the run was not
+    /// equilibrated (a stationary run exceeds it in one check of ~370, three quantities
+    /// in ~1 of 120 runs if they were independent; they are correlated, so fewer).
+    pub const DRIFT_SIGMAS: f64 = 3.0;
+
+    /// The quantities whose halves differ by more than [`ThermoEstimates::DRIFT_SIGMAS`].
+    pub fn drifting(&self) -> Vec<(&'static str, Drift)> {
+        self.drifts
+            .iter()
+            .filter(|(_, d)| d.z.abs() > Self::DRIFT_SIGMAS)
+            .copied()
+            .collect()
+    }
+}
+
+impl ThermoSeries {
+    pub(crate) fn add(&mut self, r: &ThermoRow) {
+        self.temperature.push(r.temperature);
+        self.pressure.push(r.pressure);
+        self.density.push(r.density_mean);
+    }
+
+    /// The error bars and drifts (`moving`: the particles move; fixed particles have no
+    /// temperature and a constant density, nothing to check).
+    pub fn estimates(&self, moving: bool) -> ThermoEstimates {
+        if !moving {
+            return ThermoEstimates::default();
+        }
+        let all = [
+            ("kinetic_temperature", &self.temperature),
+            ("density", &self.density),
+            ("pressure", &self.pressure),
+        ];
+        ThermoEstimates {
+            temperature: Some(self.temperature.estimate()),
+            pressure: Some(self.pressure.estimate()),
+            density: Some(self.density.estimate()),
+            drifts: all
+                .iter()
+                .filter_map(|(name, s)| s.drift().map(|d| (*name, d)))
+                .collect(),
+        }
+    }
 }

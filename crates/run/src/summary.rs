@@ -2,7 +2,9 @@
 //! interface, extend freely but never rename).
 
 use crate::runner::RunOutcome;
+use crate::state::ThermoEstimates;
 use mesomix_engine::spec::{Entropy, Mobility, Scheme};
+use mesomix_engine::stats::Estimate;
 use serde::Serialize;
 
 /// Format version of `summary.json`.
@@ -46,6 +48,34 @@ pub struct FiredEvent {
     pub step: u64,
     /// Simulated time at that point, step × dt.
     pub time: f64,
+}
+
+/// One quantity's first half of production against its second.
+#[derive(Debug, Clone, Serialize)]
+pub struct DriftSummary {
+    /// `kinetic_temperature`, `density` or `pressure`.
+    pub quantity: &'static str,
+    /// Mean over the first half of the production samples.
+    pub first_half: f64,
+    /// Its standard error.
+    pub first_half_stderr: f64,
+    /// Mean over the second half.
+    pub second_half: f64,
+    /// Its standard error.
+    pub second_half_stderr: f64,
+    /// (second_half − first_half) / √(σ₁² + σ₂²).
+    pub z: f64,
+}
+
+/// The check that the production samples were stationary.
+#[derive(Debug, Clone, Serialize)]
+pub struct EquilibrationCheck {
+    /// No quantity drifts by more than `sigmas`.
+    pub stationary: bool,
+    /// The threshold |z|.
+    pub sigmas: f64,
+    /// Per quantity.
+    pub quantities: Vec<DriftSummary>,
 }
 
 /// The whole summary.
@@ -111,6 +141,19 @@ pub struct Summary {
     pub density_rel_std: f64,
     /// Mean over samples of the particle-averaged EOS pressure.
     pub pressure_mean: f64,
+    /// Standard error of `kinetic_temperature` from the integrated autocorrelation time of the
+    /// production samples (`null`: fixed particles, or fewer than 8 sample blocks).
+    pub kinetic_temperature_stderr: Option<f64>,
+    /// Standard error of `density_mean` (as `kinetic_temperature_stderr`).
+    pub density_mean_stderr: Option<f64>,
+    /// Standard error of `pressure_mean` (as `kinetic_temperature_stderr`).
+    pub pressure_mean_stderr: Option<f64>,
+    /// The check that production was stationary: each quantity's first half against its second
+    /// (`null`: fixed particles, or production too short to tell).
+    pub equilibration_check: Option<EquilibrationCheck>,
+    /// What the user should know about the results (a drifting production series, …); the
+    /// closing lines print them.
+    pub warnings: Vec<String>,
     /// Neighbour-list builds.
     pub list_builds: u64,
     /// Fluid particles found across a wall plane (reflected back) over the run.
@@ -161,6 +204,62 @@ fn entropy_name(e: Entropy) -> &'static str {
 
 fn mobility_name(m: Mobility) -> &'static str {
     m.into()
+}
+
+/// A finite standard error, or `None`.
+fn stderr_of(e: Option<Estimate>) -> Option<f64> {
+    e.map(|e| e.stderr).filter(|s| s.is_finite())
+}
+
+/// The drift table of `e`, if production was long enough to tell.
+fn equilibration_check(e: &ThermoEstimates) -> Option<EquilibrationCheck> {
+    if e.drifts.is_empty() {
+        return None;
+    }
+    Some(EquilibrationCheck {
+        stationary: e.drifting().is_empty(),
+        sigmas: ThermoEstimates::DRIFT_SIGMAS,
+        quantities: e
+            .drifts
+            .iter()
+            .map(|(quantity, d)| DriftSummary {
+                quantity,
+                first_half: d.first.mean,
+                first_half_stderr: d.first.stderr,
+                second_half: d.second.mean,
+                second_half_stderr: d.second.stderr,
+                z: d.z,
+            })
+            .collect(),
+    })
+}
+
+/// The warnings of a finished run: production series that drift (not equilibrated), in one
+/// line.
+fn warnings(out: &RunOutcome) -> Vec<String> {
+    let drifting = out.estimates.drifting();
+    if drifting.is_empty() {
+        return Vec::new();
+    }
+    let dt = out.sim.spec().run.dt;
+    let eq = out.plan.equilibration_steps;
+    let what: Vec<String> = drifting
+        .iter()
+        .map(|(quantity, d)| {
+            format!(
+                "{quantity} {:.5} ± {:.5} → {:.5} ± {:.5} ({:+.1}σ)",
+                d.first.mean, d.first.stderr, d.second.mean, d.second.stderr, d.z
+            )
+        })
+        .collect();
+    vec![format!(
+        "not equilibrated: the production series drift between their first and second halves \
+         (beyond {}σ): {}; raise run.equilibration_steps (now {eq} = {} time units), or start \
+         from lattice.N.arrangement = \"bcc\" (docs/equilibration.md)",
+        ThermoEstimates::DRIFT_SIGMAS,
+        what.join(", "),
+        eq as f64 * dt
+    )]
 }
 
 impl Summary {
@@ -237,6 +336,11 @@ impl Summary {
             density_mean: out.averages.density_mean,
             density_rel_std: out.averages.density_rel_std,
             pressure_mean: out.averages.pressure,
+            kinetic_temperature_stderr: stderr_of(out.estimates.temperature),
+            density_mean_stderr: stderr_of(out.estimates.density),
+            pressure_mean_stderr: stderr_of(out.estimates.pressure),
+            equilibration_check: equilibration_check(&out.estimates),
+            warnings: warnings(out),
             list_builds: out.counters.list_builds,
             wall_crossings: out.wall_crossings,
             splits: out.counters.splits,

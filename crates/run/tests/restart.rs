@@ -103,6 +103,7 @@ fn compare_with(
     same(&resumed.groups, &full.groups, "φ statistics");
     same(&resumed.thermo, &full.thermo, "thermo log");
     same(&resumed.averages, &full.averages, "averages");
+    same(&resumed.estimates, &full.estimates, "error bars and drifts");
     same(&resumed.profiles, &full.profiles, "profiles");
     assert_eq!(resumed.events_fired, full.events_fired);
     assert_eq!(
@@ -219,6 +220,30 @@ fn a_version_3_checkpoint_continues_the_run_that_wrote_it() {
     assert_eq!(from_v3.trajectory_hash, from_v4.trajectory_hash);
     assert_eq!(from_v3.counters.steps, from_v4.counters.steps);
     assert_eq!(from_v3.samples, from_v4.samples);
+}
+
+/// A version-4 checkpoint (before the runner's thermodynamic series, `RunState::series`, of
+/// version 5) continues its run bit for bit: `tests/data/couette_v4.mmx` was written by mesomix
+/// at commit 3c260c1 with `mesomix run examples/couette.toml --set run.equilibration_steps=10
+/// --set run.steps=30`; that version's uninterrupted run with `run.steps=60` ended at hash
+/// 7caccd34548cf14d, which this version's uninterrupted run and the continuation must both reach.
+/// Its configuration lacks `lattice.N.arrangement` (added since), which is read as the default.
+#[test]
+fn a_version_4_checkpoint_continues_the_run_that_wrote_it() {
+    let set = ["run.equilibration_steps=10".into(), "run.steps=60".into()];
+    let cfg = example("couette", &set);
+    let v4 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/couette_v4.mmx");
+    let saved = checkpoint::read(&v4).unwrap();
+    assert_eq!(saved.step, 40);
+    assert!(!saved.resolved_config.contains("arrangement"));
+    let full = session(&cfg, 2, None, None).unwrap();
+    let resumed = session(&cfg, 1, None, Some(&v4)).unwrap();
+    assert_eq!(format!("{:016x}", full.trajectory_hash), "7caccd34548cf14d");
+    assert_eq!(resumed.trajectory_hash, full.trajectory_hash);
+    assert_eq!(resumed.counters, full.counters);
+    assert_eq!(resumed.samples, full.samples);
+    assert_eq!(format!("{:?}", resumed.groups), format!("{:?}", full.groups));
+    assert_eq!(format!("{:?}", resumed.thermo), format!("{:?}", full.thermo));
 }
 
 #[test]
