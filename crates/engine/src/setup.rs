@@ -155,4 +155,46 @@ mod tests {
         assert_eq!(parts.len(), whole.len());
         assert!(by_tag(&parts) == by_tag(&whole));
     }
+
+    /// A bcc lattice has two sites per cell, and in a periodic box each particle has the 8 nearest
+    /// neighbours at √3 a/2 and the 6 next at a of a body-centred cubic lattice of cell a.
+    #[test]
+    fn a_bcc_lattice_has_the_bcc_neighbour_shells() {
+        let a = 2.0;
+        let lat = LatticeSpec {
+            lo: [0.0; 3],
+            hi: [3.0 * a; 3],
+            cells: [3, 3, 3],
+            arrangement: crate::spec::Arrangement::Bcc,
+            mass: 1.0,
+            phi: 0.5,
+            velocity: InitialVelocity::Zero,
+            smoothing_length: 1.0,
+            alternate_mass: None,
+            wall: None,
+        };
+        assert_eq!(lat.count(), 54);
+        assert!((lat.mean_spacing()[0] - a / 2f64.cbrt()).abs() < 1e-15);
+        let ps = particles_from_lattices(&[lat], 1.0, 1);
+        assert_eq!(ps.len(), 54);
+        assert_eq!(ps.tag, (0..54).collect::<Vec<u64>>());
+        let l = 3.0 * a;
+        for i in 0..ps.len() {
+            let mut shells = [0; 2];
+            for j in 0..ps.len() {
+                let d2: f64 = (0..3)
+                    .map(|k| {
+                        let d = (ps.pos[i][k] - ps.pos[j][k]).rem_euclid(l);
+                        d.min(l - d).powi(2)
+                    })
+                    .sum();
+                if (d2 - 0.75 * a * a).abs() < 1e-9 {
+                    shells[0] += 1;
+                } else if (d2 - a * a).abs() < 1e-9 {
+                    shells[1] += 1;
+                }
+            }
+            assert_eq!(shells, [8, 6], "particle {i}");
+        }
+    }
 }

@@ -451,11 +451,26 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
     } else {
         body
     };
+    // The whole body must be one value: bytes left over mean another layout (a file whose
+    // version field was changed, say).
+    let whole = |left: &[u8]| {
+        if left.is_empty() {
+            Ok(())
+        } else {
+            Err(invalid(format!(
+                "the body does not have the layout of format version {version} ({} bytes left \
+                 over)",
+                left.len()
+            )))
+        }
+    };
     if version == 3 {
-        let old: v3::BodyV3 = postcard::from_bytes(body).map_err(undecodable)?;
+        let (old, left): (v3::BodyV3, _) = postcard::take_from_bytes(body).map_err(undecodable)?;
+        whole(left)?;
         return old.upgrade().map_err(invalid);
     }
-    let body: Body = postcard::from_bytes(body).map_err(undecodable)?;
+    let (body, left): (Body, _) = postcard::take_from_bytes(body).map_err(undecodable)?;
+    whole(left)?;
     body.into_checkpoint().map_err(invalid)
 }
 

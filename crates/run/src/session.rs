@@ -380,7 +380,8 @@ pub fn report_lines(
         s.particle_steps_per_second,
         threads
     ));
-    for g in &s.groups {
+    // (With the solute off φ is frozen: no statistics to show.)
+    for g in s.groups.iter().filter(|_| s.scheme != "off") {
         said.push(format!(
             "  m = {}: <φ> = {:.5}, var = {:.4e} ± {:.1e}; vs Eq. (31) {:+.2}% ± {:.2}% (exact law {:+.2}%)",
             g.mass,
@@ -424,6 +425,9 @@ pub fn report_lines(
                     .to_owned(),
             ),
         }
+    }
+    for n in &s.notes {
+        said.push(format!("note: {n}"));
     }
     for w in &s.warnings {
         said.push(format!("warning: {w}"));

@@ -152,8 +152,11 @@ pub struct Summary {
     /// (`null`: fixed particles, or production too short to tell).
     pub equilibration_check: Option<EquilibrationCheck>,
     /// What the user should know about the results (a drifting production series, …); the
-    /// closing lines print them.
+    /// closing lines print them, also with `--quiet`.
     pub warnings: Vec<String>,
+    /// Remarks on how far the results can be trusted (a production too short for its error
+    /// bars, …); the closing lines print them.
+    pub notes: Vec<String>,
     /// Neighbour-list builds.
     pub list_builds: u64,
     /// Fluid particles found across a wall plane (reflected back) over the run.
@@ -262,6 +265,29 @@ fn warnings(out: &RunOutcome) -> Vec<String> {
     )]
 }
 
+/// Production shorter than this many τ_int of the kinetic temperature gets a note: at 18 τ_int
+/// the error bars of the reference crystal's T_kin were 1.4× too small over 20 seeds, at 90
+/// they were right (docs/equilibration.md).
+pub const TRUSTED_TAU_INT: f64 = 50.0;
+
+/// The notes of a finished run: a production too short for its thermodynamic error bars.
+fn notes(out: &RunOutcome) -> Vec<String> {
+    let Some(t) = out.estimates.temperature else {
+        return Vec::new();
+    };
+    let lengths = out.samples as f64 / t.tau_samples;
+    if !(t.tau_samples.is_finite() && lengths < TRUSTED_TAU_INT) {
+        return Vec::new();
+    }
+    vec![format!(
+        "production is {lengths:.0} × τ_int of T_kin long (τ_int = {:.0} samples = {:.3} time \
+         units); error bars from fewer than {TRUSTED_TAU_INT} τ_int can be too small (by ~1.4× at \
+         18 τ_int, docs/equilibration.md): raise run.steps for error bars to rely on",
+        t.tau_samples,
+        t.tau_samples * out.plan.sample_every as f64 * out.sim.spec().run.dt
+    )]
+}
+
 impl Summary {
     /// Summarise a finished run that used `threads` worker threads.
     pub fn new(out: &RunOutcome, threads: usize) -> Self {
@@ -341,6 +367,7 @@ impl Summary {
             pressure_mean_stderr: stderr_of(out.estimates.pressure),
             equilibration_check: equilibration_check(&out.estimates),
             warnings: warnings(out),
+            notes: notes(out),
             list_builds: out.counters.list_builds,
             wall_crossings: out.wall_crossings,
             splits: out.counters.splits,

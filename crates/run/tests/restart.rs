@@ -242,8 +242,14 @@ fn a_version_4_checkpoint_continues_the_run_that_wrote_it() {
     assert_eq!(resumed.trajectory_hash, full.trajectory_hash);
     assert_eq!(resumed.counters, full.counters);
     assert_eq!(resumed.samples, full.samples);
-    assert_eq!(format!("{:?}", resumed.groups), format!("{:?}", full.groups));
-    assert_eq!(format!("{:?}", resumed.thermo), format!("{:?}", full.thermo));
+    assert_eq!(
+        format!("{:?}", resumed.groups),
+        format!("{:?}", full.groups)
+    );
+    assert_eq!(
+        format!("{:?}", resumed.thermo),
+        format!("{:?}", full.thermo)
+    );
 }
 
 #[test]
