@@ -47,7 +47,7 @@ enum Command {
     /// Reproduce one of the paper's validations and compare with theory.
     Validate {
         /// Which validation: fig1, flow-equilibrium, taylor-green, viscosity, diffusion-walls,
-        /// couette, poiseuille, multiscale-equilibrium, multiscale-diffusion.
+        /// couette, poiseuille, multiscale-equilibrium, multiscale-diffusion, structure-factor.
         name: String,
         /// Short version (minutes instead of about an hour; larger error bars).
         #[arg(long)]
@@ -106,6 +106,10 @@ enum Command {
         /// plumbing, not the acceptance (used by the tests).
         #[arg(long, conflicts_with = "quick")]
         smoke: bool,
+        /// structure-factor only: the particle masses to run (repeat for both; default 100 and
+        /// 25).
+        #[arg(long = "mass", value_parser = ["100", "25"])]
+        masses: Vec<String>,
     },
     /// Check a checkpoint file (header, length, checksum, contents) and say what it holds.
     Checkpoint {
@@ -252,6 +256,7 @@ fn real_main() -> Result<ExitCode> {
             seed,
             schemes,
             phis,
+            masses,
         } => {
             let grad_h = !no_grad_h;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
@@ -333,6 +338,14 @@ fn real_main() -> Result<ExitCode> {
                     let report = multiscale_diffusion(&o, threads, &out, &|m| eprintln!("{m}"))?;
                     Ok(finish(&report.table_markdown, report.pass, &out))
                 }
+                "structure-factor" => {
+                    let masses: Vec<f64> = masses.iter().filter_map(|m| m.parse().ok()).collect();
+                    let report =
+                        validate::structure_factor::run(quick, &masses, threads, &out, &mut |m| {
+                            eprintln!("{m}")
+                        })?;
+                    Ok(finish(&report.table_markdown, report.all_pass, &out))
+                }
                 "couette" | "poiseuille" => {
                     let flow = if name == "couette" {
                         validate::walls::Shear::Couette
@@ -369,4 +382,4 @@ fn finish(table: &str, pass: bool, out: &Path) -> ExitCode {
 
 /// Names accepted by `mesomix validate`.
 const VALIDATIONS: &str = "fig1, flow-equilibrium, taylor-green, viscosity, diffusion-walls, couette, poiseuille, \
-     multiscale-equilibrium, multiscale-diffusion";
+     multiscale-equilibrium, multiscale-diffusion, structure-factor";

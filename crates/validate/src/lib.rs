@@ -9,6 +9,7 @@ pub mod fig1;
 pub mod flow;
 pub mod multiscale;
 pub mod multiscale_diffusion;
+pub mod structure_factor;
 pub mod walls;
 
 use mesomix_config::{RunConfig, load_str};

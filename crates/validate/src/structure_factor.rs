@@ -1,0 +1,854 @@
+//! `mesomix validate structure-factor`: fluctuations of every wavelength on the fixed lattice
+//! (MODEL §11, issue #21) — beyond the paper, which checks one-particle statistics only.
+//!
+//! The modes a_k = Σ_i m δφ_i e^{ik·r_i} for k = (2π/L) n on the box's reciprocal lattice (the
+//! fixed total solute does not touch them):
+//!
+//! - **static**: S(k) = ⟨|a_k|²⟩ / (N m²) is flat and equal to the one-particle variance of the
+//!   scheme's stationary law without the finite-system factor (the law is a product measure on the
+//!   constraint surface, and for k ≠ 0 the constraint drops out). `generic`/`binomial` is held to
+//!   its exact law; `paper`/`stirling` (no closed form) to the variance the paper reports, with
+//!   fig1's allowance for its linearisation error (1 % at m = 25, 0.3 % at m = 100);
+//! - **dynamic**: ⟨a_k(t) a_k*(0)⟩ = ⟨|a_k|²⟩ e^{−Γ(k) t}, Γ(k) the eigenvalue of the discrete SPH
+//!   diffusion operator of MODEL §4.1 on the lattice, Γ(k) = 2D Σ_{j≠i} (m/ρ²) F(r_ij)
+//!   (1 − cos k·r_ij), summed over the lattice within the support with ρ the summation density
+//!   ([`lattice_rate`]). Exact for the `paper` scheme's linear drift; `generic` linearises to Γ
+//!   times f = φ̄(1−φ̄) μ′(φ̄) (1 for Stirling, 1 − O(1/N) for the binomial entropy), and the
+//!   nonlinear terms are of the order of 1 − f, which the tolerance adds. The continuum (D/ρ) k² is
+//!   shown beside it: the lattice value is the test.
+//!
+//! **Errors**: the sampling errors of Gaussian modes with the tested S and Γ
+//! ([`gaussian_mode_errors`]: the long-run variance of a mean of |a_k|² and Bartlett's variance of
+//! the lag autocorrelation that gives Γ = −ln C(τ)/τ at τ ≈ 0.7/Γ). Block errors were tried first
+//! and given up: with the 5–20 blocks a run of 50–1000 relaxation times allows, the scatter of
+//! block means misjudged the error by 2× either way from class to class. **Tolerance**: the
+//! normal quantile at a family-wise rate of 5 % over every check of the run (Bonferroni), so a
+//! correct code fails a whole run 1 time in 20 at most. A class is judged only when the run holds
+//! 50 relaxation times of it (the errors are asymptotic ones); the others are reported, not
+//! judged.
+//!
+//! Wave vectors are judged in classes (ten, from (1,0,0) to (4,0,0), 50 wave vectors in all): the
+//! vectors a permutation or sign change of n gives, which the cubic lattice gives the same Γ and S.
+
+use crate::{ValidateError, advance, case_config, fig1::paper_reported, run_jobs, start};
+use mesomix_engine::kernel::KernelKind;
+use mesomix_engine::spec::Entropy;
+use mesomix_engine::theory::{GroupSize, eq31_variance, stationary_groups};
+use mesomix_run::plot::{Figure, PlotError};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Lattice and run of one particle mass (the lattices of `validate fig1`).
+#[derive(Debug, Clone, Copy)]
+struct MassCase {
+    mass: f64,
+    box_len: f64,
+    cells: usize,
+    h: f64,
+    dt: f64,
+    /// Production time of the full validation.
+    time: f64,
+    /// Equilibration time (≈ 20 relaxation times of one particle).
+    equilibration: f64,
+}
+
+const MASSES: [MassCase; 2] = [
+    MassCase {
+        mass: 100.0,
+        box_len: 50.0,
+        cells: 10,
+        h: 6.0,
+        dt: 0.005,
+        time: 4000.0,
+        equilibration: 100.0,
+    },
+    MassCase {
+        mass: 25.0,
+        box_len: 25.0,
+        cells: 8,
+        h: 3.75,
+        dt: 0.002,
+        time: 2000.0,
+        equilibration: 40.0,
+    },
+];
+
+/// The mean solute mass fraction of every case.
+const PHI: f64 = 0.5;
+/// The classes of wave vectors k = (2π/L) n judged: every n obtained from these by permuting
+/// and changing the signs of its components (one of ±n), which the cubic lattice's symmetry
+/// gives the same Γ and S.
+const CLASSES: [[i32; 3]; 10] = [
+    [1, 0, 0],
+    [1, 1, 0],
+    [1, 1, 1],
+    [2, 0, 0],
+    [2, 1, 1],
+    [2, 2, 0],
+    [3, 0, 0],
+    [2, 2, 2],
+    [3, 3, 0],
+    [4, 0, 0],
+];
+
+/// The distinct wave vectors n of a class, one of each pair ±n.
+fn members(class: [i32; 3]) -> Vec<[i32; 3]> {
+    let perms = [
+        [0, 1, 2],
+        [0, 2, 1],
+        [1, 0, 2],
+        [1, 2, 0],
+        [2, 0, 1],
+        [2, 1, 0],
+    ];
+    let mut out: Vec<[i32; 3]> = Vec::new();
+    for p in perms {
+        for signs in 0..8 {
+            let n: [i32; 3] = std::array::from_fn(|k| {
+                let v = class[p[k]];
+                if signs >> k & 1 == 1 { -v } else { v }
+            });
+            let first = n.iter().find(|&&v| v != 0).copied().unwrap_or(0);
+            let n = if first < 0 { n.map(|v| -v) } else { n };
+            if !out.contains(&n) {
+                out.push(n);
+            }
+        }
+    }
+    out
+}
+/// A class is judged when the run holds this many relaxation times 1/Γ of it (the errors are the
+/// long-run ones of Gaussian modes).
+const JUDGED_RELAXATIONS: f64 = 50.0;
+/// The two model variants.
+const SCHEMES: [(&str, &str); 2] = [("paper", "stirling"), ("generic", "binomial")];
+
+/// Γ(k) of the discrete SPH diffusion operator (MODEL §4.1, §11) for a simple-cubic lattice of
+/// spacing `a`, particle mass `m`, smoothing length `h`, diffusivity `d`, at wave vector `k`, and
+/// the summation density ρ: lattice sums over the sites within the support.
+pub fn lattice_rate(kernel: KernelKind, a: f64, m: f64, h: f64, d: f64, k: [f64; 3]) -> (f64, f64) {
+    let support = kernel.support(h);
+    let reach = (support / a).ceil() as i64;
+    let (mut rho, mut sum) = (0.0, 0.0);
+    for i in -reach..=reach {
+        for j in -reach..=reach {
+            for l in -reach..=reach {
+                let r = [i as f64 * a, j as f64 * a, l as f64 * a];
+                let dist = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+                if dist >= support {
+                    continue;
+                }
+                rho += m * kernel.w(dist, h);
+                if dist > 0.0 {
+                    let kr = k[0] * r[0] + k[1] * r[1] + k[2] * r[2];
+                    sum += m * kernel.f(dist, h) * (1.0 - kr.cos());
+                }
+            }
+        }
+    }
+    (2.0 * d * sum / (rho * rho), rho)
+}
+
+/// φ̄(1−φ̄) μ′(φ̄) for N molecules per particle: the factor by which the `generic` drift,
+/// linearised, differs from the `paper` one (1 for the Stirling entropy).
+fn generic_factor(entropy: Entropy, n: f64, phi: f64) -> f64 {
+    let dphi = 1e-5;
+    let mu = |p: f64| mesomix_engine::entropy::chemical_potential(entropy, n, p);
+    phi * (1.0 - phi) * (mu(phi + dphi) - mu(phi - dphi)) / (2.0 * dphi)
+}
+
+/// One wave number of one case.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct ShellRow {
+    /// Scheme.
+    pub scheme: String,
+    /// Entropy.
+    pub entropy: String,
+    /// Particle mass.
+    pub mass: f64,
+    /// The class of n (k = 2πn/L), as its sorted components.
+    pub n: [i32; 3],
+    /// Wave vectors in the class.
+    pub modes: usize,
+    /// |k|.
+    pub k: f64,
+    /// Measured S(k) = ⟨|a_k|²⟩/(N m²).
+    pub s: f64,
+    /// Its standard error.
+    pub s_stderr: f64,
+    /// The one-particle variance S(k) is held to.
+    pub s_reference: f64,
+    /// Allowed |S − reference|.
+    pub s_tolerance: f64,
+    /// Measured Γ(k).
+    pub gamma: f64,
+    /// Its standard error.
+    pub gamma_stderr: f64,
+    /// Γ of the discrete operator on the lattice (× the `generic` factor).
+    pub gamma_lattice: f64,
+    /// The continuum (D/ρ) k² (× the `generic` factor).
+    pub gamma_continuum: f64,
+    /// Allowed |Γ − Γ_lattice|.
+    pub gamma_tolerance: f64,
+    /// Relaxation times 1/Γ in the run.
+    pub relaxations: f64,
+    /// Whether this class is judged (enough relaxation times for five blocks).
+    pub judged: bool,
+    /// Both checks pass (true when not judged).
+    pub pass: bool,
+}
+
+/// The report of the validation.
+#[derive(Debug, Clone)]
+pub struct StructureReport {
+    /// Rows, case by case, shell by shell.
+    pub rows: Vec<ShellRow>,
+    /// The Markdown table.
+    pub table_markdown: String,
+    /// Every judged row passes.
+    pub all_pass: bool,
+}
+
+/// The mode amplitudes of one run: per sample, per wave vector (class by class), (Re a_k, Im a_k).
+struct Modes {
+    /// cos and sin of k·r per particle (tag order), per wave vector.
+    phases: Vec<Vec<(f64, f64)>>,
+    /// The range of wave vectors of each class.
+    classes: Vec<std::ops::Range<usize>>,
+    /// Per wave vector, the share of |a_k|² in its real and imaginary parts, Σ cos²/N and
+    /// Σ sin²/N (½ and ½, or 1 and 0 for a mode at the zone boundary, which is real).
+    weights: Vec<(f64, f64)>,
+    samples: Vec<Vec<(f64, f64)>>,
+}
+
+impl Modes {
+    fn new(pos: &[[f64; 3]], k0: f64) -> Self {
+        let mut phases = Vec::new();
+        let mut classes = Vec::new();
+        for class in CLASSES {
+            let start = phases.len();
+            for n in members(class) {
+                let k = n.map(|v| k0 * v as f64);
+                phases.push(
+                    pos.iter()
+                        .map(|r| {
+                            let kr = k[0] * r[0] + k[1] * r[1] + k[2] * r[2];
+                            (kr.cos(), kr.sin())
+                        })
+                        .collect(),
+                );
+            }
+            classes.push(start..phases.len());
+        }
+        let weights = phases
+            .iter()
+            .map(|ph: &Vec<(f64, f64)>| {
+                let n = ph.len() as f64;
+                (
+                    ph.iter().map(|p| p.0 * p.0).sum::<f64>() / n,
+                    ph.iter().map(|p| p.1 * p.1).sum::<f64>() / n,
+                )
+            })
+            .collect();
+        Self {
+            phases,
+            classes,
+            weights,
+            samples: Vec::new(),
+        }
+    }
+
+    fn sample(&mut self, m: &[f64], phi: &[f64], phi_bar: f64) {
+        let row = self
+            .phases
+            .iter()
+            .map(|ph| {
+                ph.iter().zip(m.iter().zip(phi)).fold(
+                    (0.0, 0.0),
+                    |(re, im), (&(c, s), (&m, &p))| {
+                        let w = m * (p - phi_bar);
+                        (re + w * c, im - w * s)
+                    },
+                )
+            })
+            .collect();
+        self.samples.push(row);
+    }
+
+    /// Σ |a|² and Σ Re a(t+lag) a*(t) over the samples and the wave vectors of class `c`, with
+    /// the numbers of terms.
+    fn sums(&self, c: usize, lag: usize) -> (f64, f64, f64, f64) {
+        let n = self.samples.len();
+        let (mut c0, mut n0, mut cl, mut nl) = (0.0, 0.0, 0.0, 0.0);
+        for t in 0..n {
+            for v in self.classes[c].clone() {
+                let (re, im) = self.samples[t][v];
+                c0 += re * re + im * im;
+                n0 += 1.0;
+                if t + lag < n {
+                    let (re2, im2) = self.samples[t + lag][v];
+                    cl += re2 * re + im2 * im;
+                    nl += 1.0;
+                }
+            }
+        }
+        (c0, n0, cl, nl)
+    }
+}
+
+/// The standard errors of S(k) and Γ(k) of a class of Gaussian modes (the linearised dynamics:
+/// each quadrature of a_k an Ornstein–Uhlenbeck process of rate Γ and variance S w, sampled
+/// every `ds` for `samples` samples), under the hypothesis tested (S = `s`, Γ = `gamma`):
+///
+/// - S is the mean of |a_k|² = x² + y², whose variance is 2S²(w_c² + w_s²) per mode and whose
+///   autocorrelation is e^{−2Γt}: var(Ŝ) = Σ_modes 2S²(w_c² + w_s²) τ / (T n_modes²), τ =
+///   Δs coth(ΓΔs) the integrated correlation time of the samples, T = samples × Δs;
+/// - Γ̂ = −ln r_L / (L Δs) from the pooled lag-L autocorrelation r_L of the quadratures (φ =
+///   e^{−ΓΔs} per sample): Bartlett's variance of an AR(1) autocorrelation, var(r_L) = [(1 −
+///   φ^{2L})(1 + φ²)/(1 − φ²) − 2Lφ^{2L}] / (samples × quadratures), and var(Γ̂) = var(r_L) /
+///   (φ^L L Δs)².
+fn gaussian_mode_errors(
+    s: f64,
+    gamma: f64,
+    ds: f64,
+    lag: usize,
+    samples: usize,
+    weights: &[(f64, f64)],
+) -> (f64, f64) {
+    let t = samples as f64 * ds;
+    let n_modes = weights.len() as f64;
+    let tau = ds / (gamma * ds).tanh();
+    let var_s = weights
+        .iter()
+        .map(|(c, sn)| 2.0 * s * s * (c * c + sn * sn))
+        .sum::<f64>()
+        * tau
+        / (t * n_modes * n_modes);
+    let quadratures = weights
+        .iter()
+        .map(|(c, sn)| f64::from(u8::from(*c > 0.25)) + f64::from(u8::from(*sn > 0.25)))
+        .sum::<f64>();
+    let phi = (-gamma * ds).exp();
+    let l = lag as f64;
+    let phi_2l = phi.powf(2.0 * l);
+    let bartlett = (1.0 - phi_2l) * (1.0 + phi * phi) / (1.0 - phi * phi) - 2.0 * l * phi_2l;
+    let var_r = bartlett / (samples as f64 * quadratures);
+    let var_gamma = var_r / (phi.powf(l) * l * ds).powi(2);
+    (var_s.sqrt(), var_gamma.sqrt())
+}
+
+struct Job {
+    scheme: &'static str,
+    entropy: &'static str,
+    m: MassCase,
+    seed: u64,
+    quick: bool,
+}
+
+fn case_text(job: &Job, sample_every: u64) -> String {
+    let m = &job.m;
+    let time = if job.quick { m.time / 10.0 } else { m.time };
+    let steps = (time / m.dt).round() as u64 / sample_every * sample_every;
+    let eq = (m.equilibration / m.dt).round() as u64;
+    format!(
+        r#"version = 1
+[box]
+lengths = [{l}, {l}, {l}]
+[concentration]
+scheme = "{scheme}"
+entropy = "{entropy}"
+mobility = "harmonic"
+[[lattice]]
+lo = [0.0, 0.0, 0.0]
+hi = [{l}, {l}, {l}]
+cells = [{n}, {n}, {n}]
+mass = {mass}
+phi = {PHI}
+smoothing_length = {h}
+[run]
+motion = "fixed"
+dt = {dt}
+equilibration_steps = {eq}
+steps = {steps}
+sample_every = {sample_every}
+seed = {seed}
+"#,
+        l = m.box_len,
+        n = m.cells,
+        mass = m.mass,
+        h = m.h,
+        dt = m.dt,
+        scheme = job.scheme,
+        entropy = job.entropy,
+        seed = job.seed,
+    )
+}
+
+/// Run one case and make its rows; `checks` is the number of checks of the whole run (for the
+/// family-wise tolerance).
+fn run_case(job: &Job, checks: usize) -> Result<Vec<ShellRow>, ValidateError> {
+    let m = &job.m;
+    let a = m.box_len / m.cells as f64;
+    let k0 = 2.0 * std::f64::consts::PI / m.box_len;
+    let kernel = KernelKind::CubicSpline;
+    let d = 1.0;
+    let entropy = if job.entropy == "binomial" {
+        Entropy::Binomial
+    } else {
+        Entropy::Stirling
+    };
+    let factor = if job.scheme == "generic" {
+        generic_factor(entropy, m.mass, PHI)
+    } else {
+        1.0
+    };
+    let rates: Vec<(f64, f64)> = CLASSES
+        .iter()
+        .map(|n| lattice_rate(kernel, a, m.mass, m.h, d, n.map(|v| k0 * v as f64)))
+        .collect();
+    // Sample ten times per relaxation time of the fastest shell.
+    let fastest = rates.iter().map(|r| r.0 * factor).fold(0.0, f64::max);
+    let sample_every = ((0.1 / fastest / m.dt).floor() as u64).max(1);
+    let ds = sample_every as f64 * m.dt;
+    let label = format!("{}/{} m={}", job.scheme, job.entropy, m.mass);
+    let cfg = case_config(&label, &case_text(job, sample_every))?;
+    let mut run = start(&label, &cfg, |_| {})?;
+    let eq = cfg.plan.equilibration_steps;
+    advance(&mut run, &label, eq, &mut |_, _| {})?;
+    let ps = run.sim().particles();
+    let order = ps.indices_by_tag();
+    let pos: Vec<[f64; 3]> = order.iter().map(|&i| ps.pos[i]).collect();
+    let mass: Vec<f64> = order.iter().map(|&i| ps.mass[i]).collect();
+    let n_part = order.len();
+    let mut modes = Modes::new(&pos, k0);
+    let mut phi = vec![0.0; n_part];
+    let steps = cfg.plan.steps;
+    advance(&mut run, &label, steps, &mut |sim, step| {
+        if step > eq && (step - eq).is_multiple_of(sample_every) {
+            // (Fixed particles keep their storage order; by tag all the same.)
+            let ps = sim.particles();
+            for (k, i) in ps.indices_by_tag().into_iter().enumerate() {
+                phi[k] = ps.phi[i];
+            }
+            modes.sample(&mass, &phi, PHI);
+        }
+    })?;
+    let predictions = stationary_groups(
+        entropy,
+        1.0,
+        &[GroupSize {
+            mass: m.mass,
+            count: n_part,
+        }],
+        PHI * m.mass * n_part as f64,
+    );
+    let e31 = eq31_variance(PHI, m.mass, 1.0);
+    let (s_reference, allowance) = if job.scheme == "paper" {
+        let allowance = if m.mass < 50.0 { 0.01 } else { 0.003 };
+        (e31 * (1.0 + paper_reported(m.mass, PHI)), allowance * e31)
+    } else {
+        (predictions[0].moments.variance, 0.0)
+    };
+    let time = modes.samples.len() as f64 * ds;
+    let z = normal_quantile(checks);
+    let rows = CLASSES
+        .iter()
+        .enumerate()
+        .map(|(s, &n)| {
+            let (lat, rho) = rates[s];
+            let gamma_lattice = lat * factor;
+            let k = k0 * (n.iter().map(|v| (v * v) as f64).sum::<f64>()).sqrt();
+            let gamma_continuum = factor * d / rho * k * k;
+            let lag = ((0.7 / (gamma_lattice * ds)).round() as usize).max(1);
+            let relaxations = gamma_lattice * time;
+            let (c0, n0, cl, nl) = modes.sums(s, lag);
+            let s_mean = c0 / n0 / (n_part as f64 * m.mass * m.mass);
+            let gamma = -((cl / nl) / (c0 / n0)).ln() / (lag as f64 * ds);
+            let weights = &modes.weights[modes.classes[s].clone()];
+            let (s_err, gamma_err) = gaussian_mode_errors(
+                s_reference,
+                gamma_lattice,
+                ds,
+                lag,
+                modes.samples.len(),
+                weights,
+            );
+            let judged = relaxations >= JUDGED_RELAXATIONS;
+            let s_tolerance = z * s_err + allowance;
+            let gamma_tolerance = z * gamma_err + (1.0 - factor).abs() * gamma_lattice;
+            let pass = !judged
+                || ((s_mean - s_reference).abs() <= s_tolerance
+                    && (gamma - gamma_lattice).abs() <= gamma_tolerance);
+            ShellRow {
+                scheme: job.scheme.into(),
+                entropy: job.entropy.into(),
+                mass: m.mass,
+                n,
+                modes: modes.classes[s].len(),
+                k,
+                s: s_mean,
+                s_stderr: s_err,
+                s_reference,
+                s_tolerance,
+                gamma,
+                gamma_stderr: gamma_err,
+                gamma_lattice,
+                gamma_continuum,
+                gamma_tolerance,
+                relaxations,
+                judged,
+                pass,
+            }
+        })
+        .collect();
+    Ok(rows)
+}
+
+/// The two-sided normal quantile at a family-wise rate of 5 % over `checks` checks (Bonferroni:
+/// each at 5 %/checks): 3.48 for 80 checks, 3.23 for 40.
+fn normal_quantile(checks: usize) -> f64 {
+    use statrs::distribution::{ContinuousCDF, Normal};
+    let p = 1.0 - 0.05 / (2.0 * checks.max(1) as f64);
+    Normal::new(0.0, 1.0)
+        .map(|n| n.inverse_cdf(p))
+        .unwrap_or(3.5)
+}
+
+/// Run the validation (`quick`: a tenth of the length, shells judged only with enough
+/// relaxation times; `masses`: which of m = 100, 25 to run, all when empty) with `workers`
+/// concurrent cases, and write `structure_factor.md`, `.json`, `.svg`, `.png` into `out`.
+pub fn run(
+    quick: bool,
+    masses: &[f64],
+    workers: usize,
+    out: &Path,
+    log: &mut (dyn FnMut(&str) + Send),
+) -> Result<StructureReport, ValidateError> {
+    let mut jobs = Vec::new();
+    for (scheme, entropy) in SCHEMES {
+        for m in MASSES {
+            if masses.is_empty() || masses.contains(&m.mass) {
+                let seed = 3000 + jobs.len() as u64;
+                jobs.push(Job {
+                    scheme,
+                    entropy,
+                    m,
+                    seed,
+                    quick,
+                });
+            }
+        }
+    }
+    // Two checks (S and Γ) per shell per case.
+    let checks = 2 * CLASSES.len() * jobs.len();
+    log(&format!(
+        "structure-factor: {} cases on {workers} workers ({})",
+        jobs.len(),
+        if quick { "quick" } else { "full" }
+    ));
+    let t0 = std::time::Instant::now();
+    let log_lines = std::sync::Mutex::new(log);
+    let results = run_jobs(&jobs, workers, &|job| {
+        let rows = run_case(job, checks)?;
+        if let Ok(mut f) = log_lines.lock() {
+            f(&format!(
+                "[{:>6.0} s] {}/{} m={}: done",
+                t0.elapsed().as_secs_f64(),
+                job.scheme,
+                job.entropy,
+                job.m.mass
+            ));
+        }
+        Ok(rows)
+    })?;
+    let rows: Vec<ShellRow> = results.into_iter().flatten().collect();
+    let table_markdown = table(&rows);
+    let report = StructureReport {
+        all_pass: rows.iter().all(|r| r.pass),
+        table_markdown,
+        rows,
+    };
+    crate::write_report(
+        out,
+        "structure_factor",
+        &report.table_markdown,
+        &report.rows,
+        "structure_factor",
+        (1200, 520),
+        &StructureFigure { rows: &report.rows },
+    )?;
+    Ok(report)
+}
+
+/// The Markdown table.
+pub fn table(rows: &[ShellRow]) -> String {
+    let mut t = String::from(
+        "| scheme / entropy | m | n (modes) | k | S(k) / reference − 1 | Γ measured | Γ lattice | Γ continuum | Γ / lattice − 1 | relaxations | pass |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            t,
+            "| {}/{} | {} | ({}, {}, {}) ({}) | {:.4} | {:+.2} % ± {:.2} (tol. {:.2}) | {:.5} ± {:.5} | {:.5} | {:.5} | {:+.1} % (tol. {:.1}) | {:.0} | {} |",
+            r.scheme,
+            r.entropy,
+            r.mass,
+            r.n[0],
+            r.n[1],
+            r.n[2],
+            r.modes,
+            r.k,
+            100.0 * (r.s / r.s_reference - 1.0),
+            100.0 * r.s_stderr / r.s_reference,
+            100.0 * r.s_tolerance / r.s_reference,
+            r.gamma,
+            r.gamma_stderr,
+            r.gamma_lattice,
+            r.gamma_continuum,
+            100.0 * (r.gamma / r.gamma_lattice - 1.0),
+            100.0 * r.gamma_tolerance / r.gamma_lattice,
+            r.relaxations,
+            match (r.judged, r.pass) {
+                (false, _) => "not judged (< 50 relaxations)",
+                (true, true) => "yes",
+                (true, false) => "**no**",
+            }
+        );
+    }
+    t
+}
+
+struct StructureFigure<'a> {
+    rows: &'a [ShellRow],
+}
+
+const COLORS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+];
+
+impl Figure for StructureFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let e = |e: &dyn std::fmt::Display| e.to_string();
+        let (left, right) = root.split_horizontally(600);
+        let cases: Vec<(String, f64)> = {
+            let mut c: Vec<(String, f64)> = Vec::new();
+            for r in self.rows {
+                let key = (format!("{}/{}", r.scheme, r.entropy), r.mass);
+                if !c.contains(&key) {
+                    c.push(key);
+                }
+            }
+            c
+        };
+        let kmax = self.rows.iter().map(|r| r.k).fold(0.0, f64::max) * 1.1;
+        let dev = |r: &ShellRow| 100.0 * (r.s / r.s_reference - 1.0);
+        let span = self
+            .rows
+            .iter()
+            .map(|r| dev(r).abs() + 200.0 * r.s_stderr / r.s_reference)
+            .fold(1.0, f64::max);
+        let mut chart = ChartBuilder::on(&left)
+            .caption(
+                "static: S(k) against the one-particle variance",
+                ("sans-serif", 18),
+            )
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..kmax, -span..span)
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc("k")
+            .y_desc("S(k) / reference − 1 [%]")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|x| e(&x))?;
+        for (c, (name, mass)) in cases.iter().enumerate() {
+            let col = COLORS[c % COLORS.len()];
+            let off = (c as f64 - 1.5) * 0.004;
+            let mine: Vec<&ShellRow> = self
+                .rows
+                .iter()
+                .filter(|r| format!("{}/{}", r.scheme, r.entropy) == *name && r.mass == *mass)
+                .collect();
+            chart
+                .draw_series(mine.iter().map(|r| {
+                    let s = 100.0 * r.s_stderr / r.s_reference;
+                    ErrorBar::new_vertical(
+                        r.k + off,
+                        dev(r) - s,
+                        dev(r),
+                        dev(r) + s,
+                        col.filled(),
+                        6,
+                    )
+                }))
+                .map_err(|x| e(&x))?
+                .label(format!("{name} m = {mass} (±1σ)"))
+                .legend(move |(x, y)| Circle::new((x + 10, y), 3, col.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 11))
+            .draw()
+            .map_err(|x| e(&x))?;
+        let gmax = self
+            .rows
+            .iter()
+            .map(|r| r.gamma_continuum.max(r.gamma + r.gamma_stderr))
+            .fold(0.0, f64::max)
+            * 1.1;
+        let mut chart = ChartBuilder::on(&right)
+            .caption("dynamic: decay rate Γ(k) of each mode", ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..kmax, 0.0..gmax)
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc("k")
+            .y_desc("Γ(k)")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|x| e(&x))?;
+        for (c, (name, mass)) in cases.iter().enumerate() {
+            let col = COLORS[c % COLORS.len()];
+            let mine: Vec<&ShellRow> = self
+                .rows
+                .iter()
+                .filter(|r| format!("{}/{}", r.scheme, r.entropy) == *name && r.mass == *mass)
+                .collect();
+            chart
+                .draw_series(mine.iter().map(|r| {
+                    ErrorBar::new_vertical(
+                        r.k,
+                        r.gamma - r.gamma_stderr,
+                        r.gamma,
+                        r.gamma + r.gamma_stderr,
+                        col.filled(),
+                        6,
+                    )
+                }))
+                .map_err(|x| e(&x))?
+                .label(format!("{name} m = {mass} measured"))
+                .legend(move |(x, y)| Circle::new((x + 10, y), 3, col.filled()));
+            chart
+                .draw_series(LineSeries::new(
+                    mine.iter().map(|r| (r.k, r.gamma_lattice)),
+                    col,
+                ))
+                .map_err(|x| e(&x))?
+                .label("lattice operator")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
+            chart
+                .draw_series(DashedLineSeries::new(
+                    mine.iter().map(|r| (r.k, r.gamma_continuum)),
+                    4,
+                    4,
+                    col.stroke_width(1),
+                ))
+                .map_err(|x| e(&x))?
+                .label("continuum (D/ρ) k²")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.mix(0.5)));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 11))
+            .draw()
+            .map_err(|x| e(&x))?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// MODEL §11: on a 10³ lattice, a = 5, h = 6, m = 100, D = 1, ρ = 0.80065 by summation and
+    /// Γ(2π/50) = 0.01857 against the continuum 0.01972.
+    #[test]
+    fn the_lattice_rate_is_models_value() {
+        let k = 2.0 * std::f64::consts::PI / 50.0;
+        let (g, rho) = lattice_rate(KernelKind::CubicSpline, 5.0, 100.0, 6.0, 1.0, [k, 0.0, 0.0]);
+        // Cubic symmetry: the same rate along y, and a class has 3 (100), 6 (110), 4 (111),
+        // 12 (211) wave vectors.
+        let (gy, _) = lattice_rate(KernelKind::CubicSpline, 5.0, 100.0, 6.0, 1.0, [0.0, k, 0.0]);
+        assert!((g - gy).abs() < 1e-15);
+        let counts: Vec<usize> = CLASSES.iter().map(|&c| members(c).len()).collect();
+        assert_eq!(counts, [3, 6, 4, 3, 12, 6, 3, 4, 6, 3]);
+        assert!((rho - 0.80065).abs() < 5e-6, "ρ = {rho}");
+        assert!((g - 0.01857).abs() < 5e-6, "Γ = {g}");
+        assert!((k * k / rho - 0.01972).abs() < 5e-6);
+        // Stirling's linearised generic drift is the paper's; the binomial one is 1 − O(1/N).
+        assert!((generic_factor(Entropy::Stirling, 100.0, 0.5) - 1.0).abs() < 1e-8);
+        let f = generic_factor(Entropy::Binomial, 100.0, 0.5);
+        assert!((0.98..1.0).contains(&f), "{f}");
+    }
+
+    /// The errors of Gaussian modes are the scatter of the estimates over independent series:
+    /// 400 complex Ornstein–Uhlenbeck series (Γ = 0.1, S = 1, sampled at Δs = 1, 5000 samples:
+    /// 500 relaxation times), the estimators of the validation, against `gaussian_mode_errors`.
+    /// The scatter of 400 values is known to 3.5 %; the band is ±15 %.
+    #[test]
+    fn the_gaussian_mode_errors_are_the_scatter_of_the_estimates() {
+        let (gamma, ds, samples, lag): (f64, f64, usize, usize) = (0.1, 1.0, 5000, 7);
+        let phi = (-gamma * ds).exp();
+        let kick = ((1.0 - phi * phi) * 0.5).sqrt();
+        let mut state = 7u64;
+        let mut normal = || {
+            let mut u = || {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+            };
+            let (a, b) = (u(), u());
+            (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+        };
+        let (mut ss, mut gs) = (Vec::new(), Vec::new());
+        for _ in 0..400 {
+            let mut z = (normal() * 0.5f64.sqrt(), normal() * 0.5f64.sqrt());
+            let mut series = Vec::with_capacity(samples);
+            for _ in 0..samples {
+                series.push(z);
+                z = (phi * z.0 + kick * normal(), phi * z.1 + kick * normal());
+            }
+            let c0 = series.iter().map(|a| a.0 * a.0 + a.1 * a.1).sum::<f64>() / samples as f64;
+            let cl = (0..samples - lag)
+                .map(|t| series[t].0 * series[t + lag].0 + series[t].1 * series[t + lag].1)
+                .sum::<f64>()
+                / (samples - lag) as f64;
+            ss.push(c0);
+            gs.push(-(cl / c0).ln() / (lag as f64 * ds));
+        }
+        let sd = |x: &[f64]| {
+            let m = x.iter().sum::<f64>() / x.len() as f64;
+            (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
+        };
+        let (es, eg) = gaussian_mode_errors(1.0, gamma, ds, lag, samples, &[(0.5, 0.5)]);
+        assert!(
+            (sd(&ss) / es - 1.0).abs() < 0.15,
+            "S: scatter {} vs {es}",
+            sd(&ss)
+        );
+        assert!(
+            (sd(&gs) / eg - 1.0).abs() < 0.15,
+            "Γ: scatter {} vs {eg}",
+            sd(&gs)
+        );
+    }
+}
