@@ -58,7 +58,8 @@ enum Command {
         /// Worker threads (cases run concurrently, one thread each).
         #[arg(long)]
         threads: Option<usize>,
-        /// fig1 only: redraw table and plot from OUT/fig1.json without running anything.
+        /// fig1, structure-factor: redraw table and plot from OUT/<name>.json without running
+        /// anything.
         #[arg(long)]
         replot: bool,
         /// fig1, diffusion-walls: `fixed` (particles on their lattice) or `moving` (SDPD).
@@ -340,10 +341,13 @@ fn real_main() -> Result<ExitCode> {
                 }
                 "structure-factor" => {
                     let masses: Vec<f64> = masses.iter().filter_map(|m| m.parse().ok()).collect();
-                    let report =
+                    let report = if replot {
+                        validate::structure_factor::replot(&out)?
+                    } else {
                         validate::structure_factor::run(quick, &masses, threads, &out, &mut |m| {
                             eprintln!("{m}")
-                        })?;
+                        })?
+                    };
                     Ok(finish(&report.table_markdown, report.all_pass, &out))
                 }
                 "couette" | "poiseuille" => {

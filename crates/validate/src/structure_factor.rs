@@ -583,6 +583,36 @@ pub fn run(
     Ok(report)
 }
 
+/// Redraw the table and the plot from an earlier run's `structure_factor.json` in `out` (no
+/// simulation).
+pub fn replot(out: &Path) -> Result<StructureReport, ValidateError> {
+    let path = out.join("structure_factor.json");
+    let failed = |source: std::io::Error| {
+        ValidateError::Output(mesomix_run::output::OutputError {
+            path: path.clone(),
+            source,
+        })
+    };
+    let text = std::fs::read_to_string(&path).map_err(failed)?;
+    let rows: Vec<ShellRow> =
+        serde_json::from_str(&text).map_err(|e| failed(std::io::Error::other(e)))?;
+    let report = StructureReport {
+        all_pass: rows.iter().all(|r| r.pass),
+        table_markdown: table(&rows),
+        rows,
+    };
+    crate::write_report(
+        out,
+        "structure_factor",
+        &report.table_markdown,
+        &report.rows,
+        "structure_factor",
+        (1200, 520),
+        &StructureFigure { rows: &report.rows },
+    )?;
+    Ok(report)
+}
+
 /// The Markdown table.
 pub fn table(rows: &[ShellRow]) -> String {
     let mut t = String::from(
@@ -724,11 +754,12 @@ impl Figure for StructureFigure<'_> {
             .map_err(|x| e(&x))?;
         for (c, (name, mass)) in cases.iter().enumerate() {
             let col = COLORS[c % COLORS.len()];
-            let mine: Vec<&ShellRow> = self
+            let mut mine: Vec<&ShellRow> = self
                 .rows
                 .iter()
                 .filter(|r| format!("{}/{}", r.scheme, r.entropy) == *name && r.mass == *mass)
                 .collect();
+            mine.sort_by(|a, b| a.k.total_cmp(&b.k));
             chart
                 .draw_series(mine.iter().map(|r| {
                     ErrorBar::new_vertical(
