@@ -564,11 +564,14 @@ pub fn run(
         }
         Ok(rows)
     })?;
-    let rows: Vec<ShellRow> = results.into_iter().flatten().collect();
-    let table_markdown = table(&rows);
+    report(out, results.into_iter().flatten().collect())
+}
+
+/// The report of `rows`, written into `out`: `structure_factor.md`, `.json`, `.svg`, `.png`.
+fn report(out: &Path, rows: Vec<ShellRow>) -> Result<StructureReport, ValidateError> {
     let report = StructureReport {
         all_pass: rows.iter().all(|r| r.pass),
-        table_markdown,
+        table_markdown: table(&rows),
         rows,
     };
     crate::write_report(
@@ -596,21 +599,7 @@ pub fn replot(out: &Path) -> Result<StructureReport, ValidateError> {
     let text = std::fs::read_to_string(&path).map_err(failed)?;
     let rows: Vec<ShellRow> =
         serde_json::from_str(&text).map_err(|e| failed(std::io::Error::other(e)))?;
-    let report = StructureReport {
-        all_pass: rows.iter().all(|r| r.pass),
-        table_markdown: table(&rows),
-        rows,
-    };
-    crate::write_report(
-        out,
-        "structure_factor",
-        &report.table_markdown,
-        &report.rows,
-        "structure_factor",
-        (1200, 520),
-        &StructureFigure { rows: &report.rows },
-    )?;
-    Ok(report)
+    report(out, rows)
 }
 
 /// The Markdown table.
