@@ -71,7 +71,8 @@ pub struct HistogramSeries {
     pub rows: Vec<HistogramRow>,
 }
 
-const PALETTE: [RGBColor; 4] = [
+/// The colours of the figures' series, in order (matplotlib's first four).
+pub const PALETTE: [RGBColor; 4] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),

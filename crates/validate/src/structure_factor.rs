@@ -34,7 +34,7 @@ use crate::{ValidateError, advance, case_config, fig1::paper_reported, run_jobs,
 use mesomix_engine::kernel::KernelKind;
 use mesomix_engine::spec::Entropy;
 use mesomix_engine::theory::{GroupSize, eq31_variance, stationary_groups};
-use mesomix_run::plot::{Figure, PlotError};
+use mesomix_run::plot::{Figure, PALETTE, PlotError};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
@@ -644,12 +644,18 @@ struct StructureFigure<'a> {
     rows: &'a [ShellRow],
 }
 
-const COLORS: [RGBColor; 4] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-];
+impl StructureFigure<'_> {
+    /// The rows of one case (`scheme/entropy`, mass), in k order.
+    fn rows_of(&self, name: &str, mass: f64) -> Vec<&ShellRow> {
+        let mut mine: Vec<&ShellRow> = self
+            .rows
+            .iter()
+            .filter(|r| format!("{}/{}", r.scheme, r.entropy) == name && r.mass == mass)
+            .collect();
+        mine.sort_by(|a, b| a.k.total_cmp(&b.k));
+        mine
+    }
+}
 
 impl Figure for StructureFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
@@ -690,13 +696,9 @@ impl Figure for StructureFigure<'_> {
             .draw()
             .map_err(|x| e(&x))?;
         for (c, (name, mass)) in cases.iter().enumerate() {
-            let col = COLORS[c % COLORS.len()];
+            let col = PALETTE[c % PALETTE.len()];
             let off = (c as f64 - 1.5) * 0.004;
-            let mine: Vec<&ShellRow> = self
-                .rows
-                .iter()
-                .filter(|r| format!("{}/{}", r.scheme, r.entropy) == *name && r.mass == *mass)
-                .collect();
+            let mine = self.rows_of(name, *mass);
             chart
                 .draw_series(mine.iter().map(|r| {
                     let s = 100.0 * r.s_stderr / r.s_reference;
@@ -742,13 +744,8 @@ impl Figure for StructureFigure<'_> {
             .draw()
             .map_err(|x| e(&x))?;
         for (c, (name, mass)) in cases.iter().enumerate() {
-            let col = COLORS[c % COLORS.len()];
-            let mut mine: Vec<&ShellRow> = self
-                .rows
-                .iter()
-                .filter(|r| format!("{}/{}", r.scheme, r.entropy) == *name && r.mass == *mass)
-                .collect();
-            mine.sort_by(|a, b| a.k.total_cmp(&b.k));
+            let col = PALETTE[c % PALETTE.len()];
+            let mine = self.rows_of(name, *mass);
             chart
                 .draw_series(mine.iter().map(|r| {
                     ErrorBar::new_vertical(
