@@ -62,9 +62,10 @@ enum Command {
         /// anything.
         #[arg(long)]
         replot: bool,
-        /// fig1, diffusion-walls: `fixed` (particles on their lattice) or `moving` (SDPD).
-        #[arg(long, default_value = "fixed", value_parser = ["fixed", "moving"])]
-        motion: String,
+        /// fig1, diffusion-walls, structure-factor: `fixed` (particles on their lattice) or
+        /// `moving` (SDPD); default `fixed`, and both parts for structure-factor.
+        #[arg(long, value_parser = ["fixed", "moving"])]
+        motion: Option<String>,
         /// diffusion-walls, multiscale-equilibrium, multiscale-diffusion: transverse box size (the
         /// paper's 50; a multiple of 25 for multiscale-diffusion).
         #[arg(long, default_value_t = 50.0)]
@@ -90,8 +91,9 @@ enum Command {
         /// The grad-h force is the default now; kept so that older commands still run.
         #[arg(long, hide = true, conflicts_with = "no_grad_h")]
         grad_h: bool,
-        /// multiscale-equilibrium only: added to every run's seed (0 gives the runs of
-        /// docs/validation.md; another value, an independent sample of the same cases).
+        /// multiscale-equilibrium, structure-factor --motion moving: added to every run's seed (0
+        /// gives the runs of docs/validation.md; another value, an independent sample of the same
+        /// cases).
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// multiscale-equilibrium only: the rows to run (repeat the flag for several; default all:
@@ -262,6 +264,8 @@ fn real_main() -> Result<ExitCode> {
             let grad_h = !no_grad_h;
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&name));
             let threads = threads.unwrap_or_else(default_threads);
+            let parts = motion.clone();
+            let motion = motion.unwrap_or_else(|| "fixed".to_owned());
             match name.as_str() {
                 "fig1" => {
                     let motion = if motion == "moving" {
@@ -341,14 +345,47 @@ fn real_main() -> Result<ExitCode> {
                 }
                 "structure-factor" => {
                     let masses: Vec<f64> = masses.iter().filter_map(|m| m.parse().ok()).collect();
-                    let report = if replot {
-                        validate::structure_factor::replot(&out)?
-                    } else {
-                        validate::structure_factor::run(quick, &masses, threads, &out, &mut |m| {
-                            eprintln!("{m}")
-                        })?
-                    };
-                    Ok(finish(&report.table_markdown, report.all_pass, &out))
+                    // With --replot and no --motion, redraw whichever parts were run.
+                    let fixed = parts.as_deref() != Some("moving")
+                        && !(replot
+                            && parts.is_none()
+                            && !out.join("structure_factor.json").exists());
+                    let moving = parts.as_deref() != Some("fixed");
+                    let mut tables = Vec::new();
+                    let mut pass = true;
+                    if fixed {
+                        let report = if replot {
+                            validate::structure_factor::replot(&out)?
+                        } else {
+                            validate::structure_factor::run(
+                                quick,
+                                &masses,
+                                threads,
+                                &out,
+                                &mut |m| eprintln!("{m}"),
+                            )?
+                        };
+                        pass &= report.all_pass;
+                        tables.push(report.table_markdown);
+                    }
+                    if moving {
+                        let report = if replot {
+                            validate::current_modes::replot(&out)?
+                        } else {
+                            Some(validate::current_modes::run(
+                                quick,
+                                seed,
+                                threads,
+                                &out,
+                                &mut |m| eprintln!("{m}"),
+                            )?)
+                        };
+                        if let Some(report) = report {
+                            pass &= report.all_pass;
+                            tables.push(report.table_markdown);
+                        }
+                    }
+                    Ok(finish(&tables.join("\n"), pass, &out))
                 }
                 "couette" | "poiseuille" => {
                     let flow = if name == "couette" {

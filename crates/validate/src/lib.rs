@@ -4,6 +4,7 @@
 //! validation and set-up path as a user's file), runs them concurrently on single-threaded pools,
 //! and writes a table, a CSV/JSON and a plot.
 
+pub mod current_modes;
 pub mod diffusion;
 pub mod fig1;
 pub mod flow;

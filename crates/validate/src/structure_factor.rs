@@ -81,7 +81,7 @@ const PHI: f64 = 0.5;
 /// The classes of wave vectors k = (2π/L) n judged: every n obtained from these by permuting
 /// and changing the signs of its components (one of ±n), which the cubic lattice's symmetry
 /// gives the same Γ and S.
-const CLASSES: [[i32; 3]; 10] = [
+pub(crate) const CLASSES: [[i32; 3]; 10] = [
     [1, 0, 0],
     [1, 1, 0],
     [1, 1, 1],
@@ -95,7 +95,7 @@ const CLASSES: [[i32; 3]; 10] = [
 ];
 
 /// The distinct wave vectors n of a class, one of each pair ±n.
-fn members(class: [i32; 3]) -> Vec<[i32; 3]> {
+pub(crate) fn members(class: [i32; 3]) -> Vec<[i32; 3]> {
     let perms = [
         [0, 1, 2],
         [0, 2, 1],
@@ -299,6 +299,15 @@ impl Modes {
     }
 }
 
+/// The real quadratures a class's modes have (two per complex mode, one for a mode at the zone
+/// boundary, which is real), from their weights (Σcos²/N, Σsin²/N).
+pub(crate) fn weights_quadratures(weights: &[(f64, f64)]) -> usize {
+    weights
+        .iter()
+        .map(|(c, sn)| usize::from(*c > 0.25) + usize::from(*sn > 0.25))
+        .sum()
+}
+
 /// The standard errors of S(k) and Γ(k) of a class of Gaussian modes (the linearised dynamics:
 /// each quadrature of a_k an Ornstein–Uhlenbeck process of rate Γ and variance S w, sampled
 /// every `ds` for `samples` samples), under the hypothesis tested (S = `s`, Γ = `gamma`):
@@ -310,7 +319,7 @@ impl Modes {
 ///   e^{−ΓΔs} per sample): Bartlett's variance of an AR(1) autocorrelation, var(r_L) = [(1 −
 ///   φ^{2L})(1 + φ²)/(1 − φ²) − 2Lφ^{2L}] / (samples × quadratures), and var(Γ̂) = var(r_L) /
 ///   (φ^L L Δs)².
-fn gaussian_mode_errors(
+pub(crate) fn gaussian_mode_errors(
     s: f64,
     gamma: f64,
     ds: f64,
@@ -327,10 +336,7 @@ fn gaussian_mode_errors(
         .sum::<f64>()
         * tau
         / (t * n_modes * n_modes);
-    let quadratures = weights
-        .iter()
-        .map(|(c, sn)| f64::from(u8::from(*c > 0.25)) + f64::from(u8::from(*sn > 0.25)))
-        .sum::<f64>();
+    let quadratures = weights_quadratures(weights) as f64;
     let phi = (-gamma * ds).exp();
     let l = lag as f64;
     let phi_2l = phi.powf(2.0 * l);
@@ -466,7 +472,10 @@ fn run_case(job: &Job, checks: usize) -> Result<Vec<ShellRow>, ValidateError> {
             let relaxations = gamma_lattice * time;
             let (c0, n0, cl, nl) = modes.sums(s, lag);
             let s_mean = c0 / n0 / (n_part as f64 * m.mass * m.mass);
-            let gamma = -((cl / nl) / (c0 / n0)).ln() / (lag as f64 * ds);
+            let quadratures = weights_quadratures(&modes.weights[modes.classes[s].clone()]);
+            let r =
+                unbiased_correlation((cl / nl) / (c0 / n0), lag, modes.samples.len(), quadratures);
+            let gamma = -r.ln() / (lag as f64 * ds);
             let weights = &modes.weights[modes.classes[s].clone()];
             let (s_err, gamma_err) = gaussian_mode_errors(
                 s_reference,
@@ -507,9 +516,20 @@ fn run_case(job: &Job, checks: usize) -> Result<Vec<ShellRow>, ValidateError> {
     Ok(rows)
 }
 
+/// The lag-`lag` autocorrelation `r` pooled over `series` independent Gaussian series of `n`
+/// samples each with known (zero) mean, corrected for the bias of the ratio estimator: for AR(1)
+/// series of coefficient φ, E[Σĉ_L/Σĉ_0] = φ^L (1 − 2L/(n·series)) + O(1/n²) (the delta method,
+/// E[A/B] ≈ E[A]/E[B] − Cov(A,B)/E[B]² + E[A]Var(B)/E[B]³, with n Cov(ĉ_L, ĉ_0)/(2c₀²) =
+/// φ^L (L + q) and n Var(ĉ_0)/(2c₀²) = q, q = (1+φ²)/(1−φ²), each divided by the number of
+/// series pooled; White 1961 for one series at L = 1; checked against 4000 simulated series).
+/// So Γ̂ = −ln r̂/(LΔs) is high by 2/(T·series) unless corrected.
+pub(crate) fn unbiased_correlation(r: f64, lag: usize, n: usize, series: usize) -> f64 {
+    r / (1.0 - 2.0 * lag as f64 / (n * series) as f64)
+}
+
 /// The two-sided normal quantile at a family-wise rate of 5 % over `checks` checks (Bonferroni:
 /// each at 5 %/checks): 3.48 for 80 checks, 3.23 for 40.
-fn normal_quantile(checks: usize) -> f64 {
+pub(crate) fn normal_quantile(checks: usize) -> f64 {
     use statrs::distribution::{ContinuousCDF, Normal};
     let p = 1.0 - 0.05 / (2.0 * checks.max(1) as f64);
     Normal::new(0.0, 1.0)
@@ -825,13 +845,17 @@ mod tests {
         let (gamma, ds, samples, lag): (f64, f64, usize, usize) = (0.1, 1.0, 5000, 7);
         let phi = (-gamma * ds).exp();
         let kick = ((1.0 - phi * phi) * 0.5).sqrt();
+        // SplitMix64 (a plain LCG's successive outputs are correlated enough to bias these
+        // estimators at the 3σ level).
         let mut state = 7u64;
         let mut normal = || {
             let mut u = || {
-                state = state
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+                state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+                let mut z = state;
+                z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+                z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+                z ^= z >> 31;
+                ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
             };
             let (a, b) = (u(), u());
             (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
@@ -850,7 +874,7 @@ mod tests {
                 .sum::<f64>()
                 / (samples - lag) as f64;
             ss.push(c0);
-            gs.push(-(cl / c0).ln() / (lag as f64 * ds));
+            gs.push(-unbiased_correlation(cl / c0, lag, samples, 2).ln() / (lag as f64 * ds));
         }
         let sd = |x: &[f64]| {
             let m = x.iter().sum::<f64>() / x.len() as f64;
@@ -867,5 +891,9 @@ mod tests {
             "Γ: scatter {} vs {eg}",
             sd(&gs)
         );
+        // Corrected for the ratio's bias (+2/(T·2) = +0.0002 here, 0.7 standard errors of the
+        // mean of 400), unbiased within 3 of them.
+        let bias = gs.iter().sum::<f64>() / gs.len() as f64 - gamma;
+        assert!(bias.abs() < 3.0 * sd(&gs) / 20.0, "bias {bias}");
     }
 }
