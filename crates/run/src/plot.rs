@@ -62,6 +62,46 @@ pub fn draw_legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTransl
         .map_err(err)
 }
 
+/// Draw the series legend at `position` in the style of the validation figures' multi-panel
+/// plots (white translucent box, black border, 11-point labels).
+pub fn draw_legend_at<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<(), PlotError> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 11))
+        .draw()
+        .map_err(err)
+}
+
+/// Draw `(x, y, σ)` points with ±σ vertical error bars in `color`, labelled `label` in the
+/// legend (a dot), as the validation figures show measurements.
+pub fn draw_error_bars<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    points: impl IntoIterator<Item = (f64, f64, f64)>,
+    color: RGBColor,
+    label: impl Into<String>,
+) -> Result<(), PlotError> {
+    chart
+        .draw_series(
+            points
+                .into_iter()
+                .map(|(x, y, s)| ErrorBar::new_vertical(x, y - s, y, y + s, color.filled(), 6)),
+        )
+        .map_err(err)?
+        .label(label)
+        .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+    Ok(())
+}
+
 /// One group's histogram.
 #[derive(Debug, Clone)]
 pub struct HistogramSeries {

@@ -58,7 +58,7 @@ use crate::structure_factor::{
 use crate::{ValidateError, advance, case_config, run_jobs, start};
 use mesomix_engine::kernel::KernelKind;
 use mesomix_engine::sim::Simulation;
-use mesomix_run::plot::{Figure, PALETTE, PlotError};
+use mesomix_run::plot::{Figure, PALETTE, PlotError, draw_error_bars, draw_legend_at};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -1009,13 +1009,42 @@ impl CurrentFigure<'_> {
     }
 }
 
+/// The validation figures' panel on `area`: `caption`, the x axis k over `x`, `y_desc` over `y`.
+fn panel<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    y_desc: &str,
+) -> Result<Chart<'a, DB>, PlotError> {
+    let e = |e: &dyn std::fmt::Display| e.to_string();
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x, y)
+        .map_err(|x| e(&x))?;
+    chart
+        .configure_mesh()
+        .x_desc("k")
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|x| e(&x))?;
+    Ok(chart)
+}
+
+/// A chart of the figure: f64 on both axes.
+type Chart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
 /// A line through `(k, y)` points on `chart`, labelled.
 fn curve<DB: DrawingBackend>(
-    chart: &mut ChartContext<
-        '_,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
+    chart: &mut Chart<'_, DB>,
     points: Vec<(f64, f64)>,
     style: ShapeStyle,
     dashed: bool,
@@ -1054,20 +1083,13 @@ impl Figure for CurrentFigure<'_> {
             .iter()
             .map(|r| dev(r).abs() + 200.0 * r.s_stderr / r.s_reference)
             .fold(1.0, f64::max);
-        let mut chart = ChartBuilder::on(&panels[0])
-            .caption("equipartition: ⟨|j(k)|²⟩ / (M k_BT)", ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..kmax, -span..span)
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc("k")
-            .y_desc("S(k) / k_BT − 1 [%]")
-            .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(|x| e(&x))?;
+        let mut chart = panel(
+            &panels[0],
+            "equipartition: ⟨|j(k)|²⟩ / (M k_BT)",
+            0.0..kmax,
+            -span..span,
+            "S(k) / k_BT − 1 [%]",
+        )?;
         for (c, (name, rows, off)) in [
             ("transverse", &transverse, -0.003),
             ("longitudinal", &longitudinal, 0.003),
@@ -1076,33 +1098,18 @@ impl Figure for CurrentFigure<'_> {
         .enumerate()
         {
             let col = PALETTE[c % PALETTE.len()];
-            chart
-                .draw_series(rows.iter().map(|r| {
-                    let s = 100.0 * r.s_stderr / r.s_reference;
-                    ErrorBar::new_vertical(
-                        r.k + off,
-                        dev(r) - s,
-                        dev(r),
-                        dev(r) + s,
-                        col.filled(),
-                        6,
-                    )
-                }))
-                .map_err(|x| e(&x))?
-                .label(format!("{name} (±1σ)"))
-                .legend(move |(x, y)| Circle::new((x + 10, y), 3, col.filled()));
+            draw_error_bars(
+                &mut chart,
+                rows.iter()
+                    .map(|r| (r.k + off, dev(r), 100.0 * r.s_stderr / r.s_reference)),
+                col,
+                format!("{name} (±1σ)"),
+            )?;
         }
         chart
             .draw_series(LineSeries::new(vec![(0.0, 0.0), (kmax, 0.0)], BLACK))
             .map_err(|x| e(&x))?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 11))
-            .draw()
-            .map_err(|x| e(&x))?;
+        draw_legend_at(&mut chart, SeriesLabelPosition::LowerRight)?;
         // The initial decay rates, judged.
         let imax = self
             .report
@@ -1111,40 +1118,25 @@ impl Figure for CurrentFigure<'_> {
             .map(|r| r.initial_rate + r.initial_rate_stderr)
             .fold(0.0, f64::max)
             * 1.1;
-        let mut chart = ChartBuilder::on(&panels[1])
-            .caption("initial decay rate −ln[C(δ)/C(0)]/δ", ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..kmax, 0.0..imax.max(1e-3))
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc("k")
-            .y_desc("rate")
-            .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(|x| e(&x))?;
+        let mut chart = panel(
+            &panels[1],
+            "initial decay rate −ln[C(δ)/C(0)]/δ",
+            0.0..kmax,
+            0.0..imax.max(1e-3),
+            "rate",
+        )?;
         for (c, (name, rows)) in [("transverse", &transverse), ("longitudinal", &longitudinal)]
             .into_iter()
             .enumerate()
         {
             let col = PALETTE[c % PALETTE.len()];
-            chart
-                .draw_series(rows.iter().map(|r| {
-                    let s = r.initial_rate_stderr;
-                    ErrorBar::new_vertical(
-                        r.k,
-                        r.initial_rate - s,
-                        r.initial_rate,
-                        r.initial_rate + s,
-                        col.filled(),
-                        6,
-                    )
-                }))
-                .map_err(|x| e(&x))?
-                .label(format!("{name} measured (±1σ)"))
-                .legend(move |(x, y)| Circle::new((x + 10, y), 3, col.filled()));
+            draw_error_bars(
+                &mut chart,
+                rows.iter()
+                    .map(|r| (r.k, r.initial_rate, r.initial_rate_stderr)),
+                col,
+                format!("{name} measured (±1σ)"),
+            )?;
             curve(
                 &mut chart,
                 rows.iter().map(|r| (r.k, r.initial_rate_theory)).collect(),
@@ -1156,46 +1148,29 @@ impl Figure for CurrentFigure<'_> {
                 ),
             )?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 11))
-            .draw()
-            .map_err(|x| e(&x))?;
+        draw_legend_at(&mut chart, SeriesLabelPosition::UpperLeft)?;
         // Transverse decay.
         let gmax = transverse
             .iter()
             .map(|r| r.rate_continuum.max(r.rate + r.rate_stderr.unwrap_or(0.0)))
             .fold(0.0, f64::max)
             * 1.1;
-        let mut chart = ChartBuilder::on(&panels[2])
-            .caption(
-                "transverse: decay rate Γ(k) at lag ≈ 0.7/Γ",
-                ("sans-serif", 18),
-            )
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..kmax, 0.0..gmax)
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc("k")
-            .y_desc("Γ(k)")
-            .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(|x| e(&x))?;
+        let mut chart = panel(
+            &panels[2],
+            "transverse: decay rate Γ(k) at lag ≈ 0.7/Γ",
+            0.0..kmax,
+            0.0..gmax,
+            "Γ(k)",
+        )?;
         let col = PALETTE[0];
-        chart
-            .draw_series(transverse.iter().map(|r| {
-                let s = r.rate_stderr.unwrap_or(0.0);
-                ErrorBar::new_vertical(r.k, r.rate - s, r.rate, r.rate + s, col.filled(), 6)
-            }))
-            .map_err(|x| e(&x))?
-            .label("measured (±1σ)")
-            .legend(move |(x, y)| Circle::new((x + 10, y), 3, col.filled()));
+        draw_error_bars(
+            &mut chart,
+            transverse
+                .iter()
+                .map(|r| (r.k, r.rate, r.rate_stderr.unwrap_or(0.0))),
+            col,
+            "measured (±1σ)",
+        )?;
         curve(
             &mut chart,
             transverse
@@ -1220,14 +1195,7 @@ impl Figure for CurrentFigure<'_> {
             true,
             "η k²/ρ",
         )?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 11))
-            .draw()
-            .map_err(|x| e(&x))?;
+        draw_legend_at(&mut chart, SeriesLabelPosition::UpperLeft)?;
         // Sound.
         let wmax = longitudinal
             .iter()
@@ -1235,20 +1203,13 @@ impl Figure for CurrentFigure<'_> {
             .filter(|w| w.is_finite())
             .fold(0.0, f64::max)
             * 1.15;
-        let mut chart = ChartBuilder::on(&panels[3])
-            .caption("longitudinal: sound frequency ω(k)", ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..kmax, 0.0..wmax.max(1e-3))
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc("k")
-            .y_desc("ω(k)")
-            .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(|x| e(&x))?;
+        let mut chart = panel(
+            &panels[3],
+            "longitudinal: sound frequency ω(k)",
+            0.0..kmax,
+            0.0..wmax.max(1e-3),
+            "ω(k)",
+        )?;
         chart
             .draw_series(
                 longitudinal
@@ -1289,14 +1250,7 @@ impl Figure for CurrentFigure<'_> {
             true,
             "continuum c k Ŵ(k)",
         )?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 11))
-            .draw()
-            .map_err(|x| e(&x))?;
+        draw_legend_at(&mut chart, SeriesLabelPosition::LowerRight)?;
         Ok(())
     }
 }

@@ -34,7 +34,7 @@ use crate::{ValidateError, advance, case_config, fig1::paper_reported, run_jobs,
 use mesomix_engine::kernel::KernelKind;
 use mesomix_engine::spec::Entropy;
 use mesomix_engine::theory::{GroupSize, eq31_variance, stationary_groups};
-use mesomix_run::plot::{Figure, PALETTE, PlotError};
+use mesomix_run::plot::{Figure, PALETTE, PlotError, draw_error_bars, draw_legend_at};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
@@ -719,30 +719,15 @@ impl Figure for StructureFigure<'_> {
             let col = PALETTE[c % PALETTE.len()];
             let off = (c as f64 - 1.5) * 0.004;
             let mine = self.rows_of(name, *mass);
-            chart
-                .draw_series(mine.iter().map(|r| {
-                    let s = 100.0 * r.s_stderr / r.s_reference;
-                    ErrorBar::new_vertical(
-                        r.k + off,
-                        dev(r) - s,
-                        dev(r),
-                        dev(r) + s,
-                        col.filled(),
-                        6,
-                    )
-                }))
-                .map_err(|x| e(&x))?
-                .label(format!("{name} m = {mass} (±1σ)"))
-                .legend(move |(x, y)| Circle::new((x + 10, y), 3, col.filled()));
+            draw_error_bars(
+                &mut chart,
+                mine.iter()
+                    .map(|r| (r.k + off, dev(r), 100.0 * r.s_stderr / r.s_reference)),
+                col,
+                format!("{name} m = {mass} (±1σ)"),
+            )?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 11))
-            .draw()
-            .map_err(|x| e(&x))?;
+        draw_legend_at(&mut chart, SeriesLabelPosition::LowerRight)?;
         let gmax = self
             .rows
             .iter()
@@ -766,20 +751,12 @@ impl Figure for StructureFigure<'_> {
         for (c, (name, mass)) in cases.iter().enumerate() {
             let col = PALETTE[c % PALETTE.len()];
             let mine = self.rows_of(name, *mass);
-            chart
-                .draw_series(mine.iter().map(|r| {
-                    ErrorBar::new_vertical(
-                        r.k,
-                        r.gamma - r.gamma_stderr,
-                        r.gamma,
-                        r.gamma + r.gamma_stderr,
-                        col.filled(),
-                        6,
-                    )
-                }))
-                .map_err(|x| e(&x))?
-                .label(format!("{name} m = {mass} measured"))
-                .legend(move |(x, y)| Circle::new((x + 10, y), 3, col.filled()));
+            draw_error_bars(
+                &mut chart,
+                mine.iter().map(|r| (r.k, r.gamma, r.gamma_stderr)),
+                col,
+                format!("{name} m = {mass} measured"),
+            )?;
             chart
                 .draw_series(LineSeries::new(
                     mine.iter().map(|r| (r.k, r.gamma_lattice)),
@@ -799,14 +776,7 @@ impl Figure for StructureFigure<'_> {
                 .label("continuum (D/ρ) k²")
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.mix(0.5)));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 11))
-            .draw()
-            .map_err(|x| e(&x))?;
+        draw_legend_at(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     }
 }
