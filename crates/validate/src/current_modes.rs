@@ -309,15 +309,37 @@ struct PairSums {
     stiffness: f64,
 }
 
-/// The currents of every wave vector: (longitudinal, transverse 1, transverse 2), complex.
-fn currents(sim: &Simulation, vectors: &[Wave]) -> Vec<[(f64, f64); 3]> {
+/// (cos, sin) of k·r_i for every wave vector and particle (storage order).
+fn phases(sim: &Simulation, vectors: &[Wave]) -> Vec<Vec<(f64, f64)>> {
     let ps = sim.particles();
     vectors
         .iter()
         .map(|w| {
+            ps.pos
+                .iter()
+                .map(|r| {
+                    let (s, c) = dot(w.k, *r).sin_cos();
+                    (c, s)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The currents of every wave vector: (longitudinal, transverse 1, transverse 2), complex,
+/// j = Σ m (v·ê) e^{−ik·r}, from the `phases`.
+fn currents(
+    sim: &Simulation,
+    vectors: &[Wave],
+    phases: &[Vec<(f64, f64)>],
+) -> Vec<[(f64, f64); 3]> {
+    let ps = sim.particles();
+    vectors
+        .iter()
+        .zip(phases)
+        .map(|(w, ph)| {
             let mut j = [(0.0f64, 0.0f64); 3];
-            for i in 0..ps.len() {
-                let (s, c) = dot(w.k, ps.pos[i]).sin_cos();
+            for (i, &(c, s)) in ph.iter().enumerate() {
                 let m = ps.mass[i];
                 for (a, e) in w.pols.iter().enumerate() {
                     let u = m * dot(ps.vel[i], *e);
@@ -342,11 +364,13 @@ fn sample(sim: &Simulation, vectors: &[Wave], out: &mut Samples) {
         out.density_sq = vec![0.0; vectors.len()];
         out.pair_sums = vec![[PairSums::default(); 3]; vectors.len()];
     }
-    out.currents.push(currents(sim, vectors));
-    for (v, w) in vectors.iter().enumerate() {
+    // One evaluation of the phases per sample serves the currents, the density modes and the
+    // pair sums.
+    let phases = phases(sim, vectors);
+    out.currents.push(currents(sim, vectors, &phases));
+    for (v, ph) in phases.iter().enumerate() {
         let (mut re, mut im) = (0.0, 0.0);
-        for r in &ps.pos {
-            let (s, c) = dot(w.k, *r).sin_cos();
+        for &(c, s) in ph {
             re += c;
             im -= s;
         }
@@ -376,22 +400,6 @@ fn sample(sim: &Simulation, vectors: &[Wave], out: &mut Samples) {
     };
     let mut m_psi = vec![[0.0f64; 6]; slots];
     let mut drho = vec![(0.0f64, 0.0f64); slots];
-    let phases: Vec<Vec<(f64, f64)>> = if pair_sample {
-        vectors
-            .iter()
-            .map(|w| {
-                ps.pos
-                    .iter()
-                    .map(|r| {
-                        let (s, c) = dot(w.k, *r).sin_cos();
-                        (c, s)
-                    })
-                    .collect()
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
     for q in 0..pairs.len() {
         let r = pairs.displacement(q, &ps.pos, &spec.sim_box);
         let d = norm(r);
