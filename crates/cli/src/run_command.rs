@@ -432,18 +432,19 @@ pub(crate) fn progress_printer<'a>(
             }
         } else if !quiet {
             let ran = p.done.saturating_sub(p.first);
+            // No rate before the first step: no ETA either.
             let eta = if ran > 0 {
-                p.elapsed * (p.total - p.done) as f64 / ran as f64
+                let s = p.elapsed * (p.total - p.done) as f64 / ran as f64;
+                format!("ETA {s:.0} s")
             } else {
-                f64::NAN
+                "ETA not yet known".to_owned()
             };
             eprintln!(
-                "{phase}: step {}/{} ({:.0}%), {:.1} s elapsed, ETA {:.0} s{}",
+                "{phase}: step {}/{} ({:.0}%), {:.1} s elapsed, {eta}{}",
                 p.done,
                 p.total,
                 100.0 * p.done as f64 / p.total.max(1) as f64,
                 p.elapsed,
-                eta,
                 thermo.map(|l| format!("\n  {l}")).unwrap_or_default()
             );
         }

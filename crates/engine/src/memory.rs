@@ -12,7 +12,8 @@
 //! | pair list (i, j, image) + incidence entries | 19 / pair | always |
 //! | solute pair constants (coefficient, orientation, noise counter) + the noise increments | 40 / pair | solute |
 //! | fixed particles' pair weights | 8 / pair | fixed |
-//! | pair forces and solute fluxes | 32 / pair | moving |
+//! | pair forces and solute fluxes | 24 / pair | moving |
+//! | the density pass's kernel values | 8 / pair | moving, up to `density::MAX_BUFFERED_PAIRS` pairs |
 //! | wall factors (wall end, β for velocity and φ) | 20 / pair | walls |
 //!
 //! The pair count is that of a uniform fluid at each lattice's number density n within its cutoff
@@ -21,6 +22,7 @@
 //! "Memory"): the estimate (with `mesomix_run::memory`'s buffers) is 0–19 % above the measured peak for
 //! N = 10³ to 10⁶, fixed, moving and multiscale.
 
+use crate::density::MAX_BUFFERED_PAIRS;
 use crate::spec::{Motion, SimSpec};
 
 /// Bytes per particle of the particle store and its incidence offsets.
@@ -36,7 +38,10 @@ const SOLUTE: f64 = 40.0;
 /// Bytes per pair of the fixed particles' precomputed pair weights.
 const FIXED_WEIGHTS: f64 = 8.0;
 /// Bytes per pair of the pair forces and solute fluxes of moving particles.
-const FORCES: f64 = 32.0;
+const FORCES: f64 = 24.0;
+/// Bytes per pair of the density pass's buffered kernel values (moving particles, lists up to
+/// [`MAX_BUFFERED_PAIRS`]; longer lists evaluate the kernel from both ends instead).
+const DENSITY_WEIGHTS: f64 = 8.0;
 /// Bytes per pair of the wall factors.
 const WALL_FACTORS: f64 = 20.0;
 
@@ -102,6 +107,11 @@ pub fn footprint(spec: &SimSpec) -> Footprint {
     let bytes_per_pair = LIST
         + if spec.solute.is_some() { SOLUTE } else { 0.0 }
         + if moving { FORCES } else { FIXED_WEIGHTS }
+        + if moving && pairs <= MAX_BUFFERED_PAIRS as f64 {
+            DENSITY_WEIGHTS
+        } else {
+            0.0
+        }
         + if walls { WALL_FACTORS } else { 0.0 };
     Footprint {
         particles,

@@ -29,7 +29,7 @@
 
 use crate::state::{RunState, ThermoSeries};
 use mesomix_engine::particles::Particles;
-use mesomix_engine::sim::{Counters, FlowState, SimState};
+use mesomix_engine::sim::{Counters, FlowState, SimState, SimStateRef};
 use serde::{Deserialize, Serialize};
 use std::hash::Hasher;
 use std::io::Write;
@@ -199,6 +199,8 @@ impl From<FlowV4> for FlowState {
 }
 
 impl Body {
+    /// The body as one value (the reference the streamed [`write_body`] is tested against).
+    #[cfg(test)]
     fn from_checkpoint(c: &Checkpoint) -> Self {
         let ps = &c.sim.particles;
         // (Not the transient predictions of the drift: the next step makes them afresh.)
@@ -389,15 +391,143 @@ mod v3 {
     }
 }
 
+/// A [`Checkpoint`] borrowed from a running simulation: what [`write_atomic_ref`] writes, with
+/// the particle store read in place (no copy of the state, no encoded body in memory).
+#[derive(Debug, Clone, Copy)]
+pub struct CheckpointRef<'a> {
+    /// `mesomix` version that writes it.
+    pub program_version: &'a str,
+    /// The resolved configuration of the run.
+    pub resolved_config: &'a str,
+    /// Steps done (equilibration included).
+    pub step: u64,
+    /// The engine's state.
+    pub sim: SimStateRef<'a>,
+    /// The runner's accumulators.
+    pub run: &'a RunState,
+}
+
+impl Checkpoint {
+    /// The same checkpoint, borrowed.
+    pub fn as_ref(&self) -> CheckpointRef<'_> {
+        CheckpointRef {
+            program_version: &self.program_version,
+            resolved_config: &self.resolved_config,
+            step: self.step,
+            sim: self.sim.as_ref(),
+            run: &self.run,
+        }
+    }
+}
+
+/// `FlowV4` borrowed (serialises to the same bytes: a slice as the `Vec` it was).
+#[derive(Serialize)]
+struct FlowV4Ref<'a> {
+    wall_rate: f64,
+    ref_pos: &'a [[f64; 3]],
+    ref_h: &'a [f64],
+    builds_since_sort: u64,
+}
+
+/// Particles packed per write into the body (bounds the writer's buffer: 64 Ki × one field).
+const PACK_CHUNK: usize = 1 << 16;
+
+/// A writer that counts and checksums what passes through it (the header's length and FNV-1a).
+struct Summing<W> {
+    inner: W,
+    len: u64,
+    hash: fnv::FnvHasher,
+}
+
+impl<W: Write> Write for Summing<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.len += n as u64;
+        self.hash.write(&buf[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// One value in postcard's wire format onto `w`.
+fn put<T: Serialize + ?Sized>(w: &mut impl Write, value: &T) -> std::io::Result<()> {
+    postcard::to_io(value, w)
+        .map(|_| ())
+        .map_err(std::io::Error::other)
+}
+
+/// The body of `c` (postcard's wire format of `Body`: its fields one after the other, a `Vec` as
+/// its varint length and its elements) written field by field onto `w`, the particles' packed
+/// record one field and [`PACK_CHUNK`] particles at a time; returns the body's length and FNV-1a
+/// checksum. The bytes are those of `postcard::to_stdvec(&Body::from_checkpoint(..))` (tested),
+/// without either buffer.
+fn write_body(c: &CheckpointRef<'_>, w: impl Write) -> std::io::Result<(u64, u64)> {
+    write_body_in_chunks(c, w, PACK_CHUNK)
+}
+
+/// [`write_body`] packing `chunk` particles at a time.
+fn write_body_in_chunks(
+    c: &CheckpointRef<'_>,
+    w: impl Write,
+    chunk: usize,
+) -> std::io::Result<(u64, u64)> {
+    let mut w = Summing {
+        inner: w,
+        len: 0,
+        hash: fnv::FnvHasher::default(),
+    };
+    put(&mut w, c.program_version)?;
+    put(&mut w, c.resolved_config)?;
+    put(&mut w, &c.step)?;
+    let ps = c.sim.particles;
+    let fields = Particles::persistent_fields();
+    put(&mut w, &fields)?;
+    put(&mut w, &(ps.len() as u64))?;
+    put(&mut w, &ps.next_tag())?;
+    // `PackedParticles::bytes`: its length, then `Particles::pack_fields` of every particle, which
+    // lays the fields out one after the other (a field of every particle, then the next).
+    put(
+        &mut w,
+        &((ps.len() * Particles::packed_size_of(&fields)) as u64),
+    )?;
+    let mut buf = Vec::new();
+    let mut idx = Vec::with_capacity(chunk.min(ps.len()));
+    for field in &fields {
+        for start in (0..ps.len()).step_by(chunk) {
+            idx.clear();
+            idx.extend(start..(start + chunk).min(ps.len()));
+            buf.clear();
+            ps.pack_fields(std::slice::from_ref(field), &idx, &mut buf);
+            w.write_all(&buf)?;
+        }
+    }
+    put(&mut w, &CountersV4::from(&c.sim.counters))?;
+    put(&mut w, &c.sim.solute_through_walls)?;
+    put(
+        &mut w,
+        &c.sim.flow.map(|f| FlowV4Ref {
+            wall_rate: f.wall_rate,
+            ref_pos: f.ref_pos,
+            ref_h: f.ref_h,
+            builds_since_sort: f.builds_since_sort,
+        }),
+    )?;
+    put(&mut w, c.run)?;
+    w.flush()?;
+    Ok((w.len, w.hash.finish()))
+}
+
 /// The file's bytes: header + body.
 pub fn encode(c: &Checkpoint) -> Vec<u8> {
-    let body = postcard::to_stdvec(&Body::from_checkpoint(c)).expect("checkpoint types serialise");
-    let mut out = Vec::with_capacity(HEADER + body.len());
+    let mut out = Vec::new();
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-    out.extend_from_slice(&(body.len() as u64).to_le_bytes());
-    out.extend_from_slice(&checksum(&body).to_le_bytes());
-    out.extend_from_slice(&body);
+    out.extend_from_slice(&[0; 16]);
+    let (len, sum) = write_body(&c.as_ref(), &mut out).expect("a Vec takes every byte");
+    out[12..20].copy_from_slice(&len.to_le_bytes());
+    out[20..28].copy_from_slice(&sum.to_le_bytes());
     out
 }
 
@@ -478,6 +608,14 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> 
 /// the directory). On failure the previous file at `path` is left as it was and the temporary file
 /// removed.
 pub fn write_atomic(path: &Path, c: &Checkpoint) -> Result<(), CheckpointError> {
+    write_atomic_ref(path, &c.as_ref())
+}
+
+/// [`write_atomic`] of a borrowed checkpoint: the body streamed to the file through a buffer
+/// (the header's length and checksum written last), so that writing needs no memory that grows
+/// with the particle count.
+pub fn write_atomic_ref(path: &Path, c: &CheckpointRef<'_>) -> Result<(), CheckpointError> {
+    use std::io::{Seek, SeekFrom};
     let io = |source| CheckpointError::Io {
         action: "write",
         path: path.to_owned(),
@@ -486,9 +624,19 @@ pub fn write_atomic(path: &Path, c: &Checkpoint) -> Result<(), CheckpointError> 
     let mut tmp_name = path.file_name().unwrap_or_default().to_owned();
     tmp_name.push(".tmp");
     let tmp = path.with_file_name(tmp_name);
-    let bytes = encode(c);
     let written = std::fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(&bytes).and_then(|()| f.sync_all()))
+        .and_then(|mut f| {
+            f.write_all(&MAGIC)?;
+            f.write_all(&FORMAT_VERSION.to_le_bytes())?;
+            f.write_all(&[0; 16])?;
+            let mut buffered = std::io::BufWriter::with_capacity(1 << 20, f);
+            let (len, sum) = write_body(c, &mut buffered)?;
+            let mut f = buffered.into_inner().map_err(|e| e.into_error())?;
+            f.seek(SeekFrom::Start(12))?;
+            f.write_all(&len.to_le_bytes())?;
+            f.write_all(&sum.to_le_bytes())?;
+            f.sync_all()
+        })
         .and_then(|()| std::fs::rename(&tmp, path));
     if let Err(e) = written {
         // The previous checkpoint at `path` is untouched; leave no partial file behind (on a full
@@ -603,6 +751,36 @@ pub fn physics_differences(saved: &str, resolved: &str) -> Vec<(String, String, 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The streamed body is byte for byte the one-value encoding it replaced (header, length and
+    /// checksum included), for any packing chunk, in memory and through the file.
+    #[test]
+    fn the_streamed_checkpoint_is_the_one_value_encoding() {
+        let path =
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/couette_v4.mmx");
+        let c = read(&path).unwrap();
+        assert!(c.sim.particles.len() > 100);
+        let body = postcard::to_stdvec(&Body::from_checkpoint(&c)).unwrap();
+        let mut reference = Vec::new();
+        reference.extend_from_slice(&MAGIC);
+        reference.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        reference.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        reference.extend_from_slice(&checksum(&body).to_le_bytes());
+        reference.extend_from_slice(&body);
+        assert_eq!(encode(&c), reference);
+        for chunk in [1, 7, 64, 1 << 20] {
+            let mut streamed = Vec::new();
+            let (len, sum) = write_body_in_chunks(&c.as_ref(), &mut streamed, chunk).unwrap();
+            assert_eq!(streamed, body, "chunk {chunk}");
+            assert_eq!((len, sum), (body.len() as u64, checksum(&body)));
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join(FILE_NAME);
+        write_atomic(&out, &c).unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), reference);
+        assert!(!dir.path().join("checkpoint.mmx.tmp").exists());
+        assert_eq!(read(&out).unwrap().sim, c.sim);
+    }
 
     #[test]
     fn physics_differences_ignore_run_length_and_output() {

@@ -2,18 +2,18 @@
 //! for it: `mesomix check` prints the estimate and `mesomix run` refuses a run that does not fit.
 //!
 //! The estimate is the engine's arrays ([`mesomix_engine::memory`]) plus the largest short-lived
-//! buffer of the run: a checkpoint being written (a copy of the state and its encoding) or a
+//! buffer of the run: a checkpoint being written (streamed from the store: a few MiB) or a
 //! trajectory frame being formatted, whichever is larger, plus a fixed overhead (the program,
 //! thread stacks). docs/performance.md ("Memory") compares it with measured peaks.
 
 use mesomix_config::RunConfig;
 use mesomix_engine::memory::{Footprint, footprint};
-use mesomix_engine::spec::Motion;
 
-/// Bytes per particle of a checkpoint being written (state copy + encoding), moving particles.
-const CHECKPOINT_MOVING: f64 = 450.0;
-/// The same for fixed particles (no integrator state).
-const CHECKPOINT_FIXED: f64 = 200.0;
+/// A checkpoint being written: its write buffer (1 MiB), one field of 64 Ki particles packed
+/// (≤ 1.5 MiB) and their indices (0.5 MiB). The body streams from the particle store to the file
+/// (`checkpoint::write_atomic_ref`), so this does not grow with the particle count. (A decomposed
+/// run gathers the state on rank 0 first; the estimate is that of one process.)
+const CHECKPOINT: u64 = 3 << 20;
 /// Bytes per particle of an XYZ or VTK frame being formatted (text, full precision).
 const FRAME: f64 = 600.0;
 /// The program, its thread stacks and small tables.
@@ -57,19 +57,14 @@ impl MemoryEstimate {
 pub fn estimate(cfg: &RunConfig) -> MemoryEstimate {
     let engine = footprint(&cfg.sim);
     let n = engine.particles as f64;
-    let checkpoint = if cfg.sim.run.motion == Motion::Moving {
-        CHECKPOINT_MOVING
-    } else {
-        CHECKPOINT_FIXED
-    };
     let frame = if cfg.output.xyz_every > 0 || cfg.output.vtk_every > 0 {
-        FRAME
+        (n * FRAME).ceil() as u64
     } else {
-        0.0
+        0
     };
     MemoryEstimate {
         engine,
-        transient: (n * checkpoint.max(frame)).ceil() as u64,
+        transient: CHECKPOINT.max(frame),
         overhead: OVERHEAD,
     }
 }

@@ -1020,10 +1020,17 @@ impl<'a> Run<'a> {
 
     /// The checkpoint of the state now, with `elapsed` seconds of stepping, written to `path`.
     fn checkpoint_to(&self, path: &std::path::Path, elapsed: f64) -> Result<(), RunError> {
-        let sim = if self.sim.comm().ranks() == 1 {
-            Some(self.sim.state())
+        // One process writes from its store in place; a decomposed run gathers the state on
+        // rank 0 (in tag order), which writes it.
+        let gathered = if self.sim.comm().ranks() == 1 {
+            None
         } else {
             self.sim.gather_state()
+        };
+        let sim = match &gathered {
+            Some(state) => Some(state.as_ref()),
+            None if self.sim.comm().ranks() == 1 => Some(self.sim.state_ref()),
+            None => None,
         };
         let result = match sim {
             None => Ok(()),
@@ -1035,14 +1042,14 @@ impl<'a> Run<'a> {
                 );
                 let mut run = self.st.clone();
                 run.wall_seconds = elapsed;
-                checkpoint::write_atomic(
+                checkpoint::write_atomic_ref(
                     path,
-                    &Checkpoint {
-                        program_version: env!("CARGO_PKG_VERSION").to_owned(),
-                        resolved_config: self.cfg.resolved.clone(),
+                    &checkpoint::CheckpointRef {
+                        program_version: env!("CARGO_PKG_VERSION"),
+                        resolved_config: &self.cfg.resolved,
                         step: self.sim.counters().steps,
                         sim,
-                        run,
+                        run: &run,
                     },
                 )
                 .map_err(RunError::from)

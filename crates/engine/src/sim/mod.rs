@@ -319,6 +319,58 @@ pub struct SimState {
     pub flow: Option<FlowState>,
 }
 
+impl SimState {
+    /// The same state, borrowed ([`SimStateRef`]).
+    pub fn as_ref(&self) -> SimStateRef<'_> {
+        SimStateRef {
+            particles: &self.particles,
+            counters: self.counters,
+            solute_through_walls: self.solute_through_walls,
+            flow: self.flow.as_ref().map(FlowState::as_ref),
+        }
+    }
+}
+
+/// A [`SimState`] borrowed from a running simulation ([`Simulation::state_ref`]) or from a saved
+/// one: what a checkpoint writer reads, without the copy of the particle store that
+/// [`Simulation::state`] makes.
+#[derive(Debug, Clone, Copy)]
+pub struct SimStateRef<'a> {
+    /// The particles (all fields, storage order included).
+    pub particles: &'a Particles,
+    /// Run counters (the step count keys the noise).
+    pub counters: Counters,
+    /// Solute that entered through the walls so far.
+    pub solute_through_walls: f64,
+    /// The integrator's memory for moving particles (`None` for fixed ones).
+    pub flow: Option<FlowStateRef<'a>>,
+}
+
+/// A [`FlowState`], borrowed.
+#[derive(Debug, Clone, Copy)]
+pub struct FlowStateRef<'a> {
+    /// Rate of solute entering through the walls at the last evaluation.
+    pub wall_rate: f64,
+    /// Positions at the last list build.
+    pub ref_pos: &'a [[f64; 3]],
+    /// Smoothing lengths at the last list build.
+    pub ref_h: &'a [f64],
+    /// List builds since the last spatial sort.
+    pub builds_since_sort: u64,
+}
+
+impl FlowState {
+    /// The same memory, borrowed.
+    pub fn as_ref(&self) -> FlowStateRef<'_> {
+        FlowStateRef {
+            wall_rate: self.wall_rate,
+            ref_pos: &self.ref_pos,
+            ref_h: &self.ref_h,
+            builds_since_sort: self.builds_since_sort,
+        }
+    }
+}
+
 /// The velocity-Verlet memory of a moving run (MODEL §7) beyond the particle store (which holds
 /// each particle's a and R) and the neighbour-list bookkeeping.
 #[derive(Debug, Clone, PartialEq)]
@@ -489,6 +541,22 @@ impl Simulation {
             sim.fixed_pair_constants();
         }
         Ok(sim)
+    }
+
+    /// [`Simulation::state`] borrowed: the same values, nothing copied (one process; a
+    /// decomposed run's state is [`Simulation::gather_state`]).
+    pub fn state_ref(&self) -> SimStateRef<'_> {
+        SimStateRef {
+            particles: &self.particles,
+            counters: self.counters,
+            solute_through_walls: self.solute_through_walls,
+            flow: self.flow.as_ref().map(|f| FlowStateRef {
+                wall_rate: f.wall_rate,
+                ref_pos: &f.ref_pos,
+                ref_h: &f.ref_h,
+                builds_since_sort: f.builds_since_sort,
+            }),
+        }
     }
 
     /// The state to save for a bit-identical continuation (see [`SimState`]).
