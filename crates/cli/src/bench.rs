@@ -333,3 +333,32 @@ pub fn run(o: &Options) -> Result<Vec<Row>> {
     }
     Ok(rows)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The memory estimate's pair count (`mesomix_engine::memory::footprint`) stays above the list
+    /// of the reference fluid from its lattice start through its melting (300 steps), and within
+    /// 25 % of it (an estimate far above would refuse runs that fit).
+    #[test]
+    fn the_memory_estimate_holds_the_reference_fluids_pairs() {
+        let spec = spec(Kind::Flow, 10);
+        let estimate = mesomix_engine::memory::footprint(&spec).pairs as f64;
+        let mut sim = Simulation::new(spec).unwrap();
+        let mut most = sim.pairs().len();
+        for _ in 0..300 {
+            sim.step().unwrap();
+            most = most.max(sim.pairs().len());
+        }
+        let most = most as f64;
+        assert!(
+            most <= estimate,
+            "{most} pairs listed, {estimate} estimated"
+        );
+        assert!(
+            estimate <= 1.25 * most,
+            "{estimate} estimated for {most} pairs"
+        );
+    }
+}

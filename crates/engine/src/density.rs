@@ -5,7 +5,7 @@ use crate::kernel::{KernelKind, Prepared};
 use crate::neighbour::{PairList, Shifts};
 use crate::noise::{LANES, PairWords};
 use crate::particles::Particles;
-use crate::sweep::{PARTICLE_CHUNK, PairTerm, sweep_pairs};
+use crate::sweep::{PAIR_CHUNK, PARTICLE_CHUNK, PairTerm, sweep_pairs};
 use rayon::prelude::*;
 
 /// Largest pair list for which the uniform-h density pass keeps one kernel value per pair
@@ -93,6 +93,8 @@ pub fn compute_densities(
 pub struct DensityScratch {
     /// W of each pair (the one-smoothing-length path).
     pair_w: Vec<f64>,
+    /// W(r, h_ij), W(r, h_i), W(r, h_j) of each pair (the variable-h path).
+    pair_w3: Vec<[f64; 3]>,
 }
 
 /// [`compute_densities`] with its buffers in `scratch` (no allocation once they have grown to
@@ -210,6 +212,61 @@ fn densities(
         });
         return;
     }
+    if buffer_ok {
+        // Variable h: the three kernel values of a pair, W(r, h_ij), W(r, h_i) and W(r, h_j),
+        // once per pair (in parallel, in pair order), then each particle sums its incident pairs
+        // as the general path below does. A pair beyond the reach gets −0, the exact identity of
+        // IEEE addition, where the general path skips it; every other term is the same
+        // expression of the same inputs (r_ij is the pair's own from either end), so the bits
+        // are the same.
+        let terms = &mut scratch.pair_w3;
+        terms.clear();
+        terms.resize(pairs.len(), [-0.0; 3]);
+        terms
+            .par_chunks_mut(PAIR_CHUNK)
+            .enumerate()
+            .for_each(|(c, chunk)| {
+                for (k, t) in chunk.iter_mut().enumerate() {
+                    let p = c * PAIR_CHUNK + k;
+                    let (i, j) = (pairs.i[p] as usize, pairs.j[p] as usize);
+                    let d = pairs.displacement(p, pos, sim_box);
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    let reach = kernel.support(h[i].max(h[j]));
+                    if r2 >= reach * reach {
+                        continue;
+                    }
+                    let r = r2.sqrt();
+                    *t = if h[i] == h[j] {
+                        let w = kernel.w(r, h[i]);
+                        [w; 3]
+                    } else {
+                        let hij = 0.5 * (h[i] + h[j]);
+                        [kernel.w(r, hij), kernel.w(r, h[i]), kernel.w(r, h[j])]
+                    };
+                }
+            });
+        let terms: &[[f64; 3]] = terms;
+        sums.for_each(|(c, (rho_c, nu_c))| {
+            for k in 0..rho_c.len() {
+                let a = c * PARTICLE_CHUNK + k;
+                let w0 = kernel.w(0.0, h[a]);
+                let (mut rho, mut nu) = (mass[a] * w0, w0);
+                for &e in inc.of(a) {
+                    let p = (e >> 1) as usize;
+                    let t = &terms[p];
+                    let (b, w_a) = if e & 1 == 0 {
+                        (pairs.j[p] as usize, t[1])
+                    } else {
+                        (pairs.i[p] as usize, t[2])
+                    };
+                    rho += mass[b] * t[0];
+                    nu += w_a;
+                }
+                (rho_c[k], nu_c[k]) = (rho, nu);
+            }
+        });
+        return;
+    }
     sums.for_each(|(c, (rho_c, nu_c))| {
         for k in 0..rho_c.len() {
             let a = c * PARTICLE_CHUNK + k;
@@ -278,6 +335,48 @@ mod tests {
         );
         assert_eq!(ps.rho, buffered.0);
         assert_eq!(ps.nu, buffered.1);
+    }
+
+    #[test]
+    fn the_buffered_variable_h_pass_gives_the_general_pass_bits() {
+        // Mixed smoothing lengths (pairs with h_i = h_j and h_i ≠ h_j, some beyond the reach),
+        // every kernel: the per-pair buffer and the per-end general pass agree bit for bit.
+        for kernel in KernelKind::ALL {
+            let (mut ps, sim_box) = lattice(6, 5.0, 100.0);
+            for (i, r) in ps.pos.iter_mut().enumerate() {
+                for (k, x) in r.iter_mut().enumerate() {
+                    *x += 0.9 * (((i * 7 + k * 13) % 11) as f64 / 11.0 - 0.5);
+                }
+            }
+            for (i, h) in ps.h.iter_mut().enumerate() {
+                *h = [3.0, 3.0, 3.4, 4.1][i % 4];
+            }
+            let cut: Vec<f64> = ps.h.iter().map(|&h| kernel.support(h) + 1.0).collect();
+            let pairs = build_pairs(&ps.pos, &cut, &sim_box).unwrap();
+            let all = ps.len();
+            let mut scratch = DensityScratch::default();
+            densities(
+                &mut scratch,
+                &mut ps,
+                all,
+                &pairs,
+                &sim_box,
+                kernel,
+                usize::MAX,
+            );
+            assert_eq!(
+                scratch.pair_w3.len(),
+                pairs.len(),
+                "{kernel:?}: buffered path"
+            );
+            let buffered = (ps.rho.clone(), ps.nu.clone());
+            let mut general = DensityScratch::default();
+            densities(&mut general, &mut ps, all, &pairs, &sim_box, kernel, 0);
+            assert!(general.pair_w3.is_empty());
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&ps.rho), bits(&buffered.0), "{kernel:?}");
+            assert_eq!(bits(&ps.nu), bits(&buffered.1), "{kernel:?}");
+        }
     }
 
     use crate::particles::{Kind, NewParticle};

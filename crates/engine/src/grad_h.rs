@@ -22,12 +22,13 @@
 
 use rayon::prelude::*;
 
+use crate::density::MAX_BUFFERED_PAIRS;
 use crate::geometry::{SimBox, V3};
 use crate::kernel::KernelKind;
 use crate::neighbour::PairList;
 use crate::noise::{LANES, PairWords};
 use crate::particles::{Kind, Particles};
-use crate::sweep::{Accumulate, PARTICLE_CHUNK, PairTerm, sweep_pairs};
+use crate::sweep::{Accumulate, PAIR_CHUNK, PARTICLE_CHUNK, PairTerm, sweep_pairs};
 
 /// r_ij and |r_ij| of pair `q` if it lies within 2 max(h_i, h_j), beyond which every kernel
 /// term of this module vanishes.
@@ -67,6 +68,8 @@ pub struct GradHScratch {
     de: Vec<f64>,
     /// ψ per particle.
     psi: Vec<f64>,
+    /// Per pair: ½ m_i m_j (e′_i + e′_j) ∂W(r, h_ij)/∂h, ∂W(r, h_i)/∂h, ∂W(r, h_j)/∂h.
+    pair_terms: Vec<[f64; 3]>,
 }
 
 /// [`psi`] into `scratch.psi`.
@@ -78,12 +81,78 @@ fn psi_into(
     kernel: KernelKind,
     scratch: &mut GradHScratch,
 ) {
+    psi_into_buffered_up_to(ps, p, pairs, sim_box, kernel, scratch, MAX_BUFFERED_PAIRS);
+}
+
+/// [`psi_into`] with the per-pair buffer used for lists up to `max_buffered` pairs (longer ones
+/// evaluate each pair's terms from both ends instead; tests use 0).
+fn psi_into_buffered_up_to(
+    ps: &Particles,
+    p: &[f64],
+    pairs: &PairList,
+    sim_box: &SimBox,
+    kernel: KernelKind,
+    scratch: &mut GradHScratch,
+    max_buffered: usize,
+) {
     let n = ps.len();
     let de = &mut scratch.de;
     de.clear();
     de.extend((0..n).map(|l| p[l] / (ps.rho[l] * ps.rho[l])));
     let de: &[f64] = de;
     let inc = &pairs.incidence;
+    if pairs.len() <= max_buffered {
+        // The three kernel terms of each pair once (in parallel, in pair order), then the same
+        // per-particle sums as below, in the same order: a pair out of reach adds −0 (the exact
+        // identity of IEEE addition) where the per-end loop skips it, every other term is the
+        // same expression of the same inputs, so ψ has the same bits.
+        let terms = &mut scratch.pair_terms;
+        terms.clear();
+        terms.resize(pairs.len(), [-0.0; 3]);
+        terms
+            .par_chunks_mut(PAIR_CHUNK)
+            .enumerate()
+            .for_each(|(c, chunk)| {
+                for (k, t) in chunk.iter_mut().enumerate() {
+                    let q = c * PAIR_CHUNK + k;
+                    let Some((_, r)) = in_reach(ps, pairs, sim_box, kernel, q) else {
+                        continue;
+                    };
+                    let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
+                    let hij = 0.5 * (ps.h[i] + ps.h[j]);
+                    *t = [
+                        0.5 * ps.mass[i] * ps.mass[j] * (de[i] + de[j]) * kernel.dw_dh(r, hij),
+                        kernel.dw_dh(r, ps.h[i]),
+                        kernel.dw_dh(r, ps.h[j]),
+                    ];
+                }
+            });
+        let terms: &[[f64; 3]] = terms;
+        let out = &mut scratch.psi;
+        out.clear();
+        out.resize(n, 0.0);
+        out.par_chunks_mut(PARTICLE_CHUNK)
+            .enumerate()
+            .for_each(|(c, chunk)| {
+                for (k, o) in chunk.iter_mut().enumerate() {
+                    let a = c * PARTICLE_CHUNK + k;
+                    if ps.kind[a] != Kind::Fluid {
+                        continue;
+                    }
+                    let ha = ps.h[a];
+                    let self_term = kernel.dw_dh(0.0, ha);
+                    let (mut lambda, mut dnu) =
+                        (ps.mass[a] * ps.mass[a] * de[a] * self_term, self_term);
+                    for &e in inc.of(a) {
+                        let t = &terms[(e >> 1) as usize];
+                        lambda += t[0];
+                        dnu += if e & 1 == 0 { t[1] } else { t[2] };
+                    }
+                    *o = psi_of(lambda, dnu, ha, ps.nu[a]);
+                }
+            });
+        return;
+    }
     let out = &mut scratch.psi;
     out.clear();
     out.resize(n, 0.0);
@@ -111,11 +180,16 @@ fn psi_into(
                         0.5 * ps.mass[i] * ps.mass[j] * (de[i] + de[j]) * kernel.dw_dh(r, hij);
                     dnu += kernel.dw_dh(r, ha);
                 }
-                let nu = ps.nu[a];
-                let omega = 1.0 + ha * dnu / (3.0 * nu);
-                *o = lambda * ha / (3.0 * nu * omega);
+                *o = psi_of(lambda, dnu, ha, ps.nu[a]);
             }
         });
+}
+
+/// ψ_l = Λ_l h_l/(3ν_lΩ_l), Ω_l = 1 + (h_l/3ν_l) ∂ν_l/∂h_l (the module docs).
+#[inline(always)]
+fn psi_of(lambda: f64, dnu: f64, h: f64, nu: f64) -> f64 {
+    let omega = 1.0 + h * dnu / (3.0 * nu);
+    lambda * h / (3.0 * nu * omega)
 }
 
 /// ψ of every particle into `scratch` (what [`add_pair_forces`] reads; a decomposed run
@@ -358,6 +432,29 @@ mod tests {
 
     /// ∂W/∂h against a central difference and against (r²F − 3W)/h, for every kernel, inside
     /// and outside the inner piece.
+    #[test]
+    fn the_buffered_psi_pass_gives_the_per_end_bits() {
+        let eos = Eos::default();
+        let (mut ps, pairs, b) = cluster();
+        // Mixed smoothing lengths: pairs with h_i = h_j, with h_i ≠ h_j, and out of reach.
+        for (i, h) in ps.h.iter_mut().enumerate() {
+            *h = [3.0, 3.0, 4.0, 5.5][i % 4];
+        }
+        compute_densities(&mut ps, &pairs, &b, KernelKind::CubicSpline);
+        let p: Vec<f64> = ps.rho.iter().map(|&r| pressure(&eos, r)).collect();
+        for kernel in KernelKind::ALL {
+            let mut buffered = GradHScratch::default();
+            psi_into_buffered_up_to(&ps, &p, &pairs, &b, kernel, &mut buffered, usize::MAX);
+            assert_eq!(buffered.pair_terms.len(), pairs.len());
+            let mut per_end = GradHScratch::default();
+            psi_into_buffered_up_to(&ps, &p, &pairs, &b, kernel, &mut per_end, 0);
+            assert!(per_end.pair_terms.is_empty());
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&buffered.psi), bits(&per_end.psi), "{kernel:?}");
+            assert!(buffered.psi.iter().any(|&x| x != 0.0));
+        }
+    }
+
     #[test]
     fn dw_dh_is_the_derivative_of_the_kernel() {
         for kernel in KernelKind::ALL {

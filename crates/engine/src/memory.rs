@@ -13,11 +13,13 @@
 //! | solute pair constants (coefficient, orientation, noise counter) + the noise increments | 40 / pair | solute |
 //! | fixed particles' pair weights | 8 / pair | fixed |
 //! | pair forces and solute fluxes | 24 / pair | moving |
-//! | the density pass's kernel values | 8 / pair | moving, up to `density::MAX_BUFFERED_PAIRS` pairs |
+//! | the density pass's kernel values | 8 / pair (one h), 24 (several) | moving, up to `density::MAX_BUFFERED_PAIRS` pairs |
+//! | grad-h's per-pair kernel terms | 24 / pair | variable h with grad-h, up to `MAX_BUFFERED_PAIRS` pairs |
 //! | wall factors (wall end, β for velocity and φ) | 20 / pair | walls |
 //!
 //! The pair count is that of a uniform fluid at each lattice's number density n within its cutoff
-//! r_c (support + skin for moving particles): ½ N n (4π/3) r_c³ per lattice, with h = h₀ n^(−1/3)
+//! r_c (support + skin for moving particles), with a 10 % margin for the fluid's pair structure
+//! ([`PAIR_EXCESS`]): 1.1 × ½ N n (4π/3) r_c³ per lattice, with h = h₀ n^(−1/3)
 //! where h varies. Checked against the measured peak resident memory (docs/performance.md,
 //! "Memory"): the estimate (with `mesomix_run::memory`'s buffers) is 0–19 % above the measured peak for
 //! N = 10³ to 10⁶, fixed, moving and multiscale.
@@ -42,8 +44,19 @@ const FORCES: f64 = 24.0;
 /// Bytes per pair of the density pass's buffered kernel values (moving particles, lists up to
 /// [`MAX_BUFFERED_PAIRS`]; longer lists evaluate the kernel from both ends instead).
 const DENSITY_WEIGHTS: f64 = 8.0;
+/// The same where the smoothing lengths differ (three kernel values per pair).
+const DENSITY_WEIGHTS_MIXED: f64 = 24.0;
+/// Bytes per pair of grad-h's buffered kernel terms (lists up to [`MAX_BUFFERED_PAIRS`]).
+const GRAD_H_TERMS: f64 = 24.0;
 /// Bytes per pair of the wall factors.
 const WALL_FACTORS: f64 = 20.0;
+
+/// The pairs of a running fluid over those of a uniform one at the same number density: the
+/// first shells of the pair structure (g(r) > 1) and a lattice start hold more partners within
+/// the cutoff (the reference fluid lists 64 neighbours per particle against the uniform 60.8; a
+/// lattice start at N = 97 336 held 3.89 M pairs against 3.75 M), and the estimate must not fall
+/// below the peak.
+const PAIR_EXCESS: f64 = 1.1;
 
 /// The engine's resident memory for a specification.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -96,19 +109,30 @@ pub fn footprint(spec: &SimSpec) -> Footprint {
             l.smoothing_length
         };
         let rc = spec.kernel.support(h) + skin;
-        pairs += 0.5 * n * density * 4.0 / 3.0 * std::f64::consts::PI * rc.powi(3);
+        pairs += PAIR_EXCESS * 0.5 * n * density * 4.0 / 3.0 * std::f64::consts::PI * rc.powi(3);
     }
     let interfaces = !spec.interfaces.is_empty();
     let grad_h = spec.smoothing.variable && spec.smoothing.grad_h && moving;
     let walls = spec.lattices.iter().any(|l| l.wall.is_some());
+    let buffered = pairs <= MAX_BUFFERED_PAIRS as f64;
+    let one_h = !spec.smoothing.variable
+        && spec
+            .lattices
+            .windows(2)
+            .all(|w| w[0].smoothing_length == w[1].smoothing_length);
     let bytes_per_particle = STORE * if interfaces { 2.0 } else { 1.0 }
         + if moving { FLOW } else { 0.0 }
         + if grad_h { GRAD_H } else { 0.0 };
     let bytes_per_pair = LIST
         + if spec.solute.is_some() { SOLUTE } else { 0.0 }
         + if moving { FORCES } else { FIXED_WEIGHTS }
-        + if moving && pairs <= MAX_BUFFERED_PAIRS as f64 {
-            DENSITY_WEIGHTS
+        + match (moving, buffered) {
+            (true, true) if one_h => DENSITY_WEIGHTS,
+            (true, true) => DENSITY_WEIGHTS_MIXED,
+            _ => 0.0,
+        }
+        + if grad_h && buffered {
+            GRAD_H_TERMS
         } else {
             0.0
         }
