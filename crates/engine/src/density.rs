@@ -5,7 +5,7 @@ use crate::kernel::{KernelKind, Prepared};
 use crate::neighbour::{PairList, Shifts};
 use crate::noise::{LANES, PairWords};
 use crate::particles::Particles;
-use crate::sweep::{PAIR_CHUNK, PARTICLE_CHUNK, PairTerm, sweep_pairs};
+use crate::sweep::{PARTICLE_CHUNK, PairTerm, sweep_pairs};
 use rayon::prelude::*;
 
 /// Largest pair list for which the uniform-h density pass keeps one kernel value per pair
@@ -94,7 +94,7 @@ pub struct DensityScratch {
     /// W of each pair (the one-smoothing-length path).
     pair_w: Vec<f64>,
     /// W(r, h_ij), W(r, h_i), W(r, h_j) of each pair (the variable-h path).
-    pair_w3: Vec<[f64; 3]>,
+    pair_w3: Vec<Terms3>,
 }
 
 /// [`compute_densities`] with its buffers in `scratch` (no allocation once they have grown to
@@ -118,6 +118,86 @@ pub fn compute_densities_with(
         kernel,
         MAX_BUFFERED_PAIRS,
     );
+}
+
+/// Three kernel terms of one pair; a culled pair's are −0, the exact identity of IEEE addition,
+/// so that a sum over a particle's pairs has the bits of one that skips them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Terms3(pub [f64; 3]);
+
+impl Default for Terms3 {
+    fn default() -> Self {
+        Self([-0.0; 3])
+    }
+}
+
+/// The variable-h density pass's kernel values W(r, h_ij), W(r, h_i), W(r, h_j) (Eqs. (3), (34))
+/// as a pair term of [`sweep_pairs`]: culled beyond 2 max(h_i, h_j), where all three vanish.
+struct MixedKernelTerm<'a> {
+    pairs: &'a PairList,
+    pos: &'a [[f64; 3]],
+    h: &'a [f64],
+    sim_box: &'a SimBox,
+    kernel: KernelKind,
+}
+
+/// The inputs of up to [`LANES`] pairs of [`MixedKernelTerm`].
+struct MixedBatch {
+    r2: [f64; LANES],
+    h_ij: [f64; LANES],
+    h_i: [f64; LANES],
+    h_j: [f64; LANES],
+}
+
+impl Default for MixedBatch {
+    fn default() -> Self {
+        Self {
+            r2: [1.0; LANES],
+            h_ij: [1.0; LANES],
+            h_i: [1.0; LANES],
+            h_j: [1.0; LANES],
+        }
+    }
+}
+
+impl PairTerm for MixedKernelTerm<'_> {
+    type Batch = MixedBatch;
+    type Value = Terms3;
+
+    #[inline(always)]
+    fn gather(&self, p: usize, l: usize, b: &mut MixedBatch) -> bool {
+        let (i, j) = (self.pairs.i[p] as usize, self.pairs.j[p] as usize);
+        let d = self.pairs.displacement(p, self.pos, self.sim_box);
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let (hi, hj) = (self.h[i], self.h[j]);
+        let reach = self.kernel.support(hi.max(hj));
+        if r2 >= reach * reach {
+            return false;
+        }
+        b.r2[l] = r2;
+        // h_ij with the pair's own i and j (= h_i exactly where h_i = h_j).
+        b.h_ij[l] = 0.5 * (hi + hj);
+        (b.h_i[l], b.h_j[l]) = (hi, hj);
+        true
+    }
+
+    #[inline(always)]
+    fn evaluate(
+        &self,
+        b: &MixedBatch,
+        _: &[usize; LANES],
+        _: usize,
+        _: &mut PairWords,
+    ) -> [Terms3; LANES] {
+        let r: [f64; LANES] = std::array::from_fn(|l| b.r2[l].sqrt());
+        let k = self.kernel;
+        let (w_ij, w_i, w_j) = (
+            k.w_lanes(&r, &b.h_ij),
+            k.w_lanes(&r, &b.h_i),
+            k.w_lanes(&r, &b.h_j),
+        );
+        std::array::from_fn(|l| Terms3([w_ij[l], w_i[l], w_j[l]]))
+    }
 }
 
 /// [`compute_densities_with`] with the buffer limit as an argument (tests use 0).
@@ -221,31 +301,16 @@ fn densities(
         // are the same.
         let terms = &mut scratch.pair_w3;
         terms.clear();
-        terms.resize(pairs.len(), [-0.0; 3]);
-        terms
-            .par_chunks_mut(PAIR_CHUNK)
-            .enumerate()
-            .for_each(|(c, chunk)| {
-                for (k, t) in chunk.iter_mut().enumerate() {
-                    let p = c * PAIR_CHUNK + k;
-                    let (i, j) = (pairs.i[p] as usize, pairs.j[p] as usize);
-                    let d = pairs.displacement(p, pos, sim_box);
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    let reach = kernel.support(h[i].max(h[j]));
-                    if r2 >= reach * reach {
-                        continue;
-                    }
-                    let r = r2.sqrt();
-                    *t = if h[i] == h[j] {
-                        let w = kernel.w(r, h[i]);
-                        [w; 3]
-                    } else {
-                        let hij = 0.5 * (h[i] + h[j]);
-                        [kernel.w(r, hij), kernel.w(r, h[i]), kernel.w(r, h[j])]
-                    };
-                }
-            });
-        let terms: &[[f64; 3]] = terms;
+        terms.resize(pairs.len(), Terms3::default());
+        let term = MixedKernelTerm {
+            pairs,
+            pos,
+            h,
+            sim_box,
+            kernel,
+        };
+        sweep_pairs(&term, terms.as_mut_slice());
+        let terms: &[Terms3] = terms;
         sums.for_each(|(c, (rho_c, nu_c))| {
             for k in 0..rho_c.len() {
                 let a = c * PARTICLE_CHUNK + k;
@@ -253,7 +318,7 @@ fn densities(
                 let (mut rho, mut nu) = (mass[a] * w0, w0);
                 for &e in inc.of(a) {
                     let p = (e >> 1) as usize;
-                    let t = &terms[p];
+                    let t = &terms[p].0;
                     let (b, w_a) = if e & 1 == 0 {
                         (pairs.j[p] as usize, t[1])
                     } else {

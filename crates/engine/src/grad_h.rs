@@ -22,13 +22,13 @@
 
 use rayon::prelude::*;
 
-use crate::density::MAX_BUFFERED_PAIRS;
+use crate::density::{MAX_BUFFERED_PAIRS, Terms3};
 use crate::geometry::{SimBox, V3};
 use crate::kernel::KernelKind;
 use crate::neighbour::PairList;
 use crate::noise::{LANES, PairWords};
 use crate::particles::{Kind, Particles};
-use crate::sweep::{Accumulate, PAIR_CHUNK, PARTICLE_CHUNK, PairTerm, sweep_pairs};
+use crate::sweep::{Accumulate, PARTICLE_CHUNK, PairTerm, sweep_pairs};
 
 /// r_ij and |r_ij| of pair `q` if it lies within 2 max(h_i, h_j), beyond which every kernel
 /// term of this module vanishes.
@@ -69,7 +69,7 @@ pub struct GradHScratch {
     /// ψ per particle.
     psi: Vec<f64>,
     /// Per pair: ½ m_i m_j (e′_i + e′_j) ∂W(r, h_ij)/∂h, ∂W(r, h_i)/∂h, ∂W(r, h_j)/∂h.
-    pair_terms: Vec<[f64; 3]>,
+    pair_terms: Vec<Terms3>,
 }
 
 /// [`psi`] into `scratch.psi`.
@@ -108,26 +108,16 @@ fn psi_into_buffered_up_to(
         // same expression of the same inputs, so ψ has the same bits.
         let terms = &mut scratch.pair_terms;
         terms.clear();
-        terms.resize(pairs.len(), [-0.0; 3]);
-        terms
-            .par_chunks_mut(PAIR_CHUNK)
-            .enumerate()
-            .for_each(|(c, chunk)| {
-                for (k, t) in chunk.iter_mut().enumerate() {
-                    let q = c * PAIR_CHUNK + k;
-                    let Some((_, r)) = in_reach(ps, pairs, sim_box, kernel, q) else {
-                        continue;
-                    };
-                    let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
-                    let hij = 0.5 * (ps.h[i] + ps.h[j]);
-                    *t = [
-                        0.5 * ps.mass[i] * ps.mass[j] * (de[i] + de[j]) * kernel.dw_dh(r, hij),
-                        kernel.dw_dh(r, ps.h[i]),
-                        kernel.dw_dh(r, ps.h[j]),
-                    ];
-                }
-            });
-        let terms: &[[f64; 3]] = terms;
+        terms.resize(pairs.len(), Terms3::default());
+        let term = LambdaTerm {
+            ps,
+            pairs,
+            sim_box,
+            kernel,
+            de,
+        };
+        sweep_pairs(&term, terms.as_mut_slice());
+        let terms: &[Terms3] = terms;
         let out = &mut scratch.psi;
         out.clear();
         out.resize(n, 0.0);
@@ -144,7 +134,7 @@ fn psi_into_buffered_up_to(
                     let (mut lambda, mut dnu) =
                         (ps.mass[a] * ps.mass[a] * de[a] * self_term, self_term);
                     for &e in inc.of(a) {
-                        let t = &terms[(e >> 1) as usize];
+                        let t = &terms[(e >> 1) as usize].0;
                         lambda += t[0];
                         dnu += if e & 1 == 0 { t[1] } else { t[2] };
                     }
@@ -190,6 +180,80 @@ fn psi_into_buffered_up_to(
 fn psi_of(lambda: f64, dnu: f64, h: f64, nu: f64) -> f64 {
     let omega = 1.0 + h * dnu / (3.0 * nu);
     lambda * h / (3.0 * nu * omega)
+}
+
+/// The three kernel terms of a pair in Λ and ∂ν/∂h (the module docs) as a pair term of
+/// [`sweep_pairs`]: ½ m_i m_j (e′_i + e′_j) ∂W(r, h_ij)/∂h, ∂W(r, h_i)/∂h, ∂W(r, h_j)/∂h; culled
+/// beyond 2 max(h_i, h_j) ([`in_reach`]), where all vanish.
+struct LambdaTerm<'a> {
+    ps: &'a Particles,
+    pairs: &'a PairList,
+    sim_box: &'a SimBox,
+    kernel: KernelKind,
+    /// e′ = p/ρ² per particle.
+    de: &'a [f64],
+}
+
+/// The inputs of up to [`LANES`] pairs of [`LambdaTerm`].
+struct LambdaBatch {
+    r2: [f64; LANES],
+    /// ½ m_i m_j (e′_i + e′_j).
+    mde: [f64; LANES],
+    h_ij: [f64; LANES],
+    h_i: [f64; LANES],
+    h_j: [f64; LANES],
+}
+
+impl Default for LambdaBatch {
+    fn default() -> Self {
+        Self {
+            r2: [1.0; LANES],
+            mde: [0.0; LANES],
+            h_ij: [1.0; LANES],
+            h_i: [1.0; LANES],
+            h_j: [1.0; LANES],
+        }
+    }
+}
+
+impl PairTerm for LambdaTerm<'_> {
+    type Batch = LambdaBatch;
+    type Value = Terms3;
+
+    #[inline(always)]
+    fn gather(&self, q: usize, l: usize, b: &mut LambdaBatch) -> bool {
+        let (ps, pairs) = (self.ps, self.pairs);
+        let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
+        let d = pairs.displacement(q, &ps.pos, self.sim_box);
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let reach = self.kernel.support(ps.h[i].max(ps.h[j]));
+        if r2 >= reach * reach {
+            return false;
+        }
+        b.r2[l] = r2;
+        b.mde[l] = 0.5 * ps.mass[i] * ps.mass[j] * (self.de[i] + self.de[j]);
+        b.h_ij[l] = 0.5 * (ps.h[i] + ps.h[j]);
+        (b.h_i[l], b.h_j[l]) = (ps.h[i], ps.h[j]);
+        true
+    }
+
+    #[inline(always)]
+    fn evaluate(
+        &self,
+        b: &LambdaBatch,
+        _: &[usize; LANES],
+        _: usize,
+        _: &mut PairWords,
+    ) -> [Terms3; LANES] {
+        let r: [f64; LANES] = std::array::from_fn(|l| b.r2[l].sqrt());
+        let k = self.kernel;
+        let (d_ij, d_i, d_j) = (
+            k.dw_dh_lanes(&r, &b.h_ij),
+            k.dw_dh_lanes(&r, &b.h_i),
+            k.dw_dh_lanes(&r, &b.h_j),
+        );
+        std::array::from_fn(|l| Terms3([b.mde[l] * d_ij[l], d_i[l], d_j[l]]))
+    }
 }
 
 /// ψ of every particle into `scratch` (what [`add_pair_forces`] reads; a decomposed run
@@ -300,10 +364,12 @@ impl PairTerm for GradHTerm<'_> {
         _: usize,
         _: &mut PairWords,
     ) -> [V3; LANES] {
-        let kernel = self.kernel;
+        let (f_i, f_j) = (
+            self.kernel.f_lanes(&b.r, &b.h_i),
+            self.kernel.f_lanes(&b.r, &b.h_j),
+        );
         std::array::from_fn(|l| {
-            let c = -(b.psi_i[l] * kernel.f(b.r[l], b.h_i[l])
-                + b.psi_j[l] * kernel.f(b.r[l], b.h_j[l]));
+            let c = -(b.psi_i[l] * f_i[l] + b.psi_j[l] * f_j[l]);
             V3([b.d[0][l] * c, b.d[1][l] * c, b.d[2][l] * c])
         })
     }

@@ -46,18 +46,7 @@ impl KernelKind {
     #[inline]
     pub fn w(self, r: f64, h: f64) -> f64 {
         match self {
-            Self::CubicSpline => {
-                let q = r / h;
-                let norm = 1.0 / (PI * h * h * h);
-                if q < 1.0 {
-                    norm * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
-                } else if q < 2.0 {
-                    let t = 2.0 - q;
-                    norm * 0.25 * t * t * t
-                } else {
-                    0.0
-                }
-            }
+            Self::CubicSpline => cubic_w(r, h),
             Self::Lucy => {
                 let big_h = 2.0 * h;
                 let s = r / big_h;
@@ -85,19 +74,7 @@ impl KernelKind {
     #[inline]
     pub fn f(self, r: f64, h: f64) -> f64 {
         match self {
-            Self::CubicSpline => {
-                let q = r / h;
-                let h2 = h * h;
-                let norm = 1.0 / (PI * h2 * h2 * h);
-                if q < 1.0 {
-                    norm * (3.0 - 2.25 * q)
-                } else if q < 2.0 {
-                    let t = 2.0 - q;
-                    norm * 0.75 * t * t / q
-                } else {
-                    0.0
-                }
-            }
+            Self::CubicSpline => cubic_f(r, h),
             Self::Lucy => {
                 let big_h = 2.0 * h;
                 let s = r / big_h;
@@ -179,19 +156,7 @@ impl KernelKind {
     #[inline]
     pub fn dw_dh(self, r: f64, h: f64) -> f64 {
         match self {
-            Self::CubicSpline => {
-                let q = r / h;
-                let h2 = h * h;
-                let norm = 1.0 / (PI * h2 * h2);
-                if q < 1.0 {
-                    norm * (-3.0 + q * q * (7.5 - 4.5 * q))
-                } else if q < 2.0 {
-                    let t = 2.0 - q;
-                    norm * 1.5 * t * t * (q - 1.0)
-                } else {
-                    0.0
-                }
-            }
+            Self::CubicSpline => cubic_dw_dh(r, h),
             Self::Lucy => {
                 let big_h = 2.0 * h;
                 let s = r / big_h;
@@ -220,6 +185,50 @@ impl KernelKind {
                 }
             }
         }
+    }
+
+    /// [`KernelKind::w`] of every lane, each at its own h (the same bits; the cubic spline's
+    /// pieces are selected, not branched to, so that the loop vectorises).
+    #[inline(always)]
+    pub fn w_lanes<const L: usize>(self, r: &[f64; L], h: &[f64; L]) -> [f64; L] {
+        self.lanes(r, h, cubic_w, Self::w)
+    }
+
+    /// [`KernelKind::f`] of every lane, each at its own h (the same bits).
+    #[inline(always)]
+    pub fn f_lanes<const L: usize>(self, r: &[f64; L], h: &[f64; L]) -> [f64; L] {
+        self.lanes(r, h, cubic_f, Self::f)
+    }
+
+    /// [`KernelKind::dw_dh`] of every lane, each at its own h (the same bits).
+    #[inline(always)]
+    pub fn dw_dh_lanes<const L: usize>(self, r: &[f64; L], h: &[f64; L]) -> [f64; L] {
+        self.lanes(r, h, cubic_dw_dh, Self::dw_dh)
+    }
+
+    /// `cubic` (the cubic spline's branch-free form) or `any` (every kernel) on every lane.
+    #[inline(always)]
+    fn lanes<const L: usize>(
+        self,
+        r: &[f64; L],
+        h: &[f64; L],
+        cubic: impl Fn(f64, f64) -> f64,
+        any: impl Fn(Self, f64, f64) -> f64,
+    ) -> [f64; L] {
+        let mut out = [0.0; L];
+        match self {
+            Self::CubicSpline => {
+                for l in 0..L {
+                    out[l] = cubic(r[l], h[l]);
+                }
+            }
+            Self::Lucy | Self::WendlandC2 => {
+                for l in 0..L {
+                    out[l] = any(self, r[l], h[l]);
+                }
+            }
+        }
+        out
     }
 
     /// The name used in configuration files.
@@ -412,9 +421,99 @@ impl Prepared {
     }
 }
 
+/// The cubic spline's W(r, h) (MODEL §1), both pieces computed and one selected (the same
+/// value as a branch to it: every piece is the same expression either way).
+#[inline(always)]
+fn cubic_w(r: f64, h: f64) -> f64 {
+    let q = r / h;
+    let norm = 1.0 / (PI * h * h * h);
+    let inner = norm * (1.0 - 1.5 * q * q + 0.75 * q * q * q);
+    let t = 2.0 - q;
+    let outer = norm * 0.25 * t * t * t;
+    if q < 1.0 {
+        inner
+    } else if q < 2.0 {
+        outer
+    } else {
+        0.0
+    }
+}
+
+/// The cubic spline's F(r, h) = −W′/r (MODEL §1), branch-free as [`cubic_w`] (at r = 0 the
+/// unused outer piece is infinite and not selected).
+#[inline(always)]
+fn cubic_f(r: f64, h: f64) -> f64 {
+    let q = r / h;
+    let h2 = h * h;
+    let norm = 1.0 / (PI * h2 * h2 * h);
+    let inner = norm * (3.0 - 2.25 * q);
+    let t = 2.0 - q;
+    let outer = norm * 0.75 * t * t / q;
+    if q < 1.0 {
+        inner
+    } else if q < 2.0 {
+        outer
+    } else {
+        0.0
+    }
+}
+
+/// The cubic spline's ∂W/∂h at fixed r ([`KernelKind::dw_dh`]), branch-free as [`cubic_w`].
+#[inline(always)]
+fn cubic_dw_dh(r: f64, h: f64) -> f64 {
+    let q = r / h;
+    let h2 = h * h;
+    let norm = 1.0 / (PI * h2 * h2);
+    let inner = norm * (-3.0 + q * q * (7.5 - 4.5 * q));
+    let t = 2.0 - q;
+    let outer = norm * 1.5 * t * t * (q - 1.0);
+    if q < 1.0 {
+        inner
+    } else if q < 2.0 {
+        outer
+    } else {
+        0.0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lane_kernels_give_the_scalar_bits() {
+        // Per-lane h, r across both pieces, their joins and beyond the support, r = 0.
+        let mut r = [0.0; 16];
+        let mut h = [0.0; 16];
+        for l in 0..16 {
+            h[l] = [3.0, 4.5, 6.0, 7.5][l % 4];
+            r[l] = [0.0, 0.3, 1.0, 1.7, 2.0, 2.6, 3.9, 4.0][l % 8] * h[l];
+        }
+        for kernel in KernelKind::ALL {
+            let (w, f, d) = (
+                kernel.w_lanes(&r, &h),
+                kernel.f_lanes(&r, &h),
+                kernel.dw_dh_lanes(&r, &h),
+            );
+            for l in 0..16 {
+                assert_eq!(
+                    w[l].to_bits(),
+                    kernel.w(r[l], h[l]).to_bits(),
+                    "{kernel:?} w lane {l}"
+                );
+                assert_eq!(
+                    f[l].to_bits(),
+                    kernel.f(r[l], h[l]).to_bits(),
+                    "{kernel:?} f lane {l}"
+                );
+                assert_eq!(
+                    d[l].to_bits(),
+                    kernel.dw_dh(r[l], h[l]).to_bits(),
+                    "{kernel:?} dW/dh lane {l}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn division_free_f_matches_f() {

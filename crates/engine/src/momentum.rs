@@ -220,7 +220,7 @@ impl PairTerm for ForceTerm<'_> {
         }
         let f = match k.uniform {
             Some(kp) => kp.f_recip_lanes(&r, &inv_r),
-            None => std::array::from_fn(|l| k.kernel.f(r[l], b.h[l])),
+            None => k.kernel.f_lanes(&r, &b.h),
         };
         let mut coeff = [0.0; LANES];
         if k.want_coeff {
