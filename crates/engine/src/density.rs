@@ -131,19 +131,33 @@ impl Default for Terms3 {
     }
 }
 
-/// The variable-h density pass's kernel values W(r, h_ij), W(r, h_i), W(r, h_j) (Eqs. (3), (34))
-/// as a pair term of [`sweep_pairs`]: culled beyond 2 max(h_i, h_j), where all three vanish.
-struct MixedKernelTerm<'a> {
-    pairs: &'a PairList,
-    pos: &'a [[f64; 3]],
-    h: &'a [f64],
-    sim_box: &'a SimBox,
-    kernel: KernelKind,
+/// Which function g(r, h) of the kernel a [`MixedKernelTerm`] evaluates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum KernelQuantity {
+    /// W(r, h) (the density sums, Eqs. (3), (34)).
+    W,
+    /// ∂W(r, h)/∂h (grad-h's Λ and ∂ν/∂h).
+    DwDh,
+}
+
+/// The three kernel terms of a pair where h varies, [c_ij g(r, h_ij), g(r, h_i), g(r, h_j)]
+/// (g = W or ∂W/∂h, h_ij = (h_i + h_j)/2, c_ij = `factor(i, j)`), as a pair term of
+/// [`sweep_pairs`]: culled beyond 2 max(h_i, h_j), where every kernel term vanishes. With
+/// `factor` = 1 the first term is g(r, h_ij) itself (1 · x = x exactly).
+pub(crate) struct MixedKernelTerm<'a, F> {
+    pub(crate) pairs: &'a PairList,
+    pub(crate) pos: &'a [[f64; 3]],
+    pub(crate) h: &'a [f64],
+    pub(crate) sim_box: &'a SimBox,
+    pub(crate) kernel: KernelKind,
+    pub(crate) quantity: KernelQuantity,
+    pub(crate) factor: F,
 }
 
 /// The inputs of up to [`LANES`] pairs of [`MixedKernelTerm`].
-struct MixedBatch {
+pub(crate) struct MixedBatch {
     r2: [f64; LANES],
+    c: [f64; LANES],
     h_ij: [f64; LANES],
     h_i: [f64; LANES],
     h_j: [f64; LANES],
@@ -153,6 +167,7 @@ impl Default for MixedBatch {
     fn default() -> Self {
         Self {
             r2: [1.0; LANES],
+            c: [0.0; LANES],
             h_ij: [1.0; LANES],
             h_i: [1.0; LANES],
             h_j: [1.0; LANES],
@@ -160,7 +175,7 @@ impl Default for MixedBatch {
     }
 }
 
-impl PairTerm for MixedKernelTerm<'_> {
+impl<F: Fn(usize, usize) -> f64 + Sync> PairTerm for MixedKernelTerm<'_, F> {
     type Batch = MixedBatch;
     type Value = Terms3;
 
@@ -175,6 +190,7 @@ impl PairTerm for MixedKernelTerm<'_> {
             return false;
         }
         b.r2[l] = r2;
+        b.c[l] = (self.factor)(i, j);
         // h_ij with the pair's own i and j (= h_i exactly where h_i = h_j).
         b.h_ij[l] = 0.5 * (hi + hj);
         (b.h_i[l], b.h_j[l]) = (hi, hj);
@@ -191,12 +207,12 @@ impl PairTerm for MixedKernelTerm<'_> {
     ) -> [Terms3; LANES] {
         let r: [f64; LANES] = std::array::from_fn(|l| b.r2[l].sqrt());
         let k = self.kernel;
-        let (w_ij, w_i, w_j) = (
-            k.w_lanes(&r, &b.h_ij),
-            k.w_lanes(&r, &b.h_i),
-            k.w_lanes(&r, &b.h_j),
-        );
-        std::array::from_fn(|l| Terms3([w_ij[l], w_i[l], w_j[l]]))
+        let g = |h: &[f64; LANES]| match self.quantity {
+            KernelQuantity::W => k.w_lanes(&r, h),
+            KernelQuantity::DwDh => k.dw_dh_lanes(&r, h),
+        };
+        let (g_ij, g_i, g_j) = (g(&b.h_ij), g(&b.h_i), g(&b.h_j));
+        std::array::from_fn(|l| Terms3([b.c[l] * g_ij[l], g_i[l], g_j[l]]))
     }
 }
 
@@ -308,6 +324,8 @@ fn densities(
             h,
             sim_box,
             kernel,
+            quantity: KernelQuantity::W,
+            factor: |_, _| 1.0,
         };
         sweep_pairs(&term, terms.as_mut_slice());
         let terms: &[Terms3] = terms;

@@ -22,7 +22,7 @@
 
 use rayon::prelude::*;
 
-use crate::density::{MAX_BUFFERED_PAIRS, Terms3};
+use crate::density::{KernelQuantity, MAX_BUFFERED_PAIRS, MixedKernelTerm, Terms3};
 use crate::geometry::{SimBox, V3};
 use crate::kernel::KernelKind;
 use crate::neighbour::PairList;
@@ -109,43 +109,51 @@ fn psi_into_buffered_up_to(
         let terms = &mut scratch.pair_terms;
         terms.clear();
         terms.resize(pairs.len(), Terms3::default());
-        let term = LambdaTerm {
-            ps,
+        // Per pair: ½ m_i m_j (e′_i + e′_j) ∂W(r, h_ij)/∂h, ∂W(r, h_i)/∂h, ∂W(r, h_j)/∂h.
+        let term = MixedKernelTerm {
             pairs,
+            pos: &ps.pos,
+            h: &ps.h,
             sim_box,
             kernel,
-            de,
+            quantity: KernelQuantity::DwDh,
+            factor: |i: usize, j: usize| 0.5 * ps.mass[i] * ps.mass[j] * (de[i] + de[j]),
         };
         sweep_pairs(&term, terms.as_mut_slice());
         let terms: &[Terms3] = terms;
-        let out = &mut scratch.psi;
-        out.clear();
-        out.resize(n, 0.0);
-        out.par_chunks_mut(PARTICLE_CHUNK)
-            .enumerate()
-            .for_each(|(c, chunk)| {
-                for (k, o) in chunk.iter_mut().enumerate() {
-                    let a = c * PARTICLE_CHUNK + k;
-                    if ps.kind[a] != Kind::Fluid {
-                        continue;
-                    }
-                    let ha = ps.h[a];
-                    let self_term = kernel.dw_dh(0.0, ha);
-                    let (mut lambda, mut dnu) =
-                        (ps.mass[a] * ps.mass[a] * de[a] * self_term, self_term);
-                    for &e in inc.of(a) {
-                        let t = &terms[(e >> 1) as usize].0;
-                        lambda += t[0];
-                        dnu += if e & 1 == 0 { t[1] } else { t[2] };
-                    }
-                    *o = psi_of(lambda, dnu, ha, ps.nu[a]);
-                }
-            });
+        gather_psi(ps, de, inc, kernel, &mut scratch.psi, |e| {
+            let t = &terms[(e >> 1) as usize].0;
+            Some((t[0], if e & 1 == 0 { t[1] } else { t[2] }))
+        });
         return;
     }
-    let out = &mut scratch.psi;
+    gather_psi(ps, de, inc, kernel, &mut scratch.psi, |e| {
+        let q = (e >> 1) as usize;
+        let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
+        // Both terms vanish beyond 2 max(h_i, h_j) (h_ij and h_a are no larger).
+        let (_, r) = in_reach(ps, pairs, sim_box, kernel, q)?;
+        let hij = 0.5 * (ps.h[i] + ps.h[j]);
+        let ha = if e & 1 == 0 { ps.h[i] } else { ps.h[j] };
+        Some((
+            0.5 * ps.mass[i] * ps.mass[j] * (de[i] + de[j]) * kernel.dw_dh(r, hij),
+            kernel.dw_dh(r, ha),
+        ))
+    });
+}
+
+/// ψ of every fluid particle into `out` (0 for walls): Λ and ∂ν/∂h from the self term and, over
+/// the particle's incident pairs in order, `terms(entry)` = (the pair's Λ term, its ∂ν/∂h term
+/// for this end), `None` for a pair out of reach.
+fn gather_psi(
+    ps: &Particles,
+    de: &[f64],
+    inc: &crate::neighbour::Incidence,
+    kernel: KernelKind,
+    out: &mut Vec<f64>,
+    terms: impl Fn(u32) -> Option<(f64, f64)> + Sync,
+) {
     out.clear();
-    out.resize(n, 0.0);
+    out.resize(ps.len(), 0.0);
     out.par_chunks_mut(PARTICLE_CHUNK)
         .enumerate()
         .for_each(|(c, chunk)| {
@@ -159,16 +167,10 @@ fn psi_into_buffered_up_to(
                 let (mut lambda, mut dnu) =
                     (ps.mass[a] * ps.mass[a] * de[a] * self_term, self_term);
                 for &e in inc.of(a) {
-                    let q = (e >> 1) as usize;
-                    let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
-                    // Both terms vanish beyond 2 max(h_i, h_j) (h_ij and h_a are no larger).
-                    let Some((_, r)) = in_reach(ps, pairs, sim_box, kernel, q) else {
-                        continue;
-                    };
-                    let hij = 0.5 * (ps.h[i] + ps.h[j]);
-                    lambda +=
-                        0.5 * ps.mass[i] * ps.mass[j] * (de[i] + de[j]) * kernel.dw_dh(r, hij);
-                    dnu += kernel.dw_dh(r, ha);
+                    if let Some((l, d)) = terms(e) {
+                        lambda += l;
+                        dnu += d;
+                    }
                 }
                 *o = psi_of(lambda, dnu, ha, ps.nu[a]);
             }
@@ -180,80 +182,6 @@ fn psi_into_buffered_up_to(
 fn psi_of(lambda: f64, dnu: f64, h: f64, nu: f64) -> f64 {
     let omega = 1.0 + h * dnu / (3.0 * nu);
     lambda * h / (3.0 * nu * omega)
-}
-
-/// The three kernel terms of a pair in Λ and ∂ν/∂h (the module docs) as a pair term of
-/// [`sweep_pairs`]: ½ m_i m_j (e′_i + e′_j) ∂W(r, h_ij)/∂h, ∂W(r, h_i)/∂h, ∂W(r, h_j)/∂h; culled
-/// beyond 2 max(h_i, h_j) ([`in_reach`]), where all vanish.
-struct LambdaTerm<'a> {
-    ps: &'a Particles,
-    pairs: &'a PairList,
-    sim_box: &'a SimBox,
-    kernel: KernelKind,
-    /// e′ = p/ρ² per particle.
-    de: &'a [f64],
-}
-
-/// The inputs of up to [`LANES`] pairs of [`LambdaTerm`].
-struct LambdaBatch {
-    r2: [f64; LANES],
-    /// ½ m_i m_j (e′_i + e′_j).
-    mde: [f64; LANES],
-    h_ij: [f64; LANES],
-    h_i: [f64; LANES],
-    h_j: [f64; LANES],
-}
-
-impl Default for LambdaBatch {
-    fn default() -> Self {
-        Self {
-            r2: [1.0; LANES],
-            mde: [0.0; LANES],
-            h_ij: [1.0; LANES],
-            h_i: [1.0; LANES],
-            h_j: [1.0; LANES],
-        }
-    }
-}
-
-impl PairTerm for LambdaTerm<'_> {
-    type Batch = LambdaBatch;
-    type Value = Terms3;
-
-    #[inline(always)]
-    fn gather(&self, q: usize, l: usize, b: &mut LambdaBatch) -> bool {
-        let (ps, pairs) = (self.ps, self.pairs);
-        let (i, j) = (pairs.i[q] as usize, pairs.j[q] as usize);
-        let d = pairs.displacement(q, &ps.pos, self.sim_box);
-        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        let reach = self.kernel.support(ps.h[i].max(ps.h[j]));
-        if r2 >= reach * reach {
-            return false;
-        }
-        b.r2[l] = r2;
-        b.mde[l] = 0.5 * ps.mass[i] * ps.mass[j] * (self.de[i] + self.de[j]);
-        b.h_ij[l] = 0.5 * (ps.h[i] + ps.h[j]);
-        (b.h_i[l], b.h_j[l]) = (ps.h[i], ps.h[j]);
-        true
-    }
-
-    #[inline(always)]
-    fn evaluate(
-        &self,
-        b: &LambdaBatch,
-        _: &[usize; LANES],
-        _: usize,
-        _: &mut PairWords,
-    ) -> [Terms3; LANES] {
-        let r: [f64; LANES] = std::array::from_fn(|l| b.r2[l].sqrt());
-        let k = self.kernel;
-        let (d_ij, d_i, d_j) = (
-            k.dw_dh_lanes(&r, &b.h_ij),
-            k.dw_dh_lanes(&r, &b.h_i),
-            k.dw_dh_lanes(&r, &b.h_j),
-        );
-        std::array::from_fn(|l| Terms3([b.mde[l] * d_ij[l], d_i[l], d_j[l]]))
-    }
 }
 
 /// ψ of every particle into `scratch` (what [`add_pair_forces`] reads; a decomposed run

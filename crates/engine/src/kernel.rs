@@ -421,6 +421,19 @@ impl Prepared {
     }
 }
 
+/// The cubic spline's piece at q = r/h: `inner` for q < 1, `outer` for 1 ≤ q < 2, 0 beyond (a
+/// select of values computed either way, so that a lane loop of it vectorises).
+#[inline(always)]
+fn cubic_piece(q: f64, inner: f64, outer: f64) -> f64 {
+    if q < 1.0 {
+        inner
+    } else if q < 2.0 {
+        outer
+    } else {
+        0.0
+    }
+}
+
 /// The cubic spline's W(r, h) (MODEL §1), both pieces computed and one selected (the same
 /// value as a branch to it: every piece is the same expression either way).
 #[inline(always)]
@@ -430,13 +443,7 @@ fn cubic_w(r: f64, h: f64) -> f64 {
     let inner = norm * (1.0 - 1.5 * q * q + 0.75 * q * q * q);
     let t = 2.0 - q;
     let outer = norm * 0.25 * t * t * t;
-    if q < 1.0 {
-        inner
-    } else if q < 2.0 {
-        outer
-    } else {
-        0.0
-    }
+    cubic_piece(q, inner, outer)
 }
 
 /// The cubic spline's F(r, h) = −W′/r (MODEL §1), branch-free as [`cubic_w`] (at r = 0 the
@@ -449,13 +456,7 @@ fn cubic_f(r: f64, h: f64) -> f64 {
     let inner = norm * (3.0 - 2.25 * q);
     let t = 2.0 - q;
     let outer = norm * 0.75 * t * t / q;
-    if q < 1.0 {
-        inner
-    } else if q < 2.0 {
-        outer
-    } else {
-        0.0
-    }
+    cubic_piece(q, inner, outer)
 }
 
 /// The cubic spline's ∂W/∂h at fixed r ([`KernelKind::dw_dh`]), branch-free as [`cubic_w`].
@@ -467,13 +468,7 @@ fn cubic_dw_dh(r: f64, h: f64) -> f64 {
     let inner = norm * (-3.0 + q * q * (7.5 - 4.5 * q));
     let t = 2.0 - q;
     let outer = norm * 1.5 * t * t * (q - 1.0);
-    if q < 1.0 {
-        inner
-    } else if q < 2.0 {
-        outer
-    } else {
-        0.0
-    }
+    cubic_piece(q, inner, outer)
 }
 
 #[cfg(test)]
