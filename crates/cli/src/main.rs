@@ -91,9 +91,9 @@ enum Command {
         /// The grad-h force is the default now; kept so that older commands still run.
         #[arg(long, hide = true, conflicts_with = "no_grad_h")]
         grad_h: bool,
-        /// multiscale-equilibrium, structure-factor --motion moving: added to every run's seed (0
-        /// gives the runs of docs/validation.md; another value, an independent sample of the same
-        /// cases).
+        /// Every validation with noise: an independent sample of the same cases (0 gives the
+        /// runs of docs/validation.md). multiscale-equilibrium and structure-factor add SEED to
+        /// every run's seed; the others run each case (replica) with its seed + 10⁶ × SEED.
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// multiscale-equilibrium only: the rows to run (repeat the flag for several; default all:
@@ -276,21 +276,23 @@ fn real_main() -> Result<ExitCode> {
                     let report = if replot {
                         validate::fig1::replot(&out)?
                     } else {
-                        validate::fig1::run(quick, motion, threads, &out, &mut |msg| {
+                        validate::fig1::run(quick, motion, seed, threads, &out, &mut |msg| {
                             eprintln!("{msg}")
                         })?
                     };
                     Ok(finish(&report.table_markdown, report.all_pass, &out))
                 }
                 "flow-equilibrium" => {
-                    let report = validate::flow::flow_equilibrium(quick, threads, &out, &|m| {
-                        eprintln!("{m}")
-                    })?;
+                    let report =
+                        validate::flow::flow_equilibrium(quick, seed, threads, &out, &|m| {
+                            eprintln!("{m}")
+                        })?;
                     Ok(finish(&report.table_markdown, report.pass, &out))
                 }
                 "viscosity" => {
-                    let report =
-                        validate::flow::viscosity(quick, threads, &out, &|m| eprintln!("{m}"))?;
+                    let report = validate::flow::viscosity(quick, seed, threads, &out, &|m| {
+                        eprintln!("{m}")
+                    })?;
                     Ok(finish(&report.table_markdown, report.pass, &out))
                 }
                 "diffusion-walls" => {
@@ -299,6 +301,7 @@ fn real_main() -> Result<ExitCode> {
                         width,
                         replicas,
                         quick,
+                        seed,
                     };
                     let report =
                         validate::walls::diffusion_walls(&o, threads, &out, &|m| eprintln!("{m}"))?;
@@ -339,6 +342,7 @@ fn real_main() -> Result<ExitCode> {
                         },
                         placement: placement_name(&placement),
                         grad_h,
+                        seed,
                     };
                     let report = multiscale_diffusion(&o, threads, &out, &|m| eprintln!("{m}"))?;
                     Ok(finish(&report.table_markdown, report.pass, &out))
@@ -393,10 +397,15 @@ fn real_main() -> Result<ExitCode> {
                     } else {
                         validate::walls::Shear::Poiseuille
                     };
-                    let report =
-                        validate::walls::shear_flow(flow, quick, length, threads, &out, &|m| {
-                            eprintln!("{m}")
-                        })?;
+                    let report = validate::walls::shear_flow(
+                        flow,
+                        quick,
+                        length,
+                        seed,
+                        threads,
+                        &out,
+                        &|m| eprintln!("{m}"),
+                    )?;
                     Ok(finish(&report.table_markdown, report.pass, &out))
                 }
                 "taylor-green" => {

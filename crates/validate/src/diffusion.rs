@@ -17,9 +17,11 @@
 //! interface minus that of the fine ones (the deviation, not φ itself, so that the local slope of
 //! the profile does not enter), with its error from the replica scatter.
 
+use crate::verdict::{
+    Check, ErrorSource, Verdict, judge, mean_and_error, over_replicas, pooled_tau, summary,
+};
 use crate::{ValidateError, advance, case_config, run_jobs, start};
 use mesomix_engine::particles::{Kind, Particles};
-use mesomix_engine::stats::correlated_stderr;
 use mesomix_engine::theory::eq31_variance;
 use mesomix_run::plot::{Figure, PlotError, draw_legend};
 use plotters::coord::Shift;
@@ -138,7 +140,14 @@ pub struct ProfileRow {
     pub sampling: f64,
     /// √(max(0, rms² − sampling²)).
     pub excess: f64,
-    /// excess ≤ 1 % of Δφ.
+    /// Correlation length of the deviation along z, in bins (the integrated autocorrelation of
+    /// the replicas' residuals from their mean across the bins): bins/τ_z independent bins.
+    pub tau_z: f64,
+    /// The largest excess that passes: √(1 %² + q σ(rms² − sampling²)).
+    pub excess_allowed: f64,
+    /// The check's verdict (see [`crate::verdict`]).
+    pub verdict: Verdict,
+    /// Not failed (the verdict is pass or not resolved).
     pub pass: bool,
 }
 
@@ -155,7 +164,12 @@ pub struct StepRow {
     pub step: f64,
     /// Its standard error (replica scatter).
     pub stderr: f64,
-    /// |step| ≤ 2σ.
+    /// The largest |step| that passes: 1 % of Δφ + q σ (Student's t, replicas − 1 degrees of
+    /// freedom).
+    pub allowed: f64,
+    /// The check's verdict.
+    pub verdict: Verdict,
+    /// Not failed.
     pub pass: bool,
 }
 
@@ -172,9 +186,15 @@ pub struct EquilibriumBins {
     pub temperature: Vec<f64>,
     /// Its standard error.
     pub temperature_err: Vec<f64>,
-    /// Every bin beyond one support from the walls has |variance dev| within 3σ + 1 %.
+    /// Mean over the bins beyond one support from the walls of the variance deviation, and its
+    /// standard error.
+    pub variance_mean: (f64, f64),
+    /// Mean kinetic temperature over the bins and its standard error (moving).
+    pub temperature_mean: (f64, f64),
+    /// No variance check failed (per bin beyond one support from the walls: |dev| ≤ 1 % + q σ;
+    /// their mean: the same with its own σ).
     pub variance_pass: bool,
-    /// Every bin has |T − 1| within 1 % + 3σ (moving).
+    /// No temperature check failed (per bin and the mean: |T − 1| ≤ 1 % + q σ; moving).
     pub temperature_pass: bool,
 }
 
@@ -212,7 +232,13 @@ pub struct DiffusionReport {
     pub wall_crossings: u64,
     /// Worst |Σmφ − Σmφ_0 − solute through walls| / Σmφ_0 over the runs.
     pub solute_balance: f64,
-    /// Everything passes.
+    /// Every check with its standard error, bound and verdict (the per-bin equilibrium checks
+    /// included), by group.
+    pub checks: Vec<Vec<Check>>,
+    /// The validation's verdict: fail if any check failed (or a wall was crossed, or solute was
+    /// not conserved), not resolved if some check could not be judged, else pass.
+    pub verdict: Verdict,
+    /// Not failed.
     pub pass: bool,
     /// Markdown table.
     #[serde(skip)]
@@ -414,62 +440,106 @@ impl Setup<'_> {
         })
     }
 
-    /// Combine per-replica bin sums into a [`ProfileRow`].
-    fn profile_row(&self, time: f64, win: (f64, f64), reps: &[&BinSums]) -> ProfileRow {
+    /// Combine per-replica bin sums into a [`ProfileRow`] and its check.
+    ///
+    /// The check is on D = rms² − sampling², an unbiased estimate of the mean square excess
+    /// (E[m_b²] = δ_b² + v_b and E[s_b²] = v_b for the replica mean m_b of bin b and its
+    /// squared standard error s_b²): it passes when D ≤ (1 %)² + q σ_D, with
+    /// σ_D² = (τ_z/n_b) [2 v̄² (1 + 1/(r − 1)) + 4 max(D, 0) v̄] for r replicas, v̄ the mean of
+    /// s_b², and n_b/τ_z the number of independent bins (Var m_b² = 2v² + 4δ²v,
+    /// Var s_b² = 2v²/(r − 1); τ_z, the integrated autocorrelation of the residuals along z, is
+    /// an upper bound of the Σ ρ² that the correlated bins really need). It must catch an excess
+    /// of 2 % of Δφ.
+    fn profile_row(&self, time: f64, win: (f64, f64), reps: &[&BinSums]) -> (ProfileRow, Check) {
         let nb = self.bins();
         let r = reps.len() as f64;
         let mut phi = vec![0.0; nb];
         let mut exact = vec![0.0; nb];
         let mut stderr = vec![0.0; nb];
+        let devs: Vec<Vec<f64>> = reps
+            .iter()
+            .map(|a| {
+                (0..nb)
+                    .map(|b| (a[b].0 - a[b].1) / a[b].2.max(1.0))
+                    .collect()
+            })
+            .collect();
         for b in 0..nb {
-            let devs: Vec<f64> = reps
-                .iter()
-                .map(|a| (a[b].0 - a[b].1) / a[b].2.max(1.0))
-                .collect();
-            let (mean_dev, err) = over_replicas(&devs);
+            let (mean_dev, err) = over_replicas(&devs.iter().map(|d| d[b]).collect::<Vec<_>>());
             exact[b] = reps.iter().map(|a| a[b].1 / a[b].2.max(1.0)).sum::<f64>() / r;
             phi[b] = exact[b] + mean_dev;
             stderr[b] = err;
         }
-        let rms =
-            ((0..nb).map(|b| (phi[b] - exact[b]).powi(2)).sum::<f64>() / nb as f64).sqrt() / DPHI;
-        let sampling = (stderr.iter().map(|s| s * s).sum::<f64>() / nb as f64).sqrt() / DPHI;
-        let excess = (rms * rms - sampling * sampling).max(0.0).sqrt();
-        ProfileRow {
+        let residuals: Vec<Vec<f64>> = devs
+            .iter()
+            .map(|d| (0..nb).map(|b| d[b] - (phi[b] - exact[b])).collect())
+            .collect();
+        let tau_z = pooled_tau(&residuals.iter().map(|v| v.as_slice()).collect::<Vec<_>>());
+        let rms2 =
+            (0..nb).map(|b| (phi[b] - exact[b]).powi(2)).sum::<f64>() / nb as f64 / (DPHI * DPHI);
+        let v = stderr.iter().map(|s| s * s).sum::<f64>() / nb as f64 / (DPHI * DPHI);
+        let d = rms2 - v;
+        let var_d = tau_z / nb as f64
+            * (2.0 * v * v * (1.0 + 1.0 / (r - 1.0).max(1.0)) + 4.0 * d.max(0.0) * v);
+        let check = Check::new(
+            format!("profile t = {}", time_label(time)),
+            d.max(0.0),
+            var_d.sqrt(),
+            1e-4,
+            4e-4,
+            ErrorSource::Series,
+        );
+        let row = ProfileRow {
             time,
             window: win,
             z: self.centres(),
             phi,
             exact,
             stderr,
-            rms,
-            sampling,
-            excess,
-            pass: excess <= 0.01,
-        }
+            rms: rms2.sqrt(),
+            sampling: v.sqrt(),
+            excess: d.max(0.0).sqrt(),
+            tau_z,
+            excess_allowed: f64::NAN,
+            verdict: Verdict::Unresolved,
+            pass: false,
+        };
+        (row, check)
     }
 
-    /// Run the replicas and compare; `width` is only echoed in the report.
+    /// Run the replicas and compare; `width` is only echoed in the report. Replica k = 1 … r
+    /// runs with seed k + 10⁶ × `seed` (its steady-state run with that + 1000), so `seed` = 0
+    /// gives the runs of docs/validation.md and every other value an independent sample.
     pub fn run(
         &self,
         width: f64,
         replicas: usize,
+        seed: u64,
         workers: usize,
         log: &(dyn Fn(&str) + Sync),
     ) -> Result<DiffusionReport, ValidateError> {
-        let seeds: Vec<u64> = (1..=replicas.max(2) as u64).collect();
+        let seeds: Vec<u64> = (1..=replicas.max(2) as u64)
+            .map(|k| k + 1_000_000 * seed)
+            .collect();
         let start_time = std::time::Instant::now();
         let reps = run_jobs(&seeds, workers, &|&seed| {
             let r = self.replica(seed)?;
             log(&format!(
-                "[{:>6.0} s] {}: replica {seed} done",
+                "[{:>6.0} s] {}: replica seed {seed} done",
                 start_time.elapsed().as_secs_f64(),
                 self.name
             ));
             Ok(r)
         })?;
+        Ok(self.judge(width, &reps))
+    }
+
+    /// Compare the replicas' measurements with theory and judge every check
+    /// ([`crate::verdict`]).
+    fn judge(&self, width: f64, reps: &[Replica]) -> DiffusionReport {
         let nb = self.bins();
-        let rows: Vec<ProfileRow> = self
+        let nrep = reps.len();
+        let (mut rows, mut profile_checks): (Vec<ProfileRow>, Vec<Check>) = self
             .targets
             .iter()
             .enumerate()
@@ -477,9 +547,12 @@ impl Setup<'_> {
                 let per: Vec<&BinSums> = reps.iter().map(|r| &r.targets[j]).collect();
                 self.profile_row(t, window(t), &per)
             })
-            .collect();
+            .unzip();
         let per: Vec<&BinSums> = reps.iter().map(|r| &r.steady).collect();
-        let steady = self.profile_row(f64::INFINITY, (self.t_relax, f64::INFINITY), &per);
+        let (steady, steady_check) =
+            self.profile_row(f64::INFINITY, (self.t_relax, f64::INFINITY), &per);
+        rows.push(steady);
+        profile_checks.push(steady_check);
         // Slope per replica by least squares over the bins, then mean and standard error.
         let zc = self.centres();
         let slopes: Vec<f64> = reps
@@ -496,6 +569,16 @@ impl Setup<'_> {
             })
             .collect();
         let (mean_slope, slope_err) = over_replicas(&slopes);
+        // The slope's and the step's errors are replica scatters: the slow modes that carry them
+        // (τ of hundreds of time units) leave too few independent samples in one run.
+        let mut slope_check = [Check::new(
+            "steady slope",
+            mean_slope,
+            slope_err,
+            0.01,
+            0.02,
+            ErrorSource::Replicas(nrep),
+        )];
         // Step across the interface.
         let step_row = |time: f64, sel: &dyn Fn(&Replica) -> &BandSums| {
             let side = |k: usize| {
@@ -512,29 +595,41 @@ impl Setup<'_> {
                 })
                 .collect();
             let (s, e) = over_replicas(&steps);
-            StepRow {
+            let check = Check::new(
+                format!("interface step t = {}", time_label(time)),
+                s / DPHI,
+                e / DPHI,
+                0.01,
+                0.02,
+                ErrorSource::Replicas(nrep),
+            );
+            let row = StepRow {
                 time,
                 fine: side(0),
                 coarse: side(1),
                 step: s,
                 stderr: e,
-                pass: s.abs() <= 2.0 * e,
-            }
+                allowed: f64::NAN,
+                verdict: Verdict::Unresolved,
+                pass: false,
+            };
+            (row, check)
         };
-        let interface_steps: Vec<StepRow> = if self.band.is_some() {
-            self.targets
-                .iter()
-                .enumerate()
-                .map(|(j, &t)| step_row(t, &|r| &r.band_targets[j]))
-                .chain(std::iter::once(step_row(f64::INFINITY, &|r| {
-                    &r.band_steady
-                })))
-                .collect()
-        } else {
-            Vec::new()
-        };
-        let nr = reps.len() as f64;
-        let eqb = self.equilibrium(&reps);
+        let (mut interface_steps, mut step_checks): (Vec<StepRow>, Vec<Check>) =
+            if self.band.is_some() {
+                self.targets
+                    .iter()
+                    .enumerate()
+                    .map(|(j, &t)| step_row(t, &|r| &r.band_targets[j]))
+                    .chain(std::iter::once(step_row(f64::INFINITY, &|r| {
+                        &r.band_steady
+                    })))
+                    .unzip()
+            } else {
+                (Vec::new(), Vec::new())
+            };
+        let nr = nrep as f64;
+        let (mut eqb, mut eq_checks) = self.equilibrium(reps);
         let wall_crossings: u64 = reps.iter().map(|r| r.crossings).sum();
         let solute_balance = reps.iter().map(|r| r.balance).fold(0.0, f64::max);
         let t_transient = window(*self.targets.last().expect("targets")).1;
@@ -542,20 +637,47 @@ impl Setup<'_> {
             reps.iter().map(|r| r.splits_merges.0 as f64).sum::<f64>() / nr / t_transient,
             reps.iter().map(|r| r.splits_merges.1 as f64).sum::<f64>() / nr / t_transient,
         );
-        let slope_pass = mean_slope.abs() <= 0.01 + 2.0 * slope_err;
-        let pass = rows.iter().all(|r| r.pass)
-            && steady.pass
-            && slope_pass
-            && interface_steps.iter().all(|s| s.pass)
-            && eqb.variance_pass
-            && eqb.temperature_pass
-            && wall_crossings == 0
-            && solute_balance < 1e-10;
+        let [var_bins, var_mean, t_bins, t_mean] = &mut eq_checks;
+        let mut verdict = judge(&mut [
+            &mut profile_checks,
+            &mut step_checks,
+            &mut slope_check,
+            var_bins,
+            var_mean,
+            t_bins,
+            t_mean,
+        ]);
+        if wall_crossings > 0 || solute_balance >= 1e-10 {
+            verdict = Verdict::Fail;
+        }
+        for (row, c) in rows.iter_mut().zip(&profile_checks) {
+            row.excess_allowed = c.bound.max(0.0).sqrt();
+            row.verdict = c.verdict;
+            row.pass = c.verdict != Verdict::Fail;
+        }
+        for (row, c) in interface_steps.iter_mut().zip(&step_checks) {
+            row.allowed = c.bound * DPHI;
+            row.verdict = c.verdict;
+            row.pass = c.verdict != Verdict::Fail;
+        }
+        let no_fail = |g: &[Check]| g.iter().all(|c| c.verdict != Verdict::Fail);
+        eqb.variance_pass = no_fail(var_bins) && no_fail(var_mean);
+        eqb.temperature_pass = no_fail(t_bins) && no_fail(t_mean);
+        let steady = rows.pop().expect("the steady row");
+        let checks = vec![
+            profile_checks,
+            step_checks,
+            slope_check.to_vec(),
+            std::mem::take(var_bins),
+            std::mem::take(var_mean),
+            std::mem::take(t_bins),
+            std::mem::take(t_mean),
+        ];
         let mut report = DiffusionReport {
             moving: self.moving,
             width,
             length: self.l,
-            replicas: seeds.len(),
+            replicas: nrep,
             dt: self.dt,
             rows,
             steady_slope_dev: (mean_slope, slope_err),
@@ -566,55 +688,110 @@ impl Setup<'_> {
             equilibrium: eqb,
             wall_crossings,
             solute_balance,
-            pass,
+            checks,
+            verdict,
+            pass: verdict != Verdict::Fail,
             table_markdown: String::new(),
         };
-        report.table_markdown = self.table(&report, slope_pass);
-        Ok(report)
+        report.table_markdown = self.table(&report);
+        report
     }
 
-    fn equilibrium(&self, reps: &[Replica]) -> EquilibriumBins {
+    /// The equilibrium per bin: φ variance against Eq. (31) in the bins beyond one support from
+    /// the walls, and the kinetic temperature in every bin (moving), each with its within-run
+    /// error: the replica's mean of its sample series with a τ_int pooled over the bin and its
+    /// three neighbours on each side in every replica ([`pooled_tau`]: one bin's 100–200
+    /// samples are too few for its own), combined over the replicas. Returns the bins and the
+    /// checks: [variance per bin, variance mean, T per bin, T mean] (allowance 1 %; a bin must
+    /// catch a 15 % variance or 5 % T deviation, the means 3 % and 2 %).
+    fn equilibrium(&self, reps: &[Replica]) -> (EquilibriumBins, [Vec<Check>; 4]) {
         let nr = reps.len() as f64;
         let zc = self.centres();
+        let nb = zc.len();
+        let combined = |series: &dyn Fn(&Replica, usize) -> &[f64], b: usize| {
+            let near: Vec<&[f64]> = reps
+                .iter()
+                .flat_map(|r| (b.saturating_sub(3)..(b + 4).min(nb)).map(move |k| series(r, k)))
+                .collect();
+            let tau = pooled_tau(&near);
+            let (mut m, mut e2) = (0.0, 0.0);
+            for r in reps {
+                let (mean, err) = mean_and_error(series(r, b), tau);
+                m += mean / nr;
+                e2 += err * err / (nr * nr);
+            }
+            (m, e2.sqrt())
+        };
         let mut eqb = EquilibriumBins {
             z: zc.clone(),
             variance_dev: vec![],
             variance_err: vec![],
             temperature: vec![],
             temperature_err: vec![],
+            variance_mean: (f64::NAN, f64::NAN),
+            temperature_mean: (f64::NAN, f64::NAN),
             variance_pass: true,
             temperature_pass: true,
         };
+        let mut checks: [Vec<Check>; 4] = Default::default();
         for (b, &zb) in zc.iter().enumerate() {
-            let (mut m, mut e2, mut tm, mut te2) = (0.0, 0.0, 0.0, 0.0);
-            for r in reps {
-                let s = &r.var_series[b];
-                let mean = s.iter().sum::<f64>() / s.len().max(1) as f64;
-                let (err, _) = correlated_stderr(s);
-                m += mean / nr;
-                e2 += err * err / (nr * nr);
-                let t = &r.temp_series[b];
-                let tmean = t.iter().sum::<f64>() / t.len().max(1) as f64;
-                let (terr, _) = correlated_stderr(t);
-                tm += tmean / nr;
-                te2 += terr * terr / (nr * nr);
-            }
-            let dev = m - 1.0;
-            let err = e2.sqrt();
-            if self.inner(zb) && dev.abs() > 0.01 + 3.0 * err {
-                eqb.variance_pass = false;
-            }
-            eqb.variance_dev.push(dev);
+            let (m, err) = combined(&|r, k| &r.var_series[k], b);
+            eqb.variance_dev.push(m - 1.0);
             eqb.variance_err.push(err);
+            if self.inner(zb) {
+                checks[0].push(Check::new(
+                    "φ variance per bin",
+                    m - 1.0,
+                    err,
+                    0.01,
+                    0.15,
+                    ErrorSource::Series,
+                ));
+            }
             if self.moving {
-                if (tm - 1.0).abs() > 0.01 + 3.0 * te2.sqrt() {
-                    eqb.temperature_pass = false;
-                }
-                eqb.temperature.push(tm);
-                eqb.temperature_err.push(te2.sqrt());
+                let (t, terr) = combined(&|r, k| &r.temp_series[k], b);
+                eqb.temperature.push(t);
+                eqb.temperature_err.push(terr);
+                checks[2].push(Check::new(
+                    "T per bin",
+                    t - 1.0,
+                    terr,
+                    0.01,
+                    0.05,
+                    ErrorSource::Series,
+                ));
             }
         }
-        eqb
+        let mean = |g: &[Check]| {
+            let n = g.len().max(1) as f64;
+            (
+                g.iter().map(|c| c.value).sum::<f64>() / n,
+                g.iter().map(|c| c.stderr * c.stderr).sum::<f64>().sqrt() / n,
+            )
+        };
+        let (vm, ve) = mean(&checks[0]);
+        eqb.variance_mean = (vm, ve);
+        checks[1].push(Check::new(
+            "φ variance, mean over bins",
+            vm,
+            ve,
+            0.01,
+            0.03,
+            ErrorSource::Series,
+        ));
+        if self.moving {
+            let (tm, te) = mean(&checks[2]);
+            eqb.temperature_mean = (1.0 + tm, te);
+            checks[3].push(Check::new(
+                "T, mean over bins",
+                tm,
+                te,
+                0.01,
+                0.02,
+                ErrorSource::Series,
+            ));
+        }
+        (eqb, checks)
     }
 
     /// More than one support from both wall planes.
@@ -622,42 +799,48 @@ impl Setup<'_> {
         z - WALL > self.support && WALL + self.l - z > self.support
     }
 
-    fn table(&self, r: &DiffusionReport, slope_pass: bool) -> String {
+    fn table(&self, r: &DiffusionReport) -> String {
         let mut table = format!(
-            "{}\n\n| t after switch | window | RMS(φ − exact)/Δφ | sampling | excess | pass |\n|---|---|---|---|---|---|\n",
+            "{}\n\nProfiles: RMS over the bins of the replicas' mean φ − exact, the sampling error (replica scatter per bin, pooled), excess = √(RMS² − sampling²); pass: excess ≤ allowed = √(1 %² + q σ) with σ the error of RMS² − sampling² over the bins/τ_z independent bins\n\n\
+             | t after switch | window | RMS(φ − exact)/Δφ | sampling | excess | allowed | τ_z (bins) | verdict |\n|---|---|---|---|---|---|---|---|\n",
             self.title
         );
         for r in r.rows.iter().chain(std::iter::once(&r.steady)) {
             let _ = writeln!(
                 table,
-                "| {} | {:.0}–{:.0} | {:.3} % | {:.3} % | {:.3} % | {} |",
+                "| {} | {:.0}–{:.0} | {:.3} % | {:.3} % | {:.3} % | {:.3} % | {:.1} | {} |",
                 time_label(r.time),
                 r.window.0,
                 r.window.1,
                 100.0 * r.rms,
                 100.0 * r.sampling,
                 100.0 * r.excess,
-                if r.pass { "yes" } else { "NO" }
+                100.0 * r.excess_allowed,
+                r.tau_z,
+                r.verdict.word()
             );
         }
+        let slope = &r.checks[2][0];
         let _ = writeln!(
             table,
-            "\nSteady-state slope / (Δφ/L) − 1 = {:+.3} % ± {:.3} % ({})",
+            "\nSteady-state slope / (Δφ/L) − 1 = {:+.3} % ± {:.3} % ({} replicas' scatter; allowed ±{:.2} %: {})",
             100.0 * r.steady_slope_dev.0,
             100.0 * r.steady_slope_dev.1,
-            if slope_pass { "pass" } else { "FAIL" }
+            r.replicas,
+            100.0 * slope.bound,
+            slope.verdict.word()
         );
         if let (Some(band), false) = (self.band, r.interface_steps.is_empty()) {
             let _ = writeln!(
                 table,
-                "\nStep across the interface at z = {}: particles within ±{} of it, mean φ and mean exact φ at their positions per side; step = (coarse − exact) − (fine − exact), error from the replica scatter (pass: |step| ≤ 2σ)\n\n\
-                 | t after switch | fine ⟨φ⟩ (exact) | coarse ⟨φ⟩ (exact) | step/Δφ | σ/Δφ | pass |\n|---|---|---|---|---|---|",
+                "\nStep across the interface at z = {}: particles within ±{} of it, mean φ and mean exact φ at their positions per side; step = (coarse − exact) − (fine − exact), error from the replica scatter (pass: |step| ≤ allowed = 1 % of Δφ + q σ, q from Student's t with replicas − 1 degrees of freedom)\n\n\
+                 | t after switch | fine ⟨φ⟩ (exact) | coarse ⟨φ⟩ (exact) | step/Δφ | σ/Δφ | allowed | verdict |\n|---|---|---|---|---|---|---|",
                 band.center, band.half_width
             );
             for s in &r.interface_steps {
                 let _ = writeln!(
                     table,
-                    "| {} | {:.4} ({:.4}) | {:.4} ({:.4}) | {:+.2} % | {:.2} % | {} |",
+                    "| {} | {:.4} ({:.4}) | {:.4} ({:.4}) | {:+.2} % | {:.2} % | ±{:.2} % | {} |",
                     time_label(s.time),
                     s.fine.0,
                     s.fine.1,
@@ -665,44 +848,50 @@ impl Setup<'_> {
                     s.coarse.1,
                     100.0 * s.step / DPHI,
                     100.0 * s.stderr / DPHI,
-                    if s.pass { "yes" } else { "NO" }
+                    100.0 * s.allowed / DPHI,
+                    s.verdict.word()
                 );
             }
         }
         let eqb = &r.equilibrium;
         let nb = self.bins();
-        let inner: Vec<usize> = (0..nb).filter(|&b| self.inner(eqb.z[b])).collect();
-        let worst_var = inner
-            .iter()
-            .map(|&b| eqb.variance_dev[b].abs())
-            .fold(0.0, f64::max);
-        let worst_z = inner
-            .iter()
-            .map(|&b| eqb.variance_dev[b].abs() / eqb.variance_err[b])
-            .fold(0.0, f64::max);
-        let mean_dev =
-            inner.iter().map(|&b| eqb.variance_dev[b]).sum::<f64>() / inner.len().max(1) as f64;
+        let worst = |g: &[Check]| {
+            g.iter()
+                .map(|c| (c.value.abs(), c.value.abs() / c.stderr, c.verdict))
+                .fold((0.0, 0.0, Verdict::Pass), |a, b| {
+                    (f64::max(a.0, b.0), f64::max(a.1, b.1), a.2.and(b.2))
+                })
+        };
+        let (wv, wz, vv) = worst(&r.checks[3]);
+        let vmean = &r.checks[4][0];
         let _ = writeln!(
             table,
-            "\nEquilibrium (both walls 0.4): φ variance vs Eq. (31) per bin beyond one support from the walls: mean {:+.2} %, worst |dev| = {:.2} %, worst |dev|/σ = {:.1} (pass: {}); nearest bins {:+.2} % and {:+.2} %",
-            100.0 * mean_dev,
-            100.0 * worst_var,
-            worst_z,
-            eqb.variance_pass,
+            "\nEquilibrium (both walls 0.4), within-run errors (τ_int pooled over neighbouring bins): φ variance vs Eq. (31) beyond one support from the walls: mean {:+.2} % ± {:.2} % (allowed ±{:.2} %: {}); per bin worst |dev| = {:.2} %, worst |dev|/σ = {:.1} (allowed 1 % + {:.2} σ: {}); nearest the walls {:+.2} % and {:+.2} % (not judged)",
+            100.0 * eqb.variance_mean.0,
+            100.0 * eqb.variance_mean.1,
+            100.0 * vmean.bound,
+            vmean.verdict.word(),
+            100.0 * wv,
+            wz,
+            r.checks[3].first().map_or(f64::NAN, |c| c.quantile),
+            vv.word(),
             100.0 * eqb.variance_dev[0],
             100.0 * eqb.variance_dev[nb - 1]
         );
         if self.moving {
-            let worst_t = eqb
-                .temperature
-                .iter()
-                .map(|t| (t - 1.0).abs())
-                .fold(0.0, f64::max);
+            let (wt, wtz, tv) = worst(&r.checks[5]);
+            let tmean = &r.checks[6][0];
             let _ = writeln!(
                 table,
-                "Kinetic temperature per bin: worst |T − 1| = {:.2} % (pass: {})",
-                100.0 * worst_t,
-                eqb.temperature_pass
+                "Kinetic temperature: mean over bins {:.4} ± {:.4} (allowed 1 ± {:.4}: {}); per bin worst |T − 1| = {:.2} %, worst |T − 1|/σ = {:.1} (allowed 1 % + {:.2} σ: {})",
+                eqb.temperature_mean.0,
+                eqb.temperature_mean.1,
+                tmean.bound,
+                tmean.verdict.word(),
+                100.0 * wt,
+                wtz,
+                r.checks[5].first().map_or(f64::NAN, |c| c.quantile),
+                tv.word()
             );
         }
         if self.band.is_some() {
@@ -714,9 +903,11 @@ impl Setup<'_> {
         }
         let _ = writeln!(
             table,
-            "Wall crossings: {}; solute balance (Σmφ − Σmφ₀ − through walls)/Σmφ₀ ≤ {:.1e}",
+            "Wall crossings: {}; solute balance (Σmφ − Σmφ₀ − through walls)/Σmφ₀ ≤ {:.1e} (must be 0 and < 1e-10)",
             r.wall_crossings, r.solute_balance
         );
+        let groups: Vec<&[Check]> = r.checks.iter().map(|g| g.as_slice()).collect();
+        let _ = writeln!(table, "\n{}", summary(r.verdict, &groups));
         table
     }
 }
@@ -727,14 +918,6 @@ fn time_label(t: f64) -> String {
     } else {
         "steady".into()
     }
-}
-
-/// Mean and standard error of per-replica values (their scatter).
-pub fn over_replicas(x: &[f64]) -> (f64, f64) {
-    let n = x.len() as f64;
-    let m = x.iter().sum::<f64>() / n;
-    let v = x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-    (m, (v / n).sqrt())
 }
 
 /// Plot colours.
@@ -917,5 +1100,109 @@ mod tests {
             .collect();
         assert_eq!(got, vec![0, 0, 0, 1, 2, 2, 2]);
         assert_eq!(s.centres(), vec![22.5, 27.5, 35.0]);
+    }
+}
+
+/// The harness's verdicts on synthetic replicas: noise alone fails at most the family rate,
+/// and a real excess fails.
+#[cfg(test)]
+mod verdict_tests {
+    use super::*;
+    use crate::verdict::{FAMILY_ALPHA, normals};
+
+    /// A 29-bin set-up like multiscale-diffusion's (moving, no interface).
+    fn with_setup<T>(f: impl FnOnce(&Setup) -> T) -> T {
+        let text = |_: (f64, f64), _: &str| String::new();
+        let s = Setup {
+            name: "synthetic".into(),
+            title: String::new(),
+            text: &text,
+            upper_wall: 0,
+            l: 145.0,
+            edges: (0..=29).map(|k| WALL + 5.0 * f64::from(k)).collect(),
+            moving: true,
+            dt: 1.0,
+            dt_eq: 1.0,
+            t_eq: 1.0,
+            t_pre: 1.0,
+            targets: vec![500.0, 1000.0],
+            t_relax: 1.0,
+            t_steady: 1.0,
+            support: 12.0,
+            band: None,
+        };
+        f(&s)
+    }
+
+    /// One replica: bin deviations with standard deviation `sigma` (in units of Δφ) plus
+    /// `excess` × a sine along z at the first target; equilibrium series of white noise with
+    /// σ = 0.1 (variance ratio) and 0.05 (T) around their true values 1.
+    fn replica(s: &Setup, seed: u64, sigma: f64, excess: f64) -> Replica {
+        let nb = s.bins();
+        let z = normals(seed, 4 * nb + 2 * nb * 200);
+        let bins = |k: usize, extra: &dyn Fn(usize) -> f64| -> BinSums {
+            (0..nb)
+                .map(|b| {
+                    let exact = PHI0 + DPHI * b as f64 / nb as f64;
+                    let phi = exact + DPHI * (sigma * z[k * nb + b] + extra(b));
+                    (25.0 * phi, 25.0 * exact, 25.0)
+                })
+                .collect()
+        };
+        let wave = |b: usize| excess * 2f64.sqrt() * (std::f64::consts::PI * b as f64 / 7.0).sin();
+        let series = |k: usize, sd: f64| -> Vec<Vec<f64>> {
+            (0..nb)
+                .map(|b| {
+                    (0..200)
+                        .map(|i| 1.0 + sd * z[4 * nb + (k * nb + b) * 200 + i])
+                        .collect()
+                })
+                .collect()
+        };
+        Replica {
+            targets: vec![bins(0, &wave), bins(1, &|_| 0.0)],
+            steady: bins(2, &|_| 0.0),
+            band_targets: vec![[(0.0, 0.0, 1.0); 2]; 2],
+            band_steady: [(0.0, 0.0, 1.0); 2],
+            var_series: series(0, 0.1),
+            temp_series: series(1, 0.05),
+            crossings: 0,
+            balance: 0.0,
+            splits_merges: (0, 0),
+        }
+    }
+
+    #[test]
+    fn noise_alone_fails_at_most_the_family_rate_and_an_excess_fails() {
+        with_setup(|s| {
+            // 300 validations of 4 replicas with bin noise 0.5 % of Δφ and no excess: the
+            // binomial σ of the failure rate is 1.3 % at 5 %.
+            let trials = 300;
+            let fails = (0..trials)
+                .filter(|&t| {
+                    let reps: Vec<Replica> = (0..4)
+                        .map(|k| replica(s, 1000 * t + k, 0.005, 0.0))
+                        .collect();
+                    s.judge(25.0, &reps).verdict == Verdict::Fail
+                })
+                .count();
+            let rate = fails as f64 / trials as f64;
+            assert!(rate <= FAMILY_ALPHA + 3.0 * 0.013, "false failures {rate}");
+            // An RMS excess of 3 % of Δφ at t = 500 (three times the allowance) fails.
+            let reps: Vec<Replica> = (0..4).map(|k| replica(s, 7 + k, 0.005, 0.03)).collect();
+            let r = s.judge(25.0, &reps);
+            assert_eq!(r.rows[0].verdict, Verdict::Fail, "{}", r.table_markdown);
+            assert_eq!(r.rows[1].verdict, Verdict::Pass, "{}", r.table_markdown);
+            // With 2 replicas and bin noise of 3 % of Δφ (a sampling error of 2.1 %) a profile
+            // is not resolved: its bound exceeds the 2 % excess the check must catch.
+            let reps: Vec<Replica> = (0..2).map(|k| replica(s, 9 + k, 0.03, 0.0)).collect();
+            let r = s.judge(25.0, &reps);
+            assert_eq!(
+                r.rows[1].verdict,
+                Verdict::Unresolved,
+                "{}",
+                r.table_markdown
+            );
+        });
     }
 }

@@ -18,6 +18,7 @@
 //! (≈ 0.5, 0.2, 0.125 for m = 25, 100, 200, measured). Δt is chosen so that the Euler–Maruyama bias
 //! kΔt/2 is 0.05 % for every mass.
 
+use crate::verdict::{Check, ErrorSource, Verdict, judge, summary};
 use crate::{ValidateError, case_config, run_cases};
 use mesomix_run::output::{create_dir, write_text};
 use mesomix_run::plot::{Figure, PlotError, draw_to};
@@ -119,14 +120,24 @@ pub struct Fig1Row {
     pub paper: f64,
     /// The reference the case is held to (exact law for generic, paper value for paper).
     pub reference: f64,
-    /// Allowed |deviation − reference|.
+    /// Allowed |deviation − reference|: the allowance (0.3 %, or 1 % below m = 50, for the
+    /// paper's scheme; 0 for the exact laws) + q σ at the row's share of the table's
+    /// false-failure rate ([`crate::verdict`]).
     pub tolerance: f64,
-    /// Whether it is within the tolerance.
+    /// The row's verdict (a row must catch a deviation of 2 % beyond its allowance).
+    #[serde(default = "unjudged")]
+    pub verdict: Verdict,
+    /// Not failed (pass or not resolved).
     pub pass: bool,
     /// Euler–Maruyama excursions refined by sub-steps.
     pub phi_out_of_bounds: u64,
     /// Wall seconds.
     pub wall_seconds: f64,
+}
+
+/// The verdict of a row read from an older `fig1.json` until it is judged again.
+fn unjudged() -> Verdict {
+    Verdict::Unresolved
 }
 
 /// The result of the validation.
@@ -136,8 +147,47 @@ pub struct Fig1Report {
     pub rows: Vec<Fig1Row>,
     /// The table as Markdown.
     pub table_markdown: String,
-    /// True if every case passed.
+    /// The table's verdict.
+    pub verdict: Verdict,
+    /// No row failed.
     pub all_pass: bool,
+}
+
+/// Judge the rows as one family ([`crate::verdict::judge`]): row k's check is
+/// |deviation − reference| ≤ allowance + q σ; it must catch a deviation of allowance + 2 %.
+fn judged(mut rows: Vec<Fig1Row>) -> Fig1Report {
+    let mut checks: Vec<Check> = rows
+        .iter()
+        .map(|r| {
+            let allowance = if r.scheme == "paper" {
+                if r.mass < 50.0 { 0.01 } else { 0.003 }
+            } else {
+                0.0
+            };
+            Check::new(
+                format!("{}/{} m = {} φ̄ = {}", r.scheme, r.entropy, r.mass, r.phi),
+                r.deviation - r.reference,
+                r.deviation_stderr,
+                allowance,
+                allowance + 0.02,
+                ErrorSource::Series,
+            )
+        })
+        .collect();
+    let verdict = judge(&mut [&mut checks]);
+    for (r, c) in rows.iter_mut().zip(&checks) {
+        r.tolerance = c.bound;
+        r.verdict = c.verdict;
+        r.pass = c.verdict != Verdict::Fail;
+    }
+    let mut table_markdown = table(&rows);
+    let _ = writeln!(table_markdown, "\n{}", summary(verdict, &[&checks]));
+    Fig1Report {
+        table_markdown,
+        verdict,
+        all_pass: verdict != Verdict::Fail,
+        rows,
+    }
 }
 
 /// Fixed lattice (case 1) or moving particles (case 2: η = 1.967, ζ = 0.966, c = 5, thermal).
@@ -218,10 +268,9 @@ fn row(out: &RunOutcome, scheme: &str, entropy: &str, m: &MassCase, phi: f64) ->
     let exact = p.moments.variance / e31 - 1.0;
     let paper = paper_reported(m.mass, phi);
     let (reference, tolerance) = if scheme == "paper" {
-        let allowance = if m.mass < 50.0 { 0.01 } else { 0.003 };
-        (paper, 2.0 * deviation_stderr + allowance)
+        (paper, f64::NAN)
     } else {
-        (exact, 2.0 * deviation_stderr)
+        (exact, f64::NAN)
     };
     let spec = out.sim.spec();
     Fig1Row {
@@ -239,7 +288,8 @@ fn row(out: &RunOutcome, scheme: &str, entropy: &str, m: &MassCase, phi: f64) ->
         paper,
         reference,
         tolerance,
-        pass: (deviation - reference).abs() <= tolerance,
+        verdict: Verdict::Unresolved,
+        pass: false,
         phi_out_of_bounds: out.counters.phi_out_of_bounds,
         wall_seconds: out.wall_seconds,
     }
@@ -250,6 +300,7 @@ fn row(out: &RunOutcome, scheme: &str, entropy: &str, m: &MassCase, phi: f64) ->
 pub fn run(
     quick: bool,
     motion: Fig1Motion,
+    seed: u64,
     workers: usize,
     out: &Path,
     log: &mut (dyn FnMut(&str) + Send),
@@ -266,8 +317,9 @@ pub fn run(
         for m in &MASSES {
             for phi in PHIS {
                 let label = format!("{scheme}/{entropy} m={} φ̄={phi}", m.mass);
-                // Every case has its own seed, so no two cases share noise.
-                let seed = 1000 + cases.len() as u64;
+                // Every case has its own seed, so no two cases share noise; `seed` ≠ 0 gives
+                // an independent sample of the table.
+                let seed = 1000 + cases.len() as u64 + 1_000_000 * seed;
                 let text = case_text(m, phi, (scheme, entropy), motion, quick, seed);
                 let cfg = case_config(&label, &text)?;
                 cases.push((label, cfg));
@@ -291,11 +343,7 @@ pub fn run(
         .zip(&meta)
         .map(|(o, (s, e, m, phi))| row(o, s, e, m, *phi))
         .collect();
-    let report = Fig1Report {
-        table_markdown: table(&rows),
-        all_pass: rows.iter().all(|r| r.pass),
-        rows,
-    };
+    let report = judged(rows);
     write(out, &report)?;
     Ok(report)
 }
@@ -315,11 +363,7 @@ pub fn replot(out: &Path) -> Result<Fig1Report, ValidateError> {
             source: std::io::Error::other(e),
         })
     })?;
-    let report = Fig1Report {
-        table_markdown: table(&rows),
-        all_pass: rows.iter().all(|r| r.pass),
-        rows,
-    };
+    let report = judged(rows);
     write(out, &report)?;
     Ok(report)
 }
@@ -327,7 +371,7 @@ pub fn replot(out: &Path) -> Result<Fig1Report, ValidateError> {
 /// The Markdown table.
 pub fn table(rows: &[Fig1Row]) -> String {
     let mut t = String::from(
-        "| scheme / entropy | m | φ̄ | Δt | steps | ⟨φ⟩ | deviation from Eq. (31) | exact law | paper | held to | pass |\n\
+        "| scheme / entropy | m | φ̄ | Δt | steps | ⟨φ⟩ | deviation from Eq. (31) | exact law | paper | held to | verdict |\n\
          |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
@@ -347,7 +391,7 @@ pub fn table(rows: &[Fig1Row]) -> String {
             100.0 * r.paper,
             100.0 * r.reference,
             100.0 * r.tolerance,
-            if r.pass { "yes" } else { "**no**" }
+            r.verdict.word()
         );
     }
     t

@@ -17,6 +17,7 @@
 //! plane waves through the lattice that the single-wave sum leaves out). The default case uses h = 1.5a at 20³
 //! particles per wavelength.
 
+use crate::verdict::{Check, ErrorSource, Verdict, judge, summary};
 use crate::{ValidateError, advance, case_config, run_jobs, start, write_report};
 use mesomix_engine::sim::Simulation;
 use mesomix_run::output::{create_dir, write_text};
@@ -323,7 +324,9 @@ pub struct EquilibriumReport {
     pub maxwell: Vec<(f64, f64, f64)>,
     /// Markdown table.
     pub table_markdown: String,
-    /// Smallest Δt within 0.5 % per component (beyond 2σ).
+    /// The smallest Δt's T per component within 0.5 % + q σ ([`crate::verdict`]).
+    pub verdict: Verdict,
+    /// Not failed.
     pub pass: bool,
 }
 
@@ -368,6 +371,7 @@ seed = {seed}
 /// `flow_equilibrium.{md,json}` and `maxwell.{svg,png}`.
 pub fn flow_equilibrium(
     quick: bool,
+    seed: u64,
     workers: usize,
     out: &Path,
     log: &(dyn Fn(&str) + Sync),
@@ -377,7 +381,11 @@ pub fn flow_equilibrium(
     // The start lattice melts and then relaxes structurally for a few hundred time units: T_kin
     // is still +0.9 % high averaged over 60–260, 1.0005 over 300–400 (measured, Δt = 0.01).
     let equilibration = 300.0;
-    let seeds: Vec<(f64, u64)> = dts.iter().zip(40..).map(|(&dt, s)| (dt, s)).collect();
+    let seeds: Vec<(f64, u64)> = dts
+        .iter()
+        .zip(40..)
+        .map(|(&dt, s)| (dt, s + 1_000_000 * seed))
+        .collect();
     let outs = run_jobs(&seeds, workers, &|&(dt, seed)| {
         let r = equilibrium_case(dt, production, equilibration, seed)?;
         log(&format!("flow-equilibrium: Δt = {dt} done"));
@@ -389,9 +397,23 @@ pub fn flow_equilibrium(
         rows.push(row);
         maxwell = hist;
     }
+    // The smallest Δt: each component within 0.5 % + q σ (τ_int errors); a component must
+    // catch a 2 % deviation.
     let last = rows.last().expect("three rows");
-    let pass = (0..3)
-        .all(|k| (last.temperature_xyz[k] - 1.0).abs() <= 0.005 + 2.0 * last.temperature_stderr[k]);
+    let mut checks: Vec<Check> = (0..3)
+        .map(|k| {
+            Check::new(
+                format!("T_{} at Δt = {}", ["x", "y", "z"][k], last.dt),
+                last.temperature_xyz[k] - 1.0,
+                last.temperature_stderr[k],
+                0.005,
+                0.02,
+                ErrorSource::Series,
+            )
+        })
+        .collect();
+    let verdict = judge(&mut [&mut checks]);
+    let pass = verdict != Verdict::Fail;
     let mut table = String::from(
         "| Δt | time averaged | T_x | T_y | T_z | δρ/ρ | ⟨ρ⟩ |\n|---|---|---|---|---|---|---|\n",
     );
@@ -411,10 +433,18 @@ pub fn flow_equilibrium(
             r.density_mean
         );
     }
+    let _ = writeln!(
+        table,
+        "\nΔt = {}: |T_k − 1| ≤ 0.5 % + {:.2} σ per component.\n\n{}",
+        last.dt,
+        checks[0].quantile,
+        summary(verdict, &[&checks])
+    );
     let report = EquilibriumReport {
         rows,
         maxwell,
         table_markdown: table,
+        verdict,
         pass,
     };
     write_report(
@@ -606,7 +636,10 @@ pub struct ViscosityRow {
     pub eta_corrected: f64,
     /// (eta_measured / eta − 1).
     pub error: f64,
-    /// |error| ≤ 5 %.
+    /// |error| ≤ 5 % + q σ, σ from the scatter of the estimates (Student's t); it must
+    /// catch a 10 % error.
+    pub verdict: Verdict,
+    /// Not failed.
     pub pass: bool,
 }
 
@@ -619,7 +652,9 @@ pub struct ViscosityReport {
     pub curves: Vec<Vec<(f64, f64)>>,
     /// Markdown table.
     pub table_markdown: String,
-    /// Every row passes.
+    /// The table's verdict.
+    pub verdict: Verdict,
+    /// No row failed.
     pub pass: bool,
 }
 
@@ -645,13 +680,16 @@ pub const VISCOSITY_PB: f64 = 0.0;
 /// `viscosity.{md,json,svg,png}`.
 pub fn viscosity(
     quick: bool,
+    seed: u64,
     workers: usize,
     out: &Path,
     log: &(dyn Fn(&str) + Sync),
 ) -> Result<ViscosityReport, ValidateError> {
     let repeats = if quick { 2 } else { 8 };
     let jobs: Vec<(usize, u64)> = (0..VISCOSITY_PAIRS.len())
-        .flat_map(|p| (0..repeats).map(move |r| (p, 500 + 100 * p as u64 + r as u64)))
+        .flat_map(|p| {
+            (0..repeats).map(move |r| (p, 500 + 100 * p as u64 + r as u64 + 1_000_000 * seed))
+        })
         .collect();
     let results = run_jobs(&jobs, workers, &|&(p, seed)| {
         let (eta, zeta) = VISCOSITY_PAIRS[p];
@@ -691,7 +729,8 @@ pub fn viscosity(
             eta_measured_stderr: rate_stderr * rho / (k * k),
             eta_corrected: eta * rate / lam,
             error,
-            pass: error.abs() <= 0.05,
+            verdict: Verdict::Unresolved,
+            pass: false,
         });
         let len = all.iter().map(|c| c.len()).min().unwrap_or(0);
         curves.push(
@@ -700,13 +739,31 @@ pub fn viscosity(
                 .collect(),
         );
     }
+    let mut checks: Vec<Check> = rows
+        .iter()
+        .map(|r| {
+            Check::new(
+                format!("η = {}, ζ = {}", r.eta, r.zeta),
+                r.error,
+                r.eta_measured_stderr / r.eta,
+                0.05,
+                0.10,
+                ErrorSource::Replicas(r.estimates),
+            )
+        })
+        .collect();
+    let verdict = judge(&mut [&mut checks]);
+    for (r, c) in rows.iter_mut().zip(&checks) {
+        r.verdict = c.verdict;
+        r.pass = c.verdict != Verdict::Fail;
+    }
     let mut table = String::from(
-        "| η (input) | ζ | estimates | Γ | η measured = Γρ/k² | error | η with SPH smoothing removed | pass (≤ 5 %) |\n|---|---|---|---|---|---|---|---|\n",
+        "| η (input) | ζ | estimates | Γ | η measured = Γρ/k² | error | η with SPH smoothing removed | allowed | verdict |\n|---|---|---|---|---|---|---|---|---|\n",
     );
-    for r in &rows {
+    for (r, c) in rows.iter().zip(&checks) {
         let _ = writeln!(
             table,
-            "| {} | {} | {} | {:.5} ± {:.5} | {:.3} ± {:.3} | {:+.1} % | {:.3} | {} |",
+            "| {} | {} | {} | {:.5} ± {:.5} | {:.3} ± {:.3} | {:+.1} % | {:.3} | ±{:.1} % | {} |",
             r.eta,
             r.zeta,
             r.estimates,
@@ -716,11 +773,14 @@ pub fn viscosity(
             r.eta_measured_stderr,
             100.0 * r.error,
             r.eta_corrected,
-            if r.pass { "yes" } else { "**no**" }
+            100.0 * c.bound,
+            c.verdict.word()
         );
     }
+    let _ = writeln!(table, "\n{}", summary(verdict, &[&checks]));
     let report = ViscosityReport {
-        pass: rows.iter().all(|r| r.pass),
+        verdict,
+        pass: verdict != Verdict::Fail,
         rows,
         curves,
         table_markdown: table,

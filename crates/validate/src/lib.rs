@@ -11,6 +11,7 @@ pub mod flow;
 pub mod multiscale;
 pub mod multiscale_diffusion;
 pub mod structure_factor;
+pub mod verdict;
 pub mod walls;
 
 use mesomix_config::{RunConfig, load_str};
@@ -45,21 +46,6 @@ pub enum ValidateError {
     /// A plot could not be drawn.
     #[error("plot {0}")]
     Plot(String),
-}
-
-/// The two-sided 95 % factor for a mean whose standard error comes from the scatter of `n`
-/// independent replicas: Student's t quantile t(0.975; n − 1) — 12.7, 4.30, 3.18, 2.78 for
-/// n = 2, 3, 4, 5, → 1.96 for many. It is what "within 2σ" means when σ is known; with σ
-/// estimated from 4 replicas a plain 2σ check rejects a correct result 14 % of the time (each row
-/// of a table of 4 rows then fails one check or another about half the time).
-pub fn replica_factor(n: usize) -> f64 {
-    use statrs::distribution::{ContinuousCDF, StudentsT};
-    if n < 2 {
-        return f64::INFINITY;
-    }
-    StudentsT::new(0.0, 1.0, (n - 1) as f64)
-        .map(|t| t.inverse_cdf(0.975))
-        .unwrap_or(2.0)
 }
 
 /// Write a validation's results: `<stem>.md` (the table), `<stem>.json` (the rows) and the
@@ -187,15 +173,4 @@ pub fn run_cases(
         ));
         Ok(o)
     })
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn replica_factor_is_students_t_quantile() {
-        // Tables of t(0.975; ν): 12.706 (ν = 1), 3.182 (3), 2.228 (10), 1.984 (100).
-        for (n, t) in [(2, 12.706), (4, 3.182), (11, 2.228), (101, 1.984)] {
-            assert!((super::replica_factor(n) - t).abs() < 1e-3, "{n}");
-        }
-    }
 }

@@ -19,6 +19,7 @@
 //! variances are held to the Stirling law's (MODEL §4.4: the paper scheme gives nearly the same).
 //! Background pressure p_b = 0 (at p_b = c²ρ_0 the particles are jammed: docs/validation.md).
 
+use crate::verdict::{Check, ErrorSource, Verdict, judge, summary};
 use crate::{ValidateError, advance, case_config, run_jobs, start, write_report};
 use mesomix_engine::multiscale::{Zone, nearest_interface, zone};
 use mesomix_engine::spec::Entropy;
@@ -126,15 +127,15 @@ pub struct MultiscaleRow {
     pub merges_per_time: f64,
     /// Relative change of mass, |momentum| / Σ m|v|, relative change of solute.
     pub conservation: (f64, f64, f64),
-    /// Largest |density dev| over bins, and whether within 1 % (+ 2σ).
+    /// No density check failed (every bin within 1 %; see [`row_checks`]).
     pub density_pass: bool,
-    /// Every bin's T within 1 % + 2σ.
+    /// No temperature check failed (every bin's T within 1 % + q σ).
     pub temperature_pass: bool,
-    /// Region variances within 1 % + 2σ of the prediction (t·σ for replica errors, see
-    /// [`replica_factor`](super::replica_factor)).
+    /// No variance check failed (each region within 1 % + q σ of the prediction, σ from the
+    /// replicas' scatter, q Student's).
     pub variance_pass: bool,
-    /// The fine − coarse offset within 2σ of the theory's (t·σ for replica errors): 0 for
-    /// generic/binomial and paper/stirling, the Stirling law's for generic/stirling.
+    /// The fine − coarse offset within q σ of the theory's: 0 for generic/binomial and
+    /// paper/stirling, the Stirling law's for generic/stirling.
     pub mean_pass: bool,
 }
 
@@ -417,16 +418,6 @@ fn equilibrium_case(
         .map(|b| bins_rho[b] / bins_n[b].max(1.0) / rho_all - 1.0)
         .collect();
     let temperature: Vec<(f64, f64)> = bins_t.iter().map(|s| stats_of(s)).collect();
-    let density_pass = density_dev.iter().all(|d| d.abs() <= 0.01);
-    let temperature_pass = temperature
-        .iter()
-        .all(|&(t, e)| (t - 1.0).abs() <= 0.01 + 2.0 * e);
-    let var_ok = |r: &RegionStats| {
-        (r.variance.0 / r.variance_theory - 1.0).abs()
-            <= 0.01 + 2.0 * r.variance.1 / r.variance_theory
-    };
-    let variance_pass = var_ok(&fine_r) && var_ok(&coarse_r);
-    let mean_pass = (off - off_theory).abs() <= 2.0 * off_err;
     let time = t_prod;
     Ok(MultiscaleRow {
         scheme: format!("{scheme}/{entropy}"),
@@ -450,10 +441,11 @@ fn equilibrium_case(
         splits_per_time: (c1.splits - c0.splits) as f64 / time,
         merges_per_time: (c1.merges - c0.merges) as f64 / time,
         conservation,
-        density_pass,
-        temperature_pass,
-        variance_pass,
-        mean_pass,
+        // Set when the table is judged (`row_checks`).
+        density_pass: false,
+        temperature_pass: false,
+        variance_pass: false,
+        mean_pass: false,
     })
 }
 
@@ -466,8 +458,8 @@ fn over_seeds(x: &[f64]) -> (f64, f64) {
 }
 
 /// Combine the replicas of one case: means over seeds, errors from the seed scatter (the
-/// temperature's from the runs' own errors, pooled); the pass flags are re-evaluated on the
-/// combined values.
+/// temperature's from the runs' own errors, pooled); the pass flags are set by the table's
+/// judgement ([`row_checks`]).
 fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
     let mut out = reps[0].clone();
     let pick =
@@ -521,21 +513,63 @@ fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
             f64::max(a.2, r.conservation.2),
         )
     });
-    out.density_pass = out.density_dev.iter().all(|d| d.abs() <= 0.01);
-    out.temperature_pass = out
-        .temperature
-        .iter()
-        .all(|&(t, e)| (t - 1.0).abs() <= 0.01 + 2.0 * e);
-    // Variances and the mean offset carry errors from the scatter of the replicas: the 95 %
-    // interval is Student's t(0.975; R − 1) × that (3.18 for R = 4), not 2×.
-    let k = super::replica_factor(reps.len());
-    let var_ok = |r: &RegionStats| {
-        (r.variance.0 / r.variance_theory - 1.0).abs()
-            <= 0.01 + k * r.variance.1 / r.variance_theory
-    };
-    out.variance_pass = var_ok(&out.fine) && var_ok(&out.coarse);
-    out.mean_pass = (out.offset.0 - out.offset.2).abs() <= k * out.offset.1;
+    // The pass flags are set when the whole table is judged (`row_checks`).
     out
+}
+
+/// A row's checks ([`crate::verdict`]): [density and T per bin (density within 1 %, no error
+/// estimated; T within 1 % + q σ, τ_int errors pooled over the replicas), the fine and the
+/// coarse variance (1 % + q σ), the fine − coarse offset (q σ)], the last two from the scatter
+/// of `replicas` replicas.
+fn row_checks(r: &MultiscaleRow, replicas: usize) -> [Vec<Check>; 4] {
+    let name = format!("{} φ̄ = {}", r.scheme, r.phi_bar);
+    let per_bin: Vec<Check> = r
+        .density_dev
+        .iter()
+        .map(|&d| {
+            Check::new(
+                format!("ρ per bin, {name}"),
+                d,
+                0.0,
+                0.01,
+                0.02,
+                ErrorSource::Series,
+            )
+        })
+        .chain(r.temperature.iter().map(|&(t, e)| {
+            Check::new(
+                format!("T per bin, {name}"),
+                t - 1.0,
+                e,
+                0.01,
+                0.05,
+                ErrorSource::Series,
+            )
+        }))
+        .collect();
+    let var = |s: &RegionStats, side: &str| {
+        Check::new(
+            format!("variance {side}, {name}"),
+            s.variance.0 / s.variance_theory - 1.0,
+            s.variance.1 / s.variance_theory,
+            0.01,
+            0.03,
+            ErrorSource::Replicas(replicas),
+        )
+    };
+    [
+        per_bin,
+        vec![var(&r.fine, "fine")],
+        vec![var(&r.coarse, "coarse")],
+        vec![Check::new(
+            format!("mean offset, {name}"),
+            r.offset.0 - r.offset.2,
+            r.offset.1,
+            0.0,
+            0.003,
+            ErrorSource::Replicas(replicas),
+        )],
+    ]
 }
 
 /// The φ̄ of the rows.
@@ -598,9 +632,54 @@ pub fn multiscale_equilibrium(
             }
         }
     }
-    let pass = rows
-        .iter()
-        .all(|r| r.density_pass && r.temperature_pass && r.variance_pass && r.mean_pass);
+    // Every row's checks in four groups (density and T per bin, the two variances, the
+    // offset), judged as one family ([`crate::verdict`]).
+    let mut checks: Vec<[Vec<Check>; 4]> =
+        rows.iter().map(|r| row_checks(r, reps as usize)).collect();
+    let verdict = {
+        let mut groups: Vec<&mut [Check]> = checks
+            .iter_mut()
+            .flat_map(|g| g.iter_mut().map(|c| c.as_mut_slice()))
+            .collect();
+        judge(&mut groups)
+    };
+    let row_words: Vec<String> = rows
+        .iter_mut()
+        .zip(&checks)
+        .map(|(r, g)| {
+            let no_fail = |k: usize| g[k].iter().all(|c| c.verdict != Verdict::Fail);
+            r.density_pass = g[0]
+                .iter()
+                .filter(|c| c.label.starts_with('ρ'))
+                .all(|c| c.verdict != Verdict::Fail);
+            r.temperature_pass = g[0]
+                .iter()
+                .filter(|c| c.label.starts_with('T'))
+                .all(|c| c.verdict != Verdict::Fail);
+            r.variance_pass = no_fail(1) && no_fail(2);
+            r.mean_pass = no_fail(3);
+            let with = |v: Verdict| {
+                let mut l: Vec<&str> = g
+                    .iter()
+                    .flatten()
+                    .filter(|c| c.verdict == v)
+                    .map(|c| c.label.split(' ').next().unwrap_or(""))
+                    .collect();
+                l.dedup();
+                l.join(", ")
+            };
+            match g
+                .iter()
+                .flatten()
+                .fold(Verdict::Pass, |a, c| a.and(c.verdict))
+            {
+                Verdict::Pass => "yes".to_string(),
+                Verdict::Fail => format!("NO ({})", with(Verdict::Fail)),
+                Verdict::Unresolved => format!("not resolved ({})", with(Verdict::Unresolved)),
+            }
+        })
+        .collect();
+    let pass = verdict != Verdict::Fail;
     let mut t = format!(
         "Multiscale equilibrium (paper Sec. V), box {w}×{w}×100, fine m = 100 | coarse m = {}, split n = {}, variable h, p_b = 0, Δt = {DT}, {} replicas per row (errors from their scatter)\n\n\
          | scheme | φ̄ | fine ⟨φ⟩ | coarse ⟨φ⟩ | fine − coarse (theory) | var fine / theory − 1 | var coarse / theory − 1 | (Eq. 31: fine, coarse) | max \\|ρ dev\\| | T range | splits, merges per t | pass |\n\
@@ -610,7 +689,7 @@ pub fn multiscale_equilibrium(
         reps,
         w = o.width
     );
-    for r in &rows {
+    for (r, verdict) in rows.iter().zip(&row_words) {
         let dv = |s: &RegionStats| {
             (
                 s.variance.0 / s.variance_theory - 1.0,
@@ -622,21 +701,6 @@ pub fn multiscale_equilibrium(
         let max_rho = r.density_dev.iter().map(|d| d.abs()).fold(0.0, f64::max);
         let tmin = r.temperature.iter().map(|t| t.0).fold(f64::MAX, f64::min);
         let tmax = r.temperature.iter().map(|t| t.0).fold(f64::MIN, f64::max);
-        let failed: Vec<&str> = [
-            (r.density_pass, "ρ"),
-            (r.temperature_pass, "T"),
-            (r.variance_pass, "variance"),
-            (r.mean_pass, "mean"),
-        ]
-        .iter()
-        .filter(|c| !c.0)
-        .map(|c| c.1)
-        .collect();
-        let verdict = if failed.is_empty() {
-            "yes".to_string()
-        } else {
-            format!("NO ({})", failed.join(", "))
-        };
         let _ = writeln!(
             t,
             "| {} | {} | {:.5} ± {:.5} | {:.5} ± {:.5} | {:+.5} ± {:.5} ({:+.5}) | {:+.2} % ± {:.2} | {:+.2} % ± {:.2} | {:+.2} %, {:+.2} % | {:.2} % | {:.3}–{:.3} | {:.2}, {:.2} | {} |",
@@ -663,14 +727,29 @@ pub fn multiscale_equilibrium(
             verdict
         );
     }
+    let q = |k: usize| {
+        checks
+            .first()
+            .and_then(|g| g[k].iter().find(|c| c.stderr > 0.0).or(g[k].first()))
+            .map_or(f64::NAN, |c| c.quantile)
+    };
     let _ = writeln!(
         t,
-        "\nChecks: density per bin within 1 %; T per bin within 1 % + 2σ (σ pooled from the runs' \
-         own errors); variances per region within 1 % + t·σ and the fine − coarse offset within \
-         t·σ of the theory, σ from the scatter of the replicas and t = {:.2} (Student's \
-         t(0.975; R − 1), the 95 % interval that \"2σ\" means for a known σ).",
-        super::replica_factor(reps as usize)
+        "\nChecks: density per bin within 1 %; T per bin within 1 % + {:.2} σ (σ pooled from the \
+         runs' own errors); variances per region within 1 % + {:.2} σ and the fine − coarse offset \
+         within {:.2} σ of the theory, σ from the scatter of the replicas and q from Student's t \
+         with R − 1 degrees of freedom, each at its share of a {:.0} % false-failure rate for the \
+         table. Resolved when they can catch a 5 % T, 3 % variance or 0.003 offset deviation.",
+        q(0),
+        q(1),
+        q(3),
+        100.0 * crate::verdict::FAMILY_ALPHA
     );
+    let groups: Vec<&[Check]> = checks
+        .iter()
+        .flat_map(|g| g.iter().map(|c| c.as_slice()))
+        .collect();
+    let _ = writeln!(t, "\n{}", summary(verdict, &groups));
     let worst_cons = rows.iter().fold((0.0f64, 0.0f64, 0.0f64), |a, r| {
         (
             a.0.max(r.conservation.0),

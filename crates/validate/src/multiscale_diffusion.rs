@@ -50,6 +50,9 @@ pub struct MultiscaleDiffusionOptions {
     pub placement: &'static str,
     /// `smoothing.grad_h` (both set-ups): the grad-h pressure force.
     pub grad_h: bool,
+    /// Independent sample: replica k runs seed k + 10⁶ × `seed` (0: the runs of
+    /// docs/validation.md).
+    pub seed: u64,
 }
 
 /// Timing of one set-up.
@@ -239,7 +242,9 @@ pub fn multiscale_diffusion(
             200.0,
             1000.0,
         ),
-        Length::Quick => (vec![500.0, 1000.0], 200.0, 100.0, 200.0, 400.0),
+        // The quick equilibrium run as long as the full one: sampled over 100–200 the lattice's
+        // melting heat was still there (T_kin 1.02–1.11 per bin, mean 1.035, at W = 25).
+        Length::Quick => (vec![500.0, 1000.0], 400.0, 100.0, 200.0, 400.0),
         Length::Smoke => (vec![20.0], 5.0, 10.0, 5.0, 15.0),
     };
     let l = Z_TOP - WALL;
@@ -273,7 +278,7 @@ pub fn multiscale_diffusion(
             fine_mass: 100.0,
         }),
     };
-    let diffusion = setup.run(w, replicas, workers, log)?;
+    let diffusion = setup.run(w, replicas, o.seed, workers, log)?;
     // Cost: both set-ups side by side, one thread each.
     let (t_warm, t_time) = match o.length {
         Length::Full => (100.0, 200.0),

@@ -16,6 +16,7 @@
 
 use crate::diffusion::{COLORS, DiffusionFigure, Setup, WALL};
 pub use crate::diffusion::{DiffusionReport, EquilibriumBins, ProfileRow, exact_profile};
+use crate::verdict::{Check, ErrorSource, Verdict, judge, summary};
 use crate::{ValidateError, advance, case_config, run_jobs, start, write_report};
 use mesomix_engine::particles::Kind;
 use mesomix_engine::stats::correlated_stderr;
@@ -145,6 +146,9 @@ pub struct DiffusionOptions {
     pub replicas: usize,
     /// Shorter: targets up to t = 2000, shorter steady-state run.
     pub quick: bool,
+    /// Independent sample: replica k runs seed k + 10⁶ × `seed` (0: the runs of
+    /// docs/validation.md).
+    pub seed: u64,
 }
 
 /// Fluid span of `diffusion-walls` (MODEL §9).
@@ -197,7 +201,9 @@ pub fn diffusion_walls(
         // The equilibrium run at Δt ≤ 0.05, so that the Euler–Maruyama bias of the variance
         // (≈ λΔt/2 with a particle relaxation rate λ ≈ 0.25) is well below the 1 % asked.
         dt_eq: dt.min(0.05),
-        t_eq: if o.quick { 200.0 } else { 400.0 },
+        // The same equilibrium run at both lengths: its second half (200 time units) is what
+        // the per-bin checks need to be judged, and 200 is ~10 % of a quick replica.
+        t_eq: 400.0,
         t_pre: 100.0,
         targets: if o.quick {
             vec![500.0, 1000.0, 2000.0]
@@ -209,7 +215,7 @@ pub fn diffusion_walls(
         support: 12.0,
         band: None,
     };
-    let report = setup.run(o.width, o.replicas, workers, log)?;
+    let report = setup.run(o.width, o.replicas, o.seed, workers, log)?;
     let caption = format!(
         "φ(z) between walls (0.4 | 0.6), {}, m = 100",
         if o.moving { "SDPD" } else { "fixed lattice" }
@@ -266,7 +272,11 @@ pub struct ShearRow {
     pub u_max: f64,
     /// Wall crossings.
     pub wall_crossings: u64,
-    /// bulk_dev ≤ 2 % (+ 2σ for fluctuating), |slip| < 2 %, no crossings.
+    /// The checks, in two groups: each bulk bin's |u − analytic|/u_max and the two slips, each
+    /// ≤ 2 % + q σ (σ: the bin's τ_int error; for the slips the largest bulk bin error; 0 in
+    /// the large-mass limit), and each must catch a 5 % deviation.
+    pub checks: [Vec<Check>; 2],
+    /// No check failed and no wall was crossed.
     pub pass: bool,
 }
 
@@ -496,11 +506,37 @@ fn shear_case(
         fit_at(&[0, 1, 2], WALL),
         fit_at(&[bins - 3, bins - 2, bins - 1], WALL + l),
     );
-    let tol = 0.02 + if fluctuating { 2.0 * bulk_err } else { 0.0 };
-    let pass = bulk_dev <= tol
-        && slip.0.abs() < 0.02 + 2.0 * bulk_err
-        && slip.1.abs() < 0.02 + 2.0 * bulk_err
-        && crossings == 0;
+    let label = if fluctuating {
+        "fluctuating"
+    } else {
+        "k_BT = 0"
+    };
+    let bins_checks: Vec<Check> = (0..bins)
+        .filter(|&b| bulk(b))
+        .map(|b| {
+            Check::new(
+                format!("{label}: bulk bin"),
+                dev[b] / um,
+                stderr[b] / um,
+                0.02,
+                0.05,
+                ErrorSource::Series,
+            )
+        })
+        .collect();
+    let slip_checks: Vec<Check> = [("lower", slip.0), ("upper", slip.1)]
+        .into_iter()
+        .map(|(side, v)| {
+            Check::new(
+                format!("{label}: slip {side}"),
+                v,
+                bulk_err,
+                0.02,
+                0.05,
+                ErrorSource::Series,
+            )
+        })
+        .collect();
     Ok(ShearRow {
         case: if fluctuating {
             "fluctuating (k_BT = 1)".into()
@@ -517,7 +553,8 @@ fn shear_case(
         temperature: tsum / tn.max(1.0),
         u_max: um,
         wall_crossings: crossings,
-        pass,
+        checks: [bins_checks, slip_checks],
+        pass: false,
     })
 }
 
@@ -526,20 +563,38 @@ pub fn shear_flow(
     flow: Shear,
     quick: bool,
     length: f64,
+    seed: u64,
     workers: usize,
     out: &Path,
     log: &(dyn Fn(&str) + Sync),
 ) -> Result<ShearReport, ValidateError> {
-    let cases = [(false, 21u64), (true, 31u64)];
-    let rows = run_jobs(&cases, workers, &|&(fluct, seed)| {
+    let cases = [(false, 21u64), (true, 31u64)].map(|(f, s)| (f, s + 1_000_000 * seed));
+    let mut rows = run_jobs(&cases, workers, &|&(fluct, seed)| {
         let r = shear_case(flow, fluct, quick, length, seed)?;
         log(&format!("{flow:?}: {} done", r.case));
         Ok(r)
     })?;
-    let pass = rows.iter().all(|r| r.pass);
+    let mut verdict = {
+        let mut groups: Vec<&mut [Check]> = rows
+            .iter_mut()
+            .flat_map(|r| r.checks.iter_mut().map(|g| g.as_mut_slice()))
+            .collect();
+        judge(&mut groups)
+    };
+    for r in &mut rows {
+        r.pass = r.wall_crossings == 0
+            && r.checks
+                .iter()
+                .flatten()
+                .all(|c| c.verdict != Verdict::Fail);
+        if r.wall_crossings > 0 {
+            verdict = Verdict::Fail;
+        }
+    }
+    let pass = verdict != Verdict::Fail;
     let mut table = format!(
         "{flow:?} flow, channel L = {length} between walls (β_max default), 25×25 cross-section, m = 100, p_b = 0, Δt = 0.05\n\n\
-         | case | bulk max \\|u − analytic\\|/u_max | all bins | slip lower | slip upper | T (y,z) | crossings | pass |\n|---|---|---|---|---|---|---|---|\n"
+         | case | bulk max \\|u − analytic\\|/u_max | all bins | slip lower | slip upper | T (y,z) | crossings | verdict |\n|---|---|---|---|---|---|---|---|\n"
     );
     for r in &rows {
         let _ = writeln!(
@@ -552,9 +607,25 @@ pub fn shear_flow(
             100.0 * r.slip.1,
             r.temperature,
             r.wall_crossings,
-            if r.pass { "yes" } else { "NO" }
+            r.checks
+                .iter()
+                .flatten()
+                .fold(Verdict::Pass, |v, c| v.and(c.verdict))
+                .word()
         );
     }
+    let groups: Vec<&[Check]> = rows
+        .iter()
+        .flat_map(|r| r.checks.iter().map(|g| g.as_slice()))
+        .collect();
+    let _ = writeln!(
+        table,
+        "\nEach bulk bin and each slip within 2 % of u_max + q σ (q = {:.2} for the fluctuating bins).\n\n{}",
+        rows.last()
+            .and_then(|r| r.checks[0].first())
+            .map_or(f64::NAN, |c| c.quantile),
+        summary(verdict, &groups)
+    );
     let report = ShearReport {
         flow,
         length,

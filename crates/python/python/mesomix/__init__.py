@@ -347,15 +347,17 @@ class _Validate:
 
     @staticmethod
     def fig1(quick: bool = True, motion: str = "fixed", threads: int = 0,
-             out: Optional[PathLike] = None) -> List[Dict[str, Any]]:
+             out: Optional[PathLike] = None, seed: int = 0) -> List[Dict[str, Any]]:
         """The paper's Fig. 1 (φ variance against Eq. (31) per scheme, mass and φ̄):
-        ``mesomix validate fig1 [--quick] [--motion moving]``. Returns the table's rows as
-        dicts (``pass`` says whether a row is within its tolerance); plots and tables go to
-        ``out`` (a temporary directory if not given)."""
+        ``mesomix validate fig1 [--quick] [--motion moving] [--seed S]``. Returns the table's
+        rows as dicts (``verdict``: "pass", "fail" or "unresolved" — the sampling error too
+        large for the row to be judged; ``pass``: not failed); plots and tables go to ``out``
+        (a temporary directory if not given). ``seed`` ≠ 0: an independent sample."""
         if motion not in ("fixed", "moving"):
             raise ValueError(f"motion = {motion!r}: give 'fixed' or 'moving'")
         out = tempfile.mkdtemp(prefix="mesomix-fig1-") if out is None else os.fspath(out)
-        return json.loads(_mesomix.validate_fig1(bool(quick), motion == "moving", threads, out))
+        return json.loads(_mesomix.validate_fig1(bool(quick), motion == "moving", threads, out,
+                                                  int(seed)))
 
 
 validate = _Validate()

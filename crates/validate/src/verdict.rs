@@ -1,0 +1,342 @@
+//! Verdicts sized to a run's own sampling error (issue #22).
+//!
+//! A check compares a measured deviation `d` from theory with its *allowance* `a` (what the
+//! physics tolerates, e.g. 1 % of Δφ) and a standard error σ estimated from the run itself. It
+//! passes when |d| ≤ a + q σ, where q is the two-sided quantile at the check's share of the
+//! validation's false-failure rate α = [`FAMILY_ALPHA`]: the rate is split evenly over the
+//! validation's groups of checks and, within a group, over its checks (Bonferroni), so that correct
+//! code fails the whole validation at most α of the time, whatever the length and the replica
+//! count. q is normal when σ comes from long series (τ_int errors) or a sum of many terms, and
+//! Student's t with r − 1 degrees of freedom when σ is the scatter of r replicas.
+//!
+//! A check is **resolved** when it could also fail wrong code: a deviation of `resolve` (the size
+//! of deviation it exists to catch, larger than `a`) must lie beyond a + q σ. A check that is not
+//! resolved is neither passed nor failed — the run was too short or had too few replicas for it —
+//! and the report says so instead of printing FAIL (or a PASS that means nothing). A deviation
+//! beyond a + q σ fails whether or not the check is resolved.
+
+use serde::Serialize;
+use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
+
+/// The largest rate at which a validation run on correct code may report a failure.
+pub const FAMILY_ALPHA: f64 = 0.05;
+
+/// The outcome of one check.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// Within its allowance plus the sampling error, and resolved.
+    Pass,
+    /// Beyond its allowance plus the sampling error.
+    Fail,
+    /// Within, but the sampling error is too large for the check to catch the deviation it
+    /// exists for (or could not be estimated).
+    Unresolved,
+}
+
+impl Verdict {
+    /// "yes", "NO", "not resolved": the table's word.
+    pub fn word(self) -> &'static str {
+        match self {
+            Verdict::Pass => "yes",
+            Verdict::Fail => "NO",
+            Verdict::Unresolved => "not resolved",
+        }
+    }
+
+    /// The worse of two verdicts (Fail over Unresolved over Pass).
+    pub fn and(self, other: Verdict) -> Verdict {
+        use Verdict::*;
+        match (self, other) {
+            (Fail, _) | (_, Fail) => Fail,
+            (Unresolved, _) | (_, Unresolved) => Unresolved,
+            _ => Pass,
+        }
+    }
+}
+
+/// Where a check's standard error comes from (decides the quantile).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorSource {
+    /// A long series (τ_int errors) or a sum of many terms: the normal quantile.
+    Series,
+    /// The scatter of this many replicas: Student's t with one fewer degrees of freedom.
+    Replicas(usize),
+}
+
+/// One check, judged by [`judge`].
+#[derive(Debug, Clone, Serialize)]
+pub struct Check {
+    /// What is checked (for the table and the JSON).
+    pub label: String,
+    /// The measured deviation from theory.
+    pub value: f64,
+    /// Its standard error.
+    pub stderr: f64,
+    /// The deviation the physics tolerates.
+    pub allowance: f64,
+    /// The deviation the check must be able to catch (> allowance).
+    pub resolve: f64,
+    /// Where `stderr` comes from.
+    pub source: ErrorSource,
+    /// The quantile q of the check's share of the family rate (set by [`judge`]).
+    pub quantile: f64,
+    /// The largest |value| that passes: allowance + q σ (set by [`judge`]).
+    pub bound: f64,
+    /// The outcome (set by [`judge`]).
+    pub verdict: Verdict,
+}
+
+impl Check {
+    /// A check to be judged.
+    pub fn new(
+        label: impl Into<String>,
+        value: f64,
+        stderr: f64,
+        allowance: f64,
+        resolve: f64,
+        source: ErrorSource,
+    ) -> Check {
+        Check {
+            label: label.into(),
+            value,
+            stderr,
+            allowance,
+            resolve,
+            source,
+            quantile: f64::NAN,
+            bound: f64::NAN,
+            verdict: Verdict::Unresolved,
+        }
+    }
+}
+
+/// Two-sided quantile at rate `alpha` (the probability that a correct |d|/σ exceeds it).
+pub fn quantile(alpha: f64, source: ErrorSource) -> f64 {
+    let p = 1.0 - 0.5 * alpha;
+    match source {
+        ErrorSource::Series => Normal::new(0.0, 1.0)
+            .map(|n| n.inverse_cdf(p))
+            .unwrap_or(f64::INFINITY),
+        ErrorSource::Replicas(r) if r >= 2 => StudentsT::new(0.0, 1.0, (r - 1) as f64)
+            .map(|t| t.inverse_cdf(p))
+            .unwrap_or(f64::INFINITY),
+        ErrorSource::Replicas(_) => f64::INFINITY,
+    }
+}
+
+/// Judge groups of checks: the family rate [`FAMILY_ALPHA`] split evenly over the non-empty
+/// groups, and each group's share over its checks. Returns the validation's verdict (the worst).
+pub fn judge(groups: &mut [&mut [Check]]) -> Verdict {
+    let g = groups.iter().filter(|c| !c.is_empty()).count().max(1) as f64;
+    let mut all = Verdict::Pass;
+    for group in groups.iter_mut() {
+        let k = group.len().max(1) as f64;
+        for c in group.iter_mut() {
+            c.quantile = quantile(FAMILY_ALPHA / g / k, c.source);
+            c.bound = c.allowance + c.quantile * c.stderr;
+            c.verdict = if c.value.abs() > c.bound {
+                Verdict::Fail
+            } else if c.bound.is_nan() || c.bound >= c.resolve {
+                Verdict::Unresolved
+            } else {
+                Verdict::Pass
+            };
+            all = all.and(c.verdict);
+        }
+    }
+    all
+}
+
+/// The closing line of a validation's table: the verdict, the family rate, and the checks that
+/// failed or were not resolved.
+pub fn summary(verdict: Verdict, groups: &[&[Check]]) -> String {
+    let n: usize = groups.iter().map(|g| g.len()).sum();
+    // The labels of the checks with verdict `v`, a repeated label (the bins of one profile) once
+    // with its count.
+    let list = |v: Verdict| {
+        let mut out: Vec<(String, usize)> = Vec::new();
+        for c in groups
+            .iter()
+            .flat_map(|g| g.iter())
+            .filter(|c| c.verdict == v)
+        {
+            match out.iter_mut().find(|(l, _)| *l == c.label) {
+                Some((_, k)) => *k += 1,
+                None => out.push((c.label.clone(), 1)),
+            }
+        }
+        out.into_iter()
+            .map(|(l, k)| if k > 1 { format!("{l} (×{k})") } else { l })
+            .collect::<Vec<_>>()
+    };
+    let head = format!(
+        "{n} checks, each at its share of a {:.0} % false-failure rate for the whole validation",
+        100.0 * FAMILY_ALPHA
+    );
+    match verdict {
+        Verdict::Pass => format!("**Verdict: PASS** ({head})."),
+        Verdict::Fail => format!(
+            "**Verdict: FAIL** ({head}): {}.",
+            list(Verdict::Fail).join("; ")
+        ),
+        Verdict::Unresolved => {
+            let k = groups
+                .iter()
+                .flat_map(|g| g.iter())
+                .filter(|c| c.verdict == Verdict::Unresolved)
+                .count();
+            format!(
+                "**Verdict: PASS where resolved, {k} of {n} checks not resolved** ({head}): {} — their sampling error is too large at this length and replica count to catch the deviation they exist for; run longer, wider or with more replicas to judge them.",
+                list(Verdict::Unresolved).join("; ")
+            )
+        }
+    }
+}
+
+/// Mean and standard error of per-replica values from their scatter (r − 1 degrees of freedom).
+pub fn over_replicas(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let v = x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (m, (v / n).sqrt())
+}
+
+/// The integrated autocorrelation time (in entries) shared by several series of the same
+/// process: their normalised autocorrelation functions averaged (each series about its own
+/// mean), summed with Sokal's window (up to the first lag M ≥ 6 τ(M)). Pooling makes τ usable
+/// where one series is too short to give its own; NaN when no series has 8 entries.
+pub fn pooled_tau(series: &[&[f64]]) -> f64 {
+    let usable: Vec<&[f64]> = series.iter().copied().filter(|s| s.len() >= 8).collect();
+    if usable.is_empty() {
+        return f64::NAN;
+    }
+    let n_min = usable.iter().map(|s| s.len()).min().unwrap_or(0);
+    let acf = |s: &[f64], k: usize| {
+        let n = s.len();
+        let m = s.iter().sum::<f64>() / n as f64;
+        let c0 = s.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n as f64;
+        if c0 <= 0.0 {
+            return 0.0;
+        }
+        s[..n - k]
+            .iter()
+            .zip(&s[k..])
+            .map(|(a, b)| (a - m) * (b - m))
+            .sum::<f64>()
+            / n as f64
+            / c0
+    };
+    let mut tau = 1.0;
+    for k in 1..n_min / 2 {
+        let rho = usable.iter().map(|s| acf(s, k)).sum::<f64>() / usable.len() as f64;
+        tau += 2.0 * rho;
+        if k as f64 >= 6.0 * tau {
+            break;
+        }
+    }
+    tau.max(1.0)
+}
+
+/// Mean and standard error of a series given its τ_int (in entries).
+pub fn mean_and_error(x: &[f64], tau: f64) -> (f64, f64) {
+    let n = x.len().max(1) as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let c0 = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n;
+    (m, (c0 * tau / n).sqrt())
+}
+
+/// `n` standard normal draws from the engine's counter-based generator (stream `seed`), for
+/// the tests of the verdicts.
+#[cfg(test)]
+pub(crate) fn normals(seed: u64, n: usize) -> Vec<f64> {
+    use mesomix_engine::noise::{Purpose, Stream, normals4};
+    let s = Stream::new(seed, Purpose::Velocity, 0);
+    (0..n.div_ceil(4) as u64)
+        .flat_map(|k| normals4(s.particle_words(k, 0)))
+        .take(n)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_are_the_tabulated_ones() {
+        // Normal: 1.960 at 5 %, 2.576 at 1 %; t(ν = 3): 3.182 at 5 %, t(ν = 1): 12.706 at 5 %.
+        for (a, s, q) in [
+            (0.05, ErrorSource::Series, 1.960),
+            (0.01, ErrorSource::Series, 2.576),
+            (0.05, ErrorSource::Replicas(4), 3.182),
+            (0.05, ErrorSource::Replicas(2), 12.706),
+        ] {
+            assert!((quantile(a, s) - q).abs() < 2e-3, "{a} {s:?}");
+        }
+        assert!(quantile(0.05, ErrorSource::Replicas(1)).is_infinite());
+    }
+
+    #[test]
+    fn judging_splits_the_rate_and_tells_unresolved_from_fail() {
+        let c = |v: f64, s: f64| Check::new("x", v, s, 0.01, 0.02, ErrorSource::Series);
+        let mut a = [c(0.0, 0.001), c(0.0, 0.01)];
+        let mut b = [c(0.05, 0.001)];
+        let v = judge(&mut [&mut a, &mut b]);
+        // Two groups, the first of two checks: α/4 = 1.25 % each, q = 2.50.
+        assert!((a[0].quantile - 2.498).abs() < 2e-3);
+        assert_eq!(a[0].verdict, Verdict::Pass);
+        assert_eq!(a[1].verdict, Verdict::Unresolved);
+        assert_eq!(b[0].verdict, Verdict::Fail);
+        assert_eq!(v, Verdict::Fail);
+    }
+
+    /// The family rate holds: 4000 validations of pure noise (each 20 normal checks with known
+    /// σ and one of 4-replica scatter); the fraction that fails is Bonferroni's
+    /// 1 − (1 − α/2/20)^20 (1 − α/2) = 4.9 %, with a binomial σ of 0.34 % over 4000 trials.
+    #[test]
+    fn correct_code_fails_at_the_family_rate() {
+        let trials = 4000;
+        let z = normals(11, trials * 24);
+        let mut fails = 0;
+        for t in 0..trials {
+            let z = &z[24 * t..24 * (t + 1)];
+            let mut g: Vec<Check> = z[..20]
+                .iter()
+                .map(|&v| Check::new("x", v, 1.0, 0.0, 100.0, ErrorSource::Series))
+                .collect();
+            let (m, e) = over_replicas(&z[20..24]);
+            let mut r = [Check::new("r", m, e, 0.0, 1e9, ErrorSource::Replicas(4))];
+            if judge(&mut [&mut g, &mut r]) == Verdict::Fail {
+                fails += 1;
+            }
+        }
+        let rate = fails as f64 / trials as f64;
+        assert!((rate - 0.049).abs() < 3.0 * 0.0034, "rate {rate}");
+    }
+
+    #[test]
+    fn pooled_tau_of_white_noise_is_one_and_of_an_ar1_series_its_own() {
+        let white: Vec<Vec<f64>> = (0..8).map(|k| normals(100 + k, 200)).collect();
+        let refs: Vec<&[f64]> = white.iter().map(|s| s.as_slice()).collect();
+        let t = pooled_tau(&refs);
+        assert!((t - 1.0).abs() < 0.3, "white τ {t}");
+        // AR(1) with ρ = 0.8: τ_int = (1 + ρ)/(1 − ρ) = 9; 8 series of 2000 (~1800 τ in all:
+        // the estimate's relative error is about √(2(2M + 1)/1800) ≈ 0.11 with M = 54).
+        let ar: Vec<Vec<f64>> = (0..8)
+            .map(|k| {
+                let mut x = 0.0;
+                normals(200 + k, 2000)
+                    .into_iter()
+                    .map(|e| {
+                        x = 0.8 * x + e;
+                        x
+                    })
+                    .collect()
+            })
+            .collect();
+        let refs: Vec<&[f64]> = ar.iter().map(|s| s.as_slice()).collect();
+        let t = pooled_tau(&refs);
+        assert!((t - 9.0).abs() < 3.0 * 0.11 * 9.0, "AR(1) τ {t}");
+    }
+}
