@@ -58,8 +58,9 @@ enum Command {
         /// Worker threads (cases run concurrently, one thread each).
         #[arg(long)]
         threads: Option<usize>,
-        /// fig1, structure-factor: redraw table and plot from OUT/<name>.json without running
-        /// anything.
+        /// fig1, structure-factor, diffusion-walls, multiscale-diffusion: judge again and redraw
+        /// table and plot from OUT/<name>.json without running anything (the diffusion
+        /// validations: give the options of that run).
         #[arg(long)]
         replot: bool,
         /// fig1, diffusion-walls, structure-factor: `fixed` (particles on their lattice) or
@@ -303,8 +304,11 @@ fn real_main() -> Result<ExitCode> {
                         quick,
                         seed,
                     };
-                    let report =
-                        validate::walls::diffusion_walls(&o, threads, &out, &|m| eprintln!("{m}"))?;
+                    let report = if replot {
+                        validate::walls::diffusion_walls_replot(&o, &out)?
+                    } else {
+                        validate::walls::diffusion_walls(&o, threads, &out, &|m| eprintln!("{m}"))?
+                    };
                     Ok(finish(&report.table_markdown, report.pass, &out))
                 }
                 "multiscale-equilibrium" => {
@@ -344,7 +348,11 @@ fn real_main() -> Result<ExitCode> {
                         grad_h,
                         seed,
                     };
-                    let report = multiscale_diffusion(&o, threads, &out, &|m| eprintln!("{m}"))?;
+                    let report = if replot {
+                        validate::multiscale_diffusion::replot(&o, &out)?
+                    } else {
+                        multiscale_diffusion(&o, threads, &out, &|m| eprintln!("{m}"))?
+                    };
                     Ok(finish(&report.table_markdown, report.pass, &out))
                 }
                 "structure-factor" => {

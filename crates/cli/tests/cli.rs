@@ -383,6 +383,30 @@ fn multiscale_diffusion_smoke_run_writes_its_outputs_and_follows_the_exact_serie
         let f = dir.path().join(format!("multiscale_diffusion.{ext}"));
         assert!(f.is_file(), "missing {}", f.display());
     }
+    // Every check carries a verdict, and `--replot` judges the stored measurements again to
+    // the same table without running anything.
+    let md = std::fs::read_to_string(dir.path().join("multiscale_diffusion.md")).unwrap();
+    assert!(md.contains("**Verdict: "), "{md}");
+    let again = mesomix()
+        .args([
+            "validate",
+            "multiscale-diffusion",
+            "--smoke",
+            "--width",
+            "25",
+            "--replicas",
+            "2",
+            "--replot",
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(again.status.code(), out.status.code());
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("multiscale_diffusion.md")).unwrap(),
+        md
+    );
     let r: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.path().join("multiscale_diffusion.json")).unwrap(),
     )

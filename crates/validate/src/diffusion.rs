@@ -18,7 +18,8 @@
 //! the profile does not enter), with its error from the replica scatter.
 
 use crate::verdict::{
-    Check, ErrorSource, Verdict, judge, mean_and_error, over_replicas, pooled_tau, summary,
+    Check, ErrorSource, Verdict, judge, mean_and_error, over_replicas, pooled_tau,
+    scaled_to_scatter, summary,
 };
 use crate::{ValidateError, advance, case_config, run_jobs, start};
 use mesomix_engine::particles::{Kind, Particles};
@@ -191,6 +192,11 @@ pub struct EquilibriumBins {
     pub variance_mean: (f64, f64),
     /// Mean kinetic temperature over the bins and its standard error (moving).
     pub temperature_mean: (f64, f64),
+    /// The replicas' scatter over the within-run error of the variance per bin, pooled over
+    /// the judged bins (errors scaled by it where > 1).
+    pub variance_scatter_ratio: f64,
+    /// The same for the temperature per bin.
+    pub temperature_scatter_ratio: f64,
     /// No variance check failed (per bin beyond one support from the walls: |dev| ≤ 1 % + q σ;
     /// their mean: the same with its own σ).
     pub variance_pass: bool,
@@ -238,6 +244,8 @@ pub struct DiffusionReport {
     /// The validation's verdict: fail if any check failed (or a wall was crossed, or solute was
     /// not conserved), not resolved if some check could not be judged, else pass.
     pub verdict: Verdict,
+    /// What each replica measured ([`Setup::rejudge`] reads it back).
+    pub raw: Vec<Replica>,
     /// Not failed.
     pub pass: bool,
     /// Markdown table.
@@ -250,17 +258,27 @@ type BinSums = Vec<(f64, f64, f64)>;
 /// Fine and coarse side of the interface band: (Σ φ, Σ φ_exact, count) each.
 type BandSums = [(f64, f64, f64); 2];
 
-/// What one replica measured.
-struct Replica {
+/// What one replica measured: kept in the report's JSON (`raw`) so that `--replot` judges a
+/// run again without running it.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct Replica {
+    /// Per target window and bin: (Σ φ, Σ φ_exact, count) over the window's samples.
     targets: Vec<BinSums>,
+    /// The same for the steady state.
     steady: BinSums,
+    /// Per target: the interface band's fine and coarse sums.
     band_targets: Vec<BandSums>,
+    /// The same for the steady state.
     band_steady: BandSums,
     /// Per-bin time series of the bin's φ variance / Eq. (31) (equilibrium run), and of T.
     var_series: Vec<Vec<f64>>,
+    /// See `var_series`.
     temp_series: Vec<Vec<f64>>,
+    /// Wall crossings of the replica's runs.
     crossings: u64,
+    /// Worst relative solute balance of its runs.
     balance: f64,
+    /// Splits and merges in the transient.
     splits_merges: (u64, u64),
 }
 
@@ -531,12 +549,30 @@ impl Setup<'_> {
             ));
             Ok(r)
         })?;
-        Ok(self.judge(width, &reps))
+        Ok(self.judge(width, reps))
+    }
+
+    /// Judge an earlier run again from its report's JSON (`raw`: what each replica measured),
+    /// without running anything: `--replot`.
+    pub fn rejudge(&self, width: f64, raw: &serde_json::Value) -> Result<DiffusionReport, String> {
+        let reps: Vec<Replica> = serde_json::from_value(raw.clone()).map_err(|e| {
+            format!(
+                "the report holds no replica measurements (`raw`; written since issue #22): {e}"
+            )
+        })?;
+        if reps.is_empty() || reps.iter().any(|r| r.targets.len() != self.targets.len()) {
+            return Err(format!(
+                "the report's replicas do not match this set-up ({} targets expected)",
+                self.targets.len()
+            ));
+        }
+        Ok(self.judge(width, reps))
     }
 
     /// Compare the replicas' measurements with theory and judge every check
     /// ([`crate::verdict`]).
-    fn judge(&self, width: f64, reps: &[Replica]) -> DiffusionReport {
+    fn judge(&self, width: f64, reps: Vec<Replica>) -> DiffusionReport {
+        let reps = reps.as_slice();
         let nb = self.bins();
         let nrep = reps.len();
         let (mut rows, mut profile_checks): (Vec<ProfileRow>, Vec<Check>) = self
@@ -690,6 +726,7 @@ impl Setup<'_> {
             solute_balance,
             checks,
             verdict,
+            raw: reps.to_vec(),
             pass: verdict != Verdict::Fail,
             table_markdown: String::new(),
         };
@@ -700,67 +737,90 @@ impl Setup<'_> {
     /// The equilibrium per bin: φ variance against Eq. (31) in the bins beyond one support from
     /// the walls, and the kinetic temperature in every bin (moving), each with its within-run
     /// error: the replica's mean of its sample series with a τ_int pooled over the bin and its
-    /// three neighbours on each side in every replica ([`pooled_tau`]: one bin's 100–200
-    /// samples are too few for its own), combined over the replicas. Returns the bins and the
-    /// checks: [variance per bin, variance mean, T per bin, T mean] (allowance 1 %; a bin must
-    /// catch a 15 % variance or 5 % T deviation, the means 3 % and 2 %).
+    /// three neighbours on each side in every replica ([`pooled_tau`]: one bin's 200 samples
+    /// are too few for its own), combined over the replicas, and scaled up to the replicas'
+    /// scatter pooled over the bins where that is larger ([`scaled_to_scatter`]: a bin's φ²
+    /// carries the box's slow φ modes, which no 200-sample series resolves). Returns the bins
+    /// and the checks: [variance per bin, variance mean, T per bin, T mean] (allowance 1 %; a
+    /// bin must catch a 15 % variance or 5 % T deviation, the means 3 % and 2 %).
     fn equilibrium(&self, reps: &[Replica]) -> (EquilibriumBins, [Vec<Check>; 4]) {
         let nr = reps.len() as f64;
         let zc = self.centres();
         let nb = zc.len();
+        // Per bin: the replicas' means and the combined within-run error.
         let combined = |series: &dyn Fn(&Replica, usize) -> &[f64], b: usize| {
             let near: Vec<&[f64]> = reps
                 .iter()
                 .flat_map(|r| (b.saturating_sub(3)..(b + 4).min(nb)).map(move |k| series(r, k)))
                 .collect();
             let tau = pooled_tau(&near);
-            let (mut m, mut e2) = (0.0, 0.0);
+            let mut e2 = 0.0;
+            let mut means = Vec::new();
             for r in reps {
                 let (mean, err) = mean_and_error(series(r, b), tau);
-                m += mean / nr;
+                means.push(mean);
                 e2 += err * err / (nr * nr);
             }
-            (m, e2.sqrt())
+            (means, e2.sqrt())
+        };
+        let mean_of = |m: &[f64]| m.iter().sum::<f64>() / nr;
+        let inner: Vec<usize> = (0..nb).filter(|&b| self.inner(zc[b])).collect();
+        let var: Vec<(Vec<f64>, f64)> = (0..nb)
+            .map(|b| combined(&|r, k| &r.var_series[k], b))
+            .collect();
+        let (var_err, var_k) = {
+            let (m, e): (Vec<Vec<f64>>, Vec<f64>) = inner.iter().map(|&b| var[b].clone()).unzip();
+            let (scaled, k) = scaled_to_scatter(&m, &e);
+            let mut all: Vec<f64> = var.iter().map(|v| v.1 * k.max(1.0)).collect();
+            for (&b, s) in inner.iter().zip(scaled) {
+                all[b] = s;
+            }
+            (all, k)
+        };
+        let temp: Vec<(Vec<f64>, f64)> = if self.moving {
+            (0..nb)
+                .map(|b| combined(&|r, k| &r.temp_series[k], b))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let (temp_err, temp_k) = {
+            let (m, e): (Vec<Vec<f64>>, Vec<f64>) = temp.iter().cloned().unzip();
+            scaled_to_scatter(&m, &e)
         };
         let mut eqb = EquilibriumBins {
             z: zc.clone(),
-            variance_dev: vec![],
-            variance_err: vec![],
-            temperature: vec![],
-            temperature_err: vec![],
+            variance_dev: var.iter().map(|v| mean_of(&v.0) - 1.0).collect(),
+            variance_err: var_err,
+            temperature: temp.iter().map(|t| mean_of(&t.0)).collect(),
+            temperature_err: temp_err,
             variance_mean: (f64::NAN, f64::NAN),
             temperature_mean: (f64::NAN, f64::NAN),
+            variance_scatter_ratio: var_k,
+            temperature_scatter_ratio: temp_k,
             variance_pass: true,
             temperature_pass: true,
         };
         let mut checks: [Vec<Check>; 4] = Default::default();
-        for (b, &zb) in zc.iter().enumerate() {
-            let (m, err) = combined(&|r, k| &r.var_series[k], b);
-            eqb.variance_dev.push(m - 1.0);
-            eqb.variance_err.push(err);
-            if self.inner(zb) {
-                checks[0].push(Check::new(
-                    "φ variance per bin",
-                    m - 1.0,
-                    err,
-                    0.01,
-                    0.15,
-                    ErrorSource::Series,
-                ));
-            }
-            if self.moving {
-                let (t, terr) = combined(&|r, k| &r.temp_series[k], b);
-                eqb.temperature.push(t);
-                eqb.temperature_err.push(terr);
-                checks[2].push(Check::new(
-                    "T per bin",
-                    t - 1.0,
-                    terr,
-                    0.01,
-                    0.05,
-                    ErrorSource::Series,
-                ));
-            }
+        for &b in &inner {
+            checks[0].push(Check::new(
+                "φ variance per bin",
+                eqb.variance_dev[b],
+                eqb.variance_err[b],
+                0.01,
+                0.15,
+                ErrorSource::Series,
+            ));
+        }
+        for (t, e) in eqb.temperature.iter().zip(&eqb.temperature_err) {
+            checks[2].push(Check::new(
+                "T per bin",
+                t - 1.0,
+                *e,
+                0.01,
+                0.05,
+                ErrorSource::Series,
+            ));
         }
         let mean = |g: &[Check]| {
             let n = g.len().max(1) as f64;
@@ -866,7 +926,9 @@ impl Setup<'_> {
         let vmean = &r.checks[4][0];
         let _ = writeln!(
             table,
-            "\nEquilibrium (both walls 0.4), within-run errors (τ_int pooled over neighbouring bins): φ variance vs Eq. (31) beyond one support from the walls: mean {:+.2} % ± {:.2} % (allowed ±{:.2} %: {}); per bin worst |dev| = {:.2} %, worst |dev|/σ = {:.1} (allowed 1 % + {:.2} σ: {}); nearest the walls {:+.2} % and {:+.2} % (not judged)",
+            "\nEquilibrium (both walls 0.4), within-run errors (τ_int pooled over neighbouring bins, scaled up to the replicas' scatter where larger: ×{:.2} for the variance, ×{:.2} for T): φ variance vs Eq. (31) beyond one support from the walls: mean {:+.2} % ± {:.2} % (allowed ±{:.2} %: {}); per bin worst |dev| = {:.2} %, worst |dev|/σ = {:.1} (allowed 1 % + {:.2} σ: {}); nearest the walls {:+.2} % and {:+.2} % (not judged)",
+            eqb.variance_scatter_ratio.max(1.0),
+            eqb.temperature_scatter_ratio.max(1.0),
             100.0 * eqb.variance_mean.0,
             100.0 * eqb.variance_mean.1,
             100.0 * vmean.bound,
@@ -1183,20 +1245,20 @@ mod verdict_tests {
                     let reps: Vec<Replica> = (0..4)
                         .map(|k| replica(s, 1000 * t + k, 0.005, 0.0))
                         .collect();
-                    s.judge(25.0, &reps).verdict == Verdict::Fail
+                    s.judge(25.0, reps).verdict == Verdict::Fail
                 })
                 .count();
             let rate = fails as f64 / trials as f64;
             assert!(rate <= FAMILY_ALPHA + 3.0 * 0.013, "false failures {rate}");
             // An RMS excess of 3 % of Δφ at t = 500 (three times the allowance) fails.
             let reps: Vec<Replica> = (0..4).map(|k| replica(s, 7 + k, 0.005, 0.03)).collect();
-            let r = s.judge(25.0, &reps);
+            let r = s.judge(25.0, reps);
             assert_eq!(r.rows[0].verdict, Verdict::Fail, "{}", r.table_markdown);
             assert_eq!(r.rows[1].verdict, Verdict::Pass, "{}", r.table_markdown);
             // With 2 replicas and bin noise of 3 % of Δφ (a sampling error of 2.1 %) a profile
             // is not resolved: its bound exceeds the 2 % excess the check must catch.
             let reps: Vec<Replica> = (0..2).map(|k| replica(s, 9 + k, 0.03, 0.0)).collect();
-            let r = s.judge(25.0, &reps);
+            let r = s.judge(25.0, reps);
             assert_eq!(
                 r.rows[1].verdict,
                 Verdict::Unresolved,

@@ -56,7 +56,7 @@ pub struct MultiscaleDiffusionOptions {
 }
 
 /// Timing of one set-up.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct Cost {
     /// "multiscale" or "all fine".
     pub case: String,
@@ -71,10 +71,13 @@ pub struct Cost {
 }
 
 /// The cost comparison.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct CostReport {
     /// Steps timed (after the melting steps).
     pub steps: u64,
+    /// Melting steps before the timing.
+    #[serde(default)]
+    pub warm: u64,
     /// The multiscale set-up.
     pub multiscale: Cost,
     /// The same fluid, all fine.
@@ -217,13 +220,11 @@ fn time_cases(
         .collect())
 }
 
-/// `mesomix validate multiscale-diffusion`: writes `multiscale_diffusion.{md,json,svg,png}`.
-pub fn multiscale_diffusion(
+/// Build the Sec. VI set-up of `o` and hand it to `f` (the run and `--replot` share it).
+fn with_setup<T>(
     o: &MultiscaleDiffusionOptions,
-    workers: usize,
-    out: &Path,
-    log: &(dyn Fn(&str) + Sync),
-) -> Result<MultiscaleDiffusionReport, ValidateError> {
+    f: impl FnOnce(&Setup, usize) -> T,
+) -> Result<T, ValidateError> {
     let w = o.width;
     if !(w >= 25.0 && (w / 25.0).fract() == 0.0) {
         return Err(ValidateError::Config {
@@ -278,7 +279,20 @@ pub fn multiscale_diffusion(
             fine_mass: 100.0,
         }),
     };
-    let diffusion = setup.run(w, replicas, o.seed, workers, log)?;
+    Ok(f(&setup, replicas))
+}
+
+/// `mesomix validate multiscale-diffusion`: writes `multiscale_diffusion.{md,json,svg,png}`.
+pub fn multiscale_diffusion(
+    o: &MultiscaleDiffusionOptions,
+    workers: usize,
+    out: &Path,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<MultiscaleDiffusionReport, ValidateError> {
+    let w = o.width;
+    let diffusion = with_setup(o, |setup, replicas| {
+        setup.run(w, replicas, o.seed, workers, log)
+    })??;
     // Cost: both set-ups side by side, one thread each.
     let (t_warm, t_time) = match o.length {
         Length::Full => (100.0, 200.0),
@@ -303,10 +317,47 @@ pub fn multiscale_diffusion(
         .expect("two cases");
     let cost = CostReport {
         steps,
+        warm,
         speedup: all_fine.seconds_per_step / multiscale.seconds_per_step,
         multiscale,
         all_fine,
     };
+    finish(o, diffusion, cost, out)
+}
+
+/// `mesomix validate multiscale-diffusion --replot`: judge the run in `out` again from its
+/// `multiscale_diffusion.json` (the replicas' measurements and the timing) and rewrite the
+/// table and the figure; nothing is run. `o` must be the options of that run.
+pub fn replot(
+    o: &MultiscaleDiffusionOptions,
+    out: &Path,
+) -> Result<MultiscaleDiffusionReport, ValidateError> {
+    let path = out.join("multiscale_diffusion.json");
+    let bad = |e: String| {
+        ValidateError::Output(mesomix_run::output::OutputError {
+            path: path.clone(),
+            source: std::io::Error::other(e),
+        })
+    };
+    let text = std::fs::read_to_string(&path).map_err(|e| bad(e.to_string()))?;
+    let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let diffusion = with_setup(o, |setup, _| {
+        setup.rejudge(o.width, &json["diffusion"]["raw"])
+    })?
+    .map_err(bad)?;
+    let cost: CostReport =
+        serde_json::from_value(json["cost"].clone()).map_err(|e| bad(e.to_string()))?;
+    finish(o, diffusion, cost, out)
+}
+
+/// The table with the cost, the report and its files.
+fn finish(
+    o: &MultiscaleDiffusionOptions,
+    diffusion: DiffusionReport,
+    cost: CostReport,
+    out: &Path,
+) -> Result<MultiscaleDiffusionReport, ValidateError> {
+    let (w, steps, warm) = (o.width, cost.steps, cost.warm);
     let mut table = diffusion.table_markdown.clone();
     let _ = writeln!(
         table,

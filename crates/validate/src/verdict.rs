@@ -204,39 +204,81 @@ pub fn over_replicas(x: &[f64]) -> (f64, f64) {
 }
 
 /// The integrated autocorrelation time (in entries) shared by several series of the same
-/// process: their normalised autocorrelation functions averaged (each series about its own
-/// mean), summed with Sokal's window (up to the first lag M ≥ 6 τ(M)). Pooling makes τ usable
-/// where one series is too short to give its own; NaN when no series has 8 entries.
+/// process: their normalised autocorrelation functions ρ(k) averaged (each series about its own
+/// mean) and summed by Geyer's initial monotone sequence, τ = −1 + 2 Σ_m Γ_m with
+/// Γ_m = ρ(2m) + ρ(2m + 1), summed while positive and made non-increasing. Pooling makes τ
+/// usable where one series is too short to give its own. No estimator from one run sees a
+/// relaxation as slow as the series is long (a bin's φ² carries the box's slow φ modes): the
+/// validations that can compare it with a replica scatter do ([`scaled_to_scatter`]). NaN
+/// when no series has 8 entries.
 pub fn pooled_tau(series: &[&[f64]]) -> f64 {
     let usable: Vec<&[f64]> = series.iter().copied().filter(|s| s.len() >= 8).collect();
     if usable.is_empty() {
         return f64::NAN;
     }
     let n_min = usable.iter().map(|s| s.len()).min().unwrap_or(0);
-    let acf = |s: &[f64], k: usize| {
-        let n = s.len();
-        let m = s.iter().sum::<f64>() / n as f64;
-        let c0 = s.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n as f64;
-        if c0 <= 0.0 {
-            return 0.0;
-        }
-        s[..n - k]
+    let centred: Vec<(Vec<f64>, f64)> = usable
+        .iter()
+        .map(|s| {
+            let n = s.len() as f64;
+            let m = s.iter().sum::<f64>() / n;
+            let d: Vec<f64> = s.iter().map(|v| v - m).collect();
+            let c0 = d.iter().map(|v| v * v).sum::<f64>() / n;
+            (d, c0)
+        })
+        .collect();
+    let rho = |k: usize| {
+        centred
             .iter()
-            .zip(&s[k..])
-            .map(|(a, b)| (a - m) * (b - m))
+            .map(|(d, c0)| {
+                if *c0 <= 0.0 {
+                    return 0.0;
+                }
+                let n = d.len();
+                d[..n - k]
+                    .iter()
+                    .zip(&d[k..])
+                    .map(|(a, b)| a * b)
+                    .sum::<f64>()
+                    / n as f64
+                    / c0
+            })
             .sum::<f64>()
-            / n as f64
-            / c0
+            / centred.len() as f64
     };
-    let mut tau = 1.0;
-    for k in 1..n_min / 2 {
-        let rho = usable.iter().map(|s| acf(s, k)).sum::<f64>() / usable.len() as f64;
-        tau += 2.0 * rho;
-        if k as f64 >= 6.0 * tau {
+    let mut sum = 0.0;
+    let mut last = f64::INFINITY;
+    for m in 0..n_min / 2 {
+        if 2 * m + 1 >= n_min {
             break;
         }
+        let gamma = (rho(2 * m) + rho(2 * m + 1)).min(last);
+        if gamma <= 0.0 {
+            break;
+        }
+        sum += gamma;
+        last = gamma;
     }
-    tau.max(1.0)
+    (2.0 * sum - 1.0).max(1.0)
+}
+
+/// Within-run standard errors `err[b]` of per-replica means `means[b][r]` (bins b, replicas
+/// r) scaled up to the replicas' scatter where that is larger: k² = mean over bins of
+/// (scatter error² / err²), each bin's error × max(1, k). The scatter of r replicas pooled over
+/// n_b bins has n_b (r − 1) degrees of freedom, enough at r = 2 to show a within-run error
+/// that misses a slow relaxation. Returns the scaled errors and k.
+pub fn scaled_to_scatter(means: &[Vec<f64>], err: &[f64]) -> (Vec<f64>, f64) {
+    let ratios: Vec<f64> = means
+        .iter()
+        .zip(err)
+        .filter(|(m, e)| m.len() >= 2 && **e > 0.0)
+        .map(|(m, e)| (over_replicas(m).1 / e).powi(2))
+        .collect();
+    if ratios.is_empty() {
+        return (err.to_vec(), f64::NAN);
+    }
+    let k = (ratios.iter().sum::<f64>() / ratios.len() as f64).sqrt();
+    (err.iter().map(|e| e * k.max(1.0)).collect(), k)
 }
 
 /// Mean and standard error of a series given its τ_int (in entries).
@@ -338,5 +380,32 @@ mod tests {
         let refs: Vec<&[f64]> = ar.iter().map(|s| s.as_slice()).collect();
         let t = pooled_tau(&refs);
         assert!((t - 9.0).abs() < 3.0 * 0.11 * 9.0, "AR(1) τ {t}");
+    }
+
+    /// Replica means that scatter as their errors say leave the errors alone (k ≈ 1 over 200
+    /// bins of 2 replicas: its relative error is about 1/√200 = 7 %); means that scatter twice
+    /// as much get errors twice as large.
+    #[test]
+    fn errors_scale_up_to_the_replica_scatter_and_never_down() {
+        let z = normals(400, 400);
+        let err = vec![0.01; 200];
+        let honest: Vec<Vec<f64>> = (0..200)
+            .map(|b| {
+                vec![
+                    0.01 * 2f64.sqrt() * z[2 * b],
+                    0.01 * 2f64.sqrt() * z[2 * b + 1],
+                ]
+            })
+            .collect();
+        let (e, k) = scaled_to_scatter(&honest, &err);
+        assert!((k - 1.0).abs() < 3.0 * 0.07, "k {k}");
+        assert!(e.iter().all(|&x| x >= 0.01));
+        let wide: Vec<Vec<f64>> = honest
+            .iter()
+            .map(|m| m.iter().map(|x| 2.0 * x).collect())
+            .collect();
+        let (e, k2) = scaled_to_scatter(&wide, &err);
+        assert!((k2 / k - 2.0).abs() < 1e-12);
+        assert!((e[0] - 0.01 * k2).abs() < 1e-15);
     }
 }

@@ -154,14 +154,9 @@ pub struct DiffusionOptions {
 /// Fluid span of `diffusion-walls` (MODEL §9).
 const L_DIFF: f64 = 160.0;
 
-/// `mesomix validate diffusion-walls`: writes `diffusion_walls.{md,json}` and
-/// `diffusion_walls.{svg,png}`.
-pub fn diffusion_walls(
-    o: &DiffusionOptions,
-    workers: usize,
-    out: &Path,
-    log: &(dyn Fn(&str) + Sync),
-) -> Result<DiffusionReport, ValidateError> {
+/// Build the `diffusion-walls` set-up of `o` and hand it to `f` (the run and `--replot` share
+/// it).
+fn with_diffusion_setup<T>(o: &DiffusionOptions, f: impl FnOnce(&Setup) -> T) -> T {
     // Fixed lattice: explicit SPH diffusion is accurate at Δt = 0.5 (MODEL §6's numbers are at
     // Δt = 1); moving: Δt = 0.05 (c Δt/h = 0.04).
     let dt = if o.moving { 0.05 } else { 0.5 };
@@ -215,7 +210,50 @@ pub fn diffusion_walls(
         support: 12.0,
         band: None,
     };
-    let report = setup.run(o.width, o.replicas, o.seed, workers, log)?;
+    f(&setup)
+}
+
+/// `mesomix validate diffusion-walls`: writes `diffusion_walls.{md,json}` and
+/// `diffusion_walls.{svg,png}`.
+pub fn diffusion_walls(
+    o: &DiffusionOptions,
+    workers: usize,
+    out: &Path,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<DiffusionReport, ValidateError> {
+    let report = with_diffusion_setup(o, |setup| {
+        setup.run(o.width, o.replicas, o.seed, workers, log)
+    })?;
+    write_diffusion(o, report, out)
+}
+
+/// `mesomix validate diffusion-walls --replot`: judge the run in `out` again from its
+/// `diffusion_walls.json` and rewrite the table and the figure; nothing is run. `o` must be the
+/// options of that run.
+pub fn diffusion_walls_replot(
+    o: &DiffusionOptions,
+    out: &Path,
+) -> Result<DiffusionReport, ValidateError> {
+    let path = out.join("diffusion_walls.json");
+    let bad = |e: String| {
+        ValidateError::Output(mesomix_run::output::OutputError {
+            path: path.clone(),
+            source: std::io::Error::other(e),
+        })
+    };
+    let text = std::fs::read_to_string(&path).map_err(|e| bad(e.to_string()))?;
+    let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let report =
+        with_diffusion_setup(o, |setup| setup.rejudge(o.width, &json["raw"])).map_err(bad)?;
+    write_diffusion(o, report, out)
+}
+
+/// Write the report's table, JSON and figure.
+fn write_diffusion(
+    o: &DiffusionOptions,
+    report: DiffusionReport,
+    out: &Path,
+) -> Result<DiffusionReport, ValidateError> {
     let caption = format!(
         "φ(z) between walls (0.4 | 0.6), {}, m = 100",
         if o.moving { "SDPD" } else { "fixed lattice" }

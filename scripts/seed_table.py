@@ -1,0 +1,117 @@
+#!/usr/bin/env python3
+"""The seed table of issue #22: how the verdicts of `mesomix validate NAME --quick --seed S` fall
+over independent seeds, and how well the runs' own error bars cover their deviations.
+
+    python3 scripts/seed_table.py DIR [DIR ...]
+
+Each DIR is the output directory of one validation run (`--out DIR`). For each it prints the
+verdict (from the table's closing line), the number of checks passed / not resolved / failed,
+and the coverage of the error bars: among the checks whose error comes from the run's own series
+(τ_int errors; not the replica scatter, whose t-distribution has heavy tails at 2 replicas), the
+fraction with |deviation| > 2σ (4.6 % if the σ are right and the deviations are noise) and the
+largest |deviation|/σ. Plain Python 3, no packages.
+"""
+
+import json
+import os
+import re
+import sys
+
+STEMS = [
+    "multiscale_diffusion",
+    "diffusion_walls",
+    "fig1",
+    "flow_equilibrium",
+    "viscosity",
+    "couette",
+    "poiseuille",
+    "multiscale_equilibrium",
+]
+
+
+def verdict_line(md):
+    for line in md.splitlines():
+        if line.startswith("**Verdict:"):
+            return line
+    return ""
+
+
+def checks_of(stem, data):
+    """(value, stderr, source, verdict) of every check the JSON records."""
+    if stem == "multiscale_diffusion":
+        data = data["diffusion"]
+    if stem in ("multiscale_diffusion", "diffusion_walls"):
+        return [(c["value"], c["stderr"], c["source"], c["verdict"]) for g in data["checks"] for c in g]
+    if stem in ("couette", "poiseuille"):
+        return [
+            (c["value"], c["stderr"], c["source"], c["verdict"])
+            for r in data["rows"]
+            for g in r["checks"]
+            for c in g
+        ]
+    if stem == "fig1":
+        return [
+            (r["deviation"] - r["reference"], r["deviation_stderr"], "series", r.get("verdict", ""))
+            for r in data
+        ]
+    if stem == "flow_equilibrium":
+        last = data["rows"][-1] if isinstance(data, dict) else data[-1]
+        return [(t - 1.0, e, "series", "") for t, e in zip(last["temperature_xyz"], last["temperature_stderr"])]
+    if stem == "viscosity":
+        return [
+            (r["error"], r["eta_measured_stderr"] / r["eta"], {"replicas": r["estimates"]}, r["verdict"])
+            for r in data
+        ]
+    return []
+
+
+def summarise(d):
+    for stem in STEMS:
+        jp = os.path.join(d, stem + ".json")
+        if os.path.exists(jp):
+            break
+    else:
+        return None
+    with open(jp) as f:
+        data = json.load(f)
+    md_path = os.path.join(d, stem + ".md")
+    md = open(md_path).read() if os.path.exists(md_path) else ""
+    line = verdict_line(md)
+    m = re.match(r"\*\*Verdict: ([^*]+)\*\*", line)
+    verdict = m.group(1) if m else "?"
+    checks = checks_of(stem, data)
+    counts = {v: sum(1 for c in checks if c[3] == v) for v in ("pass", "unresolved", "fail")}
+    zs = [abs(v) / e for v, e, s, _ in checks if s == "series" and e and e > 0]
+    beyond = sum(1 for z in zs if z > 2.0)
+    return {
+        "dir": d,
+        "validation": stem,
+        "verdict": verdict,
+        "counts": counts,
+        "series_checks": len(zs),
+        "beyond_2sigma": beyond,
+        "max_z": max(zs) if zs else float("nan"),
+    }
+
+
+def main(dirs):
+    rows = [r for r in (summarise(d) for d in dirs) if r]
+    print("| validation | run | verdict | checks pass / not resolved / fail | own-error checks beyond 2σ | largest \\|dev\\|/σ |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        c = r["counts"]
+        share = f"{r['beyond_2sigma']} of {r['series_checks']}" if r["series_checks"] else "—"
+        print(
+            f"| {r['validation']} | {os.path.basename(r['dir'].rstrip('/'))} | {r['verdict']} | "
+            f"{c['pass']} / {c['unresolved']} / {c['fail']} | {share} | {r['max_z']:.2f} |"
+        )
+    total = sum(r["series_checks"] for r in rows)
+    beyond = sum(r["beyond_2sigma"] for r in rows)
+    if total:
+        print(f"\nAll runs: {beyond} of {total} own-error checks beyond 2σ ({100.0 * beyond / total:.1f} %; 4.6 % expected for noise).")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 2:
+        sys.exit(__doc__)
+    main(sys.argv[1:])
