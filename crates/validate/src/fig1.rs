@@ -124,7 +124,7 @@ pub struct Fig1Row {
     /// paper's scheme; 0 for the exact laws) + q σ at the row's share of the table's
     /// false-failure rate ([`crate::verdict`]).
     pub tolerance: f64,
-    /// The row's verdict (a row must catch a deviation of 2 % beyond its allowance).
+    /// The row's verdict (a row must catch a deviation of 3 % beyond its allowance).
     #[serde(default = "unjudged")]
     pub verdict: Verdict,
     /// Not failed (pass or not resolved).
@@ -154,7 +154,8 @@ pub struct Fig1Report {
 }
 
 /// Judge the rows as one family ([`crate::verdict::judge`]): row k's check is
-/// |deviation − reference| ≤ allowance + q σ; it must catch a deviation of allowance + 2 %.
+/// |deviation − reference| ≤ allowance + q σ; it must catch a variance off by allowance + 3 %
+/// (the full table's σ ≈ 0.3 % resolves 1 %; the quick one's 0.6–0.9 % at q ≈ 3 resolves 3 %).
 fn judged(mut rows: Vec<Fig1Row>) -> Fig1Report {
     let mut checks: Vec<Check> = rows
         .iter()
@@ -169,7 +170,7 @@ fn judged(mut rows: Vec<Fig1Row>) -> Fig1Report {
                 r.deviation - r.reference,
                 r.deviation_stderr,
                 allowance,
-                allowance + 0.02,
+                allowance + 0.03,
                 ErrorSource::Series,
             )
         })
