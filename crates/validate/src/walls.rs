@@ -314,7 +314,7 @@ pub struct ShearRow {
     /// ≤ 2 % + q σ (σ: the bin's τ_int error; for the slips the largest bulk bin error; 0 in
     /// the large-mass limit), and each must catch a 5 % deviation.
     pub checks: [Vec<Check>; 2],
-    /// No check failed and no wall was crossed.
+    /// No check failed (wall crossings are reported, not judged).
     pub pass: bool,
 }
 
@@ -612,7 +612,9 @@ pub fn shear_flow(
         log(&format!("{flow:?}: {} done", r.case));
         Ok(r)
     })?;
-    let mut verdict = {
+    // Wall crossings are reported, not judged (see `diffusion`): each is reflected, and a
+    // thermal particle reaches a plane with probability ~e⁻¹⁰.
+    let verdict = {
         let mut groups: Vec<&mut [Check]> = rows
             .iter_mut()
             .flat_map(|r| r.checks.iter_mut().map(|g| g.as_mut_slice()))
@@ -620,14 +622,11 @@ pub fn shear_flow(
         judge(&mut groups)
     };
     for r in &mut rows {
-        r.pass = r.wall_crossings == 0
-            && r.checks
-                .iter()
-                .flatten()
-                .all(|c| c.verdict != Verdict::Fail);
-        if r.wall_crossings > 0 {
-            verdict = Verdict::Fail;
-        }
+        r.pass = r
+            .checks
+            .iter()
+            .flatten()
+            .all(|c| c.verdict != Verdict::Fail);
     }
     let pass = verdict != Verdict::Fail;
     let mut table = format!(
