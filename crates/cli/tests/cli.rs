@@ -360,19 +360,18 @@ fn multiscale_diffusion_smoke_run_writes_its_outputs_and_follows_the_exact_serie
     // the acceptance, so the exit code may be 1 (some tolerance of the table missed) but the run
     // must finish and write its files.
     let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "validate",
+        "multiscale-diffusion",
+        "--smoke",
+        "--width",
+        "25",
+        "--replicas",
+        "2",
+    ];
     let out = mesomix()
-        .args([
-            "validate",
-            "multiscale-diffusion",
-            "--smoke",
-            "--width",
-            "25",
-            "--replicas",
-            "2",
-            "--threads",
-            "2",
-            "--out",
-        ])
+        .args(args)
+        .args(["--threads", "2", "--out"])
         .arg(dir.path())
         .output()
         .unwrap();
@@ -388,17 +387,8 @@ fn multiscale_diffusion_smoke_run_writes_its_outputs_and_follows_the_exact_serie
     let md = std::fs::read_to_string(dir.path().join("multiscale_diffusion.md")).unwrap();
     assert!(md.contains("**Verdict: "), "{md}");
     let again = mesomix()
-        .args([
-            "validate",
-            "multiscale-diffusion",
-            "--smoke",
-            "--width",
-            "25",
-            "--replicas",
-            "2",
-            "--replot",
-            "--out",
-        ])
+        .args(args)
+        .args(["--replot", "--out"])
         .arg(dir.path())
         .output()
         .unwrap();

@@ -48,6 +48,24 @@ pub enum ValidateError {
     Plot(String),
 }
 
+/// An earlier run's report, `out/<file>`, for `--replot`: its JSON and a maker of errors that
+/// name the file.
+pub fn read_report(
+    out: &std::path::Path,
+    file: &str,
+) -> Result<(serde_json::Value, impl Fn(String) -> ValidateError), ValidateError> {
+    let path = out.join(file);
+    let bad = move |e: String| {
+        ValidateError::Output(mesomix_run::output::OutputError {
+            path: path.clone(),
+            source: std::io::Error::other(e),
+        })
+    };
+    let text = std::fs::read_to_string(out.join(file)).map_err(|e| bad(e.to_string()))?;
+    let json = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    Ok((json, bad))
+}
+
 /// Write a validation's results: `<stem>.md` (the table), `<stem>.json` (the rows) and the
 /// figure as `<plot>.svg` and `<plot>.png`.
 pub fn write_report(

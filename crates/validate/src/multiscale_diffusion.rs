@@ -332,19 +332,11 @@ pub fn replot(
     o: &MultiscaleDiffusionOptions,
     out: &Path,
 ) -> Result<MultiscaleDiffusionReport, ValidateError> {
-    let path = out.join("multiscale_diffusion.json");
-    let bad = |e: String| {
-        ValidateError::Output(mesomix_run::output::OutputError {
-            path: path.clone(),
-            source: std::io::Error::other(e),
-        })
-    };
-    let text = std::fs::read_to_string(&path).map_err(|e| bad(e.to_string()))?;
-    let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let (json, bad) = crate::read_report(out, "multiscale_diffusion.json")?;
     let diffusion = with_setup(o, |setup, _| {
         setup.rejudge(o.width, &json["diffusion"]["raw"])
     })?
-    .map_err(bad)?;
+    .map_err(&bad)?;
     let cost: CostReport =
         serde_json::from_value(json["cost"].clone()).map_err(|e| bad(e.to_string()))?;
     finish(o, diffusion, cost, out)

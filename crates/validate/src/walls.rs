@@ -234,15 +234,7 @@ pub fn diffusion_walls_replot(
     o: &DiffusionOptions,
     out: &Path,
 ) -> Result<DiffusionReport, ValidateError> {
-    let path = out.join("diffusion_walls.json");
-    let bad = |e: String| {
-        ValidateError::Output(mesomix_run::output::OutputError {
-            path: path.clone(),
-            source: std::io::Error::other(e),
-        })
-    };
-    let text = std::fs::read_to_string(&path).map_err(|e| bad(e.to_string()))?;
-    let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let (json, bad) = crate::read_report(out, "diffusion_walls.json")?;
     let report =
         with_diffusion_setup(o, |setup| setup.rejudge(o.width, &json["raw"])).map_err(bad)?;
     write_diffusion(o, report, out)
