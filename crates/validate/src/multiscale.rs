@@ -19,7 +19,7 @@
 //! variances are held to the Stirling law's (MODEL §4.4: the paper scheme gives nearly the same).
 //! Background pressure p_b = 0 (at p_b = c²ρ_0 the particles are jammed: docs/validation.md).
 
-use crate::verdict::{Check, ErrorSource, Verdict, judge, summary};
+use crate::verdict::{Check, ErrorSource, Verdict, judge, over_replicas, summary};
 use crate::{ValidateError, advance, case_config, run_jobs, start, write_report};
 use mesomix_engine::multiscale::{Zone, nearest_interface, zone};
 use mesomix_engine::spec::Entropy;
@@ -449,21 +449,13 @@ fn equilibrium_case(
     })
 }
 
-/// Mean and standard error over replicas (seed scatter).
-fn over_seeds(x: &[f64]) -> (f64, f64) {
-    let n = x.len() as f64;
-    let m = x.iter().sum::<f64>() / n;
-    let v = x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-    (m, (v / n).sqrt())
-}
-
 /// Combine the replicas of one case: means over seeds, errors from the seed scatter (the
 /// temperature's from the runs' own errors, pooled); the pass flags are set by the table's
 /// judgement ([`row_checks`]).
 fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
     let mut out = reps[0].clone();
     let pick =
-        |f: &dyn Fn(&MultiscaleRow) -> f64| over_seeds(&reps.iter().map(f).collect::<Vec<_>>());
+        |f: &dyn Fn(&MultiscaleRow) -> f64| over_replicas(&reps.iter().map(f).collect::<Vec<_>>());
     let region = |sel: &dyn Fn(&MultiscaleRow) -> &RegionStats| {
         let r0 = sel(&reps[0]).clone();
         RegionStats {
