@@ -156,7 +156,21 @@ pub struct Fig1Report {
 /// Judge the rows as one family ([`crate::verdict::judge`]): row k's check is
 /// |deviation − reference| ≤ allowance + q σ; it must catch a variance off by allowance + 3 %
 /// (the full table's σ ≈ 0.3 % resolves 1 %; the quick one's 0.6–0.9 % at q ≈ 3 resolves 3 %).
+///
+/// σ is pooled over the three φ̄ of one scheme and mass: the relative error of a variance is
+/// √(2τ/(N_p T)), and τ, the relaxation time of the φ fluctuations, does not depend on φ̄
+/// (drift and noise both scale with φ̄(1 − φ̄)), so the three rows estimate one σ. A single
+/// short series' τ_int is rough (the quick runs hold ~50 τ): over five seeds of `--quick` the
+/// rows scattered 1.1–1.3× their own errors and the lowest of them failed 2 runs in 5.
 fn judged(mut rows: Vec<Fig1Row>) -> Fig1Report {
+    let pooled = |r: &Fig1Row| {
+        let same: Vec<f64> = rows
+            .iter()
+            .filter(|o| o.scheme == r.scheme && o.mass == r.mass)
+            .map(|o| o.deviation_stderr.powi(2))
+            .collect();
+        (same.iter().sum::<f64>() / same.len().max(1) as f64).sqrt()
+    };
     let mut checks: Vec<Check> = rows
         .iter()
         .map(|r| {
@@ -168,7 +182,7 @@ fn judged(mut rows: Vec<Fig1Row>) -> Fig1Report {
             Check::new(
                 format!("{}/{} m = {} φ̄ = {}", r.scheme, r.entropy, r.mass, r.phi),
                 r.deviation - r.reference,
-                r.deviation_stderr,
+                pooled(r),
                 allowance,
                 allowance + 0.03,
                 ErrorSource::Series,
