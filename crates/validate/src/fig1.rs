@@ -9,9 +9,10 @@
 //! property of the finite box, not of the method. Its sampling error σ is from the integrated autocorrelation time of the per-sample
 //! variance estimate (Sokal's window), so it stays honest for short runs.
 //!
-//! **Tolerances** (MODEL §4.4): `generic` is held to its exact law within 2σ; `paper` (no closed
-//! form) to the paper's reported value within 2σ + 1 % (m = 25) or 2σ + 0.3 % (m ≥ 100), the
-//! allowance for its linearisation error.
+//! **Tolerances** (MODEL §4.4; judged by [`crate::verdict`]): `generic` is held to its exact law
+//! within q σ; `paper` (no closed form) to the paper's reported value within q σ + 1 % (m = 25)
+//! or q σ + 0.3 % (m ≥ 100), the allowance for its linearisation error; q is the rows' share of
+//! the table's 5 % false-failure rate and σ is pooled over the three φ̄ of a scheme and mass.
 //!
 //! **Run lengths** are chosen so that σ ≈ 0.3 % (full) or ≈ 0.9 % (`--quick`): the relative
 //! standard error of a variance is √(2τ/(N_p T)) with τ ≈ 1/(2k), k the local relaxation rate
