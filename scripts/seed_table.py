@@ -9,7 +9,8 @@ verdict (from the table's closing line), the number of checks passed / not resol
 and the coverage of the error bars: among the checks whose error comes from the run's own series
 (τ_int errors; not the replica scatter, whose t-distribution has heavy tails at 2 replicas), the
 fraction with |deviation| > 2σ (4.6 % if the σ are right and the deviations are noise) and the
-largest |deviation|/σ. Plain Python 3, no packages.
+largest |deviation|/σ; and, per validation run on several seeds, how much those checks scatter
+between the runs against their reported σ (1 if the σ are right). Plain Python 3, no packages.
 """
 
 import json
@@ -34,6 +35,23 @@ def verdict_line(md):
         if line.startswith("**Verdict:"):
             return line
     return ""
+
+
+def counts_from_line(line):
+    """Pass / not resolved / fail counts read off the verdict line, for a validation whose JSON
+    does not record each check's verdict ("(3 checks", "1 of 3 checks not resolved", the failed
+    checks' labels after FAIL)."""
+    total = re.search(r"\((\d+) checks", line)
+    n = int(total.group(1)) if total else 0
+    unresolved = re.search(r"(\d+) of \d+ checks not resolved", line)
+    u = int(unresolved.group(1)) if unresolved else 0
+    f = 0
+    if line.startswith("**Verdict: FAIL**") and "): " in line:
+        # The failed checks' labels, "; "-separated, a repeated one as "label (×k)".
+        for label in line.split("): ", 1)[1].rstrip(".").split("; "):
+            k = re.search(r"\(×(\d+)\)$", label)
+            f += int(k.group(1)) if k else 1
+    return {"pass": max(n - u - f, 0), "unresolved": u, "fail": f}
 
 
 def checks_of(stem, data):
@@ -81,10 +99,13 @@ def summarise(d):
     verdict = m.group(1) if m else "?"
     checks = checks_of(stem, data)
     counts = {v: sum(1 for c in checks if c[3] == v) for v in ("pass", "unresolved", "fail")}
+    if checks and not any(counts.values()):
+        counts = counts_from_line(line)
     zs = [abs(v) / e for v, e, s, _ in checks if s == "series" and e and e > 0]
     beyond = sum(1 for z in zs if z > 2.0)
     return {
         "dir": d,
+        "series": [(v, e) for v, e, src, _ in checks if src == "series" and e and e > 0],
         "validation": stem,
         "verdict": verdict,
         "counts": counts,
@@ -92,6 +113,21 @@ def summarise(d):
         "beyond_2sigma": beyond,
         "max_z": max(zs) if zs else float("nan"),
     }
+
+
+def between_run_ratio(runs):
+    """sqrt(Σ_c s_c² / Σ_c mean σ_c²) over the checks c that every run has (same count, same
+    order): s_c the scatter of check c's value between the runs, σ_c its reported errors. None
+    with fewer than 2 runs or differing check lists."""
+    if len(runs) < 2 or len({len(r) for r in runs}) != 1 or not runs[0]:
+        return None
+    num = den = 0.0
+    for c in range(len(runs[0])):
+        vals = [r[c][0] for r in runs]
+        mean = sum(vals) / len(vals)
+        num += sum((v - mean) ** 2 for v in vals) / (len(vals) - 1)
+        den += sum(r[c][1] ** 2 for r in runs) / len(runs)
+    return ((num / den) ** 0.5, len(runs[0]), len(runs))
 
 
 def main(dirs):
@@ -105,6 +141,13 @@ def main(dirs):
             f"| {r['validation']} | {os.path.basename(r['dir'].rstrip('/'))} | {r['verdict']} | "
             f"{c['pass']} / {c['unresolved']} / {c['fail']} | {share} | {r['max_z']:.2f} |"
         )
+    for stem in dict.fromkeys(r["validation"] for r in rows):
+        ratio = between_run_ratio([r["series"] for r in rows if r["validation"] == stem])
+        if ratio:
+            print(
+                f"\n{stem}: between the runs the own-error checks scatter {ratio[0]:.2f}× their "
+                f"reported σ (pooled over {ratio[1]} checks × {ratio[2]} runs; 1 if the σ are right)."
+            )
     total = sum(r["series_checks"] for r in rows)
     beyond = sum(r["beyond_2sigma"] for r in rows)
     if total:

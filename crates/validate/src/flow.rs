@@ -364,11 +364,33 @@ seed = {seed}
     )
 }
 
-/// The paper's case 2 at m = 100 (1000 particles, periodic 50³, η = 1.967, ζ = 0.966, c = 5)
-/// at Δt = 0.02, 0.01, 0.005, after 300 time units of equilibration: kinetic temperature per
-/// component with its sampling error, the
-/// velocity distribution against Maxwell, and the density fluctuation. Writes
-/// `flow_equilibrium.{md,json}` and `maxwell.{svg,png}`.
+/// Case 2 from a body-centred cubic start: the same fluid, mass, number density (0.008) and
+/// smoothing length, 2 × 8³ = 1024 particles in a periodic box of 8 · 5 · 2^(1/3) = 50.397.
+/// The paper's simple-cubic start is not where these particles rest under p_b = 20: it
+/// rearranges, releases heat and ages like a glass for hundreds of time units, so T_kin after
+/// 300 units of equilibration still drifted by run-dependent amounts (five quick runs scattered
+/// 2× their own error bars); the bcc lattice has the lowest pressure energy of sc, fcc, bcc and
+/// stays put (docs/equilibration.md).
+fn case2_bcc_text(dt: f64, steps: u64, equilibration: u64, seed: u64) -> String {
+    let side = 8.0 * 5.0 * 2f64.powf(1.0 / 3.0);
+    case2_text(dt, steps, equilibration, seed)
+        .replace(
+            "lengths = [50.0, 50.0, 50.0]",
+            &format!("lengths = [{side}, {side}, {side}]"),
+        )
+        .replace(
+            "hi = [50.0, 50.0, 50.0]\ncells = [10, 10, 10]",
+            &format!("hi = [{side}, {side}, {side}]\ncells = [8, 8, 8]\narrangement = \"bcc\""),
+        )
+}
+
+/// Kinetic temperature per component with its sampling error, the velocity distribution against
+/// Maxwell, and the density fluctuation of the paper's case 2 at m = 100 (η = 1.967, ζ = 0.966,
+/// c = 5, h = 6, number density 0.008, p_b = 20) at Δt = 0.02, 0.01, 0.005, from a bcc start
+/// ([`case2_bcc_text`], 1024 particles) after 100 time units of equilibration, then 400 time
+/// units averaged (`quick`: 160, ≥ 50 τ_int of T_kin — shorter series give error bars that are
+/// too small, docs/equilibration.md). Writes `flow_equilibrium.{md,json}` and
+/// `maxwell.{svg,png}`.
 pub fn flow_equilibrium(
     quick: bool,
     seed: u64,
@@ -377,10 +399,11 @@ pub fn flow_equilibrium(
     log: &(dyn Fn(&str) + Sync),
 ) -> Result<EquilibriumReport, ValidateError> {
     let dts = [0.02, 0.01, 0.005];
-    let production = if quick { 40.0 } else { 200.0 };
-    // The start lattice melts and then relaxes structurally for a few hundred time units: T_kin
-    // is still +0.9 % high averaged over 60–260, 1.0005 over 300–400 (measured, Δt = 0.01).
-    let equilibration = 300.0;
+    let production = if quick { 160.0 } else { 400.0 };
+    // From the bcc start the thermal kinetic energy first shares itself with the lattice's
+    // vibrations (T_kin 0.88 over the first 10 time units) and returns to 1 as the longest
+    // phonons thermalise: 0.977–0.990 from 10 to 60, 0.994–1.003 after (docs/equilibration.md).
+    let equilibration = 100.0;
     let seeds: Vec<(f64, u64)> = dts
         .iter()
         .zip(40..)
@@ -468,7 +491,7 @@ fn equilibrium_case(
     let label = format!("flow-equilibrium dt={dt}");
     let steps = (production / dt).round() as u64;
     let eq = (equilibration / dt).round() as u64;
-    let cfg = case_config(&label, &case2_text(dt, steps, eq, seed))?;
+    let cfg = case_config(&label, &case2_bcc_text(dt, steps, eq, seed))?;
     let mut run = start(&label, &cfg, |_| {})?;
     advance(&mut run, &label, eq, &mut |_, _| {})?;
     let mass = 100.0;
