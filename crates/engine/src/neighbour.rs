@@ -176,7 +176,7 @@ impl PairList {
     }
 
     /// Displacement r_ij of pair `p`.
-    #[inline]
+    #[inline(always)]
     pub fn displacement(&self, p: usize, pos: &[[f64; 3]], sim_box: &SimBox) -> [f64; 3] {
         let (a, b) = (self.i[p] as usize, self.j[p] as usize);
         let s = self.image[p];
