@@ -24,6 +24,25 @@ fn err(e: impl std::fmt::Display) -> PlotError {
     e.to_string()
 }
 
+/// An axis range plotters can divide into ticks: `lo..hi` widened by `pad.0` of its span below
+/// and `pad.1` above. A range that is empty or narrower than 10⁻⁹ of its magnitude becomes its
+/// centre ± 5 % of that magnitude (± 1 about 0), one that is not finite 0..1: plotters steps
+/// through a range that narrow below the numbers' resolution and never finishes (a deterministic
+/// run's φ histogram, 10⁻¹⁴ wide about 0.4, hung the run after its summary was written).
+pub fn axis_range(lo: f64, hi: f64, pad: (f64, f64)) -> (f64, f64) {
+    if !(lo.is_finite() && hi.is_finite()) {
+        return (0.0, 1.0);
+    }
+    let scale = lo.abs().max(hi.abs());
+    if hi - lo <= 1e-9 * scale || hi <= lo {
+        let mid = 0.5 * (lo + hi);
+        let half = if scale > 0.0 { 0.05 * scale } else { 1.0 };
+        return (mid - half, mid + half);
+    }
+    let span = hi - lo;
+    (lo - pad.0 * span, hi + pad.1 * span)
+}
+
 /// Something that can draw itself on any plotters backend.
 pub trait Figure {
     /// Draw onto `root` (already filled white).
@@ -140,11 +159,15 @@ fn histogram_chart<DB: DrawingBackend>(
     for r in all {
         x0 = x0.min(r.phi);
         x1 = x1.max(r.phi);
-        y1 = y1.max(r.density).max(r.gaussian_eq31).max(r.exact);
+        // Only finite densities set the axis: a run without noise has bins narrower than the
+        // resolution of φ and an infinite density in them.
+        for y in [r.density, r.gaussian_eq31, r.exact] {
+            if y.is_finite() {
+                y1 = y1.max(y);
+            }
+        }
     }
-    if !x0.is_finite() || x1 <= x0 {
-        (x0, x1) = (0.0, 1.0);
-    }
+    (x0, x1) = axis_range(x0, x1, (0.0, 0.0));
     if y1 <= 0.0 {
         y1 = 1.0;
     }
@@ -229,11 +252,7 @@ impl Figure for ThermoFigure<'_> {
             let ys: Vec<f64> = self.rows.iter().map(pick).collect();
             let lo = ys.iter().cloned().fold(f64::INFINITY, f64::min);
             let hi = ys.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-            let (lo, hi) = if lo.is_finite() && hi > lo {
-                (lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
-            } else {
-                (lo - 1.0, lo + 1.0)
-            };
+            let (lo, hi) = axis_range(lo, hi, (0.05, 0.05));
             let mut chart = ChartBuilder::on(panel)
                 .margin(8)
                 .x_label_area_size(30)
@@ -261,4 +280,52 @@ impl Figure for ThermoFigure<'_> {
 /// Kinetic temperature, pressure and density spread against time.
 pub fn thermo_plot(path: &Path, rows: &[crate::records::ThermoRow]) -> Result<(), PlotError> {
     draw_to(path, (900, 800), &ThermoFigure { rows })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axis_ranges_are_never_too_narrow_to_tick() {
+        // A normal range is padded; an empty, sub-resolution, zero or non-finite one is widened.
+        assert_eq!(axis_range(1.0, 3.0, (0.5, 0.25)), (0.0, 3.5));
+        let (lo, hi) = axis_range(0.4, 0.4 + 1e-14, (0.0, 0.0));
+        assert!(lo < 0.39 && hi > 0.41, "{lo} {hi}");
+        assert_eq!(axis_range(0.0, 0.0, (0.05, 0.05)), (-1.0, 1.0));
+        assert_eq!(axis_range(f64::NAN, 1.0, (0.0, 0.0)), (0.0, 1.0));
+        let (lo, hi) = axis_range(2.0, 1.0, (0.0, 0.0));
+        assert!(
+            (lo - 1.4).abs() < 1e-12 && (hi - 1.6).abs() < 1e-12,
+            "{lo} {hi}"
+        );
+    }
+
+    #[test]
+    fn a_histogram_of_a_deterministic_run_is_drawn() {
+        // Noise off (molecule mass 10⁻³⁰): φ does not fluctuate, the histogram's range about 0.4
+        // is ~10⁻¹⁶ wide, its bin centres fall on 0.4 and the next two floats, and the density
+        // of the one full bin is infinite. plotters used to loop forever dividing the axes
+        // into ticks.
+        let ulp = f64::from_bits(0.4f64.to_bits() + 1) - 0.4;
+        let rows = (0..60)
+            .map(|k| HistogramRow {
+                phi: 0.4 + ulp * (k * 3 / 60) as f64,
+                count: u64::from(k == 0),
+                density: if k == 0 { f64::INFINITY } else { 0.0 },
+                gaussian_eq31: 8.7e8,
+                exact: 0.0,
+            })
+            .collect();
+        let series = [HistogramSeries {
+            label: "m = 100".into(),
+            rows,
+        }];
+        let dir = tempfile::tempdir().unwrap();
+        for ext in ["svg", "png"] {
+            let path = dir.path().join(format!("h.{ext}"));
+            histogram_plot(&path, "deterministic", &series).unwrap();
+            assert!(path.metadata().unwrap().len() > 0);
+        }
+    }
 }

@@ -64,7 +64,7 @@
 //! particles of each mass in the bin per sample, masses in order of first appearance).
 
 use crate::files::{OutputError, create_dir, write_text};
-use crate::plot::{Figure, PlotError, draw_legend, draw_to};
+use crate::plot::{Figure, PlotError, axis_range, draw_legend, draw_to};
 use mesomix_engine::comm::Comm;
 use mesomix_engine::exact::{Tally, TallyReader};
 use mesomix_engine::particles::{Kind, Particles};
@@ -693,12 +693,7 @@ fn y_range(curves: &[Curve]) -> (f64, f64) {
     if !lo.is_finite() {
         return (-1.0, 1.0);
     }
-    let span = hi - lo;
-    if span <= 1e-12 * lo.abs().max(hi.abs()).max(1e-300) {
-        let d = (0.05 * lo.abs()).max(1e-3);
-        return (lo - d, hi + d);
-    }
-    (lo - 0.05 * span, hi + 0.12 * span)
+    axis_range(lo, hi, (0.05, 0.12))
 }
 
 fn draw_panel<DB: DrawingBackend>(
