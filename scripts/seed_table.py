@@ -27,6 +27,7 @@ STEMS = [
     "couette",
     "poiseuille",
     "multiscale_equilibrium",
+    "structure_factor",
 ]
 
 
@@ -80,6 +81,17 @@ def checks_of(stem, data):
             (r["error"], r["eta_measured_stderr"] / r["eta"], {"replicas": r["estimates"]}, r["verdict"])
             for r in data
         ]
+    if stem == "structure_factor":
+        # Per row of the fixed part: S(k) against its reference and Γ against the lattice
+        # eigenvalue, each with its own error (the rows' family-wise tolerance decides "pass").
+        out = []
+        for r in data:
+            if not r.get("judged", True):
+                continue
+            v = "pass" if r["pass"] else "fail"
+            out.append((r["s"] / r["s_reference"] - 1.0, r["s_stderr"] / r["s_reference"], "series", v))
+            out.append((r["gamma"] / r["gamma_lattice"] - 1.0, r["gamma_stderr"] / r["gamma_lattice"], "series", v))
+        return out
     return []
 
 
@@ -98,6 +110,9 @@ def summarise(d):
     m = re.match(r"\*\*Verdict: ([^*]+)\*\*", line)
     verdict = m.group(1) if m else "?"
     checks = checks_of(stem, data)
+    if not m and stem == "structure_factor":
+        rows_failed = sum(1 for r in data if r.get("judged", True) and not r["pass"])
+        verdict = "PASS" if rows_failed == 0 else f"FAIL ({rows_failed} rows)"
     counts = {v: sum(1 for c in checks if c[3] == v) for v in ("pass", "unresolved", "fail")}
     if checks and not any(counts.values()):
         counts = counts_from_line(line)

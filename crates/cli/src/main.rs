@@ -372,6 +372,7 @@ fn real_main() -> Result<ExitCode> {
                             validate::structure_factor::run(
                                 quick,
                                 &masses,
+                                seed,
                                 threads,
                                 &out,
                                 &mut |m| eprintln!("{m}"),

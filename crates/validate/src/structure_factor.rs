@@ -538,11 +538,13 @@ pub(crate) fn normal_quantile(checks: usize) -> f64 {
 }
 
 /// Run the validation (`quick`: a tenth of the length, shells judged only with enough
-/// relaxation times; `masses`: which of m = 100, 25 to run, all when empty) with `workers`
-/// concurrent cases, and write `structure_factor.md`, `.json`, `.svg`, `.png` into `out`.
+/// relaxation times; `masses`: which of m = 100, 25 to run, all when empty; `seed` added to every
+/// case's seed, 0 for the runs of docs/validation.md) with `workers` concurrent cases, and write
+/// `structure_factor.md`, `.json`, `.svg`, `.png` into `out`.
 pub fn run(
     quick: bool,
     masses: &[f64],
+    seed: u64,
     workers: usize,
     out: &Path,
     log: &mut (dyn FnMut(&str) + Send),
@@ -551,7 +553,7 @@ pub fn run(
     for (scheme, entropy) in SCHEMES {
         for m in MASSES {
             if masses.is_empty() || masses.contains(&m.mass) {
-                let seed = 3000 + jobs.len() as u64;
+                let seed = 3000 + jobs.len() as u64 + seed;
                 jobs.push(Job {
                     scheme,
                     entropy,

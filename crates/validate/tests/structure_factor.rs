@@ -13,7 +13,7 @@ use mesomix_validate::structure_factor::run;
 #[test]
 fn the_short_structure_factor_validation_passes_and_tells_lattice_from_continuum() {
     let dir = tempfile::tempdir().unwrap();
-    let report = run(true, &[25.0], 2, dir.path(), &mut |_| {}).unwrap();
+    let report = run(true, &[25.0], 0, 2, dir.path(), &mut |_| {}).unwrap();
     assert_eq!(report.rows.len(), 20);
     let judged: Vec<_> = report.rows.iter().filter(|r| r.judged).collect();
     assert!(judged.len() >= 8, "{}", report.table_markdown);
