@@ -46,21 +46,12 @@ h0 = 1.2
 grad_h = {grad_h}
 """
 
-WALL_LOW = """[[lattice]]
-kind = "wall"
-lo = [0.0, 0.0, 0.0]
-hi = [{lx}, {lx}, 20.0]
-cells = [{c}, {c}, 4]
-mass = 100.0
-phi = 0.4
-"""
-
-WALL_HIGH = """[[lattice]]
+WALL = """[[lattice]]
 kind = "wall"
 wall_axis = "z"
-wall_plane = 180.0
-lo = [0.0, 0.0, 180.0]
-hi = [{lx}, {lx}, 200.0]
+wall_plane = {plane}
+lo = [0.0, 0.0, {lo}]
+hi = [{lx}, {lx}, {hi}]
 cells = [{c}, {c}, 4]
 mass = 100.0
 phi = 0.4
@@ -105,9 +96,9 @@ def one_resolution(steps, dt, walls, profile, smoothing, cross=50.0):
     if smoothing is not None:
         text += SMOOTHING.format(grad_h="true" if smoothing else "false")
     if walls:
-        text += WALL_LOW.format(lx=cross, c=c)
+        text += WALL.format(plane=20.0, lo=0.0, hi=20.0, lx=cross, c=c)
         text += LATTICE.format(lo=20.0, hi=180.0, lx=cross, c=c, cz=32)
-        text += WALL_HIGH.format(lx=cross, c=c)
+        text += WALL.format(plane=180.0, lo=180.0, hi=200.0, lx=cross, c=c)
         text += EVENT.format(at=steps * dt / 2)
     else:
         text += LATTICE.format(lo=0.0, hi=200.0, lx=cross, c=c, cz=40)
