@@ -972,3 +972,21 @@ impl Figure for ViscosityFigure<'_> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_bcc_case_has_the_paper_density_and_1024_particles() {
+        // `case2_bcc_text` edits case 2's text; an edit that no longer matches would silently
+        // give back the simple-cubic start.
+        let cfg = case_config("bcc", &case2_bcc_text(0.01, 10, 0, 1)).unwrap();
+        let spec = &cfg.sim;
+        let l = spec.sim_box.lengths;
+        let n: usize = spec.lattices.iter().map(|lat| lat.count()).sum();
+        assert_eq!(n, 1024);
+        let density = n as f64 / (l[0] * l[1] * l[2]);
+        assert!((density - 0.008).abs() < 1e-9, "number density {density}");
+    }
+}
