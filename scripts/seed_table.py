@@ -81,6 +81,20 @@ def checks_of(stem, data):
             (r["error"], r["eta_measured_stderr"] / r["eta"], {"replicas": r["estimates"]}, r["verdict"])
             for r in data
         ]
+    if stem == "multiscale_equilibrium":
+        # Per row: T per bin against 1 (own errors, pooled over the replicas' series), the two
+        # variances against the exact law and the fine − coarse offset (replica scatter). The
+        # JSON keeps a verdict per kind, not per check: the counts come from the closing line.
+        out = []
+        for r in data["rows"]:
+            reps = {"replicas": len(r["seeds"])}
+            for t, e in r["temperature"]:
+                out.append((t - 1.0, e, "series", ""))
+            for part in ("fine", "coarse"):
+                (v, e), th = r[part]["variance"], r[part]["variance_theory"]
+                out.append((v / th - 1.0, e / th, reps, ""))
+            out.append((r["offset"][0] - r["offset"][2], r["offset"][1], reps, ""))
+        return out
     if stem == "structure_factor":
         # Per row of the fixed part: S(k) against its reference and Γ against the lattice
         # eigenvalue, each with its own error (the rows' family-wise tolerance decides "pass").

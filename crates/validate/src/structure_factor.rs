@@ -17,19 +17,26 @@
 //!   nonlinear terms are of the order of 1 − f, which the tolerance adds. The continuum (D/ρ) k² is
 //!   shown beside it: the lattice value is the test.
 //!
-//! **Errors**: the sampling errors of Gaussian modes with the tested S and Γ
-//! ([`gaussian_mode_errors`]: the long-run variance of a mean of |a_k|² and Bartlett's variance of
-//! the lag autocorrelation that gives Γ = −ln C(τ)/τ at τ ≈ 0.7/Γ). Block errors were tried first
-//! and given up: with the 5–20 blocks a run of 50–1000 relaxation times allows, the scatter of
-//! block means misjudged the error by 2× either way from class to class. **Tolerance**: the
-//! normal quantile at a family-wise rate of 5 % over every check of the run (Bonferroni), so a
-//! correct code fails a whole run 1 time in 20 at most. A class is judged only when the run holds
-//! 50 relaxation times of it (the errors are asymptotic ones); the others are reported, not
-//! judged.
+//! **Errors**: from the run's own series, with no model of the modes' law ([`data_errors`]): the
+//! long-run variance of the class's mean |a_k|² and, by the delta method, of the lag correlation
+//! that gives Γ = −ln C(τ)/τ at τ ≈ 0.7/Γ, each with its integrated autocorrelation time from
+//! the whole series (Geyer's initial monotone sequence), taken relative and scaled to the tested
+//! S and Γ (errors under the hypothesis: a run whose S came out low must not get a smaller
+//! error for it). Until 2026-12-23 they were the errors of
+//! Gaussian modes with the tested S and Γ ([`gaussian_mode_errors`], still in the JSON beside
+//! them): on five seeds the `paper` scheme at m = 25 scattered 1.56× those at large k and failed
+//! two runs in five (docs/validation.md). Block errors were tried first and given up: with the
+//! 5–20 blocks a run of 50–1000 relaxation times allows, the scatter of block means misjudged the
+//! error by 2× either way from class to class. **Tolerance**: Student's t with n/τ − 1 degrees
+//! of freedom (n/τ the effective samples behind the error) at a family-wise rate of 5 % over
+//! every check of the run (Bonferroni), so a correct code fails a whole run 1 time in 20 at most.
+//! A class is judged only when the run holds 50 relaxation times of it (the errors are
+//! asymptotic ones); the others are reported, not judged.
 //!
 //! Wave vectors are judged in classes (ten, from (1,0,0) to (4,0,0), 50 wave vectors in all): the
 //! vectors a permutation or sign change of n gives, which the cubic lattice gives the same Γ and S.
 
+use crate::verdict::{mean_and_error, pooled_tau};
 use crate::{ValidateError, advance, case_config, fig1::paper_reported, run_jobs, start};
 use mesomix_engine::kernel::KernelKind;
 use mesomix_engine::spec::Entropy;
@@ -193,6 +200,21 @@ pub struct ShellRow {
     pub gamma_continuum: f64,
     /// Allowed |Γ − Γ_lattice|.
     pub gamma_tolerance: f64,
+    /// The standard error of S that Gaussian modes would have ([`gaussian_mode_errors`]; the
+    /// judged error `s_stderr` comes from the run's own series, [`data_errors`]). Absent in
+    /// files written before 2026-12-23, whose `s_stderr` was this one.
+    #[serde(default)]
+    pub s_stderr_gaussian: Option<f64>,
+    /// The same for Γ.
+    #[serde(default)]
+    pub gamma_stderr_gaussian: Option<f64>,
+    /// Independent samples n/τ behind the errors (the poorer of S's and the correlation's):
+    /// the Student's t quantile has one fewer degrees of freedom.
+    #[serde(default)]
+    pub effective_samples: Option<f64>,
+    /// The excess kurtosis of the class's quadratures (0 for Gaussian modes).
+    #[serde(default)]
+    pub kurtosis: Option<f64>,
     /// Relaxation times 1/Γ in the run.
     pub relaxations: f64,
     /// Whether this class is judged (enough relaxation times for five blocks).
@@ -278,6 +300,63 @@ impl Modes {
         self.samples.push(row);
     }
 
+    /// Per sample t, the class means over its wave vectors of |a(t)|² (every sample) and of
+    /// Re a(t+lag) a*(t) (the samples with t + lag in the run): the series whose means give S
+    /// and the lag correlation, and whose scatter gives their errors ([`data_errors`]).
+    fn class_series(&self, c: usize, lag: usize) -> (Vec<f64>, Vec<f64>) {
+        let n = self.samples.len();
+        let range = self.classes[c].clone();
+        let count = range.len() as f64;
+        let power = |t: usize| {
+            range
+                .clone()
+                .map(|v| {
+                    let (re, im) = self.samples[t][v];
+                    re * re + im * im
+                })
+                .sum::<f64>()
+                / count
+        };
+        let product = |t: usize| {
+            range
+                .clone()
+                .map(|v| {
+                    let (re, im) = self.samples[t][v];
+                    let (re2, im2) = self.samples[t + lag][v];
+                    re2 * re + im2 * im
+                })
+                .sum::<f64>()
+                / count
+        };
+        (
+            (0..n).map(power).collect(),
+            (0..n.saturating_sub(lag)).map(product).collect(),
+        )
+    }
+
+    /// The excess kurtosis ⟨x⁴⟩/⟨x²⟩² − 3 of the real quadratures x of class `c` (those that
+    /// carry a share > ¼ of |a_k|²), averaged over them: 0 for Gaussian modes.
+    fn excess_kurtosis(&self, c: usize) -> f64 {
+        let mut values = Vec::new();
+        for v in self.classes[c].clone() {
+            let (wc, ws) = self.weights[v];
+            for (part, w) in [(0, wc), (1, ws)] {
+                if w <= 0.25 {
+                    continue;
+                }
+                let (mut m2, mut m4) = (0.0, 0.0);
+                for row in &self.samples {
+                    let x = if part == 0 { row[v].0 } else { row[v].1 };
+                    m2 += x * x;
+                    m4 += x * x * x * x;
+                }
+                let n = self.samples.len() as f64;
+                values.push((m4 / n) / (m2 / n).powi(2) - 3.0);
+            }
+        }
+        values.iter().sum::<f64>() / values.len().max(1) as f64
+    }
+
     /// Σ |a|² and Σ Re a(t+lag) a*(t) over the samples and the wave vectors of class `c`, with
     /// the numbers of terms.
     fn sums(&self, c: usize, lag: usize) -> (f64, f64, f64, f64) {
@@ -344,6 +423,37 @@ pub(crate) fn gaussian_mode_errors(
     let var_r = bartlett / (samples as f64 * quadratures);
     let var_gamma = var_r / (phi.powf(l) * l * ds).powi(2);
     (var_s.sqrt(), var_gamma.sqrt())
+}
+
+/// The sampling errors of a class's S and lag correlation from the run's own series, with no
+/// model of the modes' law (issue #22: the Gaussian-mode formulas of [`gaussian_mode_errors`]
+/// were too small for the `paper` scheme at m = 25 and large k). `power[t]` is the class mean
+/// of |a_k(t)|², `product[t]` that of Re a_k(t+L) a_k*(t), and `r` the lag correlation
+/// measured from them:
+///
+/// - S̄ ∝ the mean of `power`, of variance var(power) τ/n with τ its integrated
+///   autocorrelation time (in samples; Geyer's initial monotone sequence, [`pooled_tau`]);
+/// - r̂ = mean(product)/mean(power) is a ratio: by the delta method its error is that of the
+///   mean of z_t = (product_t − r power_t)/mean(power), again with z's own τ.
+///
+/// Returns (error of the mean of `power`, error of r̂, the effective number n/τ of independent
+/// samples of the poorer of the two, which sets the degrees of freedom of the quantile). The
+/// validation scales the first to the tested S (it uses the relative error) and divides the
+/// second by the tested r, so that the errors are those under the hypothesis, as a test's are.
+pub(crate) fn data_errors(power: &[f64], product: &[f64], r: f64) -> (f64, f64, f64) {
+    let n_p = product.len();
+    let mean_power = power.iter().sum::<f64>() / power.len().max(1) as f64;
+    let z: Vec<f64> = product
+        .iter()
+        .zip(&power[..n_p.min(power.len())])
+        .map(|(u, w)| (u - r * w) / mean_power)
+        .collect();
+    let tau_s = pooled_tau(&[power]);
+    let tau_r = pooled_tau(&[&z]);
+    let (_, s_err) = mean_and_error(power, tau_s);
+    let (_, r_err) = mean_and_error(&z, tau_r);
+    let n_eff = (power.len() as f64 / tau_s).min(z.len() as f64 / tau_r);
+    (s_err, r_err, n_eff)
 }
 
 struct Job {
@@ -459,7 +569,6 @@ fn run_case(job: &Job, checks: usize) -> Result<Vec<ShellRow>, ValidateError> {
         (predictions[0].moments.variance, 0.0)
     };
     let time = modes.samples.len() as f64 * ds;
-    let z = normal_quantile(checks);
     let rows = CLASSES
         .iter()
         .enumerate()
@@ -477,7 +586,7 @@ fn run_case(job: &Job, checks: usize) -> Result<Vec<ShellRow>, ValidateError> {
                 unbiased_correlation((cl / nl) / (c0 / n0), lag, modes.samples.len(), quadratures);
             let gamma = -r.ln() / (lag as f64 * ds);
             let weights = &modes.weights[modes.classes[s].clone()];
-            let (s_err, gamma_err) = gaussian_mode_errors(
+            let (s_err_gaussian, gamma_err_gaussian) = gaussian_mode_errors(
                 s_reference,
                 gamma_lattice,
                 ds,
@@ -485,9 +594,20 @@ fn run_case(job: &Job, checks: usize) -> Result<Vec<ShellRow>, ValidateError> {
                 modes.samples.len(),
                 weights,
             );
+            let (power, product) = modes.class_series(s, lag);
+            let (power_err, r_err, n_eff) = data_errors(&power, &product, r);
+            // The errors under the tested values, as the Gaussian ones: the run gives the
+            // relative error (the law's shape and τ), the hypothesis its scale — else a run whose
+            // S came out low would get a smaller error and fail more often on that side
+            // (var Ŝ ∝ S² for a law of given shape; Γ̂'s error is δr/(r L Δs) at r = e^{−ΓLΔs}).
+            let mean_power = power.iter().sum::<f64>() / power.len() as f64;
+            let s_err = power_err / mean_power * s_reference;
+            let r_tested = (-gamma_lattice * lag as f64 * ds).exp();
+            let gamma_err = r_err / (r_tested * lag as f64 * ds);
             let judged = relaxations >= JUDGED_RELAXATIONS;
-            let s_tolerance = z * s_err + allowance;
-            let gamma_tolerance = z * gamma_err + (1.0 - factor).abs() * gamma_lattice;
+            let q = student_quantile(checks, n_eff - 1.0);
+            let s_tolerance = q * s_err + allowance;
+            let gamma_tolerance = q * gamma_err + (1.0 - factor).abs() * gamma_lattice;
             let pass = !judged
                 || ((s_mean - s_reference).abs() <= s_tolerance
                     && (gamma - gamma_lattice).abs() <= gamma_tolerance);
@@ -507,6 +627,10 @@ fn run_case(job: &Job, checks: usize) -> Result<Vec<ShellRow>, ValidateError> {
                 gamma_lattice,
                 gamma_continuum,
                 gamma_tolerance,
+                s_stderr_gaussian: Some(s_err_gaussian),
+                gamma_stderr_gaussian: Some(gamma_err_gaussian),
+                effective_samples: Some(n_eff),
+                kurtosis: Some(modes.excess_kurtosis(s)),
                 relaxations,
                 judged,
                 pass,
@@ -535,6 +659,20 @@ pub(crate) fn normal_quantile(checks: usize) -> f64 {
     Normal::new(0.0, 1.0)
         .map(|n| n.inverse_cdf(p))
         .unwrap_or(3.5)
+}
+
+/// The two-sided Student's t quantile with `dof` degrees of freedom at a family-wise rate of
+/// 5 % over `checks` checks (Bonferroni), for errors estimated from a run's own series of
+/// `dof` + 1 effective samples; the normal quantile when `dof` is large or not finite.
+pub(crate) fn student_quantile(checks: usize, dof: f64) -> f64 {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    if !dof.is_finite() || dof > 1e6 {
+        return normal_quantile(checks);
+    }
+    let p = 1.0 - 0.05 / (2.0 * checks.max(1) as f64);
+    StudentsT::new(0.0, 1.0, dof.max(1.0))
+        .map(|t| t.inverse_cdf(p))
+        .unwrap_or(f64::INFINITY)
 }
 
 /// Run the validation (`quick`: a tenth of the length, shells judged only with enough
@@ -808,31 +946,64 @@ mod tests {
         assert!((0.98..1.0).contains(&f), "{f}");
     }
 
+    /// Uniform draws in (0, 1) from SplitMix64 (a plain LCG's successive outputs are correlated
+    /// enough to bias these estimators at the 3σ level).
+    fn uniforms(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        }
+    }
+
+    /// Standard normal draws (Box–Muller on [`uniforms`]).
+    fn normals(seed: u64) -> impl FnMut() -> f64 {
+        let mut u = uniforms(seed);
+        move || {
+            let (a, b) = (u(), u());
+            (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+        }
+    }
+
+    /// The validation's estimates from one complex mode series: (Ŝ, Γ̂, data-based error of Ŝ,
+    /// of Γ̂).
+    fn estimates(series: &[(f64, f64)], lag: usize, ds: f64) -> (f64, f64, f64, f64) {
+        let samples = series.len();
+        let power: Vec<f64> = series.iter().map(|a| a.0 * a.0 + a.1 * a.1).collect();
+        let product: Vec<f64> = (0..samples - lag)
+            .map(|t| series[t].0 * series[t + lag].0 + series[t].1 * series[t + lag].1)
+            .collect();
+        let c0 = power.iter().sum::<f64>() / samples as f64;
+        let cl = product.iter().sum::<f64>() / product.len() as f64;
+        let r = unbiased_correlation(cl / c0, lag, samples, 2);
+        let (s_err, r_err, _) = data_errors(&power, &product, r);
+        let gamma = -r.ln() / (lag as f64 * ds);
+        (c0, gamma, s_err, r_err / (r * lag as f64 * ds))
+    }
+
+    /// The sample standard deviation and the mean.
+    fn sd_mean(x: &[f64]) -> (f64, f64) {
+        let m = x.iter().sum::<f64>() / x.len() as f64;
+        let v = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64;
+        (v.sqrt(), m)
+    }
+
     /// The errors of Gaussian modes are the scatter of the estimates over independent series:
     /// 400 complex Ornstein–Uhlenbeck series (Γ = 0.1, S = 1, sampled at Δs = 1, 5000 samples:
-    /// 500 relaxation times), the estimators of the validation, against `gaussian_mode_errors`.
-    /// The scatter of 400 values is known to 3.5 %; the band is ±15 %.
+    /// 500 relaxation times), the estimators of the validation, against `gaussian_mode_errors`
+    /// and against the mean of the 400 runs' own `data_errors`. The scatter of 400 values is
+    /// known to 3.5 %, a mean of 400 data errors to better; the band is ±15 %.
     #[test]
     fn the_gaussian_mode_errors_are_the_scatter_of_the_estimates() {
         let (gamma, ds, samples, lag): (f64, f64, usize, usize) = (0.1, 1.0, 5000, 7);
         let phi = (-gamma * ds).exp();
         let kick = ((1.0 - phi * phi) * 0.5).sqrt();
-        // SplitMix64 (a plain LCG's successive outputs are correlated enough to bias these
-        // estimators at the 3σ level).
-        let mut state = 7u64;
-        let mut normal = || {
-            let mut u = || {
-                state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-                let mut z = state;
-                z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-                z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-                z ^= z >> 31;
-                ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-            };
-            let (a, b) = (u(), u());
-            (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
-        };
-        let (mut ss, mut gs) = (Vec::new(), Vec::new());
+        let mut normal = normals(7);
+        let (mut ss, mut gs, mut es_data, mut eg_data) = (vec![], vec![], vec![], vec![]);
         for _ in 0..400 {
             let mut z = (normal() * 0.5f64.sqrt(), normal() * 0.5f64.sqrt());
             let mut series = Vec::with_capacity(samples);
@@ -840,32 +1011,80 @@ mod tests {
                 series.push(z);
                 z = (phi * z.0 + kick * normal(), phi * z.1 + kick * normal());
             }
-            let c0 = series.iter().map(|a| a.0 * a.0 + a.1 * a.1).sum::<f64>() / samples as f64;
-            let cl = (0..samples - lag)
-                .map(|t| series[t].0 * series[t + lag].0 + series[t].1 * series[t + lag].1)
-                .sum::<f64>()
-                / (samples - lag) as f64;
-            ss.push(c0);
-            gs.push(-unbiased_correlation(cl / c0, lag, samples, 2).ln() / (lag as f64 * ds));
+            let (s, g, es, eg) = estimates(&series, lag, ds);
+            ss.push(s);
+            gs.push(g);
+            es_data.push(es);
+            eg_data.push(eg);
         }
-        let sd = |x: &[f64]| {
-            let m = x.iter().sum::<f64>() / x.len() as f64;
-            (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
-        };
         let (es, eg) = gaussian_mode_errors(1.0, gamma, ds, lag, samples, &[(0.5, 0.5)]);
-        assert!(
-            (sd(&ss) / es - 1.0).abs() < 0.15,
-            "S: scatter {} vs {es}",
-            sd(&ss)
-        );
-        assert!(
-            (sd(&gs) / eg - 1.0).abs() < 0.15,
-            "Γ: scatter {} vs {eg}",
-            sd(&gs)
-        );
+        let (sd_s, _) = sd_mean(&ss);
+        let (sd_g, mean_g) = sd_mean(&gs);
+        for (what, scatter, predicted) in [
+            ("S, Gaussian", sd_s, es),
+            ("Γ, Gaussian", sd_g, eg),
+            ("S, data", sd_s, sd_mean(&es_data).1),
+            ("Γ, data", sd_g, sd_mean(&eg_data).1),
+        ] {
+            assert!(
+                (scatter / predicted - 1.0).abs() < 0.15,
+                "{what}: scatter {scatter} vs {predicted}"
+            );
+        }
         // Corrected for the ratio's bias (+2/(T·2) = +0.0002 here, 0.7 standard errors of the
         // mean of 400), unbiased within 3 of them.
-        let bias = gs.iter().sum::<f64>() / gs.len() as f64 - gamma;
-        assert!(bias.abs() < 3.0 * sd(&gs) / 20.0, "bias {bias}");
+        let bias = mean_g - gamma;
+        assert!(bias.abs() < 3.0 * sd_g / 20.0, "bias {bias}");
+    }
+
+    /// Where the modes are not Gaussian the data errors still are the scatter and the Gaussian
+    /// formulas are not: 400 series of the same OU process whose amplitude switches between
+    /// ½ and 3/2 of its variance (a telegraph process of mean dwell 10 relaxation times, a
+    /// slow change of a mode's strength that no Gaussian model holds). The scatter of Ŝ is then
+    /// 1.85× the Gaussian formula's (measured: 0.083 against 0.045; the data errors average
+    /// 0.077, Γ's 0.0066 against a scatter of 0.0063). The data errors must match the scatter
+    /// within ±15 % (the band of the Gaussian test above), and the Gaussian formula must miss
+    /// S's by more than 1.5× (so that the test sees the difference).
+    #[test]
+    fn the_data_errors_follow_modes_that_are_not_gaussian() {
+        let (gamma, ds, samples, lag): (f64, f64, usize, usize) = (0.1, 1.0, 5000, 7);
+        let phi = (-gamma * ds).exp();
+        let kick = ((1.0 - phi * phi) * 0.5).sqrt();
+        let switch = gamma / 10.0;
+        let mut normal = normals(11);
+        let mut uniform = uniforms(13);
+        let (mut ss, mut gs, mut es_data, mut eg_data) = (vec![], vec![], vec![], vec![]);
+        for _ in 0..400 {
+            let mut z = (normal() * 0.5f64.sqrt(), normal() * 0.5f64.sqrt());
+            let mut high = uniform() < 0.5;
+            let mut series = Vec::with_capacity(samples);
+            for _ in 0..samples {
+                let a = if high { 1.5f64.sqrt() } else { 0.5f64.sqrt() };
+                series.push((a * z.0, a * z.1));
+                z = (phi * z.0 + kick * normal(), phi * z.1 + kick * normal());
+                if uniform() < switch * ds {
+                    high = !high;
+                }
+            }
+            let (s, g, es, eg) = estimates(&series, lag, ds);
+            ss.push(s);
+            gs.push(g);
+            es_data.push(es);
+            eg_data.push(eg);
+        }
+        let (es, eg) = gaussian_mode_errors(1.0, gamma, ds, lag, samples, &[(0.5, 0.5)]);
+        let (sd_s, mean_s) = sd_mean(&ss);
+        let (sd_g, _) = sd_mean(&gs);
+        assert!((mean_s - 1.0).abs() < 4.0 * sd_s / 20.0, "S = {mean_s}");
+        assert!(sd_s / es > 1.5, "S: scatter {sd_s}, Gaussian {es}");
+        for (what, scatter, predicted) in [
+            ("S, data", sd_s, sd_mean(&es_data).1),
+            ("Γ, data", sd_g, sd_mean(&eg_data).1),
+        ] {
+            assert!(
+                (scatter / predicted - 1.0).abs() < 0.15,
+                "{what}: scatter {scatter} vs {predicted} (Gaussian Γ error {eg})"
+            );
+        }
     }
 }

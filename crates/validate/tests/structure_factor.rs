@@ -3,8 +3,8 @@
 //! Fixed particles: the m = 25 lattice, `paper` and `generic` schemes, a tenth of the full
 //! length. Each judged wave-vector class (at least 50 relaxation times in the run) must have S(k)
 //! at the scheme's one-particle variance and Γ(k) at the discrete SPH operator's eigenvalue,
-//! within the errors of Gaussian modes × the normal quantile of a 5 % family-wise rate over all
-//! checks (module docs); and the continuum (D/ρ) k², which the lattice operator is not, must be
+//! within the errors from the run's own series × Student's t quantile of a 5 % family-wise rate
+//! over all checks (module docs); and the continuum (D/ρ) k², which the lattice operator is not, must be
 //! rejected at the largest k by the same tolerance — so the check can tell the two apart.
 //! Moving particles: see the second test.
 
