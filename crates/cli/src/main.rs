@@ -93,8 +93,11 @@ enum Command {
         #[arg(long, hide = true, conflicts_with = "no_grad_h")]
         grad_h: bool,
         /// Every validation with noise: an independent sample of the same cases (0 gives the
-        /// runs of docs/validation.md). multiscale-equilibrium and structure-factor add SEED to
-        /// every run's seed; the others run each case (replica) with its seed + 10⁶ × SEED.
+        /// runs of docs/validation.md). multiscale-equilibrium adds SEED to every run's seed
+        /// (rows of neighbouring φ̄ at SEED and SEED + 1 then share a noise stream: take SEEDs
+        /// 10 apart for independent samples); structure-factor --motion fixed adds 4 × SEED (its
+        /// four cases), --motion moving 2 × SEED (its two runs); the others run each case
+        /// (replica) with its seed + 10⁶ × SEED.
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// multiscale-equilibrium only: the rows to run (repeat the flag for several; default all:

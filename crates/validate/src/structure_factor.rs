@@ -29,7 +29,9 @@
 //! 5–20 blocks a run of 50–1000 relaxation times allows, the scatter of block means misjudged the
 //! error by 2× either way from class to class. **Tolerance**: Student's t with n/τ − 1 degrees
 //! of freedom (n/τ the effective samples behind the error) at a family-wise rate of 5 % over
-//! every check of the run (Bonferroni), so a correct code fails a whole run 1 time in 20 at most.
+//! every check of the run (Bonferroni), so a correct code fails a whole run 1 time in 20 at most;
+//! Γ is judged through its lag correlation r, whose estimate is near normal, with the band of r
+//! mapped into Γ ([`correlation_band`]: asymmetric, longer upward).
 //! A class is judged only when the run holds 50 relaxation times of it (the errors are
 //! asymptotic ones); the others are reported, not judged.
 //!
@@ -198,8 +200,14 @@ pub struct ShellRow {
     pub gamma_lattice: f64,
     /// The continuum (D/ρ) k² (× the `generic` factor).
     pub gamma_continuum: f64,
-    /// Allowed |Γ − Γ_lattice|.
+    /// |Γ − Γ_lattice| that the linearised band allows (q σ_Γ + allowance; shown for
+    /// comparison: the judged band is `gamma_bounds`).
     pub gamma_tolerance: f64,
+    /// The range of Γ that passes: the band of the lag correlation r about the tested e^{−ΓLΔs}
+    /// mapped through Γ = −ln r/(LΔs), longer upward ([`correlation_band`]). Absent in files
+    /// written before 2026-12-23, which judged |Γ − Γ_lattice| ≤ `gamma_tolerance`.
+    #[serde(default)]
+    pub gamma_bounds: Option<[f64; 2]>,
     /// The standard error of S that Gaussian modes would have ([`gaussian_mode_errors`]; the
     /// judged error `s_stderr` comes from the run's own series, [`data_errors`]). Absent in
     /// files written before 2026-12-23, whose `s_stderr` was this one.
@@ -608,9 +616,14 @@ fn run_case(job: &Job, checks: usize) -> Result<Vec<ShellRow>, ValidateError> {
             let q = student_quantile(checks, n_eff - 1.0);
             let s_tolerance = q * s_err + allowance;
             let gamma_tolerance = q * gamma_err + (1.0 - factor).abs() * gamma_lattice;
+            let gamma_bounds = correlation_band(
+                r_tested,
+                q * r_err + r_tested * (1.0 - factor).abs() * gamma_lattice * lag as f64 * ds,
+                lag as f64 * ds,
+            );
             let pass = !judged
                 || ((s_mean - s_reference).abs() <= s_tolerance
-                    && (gamma - gamma_lattice).abs() <= gamma_tolerance);
+                    && (gamma_bounds[0]..=gamma_bounds[1]).contains(&gamma));
             ShellRow {
                 scheme: job.scheme.into(),
                 entropy: job.entropy.into(),
@@ -627,6 +640,7 @@ fn run_case(job: &Job, checks: usize) -> Result<Vec<ShellRow>, ValidateError> {
                 gamma_lattice,
                 gamma_continuum,
                 gamma_tolerance,
+                gamma_bounds: Some(gamma_bounds),
                 s_stderr_gaussian: Some(s_err_gaussian),
                 gamma_stderr_gaussian: Some(gamma_err_gaussian),
                 effective_samples: Some(n_eff),
@@ -661,6 +675,18 @@ pub(crate) fn normal_quantile(checks: usize) -> f64 {
         .unwrap_or(3.5)
 }
 
+/// The Γ that pass when the lag correlation r̂ (of which Γ̂ = −ln r̂ / `lag_time`) is judged
+/// within `band` of the tested `r`: [−ln(r + band), −ln(r − band)] / `lag_time`. The estimate of r
+/// is a ratio of means and close to normal; Γ̂ is its logarithm, whose distribution has a longer
+/// upper tail (an r̂ low by 3σ of a 10 % error reads as Γ̂ high by 3.6σ of Γ's linearised
+/// error), so a symmetric band in Γ failed correct runs on the high side: four of 25 quick runs
+/// failed that way, each on a Γ too high by 26–44 % (docs/validation.md).
+pub(crate) fn correlation_band(r: f64, band: f64, lag_time: f64) -> [f64; 2] {
+    let low = -(r + band).ln() / lag_time;
+    let high = -(r - band).max(f64::MIN_POSITIVE).ln() / lag_time;
+    [low, high]
+}
+
 /// The two-sided Student's t quantile with `dof` degrees of freedom at a family-wise rate of
 /// 5 % over `checks` checks (Bonferroni), for errors estimated from a run's own series of
 /// `dof` + 1 effective samples; the normal quantile when `dof` is large or not finite.
@@ -676,7 +702,7 @@ pub(crate) fn student_quantile(checks: usize, dof: f64) -> f64 {
 }
 
 /// Run the validation (`quick`: a tenth of the length, shells judged only with enough
-/// relaxation times; `masses`: which of m = 100, 25 to run, all when empty; `seed` added to every
+/// relaxation times; `masses`: which of m = 100, 25 to run, all when empty; 4 × `seed` added to every
 /// case's seed, 0 for the runs of docs/validation.md) with `workers` concurrent cases, and write
 /// `structure_factor.md`, `.json`, `.svg`, `.png` into `out`.
 pub fn run(
@@ -691,7 +717,10 @@ pub fn run(
     for (scheme, entropy) in SCHEMES {
         for m in MASSES {
             if masses.is_empty() || masses.contains(&m.mass) {
-                let seed = 3000 + jobs.len() as u64 + seed;
+                // Four cases at most: a stride of 4 keeps the cases of different `seed`s on
+                // different noise streams (with `+ seed` alone, case 1 of seed s was case 0 of
+                // seed s + 1, and `--mass 25 --seed 1004` and `1005` failed as one run).
+                let seed = 3000 + jobs.len() as u64 + 4 * seed;
                 jobs.push(Job {
                     scheme,
                     entropy,
@@ -771,7 +800,7 @@ pub fn table(rows: &[ShellRow]) -> String {
     for r in rows {
         let _ = writeln!(
             t,
-            "| {}/{} | {} | ({}, {}, {}) ({}) | {:.4} | {:+.2} % ± {:.2} (tol. {:.2}) | {:.5} ± {:.5} | {:.5} | {:.5} | {:+.1} % (tol. {:.1}) | {:.0} | {} |",
+            "| {}/{} | {} | ({}, {}, {}) ({}) | {:.4} | {:+.2} % ± {:.2} (tol. {:.2}) | {:.5} ± {:.5} | {:.5} | {:.5} | {:+.1} % (tol. {}) | {:.0} | {} |",
             r.scheme,
             r.entropy,
             r.mass,
@@ -788,7 +817,14 @@ pub fn table(rows: &[ShellRow]) -> String {
             r.gamma_lattice,
             r.gamma_continuum,
             100.0 * (r.gamma / r.gamma_lattice - 1.0),
-            100.0 * r.gamma_tolerance / r.gamma_lattice,
+            match r.gamma_bounds {
+                Some([lo, hi]) => format!(
+                    "−{:.1}/+{:.1}",
+                    100.0 * (1.0 - lo / r.gamma_lattice),
+                    100.0 * (hi / r.gamma_lattice - 1.0)
+                ),
+                None => format!("{:.1}", 100.0 * r.gamma_tolerance / r.gamma_lattice),
+            },
             r.relaxations,
             match (r.judged, r.pass) {
                 (false, _) => "not judged (< 50 relaxations)",
@@ -944,6 +980,26 @@ mod tests {
         assert!((generic_factor(Entropy::Stirling, 100.0, 0.5) - 1.0).abs() < 1e-8);
         let f = generic_factor(Entropy::Binomial, 100.0, 0.5);
         assert!((0.98..1.0).contains(&f), "{f}");
+    }
+
+    /// The band of Γ is that of r mapped through −ln: at r = ½ ± 0.05 (lag time 1) it reaches
+    /// 0.095 below ln 2 and 0.105 above, and contains exactly the Γ whose r is in the band.
+    #[test]
+    fn the_rate_band_is_the_correlation_band_through_the_logarithm() {
+        let [lo, hi] = correlation_band(0.5, 0.05, 1.0);
+        let g = 2f64.ln();
+        assert!((g - lo - 0.0953).abs() < 1e-4, "{lo}");
+        assert!((hi - g - 0.1054).abs() < 1e-4, "{hi}");
+        for r in [0.449, 0.451, 0.549, 0.551] {
+            let gamma = -f64::ln(r);
+            assert_eq!(
+                (lo..=hi).contains(&gamma),
+                (0.45..=0.55).contains(&r),
+                "{r}"
+            );
+        }
+        // A band wider than r leaves no upper bound worth the name, and no NaN.
+        assert!(correlation_band(0.1, 0.2, 1.0)[1] > 100.0);
     }
 
     /// Uniform draws in (0, 1) from SplitMix64 (a plain LCG's successive outputs are correlated

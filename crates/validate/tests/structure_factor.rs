@@ -19,8 +19,9 @@ fn the_short_structure_factor_validation_passes_and_tells_lattice_from_continuum
     assert!(judged.len() >= 8, "{}", report.table_markdown);
     assert!(report.all_pass, "{}", report.table_markdown);
     for r in report.rows.iter().filter(|r| r.judged && r.n == [3, 3, 0]) {
+        let [lo, hi] = r.gamma_bounds.unwrap();
         assert!(
-            (r.gamma - r.gamma_continuum).abs() > r.gamma_tolerance,
+            !(lo..=hi).contains(&r.gamma_continuum),
             "{}",
             report.table_markdown
         );
