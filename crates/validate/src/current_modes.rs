@@ -1305,19 +1305,7 @@ mod tests {
         let phi = (-gamma * ds).exp();
         let kick = ((1.0 - phi * phi) * 0.5).sqrt();
         // SplitMix64 (a plain LCG's successive outputs are correlated enough to bias this test).
-        let mut state = 11u64;
-        let mut normal = || {
-            let mut u = || {
-                state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-                let mut z = state;
-                z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-                z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-                z ^= z >> 31;
-                ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-            };
-            let (a, b) = (u(), u());
-            (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
-        };
+        let mut normal = crate::structure_factor::tests::normals(11);
         let (mut rates, mut ss, mut rate_errs, mut s_errs) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for _ in 0..400 {

@@ -958,7 +958,7 @@ impl Figure for StructureFigure<'_> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// MODEL §11: on a 10³ lattice, a = 5, h = 6, m = 100, D = 1, ρ = 0.80065 by summation and
@@ -1004,7 +1004,7 @@ mod tests {
 
     /// Uniform draws in (0, 1) from SplitMix64 (a plain LCG's successive outputs are correlated
     /// enough to bias these estimators at the 3σ level).
-    fn uniforms(seed: u64) -> impl FnMut() -> f64 {
+    pub(crate) fn uniforms(seed: u64) -> impl FnMut() -> f64 {
         let mut state = seed;
         move || {
             state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -1017,7 +1017,7 @@ mod tests {
     }
 
     /// Standard normal draws (Box–Muller on [`uniforms`]).
-    fn normals(seed: u64) -> impl FnMut() -> f64 {
+    pub(crate) fn normals(seed: u64) -> impl FnMut() -> f64 {
         let mut u = uniforms(seed);
         move || {
             let (a, b) = (u(), u());
@@ -1041,6 +1041,16 @@ mod tests {
         (c0, gamma, s_err, r_err / (r * lag as f64 * ds))
     }
 
+    /// The four estimates of [`estimates`] over many series, as four columns.
+    fn columns(rows: &[(f64, f64, f64, f64)]) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
+        (
+            rows.iter().map(|r| r.0).collect(),
+            rows.iter().map(|r| r.1).collect(),
+            rows.iter().map(|r| r.2).collect(),
+            rows.iter().map(|r| r.3).collect(),
+        )
+    }
+
     /// The sample standard deviation and the mean.
     fn sd_mean(x: &[f64]) -> (f64, f64) {
         let m = x.iter().sum::<f64>() / x.len() as f64;
@@ -1059,7 +1069,7 @@ mod tests {
         let phi = (-gamma * ds).exp();
         let kick = ((1.0 - phi * phi) * 0.5).sqrt();
         let mut normal = normals(7);
-        let (mut ss, mut gs, mut es_data, mut eg_data) = (vec![], vec![], vec![], vec![]);
+        let mut out = Vec::new();
         for _ in 0..400 {
             let mut z = (normal() * 0.5f64.sqrt(), normal() * 0.5f64.sqrt());
             let mut series = Vec::with_capacity(samples);
@@ -1067,12 +1077,9 @@ mod tests {
                 series.push(z);
                 z = (phi * z.0 + kick * normal(), phi * z.1 + kick * normal());
             }
-            let (s, g, es, eg) = estimates(&series, lag, ds);
-            ss.push(s);
-            gs.push(g);
-            es_data.push(es);
-            eg_data.push(eg);
+            out.push(estimates(&series, lag, ds));
         }
+        let (ss, gs, es_data, eg_data) = columns(&out);
         let (es, eg) = gaussian_mode_errors(1.0, gamma, ds, lag, samples, &[(0.5, 0.5)]);
         let (sd_s, _) = sd_mean(&ss);
         let (sd_g, mean_g) = sd_mean(&gs);
@@ -1109,7 +1116,7 @@ mod tests {
         let switch = gamma / 10.0;
         let mut normal = normals(11);
         let mut uniform = uniforms(13);
-        let (mut ss, mut gs, mut es_data, mut eg_data) = (vec![], vec![], vec![], vec![]);
+        let mut out = Vec::new();
         for _ in 0..400 {
             let mut z = (normal() * 0.5f64.sqrt(), normal() * 0.5f64.sqrt());
             let mut high = uniform() < 0.5;
@@ -1122,12 +1129,9 @@ mod tests {
                     high = !high;
                 }
             }
-            let (s, g, es, eg) = estimates(&series, lag, ds);
-            ss.push(s);
-            gs.push(g);
-            es_data.push(es);
-            eg_data.push(eg);
+            out.push(estimates(&series, lag, ds));
         }
+        let (ss, gs, es_data, eg_data) = columns(&out);
         let (es, eg) = gaussian_mode_errors(1.0, gamma, ds, lag, samples, &[(0.5, 0.5)]);
         let (sd_s, mean_s) = sd_mean(&ss);
         let (sd_g, _) = sd_mean(&gs);
