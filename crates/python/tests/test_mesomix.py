@@ -175,11 +175,18 @@ def test_ctrl_c_stops_at_a_step_boundary_with_the_state_intact():
     file, _ = CASES["moving"]
     overrides = {"run.equilibration_steps": 0, "run.steps": 100000}
     sim = mesomix.Simulation.from_file(EXAMPLES / file, set=overrides, threads=1)
+    # Python's own Ctrl-C handler, whatever the test runner inherited: a shell starts background
+    # jobs (`.ci/run &`) with SIGINT ignored, and Python then installs no handler, so the signal
+    # below would be dropped and the run go on to its end (seen: a 5-minute run, "DID NOT RAISE").
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(1.0, lambda: signal.raise_signal(signal.SIGINT))
     timer.start()
     t0 = time.monotonic()
-    with pytest.raises(KeyboardInterrupt):
-        sim.run()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            sim.run()
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert time.monotonic() - t0 < 5.0, "Ctrl-C is seen within a chunk"
     done = sim.steps_done
     assert 0 < done < 100000
