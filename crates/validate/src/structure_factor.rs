@@ -364,26 +364,6 @@ impl Modes {
         }
         values.iter().sum::<f64>() / values.len().max(1) as f64
     }
-
-    /// Σ |a|² and Σ Re a(t+lag) a*(t) over the samples and the wave vectors of class `c`, with
-    /// the numbers of terms.
-    fn sums(&self, c: usize, lag: usize) -> (f64, f64, f64, f64) {
-        let n = self.samples.len();
-        let (mut c0, mut n0, mut cl, mut nl) = (0.0, 0.0, 0.0, 0.0);
-        for t in 0..n {
-            for v in self.classes[c].clone() {
-                let (re, im) = self.samples[t][v];
-                c0 += re * re + im * im;
-                n0 += 1.0;
-                if t + lag < n {
-                    let (re2, im2) = self.samples[t + lag][v];
-                    cl += re2 * re + im2 * im;
-                    nl += 1.0;
-                }
-            }
-        }
-        (c0, n0, cl, nl)
-    }
 }
 
 /// The real quadratures a class's modes have (two per complex mode, one for a mode at the zone
@@ -587,11 +567,17 @@ fn run_case(job: &Job, checks: usize) -> Result<Vec<ShellRow>, ValidateError> {
             let gamma_continuum = factor * d / rho * k * k;
             let lag = ((0.7 / (gamma_lattice * ds)).round() as usize).max(1);
             let relaxations = gamma_lattice * time;
-            let (c0, n0, cl, nl) = modes.sums(s, lag);
-            let s_mean = c0 / n0 / (n_part as f64 * m.mass * m.mass);
+            let (power, product) = modes.class_series(s, lag);
+            let mean_power = power.iter().sum::<f64>() / power.len() as f64;
+            let mean_product = product.iter().sum::<f64>() / product.len() as f64;
+            let s_mean = mean_power / (n_part as f64 * m.mass * m.mass);
             let quadratures = weights_quadratures(&modes.weights[modes.classes[s].clone()]);
-            let r =
-                unbiased_correlation((cl / nl) / (c0 / n0), lag, modes.samples.len(), quadratures);
+            let r = unbiased_correlation(
+                mean_product / mean_power,
+                lag,
+                modes.samples.len(),
+                quadratures,
+            );
             let gamma = -r.ln() / (lag as f64 * ds);
             let weights = &modes.weights[modes.classes[s].clone()];
             let (s_err_gaussian, gamma_err_gaussian) = gaussian_mode_errors(
@@ -602,13 +588,11 @@ fn run_case(job: &Job, checks: usize) -> Result<Vec<ShellRow>, ValidateError> {
                 modes.samples.len(),
                 weights,
             );
-            let (power, product) = modes.class_series(s, lag);
             let (power_err, r_err, n_eff) = data_errors(&power, &product, r);
             // The errors under the tested values, as the Gaussian ones: the run gives the
             // relative error (the law's shape and τ), the hypothesis its scale — else a run whose
             // S came out low would get a smaller error and fail more often on that side
             // (var Ŝ ∝ S² for a law of given shape; Γ̂'s error is δr/(r L Δs) at r = e^{−ΓLΔs}).
-            let mean_power = power.iter().sum::<f64>() / power.len() as f64;
             let s_err = power_err / mean_power * s_reference;
             let r_tested = (-gamma_lattice * lag as f64 * ds).exp();
             let gamma_err = r_err / (r_tested * lag as f64 * ds);
