@@ -45,15 +45,19 @@
 //!   (4η/3 + ζ) k²/ρ. The particle fluid is viscoelastic on the sound's time scale, so sound runs
 //!   near the affine stiffness, 20 % above the relaxed one.
 //!
-//! **Errors**: S from the series' own integrated correlation time (Sokal's window on the squared
-//! normalised correlation, which is the correlation of |j|² for Gaussian modes); the initial rate
-//! from the regression residual over δ, var(r) = (1 − r²)/(quadratures × samples); Γ from
-//! Bartlett's variance of the lag correlation (`structure_factor::gaussian_mode_errors`); η_C
-//! from the scatter of its estimates over blocks of 100 time units. **Tolerance**: the normal
-//! quantile at a family-wise rate of 5 % over every judged check (Bonferroni).
+//! **Errors** (issue #22): S at the tested value k_BT, with the integrated correlation time of
+//! |j|² for Gaussian modes, 1 + 2Σ r(l)² (Sokal's window on the squared normalised correlation,
+//! pooled over the class with the modes' known mean 0; it holds the cos² of sound); the initial
+//! rate from each run's own series with no model of the modes' law (`ratio_error`: the delta
+//! method on the lag product, Sokal's window for its τ), divided by the tested r = e^{−theory·δ}
+//! (the regression residual (1 − r²)/(quadratures × samples) of independent Gaussian samples is
+//! kept in the JSON beside it). Γ from Bartlett's variance of the lag correlation
+//! (`structure_factor::gaussian_mode_errors`); η_C from the scatter of its estimates over blocks
+//! of 100 time units. **Tolerance**: Student's t on the row's n/τ − 1 degrees of freedom at a
+//! family-wise rate of 5 % over every judged check (Bonferroni).
 
 use crate::structure_factor::{
-    CLASSES, gaussian_mode_errors, members, normal_quantile, unbiased_correlation,
+    CLASSES, gaussian_mode_errors, members, student_quantile, unbiased_correlation,
 };
 use crate::{ValidateError, advance, case_config, run_jobs, start};
 use mesomix_engine::kernel::KernelKind;
@@ -153,6 +157,14 @@ pub struct CurrentRow {
     pub memory: Option<f64>,
     /// Both judged checks (S and the initial rate) pass.
     pub pass: bool,
+    /// The initial rate's error from the regression residual, √((1 − r²)/terms)/(rδ), for
+    /// independent Gaussian samples (the judged `initial_rate_stderr` comes from the series).
+    #[serde(default)]
+    pub initial_rate_stderr_regression: Option<f64>,
+    /// Independent samples n/τ of the lag product's delta-method series, summed over the runs
+    /// (`ratio_error`): the Student's t quantile has this − 1 degrees of freedom.
+    #[serde(default)]
+    pub effective_samples: Option<f64>,
 }
 
 /// The Green–Kubo part of the report.
@@ -526,6 +538,68 @@ fn correlation(
     (r, c0)
 }
 
+/// Per sample of `run`, the class means over the vectors of class `c` and the polarisations
+/// `pols` of |j|² (`power`) and of Re j(t+1) j*(t) (`product`, one sample later: δ).
+fn class_series(run: &Samples, vectors: &[Wave], c: usize, pols: &[usize]) -> (Vec<f64>, Vec<f64>) {
+    let members: Vec<usize> = (0..vectors.len())
+        .filter(|&v| vectors[v].class == c)
+        .collect();
+    let per = (members.len() * pols.len()) as f64;
+    let mean_over = |t: usize, u: usize| {
+        let mut s = 0.0;
+        for &v in &members {
+            for &a in pols {
+                let (x0, y0) = run.currents[t][v][a];
+                let (x1, y1) = run.currents[u][v][a];
+                s += x1 * x0 + y1 * y0;
+            }
+        }
+        s / per
+    };
+    let n = run.currents.len();
+    let power = (0..n).map(|t| mean_over(t, t)).collect();
+    let product = (0..n.saturating_sub(1))
+        .map(|t| mean_over(t, t + 1))
+        .collect();
+    (power, product)
+}
+
+/// The error of the ratio r̂ = mean(`product`)/mean(`power`) (at the measured `r`) from the
+/// series alone, and its effective samples n/τ: by the delta method, the error of the mean of
+/// z_t = (product_t − r power_t)/mean(power), with z's τ by Sokal's window
+/// (`stats::correlated_stderr`, τ ≥ 1). For a Markov mode z is nearly a martingale difference (τ ≈ 1),
+/// so the window is short and the estimate unbiased at a quick run's length — unlike an error of
+/// the mean of |j|² from its own autocorrelation, whose τ of 14–57 samples in 800 is biased low
+/// by the subtracted mean (~2M/n of it for a window of M lags: −20 % for the sound modes). A
+/// sound mode's z is anticorrelated (true τ < 1, which no window resolves from its oscillating
+/// sum): the floor τ ≥ 1 makes that error conservative, ~30 % above the scatter — the
+/// longitudinal rates are reported, not judged.
+fn ratio_error(power: &[f64], product: &[f64], r: f64) -> (f64, f64) {
+    let n_p = product.len().min(power.len());
+    let mean_power = power.iter().sum::<f64>() / power.len().max(1) as f64;
+    let z: Vec<f64> = product[..n_p]
+        .iter()
+        .zip(&power[..n_p])
+        .map(|(u, w)| (u - r * w) / mean_power)
+        .collect();
+    let (r_err, tau) = mesomix_engine::stats::correlated_stderr(&z);
+    (r_err, z.len() as f64 / tau)
+}
+
+/// The error of a class's lag-δ correlation `r` (pooled over the runs) from each run's own
+/// series ([`ratio_error`]), the runs independent and of equal length, and the effective samples
+/// summed over the runs.
+fn run_errors(runs: &[Samples], vectors: &[Wave], c: usize, pols: &[usize], r: f64) -> (f64, f64) {
+    let (mut var_r, mut n_eff) = (0.0, 0.0);
+    for run in runs {
+        let (power, product) = class_series(run, vectors, c, pols);
+        let (r_err, n) = ratio_error(&power, &product, r);
+        var_r += r_err * r_err;
+        n_eff += n;
+    }
+    (var_r.sqrt() / runs.len().max(1) as f64, n_eff)
+}
+
 /// The integrated correlation time (in samples) of |j|² for Gaussian modes of normalised
 /// correlation `r`: 1 + 2 Σ_{l ≥ 1} r(l)², summed to Sokal's window (the first W ≥ 5 τ(W)).
 fn squared_tau(r: &[f64]) -> f64 {
@@ -762,18 +836,22 @@ fn analyse(runs: &[Samples]) -> CurrentReport {
             let stiffness = average(pols, &|p| p.stiffness);
             let (r, c0) = correlation(runs, &vectors, c, pols, max_lag);
             let s_mean = c0 / (n_part * MASS);
-            let s_err = s_mean * (squared_tau(&r) / (samples * modes) as f64).sqrt();
+            // S's error at the tested S = k_BT (a run whose S came out high must not get a larger
+            // error for it), τ of |j|² from the pooled correlation of the modes (known mean 0;
+            // 1 + 2Σ r², which holds the cos² of sound): the modes are Gaussian sums over 1000
+            // particles, and this τ, pooled over the class, is far better determined than one
+            // from the |j|² series itself.
+            let s_err = temperature * (squared_tau(&r) / (samples * modes) as f64).sqrt();
             // The initial rate and its theory to second order in δ: −ln C(δ)/C(0) = Rδ −
             // κ₂δ²/2 + O(δ³), κ₂ = ⟨Mψ|Mψ⟩ − R² − ω² (the dissipative drift twice, and the
             // conservative force's affine stiffness; the noise and the conservative force do not
             // touch the first order: velocities are Maxwellian and independent of positions).
-            // Its error: the regression residual over δ, var(r) = (1 − r²)/terms; the ratio's
-            // O(1/n) bias removed (`unbiased_correlation`; 0.1 % of Γ at (1,0,0) here).
+            // The ratio's O(1/n) bias removed (`unbiased_correlation`; 0.1 % of Γ at (1,0,0)).
             let per_run = samples / runs.len();
             let r_delta = unbiased_correlation(r[1], 1, per_run, 2 * modes * runs.len());
             let terms = (2 * modes * samples) as f64;
             let initial_rate = -r_delta.ln() / delta;
-            let initial_rate_stderr =
+            let rate_err_regression =
                 ((1.0 - r_delta * r_delta) / terms).sqrt() / (r_delta * delta);
             let correction = 0.5 * (second - operator * operator - stiffness) * delta;
             // The integrator's share (MODEL §7, velocity Verlet): each step's random kick is
@@ -782,6 +860,12 @@ fn analyse(runs: &[Samples]) -> CurrentReport {
             // R(1 − Δt/(2δ)) (−1 % at Δt/δ = 0.02).
             let integrator = operator * DT / (2.0 * delta);
             let initial_rate_theory = operator - integrator - correction;
+            // The initial rate's judged error from each run's own series (issue #22: no model of
+            // the modes' law; the delta method on the lag product), divided by the tested r =
+            // e^{−theory·δ}, as a test's error is.
+            let (r_err, n_eff) = run_errors(runs, &vectors, c, pols, r[1]);
+            let r_tested = (-initial_rate_theory * delta).exp();
+            let initial_rate_stderr = r_err / (r_tested * delta);
             let mut row = CurrentRow {
                 polarisation: name.into(),
                 n: *class,
@@ -810,6 +894,8 @@ fn analyse(runs: &[Samples]) -> CurrentReport {
                 relaxations: 0.0,
                 memory: None,
                 pass: true,
+                initial_rate_stderr_regression: Some(rate_err_regression),
+                effective_samples: Some(n_eff),
             };
             if name == "transverse" {
                 let markov = operator + eta_c * k * k / rho;
@@ -840,11 +926,13 @@ fn analyse(runs: &[Samples]) -> CurrentReport {
         }
     }
     // The judged checks: S of every row, the initial rate of the transverse rows.
+    // Each at its Bonferroni share of 5 %, Student's t on the row's n/τ − 1 degrees of freedom
+    // (its errors come from n/τ effectively independent samples).
     let checks = rows.len() + rows.iter().filter(|r| r.initial_rate_judged).count();
-    let z = normal_quantile(checks);
     for r in &mut rows {
-        r.s_tolerance = z * (r.s_stderr.powi(2) + temperature_stderr.powi(2)).sqrt();
-        r.initial_rate_tolerance += z * r.initial_rate_stderr;
+        let q = student_quantile(checks, r.effective_samples.unwrap_or(f64::INFINITY) - 1.0);
+        r.s_tolerance = q * (r.s_stderr.powi(2) + temperature_stderr.powi(2)).sqrt();
+        r.initial_rate_tolerance += q * r.initial_rate_stderr;
         r.pass = (r.s - r.s_reference).abs() <= r.s_tolerance
             && (!r.initial_rate_judged
                 || (r.initial_rate - r.initial_rate_theory).abs() <= r.initial_rate_tolerance);
@@ -1294,11 +1382,77 @@ mod tests {
         assert!((g / gamma - 1.0).abs() < 0.05, "γ = {g}");
     }
 
+    /// For a mode that carries sound the validation's errors are the scatter of its estimates
+    /// too: 300 complex modes whose quadratures are the velocities of noisy damped oscillators
+    /// (x″ = −ω₀²x − γx′ + noise: the velocity's correlation is e^{−γt/2}[cos ω₁t − (γ/2ω₁)
+    /// sin ω₁t], the longitudinal current's form), ω₀ = 0.75, γ = 0.15 as the (1,1,0) sound, 800
+    /// samples at Δs = 0.5 (a quick run), 20 Euler steps a sample. The autocorrelation of |j|² is
+    /// e^{−γt}cos²(…), back to ~0 every half period: S's error holds it through 1 + 2Σ r². (An
+    /// error from the |j|² series' own autocorrelation came out 17 % low with Sokal's window —
+    /// the subtracted mean — and 1.8× low with Geyer's monotone sequence, which stops at the first
+    /// trough.) The scatter of 300 values is known to 4 %; the band is ±15 %. The initial rate's
+    /// error is held to be conservative (0.85–1.5× the scatter; measured 1.30×).
+    #[test]
+    fn the_errors_of_a_sound_mode_are_the_scatter_of_the_estimates() {
+        let (omega0, gamma, ds, samples, sub) = (0.75f64, 0.15f64, 0.5f64, 800usize, 20usize);
+        let h = ds / sub as f64;
+        let kick = (2.0 * gamma * h).sqrt(); // unit ⟨v²⟩ per quadrature
+        let mut normal = crate::structure_factor::tests::normals(29);
+        let waves = [Wave {
+            class: 0,
+            k: [1.0, 0.0, 0.0],
+            pols: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        }];
+        let (mut ss, mut s_errs, mut rates, mut rate_errs) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..300 {
+            // Quadratures from the stationary law: x ~ N(0, 1/ω₀²), v ~ N(0, 1).
+            let mut q = [(normal() / omega0, normal()), (normal() / omega0, normal())];
+            let mut run = Samples::default();
+            for _ in 0..samples {
+                for _ in 0..sub {
+                    for (x, v) in &mut q {
+                        *v += (-omega0 * omega0 * *x - gamma * *v) * h + kick * normal();
+                        *x += *v * h;
+                    }
+                }
+                run.currents
+                    .push(vec![[(q[0].1, q[1].1), (0.0, 0.0), (0.0, 0.0)]]);
+            }
+            let (r, c0) = correlation(std::slice::from_ref(&run), &waves, 0, &[0], 300);
+            ss.push(c0);
+            // At the tested S: the Euler scheme's stationary ⟨v²⟩ per quadrature is 1 + O(h).
+            s_errs.push(2.0 * (squared_tau(&r) / samples as f64).sqrt());
+            let r1 = unbiased_correlation(r[1], 1, samples, 2);
+            rates.push(-r1.ln() / ds);
+            let (r_err, _) = run_errors(std::slice::from_ref(&run), &waves, 0, &[0], r[1]);
+            rate_errs.push(r_err / (r1 * ds));
+        }
+        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+        let sd = |x: &[f64]| {
+            let m = mean(x);
+            (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
+        };
+        let (s_sd, s_err) = (sd(&ss), mean(&s_errs));
+        assert!(
+            (s_sd / s_err - 1.0).abs() < 0.15,
+            "S: scatter {s_sd} vs {s_err}"
+        );
+        // The rate's error is conservative here (z anticorrelated, τ floored at 1; the
+        // longitudinal rates are not judged): never below the scatter, at most 1.5× it.
+        let (rate_sd, rate_err) = (sd(&rates), mean(&rate_errs));
+        assert!(
+            (0.85..1.5).contains(&(rate_err / rate_sd)),
+            "rate: scatter {rate_sd} vs {rate_err}"
+        );
+    }
+
     /// The errors of the initial rate and of S are the scatter of the estimates over independent
     /// series: 400 complex Ornstein–Uhlenbeck series (Γ = 0.05, S = 1, sampled at Δs = 0.5,
     /// 4000 samples), the validation's estimators (r at one sample, Sokal's window on r²)
-    /// against var(r) = (1 − r²)/(2 × samples) and S² τ/samples. The scatter of 400 values is
-    /// known to 3.5 %; the band is ±15 %.
+    /// against var(r) = (1 − r²)/(2 × samples) and S² τ/samples, and the judged rate error from
+    /// each series' own data (`run_errors`). The scatter of 400 values is known to 3.5 %; the
+    /// band is ±15 %.
     #[test]
     fn the_initial_rate_and_s_errors_are_the_scatter_of_the_estimates() {
         let (gamma, ds, samples) = (0.05f64, 0.5f64, 4000usize);
@@ -1308,6 +1462,7 @@ mod tests {
         let mut normal = crate::structure_factor::tests::normals(11);
         let (mut rates, mut ss, mut rate_errs, mut s_errs) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut data_rate_errs, mut effective) = (Vec::new(), Vec::new());
         for _ in 0..400 {
             let mut z = (normal() * 0.5f64.sqrt(), normal() * 0.5f64.sqrt());
             let mut run = Samples::default();
@@ -1326,6 +1481,10 @@ mod tests {
             rate_errs.push(((1.0 - r[1] * r[1]) / (2 * samples) as f64).sqrt() / (r[1] * ds));
             ss.push(c0);
             s_errs.push(c0 * (squared_tau(&r) / samples as f64).sqrt());
+            // The judged rate error: from the series itself (`run_errors`).
+            let (r_err, n_eff) = run_errors(std::slice::from_ref(&run), &waves, 0, &[0], r[1]);
+            data_rate_errs.push(r_err / (r1 * ds));
+            effective.push(n_eff);
         }
         let sd = |x: &[f64]| {
             let m = x.iter().sum::<f64>() / x.len() as f64;
@@ -1341,6 +1500,19 @@ mod tests {
         assert!(
             (s_sd / s_err - 1.0).abs() < 0.15,
             "S: scatter {s_sd} vs {s_err}"
+        );
+        // The judged rate error, from the series, agrees with the scatter as well, and its
+        // series is nearly white (for an AR(1) mode z_t = x_t ε_{t+1}, a martingale difference):
+        // n/τ ≈ samples.
+        let data_rate = mean(&data_rate_errs);
+        assert!(
+            (rate_sd / data_rate - 1.0).abs() < 0.15,
+            "rate: scatter {rate_sd} vs data errors {data_rate}"
+        );
+        let n_eff = mean(&effective);
+        assert!(
+            (n_eff / samples as f64 - 1.0).abs() < 0.3,
+            "effective samples {n_eff} of {samples}"
         );
         // And the estimators are unbiased at this length.
         let bias = mean(&rates) - gamma;
