@@ -1382,6 +1382,17 @@ mod tests {
         assert!((g / gamma - 1.0).abs() < 0.05, "γ = {g}");
     }
 
+    /// The mean of `x`.
+    fn mean(x: &[f64]) -> f64 {
+        x.iter().sum::<f64>() / x.len() as f64
+    }
+
+    /// The sample standard deviation of `x`.
+    fn sd(x: &[f64]) -> f64 {
+        let m = mean(x);
+        (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
+    }
+
     /// For a mode that carries sound the validation's errors are the scatter of its estimates
     /// too: 300 complex modes whose quadratures are the velocities of noisy damped oscillators
     /// (x″ = −ω₀²x − γx′ + noise: the velocity's correlation is e^{−γt/2}[cos ω₁t − (γ/2ω₁)
@@ -1428,11 +1439,6 @@ mod tests {
             let (r_err, _) = run_errors(std::slice::from_ref(&run), &waves, 0, &[0], r[1]);
             rate_errs.push(r_err / (r1 * ds));
         }
-        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
-        let sd = |x: &[f64]| {
-            let m = mean(x);
-            (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
-        };
         let (s_sd, s_err) = (sd(&ss), mean(&s_errs));
         assert!(
             (s_sd / s_err - 1.0).abs() < 0.15,
@@ -1486,11 +1492,6 @@ mod tests {
             data_rate_errs.push(r_err / (r1 * ds));
             effective.push(n_eff);
         }
-        let sd = |x: &[f64]| {
-            let m = x.iter().sum::<f64>() / x.len() as f64;
-            (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
-        };
-        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
         let (rate_sd, rate_err) = (sd(&rates), mean(&rate_errs));
         assert!(
             (rate_sd / rate_err - 1.0).abs() < 0.15,
