@@ -541,13 +541,13 @@ fn correlation(
 /// Per sample of `run`, the class means over the vectors of class `c` and the polarisations
 /// `pols` of |j|² (`power`) and of Re j(t+1) j*(t) (`product`, one sample later: δ).
 fn class_series(run: &Samples, vectors: &[Wave], c: usize, pols: &[usize]) -> (Vec<f64>, Vec<f64>) {
-    let members: Vec<usize> = (0..vectors.len())
+    let mine: Vec<usize> = (0..vectors.len())
         .filter(|&v| vectors[v].class == c)
         .collect();
-    let per = (members.len() * pols.len()) as f64;
+    let per = (mine.len() * pols.len()) as f64;
     let mean_over = |t: usize, u: usize| {
         let mut s = 0.0;
-        for &v in &members {
+        for &v in &mine {
             for &a in pols {
                 let (x0, y0) = run.currents[t][v][a];
                 let (x1, y1) = run.currents[u][v][a];
@@ -567,11 +567,11 @@ fn class_series(run: &Samples, vectors: &[Wave], c: usize, pols: &[usize]) -> (V
 /// The error of the ratio r̂ = mean(`product`)/mean(`power`) (at the measured `r`) from the
 /// series alone, and its effective samples n/τ: by the delta method, the error of the mean of
 /// z_t = (product_t − r power_t)/mean(power), with z's τ by Sokal's window
-/// (`stats::correlated_stderr`, τ ≥ 1). For a Markov mode z is nearly a martingale difference (τ ≈ 1),
-/// so the window is short and the estimate unbiased at a quick run's length — unlike an error of
-/// the mean of |j|² from its own autocorrelation, whose τ of 14–57 samples in 800 is biased low
-/// by the subtracted mean (~2M/n of it for a window of M lags: −20 % for the sound modes). A
-/// sound mode's z is anticorrelated (true τ < 1, which no window resolves from its oscillating
+/// (`stats::correlated_stderr`, τ ≥ 1). For a Markov mode z is nearly a martingale difference
+/// (τ ≈ 1), so the window is short and the estimate unbiased at a quick run's length — unlike an
+/// error of the mean of |j|² from its own autocorrelation, whose τ of 14–57 samples in 800 is
+/// biased low by the subtracted mean (~2M/n of it for a window of M lags: −20 % for the sound
+/// modes). A sound mode's z is anticorrelated (true τ < 1, which no window resolves from its oscillating
 /// sum): the floor τ ≥ 1 makes that error conservative, ~30 % above the scatter — the
 /// longitudinal rates are reported, not judged.
 fn ratio_error(power: &[f64], product: &[f64], r: f64) -> (f64, f64) {
