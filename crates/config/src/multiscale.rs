@@ -40,11 +40,13 @@ pub(super) fn smoothing(
         );
     }
     let grad_h = sv.bool("grad_h");
+    let iterations = u32::try_from(sv.int("fixed_point_iterations")?).ok()?;
     // A fixed h has no grad-h term: the key (default `true`) is ignored then, like `h0`.
     Some(SmoothingParams {
         variable: variable?,
         h0: sv.float("h0")?,
         grad_h: variable? && grad_h?,
+        fixed_point_iterations: iterations,
     })
 }
 

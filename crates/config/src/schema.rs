@@ -747,6 +747,21 @@ pub(crate) const KEYS: &[KeyDesc] = &[
               the derivation and the measurements.",
         hint: "",
     },
+    KeyDesc {
+        section: "smoothing",
+        key: "fixed_point_iterations",
+        ty: Ty::Int,
+        default: Default::Int(0),
+        range: Range::within(0.0, 20.0),
+        example: "2",
+        doc: "With `variable = true`: how many extra times per step h_i = h_0 ν_i^(−1/3) is set \
+              from the density sums and the sums redone at the new h, towards the fixed point \
+              of MODEL §2 (0: h follows the previous step's ν, lagging one step). The grad-h \
+              force is exact at the fixed point; each round costs one more density pass. A \
+              round that would carry a support beyond the neighbour list's skin is skipped. \
+              docs/validation.md (\"h at its fixed point\") has the measurements.",
+        hint: "a count of rounds from 0 to 20",
+    },
     // [[lattice]]
     KeyDesc {
         section: "lattice",

@@ -1170,7 +1170,8 @@ fn multiscale_keys_reach_the_spec() {
         SmoothingParams {
             variable: true,
             h0: 1.2,
-            grad_h: true
+            grad_h: true,
+            fixed_point_iterations: 0,
         }
     );
     // Fine m = 100 at spacing 5 (h = 6) below z = 50, coarse m = 200 at spacing 6.25 (h = 7.5).
@@ -1231,7 +1232,8 @@ fn multiscale_defaults_and_overrides() {
         SmoothingParams {
             variable: true,
             h0: 1.3,
-            grad_h: true
+            grad_h: true,
+            fixed_point_iterations: 0,
         }
     );
     // The grad-h force is on with a variable h unless switched off, and ignored with a fixed h

@@ -340,6 +340,11 @@ pub struct SmoothingParams {
     /// conservative dynamics keep their energy (beyond MODEL §5; ignored with a fixed h; input
     /// files turn it on with `variable` unless `smoothing.grad_h = false`).
     pub grad_h: bool,
+    /// With `variable`: extra rounds per force evaluation of h_i = h_0 ν_i^(−1/3) followed by
+    /// the density sums at the new h (MODEL §2's fixed point, iterated; 0 sets h once per step
+    /// from the previous evaluation's ν). A round that would carry a support outside the
+    /// neighbour list's margin is not taken (the list is rebuilt at the next step's check).
+    pub fixed_point_iterations: u32,
 }
 
 impl Default for SmoothingParams {
@@ -348,6 +353,7 @@ impl Default for SmoothingParams {
             variable: false,
             h0: 1.2,
             grad_h: false,
+            fixed_point_iterations: 0,
         }
     }
 }

@@ -219,6 +219,22 @@ fn a_variable_smoothing_length_with_grad_h_is_the_same_on_one_to_four_ranks() {
         variable: true,
         h0: 1.2,
         grad_h: true,
+        fixed_point_iterations: 0,
+    };
+    check_with(spec);
+}
+
+/// The same with h iterated towards its fixed point (`smoothing.fixed_point_iterations`): each
+/// round's density sums are exchanged and the ghosts take their h from their owners' ν, and the
+/// list-margin test that can stop the rounds is reduced over the ranks.
+#[test]
+fn a_smoothing_length_at_its_fixed_point_is_the_same_on_one_to_four_ranks() {
+    let mut spec = case2(Some(SoluteIntegrator::Split), 0.5);
+    spec.smoothing = SmoothingParams {
+        variable: true,
+        h0: 1.2,
+        grad_h: true,
+        fixed_point_iterations: 2,
     };
     check_with(spec);
 }

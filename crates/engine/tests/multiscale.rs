@@ -68,6 +68,7 @@ fn sec5(width: f64, background_pressure: f64, seed: u64) -> SimSpec {
             variable: true,
             h0: 1.2,
             grad_h: false,
+            fixed_point_iterations: 0,
         },
         interfaces: vec![iface(54.5, true), iface(4.5, false)],
     }
@@ -219,6 +220,35 @@ fn variable_smoothing_length_settles_at_the_paper_values() {
         eprintln!("m = {m}: ⟨h⟩ = {mean:.4} over {}", hs.len());
         assert!((mean / want - 1.0).abs() < 0.02, "m = {m}: h = {mean}");
     }
+}
+
+/// `smoothing.fixed_point_iterations` brings h to MODEL §2's fixed point h = h_0 ν(h)^(−1/3).
+/// One round of the map h ↦ h_0 ν(h)^(−1/3) multiplies an error δ ln h by its derivative
+/// d ln h′/d ln h = −(h/3ν) ∂ν/∂h = 1 − Ω (grad_h's Ω), which is small where the kernel's
+/// support holds many neighbours (ν barely depends on h at fixed density), so each round must cut
+/// the residual by a large factor; with no round the residual is h's change in one step.
+#[test]
+fn rounds_of_the_smoothing_length_reach_its_fixed_point() {
+    let mean_residual = |k: u32| {
+        let mut spec = sec5(25.0, 0.0, 6);
+        spec.smoothing.fixed_point_iterations = k;
+        let mut sim = Simulation::new(spec).unwrap();
+        let mut sum = 0.0;
+        for step in 0..200 {
+            sim.step().unwrap();
+            if step >= 100 {
+                sum += sim.smoothing_residual();
+            }
+        }
+        sum / 100.0
+    };
+    let r: Vec<f64> = (0..3).map(mean_residual).collect();
+    eprintln!("largest relative h residual, mean over steps 100–200: {r:?}");
+    // The self term alone gives 1 − Ω = W(0, h)/ν = 1/(1.2³ π) = 0.18 for the cubic spline at
+    // h = 1.2 a (ν = a⁻³); the neighbours' part of ν is nearly independent of h in a fluid.
+    assert!(r[0] > 0.0);
+    assert!(r[1] < 0.25 * r[0], "{r:?}");
+    assert!(r[2] < 0.25 * r[1], "{r:?}");
 }
 
 #[test]
@@ -709,14 +739,21 @@ fn conservative_energy_change(spec: SimSpec) -> (f64, u64, f64, f64) {
 #[test]
 #[ignore]
 fn conservative_energy_of_the_multiscale_box() {
-    for (variable, grad_h) in [(false, false), (true, false), (true, true)] {
+    for (variable, grad_h, rounds) in [
+        (false, false, 0),
+        (true, false, 0),
+        (true, true, 0),
+        (true, true, 1),
+        (true, true, 2),
+    ] {
         let mut s = all_fine(50.0, 3, 1);
         s.solute = None;
         s.smoothing.variable = variable;
         s.smoothing.grad_h = grad_h;
+        s.smoothing.fixed_point_iterations = rounds;
         let (with, events, without, without_late) = conservative_energy_change(s);
         eprintln!(
-            "variable h = {variable}, grad-h = {grad_h}: ΔE with events {with:.1} k_BT ({events} events: {:.1} each \
+            "variable h = {variable}, grad-h = {grad_h}, fixed-point rounds {rounds}: ΔE with events {with:.1} k_BT ({events} events: {:.1} each \
              beyond the change without events), without events {without:.1} k_BT ({without_late:.2} \
              after the first 5 time units)",
             (with - without) / events.max(1) as f64

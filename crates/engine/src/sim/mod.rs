@@ -407,6 +407,10 @@ pub struct Simulation {
     boundary: Option<PairBoundary>,
     /// Buffers the passes reuse from step to step.
     scratch: Scratch,
+    /// This rank's largest relative change max |h_0 ν_i^(−1/3) − h_i| / h_i over its fluid
+    /// particles at the last [`Pass::SmoothingLengths`]: how far that evaluation's h was from
+    /// MODEL §2's fixed point (0 with a fixed h).
+    smoothing_residual: f64,
     /// What events change (the spec keeps the values the run started with).
     controls: Controls,
     /// The other ranks of a distributed run (halo exchanges and reductions; `SingleProcess`
@@ -643,6 +647,7 @@ impl Simulation {
             walls: Walls::from_lattices(&spec.lattices, spec.walls),
             boundary: None,
             scratch: Scratch::default(),
+            smoothing_residual: 0.0,
             controls: Controls::from_spec(&spec),
             comm,
             particles,
@@ -1232,6 +1237,15 @@ impl Simulation {
     /// rank's store: its [`owned`](Self::owned) particles first, then its ghosts.
     pub fn particles(&self) -> &Particles {
         &self.particles
+    }
+
+    /// How far the last force evaluation's smoothing lengths were from MODEL §2's fixed point
+    /// h_i = h_0 ν_i(h)^(−1/3): the largest relative change max |h_0 ν_i^(−1/3) − h_i| / h_i
+    /// that setting h from that evaluation's ν made, over the fluid particles of every rank
+    /// (collective in a decomposed run); 0 with a fixed h. It is what
+    /// `smoothing.fixed_point_iterations` drives down.
+    pub fn smoothing_residual(&self) -> f64 {
+        self.comm.max(self.smoothing_residual)
     }
 
     /// How many of [`particles`](Self::particles) this rank owns (all of them in one process).

@@ -26,6 +26,11 @@ pub enum Pass {
     KeepLast,
     /// Reads r, m, h, the pairs; writes ρ, ν and the wall factors. *Exchange* after: ρ, ν.
     Densities,
+    /// Reads ν, r, h and their values at the last list build; writes h, ρ, ν (variable h with
+    /// `smoothing.fixed_point_iterations` > 0 only: rounds of h from ν and the density sums
+    /// again, towards MODEL §2's fixed point). *Reduction*: the list margin a round would use.
+    /// *Exchange* after each round: ρ, ν.
+    SmoothingFixedPoint,
     /// Reads ρ; writes p.
     Pressures,
     /// Reads r, ṽ, m, ρ, p, h, the wall factors; writes the pair forces and the solute pair
@@ -49,8 +54,9 @@ pub enum Pass {
 }
 
 /// The passes of one force evaluation, in order.
-pub const EVALUATE: [Pass; 6] = [
+pub const EVALUATE: [Pass; 7] = [
     Pass::Densities,
+    Pass::SmoothingFixedPoint,
     Pass::Pressures,
     Pass::PairForces,
     Pass::Accelerations,
@@ -59,12 +65,13 @@ pub const EVALUATE: [Pass; 6] = [
 ];
 
 /// The passes of a moving step (Groot–Warren velocity-Verlet, MODEL §7), in order.
-pub const MOVING_STEP: [Pass; 13] = [
+pub const MOVING_STEP: [Pass; 14] = [
     Pass::Drift,
     Pass::WallGuard,
     Pass::Neighbours,
     Pass::KeepLast,
     Pass::Densities,
+    Pass::SmoothingFixedPoint,
     Pass::Pressures,
     Pass::PairForces,
     Pass::Accelerations,
@@ -91,6 +98,7 @@ impl Simulation {
                 self.densities_pass();
                 self.comm.halo(Halo::Densities, &mut self.particles);
             }
+            Pass::SmoothingFixedPoint => self.smoothing_fixed_point_pass(flow),
             Pass::Pressures => self.pressures_pass(flow),
             Pass::PairForces => self.pair_forces_pass(flow, step),
             Pass::Accelerations => self.accelerations_pass(flow),
@@ -113,6 +121,52 @@ impl Simulation {
             self.spec.kernel,
         );
         self.update_boundary();
+    }
+
+    /// [`Pass::SmoothingFixedPoint`]: with a variable h and `smoothing.fixed_point_iterations`
+    /// = k > 0, up to k rounds of h_i = h_0 ν_i^(−1/3) (MODEL §2) and the density sums at the new
+    /// h, so that h, ρ and ν come closer to the fixed point h_i = h_0 ν_i(h)^(−1/3) at which the
+    /// grad-h force is −∇ of the conservative energy (`grad_h`). Ghosts take the same h from the
+    /// ν their owners sent, so every rank sets the same values. A round whose h would make
+    /// 2·(largest displacement) + (largest support growth) since the list build reach the skin
+    /// is not taken (some pair inside the new supports could be missing from the list); the next
+    /// step's [`Pass::Neighbours`] then rebuilds, and the rounds go on from there.
+    fn smoothing_fixed_point_pass(&mut self, flow: &Flow) {
+        let spec = &self.spec;
+        if !spec.smoothing.variable || spec.smoothing.fixed_point_iterations == 0 {
+            return;
+        }
+        let (h0, kernel, skin) = (spec.smoothing.h0, spec.kernel, spec.neighbour.skin);
+        let displacement = 2.0 * self.largest_displacement(flow);
+        for _ in 0..spec.smoothing.fixed_point_iterations {
+            let ps = &self.particles;
+            let h: Vec<f64> = (0..ps.len())
+                .map(|i| match ps.kind[i] {
+                    Kind::Fluid => h0 * ps.nu[i].cbrt().recip(),
+                    _ => ps.h[i],
+                })
+                .collect();
+            let growth = self.comm.max(support_growth(kernel, &h, &flow.ref_h));
+            if displacement + growth >= skin {
+                break;
+            }
+            self.particles.h = h;
+            self.densities_pass();
+            self.comm.halo(Halo::Densities, &mut self.particles);
+        }
+    }
+
+    /// The largest distance a particle (owned or ghost) has moved since the list build, the
+    /// same on every rank.
+    fn largest_displacement(&self, flow: &Flow) -> f64 {
+        let max_disp2 = self
+            .particles
+            .pos
+            .par_iter()
+            .zip(&flow.ref_pos)
+            .map(|(r, r0)| (0..3).map(|k| (r[k] - r0[k]).powi(2)).sum::<f64>())
+            .reduce(|| 0.0, f64::max);
+        self.comm.max(max_disp2).sqrt()
     }
 
     /// [`Pass::Pressures`]: p(ρ) per particle.
@@ -240,12 +294,19 @@ impl Simulation {
         if spec.smoothing.variable {
             // MODEL §2: h_i = h_0 ν_i^(−1/3) from this density pass, used from the next step on.
             let h0 = spec.smoothing.h0;
+            let owned = self.comm.owned().unwrap_or(n);
             let ps = &mut self.particles;
+            let mut residual = 0.0_f64;
             for i in 0..n {
                 if ps.kind[i] == Kind::Fluid {
-                    ps.h[i] = h0 * ps.nu[i].cbrt().recip();
+                    let h = h0 * ps.nu[i].cbrt().recip();
+                    if i < owned {
+                        residual = residual.max((h - ps.h[i]).abs() / ps.h[i]);
+                    }
+                    ps.h[i] = h;
                 }
             }
+            self.smoothing_residual = residual;
         }
     }
 
@@ -318,6 +379,7 @@ impl Simulation {
                     flow.wall_rate_old = flow.wall_rate;
                 }
                 Pass::Densities
+                | Pass::SmoothingFixedPoint
                 | Pass::Pressures
                 | Pass::PairForces
                 | Pass::Accelerations
@@ -451,24 +513,17 @@ impl Simulation {
     /// [`Pass::Neighbours`]: the Verlet list rebuilt (and the storage re-sorted every
     /// `sort_every` builds) when some pair inside the support could be missing.
     fn neighbours_pass(&mut self, flow: &mut Flow, step: u64) -> Result<(), StepError> {
-        let ps = &self.particles;
         // every pair within max(2h_i, 2h_j) now must have been within
         // max(2h_i, 2h_j) + skin at the build: rebuild when 2·max displacement + the largest growth
         // of a support reaches the skin.
-        let max_disp2 = ps
-            .pos
-            .par_iter()
-            .zip(&flow.ref_pos)
-            .map(|(r, r0)| (0..3).map(|k| (r[k] - r0[k]).powi(2)).sum::<f64>())
-            .reduce(|| 0.0, f64::max);
-        let growth =
-            ps.h.iter()
-                .zip(&flow.ref_h)
-                .map(|(&h, &h0)| self.spec.kernel.support(h) - self.spec.kernel.support(h0))
-                .fold(0.0, f64::max);
-        let (max_disp2, growth) = (self.comm.max(max_disp2), self.comm.max(growth));
+        let displacement = self.largest_displacement(flow);
+        let growth = self.comm.max(support_growth(
+            self.spec.kernel,
+            &self.particles.h,
+            &flow.ref_h,
+        ));
         let skin = self.spec.neighbour.skin;
-        if 2.0 * max_disp2.sqrt() + growth >= skin {
+        if 2.0 * displacement + growth >= skin {
             self.rebuild_moving(flow, step, "")?;
         }
         Ok(())
@@ -577,6 +632,15 @@ impl Simulation {
             wall_solute: 0.5 * dt * (flow.wall_rate_old + flow.wall_rate),
         })
     }
+}
+
+/// The largest growth of a support since the list build, support(h_i) − support(h_i at the
+/// build), over this rank's particles (0 when none grew).
+fn support_growth(kernel: crate::kernel::KernelKind, h: &[f64], h_at_build: &[f64]) -> f64 {
+    h.iter()
+        .zip(h_at_build)
+        .map(|(&h, &h0)| kernel.support(h) - kernel.support(h0))
+        .fold(0.0, f64::max)
 }
 
 #[cfg(test)]
