@@ -92,6 +92,11 @@ enum Command {
         /// The grad-h force is the default now; kept so that older commands still run.
         #[arg(long, hide = true, conflicts_with = "no_grad_h")]
         grad_h: bool,
+        /// multiscale-equilibrium, multiscale-diffusion: `smoothing.fixed_point_iterations`,
+        /// the rounds per step that bring h to its fixed point (default: the input files'
+        /// default)
+        #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(0..=20))]
+        fixed_point_iterations: Option<u32>,
         /// Every validation with noise: an independent sample of the same cases (0 gives the
         /// runs of docs/validation.md). multiscale-equilibrium adds SEED to every run's seed
         /// (rows of neighbouring φ̄ at SEED and SEED + 1 then share a noise stream: take SEEDs
@@ -260,6 +265,7 @@ fn real_main() -> Result<ExitCode> {
             placement,
             no_grad_h,
             grad_h: _,
+            fixed_point_iterations,
             seed,
             schemes,
             phis,
@@ -322,6 +328,7 @@ fn real_main() -> Result<ExitCode> {
                         replicas,
                         placement: placement_name(&placement),
                         grad_h,
+                        fixed_point_iterations,
                         seed_base: seed,
                         schemes: std::array::from_fn(|k| {
                             let (s, e) = validate::multiscale::SCHEMES[k];
@@ -349,6 +356,7 @@ fn real_main() -> Result<ExitCode> {
                         },
                         placement: placement_name(&placement),
                         grad_h,
+                        fixed_point_iterations,
                         seed,
                     };
                     let report = if replot {

@@ -759,7 +759,9 @@ pub(crate) const KEYS: &[KeyDesc] = &[
               of MODEL §2 (0: h follows the previous step's ν, lagging one step). The grad-h \
               force is exact at the fixed point; each round costs one more density pass. A \
               round that would carry a support beyond the neighbour list's skin is skipped. \
-              docs/validation.md (\"h at its fixed point\") has the measurements.",
+              One round removes 96 % of the conservative-energy drift the lag causes, at +15 % \
+              per step, and changes no validation's result (docs/validation.md, \"h at its \
+              fixed point\").",
         hint: "a count of rounds from 0 to 20",
     },
     // [[lattice]]

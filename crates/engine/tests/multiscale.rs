@@ -733,7 +733,9 @@ fn conservative_energy_change(spec: SimSpec) -> (f64, u64, f64, f64) {
 /// energy); events put in ≈ 62 k_BT each. With the variable h of MODEL §2 E drifts even without
 /// events (the pressure forces lack the ∂h/∂r terms): measured +125 k_BT per 40 time units, and
 /// ≈ 8 k_BT per event beyond that; with the grad-h force (`smoothing.grad_h`) +47 k_BT (35 after
-/// the first 5 time units), the all-fine box's rate per particle. About 4 minutes on one thread:
+/// the first 5 time units), the all-fine box's rate per particle; with one round of h towards its
+/// fixed point per step (`smoothing.fixed_point_iterations = 1`) +10.8 (1.4 after the first 5),
+/// two rounds +9.7 (0.5): the rest was the lag of h. About 11 minutes on one thread:
 /// `cargo test --release -p mesomix-engine --test multiscale -- --ignored conservative
 /// --nocapture`.
 #[test]

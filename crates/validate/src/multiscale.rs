@@ -48,6 +48,8 @@ pub struct EquilibriumOptions {
     pub placement: &'static str,
     /// `smoothing.grad_h`: the grad-h pressure force.
     pub grad_h: bool,
+    /// `smoothing.fixed_point_iterations` (`None`: the configuration's default).
+    pub fixed_point_iterations: Option<u32>,
     /// Added to every run's seed (0: the seeds of the tables in docs/validation.md). Runs with
     /// another base are independent samples of the same cases.
     pub seed_base: u64,
@@ -202,7 +204,7 @@ entropy = "{entropy}"
 variable = true
 h0 = 1.2
 grad_h = {grad_h}
-[[interface]]
+{rounds}[[interface]]
 axis = "z"
 center = 54.5
 fine_side = "below"
@@ -227,8 +229,14 @@ seed = {seed}
 "#,
         split = o.split,
         placement = o.placement,
-        grad_h = o.grad_h
+        grad_h = o.grad_h,
+        rounds = rounds_line(o.fixed_point_iterations)
     )
+}
+
+/// The `[smoothing]` line that sets `fixed_point_iterations` (none for the default).
+pub(crate) fn rounds_line(rounds: Option<u32>) -> String {
+    rounds.map_or(String::new(), |k| format!("fixed_point_iterations = {k}\n"))
 }
 
 struct Series {
@@ -888,6 +896,7 @@ mod tests {
             replicas: 4,
             placement: "boltzmann",
             grad_h: false,
+            fixed_point_iterations: None,
             seed_base,
             schemes,
             phis: Vec::new(),

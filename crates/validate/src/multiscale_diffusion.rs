@@ -50,6 +50,8 @@ pub struct MultiscaleDiffusionOptions {
     pub placement: &'static str,
     /// `smoothing.grad_h` (both set-ups): the grad-h pressure force.
     pub grad_h: bool,
+    /// `smoothing.fixed_point_iterations` (both set-ups; `None`: the configuration's default).
+    pub fixed_point_iterations: Option<u32>,
     /// Independent sample: replica k runs seed k + 10⁶ × `seed` (0: the runs of
     /// docs/validation.md).
     pub seed: u64,
@@ -110,16 +112,18 @@ const Z_TOP: f64 = Z_INTERFACE + 13.0 * A_COARSE;
 /// Time step (c Δt/h = 0.04 at h = 6).
 const DT: f64 = 0.05;
 /// The model of both set-ups (`[concentration]` and `[smoothing]`).
-fn model_text(grad_h: bool) -> String {
+fn model_text(o: &MultiscaleDiffusionOptions) -> String {
     format!(
-        "[concentration]\nscheme = \"generic\"\nentropy = \"binomial\"\n[smoothing]\nvariable = true\nh0 = 1.2\ngrad_h = {grad_h}\n"
+        "[concentration]\nscheme = \"generic\"\nentropy = \"binomial\"\n[smoothing]\nvariable = true\nh0 = 1.2\ngrad_h = {}\n{}",
+        o.grad_h,
+        crate::multiscale::rounds_line(o.fixed_point_iterations)
     )
 }
 
 /// Config text of the Sec. VI multiscale set-up (walls at (φ_lower, φ_upper)); lattice 3 is the
 /// upper wall.
 fn sec6_text(w: f64, walls: (f64, f64), o: &MultiscaleDiffusionOptions, run: &str) -> String {
-    let (placement, model) = (o.placement, model_text(o.grad_h));
+    let (placement, model) = (o.placement, model_text(o));
     let n = (w / A_FINE).round() as usize;
     let nc = (w / A_COARSE).round() as usize;
     let (lo, hi) = walls;
@@ -167,8 +171,8 @@ split_placement = "{placement}"
 }
 
 /// Config text of the same fluid all fine (fluid 20 < z < 180).
-fn all_fine_text(w: f64, walls: (f64, f64), grad_h: bool, run: &str) -> String {
-    let model = model_text(grad_h);
+fn all_fine_text(w: f64, walls: (f64, f64), o: &MultiscaleDiffusionOptions, run: &str) -> String {
+    let model = model_text(o);
     channel_text(w, 160.0, 1.0, walls, 0.0, 0.0, 0.0, &model, run)
 }
 
@@ -303,7 +307,7 @@ pub fn multiscale_diffusion(
     let run = run_text("moving", DT, warm + steps, 77);
     let cases = [
         ("multiscale", sec6_text(w, (0.4, 0.4), o, &run)),
-        ("all fine", all_fine_text(w, (0.4, 0.4), o.grad_h, &run)),
+        ("all fine", all_fine_text(w, (0.4, 0.4), o, &run)),
     ];
     // One job (on a one-thread pool), the two set-ups in alternating blocks of 10 time units.
     let block = (10.0 / DT).round() as u64;
