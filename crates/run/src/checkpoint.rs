@@ -663,7 +663,6 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     decode(&bytes, path)
 }
 
-/// Keys a restart may change: the run length and everything about output.
 /// A key of the resolved configuration that older checkpoints' configurations lack, with the
 /// value their runs had (the default, as `flatten` writes it): `lattice.N.arrangement` (added
 /// with format 5).
@@ -676,6 +675,12 @@ fn added_later(key: &str) -> Option<(String, &'static str)> {
     Some((format!("lattice.{n}.arrangement"), "\"simple_cubic\""))
 }
 
+/// Keys added to the configuration since checkpoints were first written, outside any
+/// `[[lattice]]`, with the value the runs before them had (their default, as `flatten` writes
+/// it).
+const ADDED_LATER: [(&str, &str); 1] = [("smoothing.fixed_point_iterations", "0")];
+
+/// Keys a restart may change: the run length and everything about output.
 fn may_differ(key: &str) -> bool {
     key == "run.steps" || key == "output" || key.starts_with("output.") || key == "profile"
 }
@@ -729,6 +734,12 @@ pub fn physics_differences(saved: &str, resolved: &str) -> Vec<(String, String, 
     {
         for side in [&mut a, &mut b] {
             side.entry(key.clone())
+                .or_insert_with(|| default.to_owned());
+        }
+    }
+    for (key, default) in ADDED_LATER {
+        for side in [&mut a, &mut b] {
+            side.entry(key.to_owned())
                 .or_insert_with(|| default.to_owned());
         }
     }
