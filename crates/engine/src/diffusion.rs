@@ -493,6 +493,84 @@ mod tests {
     }
 
     #[test]
+    fn the_flip_phi_to_one_minus_phi_reverses_every_pair_flux() {
+        // The φ → 1 − φ symmetry behind issue #21's "fine − coarse offset is exactly 0 at
+        // φ̄ = 0.5" (docs/validation.md): both entropies are symmetric, so μ (MODEL §4.2) is odd
+        // about ½, Ψ even and ∂Ψ/∂φ_i odd; the drift of Eqs. (19)–(22) is then odd and G of
+        // Eq. (18) even, so J_ij(1 − φ, −w) = −J_ij(φ, w) pair by pair. Since the pair noise
+        // is symmetric in law (a ziggurat normal with a random sign), the law of {1 − φ_i} equals
+        // the law of {φ_i} from a uniform φ̄ = ½ start, and every mean offset is 0. The check is
+        // to round-off (10⁻¹² of the largest flux): a term that is not odd — an asymmetric
+        // mobility or entropy, a drift sign — breaks it at O(1).
+        let np = 40;
+        let npairs = 300;
+        let (pi, pj): (Vec<u32>, Vec<u32>) = (0..npairs)
+            .map(|q| ((q % 37) as u32, (q % 37 + 1 + q % 3) as u32))
+            .unzip();
+        let pairs = PairList {
+            incidence: crate::neighbour::Incidence::build(np, &pi, &pj),
+            i: pi,
+            j: pj,
+            image: vec![[0; 3]; npairs],
+        };
+        // φ spread about ½ (0.5 itself included), two masses a split factor 3 apart.
+        let phi: Vec<f64> = (0..np)
+            .map(|k| [0.5, 0.31, 0.62, 0.47, 0.55, 0.12, 0.93][k % 7])
+            .collect();
+        let flipped: Vec<f64> = phi.iter().map(|p| 1.0 - p).collect();
+        let mass: Vec<f64> = (0..np)
+            .map(|k| if k % 3 == 0 { 30.0 } else { 10.0 })
+            .collect();
+        let sp = SolutePairs {
+            coeff: (0..npairs).map(|q| 1e-3 * (1 + q % 5) as f64).collect(),
+            ..SolutePairs::default()
+        };
+        let w: Vec<f64> = (0..npairs).map(|q| 0.01 * (q as f64 - 150.0)).collect();
+        let minus_w: Vec<f64> = w.iter().map(|x| -x).collect();
+        for scheme in [Scheme::Paper, Scheme::Generic] {
+            for entropy in [Entropy::Binomial, Entropy::Stirling] {
+                for mobility in [Mobility::Harmonic, Mobility::Arithmetic] {
+                    let params = SoluteParams {
+                        scheme,
+                        entropy,
+                        mobility,
+                        diffusivity: 0.7,
+                        molecule_mass: 1.0,
+                        bounds: BoundsPolicy::Stop,
+                    };
+                    let flux = |phi: &[f64], w: &[f64]| {
+                        let mut mu = vec![0.0; np];
+                        chemical_potentials(&params, phi, &mass, &mut mu);
+                        let mut out = vec![0.0; npairs];
+                        pair_fluxes(
+                            &params,
+                            &pairs,
+                            &sp,
+                            None,
+                            phi,
+                            &mass,
+                            &mu,
+                            Increments::Given(w),
+                            0.01,
+                            &mut out,
+                        );
+                        out
+                    };
+                    let (a, b) = (flux(&phi, &w), flux(&flipped, &minus_w));
+                    let scale = a.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+                    assert!(scale > 0.0);
+                    for (q, (x, y)) in a.iter().zip(&b).enumerate() {
+                        assert!(
+                            (x + y).abs() <= 1e-12 * scale,
+                            "{scheme:?} {entropy:?} {mobility:?} pair {q}: J = {x}, flipped {y}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn sph_diffusion_of_a_linear_profile_is_zero_in_the_bulk_and_conserves_solute() {
         // Deterministic SPH diffusion (paper scheme, w = 0) of φ = linear in x on a non-periodic
         // axis: particles whose neighbours all have complete supports (4.8 < x < 7.2) see a zero

@@ -38,8 +38,12 @@ struct MassCase {
     cells: usize,
     h: f64,
     dt: f64,
-    /// Production time of the full validation.
+    /// Production time of the full validation, sized so that every row's σ is ≤ 0.3 %
+    /// (issue #21: σ ∝ time^(−1/2), from the σ of 0.26–0.38 % measured at 1000, 1300 and
+    /// 4000 time units).
     time: f64,
+    /// Production time of `--quick` (the full time before it was lengthened, ÷ 10).
+    quick_time: f64,
     /// Equilibration time (≈ 20 relaxation times).
     equilibration: f64,
 }
@@ -51,7 +55,8 @@ const MASSES: [MassCase; 3] = [
         cells: 8,
         h: 3.75,
         dt: 0.002,
-        time: 1000.0,
+        time: 2200.0,
+        quick_time: 100.0,
         equilibration: 40.0,
     },
     MassCase {
@@ -60,7 +65,8 @@ const MASSES: [MassCase; 3] = [
         cells: 10,
         h: 6.0,
         dt: 0.005,
-        time: 1300.0,
+        time: 2400.0,
+        quick_time: 130.0,
         equilibration: 100.0,
     },
     MassCase {
@@ -69,7 +75,8 @@ const MASSES: [MassCase; 3] = [
         cells: 8,
         h: 7.5,
         dt: 0.008,
-        time: 4000.0,
+        time: 6000.0,
+        quick_time: 400.0,
         equilibration: 160.0,
     },
 ];
@@ -234,7 +241,7 @@ fn case_text(
     quick: bool,
     seed: u64,
 ) -> String {
-    let time = if quick { m.time / 10.0 } else { m.time };
+    let time = if quick { m.quick_time } else { m.time };
     let steps = (time / m.dt).round() as u64;
     let (equilibration, flow, velocity, motion) = match motion {
         Fig1Motion::Fixed => (m.equilibration, "", "zero", "fixed"),
