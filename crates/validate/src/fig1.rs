@@ -14,7 +14,8 @@
 //! or q σ + 0.3 % (m ≥ 100), the allowance for its linearisation error; q is the rows' share of
 //! the table's 5 % false-failure rate and σ is pooled over the three φ̄ of a scheme and mass.
 //!
-//! **Run lengths** are chosen so that σ ≈ 0.3 % (full) or ≈ 0.9 % (`--quick`): the relative
+//! **Run lengths** are chosen so that σ ≤ 0.3 % (full: 0.17–0.26 % measured) or ≈ 0.9 %
+//! (`--quick`): the relative
 //! standard error of a variance is √(2τ/(N_p T)) with τ ≈ 1/(2k), k the local relaxation rate
 //! (≈ 0.5, 0.2, 0.125 for m = 25, 100, 200, measured). Δt is chosen so that the Euler–Maruyama bias
 //! kΔt/2 is 0.05 % for every mass.
@@ -39,8 +40,8 @@ struct MassCase {
     h: f64,
     dt: f64,
     /// Production time of the full validation, sized so that every row's σ is ≤ 0.3 %
-    /// (issue #21: σ ∝ time^(−1/2), from the σ of 0.26–0.38 % measured at 1000, 1300 and
-    /// 4000 time units).
+    /// (issue #21: σ ∝ time^(−1/2), from the σ of 0.22–0.38 % measured at 1000, 1300 and
+    /// 4000 time units; 0.17–0.26 % at these).
     time: f64,
     /// Production time of `--quick` (the full time before it was lengthened, ÷ 10).
     quick_time: f64,
