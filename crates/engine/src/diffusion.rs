@@ -397,21 +397,25 @@ mod tests {
         }
     }
 
-    #[test]
-    fn batched_pair_fluxes_equal_the_per_pair_formula_bit_for_bit() {
-        // Both schemes and mobilities, φ including 0 and 1 (Ψ = 0 lanes), some pairs with c = 0,
-        // fluid–wall pairs of both orientations and wall–wall pairs, drawn and given increments.
-        let np = 40;
-        let npairs = 300;
+    /// `npairs` pairs among `np` particles, each particle in several (partners 1–3 tags on).
+    fn overlapping_pairs(np: usize, npairs: usize) -> PairList {
         let (pi, pj): (Vec<u32>, Vec<u32>) = (0..npairs)
             .map(|q| ((q % 37) as u32, (q % 37 + 1 + q % 3) as u32))
             .unzip();
-        let pairs = PairList {
+        PairList {
             incidence: crate::neighbour::Incidence::build(np, &pi, &pj),
             i: pi,
             j: pj,
             image: vec![[0; 3]; npairs],
-        };
+        }
+    }
+
+    #[test]
+    fn batched_pair_fluxes_equal_the_per_pair_formula_bit_for_bit() {
+        // Both schemes and mobilities, φ including 0 and 1 (Ψ = 0 lanes), some pairs with c = 0,
+        // fluid–wall pairs of both orientations and wall–wall pairs, drawn and given increments.
+        let (np, npairs) = (40, 300);
+        let pairs = overlapping_pairs(np, npairs);
         let phi: Vec<f64> = (0..np)
             .map(|k| [0.0, 1.0, 0.3, 0.5, 0.81, 0.07][k % 6])
             .collect();
@@ -502,17 +506,8 @@ mod tests {
         // the law of {φ_i} from a uniform φ̄ = ½ start, and every mean offset is 0. The check is
         // to round-off (10⁻¹² of the largest flux): a term that is not odd — an asymmetric
         // mobility or entropy, a drift sign — breaks it at O(1).
-        let np = 40;
-        let npairs = 300;
-        let (pi, pj): (Vec<u32>, Vec<u32>) = (0..npairs)
-            .map(|q| ((q % 37) as u32, (q % 37 + 1 + q % 3) as u32))
-            .unzip();
-        let pairs = PairList {
-            incidence: crate::neighbour::Incidence::build(np, &pi, &pj),
-            i: pi,
-            j: pj,
-            image: vec![[0; 3]; npairs],
-        };
+        let (np, npairs) = (40, 300);
+        let pairs = overlapping_pairs(np, npairs);
         // φ spread about ½ (0.5 itself included), two masses a split factor 3 apart.
         let phi: Vec<f64> = (0..np)
             .map(|k| [0.5, 0.31, 0.62, 0.47, 0.55, 0.12, 0.93][k % 7])
