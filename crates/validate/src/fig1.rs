@@ -15,10 +15,9 @@
 //! the table's 5 % false-failure rate and σ is pooled over the three φ̄ of a scheme and mass.
 //!
 //! **Run lengths** are chosen so that σ ≤ 0.3 % (full: 0.17–0.26 % measured) or ≈ 0.9 %
-//! (`--quick`): the relative
-//! standard error of a variance is √(2τ/(N_p T)) with τ ≈ 1/(2k), k the local relaxation rate
-//! (≈ 0.5, 0.2, 0.125 for m = 25, 100, 200, measured). Δt is chosen so that the Euler–Maruyama bias
-//! kΔt/2 is 0.05 % for every mass.
+//! (`--quick`): the relative standard error of a variance is √(2τ/(N_p T)) with τ ≈ 1/(2k), k
+//! the local relaxation rate (≈ 0.5, 0.2, 0.125 for m = 25, 100, 200, measured). Δt is chosen
+//! so that the Euler–Maruyama bias kΔt/2 is 0.05 % for every mass.
 
 use crate::verdict::{Check, ErrorSource, Verdict, judge, summary};
 use crate::{ValidateError, case_config, run_cases};
