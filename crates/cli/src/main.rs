@@ -68,9 +68,10 @@ enum Command {
         #[arg(long, value_parser = ["fixed", "moving"])]
         motion: Option<String>,
         /// diffusion-walls, multiscale-equilibrium, multiscale-diffusion: transverse box size (the
-        /// paper's 50; a multiple of 25 for multiscale-diffusion).
-        #[arg(long, default_value_t = 50.0)]
-        width: f64,
+        /// paper's 50; a multiple of 25 for multiscale-diffusion) [default: 50, and 25 for
+        /// `diffusion-walls --motion moving --quick`, whose W = 50 is an hour].
+        #[arg(long)]
+        width: Option<f64>,
         /// diffusion-walls, multiscale-equilibrium, multiscale-diffusion: independent replicas
         /// (their scatter is the sampling error).
         #[arg(long, default_value_t = 4)]
@@ -276,6 +277,7 @@ fn real_main() -> Result<ExitCode> {
             let threads = threads.unwrap_or_else(default_threads);
             let parts = motion.clone();
             let motion = motion.unwrap_or_else(|| "fixed".to_owned());
+            let width = width.unwrap_or(default_width(&name, &motion, quick));
             match name.as_str() {
                 "fig1" => {
                     let motion = if motion == "moving" {
@@ -451,5 +453,16 @@ fn finish(table: &str, pass: bool, out: &Path) -> ExitCode {
 }
 
 /// Names accepted by `mesomix validate`.
+/// The transverse box size a validation runs at without `--width`: the paper's 50, except the
+/// quick moving diffusion between walls, which at W = 50 and 4 replicas takes about an hour on
+/// two cores; at 25 it takes minutes and says which checks its error bars cannot resolve.
+fn default_width(name: &str, motion: &str, quick: bool) -> f64 {
+    if name == "diffusion-walls" && motion == "moving" && quick {
+        25.0
+    } else {
+        50.0
+    }
+}
+
 const VALIDATIONS: &str = "fig1, flow-equilibrium, taylor-green, viscosity, diffusion-walls, couette, poiseuille, \
      multiscale-equilibrium, multiscale-diffusion, structure-factor";
