@@ -175,7 +175,9 @@ fn unknown_validation_is_an_error() {
 fn unstable_run_stops_with_a_diagnosis_and_a_last_frame() {
     // Δt = 20 moves thermal particles (v ≈ 0.1) by ~2 in the first steps and the SPH pressure
     // forces blow up: the run must stop with the step, the particle and what happened, and
-    // leave the state in last_frame.xyz.
+    // leave the state in last_frame.xyz. Before it starts, it is warned that Δt exceeds the
+    // acoustic limit 0.25 h/c = 0.25 × 6 / 5 = 0.3 (and the viscous one, 0.125 × 6² × 0.8 /
+    // 1.967 = 1.830, and the solute's, 0.125 × 6² × 0.8 / 1 = 3.6).
     let dir = tempfile::tempdir().unwrap();
     let out_dir = dir.path().join("out");
     let flow = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/flow_case2.toml");
@@ -197,6 +199,12 @@ fn unstable_run_stops_with_a_diagnosis_and_a_last_frame() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("step ") && err.contains("particle "), "{err}");
     assert!(out_dir.join("last_frame.xyz").is_file(), "{err}");
+    assert!(
+        err.contains("warning: run.dt = 20 exceeds the acoustic time-step limit 0.3 (0.25 h/c")
+            && err.contains("exceeds the viscous time-step limit 1.83 (")
+            && err.contains("exceeds the solute diffusion time-step limit 3.6 ("),
+        "{err}"
+    );
 }
 
 #[test]

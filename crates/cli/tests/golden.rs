@@ -71,6 +71,11 @@ fn every_example_keeps_its_trajectory_hash() {
             "{name}: {}",
             String::from_utf8_lossy(&o.stderr)
         );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !err.contains("time-step limit"),
+            "{name}: an example outside the time-step rules of thumb: {err}"
+        );
         let got = hash_of(&out);
         if got != *want {
             wrong.push(format!(

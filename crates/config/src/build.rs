@@ -630,6 +630,24 @@ fn flow_checks(
     }
 }
 
+/// The distance from a particle of lattice `l` to its nearest neighbour in the same lattice
+/// (along the axes with more than one cell; within a cell for bcc), or `None` for a lattice of
+/// one simple-cubic particle.
+fn nearest_neighbour_distance(l: &LatticeSpec) -> Option<f64> {
+    let a = l.spacing();
+    let along = (0..3)
+        .filter(|&k| l.cells[k] > 1)
+        .map(|k| a[k])
+        .fold(f64::INFINITY, f64::min);
+    let within = match l.arrangement {
+        Arrangement::SimpleCubic => f64::INFINITY,
+        // (¼, ¼, ¼) to (¾, ¾, ¾) of the cell.
+        Arrangement::Bcc => 0.5 * a.iter().map(|x| x * x).sum::<f64>().sqrt(),
+    };
+    let nn = along.min(within);
+    nn.is_finite().then_some(nn)
+}
+
 /// Lattices inside the box, not overlapping, and kernel support within periodic box lengths.
 fn geometry_checks(
     b: &SimBox,
@@ -679,6 +697,31 @@ fn geometry_checks(
             }
         }
         let support = 2.0 * l.smoothing_length;
+        if let Some(nn) = nearest_neighbour_distance(l)
+            && support <= nn
+        {
+            let origin = lv
+                .get("smoothing_length")
+                .map_or(Origin::Implicit, |v| v.origin.clone());
+            let spacing = l.spacing().into_iter().fold(0.0, f64::max);
+            ctx.report(
+                lv.dotted("smoothing_length"),
+                &origin,
+                format!(
+                    "the kernel support 2h = {} does not reach the nearest particle of the \
+                     lattice ({} away), so no particle would see another",
+                    fmt_number(support),
+                    approx(nn, Round::Nearest)
+                ),
+                Some(format!(
+                    "SPH needs a few neighbours within 2h: set {} to about {} × the lattice \
+                     spacing ({}), the default when the key is left out",
+                    lv.dotted("smoothing_length"),
+                    fmt_number(schema::DEFAULT_H_OVER_SPACING),
+                    approx(schema::DEFAULT_H_OVER_SPACING * spacing, Round::Nearest)
+                )),
+            );
+        }
         if let Some(k) = (0..3).find(|&k| b.periodic[k] && support > b.lengths[k] + tol) {
             let given = lv
                 .get("smoothing_length")

@@ -8,7 +8,7 @@
 //!
 //! Layout: state (`particles`, `geometry`), neighbour search (`neighbour`, `sweep`), physics
 //! (`kernel`, `density`, `eos`, `entropy`, `mobility`, `diffusion`, `momentum`), noise (`noise`), run-time instruction-set selection (`simd`), time stepping
-//! (`integrate`, `sim`), set-up (`setup`, `spec`) and analysis (`stats`, `theory`, `hash`).
+//! (`integrate`, `sim`, and its stability limits `time_step`), set-up (`setup`, `spec`) and analysis (`stats`, `theory`, `hash`).
 
 pub mod comm;
 pub mod density;
@@ -38,4 +38,5 @@ pub mod stats;
 pub mod sweep;
 pub mod testing;
 pub mod theory;
+pub mod time_step;
 pub mod walls;

@@ -272,11 +272,28 @@ struct Grid {
 /// Cells of the stencil on each side along an axis (cells are at least rc / `REACH` wide).
 const REACH: i64 = 2;
 
+/// The most cells per particle (plus [`SPARE_CELLS`]) a grid has: a cutoff far below the
+/// particle spacing would otherwise ask for more cells than memory holds. Wider cells change no
+/// pair: every list is sorted into the canonical (partner, image) order whatever the grid.
+const CELLS_PER_PARTICLE: f64 = 8.0;
+
+/// Cells every grid may have whatever the number of particles.
+const SPARE_CELLS: f64 = 4096.0;
+
 impl Grid {
-    fn new(sim_box: &SimBox, rc: f64) -> Self {
-        let n = std::array::from_fn(|k| {
-            ((sim_box.lengths[k] / (rc / REACH as f64)).floor() as usize).max(1)
-        });
+    /// Cells at least `rc / REACH` wide, and no more than [`CELLS_PER_PARTICLE`] per particle
+    /// (`n` of them) plus [`SPARE_CELLS`].
+    fn new(sim_box: &SimBox, rc: f64, n: usize) -> Self {
+        let cap = CELLS_PER_PARTICLE * n as f64 + SPARE_CELLS;
+        let mut fit: [f64; 3] =
+            std::array::from_fn(|k| (sim_box.lengths[k] / (rc / REACH as f64)).floor().max(1.0));
+        // Coarsen all axes alike until the grid fits (a few rounds at most: each divides the
+        // product by ~ the excess).
+        while fit.iter().product::<f64>() > cap {
+            let shrink = (fit.iter().product::<f64>() / cap).cbrt().max(1.0 + 1e-9);
+            fit = fit.map(|c| (c / shrink).floor().max(1.0));
+        }
+        let n = fit.map(|c| c as usize);
         let size = std::array::from_fn(|k| sim_box.lengths[k] / n[k] as f64);
         Self { n, size }
     }
@@ -610,7 +627,7 @@ pub fn build_pairs_of_owned_into(
             });
         }
     }
-    let grid = Grid::new(sim_box, rc);
+    let grid = Grid::new(sim_box, rc, n);
     let ncell = grid.n.iter().product::<usize>();
 
     // Counting sort of particles into cells; each cell's particles in increasing index.
@@ -858,6 +875,45 @@ mod tests {
         let pos = vec![[0.1, 1.0, 1.0], [0.8, 1.0, 1.0]];
         let list = build_pairs(&pos, &[1.0, 1.0], &sim_box).unwrap();
         assert_eq!(list.len(), 2);
+    }
+
+    /// A cutoff far below the box (here 10⁻⁹ of it, or 10 in a box of 10⁴ with a handful of
+    /// particles) would ask for ~10²⁷ (or 8×10⁹) cells; the grid is capped at 8 per particle
+    /// plus 4096, and the capped grid lists exactly the brute-force pairs.
+    #[test]
+    fn a_cutoff_far_below_the_box_gets_a_capped_grid_and_the_same_pairs() {
+        let sim_box = SimBox::new([50.0; 3], [true; 3]);
+        let pos: Vec<[f64; 3]> = (0..27)
+            .map(|k| {
+                let c = |d: usize| 5.0 + 15.0 * ((k / d) % 3) as f64;
+                [c(1), c(3), c(9)]
+            })
+            .collect();
+        let list = build_pairs(&pos, &vec![2e-9; pos.len()], &sim_box).unwrap();
+        assert_eq!(list.len(), 0);
+        let grid = Grid::new(&sim_box, 2e-9, pos.len());
+        assert!(
+            grid.n.iter().product::<usize>() <= 8 * 27 + 4096,
+            "{:?}",
+            grid.n
+        );
+        let big = SimBox::new([1e4; 3], [true, true, false]);
+        let mut rng = crate::testing::Uniform::new(11u64);
+        let mut next = || rng.next_f64();
+        let pos: Vec<[f64; 3]> = (0..40)
+            .map(|_| [30.0 * next(), 30.0 * next(), 1e4 * next() * 0.003])
+            .collect();
+        let cut = vec![10.0; pos.len()];
+        let grid = Grid::new(&big, 10.0, pos.len());
+        assert!(
+            grid.n.iter().product::<usize>() <= 8 * 40 + 4096,
+            "{:?}",
+            grid.n
+        );
+        assert!(grid.size.iter().all(|&w| w >= 10.0 / REACH as f64));
+        let list = build_pairs(&pos, &cut, &big).unwrap();
+        assert!(list.len() > 10);
+        assert_eq!(as_sorted(&list), brute_force_pairs(&pos, &cut, &big));
     }
 
     #[test]

@@ -191,7 +191,7 @@ impl Default for NeighbourParams {
 pub enum Motion {
     /// Positions frozen on their lattice (paper Sec. IV case 1); Euler–Maruyama for φ.
     Fixed,
-    /// SDPD with flow (not yet implemented in the engine).
+    /// SDPD with flow: positions, velocities and φ advance together (MODEL §5, §7).
     Moving,
 }
 

@@ -298,7 +298,7 @@ impl Simulation {
             None => None,
         };
         let here = PathBuf::from(".");
-        mesomix_run::session::preflight(
+        let warnings = mesomix_run::session::preflight(
             &cfg,
             restart.as_ref().map(|(c, p)| (p.as_path(), c)),
             mesomix_run::session::Preflight {
@@ -309,6 +309,17 @@ impl Simulation {
             },
         )
         .map_err(|e| RunError_::new_err(e.to_string()))?;
+        // What the CLI prints as `warning: …` (a time step above its stability rules, memory
+        // over the available with `force`) reaches Python as a `UserWarning`.
+        for w in warnings {
+            let text = std::ffi::CString::new(w).unwrap_or_default();
+            PyErr::warn(
+                py,
+                &py.get_type::<pyo3::exceptions::PyUserWarning>(),
+                &text,
+                1,
+            )?;
+        }
         let restart = restart.map(|(c, _)| c);
         let writer = match &out {
             Some(dir) => {

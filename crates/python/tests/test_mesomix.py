@@ -240,6 +240,12 @@ def test_a_run_too_big_for_the_machine_is_refused_before_it_allocates():
             "box.lengths": [side] * 3, "lattice.0.hi": [side] * 3, "lattice.0.cells": [n] * 3})
 
 
+def test_a_time_step_above_its_stability_rules_warns_before_the_run():
+    file, overrides = CASES["moving"]
+    with pytest.warns(UserWarning, match="acoustic time-step limit 0.3"):
+        mesomix.Simulation.from_file(EXAMPLES / file, set={**overrides, "run.dt": 1.0}, threads=1)
+
+
 def test_profiles_and_thermo_are_arrays():
     file, overrides = CASES["walls"]
     sim = mesomix.Simulation.from_file(EXAMPLES / file, set=overrides, threads=1)

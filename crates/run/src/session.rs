@@ -153,6 +153,16 @@ pub fn preflight(
             human_bytes(avail)
         ));
     }
+    for l in mesomix_engine::time_step::exceeded(&cfg.sim) {
+        warnings.push(format!(
+            "run.dt = {} exceeds the {} time-step limit {} ({}, a rule of thumb with a margin of \
+             about two): the run may go unstable; reduce run.dt to at most that",
+            cfg.sim.run.dt,
+            l.rule,
+            fmt_dt(l.dt),
+            l.formula
+        ));
+    }
     let max = mesomix_engine::neighbour::MAX_PAIRS as u64;
     if estimate.engine.pairs > max {
         return Err(SessionError::TooManyPairs {
@@ -180,6 +190,26 @@ pub fn preflight(
         }
     }
     Ok(warnings)
+}
+
+/// A time step to three significant digits, rounded down (the advice is "at most").
+fn fmt_dt(dt: f64) -> String {
+    if !(dt.is_finite() && dt > 0.0) {
+        return format!("{dt}");
+    }
+    let decimals = (2 - dt.log10().floor() as i32).max(0);
+    let scale = 10f64.powi(decimals);
+    let s = format!(
+        "{:.*}",
+        decimals as usize,
+        // Down, but not below a value that is exact up to rounding (0.25 × 6 / 5 is 0.3).
+        (dt * scale * (1.0 + 1e-12)).floor() / scale
+    );
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_owned()
+    } else {
+        s
+    }
 }
 
 /// Create the output directory and write `config.resolved.toml` (the configuration after
