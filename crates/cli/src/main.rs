@@ -55,8 +55,8 @@ enum Command {
         /// Output directory (default: results/<name>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Worker threads (cases run concurrently, one thread each).
-        #[arg(long)]
+        /// Worker threads (cases run concurrently, one thread each; at least 1).
+        #[arg(long, value_parser = at_least_one)]
         threads: Option<usize>,
         /// fig1, structure-factor, diffusion-walls, multiscale-diffusion: judge again and redraw
         /// table and plot from OUT/<name>.json without running anything (the diffusion
@@ -70,14 +70,14 @@ enum Command {
         /// diffusion-walls, multiscale-equilibrium, multiscale-diffusion: transverse box size (the
         /// paper's 50; a multiple of 25 for multiscale-diffusion) [default: 50, and 25 for
         /// `diffusion-walls --motion moving --quick`, whose W = 50 is an hour].
-        #[arg(long)]
+        #[arg(long, value_parser = positive_length)]
         width: Option<f64>,
         /// diffusion-walls, multiscale-equilibrium, multiscale-diffusion: independent replicas
-        /// (their scatter is the sampling error).
-        #[arg(long, default_value_t = 4)]
+        /// (their scatter is the sampling error; at least 2).
+        #[arg(long, default_value_t = 4, value_parser = at_least_two_replicas)]
         replicas: usize,
         /// couette, poiseuille only: channel width L between the wall planes.
-        #[arg(long, default_value_t = validate::walls::L_SHEAR)]
+        #[arg(long, default_value_t = validate::walls::L_SHEAR, value_parser = positive_length)]
         length: f64,
         /// multiscale-equilibrium only: split factor n (coarse mass n × 100).
         #[arg(long, default_value_t = 2)]
@@ -103,8 +103,9 @@ enum Command {
         /// (rows of neighbouring φ̄ at SEED and SEED + 1 then share a noise stream: take SEEDs
         /// 10 apart for independent samples); structure-factor --motion fixed adds 4 × SEED (its
         /// four cases), --motion moving 2 × SEED (its two runs); the others run each case
-        /// (replica) with its seed + 10⁶ × SEED.
-        #[arg(long, default_value_t = 0)]
+        /// (replica) with its seed + 10⁶ × SEED (at most 10¹², so that every run's seed fits
+        /// a TOML integer).
+        #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u64).range(0..=1_000_000_000_000))]
         seed: u64,
         /// multiscale-equilibrium only: the rows to run (repeat the flag for several; default all:
         /// generic/binomial, paper/stirling, and generic/stirling at φ̄ = 0.25, and 0.75 without
@@ -453,6 +454,39 @@ fn finish(table: &str, pass: bool, out: &Path) -> ExitCode {
 }
 
 /// Names accepted by `mesomix validate`.
+/// `--threads`: a count of at least one.
+pub(crate) fn at_least_one(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("thread counts must be at least 1".to_owned()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("{e}: give a whole number of threads, such as 2")),
+    }
+}
+
+/// `--width`, `--length`: a positive, finite length.
+fn positive_length(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        Ok(x) => Err(format!(
+            "{x} is not a usable length: give a positive number, such as 50"
+        )),
+        Err(e) => Err(format!("{e}: give a positive number, such as 50")),
+    }
+}
+
+/// `--replicas`: at least two, since their scatter is the sampling error.
+fn at_least_two_replicas(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if n >= 2 => Ok(n),
+        Ok(n) => Err(format!(
+            "{n} replica(s): at least 2 are needed, since the scatter between replicas is the \
+             sampling error of the profiles, slopes and variances (4, the default, gives a \
+             Student's t with 3 degrees of freedom)"
+        )),
+        Err(e) => Err(format!("{e}: give a whole number of replicas, such as 4")),
+    }
+}
+
 /// The transverse box size a validation runs at without `--width`: the paper's 50, except the
 /// quick moving diffusion between walls, which at W = 50 and 4 replicas takes about an hour on
 /// two cores; at 25 it takes minutes and says which checks its error bars cannot resolve.

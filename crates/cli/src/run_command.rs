@@ -24,7 +24,7 @@ pub(crate) struct RunArgs {
     #[arg(long)]
     pub(crate) out: Option<PathBuf>,
     /// Worker threads (default: all cores). Results are bit-identical for any value.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::at_least_one)]
     pub(crate) threads: Option<usize>,
     /// Override a key of the file, e.g. --set run.steps=1000 --set lattice.0.phi=0.3.
     #[arg(long = "set", value_name = "KEY=VALUE")]

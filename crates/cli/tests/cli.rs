@@ -172,6 +172,43 @@ fn unknown_validation_is_an_error() {
 }
 
 #[test]
+fn zero_threads_one_replica_a_zero_width_and_an_overflowing_seed_are_refused_before_any_work() {
+    for (args, want) in [
+        (
+            &["validate", "fig1", "--threads", "0"][..],
+            "thread counts must be at least 1",
+        ),
+        (
+            &["run", "examples/fixed_lattice.toml", "--threads", "0"][..],
+            "thread counts must be at least 1",
+        ),
+        (
+            &["validate", "diffusion-walls", "--replicas", "1"][..],
+            "at least 2 are needed, since the scatter between replicas is the sampling error",
+        ),
+        (
+            &["validate", "diffusion-walls", "--width", "0"][..],
+            "0 is not a usable length: give a positive number",
+        ),
+        (
+            &["validate", "viscosity", "--seed", "18446744073709551615"][..],
+            "is not in 0..=1000000000000",
+        ),
+    ] {
+        let out = mesomix()
+            .args(args)
+            .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(want),
+            "{args:?}: {err}"
+        );
+    }
+}
+
+#[test]
 fn unstable_run_stops_with_a_diagnosis_and_a_last_frame() {
     // Δt = 20 moves thermal particles (v ≈ 0.1) by ~2 in the first steps and the SPH pressure
     // forces blow up: the run must stop with the step, the particle and what happened, and
