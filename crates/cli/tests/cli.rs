@@ -172,7 +172,7 @@ fn unknown_validation_is_an_error() {
 }
 
 #[test]
-fn zero_threads_one_replica_a_zero_width_and_an_overflowing_seed_are_refused_before_any_work() {
+fn zero_threads_one_replica_a_zero_width_an_overflowing_seed_and_a_file_as_out_are_refused() {
     for (args, want) in [
         (
             &["validate", "fig1", "--threads", "0"][..],
@@ -185,6 +185,10 @@ fn zero_threads_one_replica_a_zero_width_and_an_overflowing_seed_are_refused_bef
         (
             &["validate", "diffusion-walls", "--replicas", "1"][..],
             "at least 2 are needed, since the scatter between replicas is the sampling error",
+        ),
+        (
+            &["run", "examples/fixed_lattice.toml", "--out", "README.md"][..],
+            "the output directory README.md is a file, not a directory",
         ),
         (
             &["validate", "diffusion-walls", "--width", "0"][..],

@@ -73,6 +73,15 @@ pub enum SessionError {
         /// The output files found there.
         found: Vec<&'static str>,
     },
+    /// The output directory names something that is not a directory.
+    #[error(
+        "the output directory {} is a file, not a directory: choose another (--out; nothing \
+         was written)", dir.display()
+    )]
+    OutputNotADirectory {
+        /// The path given.
+        dir: PathBuf,
+    },
     /// The checkpoint given to restart from does not fit the configuration.
     #[error("cannot restart from {}: {reason}", path.display())]
     Restart {
@@ -175,6 +184,11 @@ pub fn preflight(
             path: path.to_owned(),
             reason: e.to_string(),
         })?;
+    }
+    if p.out.exists() && !p.out.is_dir() {
+        return Err(SessionError::OutputNotADirectory {
+            dir: p.out.to_owned(),
+        });
     }
     if !p.overwrite {
         let found: Vec<&'static str> = RUN_OUTPUTS
