@@ -31,12 +31,32 @@ pub struct SoluteStepReport {
     pub wall_solute: f64,
 }
 
+/// A number in a message: as is between 10⁻⁴ and 10⁶ in magnitude (and 0), else in scientific
+/// notation to four digits (a run that blew up reports 1.231e143, not 144 digits).
+#[derive(Debug, Clone, Copy)]
+pub struct Readable(pub f64);
+
+impl std::fmt::Display for Readable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let a = self.0.abs();
+        if a == 0.0 || !a.is_finite() || (1e-4..1e6).contains(&a) {
+            match f.precision() {
+                Some(p) => write!(f, "{:.*}", p, self.0),
+                None => write!(f, "{}", self.0),
+            }
+        } else {
+            write!(f, "{:.3e}", self.0)
+        }
+    }
+}
+
 /// Why a step could not be completed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StepError {
     /// φ would leave [0, 1] and the bounds policy could not avoid it.
     #[error(
-        "step {step}: solute mass fraction of particle {tag} would become {phi} (outside [0, 1]) {why}"
+        "step {step}: solute mass fraction of particle {tag} would become {} (outside [0, 1]) {why}",
+        Readable(*phi)
     )]
     PhiOutOfBounds {
         /// Step number.
@@ -309,5 +329,20 @@ impl SoluteEulerMaruyama {
         }
         let count = s.comm.sum_u64(count);
         (count > 0).then_some((first, count))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Readable;
+
+    #[test]
+    fn messages_show_huge_and_tiny_numbers_in_scientific_notation() {
+        assert_eq!(format!("{}", Readable(1.231_124_7e143)), "1.231e143");
+        assert_eq!(format!("{}", Readable(-2.5e-9)), "-2.500e-9");
+        assert_eq!(format!("{:.3}", Readable(7.8351)), "7.835");
+        assert_eq!(format!("{}", Readable(1.5)), "1.5");
+        assert_eq!(format!("{}", Readable(0.0)), "0");
+        assert_eq!(format!("{}", Readable(f64::NAN)), "NaN");
     }
 }

@@ -435,7 +435,8 @@ impl Simulation {
             step,
             tag: ps.tag[i],
             what: format!(
-                "moved {d:.3} in one step, more than half the smallest kernel support ({half_support:.3}); reduce run.dt"
+                "moved {:.3} in one step, more than half the smallest kernel support ({half_support:.3}); reduce run.dt",
+                crate::integrate::Readable(d)
             ),
         });
         self.fail_together(step, error)
