@@ -860,7 +860,8 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         default: Default::Derived("1.2 × lattice spacing (largest over the axes)"),
         range: Range::gt(0.0),
         example: "3.75",
-        doc: "Smoothing length h of each particle; the kernel support is 2h.",
+        doc: "Smoothing length h of each particle; the kernel support is 2h, which must reach \
+              the lattice's nearest particle.",
         hint: "leave it out to get 1.2 × the lattice spacing (56 neighbours)",
     },
     KeyDesc {
@@ -1109,7 +1110,9 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         default: Default::Required,
         range: Range::gt(0.0),
         example: "0.01",
-        doc: "Time step Δt.",
+        doc: "Time step Δt. A Δt above the explicit-SPH rules of thumb for the smallest h \
+              (acoustic 0.25 h/c, viscous 0.125 h² ρ₀/η and body force 0.25 √(h/|g|) when \
+              particles move; solute diffusion 0.125 h² ρ₀/D) is warned about before the run.",
         hint: "the paper uses 0.001 to 0.01",
     },
     KeyDesc {
