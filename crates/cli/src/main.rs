@@ -120,9 +120,10 @@ enum Command {
         /// plumbing, not the acceptance (used by the tests).
         #[arg(long, conflicts_with = "quick")]
         smoke: bool,
-        /// structure-factor only: the particle masses to run (repeat for both; default 100 and
-        /// 25).
-        #[arg(long = "mass", value_parser = ["100", "25"])]
+        /// structure-factor: the particle masses to run (100 and 25; repeat for both, the
+        /// default). diffusion-walls: 100 (the default) or 200, the coarse particles of Sec. VI
+        /// between coarse walls (planes 18.75 and 181.25).
+        #[arg(long = "mass", value_parser = ["100", "25", "200"])]
         masses: Vec<String>,
     },
     /// Check a checkpoint file (header, length, checksum, contents) and say what it holds.
@@ -278,6 +279,25 @@ fn real_main() -> Result<ExitCode> {
             let threads = threads.unwrap_or_else(default_threads);
             let parts = motion.clone();
             let motion = motion.unwrap_or_else(|| "fixed".to_owned());
+            let allowed: &[&str] = match name.as_str() {
+                "structure-factor" => &["100", "25"],
+                "diffusion-walls" => &["100", "200"],
+                _ => &[],
+            };
+            if let Some(m) = masses.iter().find(|m| !allowed.contains(&m.as_str())) {
+                anyhow::bail!(
+                    "--mass {m} does not apply to `validate {name}`: {}",
+                    if allowed.is_empty() {
+                        "only structure-factor (100, 25) and diffusion-walls (100, 200) take it"
+                            .to_owned()
+                    } else {
+                        format!("it takes {}", allowed.join(" or "))
+                    }
+                );
+            }
+            if name == "diffusion-walls" && masses.len() > 1 {
+                anyhow::bail!("--mass: diffusion-walls runs one resolution at a time (100 or 200)");
+            }
             let width = width.unwrap_or(default_width(&name, &motion, quick));
             match name.as_str() {
                 "fig1" => {
@@ -315,6 +335,7 @@ fn real_main() -> Result<ExitCode> {
                         replicas,
                         quick,
                         seed,
+                        coarse: masses.iter().any(|m| m == "200"),
                     };
                     let report = if replot {
                         validate::walls::diffusion_walls_replot(&o, &out)?

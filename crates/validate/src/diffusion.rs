@@ -31,7 +31,7 @@ use serde::Serialize;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 
-/// Lower wall plane (the walls below are 20 thick).
+/// Lower wall plane of the fine walls (four layers of m = 100 particles, 20 thick).
 pub const WALL: f64 = 20.0;
 /// Reference density ρ_0.
 const RHO: f64 = 0.8;
@@ -87,9 +87,11 @@ pub struct Setup<'a> {
     pub text: CaseText<'a>,
     /// Index of the upper wall's lattice (its φ is switched).
     pub upper_wall: usize,
-    /// Fluid span L above the lower wall plane [`WALL`].
+    /// The lower wall plane ([`WALL`] for the fine walls).
+    pub lower: f64,
+    /// Fluid span L above the lower wall plane.
     pub l: f64,
-    /// Bin edges along z, increasing, from 20 to 20 + L.
+    /// Bin edges along z, increasing, from `lower` to `lower` + L.
     pub edges: Vec<f64>,
     /// Moving particles (else a fixed lattice).
     pub moving: bool,
@@ -213,6 +215,8 @@ pub struct DiffusionReport {
     pub width: f64,
     /// Fluid span L between the wall planes.
     pub length: f64,
+    /// The lower wall plane.
+    pub lower: f64,
     /// Replicas.
     pub replicas: usize,
     /// Time step.
@@ -298,7 +302,7 @@ impl Setup<'_> {
     }
 
     fn exact(&self, z: f64, t: f64) -> f64 {
-        let xi = ((z - WALL) / self.l).clamp(0.0, 1.0);
+        let xi = ((z - self.lower) / self.l).clamp(0.0, 1.0);
         exact_profile(xi, t, t, self.l)
     }
 
@@ -417,11 +421,11 @@ impl Setup<'_> {
         let n_ss = (self.t_steady / dt).round() as u64;
         let text = self.text_with_run((PHI0, PHI0 + DPHI), dt, n_relax + n_ss, seed + 1000, "");
         let cfg = case_config(&label, &text)?;
-        let l = self.l;
+        let (lower, l) = (self.lower, self.l);
         let mut run = start(&label, &cfg, |ps| {
             for i in 0..ps.len() {
                 if ps.kind[i] == Kind::Fluid {
-                    ps.phi[i] = PHI0 + DPHI * ((ps.pos[i][2] - WALL) / l).clamp(0.0, 1.0);
+                    ps.phi[i] = PHI0 + DPHI * ((ps.pos[i][2] - lower) / l).clamp(0.0, 1.0);
                 }
             }
         })?;
@@ -725,6 +729,7 @@ impl Setup<'_> {
             moving: self.moving,
             width,
             length: self.l,
+            lower: self.lower,
             replicas: nrep,
             dt: self.dt,
             rows,
@@ -868,7 +873,7 @@ impl Setup<'_> {
 
     /// More than one support from both wall planes.
     fn inner(&self, z: f64) -> bool {
-        z - WALL > self.support && WALL + self.l - z > self.support
+        z - self.lower > self.support && self.lower + self.l - z > self.support
     }
 
     fn table(&self, r: &DiffusionReport) -> String {
@@ -1023,14 +1028,14 @@ impl Figure for DiffusionFigure<'_> {
             .iter()
             .chain(std::iter::once(&self.report.steady))
             .collect();
-        let l = self.report.length;
-        let zmax = WALL + l;
+        let (lower, l) = (self.report.lower, self.report.length);
+        let zmax = lower + l;
         let mut chart = ChartBuilder::on(&top)
             .caption(&self.caption, ("sans-serif", 18))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(WALL..zmax, 0.39..0.61)
+            .build_cartesian_2d(lower..zmax, 0.39..0.61)
             .map_err(|x| e(&x))?;
         chart
             .configure_mesh()
@@ -1060,7 +1065,7 @@ impl Figure for DiffusionFigure<'_> {
                     } else {
                         PHI0 + DPHI * xi
                     };
-                    (WALL + l * xi, v)
+                    (lower + l * xi, v)
                 })
                 .collect();
             chart
@@ -1092,7 +1097,7 @@ impl Figure for DiffusionFigure<'_> {
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(WALL..zmax, -ymax..ymax)
+            .build_cartesian_2d(lower..zmax, -ymax..ymax)
             .map_err(|x| e(&x))?;
         dev.configure_mesh()
             .x_desc("z")
@@ -1155,6 +1160,7 @@ mod tests {
             title: String::new(),
             text: &text,
             upper_wall: 0,
+            lower: WALL,
             l: 20.0,
             edges: vec![20.0, 25.0, 30.0, 40.0],
             moving: false,
@@ -1192,6 +1198,7 @@ mod verdict_tests {
             title: String::new(),
             text: &text,
             upper_wall: 0,
+            lower: WALL,
             l: 145.0,
             edges: (0..=29).map(|k| WALL + 5.0 * f64::from(k)).collect(),
             moving: true,

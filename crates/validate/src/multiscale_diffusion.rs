@@ -19,7 +19,7 @@
 //! particles, wall time per step, and the speed-up.
 
 use crate::diffusion::{Band, DiffusionFigure, DiffusionReport, Setup, WALL};
-use crate::walls::{channel_text, run_text, wall_case_head};
+use crate::walls::{Resolution, channel_text, run_text, wall_case_head};
 use crate::{ValidateError, advance, run_jobs, start, write_report};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -173,7 +173,18 @@ split_placement = "{placement}"
 /// Config text of the same fluid all fine (fluid 20 < z < 180).
 fn all_fine_text(w: f64, walls: (f64, f64), o: &MultiscaleDiffusionOptions, run: &str) -> String {
     let model = model_text(o);
-    channel_text(w, 160.0, 1.0, walls, 0.0, 0.0, 0.0, &model, run)
+    channel_text(
+        Resolution::FINE,
+        w,
+        160.0,
+        1.0,
+        walls,
+        0.0,
+        0.0,
+        0.0,
+        &model,
+        run,
+    )
 }
 
 /// Time the set-ups of `cases` on the calling thread: `warm` steps each, then `steps` timed steps
@@ -265,6 +276,7 @@ fn with_setup<T>(
         ),
         text: &text,
         upper_wall: 3,
+        lower: WALL,
         l,
         edges,
         moving: true,

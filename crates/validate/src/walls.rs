@@ -29,6 +29,42 @@ use std::path::Path;
 
 /// Lattice spacing of m = 100 particles at ρ = 0.8.
 const A: f64 = 5.0;
+
+/// The particles of a one-resolution channel: fluid and walls of one mass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Resolution {
+    /// Particle mass.
+    pub mass: f64,
+    /// Lattice spacing (m/ρ₀)^(1/3).
+    pub spacing: f64,
+    /// Smoothing length, 1.2 spacings.
+    pub h: f64,
+    /// Layers of each wall (thicker than the support 2h).
+    pub wall_layers: usize,
+}
+
+impl Resolution {
+    /// The paper's fine particles: m = 100, a = 5, h = 6, walls of 4 layers (20 thick).
+    pub const FINE: Self = Self {
+        mass: 100.0,
+        spacing: A,
+        h: 6.0,
+        wall_layers: 4,
+    };
+    /// The coarse particles of Sec. VI: m = 200, a = 6.25, h = 7.5, walls of 3 layers (18.75
+    /// thick, against the support 15).
+    pub const COARSE: Self = Self {
+        mass: 200.0,
+        spacing: 6.25,
+        h: 7.5,
+        wall_layers: 3,
+    };
+
+    /// The wall thickness, and so the lower wall plane.
+    pub fn wall(&self) -> f64 {
+        self.wall_layers as f64 * self.spacing
+    }
+}
 /// Reference density ρ_0.
 const RHO: f64 = 0.8;
 
@@ -67,11 +103,13 @@ background_pressure = {background_pressure}
     )
 }
 
-/// Config text of a channel along z: walls [0, 20) and [20 + l, 40 + l), fluid between, all
-/// m = 100 particles; `solute` is the `[concentration]` table (and anything else that goes before
-/// the lattices), `run` is appended (a `[run]` table and anything else).
+/// Config text of a channel along z: walls [0, w) and [w + l, 2w + l) of thickness w =
+/// `res.wall()`, fluid between, all particles of resolution `res`; `solute` is the
+/// `[concentration]` table (and anything else that goes before the lattices), `run` is appended
+/// (a `[run]` table and anything else).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn channel_text(
+    res: Resolution,
     width: f64,
     l: f64,
     temperature: f64,
@@ -82,12 +120,19 @@ pub(super) fn channel_text(
     solute: &str,
     run: &str,
 ) -> String {
-    let n = (width / A).round() as usize;
-    let nz = (l / A).round() as usize;
-    let top = WALL + l;
+    let Resolution {
+        mass,
+        spacing,
+        h,
+        wall_layers: layers,
+    } = res;
+    let wall = res.wall();
+    let n = (width / spacing).round() as usize;
+    let nz = (l / spacing).round() as usize;
+    let top = wall + l;
     let head = wall_case_head(
         width,
-        top + WALL,
+        top + wall,
         temperature,
         body_force,
         background_pressure,
@@ -98,30 +143,30 @@ pub(super) fn channel_text(
 [[lattice]]
 kind = "wall"
 lo = [0.0, 0.0, 0.0]
-hi = [{width}, {width}, {WALL}]
-cells = [{n}, {n}, 4]
-mass = 100.0
+hi = [{width}, {width}, {wall}]
+cells = [{n}, {n}, {layers}]
+mass = {mass}
 phi = {phi_lo}
-smoothing_length = 6.0
+smoothing_length = {h}
 [[lattice]]
-lo = [0.0, 0.0, {WALL}]
+lo = [0.0, 0.0, {wall}]
 hi = [{width}, {width}, {top}]
 cells = [{n}, {n}, {nz}]
-mass = 100.0
+mass = {mass}
 phi = {phi_lo}
-smoothing_length = 6.0
+smoothing_length = {h}
 velocity = "{velocity}"
 [[lattice]]
 kind = "wall"
 lo = [0.0, 0.0, {top}]
 hi = [{width}, {width}, {zmax}]
-cells = [{n}, {n}, 4]
-mass = 100.0
+cells = [{n}, {n}, {layers}]
+mass = {mass}
 phi = {phi_hi}
-smoothing_length = 6.0
+smoothing_length = {h}
 wall_velocity = [{u_wall}, 0.0, 0.0]
 {run}"#,
-        zmax = top + WALL,
+        zmax = top + wall,
         phi_lo = phi.0,
         phi_hi = phi.1,
     )
@@ -149,10 +194,18 @@ pub struct DiffusionOptions {
     /// Independent sample: replica k runs seed k + 10⁶ × `seed` (0: the runs of
     /// docs/validation.md).
     pub seed: u64,
+    /// The coarse particles of Sec. VI (m = 200, walls at 18.75 and 181.25: L = 162.5) instead
+    /// of the fine ones (m = 100, walls at 20 and 180: L = 160): the one-resolution coarse
+    /// channel, to tell the multiscale steady slope's deficit (issue #21) from the coarse walls.
+    pub coarse: bool,
 }
 
-/// Fluid span of `diffusion-walls` (MODEL §9).
+/// Fluid span of `diffusion-walls` with fine particles (MODEL §9).
 const L_DIFF: f64 = 160.0;
+
+/// Fluid span with coarse particles: 26 layers of 6.25 between walls 18.75 thick (the same
+/// 200-long box).
+const L_DIFF_COARSE: f64 = 162.5;
 
 /// Build the `diffusion-walls` set-up of `o` and hand it to `f` (the run and `--replot` share
 /// it).
@@ -162,10 +215,16 @@ fn with_diffusion_setup<T>(o: &DiffusionOptions, f: impl FnOnce(&Setup) -> T) ->
     let dt = if o.moving { 0.05 } else { 0.5 };
     let temperature = if o.moving { 1.0 } else { 0.0 };
     let background_pressure = if o.moving { 0.0 } else { 20.0 };
+    let (res, l) = if o.coarse {
+        (Resolution::COARSE, L_DIFF_COARSE)
+    } else {
+        (Resolution::FINE, L_DIFF)
+    };
     let text = |walls: (f64, f64), run: &str| {
         channel_text(
+            res,
             o.width,
-            L_DIFF,
+            l,
             temperature,
             walls,
             0.0,
@@ -178,19 +237,29 @@ fn with_diffusion_setup<T>(o: &DiffusionOptions, f: impl FnOnce(&Setup) -> T) ->
     let setup = Setup {
         name: "diffusion-walls".into(),
         title: format!(
-            "{} particles, box {w}×{w}×200, m = 100, {} replicas, Δt = {dt}",
+            "{} particles, box {w}×{w}×200, m = {}, walls at {} and {}, {} replicas, Δt = {dt}",
             if o.moving {
                 "Moving (SDPD)"
             } else {
                 "Fixed-lattice"
             },
+            res.mass,
+            res.wall(),
+            res.wall() + l,
             o.replicas.max(2),
             w = o.width
         ),
         text: &text,
         upper_wall: 2,
-        l: L_DIFF,
-        edges: (0..=32).map(|k| WALL + 5.0 * f64::from(k)).collect(),
+        lower: res.wall(),
+        l,
+        // Bins of one fine lattice spacing (32 of 5), or of one coarse one (26 of 6.25).
+        edges: {
+            let nb = (l / res.spacing).round() as u32;
+            (0..=nb)
+                .map(|k| res.wall() + res.spacing * f64::from(k))
+                .collect()
+        },
         moving: o.moving,
         dt,
         // The equilibrium run at Δt ≤ 0.05, so that the Euler–Maruyama bias of the variance
@@ -207,7 +276,7 @@ fn with_diffusion_setup<T>(o: &DiffusionOptions, f: impl FnOnce(&Setup) -> T) ->
         },
         t_relax: 200.0,
         t_steady: if o.quick { 400.0 } else { 1000.0 },
-        support: 12.0,
+        support: 2.0 * res.h,
         band: None,
     };
     f(&setup)
@@ -386,6 +455,7 @@ fn shear_case(
     let melt = case_config(
         &label,
         &channel_text(
+            Resolution::FINE,
             width,
             l,
             1.0,
@@ -420,6 +490,7 @@ fn shear_case(
     let cfg = case_config(
         &label,
         &channel_text(
+            Resolution::FINE,
             width,
             l,
             temperature,
@@ -759,5 +830,45 @@ impl Figure for ShearFigure<'_> {
         }
         draw_legend(&mut chart)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The coarse channel fills the same 200-long box with 26 fluid layers of m = 200 between
+    /// walls of three layers, their planes (derived by the configuration) at 18.75 and 181.25,
+    /// where the harness puts them; the fine channel keeps its 20 and 180.
+    #[test]
+    fn both_resolutions_put_the_wall_planes_where_the_harness_measures_from() {
+        for (res, l, fluid) in [
+            (Resolution::FINE, L_DIFF, 10 * 10 * 32),
+            (Resolution::COARSE, L_DIFF_COARSE, 8 * 8 * 26),
+        ] {
+            let text = channel_text(
+                res,
+                50.0,
+                l,
+                1.0,
+                (0.4, 0.6),
+                0.0,
+                0.0,
+                0.0,
+                PAPER_SOLUTE,
+                &run_text("moving", 0.05, 10, 1),
+            );
+            let cfg = case_config("t", &text).unwrap();
+            let lat = &cfg.sim.lattices;
+            assert_eq!(cfg.sim.sim_box.lengths[2], 200.0);
+            assert_eq!(lat[1].cells.iter().product::<usize>(), fluid);
+            assert!(lat.iter().all(|x| x.mass == res.mass));
+            let planes: Vec<f64> = lat
+                .iter()
+                .filter_map(|x| x.wall.as_ref().map(|w| w.plane))
+                .collect();
+            assert_eq!(planes, vec![res.wall(), res.wall() + l]);
+            assert!(res.wall() > 2.0 * res.h, "walls thicker than the support");
+        }
     }
 }
