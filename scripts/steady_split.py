@@ -82,12 +82,12 @@ def main(dirs):
             ys_all = [y for _, y in dev]
             # The validation's number: slope of φ̄ = exact + d over all bins.
             b_all, _ = fit(zs_all, ys_all)
-            rows["slope"].append(b_all * length / 100.0)
+            rows["slope"].append(b_all * length)
             if interface is None:
                 b, a = fit([z for z, _ in inner], [y for _, y in inner])
                 rows["j_lo"].append(a + b * lower)
                 rows["j_hi"].append(a + b * upper)
-                rows["slope_fine"].append(b * length / 100.0)
+                rows["slope_fine"].append(b * length)
                 continue
             fine = [(z, y) for z, y in inner if z < interface - zone]
             coarse = [(z, y) for z, y in inner if z > interface + zone]
@@ -96,8 +96,8 @@ def main(dirs):
             rows["j_lo"].append(af + bf * lower)
             rows["j_hi"].append(ac + bc * upper)
             rows["step"].append((ac + bc * interface) - (af + bf * interface))
-            rows["slope_fine"].append(bf * length / 100.0)
-            rows["slope_coarse"].append(bc * length / 100.0)
+            rows["slope_fine"].append(bf * length)
+            rows["slope_coarse"].append(bc * length)
     n = len(rows["slope"])
     print(f"{n} replicas from {len(dirs)} run(s); deviations in % of Δφ = {DPHI}")
     names = {
