@@ -55,7 +55,8 @@ def load(d):
 
 
 def main(dirs):
-    rows = {k: [] for k in ("j_lo", "j_hi", "step", "slope_fine", "slope_coarse", "slope")}
+    keys = ("j_lo", "j_hi", "step", "slope_fine", "slope_coarse", "slope", "centre_slope", "bias")
+    rows = {k: [] for k in keys}
     for d in dirs:
         stem, j = load(d)
         rep = j.get("diffusion", j)
@@ -80,9 +81,19 @@ def main(dirs):
             inner = [(z, y) for z, y in dev if z - lower > support and upper - z > support]
             zs_all = [z for z, _ in dev]
             ys_all = [y for _, y in dev]
-            # The validation's number: slope of φ̄ = exact + d over all bins.
+            # The slope of d over all bins: φ̄'s slope with the exact profile taken at the
+            # particles' own positions.
             b_all, _ = fit(zs_all, ys_all)
             rows["slope"].append(b_all * length)
+            # The validation's number: φ̄ per bin against the bin centres (the positions of the
+            # particles within a bin are not the centre where the fluid layers against a wall);
+            # their difference is that position bias, the exact profile's mean per bin against
+            # its value at the centre.
+            full = [(z, s_phi / n, s_exact / n) for z, (s_phi, s_exact, n) in zip(centres, sums) if n > 0]
+            b_phi, _ = fit([z for z, _, _ in full], [p for _, p, _ in full])
+            b_ex, _ = fit([z for z, _, _ in full], [e for _, _, e in full])
+            rows["centre_slope"].append((b_phi / (DPHI / length) - 1.0) * 100.0)
+            rows["bias"].append((b_ex / (DPHI / length) - 1.0) * 100.0)
             if interface is None:
                 b, a = fit([z for z, _ in inner], [y for _, y in inner])
                 rows["j_lo"].append(a + b * lower)
@@ -106,12 +117,14 @@ def main(dirs):
         "step": "step at the interface, d(100+) − d(100−)",
         "slope_fine": "slope of d, fine side (or whole), × L / Δφ",
         "slope_coarse": "slope of d, coarse side, × L / Δφ",
-        "slope": "whole-channel fit: slope / (Δφ/L) − 1",
+        "slope": "whole-channel fit of d: slope / (Δφ/L) − 1",
+        "centre_slope": "the validation's: φ̄ at bin centres, slope/(Δφ/L) − 1",
+        "bias": "of which the bins' positions: exact at centres",
     }
     for k, label in names.items():
         if rows[k]:
             m, se = mean_se(rows[k])
-            print(f"  {label:<46} {m:+.3f} % ± {se:.3f}")
+            print(f"  {label:<56} {m:+.3f} % ± {se:.3f}")
 
 
 if __name__ == "__main__":
