@@ -47,7 +47,8 @@ enum Command {
     /// Reproduce one of the paper's validations and compare with theory.
     Validate {
         /// Which validation: fig1, flow-equilibrium, taylor-green, viscosity, diffusion-walls,
-        /// couette, poiseuille, multiscale-equilibrium, multiscale-diffusion, structure-factor.
+        /// couette, poiseuille, multiscale-equilibrium, multiscale-diffusion, structure-factor,
+        /// giant-fluctuations.
         name: String,
         /// Short version (minutes instead of about an hour; larger error bars).
         #[arg(long)]
@@ -452,6 +453,19 @@ fn real_main() -> Result<ExitCode> {
                     )?;
                     Ok(finish(&report.table_markdown, report.pass, &out))
                 }
+                "giant-fluctuations" => {
+                    if motion == "moving" {
+                        bail!(
+                            "validate giant-fluctuations runs the fixed lattice only so far: its \
+                             moving case (the flow's k⁻⁴ term) is not built yet; leave out \
+                             --motion"
+                        );
+                    }
+                    let o = validate::giant_fluctuations::GiantOptions { quick, seed };
+                    let report =
+                        validate::giant_fluctuations::run(&o, &out, &mut |m| eprintln!("{m}"))?;
+                    Ok(finish(&report.table_markdown, report.pass, &out))
+                }
                 "taylor-green" => {
                     let report = validate::flow::taylor_green(quick, &out)?;
                     Ok(finish(&report.table_markdown, report.pass, &out))
@@ -520,4 +534,4 @@ fn default_width(name: &str, motion: &str, quick: bool) -> f64 {
 }
 
 const VALIDATIONS: &str = "fig1, flow-equilibrium, taylor-green, viscosity, diffusion-walls, couette, poiseuille, \
-     multiscale-equilibrium, multiscale-diffusion, structure-factor";
+     multiscale-equilibrium, multiscale-diffusion, structure-factor, giant-fluctuations";

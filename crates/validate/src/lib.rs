@@ -8,6 +8,7 @@ pub mod current_modes;
 pub mod diffusion;
 pub mod fig1;
 pub mod flow;
+pub mod giant_fluctuations;
 pub mod multiscale;
 pub mod multiscale_diffusion;
 pub mod structure_factor;

@@ -1,0 +1,1242 @@
+//! Giant fluctuations: the linearised theory of the solute's non-equilibrium fluctuations in a
+//! channel between two Dirichlet walls (MODEL §11, issue #21's stretch).
+//!
+//! A mean gradient g = dφ̄/dz between walls at z = 0 and z = L (φ fixed at both, no slip) couples
+//! the solute to the velocity: a thermal velocity fluctuation v_z carries fluid of one φ̄ into a
+//! layer of another. Linearised, for one wave vector k ∥ the walls (along x),
+//!
+//!   ∂_t δφ(z) = D_F (∂_z² − k²) δφ − g v_z(z) + (solute noise),
+//!
+//! with v_z the z-velocity of the (incompressible, isothermal) fluctuating Stokes flow. In the
+//! bulk this gives the k⁻⁴ law S_neq(k) = k_BT g² / (ρ D_F (ν + D_F) k⁴) (Ortiz de Zárate &
+//! Sengers; Donev et al. 2011); the walls cut it off for k ≲ π/L. What a simulation measures is the
+//! mode of the whole channel, a_k = Σ_i m_i δφ_i e^{ik·r_i} ≈ ρ ∫ dV δφ e^{ik·r}, so the theory
+//! here is that of the depth-integrated mode, with the walls' boundary conditions exact:
+//!
+//! - the solute in the Dirichlet eigenmodes s_p(z) = √(2/L) sin(pπz/L), rates
+//!   b_p = D_F (k² + (pπ/L)²);
+//! - the velocity in the no-slip Stokes eigenmodes w_q(z) of (∂_z² − k²)² w = −(a/ν)(∂_z² − k²) w,
+//!   w = ∂_z w = 0 at both walls, orthonormal in the kinetic energy ∫ (|w|² + |∂_z w|²/k²) dz
+//!   (the x-velocity follows from incompressibility, i k v_x + ∂_z v_z = 0), rates
+//!   a_q = ν (k² + λ_q²); in equilibrium each carries k_BT/ρ per unit area (equipartition);
+//! - the stationary covariance of the driven Ornstein–Uhlenbeck modes,
+//!   ⟨y_p y_p'⟩_neq = g² (A k_BT/ρ) Σ_q M_pq M_p'q [1/(a_q + b_p) + 1/(a_q + b_p')] / (b_p + b_p'),
+//!   M_pq = ∫ s_p w_q dz, and the depth integral Y = Σ_p I_p y_p, I_p = ∫ s_p dz.
+//!
+//! So ⟨|a_k|²⟩_neq = ρ A k_BT g² F(k) ([`Channel::response`]), with A the area of the walls; F
+//! tends to the bulk L / (D_F (ν + D_F) k⁴) ([`Channel::bulk`]) for kL ≫ 1. Only the velocity
+//! modes even about the channel's centre and the solute modes of odd p enter Y (the others
+//! integrate to zero across the channel). The equilibrium part beside it is Σ_i m_i² var_i(φ)
+//! (the local law at each particle's φ̄(z); a product measure, which the walls do not change).
+
+use crate::verdict::{Check, ErrorSource, Verdict, judge, mean_and_error, pooled_tau, summary};
+use crate::walls::{Resolution, channel_text, run_text};
+use crate::{ValidateError, advance, case_config, start};
+use mesomix_engine::diffusion::SolutePairs;
+use mesomix_engine::entropy::chemical_potential;
+use mesomix_engine::mobility::mobility;
+use mesomix_engine::particles::{Kind, Particles};
+use mesomix_engine::sim::Simulation;
+use mesomix_engine::spec::{Scheme, SoluteParams};
+use mesomix_engine::walls::{PairBoundary, Walls};
+use mesomix_run::plot::{Figure, PALETTE, PlotError, draw_error_bars, draw_legend_at};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The channel and the fluid's transport coefficients, in the simulation's units.
+#[derive(Debug, Clone, Copy)]
+pub struct Channel {
+    /// Distance L between the walls' effective planes.
+    pub length: f64,
+    /// Kinematic viscosity ν = η/ρ.
+    pub nu: f64,
+    /// Solute diffusivity D_F = D/ρ (MODEL §9: ρ Dφ/Dt = ∇·(D∇φ)).
+    pub diffusivity: f64,
+}
+
+/// Intervals of the composite Simpson rule for the overlap integrals (the integrands are smooth;
+/// the velocity modes' boundary layers are 1/k thick, resolved by ≥ 20 points up to kL = 200).
+const SIMPSON_INTERVALS: usize = 4096;
+
+impl Channel {
+    /// The bulk limit of [`Channel::response`], L / (D_F (ν + D_F) k⁴): the k⁻⁴ law of giant
+    /// fluctuations (MODEL §11) times the depth L.
+    pub fn bulk(&self, k: f64) -> f64 {
+        self.length / (self.diffusivity * (self.nu + self.diffusivity) * k.powi(4))
+    }
+
+    /// F(k) with ⟨|a_k|²⟩_neq = ρ A k_BT g² F(k): the non-equilibrium part of the depth-integrated
+    /// solute mode at wave number k parallel to the walls, with `modes` solute and velocity modes
+    /// of the contributing parity (the sum converges like modes⁻³; 3kL/π + 40 is ample).
+    pub fn response(&self, k: f64, modes: usize) -> f64 {
+        let l = self.length;
+        let (d, nu) = (self.diffusivity, self.nu);
+        let n = SIMPSON_INTERVALS;
+        let dz = l / n as f64;
+        let weight = |i: usize| -> f64 {
+            let simpson = if i == 0 || i == n {
+                1.0
+            } else if i % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            simpson * dz / 3.0
+        };
+        // Solute modes of odd p: I_p, rate b_p, values on the grid.
+        let ps: Vec<usize> = (0..modes).map(|j| 2 * j + 1).collect();
+        let b: Vec<f64> = ps
+            .iter()
+            .map(|&p| d * (k * k + (p as f64 * PI / l).powi(2)))
+            .collect();
+        let integral: Vec<f64> = ps
+            .iter()
+            .map(|&p| (2.0 / l).sqrt() * 2.0 * l / (p as f64 * PI))
+            .collect();
+        // Velocity modes even about the centre: overlaps M_pq and rates a_q.
+        let mut overlap = vec![vec![0.0; modes]; modes];
+        let mut a = vec![0.0; modes];
+        for (q, aq) in a.iter_mut().enumerate() {
+            let mode = EvenStokesMode::new(k, l, q + 1);
+            *aq = nu * (k * k + mode.lambda * mode.lambda);
+            let (mut norm, mut m) = (0.0_f64, vec![0.0; modes]);
+            for i in 0..=n {
+                let z = i as f64 * dz;
+                let (w, dw) = mode.value(z - 0.5 * l);
+                let wt = weight(i);
+                norm += wt * (w * w + dw * dw / (k * k));
+                for (mp, &p) in m.iter_mut().zip(&ps) {
+                    *mp += wt * (2.0 / l).sqrt() * (p as f64 * PI * z / l).sin() * w;
+                }
+            }
+            let norm = norm.sqrt();
+            for (row, mp) in overlap.iter_mut().zip(m) {
+                row[q] = mp / norm;
+            }
+        }
+        let mut sum = 0.0;
+        for i in 0..modes {
+            for j in 0..modes {
+                let mut s = 0.0;
+                for q in 0..modes {
+                    s +=
+                        overlap[i][q] * overlap[j][q] * (1.0 / (a[q] + b[i]) + 1.0 / (a[q] + b[j]));
+                }
+                sum += integral[i] * integral[j] * s / (b[i] + b[j]);
+            }
+        }
+        sum
+    }
+
+    /// H(k) = Σ_p I_p² / (k² + (pπ/L)²) = (L/k²) [1 − tanh(kL/2)/(kL/2)] (odd p; the sum in closed
+    /// form): the depth-integrated long-range correlation of diffusion whose noise strength varies
+    /// across the channel. The solute noise carries the mobility φ(1−φ) (MODEL §4.2, at the local
+    /// mean), concave in z when φ̄ is linear, (φ̄(1−φ̄))'' = −2g²; the covariance equation then has
+    /// the source D_F χ''(z) δ(r − r') beyond local equilibrium, χ = m_0 φ̄(1−φ̄)/ρ, and its
+    /// solution in the Dirichlet modes gives ⟨|a_k|²⟩_lr = −ρ A m_0 g² H(k): fluctuations *below*
+    /// local equilibrium, with or without flow (at k → 0, −(Δφ)²/12 of ∫χ, as for the exclusion
+    /// process). H → L/k² for kL ≫ 1 and L³/12 for kL → 0.
+    pub fn long_range(&self, k: f64) -> f64 {
+        let x = 0.5 * k * self.length;
+        let bracket = if x < 1e-3 {
+            x * x / 3.0 - 2.0 * x.powi(4) / 15.0
+        } else {
+            1.0 - x.tanh() / x
+        };
+        self.length / (k * k) * bracket
+    }
+
+    /// The non-equilibrium part of ⟨|a_k|²⟩ relative to local equilibrium Σ_i m_i² var(φ_i) =
+    /// ρ A m_0 ∫ φ̄(1−φ̄) dz, for walls at `phi` = (φ_lo, φ_hi) and a linear mean profile:
+    /// g² (k_BT F(k) − m_0 H(k)) / (m_0 ∫ φ̄(1−φ̄) dz), the first term only where the particles move
+    /// (`kt` = 0 for a fixed lattice). Depends on the wall planes' distance L and on kL, not on the
+    /// particle mass or the area.
+    pub fn relative_excess(&self, k: f64, phi: (f64, f64), kt: f64, m0: f64) -> f64 {
+        let l = self.length;
+        let g = (phi.1 - phi.0) / l;
+        let (a, b) = phi;
+        let variance_integral = l * (0.5 * (a + b) - (a * a + a * b + b * b) / 3.0);
+        let flow = if kt > 0.0 {
+            let modes = (3.0 * k * l / PI) as usize + 40;
+            kt * self.response(k, modes)
+        } else {
+            0.0
+        };
+        g * g * (flow - m0 * self.long_range(k)) / (m0 * variance_integral)
+    }
+}
+
+/// One solute pair of the fixed lattice: fluid particle of layer `i` and a partner.
+#[derive(Debug, Clone, Copy)]
+struct LatticePair {
+    /// Layer of the fluid end.
+    i: usize,
+    /// Layer of the fluid partner, or the wall's φ.
+    j: Partner,
+    /// c_ij = m_i m_j F_ij/(ρ_i ρ_j) (MODEL §4.1).
+    c: f64,
+    /// The wall factor β of Eq. (30) (1 between fluid particles).
+    beta: f64,
+    /// r_i − r_j.
+    dx: [f64; 3],
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Partner {
+    Layer(usize),
+    Wall(f64),
+}
+
+/// The exact linear theory of the solute's fluctuations on a fixed lattice between Dirichlet
+/// walls (MODEL §4, §6): the discrete counterpart of [`Channel::relative_excess`] at k_BT = 0,
+/// built from a simulation's own pairs (c_ij, β_ij), so the lattice, the walls and the scheme are
+/// those of the run. The lattice is translation invariant in x and y, so each wave vector k ∥ the
+/// walls couples only the layers' amplitudes x_l = Σ_{i∈l} m δφ_i e^{ik·r_i}:
+///
+/// - the steady mean φ̄_l per layer: the zero of the scheme's deterministic pair drift (Eq. (21)
+///   or its GENERIC form with the Itô term; the walls' linear drift × β), by Newton's method;
+/// - linearised about it, dx = A x dt + dW, with A from the drift's derivatives at φ̄ and the noise
+///   covariance Q dt from G_ij² = 4 m_0 D Ψ(φ̄_i, φ̄_j) c_ij β_ij (Eq. (18)) pair by pair;
+/// - the Euler–Maruyama step's stationary covariance C = (I + AΔt) C (I + AΔt)ᵀ + Q Δt (so the
+///   scheme's time-step bias is in it), and ⟨|a_k|²⟩ = Σ_ll' C_ll'.
+///
+/// The mean profile includes the O(1/N) shift that the fluctuations give a nonlinear drift
+/// (`residual`); the fluctuations' linear drift is the `paper` form for both
+/// schemes (see [`LatticeChannel::mode_power`]), so that at a uniform φ̄ the model gives the
+/// exact local equilibrium and the excess is what the gradient adds.
+#[derive(Debug, Clone)]
+pub struct LatticeChannel {
+    /// z of the fluid layers, increasing.
+    pub z: Vec<f64>,
+    /// The steady mean φ̄ of each layer.
+    pub phi: Vec<f64>,
+    /// Fluid particles per layer.
+    pub per_layer: usize,
+    mass: f64,
+    params: SoluteParams,
+    pairs: Vec<LatticePair>,
+}
+
+impl LatticeChannel {
+    /// The theory of the fixed lattice of `sim` (fluid particles of one mass on complete layers
+    /// normal to z, wall particles holding their φ).
+    pub fn from_sim(sim: &Simulation) -> Result<Self, String> {
+        let spec = sim.spec();
+        let params = spec
+            .solute
+            .ok_or("the giant-fluctuation theory needs the solute on")?;
+        let ps = sim.particles();
+        let fluid: Vec<usize> = (0..ps.len())
+            .filter(|&i| ps.kind[i] == Kind::Fluid)
+            .collect();
+        let mass = ps.mass[fluid[0]];
+        if fluid.iter().any(|&i| ps.mass[i] != mass) {
+            return Err("the fluid particles must all have one mass".into());
+        }
+        let mut z: Vec<f64> = fluid.iter().map(|&i| ps.pos[i][2]).collect();
+        z.sort_by(f64::total_cmp);
+        z.dedup_by(|a, b| (*a - *b).abs() < 1e-6);
+        let layer = |zi: f64| z.iter().position(|&zl| (zl - zi).abs() < 1e-6);
+        let per_layer = fluid.len() / z.len();
+        if per_layer * z.len() != fluid.len() {
+            return Err("the fluid layers are not complete".into());
+        }
+        let pairs = sim.pairs();
+        let sp = SolutePairs::build(ps, pairs, &spec.sim_box, spec.kernel);
+        let walls = Walls::from_lattices(&spec.lattices, spec.walls);
+        let boundary = PairBoundary::build(ps, pairs, &walls);
+        let mut out = Vec::new();
+        for p in 0..pairs.len() {
+            let c = sp.coeff[p];
+            let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
+            let (f, other, beta) = match (ps.kind[a], ps.kind[b]) {
+                (Kind::Fluid, Kind::Fluid) => (a, b, 1.0),
+                (Kind::Fluid, Kind::Wall) => (a, b, boundary.phi[p]),
+                (Kind::Wall, Kind::Fluid) => (b, a, boundary.phi[p]),
+                (Kind::Wall, Kind::Wall) => continue,
+            };
+            if c == 0.0 || beta == 0.0 {
+                continue;
+            }
+            let i = layer(ps.pos[f][2]).ok_or("a fluid particle off the layers")?;
+            let j = if ps.kind[other] == Kind::Fluid {
+                Partner::Layer(layer(ps.pos[other][2]).ok_or("a fluid particle off the layers")?)
+            } else {
+                Partner::Wall(ps.phi[other])
+            };
+            let dx = std::array::from_fn(|d| ps.pos[f][d] - ps.pos[other][d]);
+            out.push(LatticePair { i, j, c, beta, dx });
+        }
+        let mut lattice = Self {
+            phi: vec![0.0; z.len()],
+            z,
+            per_layer,
+            mass,
+            params,
+            pairs: out,
+        };
+        lattice.phi = lattice.steady_profile()?;
+        Ok(lattice)
+    }
+
+    /// The deterministic solute flux into the fluid end of `p` at layer values `phi` (MODEL §4.3
+    /// and §6: the scheme's pair drift; at a wall the linear drift × β, with the fluid end's Itô
+    /// term in the GENERIC scheme).
+    fn drift(&self, p: &LatticePair, phi_i: f64, phi_j: f64) -> f64 {
+        let SoluteParams {
+            scheme,
+            entropy,
+            mobility: kind,
+            diffusivity: d,
+            molecule_mass: m0,
+            ..
+        } = self.params;
+        let m = self.mass;
+        let (psi, dpsi_i, dpsi_j) = mobility(kind, phi_i, phi_j);
+        match (p.j, scheme) {
+            (Partner::Wall(_), Scheme::Paper) => -2.0 * d * p.c * p.beta * (phi_i - phi_j),
+            (Partner::Wall(_), Scheme::Generic) => {
+                p.beta * (-2.0 * d * p.c * (phi_i - phi_j) + 2.0 * m0 * d * p.c * dpsi_i / m)
+            }
+            (Partner::Layer(_), Scheme::Paper) => -2.0 * d * p.c * (phi_i - phi_j),
+            (Partner::Layer(_), Scheme::Generic) => {
+                let n = m / m0;
+                let dmu =
+                    chemical_potential(entropy, n, phi_i) - chemical_potential(entropy, n, phi_j);
+                -2.0 * d * psi * p.c * dmu + 2.0 * m0 * d * p.c * (dpsi_i - dpsi_j) / m
+            }
+        }
+    }
+
+    fn partner_phi(p: &LatticePair, phi: &[f64]) -> f64 {
+        match p.j {
+            Partner::Layer(j) => phi[j],
+            Partner::Wall(w) => w,
+        }
+    }
+
+    /// The mean drift into a particle of each layer at layer values `phi`, to second order in
+    /// the fluctuations: each pair's drift f(φ_i, φ_j) plus ½ var_i ∂²f/∂φ_i² + ½ var_j ∂²f/∂φ_j²
+    /// with the one-particle variances of Eq. (31) (the drift of the GENERIC scheme is not linear
+    /// in φ, so fluctuations of O(1/N) shift the mean profile by O(1/N); the `paper` drift is
+    /// linear and has no such term).
+    fn residual(&self, phi: &[f64]) -> Vec<f64> {
+        let m0 = self.params.molecule_mass;
+        let var = |x: f64| m0 * x * (1.0 - x) / self.mass;
+        let e = 1e-4;
+        let mut r = vec![0.0; phi.len()];
+        for p in &self.pairs {
+            let (pi, pj) = (phi[p.i], Self::partner_phi(p, phi));
+            let f = self.drift(p, pi, pj);
+            let fii = (self.drift(p, pi + e, pj) - 2.0 * f + self.drift(p, pi - e, pj)) / (e * e);
+            let f = f + 0.5 * var(pi) * fii;
+            let f = if let Partner::Layer(_) = p.j {
+                let fjj = (self.drift(p, pi, pj + e) - 2.0 * self.drift(p, pi, pj)
+                    + self.drift(p, pi, pj - e))
+                    / (e * e);
+                f + 0.5 * var(pj) * fjj
+            } else {
+                f
+            };
+            r[p.i] += f;
+            if let Partner::Layer(j) = p.j {
+                r[j] -= f;
+            }
+        }
+        r
+    }
+
+    /// φ̄ per layer where the deterministic drift vanishes (Newton's method from the straight line
+    /// between the walls' values).
+    fn steady_profile(&self) -> Result<Vec<f64>, String> {
+        // The walls' values: those paired with the lowest and the highest layer.
+        let (mut lo, mut hi) = ((usize::MAX, 0.0), (0, 0.0));
+        for p in &self.pairs {
+            if let Partner::Wall(w) = p.j {
+                if p.i < lo.0 {
+                    lo = (p.i, w);
+                }
+                if p.i >= hi.0 {
+                    hi = (p.i, w);
+                }
+            }
+        }
+        let walls = [lo.1, hi.1];
+        let n = self.z.len();
+        let mut phi: Vec<f64> = (0..n)
+            .map(|l| walls[0] + (walls[1] - walls[0]) * (l as f64 + 0.5) / n as f64)
+            .collect();
+        for _ in 0..50 {
+            let r = self.residual(&phi);
+            let eps = 1e-7;
+            let mut jac = vec![vec![0.0; n]; n];
+            for c in 0..n {
+                let mut up = phi.clone();
+                up[c] += eps;
+                let mut down = phi.clone();
+                down[c] -= eps;
+                let (ru, rd) = (self.residual(&up), self.residual(&down));
+                for (row, (u, d)) in jac.iter_mut().zip(ru.iter().zip(&rd)) {
+                    row[c] = (u - d) / (2.0 * eps);
+                }
+            }
+            let step = solve(jac, r.iter().map(|v| -v).collect())?;
+            let largest = step.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            for (p, s) in phi.iter_mut().zip(step) {
+                *p += s;
+            }
+            // Newton converges quadratically; the numerical second derivatives leave a floor
+            // of ~1e-10 in φ.
+            if largest < 1e-9 {
+                return Ok(phi);
+            }
+        }
+        Err("the steady profile did not converge".into())
+    }
+
+    /// ⟨|a_k|²⟩ of the linear model at wave vector `k` ∥ the walls and time step `dt` (0: the
+    /// continuous-time limit).
+    pub fn mode_power(&self, k: [f64; 3], dt: f64) -> Result<f64, String> {
+        let n = self.z.len();
+        let mn = self.mass * self.per_layer as f64;
+        let SoluteParams {
+            mobility: kind,
+            diffusivity: d,
+            molecule_mass: m0,
+            ..
+        } = self.params;
+        let mut a = vec![vec![0.0; n]; n];
+        let mut q = vec![vec![0.0; n]; n];
+        for p in &self.pairs {
+            let (pi, pj) = (self.phi[p.i], Self::partner_phi(p, &self.phi));
+            // The fluctuations' linear drift is the `paper` one, −2D c_ij β (δφ_i − δφ_j), for
+            // both schemes: it is the drift whose balance with the noise gives the exact law's
+            // variance, Eq. (31) (within 0.0 % at m = 100 for the binomial entropy, MODEL §4.4),
+            // as the fluctuations of the GENERIC scheme, nonlinear terms and all, do. Its
+            // formal linearisation, −2D c Ψ μ′ (δφ_i − δφ_j), balances to m_0/(m μ′) instead,
+            // 1.6–2.4 % above the exact variance at φ̄ = 0.25–0.18 for m = 100: the Gaussian
+            // approximation of a law that is not Gaussian at that order.
+            let dfi = -2.0 * d * p.c * p.beta;
+            let g2 = 4.0 * m0 * d * mobility(kind, pi, pj).0 * p.c * p.beta;
+            a[p.i][p.i] += dfi / mn;
+            q[p.i][p.i] += g2;
+            if let Partner::Layer(j) = p.j {
+                // The lattice is symmetric under x → −x, y → −y: the phases' sine parts cancel in
+                // the sums over pairs, and A and Q are real.
+                let cos = (k[0] * p.dx[0] + k[1] * p.dx[1] + k[2] * p.dx[2]).cos();
+                let dfj = -dfi;
+                a[p.i][j] += dfj * cos / mn;
+                a[j][p.i] -= dfi * cos / mn;
+                a[j][j] -= dfj / mn;
+                q[j][j] += g2;
+                q[p.i][j] -= g2 * cos;
+                q[j][p.i] -= g2 * cos;
+            }
+        }
+        // A C + C Aᵀ + Δt A C Aᵀ + Q = 0 as one linear system for the n² entries of C.
+        let size = n * n;
+        let mut m = vec![vec![0.0; size]; size];
+        for r in 0..n {
+            for c in 0..n {
+                let row = r * n + c;
+                for s in 0..n {
+                    m[row][s * n + c] += a[r][s];
+                    m[row][r * n + s] += a[c][s];
+                    for t in 0..n {
+                        m[row][s * n + t] += dt * a[r][s] * a[c][t];
+                    }
+                }
+            }
+        }
+        let rhs: Vec<f64> = (0..size).map(|e| -q[e / n][e % n]).collect();
+        let cov = solve(m, rhs)?;
+        Ok(cov.iter().sum())
+    }
+
+    /// Local equilibrium Σ_i m_i² var_i = Σ_l N m m_0 φ̄_l(1−φ̄_l) (Eq. (31) at each layer's mean).
+    pub fn local_equilibrium(&self) -> f64 {
+        let mn = self.mass * self.per_layer as f64;
+        let m0 = self.params.molecule_mass;
+        self.phi.iter().map(|&p| mn * m0 * p * (1.0 - p)).sum()
+    }
+
+    /// What the gradient adds to ⟨|a_k|²⟩, relative to local equilibrium
+    /// ([`LatticeChannel::local_equilibrium`]).
+    pub fn relative_excess(&self, k: [f64; 3], dt: f64) -> Result<f64, String> {
+        Ok(self.mode_power(k, dt)? / self.local_equilibrium() - 1.0)
+    }
+}
+
+/// Solve M x = b by Gaussian elimination with partial pivoting (the systems here are small:
+/// the layers, or their squares).
+fn solve(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Result<Vec<f64>, String> {
+    let n = b.len();
+    for col in 0..n {
+        let piv = (col..n)
+            .max_by(|&x, &y| m[x][col].abs().total_cmp(&m[y][col].abs()))
+            .unwrap_or(col);
+        if m[piv][col] == 0.0 {
+            return Err("singular linear system".into());
+        }
+        m.swap(col, piv);
+        b.swap(col, piv);
+        for r in col + 1..n {
+            let f = m[r][col] / m[col][col];
+            if f != 0.0 {
+                for c in col..n {
+                    m[r][c] -= f * m[col][c];
+                }
+                b[r] -= f * b[col];
+            }
+        }
+    }
+    let mut x = vec![0.0; n];
+    for r in (0..n).rev() {
+        let s: f64 = (r + 1..n).map(|c| m[r][c] * x[c]).sum();
+        x[r] = (b[r] - s) / m[r][r];
+    }
+    Ok(x)
+}
+
+// ---------------------------------------------------------------------------------------------
+// `mesomix validate giant-fluctuations`
+// ---------------------------------------------------------------------------------------------
+
+/// Transverse box size W (the modes' wave numbers are 2πn/W).
+const WIDTH: f64 = 50.0;
+/// Distance L between the wall planes: kL = π at the first mode, where the walls' cut-off bends
+/// the response.
+const LENGTH: f64 = 25.0;
+/// The walls' φ: a steep gradient, since every non-equilibrium term grows as (Δφ)².
+const WALLS: (f64, f64) = (0.1, 0.9);
+/// Time step of the fixed lattice (λΔt ≈ 0.02 for the fastest particle relaxation λ ≈ 0.25:
+/// the Euler–Maruyama bias is small and, in any case, in the theory).
+const DT: f64 = 0.1;
+/// Relaxation from the straight profile before sampling: 8 relaxation times of the slowest
+/// layer mode, 1/(D_F (π/L)²) ≈ 51... of the k = 0 profile, and ≥ 8 of every mode sampled.
+const T_RELAX: f64 = 400.0;
+/// Samples every this many steps (0.5 time units; the fastest mode sampled relaxes in ~3).
+const SAMPLE_EVERY: u64 = 5;
+/// The mode classes, k = (2π/W)(a, b, 0) for these (a, b) and their images under the square
+/// lattice's rotations and reflections (which the lattice theory gives the same value); a
+/// vector and its negative are one mode (a_{−k} = a_k*), so (a, 0) and (a, a) have two modes, the
+/// others four.
+const CLASSES: [(i32, i32); 6] = [(1, 0), (1, 1), (2, 0), (2, 1), (3, 0), (4, 0)];
+
+/// The independent wave vectors of class (a, b), in units of 2π/W.
+fn members((a, b): (i32, i32)) -> Vec<[i32; 2]> {
+    let mut out: Vec<[i32; 2]> = Vec::new();
+    for v in [[a, b], [b, a], [a, -b], [b, -a]] {
+        if !out.iter().any(|w| *w == v || *w == [-v[0], -v[1]]) {
+            out.push(v);
+        }
+    }
+    out
+}
+/// Allowance of each excess check (fraction of local equilibrium): what the linear theory leaves
+/// out — the noise strength averaged over the fluctuations rather than taken at the mean, and
+/// the exact law's variance against Eq. (31), both O(1/N) with N = m/m_0 = 100 molecules; the
+/// exact binomial law is within 0.0 % of Eq. (31) at m = 100 (MODEL §4.4).
+const ALLOWANCE: f64 = 0.005;
+
+/// `generic`/`binomial`: the default model, whose equilibrium law is exact.
+const SOLUTE: &str = "[concentration]\nscheme = \"generic\"\nentropy = \"binomial\"\n";
+
+/// Options of `validate giant-fluctuations`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GiantOptions {
+    /// Short version (a tenth of the production time).
+    pub quick: bool,
+    /// Independent sample: the run's seed is 7001 + 10⁶ × `seed`.
+    pub seed: u64,
+}
+
+impl GiantOptions {
+    fn production(&self) -> f64 {
+        if self.quick { 16000.0 } else { 64000.0 }
+    }
+}
+
+/// One mode class of the table.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct GiantRow {
+    /// The class (a, b) of k = (2π/W)(a, b, 0).
+    pub class: [i32; 2],
+    /// Independent wave vectors averaged.
+    pub modes: usize,
+    /// |k|.
+    pub k: f64,
+    /// kL.
+    pub kl: f64,
+    /// Measured ⟨|a_k|²⟩ (mean over the class's wave vectors).
+    pub power: f64,
+    /// Local equilibrium Σ_i m_i² var_i at the measured layer means (Eq. (31)).
+    pub local_equilibrium: f64,
+    /// Measured ⟨|a_k|²⟩ / local equilibrium − 1.
+    pub excess: f64,
+    /// Its standard error (τ_int of the class's series).
+    pub excess_stderr: f64,
+    /// The lattice theory at the run's Δt.
+    pub lattice: f64,
+    /// The lattice theory at Δt → 0.
+    pub lattice_continuous_time: f64,
+    /// The continuum theory (−g² H(k)/∫φ̄(1−φ̄), [`Channel::relative_excess`]).
+    pub continuum: f64,
+    /// Relaxation times of the class's slowest layer mode in the production run.
+    pub relaxations: f64,
+}
+
+/// One fluid layer's mean φ.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct LayerRow {
+    /// Height.
+    pub z: f64,
+    /// The lattice theory's steady mean.
+    pub theory: f64,
+    /// Measured mean.
+    pub measured: f64,
+    /// Its standard error.
+    pub stderr: f64,
+}
+
+/// The validation's outcome.
+#[derive(Debug, Clone, Serialize)]
+pub struct GiantReport {
+    /// The mode classes.
+    pub rows: Vec<GiantRow>,
+    /// The mean profile.
+    pub layers: Vec<LayerRow>,
+    /// Every check with its verdict.
+    pub checks: Vec<Check>,
+    /// The validation's verdict.
+    pub verdict: Verdict,
+    /// True unless a check failed.
+    pub pass: bool,
+    /// Production time.
+    pub time: f64,
+    /// The case's seed.
+    pub seed: u64,
+    /// The Markdown table.
+    pub table_markdown: String,
+}
+
+/// Run the fixed-lattice case of `validate giant-fluctuations` and write
+/// `giant_fluctuations.{md,json,svg,png}` into `out`.
+pub fn run(
+    o: &GiantOptions,
+    out: &Path,
+    log: &mut (dyn FnMut(&str) + Send),
+) -> Result<GiantReport, ValidateError> {
+    let clock = std::time::Instant::now();
+    let report = measure(o.production(), 7001 + 1_000_000 * o.seed, log)?;
+    let channel = continuum();
+    crate::write_report(
+        out,
+        "giant_fluctuations",
+        &report.table_markdown,
+        &report,
+        "giant_fluctuations",
+        (1100, 480),
+        &GiantFigure {
+            report: &report,
+            channel,
+        },
+    )?;
+    log(&format!(
+        "giant-fluctuations: done in {:.0} s",
+        clock.elapsed().as_secs_f64()
+    ));
+    Ok(report)
+}
+
+/// The channel's continuum: L and the fluid of Sec. VI (η = 1.9, D = 1, ρ = 0.8).
+fn continuum() -> Channel {
+    Channel {
+        length: LENGTH,
+        nu: 1.9 / 0.8,
+        diffusivity: 1.0 / 0.8,
+    }
+}
+
+/// Run the case for `production` time units with `seed` and judge it.
+fn measure(
+    production: f64,
+    seed: u64,
+    log: &mut (dyn FnMut(&str) + Send),
+) -> Result<GiantReport, ValidateError> {
+    let n_relax = (T_RELAX / DT).round() as u64;
+    let n_prod = ((production / DT).round() as u64) / SAMPLE_EVERY * SAMPLE_EVERY;
+    let text = channel_text(
+        Resolution::FINE,
+        WIDTH,
+        LENGTH,
+        0.0,
+        WALLS,
+        0.0,
+        0.0,
+        20.0,
+        SOLUTE,
+        &run_text("fixed", DT, n_relax + n_prod, seed),
+    );
+    let label = "giant-fluctuations";
+    let cfg = case_config(label, &text)?;
+    let lower = Resolution::FINE.wall();
+    let mut run = start(label, &cfg, |ps| {
+        for i in 0..ps.len() {
+            if ps.kind[i] == Kind::Fluid {
+                let xi = ((ps.pos[i][2] - lower) / LENGTH).clamp(0.0, 1.0);
+                ps.phi[i] = WALLS.0 + (WALLS.1 - WALLS.0) * xi;
+            }
+        }
+    })?;
+    let theory = LatticeChannel::from_sim(run.sim()).map_err(|message| ValidateError::Config {
+        case: label.into(),
+        message,
+    })?;
+    log(&format!(
+        "giant-fluctuations: {} fluid layers of {}, relaxing {T_RELAX} then sampling {}",
+        theory.z.len(),
+        theory.per_layer,
+        production
+    ));
+    advance(&mut run, label, n_relax, &mut |_, _| {})?;
+    // Each fluid particle's layer, mass and phases for the wave vectors (fixed positions).
+    let k0 = 2.0 * PI / WIDTH;
+    let classes: Vec<Vec<[f64; 3]>> = CLASSES
+        .iter()
+        .map(|&c| {
+            members(c)
+                .into_iter()
+                .map(|[a, b]| [k0 * f64::from(a), k0 * f64::from(b), 0.0])
+                .collect()
+        })
+        .collect();
+    let ps = run.sim().particles();
+    let order = ps.indices_by_tag();
+    let fluid: Vec<usize> = order
+        .into_iter()
+        .filter(|&i| ps.kind[i] == Kind::Fluid)
+        .collect();
+    let layer_of: Vec<usize> = fluid
+        .iter()
+        .map(|&i| {
+            theory
+                .z
+                .iter()
+                .position(|&z| (z - ps.pos[i][2]).abs() < 1e-6)
+                .unwrap_or(0)
+        })
+        .collect();
+    let phases: Vec<Vec<Vec<(f64, f64)>>> = classes
+        .iter()
+        .map(|vs| vs.iter().map(|k| phases_of(k, &fluid, ps)).collect())
+        .collect();
+    let nl = theory.z.len();
+    let mut power: Vec<Vec<f64>> = vec![Vec::new(); CLASSES.len()];
+    let mut layer_series: Vec<Vec<f64>> = vec![Vec::new(); nl];
+    let mut step_phi = vec![0.0; fluid.len()];
+    advance(&mut run, label, n_prod, &mut |sim, done| {
+        if done <= n_relax || !(done - n_relax).is_multiple_of(SAMPLE_EVERY) {
+            return;
+        }
+        let ps = sim.particles();
+        // Fixed particles keep their storage order; by tag all the same.
+        let order = ps.indices_by_tag();
+        let mut fl = 0;
+        for &i in &order {
+            if ps.kind[i] == Kind::Fluid {
+                step_phi[fl] = ps.phi[i];
+                fl += 1;
+            }
+        }
+        let mut sums = vec![0.0; nl];
+        for (f, &l) in layer_of.iter().enumerate() {
+            sums[l] += step_phi[f];
+        }
+        for (series, s) in layer_series.iter_mut().zip(sums) {
+            series.push(s / theory.per_layer as f64);
+        }
+        for (series, class) in power.iter_mut().zip(&phases) {
+            let p: f64 = class.iter().map(|ph| mode_power(ph, &step_phi)).sum();
+            series.push(p / class.len() as f64);
+        }
+    })?;
+    let m0 = run.sim().spec().solute.map_or(1.0, |s| s.molecule_mass);
+    let mass = Resolution::FINE.mass;
+    let layers: Vec<LayerRow> = (0..nl)
+        .map(|l| {
+            let tau = pooled_tau(&[&layer_series[l]]);
+            let (mean, err) = mean_and_error(&layer_series[l], tau);
+            LayerRow {
+                z: theory.z[l],
+                theory: theory.phi[l],
+                measured: mean,
+                stderr: err,
+            }
+        })
+        .collect();
+    let local_equilibrium: f64 = layers
+        .iter()
+        .map(|r| theory.per_layer as f64 * mass * m0 * r.measured * (1.0 - r.measured))
+        .sum();
+    let channel = continuum();
+    let time = n_prod as f64 * DT;
+    let mut rows = Vec::new();
+    for (c, &(a, b)) in CLASSES.iter().enumerate() {
+        let kv = classes[c][0];
+        let k = kv[0].hypot(kv[1]);
+        let tau = pooled_tau(&[&power[c]]);
+        let (mean, err) = mean_and_error(&power[c], tau);
+        let lattice = theory
+            .relative_excess(kv, DT)
+            .map_err(|message| ValidateError::Config {
+                case: label.into(),
+                message,
+            })?;
+        let lattice_continuous_time =
+            theory
+                .relative_excess(kv, 0.0)
+                .map_err(|message| ValidateError::Config {
+                    case: label.into(),
+                    message,
+                })?;
+        let slowest = channel.diffusivity * (k * k + (PI / LENGTH).powi(2));
+        rows.push(GiantRow {
+            class: [a, b],
+            modes: classes[c].len(),
+            k,
+            kl: k * LENGTH,
+            power: mean,
+            local_equilibrium,
+            excess: mean / local_equilibrium - 1.0,
+            excess_stderr: err / local_equilibrium,
+            lattice,
+            lattice_continuous_time,
+            continuum: channel.relative_excess(k, WALLS, 0.0, m0),
+            relaxations: time * slowest,
+        });
+    }
+    let mut excess_checks: Vec<Check> = rows
+        .iter()
+        .map(|r| {
+            Check::new(
+                format!("excess k = (2π/W)({}, {})", r.class[0], r.class[1]),
+                r.excess - r.lattice,
+                r.excess_stderr,
+                ALLOWANCE,
+                ALLOWANCE + 0.5 * r.lattice.abs(),
+                ErrorSource::Series,
+            )
+        })
+        .collect();
+    // The mean profile against the lattice's steady state: 1e-3 of Δφ allowed (the mean's
+    // O(1/N) shift by the noise's curvature), to catch 1 %.
+    let dphi = WALLS.1 - WALLS.0;
+    let mut profile_checks: Vec<Check> = layers
+        .iter()
+        .map(|r| {
+            Check::new(
+                format!("mean φ at z = {}", r.z),
+                (r.measured - r.theory) / dphi,
+                r.stderr / dphi,
+                1e-3,
+                1e-2,
+                ErrorSource::Series,
+            )
+        })
+        .collect();
+    let verdict = judge(&mut [&mut excess_checks, &mut profile_checks]);
+    let summary_line = summary(verdict, &[&excess_checks, &profile_checks]);
+    let checks: Vec<Check> = excess_checks.into_iter().chain(profile_checks).collect();
+    let table_markdown = table(&rows, &layers, &checks, time, seed, &summary_line);
+    Ok(GiantReport {
+        pass: verdict != Verdict::Fail,
+        verdict,
+        rows,
+        layers,
+        checks,
+        time,
+        seed,
+        table_markdown,
+    })
+}
+
+/// (m_i cos k·r_i, m_i sin k·r_i) of the fluid particles `fluid` (fixed positions).
+fn phases_of(k: &[f64; 3], fluid: &[usize], ps: &Particles) -> Vec<(f64, f64)> {
+    fluid
+        .iter()
+        .map(|&i| {
+            let kr = k[0] * ps.pos[i][0] + k[1] * ps.pos[i][1] + k[2] * ps.pos[i][2];
+            (ps.mass[i] * kr.cos(), ps.mass[i] * kr.sin())
+        })
+        .collect()
+}
+
+/// |a_k|² = |Σ_i m_i φ_i e^{ik·r_i}|² from the phases of [`phases_of`]: for k ∥ the walls on the
+/// box's reciprocal lattice, each complete layer's mean drops out, so φ_i stands for δφ_i.
+fn mode_power(phases: &[(f64, f64)], phi: &[f64]) -> f64 {
+    let (mut re, mut im) = (0.0, 0.0);
+    for (&(c, s), &v) in phases.iter().zip(phi) {
+        re += c * v;
+        im += s * v;
+    }
+    re * re + im * im
+}
+
+/// The Markdown table of the run.
+fn table(
+    rows: &[GiantRow],
+    layers: &[LayerRow],
+    checks: &[Check],
+    time: f64,
+    seed: u64,
+    summary: &str,
+) -> String {
+    let mut t = format!(
+        "Non-equilibrium solute fluctuations on a fixed lattice between Dirichlet walls \
+         (φ = {} and {}, L = {LENGTH}, W = {WIDTH}, m = 100, `generic`/`binomial`, Δt = {DT}, \
+         {time} time units sampled after {T_RELAX}, seed {seed}): ⟨|a_k|²⟩ against local \
+         equilibrium Σ m² var(φ̄_i), for k ∥ the walls.\n\n\
+         | k / (2π/W) | modes | k | kL | measured excess | lattice theory (Δt) | Δt → 0 | continuum −g²H(k) | \
+         held to | relaxations | pass |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        WALLS.0, WALLS.1
+    );
+    for (r, c) in rows.iter().zip(checks) {
+        let _ = writeln!(
+            t,
+            "| ({}, {}) | {} | {:.4} | {:.2} | {:+.2} % ± {:.2} | {:+.2} % | {:+.2} % | {:+.2} % | ±{:.2} % | {:.0} | {} |",
+            r.class[0],
+            r.class[1],
+            r.modes,
+            r.k,
+            r.kl,
+            100.0 * r.excess,
+            100.0 * r.excess_stderr,
+            100.0 * r.lattice,
+            100.0 * r.lattice_continuous_time,
+            100.0 * r.continuum,
+            100.0 * c.bound,
+            r.relaxations,
+            c.verdict.word()
+        );
+    }
+    t.push_str("\n| z | φ̄ (lattice steady state) | measured | pass |\n|---|---|---|---|\n");
+    for (r, c) in layers.iter().zip(&checks[rows.len()..]) {
+        let _ = writeln!(
+            t,
+            "| {} | {:.5} | {:.5} ± {:.5} | {} |",
+            r.z,
+            r.theory,
+            r.measured,
+            r.stderr,
+            c.verdict.word()
+        );
+    }
+    let _ = writeln!(t, "\n{summary}");
+    t
+}
+
+/// The figure: measured excess against k with the lattice theory and the continuum curve.
+struct GiantFigure<'a> {
+    report: &'a GiantReport,
+    channel: Channel,
+}
+
+impl Figure for GiantFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let e = |e: &dyn std::fmt::Display| e.to_string();
+        let rows = &self.report.rows;
+        let kmax = rows.iter().map(|r| r.k).fold(0.0, f64::max) * 1.15;
+        let low = rows
+            .iter()
+            .map(|r| (100.0 * (r.excess - 2.0 * r.excess_stderr)).min(100.0 * r.lattice))
+            .fold(0.0, f64::min)
+            * 1.15;
+        let high = rows
+            .iter()
+            .map(|r| 100.0 * (r.excess + 2.0 * r.excess_stderr))
+            .fold(1.0, f64::max);
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!(
+                    "φ fluctuations between walls at φ = {} and {}: ⟨|a_k|²⟩ / local equilibrium − 1",
+                    WALLS.0, WALLS.1
+                ),
+                ("sans-serif", 18),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..kmax, low..high)
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc("k (parallel to the walls)")
+            .y_desc("excess [%]")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|x| e(&x))?;
+        let ch = self.channel;
+        chart
+            .draw_series(LineSeries::new(
+                (1..200).map(|i| {
+                    let k = kmax * f64::from(i) / 200.0;
+                    (k, 100.0 * ch.relative_excess(k, WALLS, 0.0, 1.0))
+                }),
+                PALETTE[2].stroke_width(2),
+            ))
+            .map_err(|x| e(&x))?
+            .label("continuum, −g² H(k) / ∫φ̄(1−φ̄)")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], PALETTE[2].stroke_width(2)));
+        chart
+            .draw_series(
+                rows.iter()
+                    .map(|r| Cross::new((r.k, 100.0 * r.lattice), 6, PALETTE[1].stroke_width(2))),
+            )
+            .map_err(|x| e(&x))?
+            .label("lattice theory (the scheme's linear model)")
+            .legend(|(x, y)| Cross::new((x + 10, y), 5, PALETTE[1].stroke_width(2)));
+        draw_error_bars(
+            &mut chart,
+            rows.iter()
+                .map(|r| (r.k, 100.0 * r.excess, 100.0 * r.excess_stderr)),
+            PALETTE[0],
+            "measured (±1σ)",
+        )?;
+        draw_legend_at(&mut chart, SeriesLabelPosition::LowerRight)?;
+        Ok(())
+    }
+}
+
+/// The n-th no-slip Stokes mode of the channel that is even about its centre:
+/// w(s) ∝ cos(λs) − cos(λL/2) cosh(ks)/cosh(kL/2) for −L/2 ≤ s ≤ L/2, with λ the n-th root of
+/// λ tan(λL/2) = −k tanh(kL/2) (the condition ∂_s w = 0 at the walls).
+struct EvenStokesMode {
+    k: f64,
+    lambda: f64,
+    half: f64,
+    cos_half: f64,
+}
+
+impl EvenStokesMode {
+    fn new(k: f64, l: f64, n: usize) -> Self {
+        let half = 0.5 * l;
+        let c = k * half * (k * half).tanh();
+        // x = λL/2 solves x sin x + c cos x = 0 in ((n − ½)π, nπ), where it changes sign.
+        let f = |x: f64| x * x.sin() + c * x.cos();
+        let (mut lo, mut hi) = ((n as f64 - 0.5) * PI, n as f64 * PI);
+        let flo = f(lo);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if (f(mid) > 0.0) == (flo > 0.0) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let x = 0.5 * (lo + hi);
+        Self {
+            k,
+            lambda: x / half,
+            half,
+            cos_half: x.cos(),
+        }
+    }
+
+    /// (w, ∂_s w) at s, unnormalised; cosh(ks)/cosh(kL/2) evaluated without overflow.
+    fn value(&self, s: f64) -> (f64, f64) {
+        let (k, l) = (self.k, self.lambda);
+        let e = (-2.0 * k * s.abs()).exp();
+        let scale = (k * (s.abs() - self.half)).exp() / (1.0 + (-2.0 * k * self.half).exp());
+        let cosh_ratio = scale * (1.0 + e);
+        let sinh_ratio = s.signum() * scale * (1.0 - e);
+        let w = (l * s).cos() - self.cos_half * cosh_ratio;
+        let dw = -l * (l * s).sin() - self.cos_half * k * sinh_ratio;
+        (w, dw)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const CHANNEL: Channel = Channel {
+        length: 50.0,
+        nu: 2.375,
+        diffusivity: 1.25,
+    };
+
+    #[test]
+    fn the_stokes_modes_meet_the_no_slip_conditions() {
+        for kl in [0.5, 6.0, 60.0] {
+            let k = kl / CHANNEL.length;
+            for n in 1..6 {
+                let m = EvenStokesMode::new(k, CHANNEL.length, n);
+                let (w0, _) = m.value(0.0);
+                let (w, dw) = m.value(0.5 * CHANNEL.length);
+                // w and ∂w vanish at the wall relative to the mode's size.
+                assert!(w.abs() < 1e-12 * w0.abs().max(1.0), "kL {kl} n {n}: w {w}");
+                assert!(dw.abs() < 1e-9 * m.lambda, "kL {kl} n {n}: dw {dw}");
+            }
+        }
+    }
+
+    /// For kL ≫ 1 the walls' boundary layers (1/k for the velocity, the Dirichlet layer for φ)
+    /// cover a fraction ~1/(kL) of the channel: the response tends to the bulk k⁻⁴ law. The
+    /// deficit shrinks like 1/(kL) (tested: it halves, within 25 %, from kL = 40 to 80).
+    #[test]
+    fn far_above_the_cut_off_the_response_is_the_bulk_k_to_the_minus_four() {
+        let deficit = |kl: f64| {
+            let k = kl / CHANNEL.length;
+            let modes = (3.0 * kl / PI) as usize + 40;
+            1.0 - CHANNEL.response(k, modes) / CHANNEL.bulk(k)
+        };
+        let (d40, d80) = (deficit(40.0), deficit(80.0));
+        assert!(d40 > 0.0 && d40 < 0.25, "deficit at kL = 40: {d40}");
+        let ratio = d40 / d80;
+        assert!(
+            (ratio - 2.0).abs() < 0.5,
+            "deficits {d40}, {d80}: ratio {ratio}"
+        );
+    }
+
+    /// Below the cut-off the walls suppress it: v_z must vanish at both walls and φ is pinned
+    /// there, so the response falls far below the bulk law as kL → 0.
+    #[test]
+    fn below_the_cut_off_the_walls_suppress_the_response() {
+        let r = |kl: f64| {
+            let k = kl / CHANNEL.length;
+            CHANNEL.response(k, 60) / CHANNEL.bulk(k)
+        };
+        assert!(r(1.0) < 0.01, "kL = 1: {}", r(1.0));
+        assert!(r(1.0) < r(3.0) && r(3.0) < r(10.0));
+    }
+
+    /// The truncated mode sums have converged at the default count.
+    #[test]
+    fn the_mode_sums_converge() {
+        let k = 2.0 * PI / 50.0;
+        let (a, b) = (CHANNEL.response(k, 40), CHANNEL.response(k, 80));
+        assert!((a / b - 1.0).abs() < 1e-4, "{a} vs {b}");
+    }
+}
+
+#[cfg(test)]
+mod lattice_tests {
+    use super::*;
+
+    const GENERIC: &str = "[concentration]\nscheme = \"generic\"\nentropy = \"binomial\"\n";
+    const PAPER: &str = "[concentration]\nscheme = \"paper\"\nentropy = \"stirling\"\n";
+
+    fn lattice(res: Resolution, l: f64, phi: (f64, f64), solute: &str) -> LatticeChannel {
+        let text = channel_text(
+            res,
+            50.0,
+            l,
+            0.0,
+            phi,
+            0.0,
+            0.0,
+            20.0,
+            solute,
+            &run_text("fixed", 0.1, 10, 1),
+        );
+        let cfg = case_config("test", &text).unwrap();
+        let run = start("test", &cfg, |ps| {
+            for i in 0..ps.len() {
+                if ps.kind[i] == Kind::Fluid {
+                    ps.phi[i] = phi.0;
+                }
+            }
+        })
+        .unwrap();
+        LatticeChannel::from_sim(run.sim()).unwrap()
+    }
+
+    /// With the walls at the fluid's φ there is no gradient: the `paper` scheme's linear model
+    /// must give local equilibrium at every k (the pair noise and drift in detailed balance, the
+    /// walls' β in both), which tests A, Q and the Lyapunov solve together.
+    #[test]
+    fn a_channel_without_gradient_is_in_local_equilibrium_at_every_k() {
+        let lat = lattice(Resolution::FINE, 25.0, (0.3, 0.3), PAPER);
+        let k0 = 2.0 * PI / 50.0;
+        for (a, b) in [(1, 0), (1, 1), (2, 1), (4, 0)] {
+            let e = lat
+                .relative_excess([k0 * a as f64, k0 * b as f64, 0.0], 0.0)
+                .unwrap();
+            assert!(e.abs() < 1e-9, "({a}, {b}): excess {e:e}");
+        }
+    }
+
+    /// The lattice theory and the continuum one are derived independently (pair sums on the
+    /// lattice; Dirichlet modes and a closed form); refining the lattice at fixed L must bring the
+    /// first to the second. m = 100 (5 layers) is 3.2 % of local equilibrium off at k = 2π/W,
+    /// m = 12.5 (10 layers) 1.3 %; the next halving, m = 1.5625, gives 0.45 % (17 s, not run here).
+    #[test]
+    fn the_lattice_theory_tends_to_the_continuum_as_the_lattice_is_refined() {
+        let ch = Channel {
+            length: 25.0,
+            nu: 2.375,
+            diffusivity: 1.25,
+        };
+        let fine = Resolution {
+            mass: 12.5,
+            spacing: 2.5,
+            h: 3.0,
+            wall_layers: 3,
+        };
+        let coarse = lattice(Resolution::FINE, 25.0, (0.1, 0.9), PAPER);
+        let fine = lattice(fine, 25.0, (0.1, 0.9), PAPER);
+        let k0 = 2.0 * PI / 50.0;
+        for n in [1.0, 2.0] {
+            let k = [k0 * n, 0.0, 0.0];
+            let c = ch.relative_excess(k[0], (0.1, 0.9), 0.0, 1.0);
+            let d_coarse = coarse.relative_excess(k, 0.0).unwrap() - c;
+            let d_fine = fine.relative_excess(k, 0.0).unwrap() - c;
+            assert!(
+                d_fine.abs() < 0.5 * d_coarse.abs() && d_fine.abs() < 0.015,
+                "k = {n} × 2π/W: continuum {c}, lattice off by {d_coarse} (m = 100), {d_fine} (m = 12.5)"
+            );
+        }
+    }
+
+    /// The GENERIC drift is nonlinear, and the fluctuations shift the mean profile by O(1/N):
+    /// the near-wall layers sit closer to the walls' values than the deterministic zero of the
+    /// drift (measured: 0.17868 ± 0.00011 and 0.82149 ± 0.00011 at z = 22.5 and 42.5 in 16000
+    /// time units, against 0.17869 and 0.82131 with the shift, 0.18070 and 0.81930 without).
+    /// The `paper` drift is linear: no shift, and its profile is antisymmetric about ½.
+    #[test]
+    fn the_generic_profile_carries_the_fluctuation_shift_and_the_paper_one_none() {
+        let paper = lattice(Resolution::FINE, 25.0, (0.1, 0.9), PAPER);
+        let generic = lattice(Resolution::FINE, 25.0, (0.1, 0.9), GENERIC);
+        let n = paper.phi.len();
+        for l in 0..n {
+            assert!((paper.phi[l] + paper.phi[n - 1 - l] - 1.0).abs() < 1e-9);
+        }
+        assert!(generic.phi[0] < paper.phi[0] - 1e-3, "{:?}", generic.phi);
+        assert!(
+            generic.phi[n - 1] > paper.phi[n - 1] + 1e-3,
+            "{:?}",
+            generic.phi
+        );
+    }
+
+    /// A short run (2000 time units, ~20 s): no check fails, and the mean profile — resolved
+    /// at this length, σ ≈ 3×10⁻⁴ — is judged and passes against the lattice theory with the
+    /// fluctuation shift (without it the near-wall layers are ~7σ off).
+    #[test]
+    fn a_short_run_passes_and_resolves_the_profile() {
+        let report = measure(2000.0, 17, &mut |_| {}).unwrap();
+        assert!(report.pass, "{}", report.table_markdown);
+        let profile = &report.checks[report.rows.len()..];
+        assert!(
+            profile.iter().all(|c| c.verdict == Verdict::Pass),
+            "{}",
+            report.table_markdown
+        );
+    }
+}
