@@ -28,6 +28,7 @@ STEMS = [
     "poiseuille",
     "multiscale_equilibrium",
     "structure_factor",
+    "giant_fluctuations",
 ]
 
 
@@ -61,6 +62,8 @@ def checks_of(stem, data):
         data = data["diffusion"]
     if stem in ("multiscale_diffusion", "diffusion_walls"):
         return [(c["value"], c["stderr"], c["source"], c["verdict"]) for g in data["checks"] for c in g]
+    if stem == "giant_fluctuations":
+        return [(c["value"], c["stderr"], c["source"], c["verdict"]) for c in data["checks"]]
     if stem in ("couette", "poiseuille"):
         return [
             (c["value"], c["stderr"], c["source"], c["verdict"])

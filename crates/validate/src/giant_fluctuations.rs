@@ -287,6 +287,11 @@ impl LatticeChannel {
     /// and §6: the scheme's pair drift; at a wall the linear drift × β, with the fluid end's Itô
     /// term in the GENERIC scheme).
     fn drift(&self, p: &LatticePair, phi_i: f64, phi_j: f64) -> f64 {
+        self.drift_terms(p, phi_i, phi_j, true)
+    }
+
+    /// [`Self::drift`], with the GENERIC scheme's Itô terms (`ito`) or without them.
+    fn drift_terms(&self, p: &LatticePair, phi_i: f64, phi_j: f64, ito: bool) -> f64 {
         let SoluteParams {
             scheme,
             entropy,
@@ -297,17 +302,21 @@ impl LatticeChannel {
         } = self.params;
         let m = self.mass;
         let (psi, dpsi_i, dpsi_j) = mobility(kind, phi_i, phi_j);
+        let ito = if ito && scheme == Scheme::Generic {
+            1.0
+        } else {
+            0.0
+        };
         match (p.j, scheme) {
-            (Partner::Wall(_), Scheme::Paper) => -2.0 * d * p.c * p.beta * (phi_i - phi_j),
-            (Partner::Wall(_), Scheme::Generic) => {
-                p.beta * (-2.0 * d * p.c * (phi_i - phi_j) + 2.0 * m0 * d * p.c * dpsi_i / m)
+            (Partner::Wall(_), _) => {
+                p.beta * (-2.0 * d * p.c * (phi_i - phi_j) + ito * 2.0 * m0 * d * p.c * dpsi_i / m)
             }
             (Partner::Layer(_), Scheme::Paper) => -2.0 * d * p.c * (phi_i - phi_j),
             (Partner::Layer(_), Scheme::Generic) => {
                 let n = m / m0;
                 let dmu =
                     chemical_potential(entropy, n, phi_i) - chemical_potential(entropy, n, phi_j);
-                -2.0 * d * psi * p.c * dmu + 2.0 * m0 * d * p.c * (dpsi_i - dpsi_j) / m
+                -2.0 * d * psi * p.c * dmu + ito * 2.0 * m0 * d * p.c * (dpsi_i - dpsi_j) / m
             }
         }
     }
@@ -398,6 +407,25 @@ impl LatticeChannel {
         Err("the steady profile did not converge".into())
     }
 
+    /// (∂f/∂φ_i, ∂f/∂φ_j) of pair `p`'s drift at (`pi`, `pj`) without its Itô terms, scaled as
+    /// [`Self::mode_power`] explains (∂f/∂φ_j unused for a wall partner).
+    fn response(&self, p: &LatticePair, pi: f64, pj: f64) -> (f64, f64) {
+        let eps = 1e-7;
+        let f = |a: f64, b: f64| self.drift_terms(p, a, b, false);
+        let dfi = (f(pi + eps, pj) - f(pi - eps, pj)) / (2.0 * eps);
+        let dfj = (f(pi, pj + eps) - f(pi, pj - eps)) / (2.0 * eps);
+        let f = match (p.j, self.params.scheme) {
+            (Partner::Layer(_), Scheme::Generic) => {
+                let x = 0.5 * (pi + pj);
+                let n = self.mass / self.params.molecule_mass;
+                let mu = |y: f64| chemical_potential(self.params.entropy, n, y);
+                x * (1.0 - x) * (mu(x + 1e-6) - mu(x - 1e-6)) / 2e-6
+            }
+            _ => 1.0,
+        };
+        (dfi / f, dfj / f)
+    }
+
     /// ⟨|a_k|²⟩ of the linear model at wave vector `k` ∥ the walls and time step `dt` (0: the
     /// continuous-time limit).
     pub fn mode_power(&self, k: [f64; 3], dt: f64) -> Result<f64, String> {
@@ -413,14 +441,16 @@ impl LatticeChannel {
         let mut q = vec![vec![0.0; n]; n];
         for p in &self.pairs {
             let (pi, pj) = (self.phi[p.i], Self::partner_phi(p, &self.phi));
-            // The fluctuations' linear drift is the `paper` one, −2D c_ij β (δφ_i − δφ_j), for
-            // both schemes: it is the drift whose balance with the noise gives the exact law's
-            // variance, Eq. (31) (within 0.0 % at m = 100 for the binomial entropy, MODEL §4.4),
-            // as the fluctuations of the GENERIC scheme, nonlinear terms and all, do. Its
-            // formal linearisation, −2D c Ψ μ′ (δφ_i − δφ_j), balances to m_0/(m μ′) instead,
-            // 1.6–2.4 % above the exact variance at φ̄ = 0.25–0.18 for m = 100: the Gaussian
-            // approximation of a law that is not Gaussian at that order.
-            let dfi = -2.0 * d * p.c * p.beta;
+            // The drift's derivatives at the mean (the GENERIC drift between layers of
+            // different φ̄ is not the `paper` one: its Ψ(μ_i − μ_j) responds to δφ_i by
+            // Ψμ′ + ∂Ψ(μ_i − μ_j), 0.8 of 2D c between the layers at 0.18 and 0.34), without
+            // the Itô terms and each fluid–fluid pair's divided by f = φ̄(1−φ̄)μ′(φ̄) at its mean
+            // φ̄: both are O(1/N) corrections that make the *nonlinear* dynamics sample the
+            // exact law, whose variance is Eq. (31) (within 0.0 % at m = 100, MODEL §4.4); kept in
+            // a Gaussian theory with the noise at the mean they would balance to m_0/(m μ′)
+            // instead, 1.6–2.4 % above it at φ̄ = 0.25–0.18. Without them the model is in exact
+            // local equilibrium at a uniform φ̄ (tested), and what is left is the gradient's.
+            let (dfi, dfj) = self.response(p, pi, pj);
             let g2 = 4.0 * m0 * d * mobility(kind, pi, pj).0 * p.c * p.beta;
             a[p.i][p.i] += dfi / mn;
             q[p.i][p.i] += g2;
@@ -428,7 +458,6 @@ impl LatticeChannel {
                 // The lattice is symmetric under x → −x, y → −y: the phases' sine parts cancel in
                 // the sums over pairs, and A and Q are real.
                 let cos = (k[0] * p.dx[0] + k[1] * p.dx[1] + k[2] * p.dx[2]).cos();
-                let dfj = -dfi;
                 a[p.i][j] += dfj * cos / mn;
                 a[j][p.i] -= dfi * cos / mn;
                 a[j][j] -= dfj / mn;
@@ -540,10 +569,12 @@ fn members((a, b): (i32, i32)) -> Vec<[i32; 2]> {
     out
 }
 /// Allowance of each excess check (fraction of local equilibrium): what the linear theory leaves
-/// out — the noise strength averaged over the fluctuations rather than taken at the mean, and
-/// the exact law's variance against Eq. (31), both O(1/N) with N = m/m_0 = 100 molecules; the
-/// exact binomial law is within 0.0 % of Eq. (31) at m = 100 (MODEL §4.4).
-const ALLOWANCE: f64 = 0.005;
+/// open at O(1/N), N = m/m_0 = 100 molecules — the one-particle laws that the nonlinear scheme
+/// samples (the binomial law between fluid particles, the walls' reservoir law next to them)
+/// agree with Eq. (31) only to that order, and linearising with or without the terms of that
+/// order (the Itô drift, the factor φ(1−φ)μ′) moves the predicted excess by up to 1.7 % of local
+/// equilibrium (docs/validation.md).
+const ALLOWANCE: f64 = 0.01;
 
 /// `generic`/`binomial`: the default model, whose equilibrium law is exact.
 const SOLUTE: &str = "[concentration]\nscheme = \"generic\"\nentropy = \"binomial\"\n";
@@ -634,7 +665,17 @@ pub fn run(
     log: &mut (dyn FnMut(&str) + Send),
 ) -> Result<GiantReport, ValidateError> {
     let clock = std::time::Instant::now();
-    let report = measure(o.production(), 7001 + 1_000_000 * o.seed, log)?;
+    // One case on a one-thread pool: 1300 particles gain nothing from a second thread, and a
+    // pool's idle workers cost it dearly on a loaded machine.
+    let log = std::sync::Mutex::new(log);
+    let report = crate::run_jobs(&[()], 1, &|_| {
+        measure(o.production(), 7001 + 1_000_000 * o.seed, &mut |m| {
+            (*log.lock().expect("no logger panics"))(m)
+        })
+    })?
+    .pop()
+    .expect("one job, one report");
+    let log = log.into_inner().expect("no logger panics");
     let channel = continuum();
     crate::write_report(
         out,
@@ -1159,8 +1200,8 @@ mod lattice_tests {
         LatticeChannel::from_sim(run.sim()).unwrap()
     }
 
-    /// With the walls at the fluid's φ there is no gradient: the `paper` scheme's linear model
-    /// must give local equilibrium at every k (the pair noise and drift in detailed balance, the
+    /// With the walls at the fluid's φ there is no gradient: the linear model must give local
+    /// equilibrium at every k (the pair noise and drift in detailed balance, the
     /// walls' β in both), which tests A, Q and the Lyapunov solve together.
     #[test]
     fn a_channel_without_gradient_is_in_local_equilibrium_at_every_k() {
@@ -1172,6 +1213,11 @@ mod lattice_tests {
                 .unwrap();
             assert!(e.abs() < 1e-9, "({a}, {b}): excess {e:e}");
         }
+        // GENERIC: the same up to the walls' O(1/N) Itô offset of the mean (φ̄ = 0.30204 next to
+        // walls at 0.3), which leaves −0.09 %.
+        let lat = lattice(Resolution::FINE, 25.0, (0.3, 0.3), GENERIC);
+        let e = lat.relative_excess([k0, 0.0, 0.0], 0.0).unwrap();
+        assert!(e.abs() < 2e-3, "GENERIC: excess {e:e}");
     }
 
     /// The lattice theory and the continuum one are derived independently (pair sums on the
