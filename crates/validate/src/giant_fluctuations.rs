@@ -994,11 +994,21 @@ impl Figure for GiantFigure<'_> {
         let e = |e: &dyn std::fmt::Display| e.to_string();
         let rows = &self.report.rows;
         let kmax = rows.iter().map(|r| r.k).fold(0.0, f64::max) * 1.15;
+        let ch = self.channel;
+        // The continuum curve from half the first k (it falls to −(Δφ)²/(12⟨φ̄(1−φ̄)⟩) at k → 0).
+        let k_first = rows.iter().map(|r| r.k).fold(f64::INFINITY, f64::min) * 0.5;
+        let curve: Vec<(f64, f64)> = (0..=200)
+            .map(|i| {
+                let k = k_first + (kmax - k_first) * f64::from(i) / 200.0;
+                (k, 100.0 * ch.relative_excess(k, WALLS, 0.0, 1.0))
+            })
+            .collect();
         let low = rows
             .iter()
             .map(|r| (100.0 * (r.excess - 2.0 * r.excess_stderr)).min(100.0 * r.lattice))
+            .chain(curve.iter().map(|p| p.1))
             .fold(0.0, f64::min)
-            * 1.15;
+            * 1.1;
         let high = rows
             .iter()
             .map(|r| 100.0 * (r.excess + 2.0 * r.excess_stderr))
@@ -1023,15 +1033,8 @@ impl Figure for GiantFigure<'_> {
             .label_style(("sans-serif", 13))
             .draw()
             .map_err(|x| e(&x))?;
-        let ch = self.channel;
         chart
-            .draw_series(LineSeries::new(
-                (1..200).map(|i| {
-                    let k = kmax * f64::from(i) / 200.0;
-                    (k, 100.0 * ch.relative_excess(k, WALLS, 0.0, 1.0))
-                }),
-                PALETTE[2].stroke_width(2),
-            ))
+            .draw_series(LineSeries::new(curve, PALETTE[2].stroke_width(2)))
             .map_err(|x| e(&x))?
             .label("continuum, −g² H(k) / ∫φ̄(1−φ̄)")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], PALETTE[2].stroke_width(2)));
