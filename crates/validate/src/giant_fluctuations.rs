@@ -233,7 +233,10 @@ impl LatticeChannel {
         let fluid: Vec<usize> = (0..ps.len())
             .filter(|&i| ps.kind[i] == Kind::Fluid)
             .collect();
-        let mass = ps.mass[fluid[0]];
+        let Some(&first) = fluid.first() else {
+            return Err("the channel has no fluid particles".into());
+        };
+        let mass = ps.mass[first];
         if fluid.iter().any(|&i| ps.mass[i] != mass) {
             return Err("the fluid particles must all have one mass".into());
         }
