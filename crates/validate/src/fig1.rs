@@ -42,7 +42,11 @@ struct MassCase {
     /// (issue #21: σ ∝ time^(−1/2), from the σ of 0.22–0.38 % measured at 1000, 1300 and
     /// 4000 time units; 0.17–0.26 % at these).
     time: f64,
-    /// Production time of `--quick` (the full time before it was lengthened, ÷ 10).
+    /// Production time of `--quick`: ≈ 50 local relaxation times 1/k for every mass (100, 260
+    /// and 400 time units at k ≈ 0.5, 0.2, 0.125). m = 100 had 130 (the full time before it was
+    /// lengthened, ÷ 10: 26 relaxation times), and over five seeds of `--motion moving --quick`
+    /// its pooled σ ranged 0.45–1.29 % for one case and the rows scattered 1.19× their σ: the
+    /// window estimate of τ_int is rough and low on a series that short.
     quick_time: f64,
     /// Equilibration time (≈ 20 relaxation times).
     equilibration: f64,
@@ -66,7 +70,7 @@ const MASSES: [MassCase; 3] = [
         h: 6.0,
         dt: 0.005,
         time: 2400.0,
-        quick_time: 130.0,
+        quick_time: 260.0,
         equilibration: 100.0,
     },
     MassCase {
