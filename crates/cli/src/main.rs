@@ -64,13 +64,14 @@ enum Command {
         /// validations: give the options of that run).
         #[arg(long)]
         replot: bool,
-        /// fig1, diffusion-walls, structure-factor: `fixed` (particles on their lattice) or
-        /// `moving` (SDPD); default `fixed`, and both parts for structure-factor.
+        /// fig1, diffusion-walls, structure-factor, giant-fluctuations: `fixed` (particles on their
+        /// lattice) or `moving` (SDPD); default `fixed`, and both parts for structure-factor.
         #[arg(long, value_parser = ["fixed", "moving"])]
         motion: Option<String>,
-        /// diffusion-walls, multiscale-equilibrium, multiscale-diffusion: transverse box size (the
-        /// paper's 50; a multiple of 25 for multiscale-diffusion) [default: 50, and 25 for
-        /// `diffusion-walls --motion moving --quick`, whose W = 50 is an hour].
+        /// diffusion-walls, multiscale-equilibrium, multiscale-diffusion, giant-fluctuations:
+        /// transverse box size (the paper's 50; a multiple of 25 for multiscale-diffusion; an even
+        /// multiple of 5 for giant-fluctuations, whose walls are W/2 apart) [default: 50, and 25
+        /// for `diffusion-walls --motion moving --quick`, whose W = 50 is an hour].
         #[arg(long, value_parser = positive_length)]
         width: Option<f64>,
         /// diffusion-walls, multiscale-equilibrium, multiscale-diffusion: independent replicas
@@ -454,14 +455,14 @@ fn real_main() -> Result<ExitCode> {
                     Ok(finish(&report.table_markdown, report.pass, &out))
                 }
                 "giant-fluctuations" => {
-                    if motion == "moving" {
-                        bail!(
-                            "validate giant-fluctuations runs the fixed lattice only so far: its \
-                             moving case (the flow's k⁻⁴ term) is not built yet; leave out \
-                             --motion"
-                        );
-                    }
-                    let o = validate::giant_fluctuations::GiantOptions { quick, seed };
+                    let o = validate::giant_fluctuations::GiantOptions {
+                        quick,
+                        seed,
+                        moving: motion == "moving",
+                        threads,
+                        width,
+                        ..Default::default()
+                    };
                     let report =
                         validate::giant_fluctuations::run(&o, &out, &mut |m| eprintln!("{m}"))?;
                     Ok(finish(&report.table_markdown, report.pass, &out))

@@ -132,6 +132,12 @@ impl Channel {
         sum
     }
 
+    /// D_F (k² + (π/L)²): the rate of the slowest solute mode at wave number k parallel to the
+    /// walls (the p = 1 Dirichlet mode).
+    pub fn slowest_rate(&self, k: f64) -> f64 {
+        self.diffusivity * (k * k + (PI / self.length).powi(2))
+    }
+
     /// H(k) = Σ_p I_p² / (k² + (pπ/L)²) = (L/k²) [1 − tanh(kL/2)/(kL/2)] (odd p; the sum in closed
     /// form): the depth-integrated long-range correlation of diffusion whose noise strength varies
     /// across the channel. The solute noise carries the mobility φ(1−φ) (MODEL §4.2, at the local
@@ -540,12 +546,11 @@ fn solve(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Result<Vec<f64>, String> {
 // `mesomix validate giant-fluctuations`
 // ---------------------------------------------------------------------------------------------
 
-/// Transverse box size W (the modes' wave numbers are 2πn/W).
+/// Default transverse box size W (the modes' wave numbers are 2πn/W); the walls' planes are
+/// W/2 apart ([`GiantOptions::length`]): kL = π at the first mode, where the walls' cut-off
+/// bends the response.
 const WIDTH: f64 = 50.0;
-/// Distance L between the wall planes: kL = π at the first mode, where the walls' cut-off bends
-/// the response.
-const LENGTH: f64 = 25.0;
-/// The walls' φ: a steep gradient, since every non-equilibrium term grows as (Δφ)².
+/// The walls' φ by default: a steep gradient, since every non-equilibrium term grows as (Δφ)².
 const WALLS: (f64, f64) = (0.1, 0.9);
 /// Time step of the fixed lattice (λΔt ≈ 0.02 for the fastest particle relaxation λ ≈ 0.25:
 /// the Euler–Maruyama bias is small and, in any case, in the theory).
@@ -585,15 +590,85 @@ const SOLUTE: &str = "[concentration]\nscheme = \"generic\"\nentropy = \"binomia
 /// Options of `validate giant-fluctuations`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GiantOptions {
-    /// Short version (a tenth of the production time).
+    /// Short version (a quarter of the production time).
     pub quick: bool,
     /// Independent sample: the run's seed is 7001 + 10⁶ × `seed`.
     pub seed: u64,
+    /// Moving particles (SDPD between no-slip walls: the flow's k⁻⁴ term joins the long-range
+    /// one) instead of the fixed lattice.
+    pub moving: bool,
+    /// Threads of the moving case (the fixed lattice runs on one).
+    pub threads: usize,
+    /// φ of the lower and the upper wall (default 0.1 and 0.9; equal values are the control
+    /// without gradient, where every mode is at local equilibrium).
+    pub walls: (f64, f64),
+    /// Transverse box size W (a multiple of the lattice spacing 5); the walls' distance is W/2,
+    /// so that the first mode sits at kL = π for every W.
+    pub width: f64,
+}
+
+impl Default for GiantOptions {
+    fn default() -> Self {
+        Self {
+            quick: false,
+            seed: 0,
+            moving: false,
+            threads: 1,
+            walls: WALLS,
+            width: WIDTH,
+        }
+    }
 }
 
 impl GiantOptions {
+    /// The distance between the wall planes, W/2.
+    fn length(&self) -> f64 {
+        0.5 * self.width
+    }
+
+    /// The straight profile between the walls' φ at the wall planes, at height z.
+    fn line(&self, z: f64) -> f64 {
+        let xi = ((z - Resolution::FINE.wall()) / self.length()).clamp(0.0, 1.0);
+        self.walls.0 + (self.walls.1 - self.walls.0) * xi
+    }
+
+    /// The scale of the profile checks: Δφ, or a tenth of φ's range where the walls agree.
+    fn profile_scale(&self) -> f64 {
+        (self.walls.1 - self.walls.0).abs().max(0.1)
+    }
+
+    /// Production time: the fixed lattice 64 000 (quick 16 000); moving particles 640 (quick
+    /// 160) relaxation times of the slowest layer mode of the first k, 1/(D_F (k₁² + (π/L)²)) —
+    /// at W = 50 16 200 (4050), at W = 100 64 800 (16 200).
     fn production(&self) -> f64 {
-        if self.quick { 16000.0 } else { 64000.0 }
+        if self.moving {
+            let tau = 1.0 / self.channel().slowest_rate(2.0 * PI / self.width);
+            let relaxations = if self.quick { 160.0 } else { 640.0 };
+            (relaxations * tau / 50.0).ceil() * 50.0
+        } else if self.quick {
+            16000.0
+        } else {
+            64000.0
+        }
+    }
+
+    /// Relaxation before sampling: 8 relaxation times of the slowest mode sampled, and at least
+    /// [`T_RELAX`] (the moving lattice start melts, and its heat leaves in ~100 time units).
+    fn relaxation(&self) -> f64 {
+        if self.moving {
+            (8.0 / self.channel().slowest_rate(2.0 * PI / self.width)).max(T_RELAX)
+        } else {
+            T_RELAX
+        }
+    }
+
+    /// The channel's continuum: L and the fluid of Sec. VI (η = 1.9, D = 1, ρ = 0.8).
+    fn channel(&self) -> Channel {
+        Channel {
+            length: self.length(),
+            nu: 1.9 / 0.8,
+            diffusivity: 1.0 / 0.8,
+        }
     }
 }
 
@@ -616,12 +691,18 @@ pub struct GiantRow {
     pub excess: f64,
     /// Its standard error (τ_int of the class's series).
     pub excess_stderr: f64,
-    /// The lattice theory at the run's Δt.
-    pub lattice: f64,
-    /// The lattice theory at Δt → 0.
-    pub lattice_continuous_time: f64,
-    /// The continuum theory (−g² H(k)/∫φ̄(1−φ̄), [`Channel::relative_excess`]).
+    /// The excess the check holds it to: the lattice theory at the run's Δt (fixed lattice),
+    /// the continuum's flow and long-range terms together (moving particles).
+    pub reference: f64,
+    /// The lattice theory at the run's Δt (fixed lattice only).
+    pub lattice: Option<f64>,
+    /// The lattice theory at Δt → 0 (fixed lattice only).
+    pub lattice_continuous_time: Option<f64>,
+    /// The continuum's long-range term, −g² m_0 H(k)/(m_0 ∫φ̄(1−φ̄)) ([`Channel::long_range`]).
     pub continuum: f64,
+    /// The continuum's flow term, g² k_BT F(k)/(m_0 ∫φ̄(1−φ̄)) ([`Channel::response`]; 0 on the
+    /// fixed lattice).
+    pub flow: f64,
     /// Relaxation times of the class's slowest layer mode in the production run.
     pub relaxations: f64,
 }
@@ -631,7 +712,8 @@ pub struct GiantRow {
 pub struct LayerRow {
     /// Height.
     pub z: f64,
-    /// The lattice theory's steady mean.
+    /// The steady mean: the lattice theory's (fixed lattice), the line between the walls' planes
+    /// at the bin's centre (moving particles).
     pub theory: f64,
     /// Measured mean.
     pub measured: f64,
@@ -656,30 +738,69 @@ pub struct GiantReport {
     pub time: f64,
     /// The case's seed.
     pub seed: u64,
+    /// Moving particles (else the fixed lattice).
+    pub moving: bool,
+    /// Transverse box size W.
+    pub width: f64,
+    /// Distance L between the wall planes.
+    pub length: f64,
+    /// Mean kinetic temperature of the fluid over the production run (moving particles; 0 on
+    /// the lattice).
+    pub kinetic_temperature: f64,
+    /// k_BT/m_0, the weight of the flow term in [`Channel::relative_excess`] (0 on the lattice).
+    pub flow_scale: f64,
+    /// φ of the lower and the upper wall.
+    pub walls: (f64, f64),
     /// The Markdown table.
     pub table_markdown: String,
 }
 
-/// Run the fixed-lattice case of `validate giant-fluctuations` and write
-/// `giant_fluctuations.{md,json,svg,png}` into `out`.
+/// Run `validate giant-fluctuations` — the fixed lattice, or moving particles with `o.moving` —
+/// and write `giant_fluctuations.{md,json,svg,png}` into `out`.
 pub fn run(
     o: &GiantOptions,
     out: &Path,
     log: &mut (dyn FnMut(&str) + Send),
 ) -> Result<GiantReport, ValidateError> {
     let clock = std::time::Instant::now();
-    // One case on a one-thread pool: 1300 particles gain nothing from a second thread, and a
-    // pool's idle workers cost it dearly on a loaded machine.
+    let spacing = Resolution::FINE.spacing;
+    let cells = o.width / spacing;
+    if !(cells >= 5.0 && (cells - cells.round()).abs() < 1e-9 && (cells.round() as u64) % 2 == 0) {
+        return Err(ValidateError::Config {
+            case: "giant-fluctuations".into(),
+            message: format!(
+                "--width {} is not usable: the box's cross-section and the walls' distance W/2 \
+                 must hold whole lattice spacings of {spacing}; give an even multiple of \
+                 {spacing} of at least 50, such as 50 or 100",
+                o.width
+            ),
+        });
+    }
+    let seed = 7001 + 1_000_000 * o.seed;
     let log = std::sync::Mutex::new(log);
-    let report = crate::run_jobs(&[()], 1, &|_| {
-        measure(o.production(), 7001 + 1_000_000 * o.seed, &mut |m| {
-            (*log.lock().expect("no logger panics"))(m)
-        })
-    })?
-    .pop()
-    .expect("one job, one report");
+    let mut say = |m: &str| (*log.lock().expect("no logger panics"))(m);
+    let report = if o.moving {
+        // Moving particles: one case on a pool of `o.threads` (7200 particles at W = 100).
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(o.threads.max(1))
+            .build()
+            .map_err(|e| ValidateError::Config {
+                case: "giant-fluctuations".into(),
+                message: format!("cannot start {} threads: {e}", o.threads),
+            })?;
+        pool.install(|| measure_moving(o, o.production(), o.relaxation(), seed, &mut say))?
+    } else {
+        // One case on a one-thread pool: 1300 particles gain nothing from a second thread,
+        // and a pool's idle workers cost it dearly on a loaded machine.
+        crate::run_jobs(&[()], 1, &|_| {
+            measure(o, o.production(), seed, &mut |m| {
+                (*log.lock().expect("no logger panics"))(m)
+            })
+        })?
+        .pop()
+        .expect("one job, one report")
+    };
     let log = log.into_inner().expect("no logger panics");
-    let channel = continuum();
     crate::write_report(
         out,
         "giant_fluctuations",
@@ -689,7 +810,7 @@ pub fn run(
         (1100, 480),
         &GiantFigure {
             report: &report,
-            channel,
+            channel: o.channel(),
         },
     )?;
     log(&format!(
@@ -699,46 +820,67 @@ pub fn run(
     Ok(report)
 }
 
-/// The channel's continuum: L and the fluid of Sec. VI (η = 1.9, D = 1, ρ = 0.8).
-fn continuum() -> Channel {
-    Channel {
-        length: LENGTH,
-        nu: 1.9 / 0.8,
-        diffusivity: 1.0 / 0.8,
-    }
+/// The wave vectors of each class of [`CLASSES`] in a box of transverse size `width`.
+fn class_vectors(width: f64) -> Vec<Vec<[f64; 3]>> {
+    let k0 = 2.0 * PI / width;
+    CLASSES
+        .iter()
+        .map(|&c| {
+            members(c)
+                .into_iter()
+                .map(|[a, b]| [k0 * f64::from(a), k0 * f64::from(b), 0.0])
+                .collect()
+        })
+        .collect()
 }
 
-/// Run the case for `production` time units with `seed` and judge it.
+/// The channel's config text and the lower wall plane, for `motion` ("fixed" or "moving").
+fn case_text(o: &GiantOptions, motion: &str, dt: f64, steps: u64, seed: u64) -> String {
+    let moving = motion == "moving";
+    channel_text(
+        Resolution::FINE,
+        o.width,
+        o.length(),
+        if moving { 1.0 } else { 0.0 },
+        o.walls,
+        0.0,
+        0.0,
+        // The fixed lattice's pressure does nothing; the moving fluid runs at the Sec. VI
+        // set-up's p_b = 0.
+        if moving { 0.0 } else { 20.0 },
+        SOLUTE,
+        &run_text(motion, dt, steps, seed),
+    )
+}
+
+/// Start the case with every fluid particle at the straight profile between the wall planes.
+fn start_on_the_line(
+    label: &str,
+    cfg: &mesomix_config::RunConfig,
+    o: &GiantOptions,
+) -> Result<mesomix_run::runner::Run<'static>, ValidateError> {
+    start(label, cfg, |ps| {
+        for i in 0..ps.len() {
+            if ps.kind[i] == Kind::Fluid {
+                ps.phi[i] = o.line(ps.pos[i][2]);
+            }
+        }
+    })
+}
+
+/// Run the fixed-lattice case for `production` time units with `seed` and judge it.
 fn measure(
+    o: &GiantOptions,
     production: f64,
     seed: u64,
     log: &mut (dyn FnMut(&str) + Send),
 ) -> Result<GiantReport, ValidateError> {
+    let length = o.length();
     let n_relax = (T_RELAX / DT).round() as u64;
     let n_prod = ((production / DT).round() as u64) / SAMPLE_EVERY * SAMPLE_EVERY;
-    let text = channel_text(
-        Resolution::FINE,
-        WIDTH,
-        LENGTH,
-        0.0,
-        WALLS,
-        0.0,
-        0.0,
-        20.0,
-        SOLUTE,
-        &run_text("fixed", DT, n_relax + n_prod, seed),
-    );
     let label = "giant-fluctuations";
-    let cfg = case_config(label, &text)?;
-    let lower = Resolution::FINE.wall();
-    let mut run = start(label, &cfg, |ps| {
-        for i in 0..ps.len() {
-            if ps.kind[i] == Kind::Fluid {
-                let xi = ((ps.pos[i][2] - lower) / LENGTH).clamp(0.0, 1.0);
-                ps.phi[i] = WALLS.0 + (WALLS.1 - WALLS.0) * xi;
-            }
-        }
-    })?;
+    let cfg = case_config(label, &case_text(o, "fixed", DT, n_relax + n_prod, seed))?;
+    let mut run = start_on_the_line(label, &cfg, o)?;
     let theory = LatticeChannel::from_sim(run.sim()).map_err(|message| ValidateError::Config {
         case: label.into(),
         message,
@@ -751,16 +893,7 @@ fn measure(
     ));
     advance(&mut run, label, n_relax, &mut |_, _| {})?;
     // Each fluid particle's layer, mass and phases for the wave vectors (fixed positions).
-    let k0 = 2.0 * PI / WIDTH;
-    let classes: Vec<Vec<[f64; 3]>> = CLASSES
-        .iter()
-        .map(|&c| {
-            members(c)
-                .into_iter()
-                .map(|[a, b]| [k0 * f64::from(a), k0 * f64::from(b), 0.0])
-                .collect()
-        })
-        .collect();
+    let classes = class_vectors(o.width);
     let ps = run.sim().particles();
     let order = ps.indices_by_tag();
     let fluid: Vec<usize> = order
@@ -829,7 +962,7 @@ fn measure(
         .iter()
         .map(|r| theory.per_layer as f64 * mass * m0 * r.measured * (1.0 - r.measured))
         .sum();
-    let channel = continuum();
+    let channel = o.channel();
     let time = n_prod as f64 * DT;
     let mut rows = Vec::new();
     for (c, &(a, b)) in CLASSES.iter().enumerate() {
@@ -837,78 +970,296 @@ fn measure(
         let k = kv[0].hypot(kv[1]);
         let tau = pooled_tau(&[&power[c]]);
         let (mean, err) = mean_and_error(&power[c], tau);
-        let lattice = theory
-            .relative_excess(kv, DT)
-            .map_err(|message| ValidateError::Config {
-                case: label.into(),
-                message,
-            })?;
-        let lattice_continuous_time =
+        let lattice = |dt: f64| {
             theory
-                .relative_excess(kv, 0.0)
+                .relative_excess(kv, dt)
                 .map_err(|message| ValidateError::Config {
                     case: label.into(),
                     message,
-                })?;
-        let slowest = channel.diffusivity * (k * k + (PI / LENGTH).powi(2));
+                })
+        };
+        let at_dt = lattice(DT)?;
         rows.push(GiantRow {
             class: [a, b],
             modes: classes[c].len(),
             k,
-            kl: k * LENGTH,
+            kl: k * length,
             power: mean,
             local_equilibrium,
             excess: mean / local_equilibrium - 1.0,
             excess_stderr: err / local_equilibrium,
-            lattice,
-            lattice_continuous_time,
-            continuum: channel.relative_excess(k, WALLS, 0.0, m0),
-            relaxations: time * slowest,
+            reference: at_dt,
+            lattice: Some(at_dt),
+            lattice_continuous_time: Some(lattice(0.0)?),
+            continuum: channel.relative_excess(k, o.walls, 0.0, m0),
+            flow: 0.0,
+            relaxations: time * channel.slowest_rate(k),
         });
     }
-    let mut excess_checks: Vec<Check> = rows
-        .iter()
-        .map(|r| {
-            Check::new(
-                format!("excess k = (2π/W)({}, {})", r.class[0], r.class[1]),
-                r.excess - r.lattice,
-                r.excess_stderr,
-                ALLOWANCE,
-                ALLOWANCE + 0.5 * r.lattice.abs(),
-                ErrorSource::Series,
-            )
+    // The excess to within the O(1/N) allowance; the mean profile against the lattice's steady
+    // state: 1e-3 of Δφ allowed (the mean's O(1/N) shift by the noise's curvature), to catch 1 %.
+    let judged = Judged::new(&rows, &layers, o, ALLOWANCE, 0.0, (1e-3, 1e-2));
+    let header = format!(
+        "Non-equilibrium solute fluctuations on a fixed lattice between Dirichlet walls \
+         (φ = {} and {}, L = {length}, W = {}, m = 100, `generic`/`binomial`, Δt = {DT}, \
+         {time} time units sampled after {T_RELAX}, seed {seed}): ⟨|a_k|²⟩ against local \
+         equilibrium Σ m² var(φ̄_i), for k ∥ the walls.",
+        o.walls.0, o.walls.1, o.width
+    );
+    Ok(judged.report(rows, layers, o, time, seed, (0.0, 0.0), &header))
+}
+
+/// Time step of the moving case: the Sec. VI set-up's (c = 5, h = 6).
+const DT_MOVING: f64 = 0.05;
+/// Samples of the moving case every this many steps (0.5 time units).
+const SAMPLE_EVERY_MOVING: u64 = 10;
+
+/// Allowance of the moving case's excess checks, beyond [`ALLOWANCE`]: this fraction of the
+/// continuum's flow term. The flow term is the continuum's, with the nominal η and D; SPH at
+/// the particles' resolution has its own (the fluid's transverse modes decay within ~3 % of
+/// (η/ρ)k² at k = 2π/25 in `validate structure-factor`, and the smoothing adds +3.7 % to the η
+/// of a decaying shear wave in `validate viscosity`), and F ∝ 1/(D_F (ν + D_F)), so a few
+/// per cent of the term are the discretisation's, not the method's.
+const FLOW_ALLOWANCE: f64 = 0.1;
+
+/// Run the moving case for `production` time units with `seed` and judge it: SDPD between
+/// no-slip walls, the modes measured at the particles' current positions with δφ_i = φ_i −
+/// φ̄(z_i), φ̄ the straight line between the wall planes, and held to the continuum theory
+/// ([`Channel::relative_excess`] with k_BT = 1: the flow's term and the long-range one).
+fn measure_moving(
+    o: &GiantOptions,
+    production: f64,
+    relax: f64,
+    seed: u64,
+    log: &mut (dyn FnMut(&str) + Send),
+) -> Result<GiantReport, ValidateError> {
+    let length = o.length();
+    let channel = o.channel();
+    let classes = class_vectors(o.width);
+    let n_relax = (relax / DT_MOVING).round() as u64;
+    let n_prod =
+        ((production / DT_MOVING).round() as u64) / SAMPLE_EVERY_MOVING * SAMPLE_EVERY_MOVING;
+    let label = "giant-fluctuations (moving)";
+    let cfg = case_config(
+        label,
+        &case_text(o, "moving", DT_MOVING, n_relax + n_prod, seed),
+    )?;
+    let mut run = start_on_the_line(label, &cfg, o)?;
+    let m0 = run.sim().spec().solute.map_or(1.0, |s| s.molecule_mass);
+    let kt = run.sim().spec().fluid.temperature;
+    let lower = Resolution::FINE.wall();
+    let line = |z: f64| o.line(z);
+    // Bins one lattice spacing wide between the wall planes.
+    let spacing = Resolution::FINE.spacing;
+    let nl = (length / spacing).round() as usize;
+    log(&format!(
+        "giant-fluctuations: moving particles, W = {}, L = {length}, relaxing {relax:.0} then \
+         sampling {production}",
+        o.width
+    ));
+    advance(&mut run, label, n_relax, &mut |_, _| {})?;
+    let mut power: Vec<Vec<f64>> = vec![Vec::new(); CLASSES.len()];
+    let mut local: Vec<f64> = Vec::new();
+    let mut layer_series: Vec<Vec<f64>> = vec![Vec::new(); nl];
+    let mut temperature: Vec<f64> = Vec::new();
+    let mut modes: Vec<Vec<(f64, f64)>> =
+        classes.iter().map(|c| vec![(0.0, 0.0); c.len()]).collect();
+    advance(&mut run, label, n_prod, &mut |sim, done| {
+        if done <= n_relax || !(done - n_relax).is_multiple_of(SAMPLE_EVERY_MOVING) {
+            return;
+        }
+        let ps = sim.particles();
+        for class in modes.iter_mut() {
+            class.fill((0.0, 0.0));
+        }
+        let (mut le, mut kinetic, mut fluid) = (0.0, 0.0, 0usize);
+        let mut bins = vec![(0.0, 0usize); nl];
+        // Tag order: the sums do not depend on where the particles are stored.
+        for i in ps.indices_by_tag() {
+            if ps.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let r = ps.pos[i];
+            let mean = line(r[2]);
+            let d = ps.mass[i] * (ps.phi[i] - mean);
+            le += ps.mass[i] * m0 * mean * (1.0 - mean);
+            kinetic += ps.mass[i] * ps.vel[i].iter().map(|v| v * v).sum::<f64>();
+            fluid += 1;
+            let b = (((r[2] - lower) / spacing).floor().max(0.0) as usize).min(nl - 1);
+            bins[b].0 += ps.phi[i];
+            bins[b].1 += 1;
+            for (class, ks) in modes.iter_mut().zip(&classes) {
+                for (a, k) in class.iter_mut().zip(ks) {
+                    let (s, c) = (k[0] * r[0] + k[1] * r[1]).sin_cos();
+                    a.0 += d * c;
+                    a.1 += d * s;
+                }
+            }
+        }
+        for (series, class) in power.iter_mut().zip(&modes) {
+            let p: f64 = class.iter().map(|a| a.0 * a.0 + a.1 * a.1).sum();
+            series.push(p / class.len() as f64);
+        }
+        local.push(le);
+        temperature.push(kinetic / (3.0 * fluid.max(1) as f64));
+        for (series, (sum, n)) in layer_series.iter_mut().zip(bins) {
+            if n > 0 {
+                series.push(sum / n as f64);
+            }
+        }
+    })?;
+    let layers: Vec<LayerRow> = (0..nl)
+        .map(|l| {
+            let tau = pooled_tau(&[&layer_series[l]]);
+            let (mean, err) = mean_and_error(&layer_series[l], tau);
+            LayerRow {
+                z: lower + (l as f64 + 0.5) * spacing,
+                theory: line(lower + (l as f64 + 0.5) * spacing),
+                measured: mean,
+                stderr: err,
+            }
         })
         .collect();
-    // The mean profile against the lattice's steady state: 1e-3 of Δφ allowed (the mean's
-    // O(1/N) shift by the noise's curvature), to catch 1 %.
-    let dphi = WALLS.1 - WALLS.0;
-    let mut profile_checks: Vec<Check> = layers
-        .iter()
-        .map(|r| {
-            Check::new(
-                format!("mean φ at z = {}", r.z),
-                (r.measured - r.theory) / dphi,
-                r.stderr / dphi,
-                1e-3,
-                1e-2,
-                ErrorSource::Series,
-            )
-        })
-        .collect();
-    let verdict = judge(&mut [&mut excess_checks, &mut profile_checks]);
-    let summary_line = summary(verdict, &[&excess_checks, &profile_checks]);
-    let checks: Vec<Check> = excess_checks.into_iter().chain(profile_checks).collect();
-    let table_markdown = table(&rows, &layers, &checks, time, seed, &summary_line);
-    Ok(GiantReport {
-        pass: verdict != Verdict::Fail,
-        verdict,
+    let local_equilibrium = local.iter().sum::<f64>() / local.len().max(1) as f64;
+    let kinetic_temperature = temperature.iter().sum::<f64>() / temperature.len().max(1) as f64;
+    let time = n_prod as f64 * DT_MOVING;
+    let mut rows = Vec::new();
+    for (c, &(a, b)) in CLASSES.iter().enumerate() {
+        let kv = classes[c][0];
+        let k = kv[0].hypot(kv[1]);
+        let tau = pooled_tau(&[&power[c]]);
+        let (mean, err) = mean_and_error(&power[c], tau);
+        let long_range = channel.relative_excess(k, o.walls, 0.0, m0);
+        let total = channel.relative_excess(k, o.walls, kt, m0);
+        rows.push(GiantRow {
+            class: [a, b],
+            modes: classes[c].len(),
+            k,
+            kl: k * length,
+            power: mean,
+            local_equilibrium,
+            excess: mean / local_equilibrium - 1.0,
+            excess_stderr: err / local_equilibrium,
+            reference: total,
+            lattice: None,
+            lattice_continuous_time: None,
+            continuum: long_range,
+            flow: total - long_range,
+            relaxations: time * channel.slowest_rate(k),
+        });
+    }
+    // The profile of moving particles between walls: 0.5 % of Δφ allowed (the walls' layering
+    // and effective planes; `validate diffusion-walls --motion moving` measures its steady
+    // profile within that), to catch 2 %.
+    let judged = Judged::new(&rows, &layers, o, ALLOWANCE, FLOW_ALLOWANCE, (5e-3, 2e-2));
+    let header = format!(
+        "Non-equilibrium solute fluctuations of moving particles (SDPD, η = 1.9, ρ = 0.8, c = 5) \
+         between no-slip Dirichlet walls (φ = {} and {}, L = {length}, W = {}, m = 100, \
+         `generic`/`binomial`, Δt = {DT_MOVING}, {time} time units sampled after {relax:.0}, \
+         seed {seed}; kinetic temperature {kinetic_temperature:.4}): ⟨|a_k|²⟩ at the particles' \
+         positions, δφ_i = φ_i − φ̄(z_i), against local equilibrium Σ m² var(φ̄(z_i)), for k ∥ \
+         the walls; the continuum theory's flow term k_BT g² F(k) and long-range term −m_0 g² H(k).",
+        o.walls.0, o.walls.1, o.width
+    );
+    Ok(judged.report(
         rows,
         layers,
-        checks,
+        o,
         time,
         seed,
-        table_markdown,
-    })
+        (kinetic_temperature, kt / m0),
+        &header,
+    ))
+}
+
+/// The checks of one run: each class's excess against its reference, each layer's mean against
+/// the steady profile.
+struct Judged {
+    excess: Vec<Check>,
+    profile: Vec<Check>,
+    verdict: Verdict,
+}
+
+impl Judged {
+    /// Excess checks: |excess − reference| ≤ `allowance` + `flow_share` |flow term| + q σ, to
+    /// catch half the reference beyond the allowance; profile checks (deviation / Δφ) with
+    /// `(allowance, resolve)`.
+    fn new(
+        rows: &[GiantRow],
+        layers: &[LayerRow],
+        o: &GiantOptions,
+        allowance: f64,
+        flow_share: f64,
+        profile: (f64, f64),
+    ) -> Self {
+        let mut excess: Vec<Check> = rows
+            .iter()
+            .map(|r| {
+                let allow = allowance + flow_share * r.flow.abs();
+                Check::new(
+                    format!("excess k = (2π/W)({}, {})", r.class[0], r.class[1]),
+                    r.excess - r.reference,
+                    r.excess_stderr,
+                    allow,
+                    allow + 0.5 * r.reference.abs(),
+                    ErrorSource::Series,
+                )
+            })
+            .collect();
+        let dphi = o.profile_scale();
+        let mut profile: Vec<Check> = layers
+            .iter()
+            .map(|r| {
+                Check::new(
+                    format!("mean φ at z = {}", r.z),
+                    (r.measured - r.theory) / dphi,
+                    r.stderr / dphi,
+                    profile.0,
+                    profile.1,
+                    ErrorSource::Series,
+                )
+            })
+            .collect();
+        let verdict = judge(&mut [&mut excess, &mut profile]);
+        Self {
+            excess,
+            profile,
+            verdict,
+        }
+    }
+
+    /// The report with its table.
+    #[allow(clippy::too_many_arguments)]
+    fn report(
+        self,
+        rows: Vec<GiantRow>,
+        layers: Vec<LayerRow>,
+        o: &GiantOptions,
+        time: f64,
+        seed: u64,
+        (kinetic_temperature, kt_over_m0): (f64, f64),
+        header: &str,
+    ) -> GiantReport {
+        let summary_line = summary(self.verdict, &[&self.excess, &self.profile]);
+        let checks: Vec<Check> = self.excess.into_iter().chain(self.profile).collect();
+        let table_markdown = table(header, &rows, &layers, &checks, &summary_line);
+        GiantReport {
+            pass: self.verdict != Verdict::Fail,
+            verdict: self.verdict,
+            rows,
+            layers,
+            checks,
+            time,
+            seed,
+            moving: o.moving,
+            width: o.width,
+            length: o.length(),
+            kinetic_temperature,
+            flow_scale: if o.moving { kt_over_m0 } else { 0.0 },
+            walls: o.walls,
+            table_markdown,
+        }
+    }
 }
 
 /// (m_i cos k·r_i, m_i sin k·r_i) of the fluid particles `fluid` (fixed positions).
@@ -933,28 +1284,25 @@ fn mode_power(phases: &[(f64, f64)], phi: &[f64]) -> f64 {
     re * re + im * im
 }
 
-/// The Markdown table of the run.
+/// The Markdown table of the run: `header`, the mode classes, the profile, the verdict.
 fn table(
+    header: &str,
     rows: &[GiantRow],
     layers: &[LayerRow],
     checks: &[Check],
-    time: f64,
-    seed: u64,
     summary: &str,
 ) -> String {
+    let pct = |x: Option<f64>| x.map_or("—".to_owned(), |v| format!("{:+.2} %", 100.0 * v));
     let mut t = format!(
-        "Non-equilibrium solute fluctuations on a fixed lattice between Dirichlet walls \
-         (φ = {} and {}, L = {LENGTH}, W = {WIDTH}, m = 100, `generic`/`binomial`, Δt = {DT}, \
-         {time} time units sampled after {T_RELAX}, seed {seed}): ⟨|a_k|²⟩ against local \
-         equilibrium Σ m² var(φ̄_i), for k ∥ the walls.\n\n\
-         | k / (2π/W) | modes | k | kL | measured excess | lattice theory (Δt) | Δt → 0 | continuum −g²H(k) | \
-         held to | relaxations | pass |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
-        WALLS.0, WALLS.1
+        "{header}\n\n\
+         | k / (2π/W) | modes | k | kL | measured excess | reference | lattice theory (Δt) | Δt → 0 | \
+         continuum −g²H(k) | continuum flow term | held to | relaxations | pass |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for (r, c) in rows.iter().zip(checks) {
         let _ = writeln!(
             t,
-            "| ({}, {}) | {} | {:.4} | {:.2} | {:+.2} % ± {:.2} | {:+.2} % | {:+.2} % | {:+.2} % | ±{:.2} % | {:.0} | {} |",
+            "| ({}, {}) | {} | {:.4} | {:.2} | {:+.2} % ± {:.2} | {:+.2} % | {} | {} | {:+.2} % | {:+.2} % | ±{:.2} % | {:.0} | {} |",
             r.class[0],
             r.class[1],
             r.modes,
@@ -962,15 +1310,17 @@ fn table(
             r.kl,
             100.0 * r.excess,
             100.0 * r.excess_stderr,
-            100.0 * r.lattice,
-            100.0 * r.lattice_continuous_time,
+            100.0 * r.reference,
+            pct(r.lattice),
+            pct(r.lattice_continuous_time),
             100.0 * r.continuum,
+            100.0 * r.flow,
             100.0 * c.bound,
             r.relaxations,
             c.verdict.word()
         );
     }
-    t.push_str("\n| z | φ̄ (lattice steady state) | measured | pass |\n|---|---|---|---|\n");
+    t.push_str("\n| z | φ̄ (steady state) | measured | pass |\n|---|---|---|---|\n");
     for (r, c) in layers.iter().zip(&checks[rows.len()..]) {
         let _ = writeln!(
             t,
@@ -1000,15 +1350,21 @@ impl Figure for GiantFigure<'_> {
         let ch = self.channel;
         // The continuum curve from half the first k (it falls to −(Δφ)²/(12⟨φ̄(1−φ̄)⟩) at k → 0).
         let k_first = rows.iter().map(|r| r.k).fold(f64::INFINITY, f64::min) * 0.5;
-        let curve: Vec<(f64, f64)> = (0..=200)
+        // With flow (k_BT/m_0 > 0) each point costs a mode sum: fewer points.
+        let scale = self.report.flow_scale;
+        let points = if scale > 0.0 { 48 } else { 200 };
+        let curve: Vec<(f64, f64)> = (0..=points)
             .map(|i| {
-                let k = k_first + (kmax - k_first) * f64::from(i) / 200.0;
-                (k, 100.0 * ch.relative_excess(k, WALLS, 0.0, 1.0))
+                let k = k_first + (kmax - k_first) * f64::from(i) / f64::from(points);
+                (
+                    k,
+                    100.0 * ch.relative_excess(k, self.report.walls, scale, 1.0),
+                )
             })
             .collect();
         let low = rows
             .iter()
-            .map(|r| (100.0 * (r.excess - 2.0 * r.excess_stderr)).min(100.0 * r.lattice))
+            .map(|r| (100.0 * (r.excess - 2.0 * r.excess_stderr)).min(100.0 * r.reference))
             .chain(curve.iter().map(|p| p.1))
             .fold(0.0, f64::min)
             * 1.1;
@@ -1020,7 +1376,7 @@ impl Figure for GiantFigure<'_> {
             .caption(
                 format!(
                     "φ fluctuations between walls at φ = {} and {}: ⟨|a_k|²⟩ / local equilibrium − 1",
-                    WALLS.0, WALLS.1
+                    self.report.walls.0, self.report.walls.1
                 ),
                 ("sans-serif", 18),
             )
@@ -1039,13 +1395,17 @@ impl Figure for GiantFigure<'_> {
         chart
             .draw_series(LineSeries::new(curve, PALETTE[2].stroke_width(2)))
             .map_err(|x| e(&x))?
-            .label("continuum, −g² H(k) / ∫φ̄(1−φ̄)")
+            .label(if scale > 0.0 {
+                "continuum, g² (k_BT F(k) − m_0 H(k)) / (m_0 ∫φ̄(1−φ̄))"
+            } else {
+                "continuum, −g² H(k) / ∫φ̄(1−φ̄)"
+            })
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], PALETTE[2].stroke_width(2)));
         chart
-            .draw_series(
-                rows.iter()
-                    .map(|r| Cross::new((r.k, 100.0 * r.lattice), 6, PALETTE[1].stroke_width(2))),
-            )
+            .draw_series(rows.iter().filter_map(|r| {
+                r.lattice
+                    .map(|v| Cross::new((r.k, 100.0 * v), 6, PALETTE[1].stroke_width(2)))
+            }))
             .map_err(|x| e(&x))?
             .label("lattice theory (the scheme's linear model)")
             .legend(|(x, y)| Cross::new((x + 10, y), 5, PALETTE[1].stroke_width(2)));
@@ -1284,11 +1644,52 @@ mod lattice_tests {
     /// fluctuation shift (without it the near-wall layers are ~7σ off).
     #[test]
     fn a_short_run_passes_and_resolves_the_profile() {
-        let report = measure(2000.0, 17, &mut |_| {}).unwrap();
+        let report = measure(&GiantOptions::default(), 2000.0, 17, &mut |_| {}).unwrap();
         assert!(report.pass, "{}", report.table_markdown);
         let profile = &report.checks[report.rows.len()..];
         assert!(
             profile.iter().all(|c| c.verdict == Verdict::Pass),
+            "{}",
+            report.table_markdown
+        );
+    }
+
+    /// Moving particles between walls at the same φ: no gradient, so every mode of φ at the
+    /// particles' current positions is at local equilibrium (the flow and long-range terms both
+    /// carry g²). Each class's excess must lie within the 1 % allowance + 3σ of 0, and so must
+    /// their mean weighted by 1/σ² (σ from the run's own series; over the seven tests a false
+    /// failure ~2 %), whose σ must be ≤ 8 %: small enough to catch a factor in the modes'
+    /// normalisation or the mean profile left in them. The profile is not asserted: at this
+    /// length (8 relaxation times of the channel's slowest mode) its per-bin τ_int errors are
+    /// rough.
+    #[test]
+    fn moving_particles_without_gradient_are_at_local_equilibrium_at_every_k() {
+        let o = GiantOptions {
+            moving: true,
+            walls: (0.5, 0.5),
+            ..GiantOptions::default()
+        };
+        let report = measure_moving(&o, 400.0, 100.0, 23, &mut |_| {}).unwrap();
+        let (mut sum, mut weight) = (0.0, 0.0);
+        for r in &report.rows {
+            assert_eq!(r.reference, 0.0);
+            assert!(
+                r.excess.abs() <= 0.01 + 3.0 * r.excess_stderr,
+                "{}",
+                report.table_markdown
+            );
+            sum += r.excess / r.excess_stderr.powi(2);
+            weight += 1.0 / r.excess_stderr.powi(2);
+        }
+        let (pooled, sigma) = (sum / weight, weight.sqrt().recip());
+        assert!(sigma < 0.08, "σ {sigma}\n{}", report.table_markdown);
+        assert!(
+            pooled.abs() <= 0.01 + 3.0 * sigma,
+            "pooled excess {pooled} ± {sigma}\n{}",
+            report.table_markdown
+        );
+        assert!(
+            (report.kinetic_temperature - 1.0).abs() < 0.05,
             "{}",
             report.table_markdown
         );
