@@ -34,6 +34,7 @@ use crate::walls::{Resolution, channel_text, run_text};
 use crate::{ValidateError, advance, case_config, start};
 use mesomix_engine::diffusion::SolutePairs;
 use mesomix_engine::entropy::chemical_potential;
+use mesomix_engine::kernel::KernelKind;
 use mesomix_engine::mobility::mobility;
 use mesomix_engine::particles::{Kind, Particles};
 use mesomix_engine::sim::Simulation;
@@ -56,6 +57,73 @@ pub struct Channel {
     pub nu: f64,
     /// Solute diffusivity D_F = D/ρ (MODEL §9: ρ Dφ/Dt = ∇·(D∇φ)).
     pub diffusivity: f64,
+    /// The SPH operators' symbols ([`Smoothing`]) for the rates of [`Channel::response`]; `None`
+    /// for the continuum's D_F K² and ν K².
+    pub smoothing: Option<Smoothing>,
+}
+
+/// The Fourier symbols of the SPH diffusion and SDPD viscous operators in a uniform medium,
+/// relative to the continuum's: a mode e^{iK·r} of φ decays at D_F K² s_D(K), a transverse
+/// velocity mode at ν K² s_ν(K), with (MODEL §3, §5; F = −W′/r, the sums over partners replaced
+/// by integrals over a uniform density, as for moving particles without order)
+///
+///   s_D(K) = 2 ∫ d³r F(r) (1 − sin Kr/Kr) / K²,
+///   s_ν(K) = ∫ d³r F(r) [a J₀(Kr) + b J₂(Kr)] / (η K²),  a = 5η/3 − ζ, b = 5(ζ + η/3),
+///
+/// J₀(x) = 1 − sin x/x and J₂(x) = ⟨(1 − cos(x μ)) (e·Â)²⟩ over directions e, Â ⊥ K (=
+/// [2/3 − sin x/x + sin x/x + 2 cos x/x² − 2 sin x/x³]/2). Both → 1 as K → 0 (∫ d³r F r² = 3);
+/// at Kh = 2 they are ≈ 0.72 and 0.75 for the cubic spline: the smoothing slows the modes the
+/// channel's flow term is made of, and F grows as 1/s².
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Smoothing {
+    /// The kernel.
+    pub kernel: KernelKind,
+    /// Its smoothing length h (support 2h).
+    pub h: f64,
+    /// ζ/η.
+    pub bulk_over_shear: f64,
+}
+
+/// Radial points of the symbols' quadrature (midpoint rule on [0, 2h]; the integrands are
+/// smooth, the error ~10⁻⁷).
+const SYMBOL_POINTS: usize = 2000;
+
+impl Smoothing {
+    /// ∫ d³r F(r) g(Kr) by the midpoint rule.
+    fn radial(&self, k: f64, g: impl Fn(f64) -> f64) -> f64 {
+        let support = self.kernel.support(self.h);
+        let dr = support / SYMBOL_POINTS as f64;
+        (0..SYMBOL_POINTS)
+            .map(|i| {
+                let r = (i as f64 + 0.5) * dr;
+                4.0 * PI * r * r * self.kernel.f(r, self.h) * g(k * r) * dr
+            })
+            .sum()
+    }
+
+    /// s_D(K): the SPH diffusion operator's symbol over the continuum's D_F K².
+    pub fn diffusion(&self, k: f64) -> f64 {
+        if k * self.h < 1e-4 {
+            return 1.0;
+        }
+        2.0 * self.radial(k, |x| 1.0 - x.sin() / x) / (k * k)
+    }
+
+    /// s_ν(K): the SDPD viscous operator's symbol on a transverse mode over ν K².
+    pub fn viscous(&self, k: f64) -> f64 {
+        if k * self.h < 1e-4 {
+            return 1.0;
+        }
+        let (a, b) = (
+            5.0 / 3.0 - self.bulk_over_shear,
+            5.0 * (self.bulk_over_shear + 1.0 / 3.0),
+        );
+        let j2 = |x: f64| {
+            let (s, c) = x.sin_cos();
+            0.5 * (2.0 / 3.0 + 2.0 * c / (x * x) - 2.0 * s / (x * x * x))
+        };
+        self.radial(k, |x| a * (1.0 - x.sin() / x) + b * j2(x)) / (k * k)
+    }
 }
 
 /// Intervals of the composite Simpson rule for the overlap integrals (the integrands are smooth;
@@ -89,9 +157,22 @@ impl Channel {
         };
         // Solute modes of odd p: I_p, rate b_p, values on the grid.
         let ps: Vec<usize> = (0..modes).map(|j| 2 * j + 1).collect();
+        let (sd, sn) = match self.smoothing {
+            Some(sm) => (
+                Box::new(move |x: f64| sm.diffusion(x)) as Box<dyn Fn(f64) -> f64>,
+                Box::new(move |x: f64| sm.viscous(x)) as Box<dyn Fn(f64) -> f64>,
+            ),
+            None => (
+                Box::new(|_: f64| 1.0) as Box<dyn Fn(f64) -> f64>,
+                Box::new(|_: f64| 1.0) as Box<dyn Fn(f64) -> f64>,
+            ),
+        };
         let b: Vec<f64> = ps
             .iter()
-            .map(|&p| d * (k * k + (p as f64 * PI / l).powi(2)))
+            .map(|&p| {
+                let k2 = k * k + (p as f64 * PI / l).powi(2);
+                d * k2 * sd(k2.sqrt())
+            })
             .collect();
         let integral: Vec<f64> = ps
             .iter()
@@ -102,7 +183,8 @@ impl Channel {
         let mut a = vec![0.0; modes];
         for (q, aq) in a.iter_mut().enumerate() {
             let mode = EvenStokesMode::new(k, l, q + 1);
-            *aq = nu * (k * k + mode.lambda * mode.lambda);
+            let k2 = k * k + mode.lambda * mode.lambda;
+            *aq = nu * k2 * sn(k2.sqrt());
             let (mut norm, mut m) = (0.0_f64, vec![0.0; modes]);
             for i in 0..=n {
                 let z = i as f64 * dz;
@@ -668,6 +750,20 @@ impl GiantOptions {
             length: self.length(),
             nu: 1.9 / 0.8,
             diffusivity: 1.0 / 0.8,
+            smoothing: None,
+        }
+    }
+
+    /// The channel with the SPH operators' symbols of the fine particles (the default kernel,
+    /// h = 6, ζ/η = 0.9/1.9): the moving case's reference.
+    fn smoothed_channel(&self) -> Channel {
+        Channel {
+            smoothing: Some(Smoothing {
+                kernel: KernelKind::default(),
+                h: Resolution::FINE.h,
+                bulk_over_shear: 0.9 / 1.9,
+            }),
+            ..self.channel()
         }
     }
 }
@@ -692,7 +788,8 @@ pub struct GiantRow {
     /// Its standard error (τ_int of the class's series).
     pub excess_stderr: f64,
     /// The excess the check holds it to: the lattice theory at the run's Δt (fixed lattice),
-    /// the continuum's flow and long-range terms together (moving particles).
+    /// the flow term with the SPH symbols and the continuum's long-range term together (moving
+    /// particles).
     pub reference: f64,
     /// The lattice theory at the run's Δt (fixed lattice only).
     pub lattice: Option<f64>,
@@ -700,9 +797,11 @@ pub struct GiantRow {
     pub lattice_continuous_time: Option<f64>,
     /// The continuum's long-range term, −g² m_0 H(k)/(m_0 ∫φ̄(1−φ̄)) ([`Channel::long_range`]).
     pub continuum: f64,
-    /// The continuum's flow term, g² k_BT F(k)/(m_0 ∫φ̄(1−φ̄)) ([`Channel::response`]; 0 on the
-    /// fixed lattice).
+    /// The flow term of the reference, g² k_BT F(k)/(m_0 ∫φ̄(1−φ̄)) ([`Channel::response`] with
+    /// the SPH operators' symbols, [`Smoothing`]; 0 on the fixed lattice).
     pub flow: f64,
+    /// The same with the continuum's rates D_F K² and ν K² (0 on the fixed lattice).
+    pub flow_continuum: f64,
     /// Relaxation times of the class's slowest layer mode in the production run.
     pub relaxations: f64,
 }
@@ -715,7 +814,8 @@ pub struct LayerRow {
     /// The steady mean: the lattice theory's (fixed lattice), the line between the walls' planes
     /// at the bin's centre (moving particles).
     pub theory: f64,
-    /// Measured mean.
+    /// Measured mean (moving particles: the line at the bin's centre plus the mean of
+    /// φ_i − φ̄(z_i) over the bin's particles, each at its own height).
     pub measured: f64,
     /// Its standard error.
     pub stderr: f64,
@@ -810,7 +910,11 @@ pub fn run(
         (1100, 480),
         &GiantFigure {
             report: &report,
-            channel: o.channel(),
+            channel: if o.moving {
+                o.smoothed_channel()
+            } else {
+                o.channel()
+            },
         },
     )?;
     log(&format!(
@@ -993,6 +1097,7 @@ fn measure(
             lattice_continuous_time: Some(lattice(0.0)?),
             continuum: channel.relative_excess(k, o.walls, 0.0, m0),
             flow: 0.0,
+            flow_continuum: 0.0,
             relaxations: time * channel.slowest_rate(k),
         });
     }
@@ -1047,6 +1152,13 @@ fn measure_moving(
     let mut run = start_on_the_line(label, &cfg, o)?;
     let m0 = run.sim().spec().solute.map_or(1.0, |s| s.molecule_mass);
     let kt = run.sim().spec().fluid.temperature;
+    let smoothed = o.smoothed_channel();
+    if smoothed.smoothing.map(|s| s.kernel) != Some(run.sim().spec().kernel) {
+        return Err(ValidateError::Config {
+            case: label.into(),
+            message: "the case's kernel is not the one its theory's symbols are built for".into(),
+        });
+    }
     let lower = Resolution::FINE.wall();
     let line = |z: f64| o.line(z);
     // Bins one lattice spacing wide between the wall planes.
@@ -1086,7 +1198,7 @@ fn measure_moving(
             kinetic += ps.mass[i] * ps.vel[i].iter().map(|v| v * v).sum::<f64>();
             fluid += 1;
             let b = (((r[2] - lower) / spacing).floor().max(0.0) as usize).min(nl - 1);
-            bins[b].0 += ps.phi[i];
+            bins[b].0 += ps.phi[i] - mean;
             bins[b].1 += 1;
             for (class, ks) in modes.iter_mut().zip(&classes) {
                 for (a, k) in class.iter_mut().zip(ks) {
@@ -1112,10 +1224,13 @@ fn measure_moving(
         .map(|l| {
             let tau = pooled_tau(&[&layer_series[l]]);
             let (mean, err) = mean_and_error(&layer_series[l], tau);
+            // The deviation from the line at the particles' own heights, shown at the bin's
+            // centre (within a bin next to a wall the particles do not sit evenly).
+            let z = lower + (l as f64 + 0.5) * spacing;
             LayerRow {
-                z: lower + (l as f64 + 0.5) * spacing,
-                theory: line(lower + (l as f64 + 0.5) * spacing),
-                measured: mean,
+                z,
+                theory: line(z),
+                measured: line(z) + mean,
                 stderr: err,
             }
         })
@@ -1130,7 +1245,8 @@ fn measure_moving(
         let tau = pooled_tau(&[&power[c]]);
         let (mean, err) = mean_and_error(&power[c], tau);
         let long_range = channel.relative_excess(k, o.walls, 0.0, m0);
-        let total = channel.relative_excess(k, o.walls, kt, m0);
+        let total = smoothed.relative_excess(k, o.walls, kt, m0);
+        let flow_continuum = channel.relative_excess(k, o.walls, kt, m0) - long_range;
         rows.push(GiantRow {
             class: [a, b],
             modes: classes[c].len(),
@@ -1145,6 +1261,7 @@ fn measure_moving(
             lattice_continuous_time: None,
             continuum: long_range,
             flow: total - long_range,
+            flow_continuum,
             relaxations: time * channel.slowest_rate(k),
         });
     }
@@ -1158,7 +1275,8 @@ fn measure_moving(
          `generic`/`binomial`, Δt = {DT_MOVING}, {time} time units sampled after {relax:.0}, \
          seed {seed}; kinetic temperature {kinetic_temperature:.4}): ⟨|a_k|²⟩ at the particles' \
          positions, δφ_i = φ_i − φ̄(z_i), against local equilibrium Σ m² var(φ̄(z_i)), for k ∥ \
-         the walls; the continuum theory's flow term k_BT g² F(k) and long-range term −m_0 g² H(k).",
+         the walls; the reference is the linear theory's flow term k_BT g² F(k), its rates with \
+         the SPH operators' symbols, plus the continuum's long-range term −m_0 g² H(k).",
         o.walls.0, o.walls.1, o.width
     );
     Ok(judged.report(
@@ -1296,13 +1414,13 @@ fn table(
     let mut t = format!(
         "{header}\n\n\
          | k / (2π/W) | modes | k | kL | measured excess | reference | lattice theory (Δt) | Δt → 0 | \
-         continuum −g²H(k) | continuum flow term | held to | relaxations | pass |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+         continuum −g²H(k) | flow term (SPH symbols) | flow term (continuum) | held to | relaxations | pass |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for (r, c) in rows.iter().zip(checks) {
         let _ = writeln!(
             t,
-            "| ({}, {}) | {} | {:.4} | {:.2} | {:+.2} % ± {:.2} | {:+.2} % | {} | {} | {:+.2} % | {:+.2} % | ±{:.2} % | {:.0} | {} |",
+            "| ({}, {}) | {} | {:.4} | {:.2} | {:+.2} % ± {:.2} | {:+.2} % | {} | {} | {:+.2} % | {:+.2} % | {:+.2} % | ±{:.2} % | {:.0} | {} |",
             r.class[0],
             r.class[1],
             r.modes,
@@ -1315,6 +1433,7 @@ fn table(
             pct(r.lattice_continuous_time),
             100.0 * r.continuum,
             100.0 * r.flow,
+            100.0 * r.flow_continuum,
             100.0 * c.bound,
             r.relaxations,
             c.verdict.word()
@@ -1396,7 +1515,7 @@ impl Figure for GiantFigure<'_> {
             .draw_series(LineSeries::new(curve, PALETTE[2].stroke_width(2)))
             .map_err(|x| e(&x))?
             .label(if scale > 0.0 {
-                "continuum, g² (k_BT F(k) − m_0 H(k)) / (m_0 ∫φ̄(1−φ̄))"
+                "g² (k_BT F(k) − m_0 H(k)) / (m_0 ∫φ̄(1−φ̄)), F with the SPH symbols"
             } else {
                 "continuum, −g² H(k) / ∫φ̄(1−φ̄)"
             })
@@ -1477,6 +1596,7 @@ mod tests {
         length: 50.0,
         nu: 2.375,
         diffusivity: 1.25,
+        smoothing: None,
     };
 
     #[test]
@@ -1596,6 +1716,7 @@ mod lattice_tests {
             length: 25.0,
             nu: 2.375,
             diffusivity: 1.25,
+            smoothing: None,
         };
         let fine = Resolution {
             mass: 12.5,
@@ -1693,5 +1814,43 @@ mod lattice_tests {
             "{}",
             report.table_markdown
         );
+    }
+
+    /// The symbols' small-K expansions, derived from 1 − sin x/x = x²/6 − x⁴/120 + … and
+    /// J₂(x) = x²/30 − x⁴/840 + … with ∫ d³r F r² = 3 and ∫ d³r F r⁴ = 5 ⟨r²⟩_W (by parts):
+    /// s_D = 1 − K² ⟨r²⟩_W / 12, s_ν = 1 − 5 K² ⟨r²⟩_W (a/120 + b/840) (η = 1), ⟨r²⟩_W the
+    /// kernel's second moment, computed here from W itself, not from F. At Kh = 0.05 the next
+    /// order is ~10⁻⁵ of the deficit's 10⁻³ of the symbol.
+    #[test]
+    fn the_sph_symbols_expand_as_the_kernels_second_moment_says() {
+        for kernel in KernelKind::ALL {
+            let sm = Smoothing {
+                kernel,
+                h: 6.0,
+                bulk_over_shear: 0.9 / 1.9,
+            };
+            let n = 20000;
+            let dr = kernel.support(6.0) / n as f64;
+            let r2: f64 = (0..n)
+                .map(|i| {
+                    let r = (i as f64 + 0.5) * dr;
+                    4.0 * PI * r.powi(4) * kernel.w(r, 6.0) * dr
+                })
+                .sum();
+            let k = 0.05 / 6.0;
+            let d = (1.0 - sm.diffusion(k)) / (k * k);
+            assert!(
+                (d / (r2 / 12.0) - 1.0).abs() < 2e-3,
+                "{kernel:?}: {d} vs {}",
+                r2 / 12.0
+            );
+            let (a, b) = (5.0 / 3.0 - 0.9 / 1.9, 5.0 * (0.9 / 1.9 + 1.0 / 3.0));
+            let want = 5.0 * r2 * (a / 120.0 + b / 840.0);
+            let v = (1.0 - sm.viscous(k)) / (k * k);
+            assert!((v / want - 1.0).abs() < 2e-3, "{kernel:?}: {v} vs {want}");
+            // Both weaken monotonically over the channel's k range.
+            let (s1, s2) = (sm.diffusion(0.3), sm.diffusion(0.5));
+            assert!(1.0 > s1 && s1 > s2 && s2 > 0.3, "{s1} {s2}");
+        }
     }
 }
