@@ -865,7 +865,10 @@ pub fn run(
     let clock = std::time::Instant::now();
     let spacing = Resolution::FINE.spacing;
     let cells = o.width / spacing;
-    if !(cells >= 5.0 && (cells - cells.round()).abs() < 1e-9 && (cells.round() as u64) % 2 == 0) {
+    if !(cells >= 10.0
+        && (cells - cells.round()).abs() < 1e-9
+        && (cells.round() as u64).is_multiple_of(2))
+    {
         return Err(ValidateError::Config {
             case: "giant-fluctuations".into(),
             message: format!(
@@ -1120,11 +1123,14 @@ const DT_MOVING: f64 = 0.05;
 const SAMPLE_EVERY_MOVING: u64 = 10;
 
 /// Allowance of the moving case's excess checks, beyond [`ALLOWANCE`]: this fraction of the
-/// continuum's flow term. The flow term is the continuum's, with the nominal η and D; SPH at
-/// the particles' resolution has its own (the fluid's transverse modes decay within ~3 % of
-/// (η/ρ)k² at k = 2π/25 in `validate structure-factor`, and the smoothing adds +3.7 % to the η
-/// of a decaying shear wave in `validate viscosity`), and F ∝ 1/(D_F (ν + D_F)), so a few
-/// per cent of the term are the discretisation's, not the method's.
+/// flow term. Its rates are the SPH operators' symbols in a uniform medium ([`Smoothing`]); the
+/// particle fluid differs from that by its pair correlation and its conservative forces: the
+/// SDPD viscous operator on sampled configurations is ≈ 4 % below the uniform symbol
+/// (`validate structure-factor --motion moving`, R(k) against η k²/ρ at k = 2π/50 … 2π·√6/50),
+/// while the long-time shear-wave decay is ≈ 4.5 % above it (`validate viscosity`: η with the
+/// smoothing removed, 2.054 for 1.967); the solute operator, with no conservative part, should
+/// sit ≈ 4 % below its symbol like the viscous one. F ∝ 1/(D_F (ν + D_F)) at Sc ≈ 1.9 turns
+/// these into +6 % (D_F) and −3 % (ν) of the flow term.
 const FLOW_ALLOWANCE: f64 = 0.1;
 
 /// Run the moving case for `production` time units with `seed` and judge it: SDPD between
