@@ -42,12 +42,15 @@ struct MassCase {
     /// (issue #21: σ ∝ time^(−1/2), from the σ of 0.22–0.38 % measured at 1000, 1300 and
     /// 4000 time units; 0.17–0.26 % at these).
     time: f64,
-    /// Production time of `--quick`: ≈ 50 local relaxation times 1/k for every mass (100, 260
-    /// and 400 time units at k ≈ 0.5, 0.2, 0.125). m = 100 had 130 (the full time before it was
-    /// lengthened, ÷ 10: 26 relaxation times), and over five seeds of `--motion moving --quick`
-    /// its pooled σ ranged 0.45–1.29 % for one case and the rows scattered 1.19× their σ: the
-    /// window estimate of τ_int is rough and low on a series that short.
+    /// Production time of `--quick` on the fixed lattice (the full time before it was
+    /// lengthened, ÷ 10; the seed table of docs/validation.md was measured with these).
     quick_time: f64,
+    /// Production time of `--motion moving --quick`: ≈ 50 local relaxation times 1/k for every
+    /// mass (100, 260 and 400 time units at k ≈ 0.5, 0.2, 0.125). m = 100 had the fixed
+    /// lattice's 130 (26 relaxation times), and over five seeds its pooled σ ranged 0.45–1.29 %
+    /// for one case and the moving rows scattered 1.19× their σ: the window estimate of τ_int is
+    /// rough and low on a series that short.
+    moving_quick_time: f64,
     /// Equilibration time (≈ 20 relaxation times).
     equilibration: f64,
 }
@@ -61,6 +64,7 @@ const MASSES: [MassCase; 3] = [
         dt: 0.002,
         time: 2200.0,
         quick_time: 100.0,
+        moving_quick_time: 100.0,
         equilibration: 40.0,
     },
     MassCase {
@@ -70,7 +74,8 @@ const MASSES: [MassCase; 3] = [
         h: 6.0,
         dt: 0.005,
         time: 2400.0,
-        quick_time: 260.0,
+        quick_time: 130.0,
+        moving_quick_time: 260.0,
         equilibration: 100.0,
     },
     MassCase {
@@ -81,6 +86,7 @@ const MASSES: [MassCase; 3] = [
         dt: 0.008,
         time: 6000.0,
         quick_time: 400.0,
+        moving_quick_time: 400.0,
         equilibration: 160.0,
     },
 ];
@@ -245,7 +251,11 @@ fn case_text(
     quick: bool,
     seed: u64,
 ) -> String {
-    let time = if quick { m.quick_time } else { m.time };
+    let time = match (quick, motion) {
+        (false, _) => m.time,
+        (true, Fig1Motion::Fixed) => m.quick_time,
+        (true, Fig1Motion::Moving) => m.moving_quick_time,
+    };
     let steps = (time / m.dt).round() as u64;
     let (equilibration, flow, velocity, motion) = match motion {
         Fig1Motion::Fixed => (m.equilibration, "", "zero", "fixed"),
