@@ -806,6 +806,40 @@ pub struct GiantRow {
     pub relaxations: f64,
 }
 
+impl GiantRow {
+    /// Class `c`'s row from its power series (mean over the class's wave vectors `vectors`):
+    /// the measurement, with the theory's fields 0 (or `None`) for the caller to fill.
+    fn measured(
+        c: usize,
+        vectors: &[[f64; 3]],
+        power: &[f64],
+        local_equilibrium: f64,
+        o: &GiantOptions,
+        time: f64,
+    ) -> Self {
+        let k = vectors[0][0].hypot(vectors[0][1]);
+        let (mean, err) = mean_and_error(power, pooled_tau(&[power]));
+        let (a, b) = CLASSES[c];
+        Self {
+            class: [a, b],
+            modes: vectors.len(),
+            k,
+            kl: k * o.length(),
+            power: mean,
+            local_equilibrium,
+            excess: mean / local_equilibrium - 1.0,
+            excess_stderr: err / local_equilibrium,
+            reference: 0.0,
+            lattice: None,
+            lattice_continuous_time: None,
+            continuum: 0.0,
+            flow: 0.0,
+            flow_continuum: 0.0,
+            relaxations: time * o.channel().slowest_rate(k),
+        }
+    }
+}
+
 /// One fluid layer's mean φ.
 #[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct LayerRow {
@@ -1072,14 +1106,11 @@ fn measure(
     let channel = o.channel();
     let time = n_prod as f64 * DT;
     let mut rows = Vec::new();
-    for (c, &(a, b)) in CLASSES.iter().enumerate() {
-        let kv = classes[c][0];
-        let k = kv[0].hypot(kv[1]);
-        let tau = pooled_tau(&[&power[c]]);
-        let (mean, err) = mean_and_error(&power[c], tau);
+    for (c, vectors) in classes.iter().enumerate() {
+        let measured = GiantRow::measured(c, vectors, &power[c], local_equilibrium, o, time);
         let lattice = |dt: f64| {
             theory
-                .relative_excess(kv, dt)
+                .relative_excess(vectors[0], dt)
                 .map_err(|message| ValidateError::Config {
                     case: label.into(),
                     message,
@@ -1087,21 +1118,11 @@ fn measure(
         };
         let at_dt = lattice(DT)?;
         rows.push(GiantRow {
-            class: [a, b],
-            modes: classes[c].len(),
-            k,
-            kl: k * length,
-            power: mean,
-            local_equilibrium,
-            excess: mean / local_equilibrium - 1.0,
-            excess_stderr: err / local_equilibrium,
             reference: at_dt,
             lattice: Some(at_dt),
             lattice_continuous_time: Some(lattice(0.0)?),
-            continuum: channel.relative_excess(k, o.walls, 0.0, m0),
-            flow: 0.0,
-            flow_continuum: 0.0,
-            relaxations: time * channel.slowest_rate(k),
+            continuum: channel.relative_excess(measured.k, o.walls, 0.0, m0),
+            ..measured
         });
     }
     // The excess to within the O(1/N) allowance; the mean profile against the lattice's steady
@@ -1245,30 +1266,17 @@ fn measure_moving(
     let kinetic_temperature = temperature.iter().sum::<f64>() / temperature.len().max(1) as f64;
     let time = n_prod as f64 * DT_MOVING;
     let mut rows = Vec::new();
-    for (c, &(a, b)) in CLASSES.iter().enumerate() {
-        let kv = classes[c][0];
-        let k = kv[0].hypot(kv[1]);
-        let tau = pooled_tau(&[&power[c]]);
-        let (mean, err) = mean_and_error(&power[c], tau);
+    for (c, vectors) in classes.iter().enumerate() {
+        let measured = GiantRow::measured(c, vectors, &power[c], local_equilibrium, o, time);
+        let k = measured.k;
         let long_range = channel.relative_excess(k, o.walls, 0.0, m0);
         let total = smoothed.relative_excess(k, o.walls, kt, m0);
-        let flow_continuum = channel.relative_excess(k, o.walls, kt, m0) - long_range;
         rows.push(GiantRow {
-            class: [a, b],
-            modes: classes[c].len(),
-            k,
-            kl: k * length,
-            power: mean,
-            local_equilibrium,
-            excess: mean / local_equilibrium - 1.0,
-            excess_stderr: err / local_equilibrium,
             reference: total,
-            lattice: None,
-            lattice_continuous_time: None,
             continuum: long_range,
             flow: total - long_range,
-            flow_continuum,
-            relaxations: time * channel.slowest_rate(k),
+            flow_continuum: channel.relative_excess(k, o.walls, kt, m0) - long_range,
+            ..measured
         });
     }
     // The profile of moving particles between walls: 0.5 % of Δφ allowed (the walls' layering
