@@ -72,8 +72,8 @@ pub struct Channel {
 ///
 /// J₀(x) = 1 − sin x/x and J₂(x) = ⟨(1 − cos(x μ)) (e·Â)²⟩ over directions e, Â ⊥ K (=
 /// [2/3 − sin x/x + sin x/x + 2 cos x/x² − 2 sin x/x³]/2). Both → 1 as K → 0 (∫ d³r F r² = 3);
-/// at Kh = 2 they are ≈ 0.72 and 0.75 for the cubic spline: the smoothing slows the modes the
-/// channel's flow term is made of, and F grows as 1/s².
+/// at Kh = 2 they are 0.748 and 0.774 for the cubic spline (ζ/η = 0.9/1.9): the smoothing slows
+/// the modes the channel's flow term is made of, and F grows as 1/s².
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Smoothing {
     /// The kernel.
