@@ -157,16 +157,9 @@ impl Channel {
         };
         // Solute modes of odd p: I_p, rate b_p, values on the grid.
         let ps: Vec<usize> = (0..modes).map(|j| 2 * j + 1).collect();
-        let (sd, sn) = match self.smoothing {
-            Some(sm) => (
-                Box::new(move |x: f64| sm.diffusion(x)) as Box<dyn Fn(f64) -> f64>,
-                Box::new(move |x: f64| sm.viscous(x)) as Box<dyn Fn(f64) -> f64>,
-            ),
-            None => (
-                Box::new(|_: f64| 1.0) as Box<dyn Fn(f64) -> f64>,
-                Box::new(|_: f64| 1.0) as Box<dyn Fn(f64) -> f64>,
-            ),
-        };
+        // The rates' symbols: the SPH operators' where given, else the continuum's 1.
+        let sd = |x: f64| self.smoothing.map_or(1.0, |s| s.diffusion(x));
+        let sn = |x: f64| self.smoothing.map_or(1.0, |s| s.viscous(x));
         let b: Vec<f64> = ps
             .iter()
             .map(|&p| {
