@@ -122,8 +122,9 @@ enum Command {
         /// plumbing, not the acceptance (used by the tests).
         #[arg(long, conflicts_with = "quick")]
         smoke: bool,
-        /// structure-factor: the particle masses to run (100 and 25; repeat for both, the
-        /// default). diffusion-walls: 100 (the default) or 200, the coarse particles of Sec. VI
+        /// fig1: the rows to run (25, 100, 200; repeat for several; default all three, each row
+        /// bit for bit as in the whole table). structure-factor: the particle masses to run
+        /// (100 and 25; repeat for both, the default). diffusion-walls: 100 (the default) or 200, the coarse particles of Sec. VI
         /// between coarse walls (planes 18.75 and 181.25).
         #[arg(long = "mass", value_parser = ["100", "25", "200"])]
         masses: Vec<String>,
@@ -284,13 +285,15 @@ fn real_main() -> Result<ExitCode> {
             let allowed: &[&str] = match name.as_str() {
                 "structure-factor" => &["100", "25"],
                 "diffusion-walls" => &["100", "200"],
+                "fig1" => &["25", "100", "200"],
                 _ => &[],
             };
             if let Some(m) = masses.iter().find(|m| !allowed.contains(&m.as_str())) {
                 anyhow::bail!(
                     "--mass {m} does not apply to `validate {name}`: {}",
                     if allowed.is_empty() {
-                        "only structure-factor (100, 25) and diffusion-walls (100, 200) take it"
+                        "only fig1 (25, 100, 200), structure-factor (100, 25) and \
+                         diffusion-walls (100, 200) take it"
                             .to_owned()
                     } else {
                         format!("it takes {}", allowed.join(" or "))
@@ -311,9 +314,17 @@ fn real_main() -> Result<ExitCode> {
                     let report = if replot {
                         validate::fig1::replot(&out)?
                     } else {
-                        validate::fig1::run(quick, motion, seed, threads, &out, &mut |msg| {
-                            eprintln!("{msg}")
-                        })?
+                        let masses: Vec<f64> =
+                            masses.iter().filter_map(|m| m.parse().ok()).collect();
+                        validate::fig1::run(
+                            quick,
+                            motion,
+                            seed,
+                            &masses,
+                            threads,
+                            &out,
+                            &mut |msg| eprintln!("{msg}"),
+                        )?
                     };
                     Ok(finish(&report.table_markdown, report.all_pass, &out))
                 }

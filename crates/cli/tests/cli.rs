@@ -172,7 +172,8 @@ fn unknown_validation_is_an_error() {
 }
 
 #[test]
-fn zero_threads_one_replica_a_zero_width_an_overflowing_seed_and_a_file_as_out_are_refused() {
+fn zero_threads_one_replica_a_zero_width_an_overflowing_seed_a_foreign_mass_and_a_file_as_out_are_refused()
+ {
     for (args, want) in [
         (
             &["validate", "fig1", "--threads", "0"][..],
@@ -197,6 +198,14 @@ fn zero_threads_one_replica_a_zero_width_an_overflowing_seed_and_a_file_as_out_a
         (
             &["validate", "viscosity", "--seed", "18446744073709551615"][..],
             "is not in 0..=1000000000000",
+        ),
+        (
+            &["validate", "viscosity", "--mass", "25"][..],
+            "only fig1 (25, 100, 200), structure-factor (100, 25) and diffusion-walls",
+        ),
+        (
+            &["validate", "structure-factor", "--mass", "200"][..],
+            "--mass 200 does not apply to `validate structure-factor`: it takes 100 or 25",
         ),
     ] {
         let out = mesomix()

@@ -45,11 +45,13 @@ struct MassCase {
     /// Production time of `--quick` on the fixed lattice (the full time before it was
     /// lengthened, ÷ 10; the seed table of docs/validation.md was measured with these).
     quick_time: f64,
-    /// Production time of `--motion moving --quick`: ≈ 50 local relaxation times 1/k for every
-    /// mass (100, 260 and 400 time units at k ≈ 0.5, 0.2, 0.125). m = 100 had the fixed
+    /// Production time of `--motion moving --quick`: ≥ 50 local relaxation times 1/k for every
+    /// mass (100, 260 and 800 time units at k ≈ 0.5, 0.2, 0.125). m = 100 had the fixed
     /// lattice's 130 (26 relaxation times), and over five seeds its pooled σ ranged 0.45–1.29 %
     /// for one case and the moving rows scattered 1.19× their σ: the window estimate of τ_int is
-    /// rough and low on a series that short.
+    /// rough and low on a series that short. m = 200 at 400 (50 relaxation times) still
+    /// scattered 1.34× its σ over five seeds, 4 of 15 rows beyond 2σ, the large deviations
+    /// where σ came out smallest: 800 (100 relaxation times).
     moving_quick_time: f64,
     /// Equilibration time (≈ 20 relaxation times).
     equilibration: f64,
@@ -86,7 +88,7 @@ const MASSES: [MassCase; 3] = [
         dt: 0.008,
         time: 6000.0,
         quick_time: 400.0,
-        moving_quick_time: 400.0,
+        moving_quick_time: 800.0,
         equilibration: 160.0,
     },
 ];
@@ -332,37 +334,81 @@ fn row(out: &RunOutcome, scheme: &str, entropy: &str, m: &MassCase, phi: f64) ->
     }
 }
 
+/// One row's case: its label, its input text and what the row is.
+struct TableCase {
+    label: String,
+    text: String,
+    scheme: &'static str,
+    entropy: &'static str,
+    mass: MassCase,
+    phi: f64,
+}
+
+/// The cases of the table's rows with mass in `masses` (empty: all), in the table's order.
+fn table_cases(quick: bool, motion: Fig1Motion, seed: u64, masses: &[f64]) -> Vec<TableCase> {
+    // With flow, the exact GENERIC scheme only: the paper's scheme differs in the solute drift,
+    // which the motion does not touch, and case 2 costs three times case 1.
+    let schemes: &[(&'static str, &'static str)] = match motion {
+        Fig1Motion::Fixed => &SCHEMES,
+        Fig1Motion::Moving => &SCHEMES[1..],
+    };
+    let mut cases = Vec::new();
+    let mut index = 0u64;
+    for &(scheme, entropy) in schemes {
+        for m in &MASSES {
+            for phi in PHIS {
+                // Every case has its own seed, so no two cases share noise; `seed` ≠ 0 gives
+                // an independent sample of the table. The seed is the row's place in the whole
+                // table, so a row is the same whichever others run with it.
+                let case_seed = 1000 + index + 1_000_000 * seed;
+                index += 1;
+                if !masses.is_empty() && !masses.contains(&m.mass) {
+                    continue;
+                }
+                cases.push(TableCase {
+                    label: format!("{scheme}/{entropy} m={} φ̄={phi}", m.mass),
+                    text: case_text(m, phi, (scheme, entropy), motion, quick, case_seed),
+                    scheme,
+                    entropy,
+                    mass: *m,
+                    phi,
+                });
+            }
+        }
+    }
+    cases
+}
+
+/// The particle masses of the figure (25, 100, 200), for `--mass`.
+pub const FIG1_MASSES: [f64; 3] = [MASSES[0].mass, MASSES[1].mass, MASSES[2].mass];
+
 /// Run the validation with `workers` concurrent cases and write `fig1.md`, `fig1.csv`,
 /// `fig1.json`, `fig1.svg` and `fig1.png` into `out`.
+///
+/// `masses` picks rows of the table (empty: all of [`FIG1_MASSES`]). Each case keeps the seed of
+/// its place in the whole table, so the rows of a run with `masses` are bit for bit those of the
+/// whole table with the same `seed`; only the verdict's share of the 5 % family rate differs (it
+/// is split over the rows run).
 pub fn run(
     quick: bool,
     motion: Fig1Motion,
     seed: u64,
+    masses: &[f64],
     workers: usize,
     out: &Path,
     log: &mut (dyn FnMut(&str) + Send),
 ) -> Result<Fig1Report, ValidateError> {
+    if let Some(m) = masses.iter().find(|m| !FIG1_MASSES.contains(m)) {
+        return Err(ValidateError::Config {
+            case: "fig1".into(),
+            message: format!("--mass {m}: fig1's masses are 25, 100 and 200"),
+        });
+    }
     let mut cases = Vec::new();
     let mut meta = Vec::new();
-    // With flow, the exact GENERIC scheme only: the paper's scheme differs in the solute drift,
-    // which the motion does not touch, and case 2 costs three times case 1.
-    let schemes: &[(&str, &str)] = match motion {
-        Fig1Motion::Fixed => &SCHEMES,
-        Fig1Motion::Moving => &SCHEMES[1..],
-    };
-    for &(scheme, entropy) in schemes {
-        for m in &MASSES {
-            for phi in PHIS {
-                let label = format!("{scheme}/{entropy} m={} φ̄={phi}", m.mass);
-                // Every case has its own seed, so no two cases share noise; `seed` ≠ 0 gives
-                // an independent sample of the table.
-                let seed = 1000 + cases.len() as u64 + 1_000_000 * seed;
-                let text = case_text(m, phi, (scheme, entropy), motion, quick, seed);
-                let cfg = case_config(&label, &text)?;
-                cases.push((label, cfg));
-                meta.push((scheme, entropy, *m, phi));
-            }
-        }
+    for c in table_cases(quick, motion, seed, masses) {
+        cases.push((c.label.clone(), case_config(&c.label, &c.text)?));
+        meta.push((c.scheme, c.entropy, c.mass, c.phi));
     }
     log(&format!(
         "fig1: {} cases on {workers} workers ({}, {motion:?})",
@@ -572,5 +618,35 @@ impl Figure for Fig1Figure<'_> {
                 .map_err(|x| e(&x))?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_subset_of_masses_runs_the_whole_tables_cases_unchanged() {
+        for motion in [Fig1Motion::Fixed, Fig1Motion::Moving] {
+            let all = table_cases(true, motion, 3, &[]);
+            assert_eq!(all.len(), if motion == Fig1Motion::Fixed { 18 } else { 9 });
+            for picked in [&[200.0][..], &[25.0, 200.0][..]] {
+                let some = table_cases(true, motion, 3, picked);
+                let expected: Vec<&TableCase> = all
+                    .iter()
+                    .filter(|c| picked.contains(&c.mass.mass))
+                    .collect();
+                assert_eq!(some.len(), expected.len());
+                for (s, e) in some.iter().zip(expected) {
+                    assert_eq!((&s.label, &s.text), (&e.label, &e.text));
+                }
+            }
+            // Different seeds, different cases: no two rows share a seed line.
+            let seeds: std::collections::HashSet<&str> = all
+                .iter()
+                .filter_map(|c| c.text.lines().find(|l| l.starts_with("seed")))
+                .collect();
+            assert_eq!(seeds.len(), all.len());
+        }
     }
 }
