@@ -570,9 +570,10 @@ impl Simulation {
 }
 
 /// The Fig. 1 validation (`mesomix validate fig1`): its rows as JSON; plots and tables in `out`.
-/// `seed` ≠ 0: an independent sample of the table (`--seed`).
+/// `seed` ≠ 0: an independent sample of the table (`--seed`); `masses`: the rows to run (`--mass`;
+/// empty: all).
 #[pyfunction]
-#[pyo3(signature = (quick, moving, threads, out, seed = 0))]
+#[pyo3(signature = (quick, moving, threads, out, seed = 0, masses = Vec::new()))]
 fn validate_fig1(
     py: Python<'_>,
     quick: bool,
@@ -580,6 +581,7 @@ fn validate_fig1(
     threads: usize,
     out: PathBuf,
     seed: u64,
+    masses: Vec<f64>,
 ) -> PyResult<String> {
     use mesomix_validate::fig1::{Fig1Motion, run};
     let motion = if moving {
@@ -593,7 +595,7 @@ fn validate_fig1(
         threads
     };
     let report = py
-        .detach(|| run(quick, motion, seed, threads, &out, &mut |_| {}))
+        .detach(|| run(quick, motion, seed, &masses, threads, &out, &mut |_| {}))
         .map_err(|e| RunError_::new_err(mesomix_run::session::chain(&e)))?;
     serde_json::to_string(&report.rows).map_err(|e| RunError_::new_err(e.to_string()))
 }

@@ -347,17 +347,19 @@ class _Validate:
 
     @staticmethod
     def fig1(quick: bool = True, motion: str = "fixed", threads: int = 0,
-             out: Optional[PathLike] = None, seed: int = 0) -> List[Dict[str, Any]]:
+             out: Optional[PathLike] = None, seed: int = 0,
+             masses: Sequence[float] = ()) -> List[Dict[str, Any]]:
         """The paper's Fig. 1 (φ variance against Eq. (31) per scheme, mass and φ̄):
         ``mesomix validate fig1 [--quick] [--motion moving] [--seed S]``. Returns the table's
         rows as dicts (``verdict``: "pass", "fail" or "unresolved" — the sampling error too
         large for the row to be judged; ``pass``: not failed); plots and tables go to ``out``
-        (a temporary directory if not given). ``seed`` ≠ 0: an independent sample."""
+        (a temporary directory if not given). ``seed`` ≠ 0: an independent sample. ``masses``:
+        the rows to run (``--mass``; 25, 100, 200; empty: all), each as in the whole table."""
         if motion not in ("fixed", "moving"):
             raise ValueError(f"motion = {motion!r}: give 'fixed' or 'moving'")
         out = tempfile.mkdtemp(prefix="mesomix-fig1-") if out is None else os.fspath(out)
         return json.loads(_mesomix.validate_fig1(bool(quick), motion == "moving", threads, out,
-                                                  int(seed)))
+                                                  int(seed), [float(m) for m in masses]))
 
 
 validate = _Validate()
