@@ -75,9 +75,11 @@ enum Command {
         #[arg(long, value_parser = positive_length)]
         width: Option<f64>,
         /// diffusion-walls, multiscale-equilibrium, multiscale-diffusion: independent replicas
-        /// (their scatter is the sampling error; at least 2).
-        #[arg(long, default_value_t = 4, value_parser = at_least_two_replicas)]
-        replicas: usize,
+        /// (their scatter is the sampling error; at least 2) [default: 4, and 8 for the full
+        /// multiscale-equilibrium, whose 48 replica-scatter checks need Student's t(7) to be
+        /// judged: t(3) at their share of the 5 % is 12.7].
+        #[arg(long, value_parser = at_least_two_replicas)]
+        replicas: Option<usize>,
         /// couette, poiseuille only: channel width L between the wall planes.
         #[arg(long, default_value_t = validate::walls::L_SHEAR, value_parser = positive_length)]
         length: f64,
@@ -304,6 +306,7 @@ fn real_main() -> Result<ExitCode> {
                 anyhow::bail!("--mass: diffusion-walls runs one resolution at a time (100 or 200)");
             }
             let width = width.unwrap_or(default_width(&name, &motion, quick));
+            let replicas = replicas.unwrap_or(default_replicas(&name, quick));
             match name.as_str() {
                 "fig1" => {
                     let motion = if motion == "moving" {
@@ -542,6 +545,17 @@ fn default_width(name: &str, motion: &str, quick: bool) -> f64 {
         25.0
     } else {
         50.0
+    }
+}
+
+/// `--replicas`' default: 4, and 8 for the full `multiscale-equilibrium` (its replica-scatter
+/// checks, one per row and quantity, cannot be resolved with Student's t(3) at their share of
+/// the family rate).
+fn default_replicas(name: &str, quick: bool) -> usize {
+    if name == "multiscale-equilibrium" && !quick {
+        8
+    } else {
+        4
     }
 }
 
