@@ -49,9 +49,10 @@ struct MassCase {
     /// mass (100, 260 and 800 time units at k ≈ 0.5, 0.2, 0.125). m = 100 had the fixed
     /// lattice's 130 (26 relaxation times), and over five seeds its pooled σ ranged 0.45–1.29 %
     /// for one case and the moving rows scattered 1.19× their σ: the window estimate of τ_int is
-    /// rough and low on a series that short. m = 200 at 400 (50 relaxation times) still
-    /// scattered 1.34× its σ over five seeds, 4 of 15 rows beyond 2σ, the large deviations
-    /// where σ came out smallest: 800 (100 relaxation times).
+    /// rough and low on a series that short. m = 200 at 400 (50 relaxation times) scattered
+    /// 1.34× its σ over five seeds; at 800 (100 relaxation times, σ ≈ 0.6 %) it still does
+    /// (1.3× over ten seeds: φ̄ = 0.5 0.9×, φ̄ = 0.25 and 0.75 1.3–1.6×), so the length is not
+    /// the cause (issue #22, docs/validation.md's seed table).
     moving_quick_time: f64,
     /// Equilibration time (≈ 20 relaxation times).
     equilibration: f64,
