@@ -51,7 +51,7 @@ struct MassCase {
     /// for one case and the moving rows scattered 1.19× their σ: the window estimate of τ_int is
     /// rough and low on a series that short. m = 200 at 400 (50 relaxation times) scattered
     /// 1.34× its σ over five seeds; at 800 (100 relaxation times, σ ≈ 0.6 %) it still does
-    /// (1.3× over ten seeds: φ̄ = 0.5 0.9×, φ̄ = 0.25 and 0.75 1.3–1.6×), so the length is not
+    /// (1.24× over ten seeds: φ̄ = 0.5 1.04×, φ̄ = 0.25 1.51×, 0.75 1.15×), so the length is not
     /// the cause (issue #22, docs/validation.md's seed table).
     moving_quick_time: f64,
     /// Equilibration time (≈ 20 relaxation times).
