@@ -126,8 +126,8 @@ enum Command {
         smoke: bool,
         /// fig1: the rows to run (25, 100, 200; repeat for several; default all three, each row
         /// bit for bit as in the whole table). structure-factor: the particle masses to run
-        /// (100 and 25; repeat for both, the default). diffusion-walls: 100 (the default) or 200, the coarse particles of Sec. VI
-        /// between coarse walls (planes 18.75 and 181.25).
+        /// (100 and 25; repeat for both, the default). diffusion-walls: 100 (the default) or
+        /// 200, the coarse particles of Sec. VI between coarse walls (planes 18.75 and 181.25).
         #[arg(long = "mass", value_parser = ["100", "25", "200"])]
         masses: Vec<String>,
     },

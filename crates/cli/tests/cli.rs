@@ -172,8 +172,7 @@ fn unknown_validation_is_an_error() {
 }
 
 #[test]
-fn zero_threads_one_replica_a_zero_width_an_overflowing_seed_a_foreign_mass_and_a_file_as_out_are_refused()
- {
+fn unusable_counts_lengths_seeds_masses_and_outputs_are_refused() {
     for (args, want) in [
         (
             &["validate", "fig1", "--threads", "0"][..],
