@@ -234,6 +234,54 @@ pub fn correlated_stderr(x: &[f64]) -> (f64, f64) {
     ((c0 * tau / n as f64).sqrt(), tau)
 }
 
+/// Standard error of the mean of a correlated series from Geyer's initial monotone sequence
+/// (Geyer, Stat. Sci. 7, 473 (1992)): with autocovariances γ(k), the pair sums Γ_m = γ(2m) +
+/// γ(2m + 1) are summed while positive, each capped by the one before (for a reversible process
+/// they are positive and decreasing), and var(x̄) = (2 Σ Γ_m − γ(0)) / n. Returns (standard
+/// error, τ_int in entries), τ_int = (2 Σ Γ_m − γ(0)) / γ(0) ≥ 1; NaN for fewer than 8 entries.
+///
+/// Unlike the fixed window of [`correlated_stderr`] (lag M ≥ 6 τ_int) it keeps summing as long
+/// as the correlation stays positive, so a slow tail of small weight behind a fast decay is
+/// followed instead of cut, and its estimate scatters about half as much on the same series.
+/// Used where that tail was measured: the variance of φ over a mass group, whose fluctuations
+/// hold a slow part from the box's longest diffusive modes (docs/validation.md, Fig. 1 case 2).
+/// The lags are summed directly, O(n M) for a stop at lag M (the stop is a few τ_int for a
+/// stationary series, n/2 at most).
+pub fn monotone_sequence_stderr(x: &[f64]) -> (f64, f64) {
+    let n = x.len();
+    if n < 8 {
+        return (f64::NAN, f64::NAN);
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let d: Vec<f64> = x.iter().map(|v| v - mean).collect();
+    let gamma = |k: usize| {
+        d[..n - k]
+            .iter()
+            .zip(&d[k..])
+            .map(|(a, b)| a * b)
+            .sum::<f64>()
+            / n as f64
+    };
+    let c0 = gamma(0);
+    if c0 <= 0.0 {
+        return (0.0, 1.0);
+    }
+    let mut sum = 0.0;
+    let mut cap = f64::INFINITY;
+    let mut m = 0;
+    while 2 * m + 1 < n / 2 {
+        let pair = if m == 0 { c0 } else { gamma(2 * m) } + gamma(2 * m + 1);
+        if pair <= 0.0 {
+            break;
+        }
+        cap = cap.min(pair);
+        sum += cap;
+        m += 1;
+    }
+    let tau = ((2.0 * sum - c0) / c0).max(1.0);
+    ((c0 * tau / n as f64).sqrt(), tau)
+}
+
 /// A fixed-range histogram.
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -319,7 +367,8 @@ pub struct GroupResult {
     pub phi_mean_stderr: f64,
     /// ⟨φ²⟩ − ⟨φ⟩² over all samples and particles.
     pub phi_variance: f64,
-    /// Standard error of the variance (delta method on the series of per-sample moments).
+    /// Standard error of the variance (delta method on the series of per-sample moments, its
+    /// correlation summed by [`monotone_sequence_stderr`]).
     pub phi_variance_stderr: f64,
     /// Integrated autocorrelation time of the variance estimator, in samples.
     pub variance_autocorrelation_samples: f64,
@@ -443,7 +492,7 @@ impl GroupAccumulator {
         // Delta method: V = ⟨φ²⟩ − ⟨φ⟩² is linearised as u_t = m2_t − 2⟨φ⟩ m1_t.
         let u: Vec<f64> = bins.iter().map(|b| b.1 - 2.0 * mean * b.0).collect();
         let m1: Vec<f64> = bins.iter().map(|b| b.0).collect();
-        let (var_err, tau) = correlated_stderr(&u);
+        let (var_err, tau) = monotone_sequence_stderr(&u);
         let w = self.series.width as f64;
         GroupResult {
             mass: self.mass,
@@ -500,6 +549,62 @@ mod tests {
                 x
             })
             .collect()
+    }
+
+    /// A fast AR(1) (a = 0.5, unit variance, τ_int = 3) plus a slow one of weight 0.05
+    /// (a = 0.99, τ_int = 199): the mixture's τ_int = (3 + 0.05 × 199) / 1.05 = 12.3.
+    fn fast_and_slow(n: usize, seed: u64) -> Vec<f64> {
+        let (a, b) = (0.5f64, 0.99f64);
+        let (sa, sb) = ((1.0 - a * a).sqrt(), (0.05 * (1.0 - b * b)).sqrt());
+        let mut s = seed;
+        let mut unit = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 12f64.sqrt()
+        };
+        let (mut f, mut g) = (0.0, 0.0);
+        (0..n)
+            .map(|_| {
+                f = a * f + sa * unit();
+                g = b * g + sb * unit();
+                f + g
+            })
+            .collect()
+    }
+
+    #[test]
+    fn monotone_sequence_recovers_the_ar1_value() {
+        // As for the window: τ_int = 9, n = 2×10⁵, the estimate good to ~5 %.
+        let xs = ar1(200_000, 12345);
+        let (err, tau) = monotone_sequence_stderr(&xs);
+        let expect = (9.0 / (1.0 - 0.64) / xs.len() as f64).sqrt();
+        assert!((tau / 9.0 - 1.0).abs() < 0.15, "τ = {tau}");
+        assert!((err / expect - 1.0).abs() < 0.1, "err {err} vs {expect}");
+        assert!(monotone_sequence_stderr(&xs[..7]).0.is_nan());
+    }
+
+    #[test]
+    fn monotone_sequence_follows_a_slow_tail_that_the_window_cuts() {
+        // τ_int = 12.3 (see `fast_and_slow`). The 6τ window stops near lag 32, where the running
+        // sum is ≈ 5.4: its error is ≈ √(5.4/12.3) = 0.66 of the truth. The monotone sequence
+        // sums until the tail's ρ(k) = 0.048 × 0.99^k sinks into the noise of ρ̂ (≈ √(2τ/n) =
+        // 0.011 at n = 2×10⁵, lag ≈ 150), so it keeps ≈ 77 % of the slow part: ≈ 0.91 of the
+        // truth, less a little where a noisy pair ends the sum early. Over 8 series the mean
+        // ratio scatters by ≈ 0.04 (the estimates' own ≈ 10 % over √8); the bands sit 3 of those
+        // from the expected values, and the two can't overlap.
+        let truth = |n: usize| (12.3 * 1.05 / n as f64).sqrt();
+        let (mut window, mut monotone) = (0.0, 0.0);
+        for k in 0..8 {
+            let xs = fast_and_slow(200_000, 77 + k);
+            window += correlated_stderr(&xs).0 / truth(xs.len()) / 8.0;
+            monotone += monotone_sequence_stderr(&xs).0 / truth(xs.len()) / 8.0;
+        }
+        assert!(window < 0.78, "window: {window} of the truth");
+        assert!(
+            (0.78..1.05).contains(&monotone),
+            "monotone: {monotone} of the truth"
+        );
     }
 
     #[test]
