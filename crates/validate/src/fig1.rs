@@ -182,7 +182,10 @@ pub struct Fig1Report {
 /// √(2τ/(N_p T)), and τ, the relaxation time of the φ fluctuations, does not depend on φ̄
 /// (drift and noise both scale with φ̄(1 − φ̄)), so the three rows estimate one σ. A single
 /// short series' τ_int is rough (the quick runs hold ~50 τ): over five seeds of `--quick` the
-/// rows scattered 1.1–1.3× their own errors and the lowest of them failed 2 runs in 5.
+/// rows scattered 1.1–1.3× their own errors and the lowest of them failed 2 runs in 5. Each
+/// row's σ sums its correlation by Geyer's monotone sequence
+/// ([`mesomix_engine::stats::monotone_sequence_stderr`]): the 6τ window cut a slow tail of the
+/// moving m = 200 rows (1.24× scatter over ten seeds) and scattered twice as much.
 fn judged(mut rows: Vec<Fig1Row>) -> Fig1Report {
     let pooled = |r: &Fig1Row| {
         let same: Vec<f64> = rows
