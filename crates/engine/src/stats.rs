@@ -202,6 +202,24 @@ fn estimate(x: &[f64], width: f64) -> Estimate {
     }
 }
 
+/// The deviations x − x̄ of a series from its mean.
+pub fn deviations(x: &[f64]) -> Vec<f64> {
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    x.iter().map(|v| v - mean).collect()
+}
+
+/// The autocovariance at lag `k` of deviations `d` from the mean, Σ_t d_t d_{t+k} / n (the
+/// biased estimate, which keeps the sequence positive definite); `k` < n.
+pub fn autocovariance(d: &[f64], k: usize) -> f64 {
+    let n = d.len();
+    d[..n - k]
+        .iter()
+        .zip(&d[k..])
+        .map(|(a, b)| a * b)
+        .sum::<f64>()
+        / n as f64
+}
+
 /// Standard error of the mean of a correlated series, with its integrated autocorrelation time
 /// τ_int = 1 + 2 Σ_k ρ(k) estimated with Sokal's automatic window (sum up to the first lag
 /// M ≥ 6 τ_int(M)). Returns (standard error, τ_int in entries). For fewer than 8 entries the
@@ -211,20 +229,14 @@ pub fn correlated_stderr(x: &[f64]) -> (f64, f64) {
     if n < 8 {
         return (f64::NAN, f64::NAN);
     }
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let d: Vec<f64> = x.iter().map(|v| v - mean).collect();
+    let d = deviations(x);
     let c0 = d.iter().map(|v| v * v).sum::<f64>() / n as f64;
     if c0 <= 0.0 {
         return (0.0, 1.0);
     }
     let mut tau = 1.0;
     for k in 1..n / 2 {
-        let ck = d[..n - k]
-            .iter()
-            .zip(&d[k..])
-            .map(|(a, b)| a * b)
-            .sum::<f64>()
-            / n as f64;
+        let ck = autocovariance(&d, k);
         tau += 2.0 * ck / c0;
         if k as f64 >= 6.0 * tau {
             break;
@@ -243,25 +255,18 @@ pub fn correlated_stderr(x: &[f64]) -> (f64, f64) {
 /// Unlike the fixed window of [`correlated_stderr`] (lag M ≥ 6 τ_int) it keeps summing as long
 /// as the correlation stays positive, so a slow tail of small weight behind a fast decay is
 /// followed instead of cut, and its estimate scatters about half as much on the same series.
-/// Used where that tail was measured: the variance of φ over a mass group, whose fluctuations
-/// hold a slow part from the box's longest diffusive modes (docs/validation.md, Fig. 1 case 2).
+/// Used for the variance of φ over a mass group, where the window's cut was measured to matter
+/// (Fig. 1 case 2 at m = 200: docs/validation.md, the seed table).
 /// The lags are summed directly, O(n M) for a stop at lag M (the stop is a few τ_int for a
-/// stationary series, n/2 at most).
+/// stationary series, n/2 at most). `mesomix_validate::verdict::pooled_tau` sums the mean ρ(k)
+/// of several series the same way.
 pub fn monotone_sequence_stderr(x: &[f64]) -> (f64, f64) {
     let n = x.len();
     if n < 8 {
         return (f64::NAN, f64::NAN);
     }
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let d: Vec<f64> = x.iter().map(|v| v - mean).collect();
-    let gamma = |k: usize| {
-        d[..n - k]
-            .iter()
-            .zip(&d[k..])
-            .map(|(a, b)| a * b)
-            .sum::<f64>()
-            / n as f64
-    };
+    let d = deviations(x);
+    let gamma = |k: usize| autocovariance(&d, k);
     let c0 = gamma(0);
     if c0 <= 0.0 {
         return (0.0, 1.0);

@@ -220,10 +220,8 @@ pub fn pooled_tau(series: &[&[f64]]) -> f64 {
     let centred: Vec<(Vec<f64>, f64)> = usable
         .iter()
         .map(|s| {
-            let n = s.len() as f64;
-            let m = s.iter().sum::<f64>() / n;
-            let d: Vec<f64> = s.iter().map(|v| v - m).collect();
-            let c0 = d.iter().map(|v| v * v).sum::<f64>() / n;
+            let d = mesomix_engine::stats::deviations(s);
+            let c0 = d.iter().map(|v| v * v).sum::<f64>() / s.len() as f64;
             (d, c0)
         })
         .collect();
@@ -234,14 +232,7 @@ pub fn pooled_tau(series: &[&[f64]]) -> f64 {
                 if *c0 <= 0.0 {
                     return 0.0;
                 }
-                let n = d.len();
-                d[..n - k]
-                    .iter()
-                    .zip(&d[k..])
-                    .map(|(a, b)| a * b)
-                    .sum::<f64>()
-                    / n as f64
-                    / c0
+                mesomix_engine::stats::autocovariance(d, k) / c0
             })
             .sum::<f64>()
             / centred.len() as f64
