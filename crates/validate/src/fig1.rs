@@ -6,8 +6,9 @@
 //! **Deviation** is measured variance / (Eq. (31) × finite-system factor) − 1, where the factor
 //! 1 − m²σ²/Σ_k m_k²σ_k² (≈ 1 − 1/N) is the exact effect of fixing the total solute in a box of N
 //! particles (MODEL §4.4); it removes a −0.2 % (N = 512) / −0.1 % (N = 1000) offset that is a
-//! property of the finite box, not of the method. Its sampling error σ is from the integrated autocorrelation time of the per-sample
-//! variance estimate (Sokal's window), so it stays honest for short runs.
+//! property of the finite box, not of the method. Its sampling error σ is from the integrated
+//! autocorrelation time of the per-sample variance estimate (Geyer's monotone sequence), so it
+//! stays honest for short runs.
 //!
 //! **Tolerances** (MODEL §4.4; judged by [`crate::verdict`]): `generic` is held to its exact law
 //! within q σ; `paper` (no closed form) to the paper's reported value within q σ + 1 % (m = 25)
@@ -184,8 +185,9 @@ pub struct Fig1Report {
 /// short series' τ_int is rough (the quick runs hold ~50 τ): over five seeds of `--quick` the
 /// rows scattered 1.1–1.3× their own errors and the lowest of them failed 2 runs in 5. Each
 /// row's σ sums its correlation by Geyer's monotone sequence
-/// ([`mesomix_engine::stats::monotone_sequence_stderr`]): the 6τ window cut a slow tail of the
-/// moving m = 200 rows (1.24× scatter over ten seeds) and scattered twice as much.
+/// ([`mesomix_engine::stats::monotone_sequence_stderr`]): with the 6τ window the moving m = 200
+/// rows scattered 1.24× their σ over ten seeds, with it 1.14× over fourteen, and its σ scatters
+/// about half as much from run to run (docs/validation.md, the seed table).
 fn judged(mut rows: Vec<Fig1Row>) -> Fig1Report {
     let pooled = |r: &Fig1Row| {
         let same: Vec<f64> = rows
