@@ -258,8 +258,8 @@ pub fn correlated_stderr(x: &[f64]) -> (f64, f64) {
 /// Used for the variance of φ over a mass group, where the window's cut was measured to matter
 /// (Fig. 1 case 2 at m = 200: docs/validation.md, the seed table).
 /// The lags are summed directly, O(n M) for a stop at lag M (the stop is a few τ_int for a
-/// stationary series, n/2 at most). `mesomix_validate::verdict::pooled_tau` sums the mean ρ(k)
-/// of several series the same way.
+/// stationary series, n/2 at most). The sum is [`monotone_pair_sum`], which
+/// `mesomix_validate::verdict::pooled_tau` also uses on the mean ρ(k) of several series.
 pub fn monotone_sequence_stderr(x: &[f64]) -> (f64, f64) {
     let n = x.len();
     if n < 8 {
@@ -271,20 +271,27 @@ pub fn monotone_sequence_stderr(x: &[f64]) -> (f64, f64) {
     if c0 <= 0.0 {
         return (0.0, 1.0);
     }
+    // Lags up to n/2: the pairs (2m, 2m + 1) with 2m + 1 < n/2.
+    let sum = monotone_pair_sum((n / 2) / 2, gamma);
+    let tau = ((2.0 * sum - c0) / c0).max(1.0);
+    ((c0 * tau / n as f64).sqrt(), tau)
+}
+
+/// Geyer's initial monotone sum of a correlation sequence `f` (autocovariances or
+/// autocorrelations by lag): Σ_m Γ_m over the first `pairs` pairs Γ_m = f(2m) + f(2m + 1), up to
+/// the first Γ_m ≤ 0, each capped by the one before (non-increasing).
+pub fn monotone_pair_sum(pairs: usize, f: impl Fn(usize) -> f64) -> f64 {
     let mut sum = 0.0;
     let mut cap = f64::INFINITY;
-    let mut m = 0;
-    while 2 * m + 1 < n / 2 {
-        let pair = if m == 0 { c0 } else { gamma(2 * m) } + gamma(2 * m + 1);
+    for m in 0..pairs {
+        let pair = f(2 * m) + f(2 * m + 1);
         if pair <= 0.0 {
             break;
         }
         cap = cap.min(pair);
         sum += cap;
-        m += 1;
     }
-    let tau = ((2.0 * sum - c0) / c0).max(1.0);
-    ((c0 * tau / n as f64).sqrt(), tau)
+    sum
 }
 
 /// A fixed-range histogram.

@@ -237,19 +237,8 @@ pub fn pooled_tau(series: &[&[f64]]) -> f64 {
             .sum::<f64>()
             / centred.len() as f64
     };
-    let mut sum = 0.0;
-    let mut last = f64::INFINITY;
-    for m in 0..n_min / 2 {
-        if 2 * m + 1 >= n_min {
-            break;
-        }
-        let gamma = (rho(2 * m) + rho(2 * m + 1)).min(last);
-        if gamma <= 0.0 {
-            break;
-        }
-        sum += gamma;
-        last = gamma;
-    }
+    // m < n_min/2 keeps 2m + 1 < n_min.
+    let sum = mesomix_engine::stats::monotone_pair_sum(n_min / 2, rho);
     (2.0 * sum - 1.0).max(1.0)
 }
 
