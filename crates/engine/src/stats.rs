@@ -246,52 +246,103 @@ pub fn correlated_stderr(x: &[f64]) -> (f64, f64) {
     ((c0 * tau / n as f64).sqrt(), tau)
 }
 
+/// The standard error of the mean of one correlated series, with what it rests on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeriesError {
+    /// Standard error of the mean.
+    pub stderr: f64,
+    /// Integrated autocorrelation time τ_int, in entries (≥ 1).
+    pub tau: f64,
+    /// Effective degrees of freedom of the error's own estimate, ν = n/(2M + 1) for a sum to lag
+    /// M (Madras & Sokal, J. Stat. Phys. 50, 109 (1988): var(τ̂)/τ² ≈ 2(2M + 1)/n, so the
+    /// estimated variance of the mean scatters like a χ²_ν/ν). A check |x̄ − μ| ≤ q σ̂ is
+    /// calibrated with Student's t(ν) for q.
+    pub dof: f64,
+}
+
 /// Standard error of the mean of a correlated series from Geyer's initial monotone sequence
 /// (Geyer, Stat. Sci. 7, 473 (1992)): with autocovariances γ(k), the pair sums Γ_m = γ(2m) +
 /// γ(2m + 1) are summed while positive, each capped by the one before (for a reversible process
-/// they are positive and decreasing), and var(x̄) = (2 Σ Γ_m − γ(0)) / n. Returns (standard
-/// error, τ_int in entries), τ_int = (2 Σ Γ_m − γ(0)) / γ(0) ≥ 1; NaN for fewer than 8 entries.
+/// they are positive and decreasing), and var(x̄) = C/n with C = 2 Σ Γ_m − γ(0), the sum over
+/// lags |k| ≤ M, with Wolff's correction for the mean's subtraction. Returns (standard error,
+/// τ_int in entries), τ_int = C/γ(0) ≥ 1; NaN for fewer than 8 entries.
+/// [`monotone_sequence_error`] (which this calls) also gives the error's degrees of freedom.
 ///
 /// Unlike the fixed window of [`correlated_stderr`] (lag M ≥ 6 τ_int) it keeps summing as long
 /// as the correlation stays positive, so a slow tail of small weight behind a fast decay is
 /// followed instead of cut, and its estimate scatters about half as much on the same series.
 /// Used for the variance of φ over a mass group, where the window's cut was measured to matter
 /// (Fig. 1 case 2 at m = 200: docs/validation.md, the seed table).
+pub fn monotone_sequence_stderr(x: &[f64]) -> (f64, f64) {
+    let e = monotone_sequence_error(x);
+    (e.stderr, e.tau)
+}
+
+/// [`monotone_sequence_stderr`] with Wolff's correction for the mean's subtraction and the
+/// error's degrees of freedom ([`SeriesError::dof`]).
+///
+/// Each γ̂(k) about the sample mean is low by ≈ var(x̄) = C/n, so the sum over the 2M + 1 lags is
+/// low by (2M + 1) C/n: C is estimated as Ĉ (1 + (2M + 1)/n) (Wolff, Comput. Phys. Commun. 156,
+/// 143 (2004), Eq. (49)). On AR(1) series of the quick Fig. 1 runs' shape (n = 5000, τ_int =
+/// 136: ν ≈ 12) the uncorrected var(x̄) is 0.95 of the truth, the corrected 1.07–1.11 (the
+/// adaptive stop has a bias of its own); a check at the normal quantile fails 1.6× its rate at
+/// 5 % and 3.3× at 0.28 %, one at Student's t(ν) with the corrected σ 1.0× and 0.7× (the test
+/// `short_correlated_series_judged_at_their_dof_fail_at_the_promised_rate` in
+/// `mesomix_validate::verdict`; docs/validation.md).
 /// The lags are summed directly, O(n M) for a stop at lag M (the stop is a few τ_int for a
 /// stationary series, n/2 at most). The sum is [`monotone_pair_sum`], which
 /// `mesomix_validate::verdict::pooled_tau` also uses on the mean ρ(k) of several series.
-pub fn monotone_sequence_stderr(x: &[f64]) -> (f64, f64) {
+pub fn monotone_sequence_error(x: &[f64]) -> SeriesError {
     let n = x.len();
     if n < 8 {
-        return (f64::NAN, f64::NAN);
+        return SeriesError {
+            stderr: f64::NAN,
+            tau: f64::NAN,
+            dof: f64::NAN,
+        };
     }
     let d = deviations(x);
     let gamma = |k: usize| autocovariance(&d, k);
     let c0 = gamma(0);
     if c0 <= 0.0 {
-        return (0.0, 1.0);
+        return SeriesError {
+            stderr: 0.0,
+            tau: 1.0,
+            dof: f64::INFINITY,
+        };
     }
     // Lags up to n/2: the pairs (2m, 2m + 1) with 2m + 1 < n/2.
-    let sum = monotone_pair_sum((n / 2) / 2, gamma);
-    let tau = ((2.0 * sum - c0) / c0).max(1.0);
-    ((c0 * tau / n as f64).sqrt(), tau)
+    let (sum, pairs) = monotone_pair_sum_counted((n / 2) / 2, gamma);
+    let lags = (2 * pairs.max(1) - 1) as f64;
+    let span = (2.0 * lags + 1.0) / n as f64;
+    let tau = ((2.0 * sum - c0) / c0).max(1.0) * (1.0 + span);
+    SeriesError {
+        stderr: (c0 * tau / n as f64).sqrt(),
+        tau,
+        dof: 1.0 / span,
+    }
 }
 
 /// Geyer's initial monotone sum of a correlation sequence `f` (autocovariances or
 /// autocorrelations by lag): Σ_m Γ_m over the first `pairs` pairs Γ_m = f(2m) + f(2m + 1), up to
 /// the first Γ_m ≤ 0, each capped by the one before (non-increasing).
 pub fn monotone_pair_sum(pairs: usize, f: impl Fn(usize) -> f64) -> f64 {
+    monotone_pair_sum_counted(pairs, f).0
+}
+
+/// [`monotone_pair_sum`] and the number of pairs it summed.
+fn monotone_pair_sum_counted(pairs: usize, f: impl Fn(usize) -> f64) -> (f64, usize) {
     let mut sum = 0.0;
     let mut cap = f64::INFINITY;
     for m in 0..pairs {
         let pair = f(2 * m) + f(2 * m + 1);
         if pair <= 0.0 {
-            break;
+            return (sum, m);
         }
         cap = cap.min(pair);
         sum += cap;
     }
-    sum
+    (sum, pairs)
 }
 
 /// A fixed-range histogram.
@@ -384,6 +435,9 @@ pub struct GroupResult {
     pub phi_variance_stderr: f64,
     /// Integrated autocorrelation time of the variance estimator, in samples.
     pub variance_autocorrelation_samples: f64,
+    /// Effective degrees of freedom of `phi_variance_stderr` ([`SeriesError::dof`]): judge the
+    /// variance with Student's t at this ν.
+    pub phi_variance_dof: f64,
     /// The histogram.
     pub histogram: Histogram,
 }
@@ -504,7 +558,7 @@ impl GroupAccumulator {
         // Delta method: V = ⟨φ²⟩ − ⟨φ⟩² is linearised as u_t = m2_t − 2⟨φ⟩ m1_t.
         let u: Vec<f64> = bins.iter().map(|b| b.1 - 2.0 * mean * b.0).collect();
         let m1: Vec<f64> = bins.iter().map(|b| b.0).collect();
-        let (var_err, tau) = monotone_sequence_stderr(&u);
+        let var_err = monotone_sequence_error(&u);
         let w = self.series.width as f64;
         GroupResult {
             mass: self.mass,
@@ -512,8 +566,9 @@ impl GroupAccumulator {
             phi_mean: mean,
             phi_mean_stderr: correlated_stderr(&m1).0,
             phi_variance: m2 - mean * mean,
-            phi_variance_stderr: var_err,
-            variance_autocorrelation_samples: tau * w,
+            phi_variance_stderr: var_err.stderr,
+            variance_autocorrelation_samples: var_err.tau * w,
+            phi_variance_dof: var_err.dof,
             histogram: self.histogram.clone(),
         }
     }

@@ -25,8 +25,13 @@ pub struct GroupSummary {
     pub phi_mean_exact: f64,
     /// Measured ⟨φ²⟩ − ⟨φ⟩².
     pub phi_variance: f64,
-    /// Its standard error (block averages).
+    /// Its standard error (Geyer's monotone sequence with Wolff's correction,
+    /// `mesomix_engine::stats::monotone_sequence_error`).
     pub phi_variance_stderr: f64,
+    /// The effective degrees of freedom ν of `phi_variance_stderr`: a deviation d is consistent
+    /// with theory at level α when |d| ≤ t_ν(1 − α/2) σ (Student's t; ν is n/(2M + 1) for a
+    /// correlation summed to lag M, ~10–30 for the quick validations, large for long runs).
+    pub phi_variance_dof: f64,
     /// Eq. (31): φ̄(1−φ̄) m_0/m.
     pub phi_variance_eq31: f64,
     /// Exact stationary law of the scheme (MODEL §4.4) with the finite-system factor.
@@ -309,6 +314,7 @@ impl Summary {
                 phi_mean_exact: p.moments.mean,
                 phi_variance: g.phi_variance,
                 phi_variance_stderr: g.phi_variance_stderr,
+                phi_variance_dof: g.phi_variance_dof,
                 phi_variance_eq31: e31,
                 phi_variance_exact: p.variance_finite,
                 variance_deviation: g.phi_variance / e31 - 1.0,

@@ -136,6 +136,11 @@ pub struct Fig1Row {
     pub deviation: f64,
     /// Its standard error.
     pub deviation_stderr: f64,
+    /// The effective degrees of freedom of `deviation_stderr`
+    /// ([`mesomix_engine::stats::SeriesError::dof`]); absent in a `fig1.json` written before
+    /// it was recorded (then judged with the normal quantile, as it was).
+    #[serde(default)]
+    pub deviation_dof: Option<f64>,
     /// Exact-law prediction (infinite system) for the scheme's entropy.
     pub exact: f64,
     /// The paper's reported deviation.
@@ -189,13 +194,23 @@ pub struct Fig1Report {
 /// rows scattered 1.24× their σ over ten seeds, with it 1.14× over fourteen, and its σ scatters
 /// about half as much from run to run (docs/validation.md, the seed table).
 fn judged(mut rows: Vec<Fig1Row>) -> Fig1Report {
+    // σ² averaged over the rows of one scheme and mass; its degrees of freedom by
+    // Welch–Satterthwaite, (Σ σ_k²)² / Σ (σ_k⁴/ν_k).
     let pooled = |r: &Fig1Row| {
-        let same: Vec<f64> = rows
+        let same: Vec<(f64, Option<f64>)> = rows
             .iter()
             .filter(|o| o.scheme == r.scheme && o.mass == r.mass)
-            .map(|o| o.deviation_stderr.powi(2))
+            .map(|o| (o.deviation_stderr.powi(2), o.deviation_dof))
             .collect();
-        (same.iter().sum::<f64>() / same.len().max(1) as f64).sqrt()
+        let sum: f64 = same.iter().map(|s| s.0).sum();
+        let source = same
+            .iter()
+            .map(|&(v, dof)| dof.map(|nu| v * v / nu))
+            .sum::<Option<f64>>()
+            .map_or(ErrorSource::Series, |d| {
+                ErrorSource::Correlated(sum * sum / d)
+            });
+        ((sum / same.len().max(1) as f64).sqrt(), source)
     };
     let mut checks: Vec<Check> = rows
         .iter()
@@ -205,13 +220,14 @@ fn judged(mut rows: Vec<Fig1Row>) -> Fig1Report {
             } else {
                 0.0
             };
+            let (stderr, source) = pooled(r);
             Check::new(
                 format!("{}/{} m = {} φ̄ = {}", r.scheme, r.entropy, r.mass, r.phi),
                 r.deviation - r.reference,
-                pooled(r),
+                stderr,
                 allowance,
                 allowance + 0.03,
-                ErrorSource::Series,
+                source,
             )
         })
         .collect();
@@ -329,6 +345,7 @@ fn row(out: &RunOutcome, scheme: &str, entropy: &str, m: &MassCase, phi: f64) ->
         phi_mean: g.phi_mean,
         deviation,
         deviation_stderr,
+        deviation_dof: Some(g.phi_variance_dof),
         exact,
         paper,
         reference,

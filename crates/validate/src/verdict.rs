@@ -63,6 +63,12 @@ pub enum ErrorSource {
     Series,
     /// The scatter of this many replicas: Student's t with one fewer degrees of freedom.
     Replicas(usize),
+    /// A τ_int error from a correlated series whose own estimate has this many effective
+    /// degrees of freedom ν ([`mesomix_engine::stats::SeriesError::dof`], n/(2M + 1) for a sum
+    /// to lag M): Student's t(ν), the normal quantile for ν = ∞ (a series far longer than its
+    /// correlation). A short series' σ̂ scatters, and the normal quantile then fails correct
+    /// code more often than it promises (3.3× at ν ≈ 12, the quick Fig. 1 runs).
+    Correlated(f64),
 }
 
 /// One check, judged by [`judge`].
@@ -123,6 +129,11 @@ pub fn quantile(alpha: f64, source: ErrorSource) -> f64 {
             .map(|t| t.inverse_cdf(p))
             .unwrap_or(f64::INFINITY),
         ErrorSource::Replicas(_) => f64::INFINITY,
+        ErrorSource::Correlated(nu) if nu.is_infinite() => quantile(alpha, ErrorSource::Series),
+        ErrorSource::Correlated(nu) if nu > 0.0 => StudentsT::new(0.0, 1.0, nu)
+            .map(|t| t.inverse_cdf(p))
+            .unwrap_or(f64::INFINITY),
+        ErrorSource::Correlated(_) => f64::INFINITY,
     }
 }
 
@@ -297,6 +308,15 @@ mod tests {
             assert!((quantile(a, s) - q).abs() < 2e-3, "{a} {s:?}");
         }
         assert!(quantile(0.05, ErrorSource::Replicas(1)).is_infinite());
+        // t(12) and t(30) at 5 % (tables: 2.179, 2.042); ν = ∞ is the normal; ν unknown refuses.
+        assert!((quantile(0.05, ErrorSource::Correlated(12.0)) - 2.179).abs() < 1e-3);
+        assert!((quantile(0.05, ErrorSource::Correlated(30.0)) - 2.042).abs() < 1e-3);
+        let normal = quantile(0.05, ErrorSource::Series);
+        assert_eq!(
+            quantile(0.05, ErrorSource::Correlated(f64::INFINITY)),
+            normal
+        );
+        assert!(quantile(0.05, ErrorSource::Correlated(f64::NAN)).is_infinite());
     }
 
     #[test]
@@ -387,5 +407,51 @@ mod tests {
         let (e, k2) = scaled_to_scatter(&wide, &err);
         assert!((k2 / k - 2.0).abs() < 1e-12);
         assert!((e[0] - 0.01 * k2).abs() < 1e-15);
+    }
+
+    #[test]
+    fn short_correlated_series_judged_at_their_dof_fail_at_the_promised_rate() {
+        // AR(1) x_t = a x_{t−1} + u_t with a = exp(−1/68): τ_int = (1 + a)/(1 − a) = 135.5
+        // entries, n = 5000 — the shape of a quick Fig. 1 row's series (ν = n/(2M + 1) ≈ 12).
+        // The true mean is 0, so over R = 1000 independent series |x̄| > t_ν(0.975) σ̂ should
+        // happen 5 % of the time: 50 ± 6.9 (binomial); the band is ±3 of those. The normal
+        // quantile fails these series 8.0 % of the time with the corrected σ̂ (80 of 1000: outside
+        // the band) and 7.7 % with the uncorrected one (measured on 4000 others).
+        let a = (-1.0f64 / 68.0).exp();
+        let (n, runs) = (5000, 1000);
+        let white = normals(2026, runs * (n + 400));
+        let (mut fails, mut ratio) = (0, 0.0);
+        // Var(x̄) of the stationary process: σ_x²/n [τ_int − 2a(1 − aⁿ)/(n(1 − a)²)].
+        let sx2 = 1.0 / (1.0 - a * a);
+        let nf = n as f64;
+        let truth = sx2 / nf
+            * ((1.0 + a) / (1.0 - a)
+                - 2.0 * a * (1.0 - a.powi(n as i32)) / (nf * (1.0 - a).powi(2)));
+        for r in 0..runs {
+            let mut x = 0.0;
+            let series: Vec<f64> = white[r * (n + 400)..(r + 1) * (n + 400)]
+                .iter()
+                .map(|u| {
+                    x = a * x + u;
+                    x
+                })
+                .skip(400)
+                .collect();
+            let e = mesomix_engine::stats::monotone_sequence_error(&series);
+            let mean = series.iter().sum::<f64>() / nf;
+            let q = quantile(0.05, ErrorSource::Correlated(e.dof));
+            fails += usize::from(mean.abs() > q * e.stderr);
+            ratio += e.stderr.powi(2) / truth / runs as f64;
+        }
+        assert!(
+            (29..=71).contains(&fails),
+            "{fails} of {runs} beyond t_ν at 5 %"
+        );
+        // The corrected variance of the mean within 10 % of the truth (its mean over the runs
+        // scatters ±1.3 %; Wolff's correction measured +7 % on this shape, the raw sum −5 %).
+        assert!(
+            (0.9..1.15).contains(&ratio),
+            "var(x̄) estimate / truth = {ratio}"
+        );
     }
 }
