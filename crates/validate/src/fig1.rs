@@ -13,7 +13,8 @@
 //! **Tolerances** (MODEL §4.4; judged by [`crate::verdict`]): `generic` is held to its exact law
 //! within q σ; `paper` (no closed form) to the paper's reported value within q σ + 1 % (m = 25)
 //! or q σ + 0.3 % (m ≥ 100), the allowance for its linearisation error; q is the rows' share of
-//! the table's 5 % false-failure rate and σ is pooled over the three φ̄ of a scheme and mass.
+//! the table's 5 % false-failure rate (Student's t at σ's own degrees of freedom) and σ is
+//! pooled over the three φ̄ of a scheme and mass.
 //!
 //! **Run lengths** are chosen so that σ ≤ 0.3 % (full: 0.17–0.26 % measured) or ≈ 0.9 %
 //! (`--quick`): the relative standard error of a variance is √(2τ/(N_p T)) with τ ≈ 1/(2k), k
@@ -192,7 +193,10 @@ pub struct Fig1Report {
 /// row's σ sums its correlation by Geyer's monotone sequence
 /// ([`mesomix_engine::stats::monotone_sequence_stderr`]): with the 6τ window the moving m = 200
 /// rows scattered 1.24× their σ over ten seeds, with it 1.14× over fourteen, and its σ scatters
-/// about half as much from run to run (docs/validation.md, the seed table).
+/// about half as much from run to run (docs/validation.md, the seed table). q is Student's t at
+/// the pooled σ's degrees of freedom (each row's ν = n/(2M + 1), combined by
+/// Welch–Satterthwaite; `ErrorSource::Correlated`): a quick row's σ is itself uncertain by
+/// ±20–30 %, and the normal quantile then fails correct rows several times its share.
 fn judged(mut rows: Vec<Fig1Row>) -> Fig1Report {
     // σ² averaged over the rows of one scheme and mass; its degrees of freedom by
     // Welch–Satterthwaite, (Σ σ_k²)² / Σ (σ_k⁴/ν_k).
