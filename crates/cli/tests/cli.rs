@@ -151,7 +151,9 @@ fn run_writes_the_summary_contract() {
         assert!(g.get(key).is_some(), "group lacks `{key}`");
     }
     // The variance's error comes with its own degrees of freedom (a number ≥ 1).
-    let dof = g["phi_variance_dof"].as_f64().expect("phi_variance_dof is a number");
+    let dof = g["phi_variance_dof"]
+        .as_f64()
+        .expect("phi_variance_dof is a number");
     assert!(dof >= 1.0, "phi_variance_dof = {dof}");
     assert_eq!(g["mass"], 25.0);
     for f in [
