@@ -278,8 +278,8 @@ pub fn monotone_sequence_stderr(x: &[f64]) -> (f64, f64) {
     (e.stderr, e.tau)
 }
 
-/// [`monotone_sequence_stderr`] with Wolff's correction for the mean's subtraction and the
-/// error's degrees of freedom ([`SeriesError::dof`]).
+/// The whole estimate behind [`monotone_sequence_stderr`]: σ and τ_int with Wolff's correction
+/// for the mean's subtraction, and the error's degrees of freedom ([`SeriesError::dof`]).
 ///
 /// Each γ̂(k) about the sample mean is low by ≈ var(x̄) = C/n, so the sum over the 2M + 1 lags is
 /// low by (2M + 1) C/n: C is estimated as Ĉ (1 + (2M + 1)/n) (Wolff, Comput. Phys. Commun. 156,

@@ -121,19 +121,18 @@ impl Check {
 /// Two-sided quantile at rate `alpha` (the probability that a correct |d|/σ exceeds it).
 pub fn quantile(alpha: f64, source: ErrorSource) -> f64 {
     let p = 1.0 - 0.5 * alpha;
+    let student = |nu: f64| {
+        StudentsT::new(0.0, 1.0, nu)
+            .map(|t| t.inverse_cdf(p))
+            .unwrap_or(f64::INFINITY)
+    };
     match source {
-        ErrorSource::Series => Normal::new(0.0, 1.0)
+        ErrorSource::Series | ErrorSource::Correlated(f64::INFINITY) => Normal::new(0.0, 1.0)
             .map(|n| n.inverse_cdf(p))
             .unwrap_or(f64::INFINITY),
-        ErrorSource::Replicas(r) if r >= 2 => StudentsT::new(0.0, 1.0, (r - 1) as f64)
-            .map(|t| t.inverse_cdf(p))
-            .unwrap_or(f64::INFINITY),
-        ErrorSource::Replicas(_) => f64::INFINITY,
-        ErrorSource::Correlated(nu) if nu.is_infinite() => quantile(alpha, ErrorSource::Series),
-        ErrorSource::Correlated(nu) if nu > 0.0 => StudentsT::new(0.0, 1.0, nu)
-            .map(|t| t.inverse_cdf(p))
-            .unwrap_or(f64::INFINITY),
-        ErrorSource::Correlated(_) => f64::INFINITY,
+        ErrorSource::Replicas(r) if r >= 2 => student((r - 1) as f64),
+        ErrorSource::Correlated(nu) if nu > 0.0 => student(nu),
+        ErrorSource::Replicas(_) | ErrorSource::Correlated(_) => f64::INFINITY,
     }
 }
 
