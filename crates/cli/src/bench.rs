@@ -195,6 +195,7 @@ pub fn spec(kind: Kind, side: usize) -> SimSpec {
             diffusivity: 1.0,
             molecule_mass: 1.0,
             bounds: BoundsPolicy::Substep { max_depth: 12 },
+            antithetic: false,
         }),
         lattices: vec![LatticeSpec {
             lo: [0.0; 3],

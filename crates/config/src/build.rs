@@ -261,6 +261,7 @@ fn solute(c: Option<&Values>, fluid: Option<&FluidParams>) -> Option<Option<Solu
         },
         _ => return None,
     };
+    let antithetic = c.bool("antithetic")?;
     let fluid = fluid?;
     Some(Some(SoluteParams {
         scheme,
@@ -269,6 +270,7 @@ fn solute(c: Option<&Values>, fluid: Option<&FluidParams>) -> Option<Option<Solu
         diffusivity: fluid.diffusivity,
         molecule_mass: fluid.molecule_mass,
         bounds,
+        antithetic,
     }))
 }
 

@@ -696,6 +696,22 @@ pub(crate) const KEYS: &[KeyDesc] = &[
               with a few solute molecules per particle (m = 25, φ̄ = 0.1) depths above 20 occur.",
         hint: "30 is the default; a run that needs more than 50 halvings should use a smaller run.dt",
     },
+    KeyDesc {
+        section: "concentration",
+        key: "antithetic",
+        ty: Ty::Bool,
+        default: Default::Bool(false),
+        range: Range::ANY,
+        example: "true",
+        doc: "If true, every solute noise increment has its sign flipped (ξ_ij → −ξ_ij, MODEL \
+              §4.2): the run is the *antithetic partner* of the same run with `false`. The \
+              momentum noise is untouched, so where nothing that moves the particles reads φ \
+              (one EOS, events that do not read φ) both runs have the same positions, and the \
+              average of a φ statistic over the pair cancels the noise to first order \
+              (variance reduction; docs/validation.md, Sec. V's `paper` offset). Each run on \
+              its own samples the same law.",
+        hint: "false is the default; use true only for the second run of an antithetic pair",
+    },
     // [kernel]
     KeyDesc {
         section: "kernel",

@@ -117,6 +117,7 @@ impl Case {
                 diffusivity: 1.0,
                 molecule_mass: 1.0,
                 bounds: BoundsPolicy::Substep { max_depth: 12 },
+                antithetic: false,
             }),
             lattices: vec![self.lattice()],
             run: RunParams {

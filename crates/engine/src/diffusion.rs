@@ -22,7 +22,8 @@ use rayon::prelude::*;
 pub struct SolutePairs {
     /// c_ij = m_i m_j F(r_ij, h_ij)/(ρ_i ρ_j), the common factor of drift and noise.
     pub coeff: Vec<f64>,
-    /// +1 if tag_i < tag_j, else −1: the pair noise ξ_ij is +ξ on the smaller tag (Eq. (8)).
+    /// +1 if tag_i < tag_j, else −1: the pair noise ξ_ij is +ξ on the smaller tag (Eq. (8));
+    /// times −1 in an antithetic run ([`SoluteParams::noise_sign`]).
     pub orient: Vec<f64>,
     /// Philox counter of the pair (tags and image in the smaller tag's frame).
     pub counter: Vec<u128>,
@@ -32,12 +33,14 @@ pub struct SolutePairs {
 }
 
 impl SolutePairs {
-    /// Evaluate the pair constants from positions, masses, smoothing lengths and densities.
+    /// Evaluate the pair constants from positions, masses, smoothing lengths and densities;
+    /// `noise_sign` as for [`Self::build_keys`].
     pub fn build(
         particles: &Particles,
         pairs: &PairList,
         sim_box: &SimBox,
         kernel: KernelKind,
+        noise_sign: f64,
     ) -> Self {
         let n = pairs.len();
         let (pos, mass, h, rho) = (
@@ -51,7 +54,7 @@ impl SolutePairs {
             keys_of_build: None,
             ..Self::default()
         };
-        out.build_keys(particles, pairs);
+        out.build_keys(particles, pairs, noise_sign);
         out.coeff
             .par_chunks_mut(PAIR_CHUNK)
             .enumerate()
@@ -69,8 +72,10 @@ impl SolutePairs {
     }
 
     /// Fill `orient` and `counter` (functions of the tags and images only, so valid until the
-    /// pair list changes); `coeff` is left as it is.
-    pub fn build_keys(&mut self, particles: &Particles, pairs: &PairList) {
+    /// pair list changes); `coeff` is left as it is. `noise_sign` (±1,
+    /// [`SoluteParams::noise_sign`]) multiplies every orientation, so an antithetic run draws
+    /// −ξ_ij where its partner draws +ξ_ij.
+    pub fn build_keys(&mut self, particles: &Particles, pairs: &PairList, noise_sign: f64) {
         let n = pairs.len();
         let tag = &particles.tag;
         self.orient.resize(n, 0.0);
@@ -83,7 +88,8 @@ impl SolutePairs {
                 for (k, (o, ctr)) in oc.iter_mut().zip(cc.iter_mut()).enumerate() {
                     let p = c * PAIR_CHUNK + k;
                     let (a, b) = (pairs.i[p] as usize, pairs.j[p] as usize);
-                    (*o, *ctr) = oriented_pair_counter(tag[a], tag[b], pairs.image[p]);
+                    let (orient, counter) = oriented_pair_counter(tag[a], tag[b], pairs.image[p]);
+                    (*o, *ctr) = (noise_sign * orient, counter);
                 }
             });
     }
@@ -447,7 +453,7 @@ mod tests {
             });
         }
         ps.tag.copy_from_slice(&tag);
-        sp.build_keys(&ps, &pairs);
+        sp.build_keys(&ps, &pairs, 1.0);
         let ends = [
             WallEnd::None,
             WallEnd::I,
@@ -472,6 +478,7 @@ mod tests {
                     diffusivity: 0.7,
                     molecule_mass: 2.0,
                     bounds: BoundsPolicy::Stop,
+                    antithetic: false,
                 };
                 for bd in [None, Some(&boundary)] {
                     for w in [
@@ -532,6 +539,7 @@ mod tests {
                         diffusivity: 0.7,
                         molecule_mass: 1.0,
                         bounds: BoundsPolicy::Stop,
+                        antithetic: false,
                     };
                     let flux = |phi: &[f64], w: &[f64]| {
                         let mut mu = vec![0.0; np];
@@ -594,7 +602,7 @@ mod tests {
         let cut: Vec<f64> = ps.h.iter().map(|&h| kernel.support(h)).collect();
         let pairs = build_pairs(&ps.pos, &cut, &sim_box).unwrap();
         compute_densities(&mut ps, &pairs, &sim_box, kernel);
-        let sp = SolutePairs::build(&ps, &pairs, &sim_box, kernel);
+        let sp = SolutePairs::build(&ps, &pairs, &sim_box, kernel, 1.0);
         let params = SoluteParams {
             scheme: Scheme::Paper,
             entropy: Entropy::Stirling,
@@ -602,6 +610,7 @@ mod tests {
             diffusivity: 1.0,
             molecule_mass: 1.0,
             bounds: BoundsPolicy::Stop,
+            antithetic: false,
         };
         let mu = vec![0.0; ps.len()];
         let w = vec![0.0; pairs.len()];

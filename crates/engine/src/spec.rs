@@ -71,6 +71,17 @@ pub struct SoluteParams {
     pub molecule_mass: f64,
     /// Bounds policy.
     pub bounds: BoundsPolicy,
+    /// Flip the sign of every solute noise increment (ξ_ij → −ξ_ij): the antithetic partner of
+    /// the same run without it (`concentration.antithetic`). Each run alone samples the same law.
+    pub antithetic: bool,
+}
+
+impl SoluteParams {
+    /// The sign of the solute pair noise: −1 for an antithetic run, else +1 (exactly, so a run
+    /// without it keeps its bits).
+    pub fn noise_sign(&self) -> f64 {
+        if self.antithetic { -1.0 } else { 1.0 }
+    }
 }
 
 /// Equation of state p(ρ) (MODEL §3).

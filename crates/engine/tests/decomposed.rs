@@ -38,6 +38,7 @@ fn case2(solute: Option<SoluteIntegrator>, phi: f64) -> SimSpec {
             diffusivity: 1.0,
             molecule_mass: 1.0,
             bounds: BoundsPolicy::Substep { max_depth: 30 },
+            antithetic: false,
         }),
         lattices: vec![LatticeSpec {
             lo: [-2.55; 3],

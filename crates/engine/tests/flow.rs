@@ -30,6 +30,7 @@ fn case2(dt: f64, solute: bool, seed: u64) -> SimSpec {
             diffusivity: 1.0,
             molecule_mass: 1.0,
             bounds: BoundsPolicy::Stop,
+            antithetic: false,
         }),
         lattices: vec![LatticeSpec {
             lo: [0.0; 3],

@@ -50,6 +50,7 @@ fn sec5(width: f64, background_pressure: f64, seed: u64) -> SimSpec {
             diffusivity: 1.0,
             molecule_mass: 1.0,
             bounds: BoundsPolicy::Substep { max_depth: 30 },
+            antithetic: false,
         }),
         lattices: vec![
             lat(0.0, 50.0, 5.0, 100.0, 6.0),
@@ -275,6 +276,60 @@ fn multiscale_trajectory_is_independent_of_thread_count() {
         assert!(one.1 > 0 && one.2 > 0, "grad_h = {grad_h}: {one:?}");
         assert_eq!(one, run(2), "grad_h = {grad_h}");
         assert_eq!(one, run(3), "grad_h = {grad_h}");
+    }
+}
+
+#[test]
+fn an_antithetic_partner_moves_the_same_particles_and_mirrors_phi() {
+    // `concentration.antithetic` flips every solute noise increment. Nothing that moves the
+    // particles or fires an event reads φ, so the partner has the same positions, velocities,
+    // splits and merges, bit for bit; with the `paper` scheme's linear drift, φ − φ̄ is odd in
+    // the noise to first order: after one step from a uniform φ̄ exactly (G_ij is the same in
+    // both), after many to O(ξ²), which is what makes the pair's average a low-variance probe of
+    // the exact ⟨φ_i⟩ = φ̄ (docs/validation.md, Sec. V).
+    let run = |antithetic: bool, steps: u64| {
+        let mut spec = sec5(25.0, 0.0, 11);
+        let solute = spec.solute.as_mut().unwrap();
+        solute.scheme = Scheme::Paper;
+        solute.entropy = Entropy::Stirling;
+        solute.antithetic = antithetic;
+        run_for(spec, steps)
+    };
+    let phi_bar = 0.4;
+    for steps in [1, 300] {
+        let (a, b) = (run(false, steps), run(true, steps));
+        let (ca, cb) = (a.counters(), b.counters());
+        assert_eq!((ca.splits, ca.merges), (cb.splits, cb.merges));
+        assert!(steps == 1 || ca.splits > 0 && ca.merges > 0, "{ca:?}");
+        let (pa, pb) = (a.particles(), b.particles());
+        assert_eq!(pa.tag, pb.tag);
+        assert_eq!(pa.pos, pb.pos);
+        assert_eq!(pa.vel, pb.vel);
+        let fluid: Vec<usize> = pa.fluid_indices().collect();
+        let (mut odd, mut even, mut size) = (0.0_f64, 0.0_f64, 0.0_f64);
+        for &i in &fluid {
+            let (da, db) = (pa.phi[i] - phi_bar, pb.phi[i] - phi_bar);
+            assert!(
+                da != 0.0,
+                "particle {i}: no solute noise after {steps} steps"
+            );
+            odd = odd.max((da + db).abs());
+            even = even.max((da - db).abs());
+            size = size.max(da.abs());
+        }
+        if steps == 1 {
+            // φ̄ ± x rounded: a few ulps of φ̄.
+            assert!(odd < 1e-15, "after one step |δφ⁺ + δφ⁻| ≤ {odd:e}");
+        } else {
+            // The second-order part: |δφ| · |∂ ln G/∂φ| · |δφ| ~ 0.4 · 0.05² ≈ 1e-3 of φ̄'s
+            // scale at most; held to a fifth of the largest |δφ| (it fails if the sign flip is
+            // missing anywhere: then δφ⁺ + δφ⁻ ≈ 2δφ).
+            assert!(
+                odd < 0.2 * size,
+                "|δφ⁺ + δφ⁻| ≤ {odd:e} against |δφ| ≤ {size:e}"
+            );
+        }
+        assert!(even > 0.0);
     }
 }
 

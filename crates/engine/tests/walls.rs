@@ -60,6 +60,7 @@ fn channel(w: f64, l: f64, phi_lo: f64, phi_hi: f64, u_hi: f64, motion: Motion) 
             diffusivity: 1.0,
             molecule_mass: 1.0,
             bounds: BoundsPolicy::Substep { max_depth: 30 },
+            antithetic: false,
         }),
         lattices: vec![
             slab(w, 0.0, WALL, phi_lo, Some(wall(WALL, 1.0, 0.0))),

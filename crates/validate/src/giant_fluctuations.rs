@@ -330,7 +330,7 @@ impl LatticeChannel {
             return Err("the fluid layers are not complete".into());
         }
         let pairs = sim.pairs();
-        let sp = SolutePairs::build(ps, pairs, &spec.sim_box, spec.kernel);
+        let sp = SolutePairs::build(ps, pairs, &spec.sim_box, spec.kernel, 1.0);
         let walls = Walls::from_lattices(&spec.lattices, spec.walls);
         let boundary = PairBoundary::build(ps, pairs, &walls);
         let mut out = Vec::new();

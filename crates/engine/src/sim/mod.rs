@@ -817,11 +817,13 @@ impl Simulation {
     /// Fixed particles: the solute pair constants and wall factors, computed once (positions and
     /// densities never change).
     fn fixed_pair_constants(&mut self) {
+        let noise_sign = self.spec.solute.as_ref().map_or(1.0, |s| s.noise_sign());
         self.solute_pairs = SolutePairs::build(
             &self.particles,
             &self.pairs,
             &self.spec.sim_box,
             self.spec.kernel,
+            noise_sign,
         );
         self.update_boundary();
     }

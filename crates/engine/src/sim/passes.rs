@@ -189,9 +189,9 @@ impl Simulation {
         let ps = &self.particles;
         // Solute pair constants: keys once per list build, c_ij from the force pass's F.
         let sp = &mut self.solute_pairs;
-        if spec.solute.is_some() {
+        if let Some(params) = spec.solute.as_ref() {
             if sp.keys_of_build != Some(self.counters.list_builds) {
-                sp.build_keys(ps, &self.pairs);
+                sp.build_keys(ps, &self.pairs, params.noise_sign());
                 sp.keys_of_build = Some(self.counters.list_builds);
             }
             sp.coeff.resize(self.pairs.len(), 0.0);
