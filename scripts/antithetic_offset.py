@@ -1,0 +1,88 @@
+#!/usr/bin/env python3
+"""The mean φ offset between two mass groups, from antithetic pairs of `mesomix run`.
+
+Usage: python3 scripts/antithetic_offset.py PLUS_DIR MINUS_DIR [PLUS_DIR MINUS_DIR ...]
+
+Each pair is one run and its partner with `concentration.antithetic = true` (every solute noise
+increment's sign flipped, the momentum noise untouched). Where nothing that moves the particles
+reads φ, the two runs have the same positions, velocities, splits and merges (checked here on
+the summaries: kinetic temperature, pressure, splits, merges, final momentum must agree bit for
+bit), and the noise enters φ − φ̄ with opposite signs: the pair's average of a φ statistic keeps
+its expectation and loses the first-order noise. For the `paper` scheme E[φ_i] = φ̄ exactly
+(linear drift, zero-mean noise; docs/validation.md, "Which fine − coarse offset to expect"), so
+the average over pairs of the offset ⟨φ⟩_light − ⟨φ⟩_heavy is a low-variance test of it.
+
+Prints, per pair, the offset of each run and of their average; then the mean over the runs taken
+alone and over the pairs, each with its standard error from the scatter (Student's t with
+n − 1 degrees of freedom; the pairs are independent when their seeds differ). Plain Python 3.
+"""
+
+import json
+import math
+import statistics
+import sys
+from pathlib import Path
+
+SAME_MOTION_KEYS = ["kinetic_temperature", "pressure_mean", "splits", "merges", "momentum_final"]
+
+
+def offset(summary):
+    """⟨φ⟩ of the lightest group minus that of the heaviest, and the two masses."""
+    groups = sorted(summary["groups"], key=lambda g: g["mass"])
+    if len(groups) < 2:
+        sys.exit("antithetic_offset: a summary with fewer than two mass groups")
+    return groups[0]["phi_mean"] - groups[-1]["phi_mean"], groups[0]["mass"], groups[-1]["mass"]
+
+
+def load(d):
+    path = Path(d) / "summary.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        sys.exit(f"antithetic_offset: cannot read {path}: {e}")
+
+
+def antithetic(d):
+    """Whether the run in `d` had `concentration.antithetic = true` (its resolved configuration)."""
+    try:
+        text = (Path(d) / "config.resolved.toml").read_text()
+    except OSError:
+        return None
+    return any(line.split("#")[0].replace(" ", "") == "antithetic=true" for line in text.splitlines())
+
+
+def mean_and_error(xs):
+    m = statistics.fmean(xs)
+    e = statistics.stdev(xs) / math.sqrt(len(xs)) if len(xs) > 1 else float("nan")
+    return m, e
+
+
+def main(argv):
+    if len(argv) < 2 or len(argv) % 2:
+        sys.exit(__doc__)
+    alone, pairs = [], []
+    print("| pair | seed | offset (run) | offset (partner) | pair average | same motion |")
+    print("|---|---|---|---|---|---|")
+    for k in range(0, len(argv), 2):
+        a, b = load(argv[k]), load(argv[k + 1])
+        if antithetic(argv[k]) is not False or antithetic(argv[k + 1]) is not True:
+            sys.exit(f"antithetic_offset: {argv[k]} must be a run and {argv[k + 1]} its partner "
+                     "with concentration.antithetic = true (their config.resolved.toml say otherwise)")
+        (oa, m1, m2), (ob, _, _) = offset(a), offset(b)
+        same = all(a.get(key) == b.get(key) for key in SAME_MOTION_KEYS)
+        alone += [oa, ob]
+        pairs.append(0.5 * (oa + ob))
+        print(
+            f"| {k // 2 + 1} | {a.get('seed')} | {oa:+.6f} | {ob:+.6f} | {pairs[-1]:+.7f} | "
+            f"{'yes' if same else '**no**'} |"
+        )
+    m, e = mean_and_error(alone)
+    print(f"\noffset ⟨φ⟩(m = {m1:g}) − ⟨φ⟩(m = {m2:g}):")
+    print(f"  runs alone ({len(alone)}): {m:+.6f} ± {e:.6f}")
+    m, e = mean_and_error(pairs)
+    print(f"  pair averages ({len(pairs)}): {m:+.7f} ± {e:.7f}  (t = {m / e:+.2f} on {len(pairs) - 1})"
+          if len(pairs) > 1 else f"  pair average: {m:+.7f}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
