@@ -34,6 +34,13 @@ def offset(summary):
     return groups[0]["phi_mean"] - groups[-1]["phi_mean"], groups[0]["mass"], groups[-1]["mass"]
 
 
+def exact_offset(summary):
+    """The same offset in the exact stationary law exp(S(φ) + λNφ) of the summary's entropy
+    (`phi_mean_exact`): the theory of the `generic` scheme; `paper`'s is 0."""
+    groups = sorted(summary["groups"], key=lambda g: g["mass"])
+    return groups[0]["phi_mean_exact"] - groups[-1]["phi_mean_exact"]
+
+
 def load(d):
     path = Path(d) / "summary.json"
     try:
@@ -79,6 +86,9 @@ def main(argv):
     m, e = mean_and_error(alone)
     print(f"\noffset ⟨φ⟩(m = {m1:g}) − ⟨φ⟩(m = {m2:g}):")
     print(f"  runs alone ({len(alone)}): {m:+.6f} ± {e:.6f}")
+    theory = 0.0 if a.get("scheme") == "paper" else exact_offset(a)
+    why = "paper: E[φ_i] = φ̄ exactly" if a.get("scheme") == "paper" else "the exact law of its entropy"
+    print(f"  theory ({why}): {theory:+.6f}")
     m, e = mean_and_error(pairs)
     print(f"  pair averages ({len(pairs)}): {m:+.7f} ± {e:.7f}  (t = {m / e:+.2f} on {len(pairs) - 1})"
           if len(pairs) > 1 else f"  pair average: {m:+.7f}")

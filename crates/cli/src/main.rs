@@ -120,6 +120,13 @@ enum Command {
         /// with --quick, else 0.25, 0.4, 0.5, 0.6, 0.75).
         #[arg(long = "phi", value_parser = parse_phi)]
         phis: Vec<f64>,
+        /// multiscale-equilibrium only: run every replica twice, the second time with
+        /// `concentration.antithetic = true` (the solute noise mirrored, the motion the same),
+        /// and judge the pairs' averages: the fine − coarse offset's noise cancels to first order
+        /// (σ ~30× smaller), so even `--quick` can judge it; twice the cost; the first run of
+        /// each pair is the run without the flag, bit for bit.
+        #[arg(long)]
+        antithetic: bool,
         /// multiscale-diffusion only: a run of seconds (target t = 20 only) that checks the
         /// plumbing, not the acceptance (used by the tests).
         #[arg(long, conflicts_with = "quick")]
@@ -277,6 +284,7 @@ fn real_main() -> Result<ExitCode> {
             seed,
             schemes,
             phis,
+            antithetic,
             masses,
         } => {
             let grad_h = !no_grad_h;
@@ -300,6 +308,13 @@ fn real_main() -> Result<ExitCode> {
                     } else {
                         format!("it takes {}", allowed.join(" or "))
                     }
+                );
+            }
+            if antithetic && name != "multiscale-equilibrium" {
+                anyhow::bail!(
+                    "--antithetic does not apply to `validate {name}`: only multiscale-equilibrium \
+                     takes it (other runs can set `concentration.antithetic = true` in a \
+                     configuration)"
                 );
             }
             if name == "diffusion-walls" && masses.len() > 1 {
@@ -375,6 +390,7 @@ fn real_main() -> Result<ExitCode> {
                             schemes.is_empty() || schemes.iter().any(|x| *x == format!("{s}/{e}"))
                         }),
                         phis: phis.clone(),
+                        antithetic,
                     };
                     let report =
                         validate::multiscale::multiscale_equilibrium(&o, threads, &out, &|m| {

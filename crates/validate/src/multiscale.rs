@@ -58,6 +58,11 @@ pub struct EquilibriumOptions {
     /// The φ̄ to run; empty: 0.25 and 0.5 with `quick`, else 0.25, 0.4, 0.5, 0.6, 0.75. Seeds
     /// follow the position in this list (use `seed_base` for runs independent of another list's).
     pub phis: Vec<f64>,
+    /// Run every replica twice, the second time with `concentration.antithetic = true` (its
+    /// solute noise mirrored, its motion the same), and take each pair's average as the
+    /// replica's numbers ([`pair_average`]): the first run of a pair is the run without the
+    /// option, bit for bit.
+    pub antithetic: bool,
 }
 
 /// The (scheme, entropy) pairs of the rows, and the φ̄ they run at: `generic`/`binomial` (exact
@@ -146,6 +151,8 @@ pub struct MultiscaleRow {
 pub struct MultiscaleReport {
     /// Split factor.
     pub split: u32,
+    /// Each replica the average of a run and its antithetic partner.
+    pub antithetic: bool,
     /// Cases.
     pub rows: Vec<MultiscaleRow>,
     /// All pass.
@@ -166,6 +173,7 @@ fn case_text(
     entropy: &str,
     phi: f64,
     seed: u64,
+    antithetic: bool,
     (equilibration, steps): (u64, u64),
 ) -> String {
     let w = o.width;
@@ -200,6 +208,7 @@ background_pressure = 0.0
 [concentration]
 scheme = "{scheme}"
 entropy = "{entropy}"
+antithetic = {antithetic}
 [smoothing]
 variable = true
 h0 = 1.2
@@ -256,8 +265,10 @@ fn equilibrium_case(
     entropy: &str,
     phi_bar: f64,
     seed: u64,
+    antithetic: bool,
 ) -> Result<MultiscaleRow, ValidateError> {
-    let label = format!("multiscale {scheme}/{entropy} φ̄ = {phi_bar}");
+    let partner = if antithetic { ", antithetic" } else { "" };
+    let label = format!("multiscale {scheme}/{entropy} φ̄ = {phi_bar}{partner}");
     let (t_eq, t_prod) = if o.quick {
         (150.0, 250.0)
     } else {
@@ -265,7 +276,15 @@ fn equilibrium_case(
     };
     let n_eq = (t_eq / DT).round() as u64;
     let n_prod = (t_prod / DT).round() as u64;
-    let text = case_text(o, scheme, entropy, phi_bar, seed, (n_eq, n_prod));
+    let text = case_text(
+        o,
+        scheme,
+        entropy,
+        phi_bar,
+        seed,
+        antithetic,
+        (n_eq, n_prod),
+    );
     let cfg = case_config(&label, &text)?;
     let mut run = start(&label, &cfg, |_| {})?;
     let ps = run.sim().particles();
@@ -457,6 +476,35 @@ fn equilibrium_case(
     })
 }
 
+/// One replica from a run `a` and its antithetic partner `b` (the same seed, the solute noise
+/// mirrored): the positions, velocities and events of the two are the same (nothing that moves
+/// the particles reads φ), so the densities, h, temperatures, counts and rates are `a`'s, and the
+/// φ statistics are the pair's averages. Each run samples the scheme's law, so an average has
+/// the same expectation; the noise enters φ − φ̄ with opposite signs, so the offset's first-order
+/// noise cancels (the variances, even in δφ, gain little).
+fn pair_average(a: &MultiscaleRow, b: &MultiscaleRow) -> MultiscaleRow {
+    let mid = |x: f64, y: f64| 0.5 * (x + y);
+    let region = |ra: &RegionStats, rb: &RegionStats| RegionStats {
+        phi_mean: (mid(ra.phi_mean.0, rb.phi_mean.0), ra.phi_mean.1),
+        variance: (mid(ra.variance.0, rb.variance.0), ra.variance.1),
+        ..ra.clone()
+    };
+    let offset = mid(a.offset.0, b.offset.0);
+    MultiscaleRow {
+        fine: region(&a.fine, &b.fine),
+        coarse: region(&a.coarse, &b.coarse),
+        offset: (offset, a.offset.1, a.offset.2),
+        offset_replicas: vec![offset],
+        phi: a.phi.iter().zip(&b.phi).map(|(&x, &y)| mid(x, y)).collect(),
+        conservation: (
+            a.conservation.0.max(b.conservation.0),
+            a.conservation.1.max(b.conservation.1),
+            a.conservation.2.max(b.conservation.2),
+        ),
+        ..a.clone()
+    }
+}
+
 /// Combine the replicas of one case: means over seeds, errors from the seed scatter (the
 /// temperature's from the runs' own errors, pooled); the pass flags are set by the table's
 /// judgement ([`row_checks`]).
@@ -583,15 +631,23 @@ fn phi_bars(o: &EquilibriumOptions) -> &[f64] {
     }
 }
 
-/// Every run: (scheme, entropy, φ̄, seed); the seeds are distinct.
-fn cases(o: &EquilibriumOptions) -> Vec<(&'static str, &'static str, f64, u64)> {
+/// A run of the table.
+type Case = (&'static str, &'static str, f64, u64, bool);
+
+/// Every run: (scheme, entropy, φ̄, seed, antithetic); the seeds are distinct, except that with
+/// `antithetic` each seed runs twice, without and with the option.
+fn cases(o: &EquilibriumOptions) -> Vec<Case> {
     let mut cases = Vec::new();
     for (k, &phi) in phi_bars(o).iter().enumerate() {
         for r in 0..o.replicas.max(2) as u64 {
             let seed = o.seed_base + 1000 * r + k as u64;
             for (c, &(scheme, entropy)) in SCHEMES.iter().enumerate() {
                 if o.schemes[c] && runs_at(c, phi) {
-                    cases.push((scheme, entropy, phi, seed + 100 * (c as u64 + 1)));
+                    let seed = seed + 100 * (c as u64 + 1);
+                    cases.push((scheme, entropy, phi, seed, false));
+                    if o.antithetic {
+                        cases.push((scheme, entropy, phi, seed, true));
+                    }
                 }
             }
         }
@@ -610,14 +666,21 @@ pub fn multiscale_equilibrium(
     let cases = cases(o);
     let reps = o.replicas.max(2) as u64;
     let t0 = std::time::Instant::now();
-    let runs = run_jobs(&cases, workers, &|&(s, e, phi, seed)| {
-        let r = equilibrium_case(o, s, e, phi, seed)?;
+    let runs = run_jobs(&cases, workers, &|&(s, e, phi, seed, anti)| {
+        let r = equilibrium_case(o, s, e, phi, seed, anti)?;
         log(&format!(
-            "[{:>6.0} s] multiscale {s}/{e} φ̄ = {phi} done",
-            t0.elapsed().as_secs_f64()
+            "[{:>6.0} s] multiscale {s}/{e} φ̄ = {phi}{} done",
+            t0.elapsed().as_secs_f64(),
+            if anti { " (antithetic partner)" } else { "" }
         ));
         Ok(r)
     })?;
+    // With `antithetic` the runs come in pairs (a run, then its partner): one replica each.
+    let runs: Vec<MultiscaleRow> = if o.antithetic {
+        runs.chunks(2).map(|p| pair_average(&p[0], &p[1])).collect()
+    } else {
+        runs
+    };
     let mut rows: Vec<MultiscaleRow> = Vec::new();
     for &phi in phis {
         for (scheme, entropy) in SCHEMES {
@@ -682,11 +745,17 @@ pub fn multiscale_equilibrium(
     let pass = verdict != Verdict::Fail;
     let mut t = format!(
         "Multiscale equilibrium (paper Sec. V), box {w}×{w}×100, fine m = 100 | coarse m = {}, split n = {}, variable h, p_b = 0, Δt = {DT}, {} replicas per row (errors from their scatter)\n\n\
-         | scheme | φ̄ | fine ⟨φ⟩ | coarse ⟨φ⟩ | fine − coarse (theory) | var fine / theory − 1 | var coarse / theory − 1 | (Eq. 31: fine, coarse) | max \\|ρ dev\\| | T range | splits, merges per t | pass |\n\
+         {}         | scheme | φ̄ | fine ⟨φ⟩ | coarse ⟨φ⟩ | fine − coarse (theory) | var fine / theory − 1 | var coarse / theory − 1 | (Eq. 31: fine, coarse) | max \\|ρ dev\\| | T range | splits, merges per t | pass |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|\n",
         100 * o.split,
         o.split,
         reps,
+        if o.antithetic {
+            "Each replica is the average of a run and its antithetic partner (`concentration.antithetic = true`: \
+             the same motion, the solute noise mirrored), so the offset's first-order noise cancels.\n\n"
+        } else {
+            ""
+        },
         w = o.width
     );
     for (r, verdict) in rows.iter().zip(&row_words) {
@@ -764,6 +833,7 @@ pub fn multiscale_equilibrium(
     );
     let report = MultiscaleReport {
         split: o.split,
+        antithetic: o.antithetic,
         rows,
         pass,
         table_markdown: t,
@@ -900,6 +970,7 @@ mod tests {
             seed_base,
             schemes,
             phis: Vec::new(),
+            antithetic: false,
         }
     }
 
@@ -922,12 +993,70 @@ mod tests {
         }
         // The default base keeps the seeds of the documented runs; another base shares none.
         let base = cases(&options(true, [true, true, false], 0));
-        assert_eq!(base[0], ("generic", "binomial", 0.25, 100));
-        assert_eq!(base[1], ("paper", "stirling", 0.25, 200));
+        assert_eq!(base[0], ("generic", "binomial", 0.25, 100, false));
+        assert_eq!(base[1], ("paper", "stirling", 0.25, 200, false));
         let other = cases(&options(true, [true; 3], 50_000));
         assert!(other.iter().all(|c| base.iter().all(|b| b.3 != c.3)));
         // A selection runs only its rows.
         let only = cases(&options(true, [false, false, true], 0));
         assert!(only.iter().all(|c| c.0 == "generic" && c.1 == "stirling"));
+        // Antithetic: each run followed by its partner, the same seed, the runs without the
+        // option those of the table without it.
+        let anti = cases(&EquilibriumOptions {
+            antithetic: true,
+            ..options(true, [true; 3], 0)
+        });
+        let plain = cases(&options(true, [true; 3], 0));
+        assert_eq!(anti.len(), 2 * plain.len());
+        for (pair, want) in anti.chunks(2).zip(&plain) {
+            assert_eq!(pair[0], *want);
+            assert_eq!(pair[1], (want.0, want.1, want.2, want.3, true));
+        }
+    }
+
+    #[test]
+    fn an_antithetic_pair_averages_the_phi_statistics_and_keeps_the_motion() {
+        let region = |mean: f64, var: f64| RegionStats {
+            mass: 100.0,
+            count: 800.0,
+            phi_mean: (mean, 1e-4),
+            phi_mean_theory: 0.4,
+            variance: (var, 1e-5),
+            variance_theory: 0.0024,
+            variance_eq31: 0.0024,
+        };
+        let row = |off: f64, fine: f64, t: f64| MultiscaleRow {
+            scheme: "paper/stirling".into(),
+            phi_bar: 0.4,
+            fine: region(fine, 0.0024 + off),
+            coarse: region(fine - off, 0.0012),
+            offset: (off, 2e-4, 0.0),
+            seeds: vec![202],
+            offset_replicas: vec![off],
+            z: vec![2.5, 7.5],
+            density_dev: vec![0.001, -0.001],
+            h: vec![6.0, 7.5],
+            phi: vec![0.4 + off, 0.4 - off],
+            temperature: vec![(t, 0.01), (t, 0.01)],
+            counts: vec![(40.0, 0.0), (0.0, 20.0)],
+            splits_per_time: 0.2,
+            merges_per_time: 0.2,
+            conservation: (0.0, 1e-16, 2e-15),
+            density_pass: false,
+            temperature_pass: false,
+            variance_pass: false,
+            mean_pass: false,
+        };
+        let (a, b) = (row(0.0008, 0.4004, 1.01), row(-0.0006, 0.3996, 1.01));
+        let p = pair_average(&a, &b);
+        assert!((p.offset.0 - 0.0001).abs() < 1e-15);
+        assert_eq!(p.offset_replicas, vec![p.offset.0]);
+        assert!((p.fine.phi_mean.0 - 0.4).abs() < 1e-15);
+        assert!((p.fine.variance.0 - 0.0025).abs() < 1e-15);
+        assert!((p.phi[0] - 0.4001).abs() < 1e-15);
+        assert_eq!(
+            (p.seeds, p.temperature, p.density_dev),
+            (a.seeds, a.temperature, a.density_dev)
+        );
     }
 }
