@@ -211,6 +211,10 @@ fn unusable_counts_lengths_seeds_masses_and_outputs_are_refused() {
             &["validate", "structure-factor", "--mass", "200"][..],
             "--mass 200 does not apply to `validate structure-factor`: it takes 100 or 25",
         ),
+        (
+            &["validate", "fig1", "--antithetic"][..],
+            "--antithetic does not apply to `validate fig1`: only multiscale-equilibrium",
+        ),
     ] {
         let out = mesomix()
             .args(args)
