@@ -678,7 +678,10 @@ fn added_later(key: &str) -> Option<(String, &'static str)> {
 /// Keys added to the configuration since checkpoints were first written, outside any
 /// `[[lattice]]`, with the value the runs before them had (their default, as `flatten` writes
 /// it).
-const ADDED_LATER: [(&str, &str); 1] = [("smoothing.fixed_point_iterations", "0")];
+const ADDED_LATER: [(&str, &str); 2] = [
+    ("smoothing.fixed_point_iterations", "0"),
+    ("concentration.antithetic", "false"),
+];
 
 /// Keys a restart may change: the run length and everything about output.
 fn may_differ(key: &str) -> bool {
