@@ -496,13 +496,14 @@ fn pair_average(a: &MultiscaleRow, b: &MultiscaleRow) -> MultiscaleRow {
         offset: (offset, a.offset.1, a.offset.2),
         offset_replicas: vec![offset],
         phi: a.phi.iter().zip(&b.phi).map(|(&x, &y)| mid(x, y)).collect(),
-        conservation: (
-            a.conservation.0.max(b.conservation.0),
-            a.conservation.1.max(b.conservation.1),
-            a.conservation.2.max(b.conservation.2),
-        ),
+        conservation: worst(a.conservation, b.conservation),
         ..a.clone()
     }
+}
+
+/// The worse of two runs' conservation errors (mass, momentum, solute), each on its own.
+fn worst(a: (f64, f64, f64), b: (f64, f64, f64)) -> (f64, f64, f64) {
+    (a.0.max(b.0), a.1.max(b.1), a.2.max(b.2))
 }
 
 /// Combine the replicas of one case: means over seeds, errors from the seed scatter (the
@@ -554,13 +555,9 @@ fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
         .collect();
     out.splits_per_time = pick(&|r| r.splits_per_time).0;
     out.merges_per_time = pick(&|r| r.merges_per_time).0;
-    out.conservation = reps.iter().fold((0.0, 0.0, 0.0), |a, r| {
-        (
-            f64::max(a.0, r.conservation.0),
-            f64::max(a.1, r.conservation.1),
-            f64::max(a.2, r.conservation.2),
-        )
-    });
+    out.conservation = reps
+        .iter()
+        .fold((0.0, 0.0, 0.0), |a, r| worst(a, r.conservation));
     // The pass flags are set when the whole table is judged (`row_checks`).
     out
 }
