@@ -227,7 +227,8 @@ impl Decomposition {
             // Along a periodic axis of one or two subdomains the neighbours repeat (c − 1 and
             // c + 1 are the same subdomain, or c itself): test each subdomain once. At a list
             // build this is every owned particle's call, and a 2-rank slab grid would otherwise
-            // measure 27 distances where 2 are distinct (1.8 % of a step at N = 64 000).
+            // measure 27 distances where 2 are distinct (1.6 % of a rank's instructions per step
+            // at N = 64 000).
             if v[2] == v[0] || v[2] == v[1] {
                 v[2] = usize::MAX;
             }
