@@ -127,6 +127,21 @@ enum Command {
         /// each pair is the run without the flag, bit for bit.
         #[arg(long)]
         antithetic: bool,
+        /// multiscale-equilibrium only: the time step `run.dt` [default: the paper's 0.02]. The
+        /// stationary law does not depend on it: a smaller step measures the time-discretisation
+        /// part of a deviation (the runs keep their length in time units: 1/Δt steps per unit).
+        #[arg(long, value_parser = parse_time_step)]
+        dt: Option<f64>,
+        /// multiscale-equilibrium only: the solute diffusivity `fluid.diffusivity` [default: the
+        /// paper's 1]. The stationary law does not depend on it: changing it measures how a
+        /// deviation scales with the solute's relaxation rate against the split/merge rate.
+        #[arg(long, value_parser = parse_diffusivity)]
+        diffusivity: Option<f64>,
+        /// multiscale-equilibrium only: the equilibration before sampling, in time units
+        /// [default: the paper's 200 (150 with --quick); for generic/stirling at least five
+        /// times the offset's relaxation time ρ(L_z/2π)²/D, 1050 at D = 1].
+        #[arg(long, value_name = "T", value_parser = parse_equilibration)]
+        equilibration: Option<f64>,
         /// multiscale-diffusion only: a run of seconds (target t = 20 only) that checks the
         /// plumbing, not the acceptance (used by the tests).
         #[arg(long, conflicts_with = "quick")]
@@ -160,6 +175,50 @@ fn parse_phi(s: &str) -> Result<f64, String> {
     } else {
         Err(format!(
             "φ̄ = {x} is outside (0, 1); give a mass fraction such as 0.4"
+        ))
+    }
+}
+
+/// A `--dt` value: a time step in (0, 0.02], the paper's step being the largest these boxes
+/// are known to run stably at.
+fn parse_time_step(s: &str) -> Result<f64, String> {
+    let x: f64 = s
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number; give a time step such as 0.01"))?;
+    if x > 0.0 && x <= 0.02 {
+        Ok(x)
+    } else {
+        Err(format!(
+            "Δt = {x} is outside (0, 0.02]; give a time step such as 0.01 (the paper's is 0.02)"
+        ))
+    }
+}
+
+/// A `--diffusivity` value: D in (0, 4], above which the explicit solute step at Δt = 0.02 is
+/// not known to be stable.
+fn parse_diffusivity(s: &str) -> Result<f64, String> {
+    let x: f64 = s
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number; give a diffusivity such as 2"))?;
+    if x > 0.0 && x <= 4.0 {
+        Ok(x)
+    } else {
+        Err(format!(
+            "D = {x} is outside (0, 4]; give a diffusivity such as 2 (the paper's is 1)"
+        ))
+    }
+}
+
+/// An `--equilibration` value: a time in [0, 10⁵].
+fn parse_equilibration(s: &str) -> Result<f64, String> {
+    let x: f64 = s
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number; give a time such as 1000"))?;
+    if (0.0..=1e5).contains(&x) {
+        Ok(x)
+    } else {
+        Err(format!(
+            "an equilibration of {x} time units is outside [0, 100000]; give a time such as 1000"
         ))
     }
 }
@@ -285,6 +344,9 @@ fn real_main() -> Result<ExitCode> {
             schemes,
             phis,
             antithetic,
+            dt,
+            diffusivity,
+            equilibration,
             masses,
         } => {
             let grad_h = !no_grad_h;
@@ -316,6 +378,19 @@ fn real_main() -> Result<ExitCode> {
                      takes it (other runs can set `concentration.antithetic = true` in a \
                      configuration)"
                 );
+            }
+            for (flag, given) in [
+                ("--dt", dt.is_some()),
+                ("--diffusivity", diffusivity.is_some()),
+                ("--equilibration", equilibration.is_some()),
+            ] {
+                if given && name != "multiscale-equilibrium" {
+                    anyhow::bail!(
+                        "{flag} does not apply to `validate {name}`: only multiscale-equilibrium \
+                         takes it (other runs set `run.dt`, `fluid.diffusivity` and \
+                         `run.equilibration_steps` in a configuration)"
+                    );
+                }
             }
             if name == "diffusion-walls" && masses.len() > 1 {
                 anyhow::bail!("--mass: diffusion-walls runs one resolution at a time (100 or 200)");
@@ -391,6 +466,9 @@ fn real_main() -> Result<ExitCode> {
                         }),
                         phis: phis.clone(),
                         antithetic,
+                        dt,
+                        equilibration,
+                        diffusivity,
                     };
                     let report =
                         validate::multiscale::multiscale_equilibrium(&o, threads, &out, &|m| {

@@ -215,6 +215,27 @@ fn unusable_counts_lengths_seeds_masses_and_outputs_are_refused() {
             &["validate", "fig1", "--antithetic"][..],
             "--antithetic does not apply to `validate fig1`: only multiscale-equilibrium",
         ),
+        (
+            &["validate", "couette", "--dt", "0.01"][..],
+            "--dt does not apply to `validate couette`: only multiscale-equilibrium",
+        ),
+        (
+            &["validate", "multiscale-equilibrium", "--dt", "0.05"][..],
+            "Δt = 0.05 is outside (0, 0.02]; give a time step such as 0.01",
+        ),
+        (
+            &["validate", "multiscale-equilibrium", "--diffusivity", "0"][..],
+            "D = 0 is outside (0, 4]; give a diffusivity such as 2",
+        ),
+        (
+            &[
+                "validate",
+                "multiscale-equilibrium",
+                "--equilibration",
+                "1e6",
+            ][..],
+            "outside [0, 100000]; give a time such as 1000",
+        ),
     ] {
         let out = mesomix()
             .args(args)

@@ -63,6 +63,116 @@ pub struct EquilibriumOptions {
     /// replica's numbers ([`pair_average`]): the first run of a pair is the run without the
     /// option, bit for bit.
     pub antithetic: bool,
+    /// `run.dt` (`None`: [`DT`], the paper's 0.02). The stationary law does not depend on it; a
+    /// smaller step measures the time-discretisation (Euler–Maruyama) part of a deviation.
+    pub dt: Option<f64>,
+    /// The equilibration before sampling, in time units (`None`: [`equilibration_time`]'s).
+    pub equilibration: Option<f64>,
+    /// `fluid.diffusivity` D (`None`: 1, the paper's). The stationary law does not depend on it;
+    /// changing it measures how a deviation scales with the solute's relaxation rate against the
+    /// rate of split and merge events (which D does not change).
+    pub diffusivity: Option<f64>,
+}
+
+impl EquilibriumOptions {
+    /// The time step of the runs.
+    pub fn time_step(&self) -> f64 {
+        self.dt.unwrap_or(DT)
+    }
+
+    /// The solute diffusivity of the runs.
+    pub fn solute_diffusivity(&self) -> f64 {
+        self.diffusivity.unwrap_or(1.0)
+    }
+}
+
+/// The relaxation time of the fine − coarse offset, τ₁ = ρ₀ (L_z / 2π)² / D: the decay time of the
+/// slowest solute mode of the periodic box (Fickian diffusivity D/ρ₀, MODEL §1), which is the
+/// mode that carries solute from one region to the other. From the uniform start the offset of
+/// `generic`/`stirling` builds up on this time; the other rows' mean offset is 0 from the start.
+pub fn offset_relaxation_time(diffusivity: f64) -> f64 {
+    let q = 2.0 * std::f64::consts::PI / LZ;
+    RHO0 / (diffusivity * q * q)
+}
+
+/// The fraction of the stationary fine − coarse offset that a run from the uniform start still
+/// lacks on average over its production (`t_eq` equilibration, then `t_prod` sampled), with
+/// `tau1` = [`offset_relaxation_time`].
+///
+/// From the uniform start the deviation from the stationary mean profile is a square wave, −a/2
+/// in the fine region and +a/2 in the coarse one (a the offset; the regions hold equal masses):
+/// (4/π) Σ_{k odd} sin(kπξ/50)/k in ξ = z − 4.5, the distance from the interface at z = 4.5.
+/// Each mode decays as exp(−k² t/τ₁) under the Fickian equation (MODEL §1: diffusivity D/ρ),
+/// the interfaces' events carrying no net solute on average. The fine bulk (ξ from 4.5 to 45.5,
+/// the zone of [`zone`]) averages sin(kπξ/50) to 50 (cos(0.09kπ) − cos(0.91kπ)) / (41kπ), the
+/// coarse bulk to minus that; the production average of exp(−k²t/τ₁) over [t_eq, t_eq + t_prod]
+/// is (τ_k/t_prod)(e^{−t_eq/τ_k} − e^{−(t_eq+t_prod)/τ_k}). Their product summed over k is the
+/// missing fraction: 0.088 for the paper's 200 + 800 at D = 1 (τ₁ = 203), 0.26 for the quick
+/// version's 150 + 250, 0.0013 after 1050 + 800 (0.003 after 1050 + 250).
+pub fn unrelaxed_offset_fraction(tau1: f64, t_eq: f64, t_prod: f64) -> f64 {
+    use std::f64::consts::PI;
+    let (lo, hi) = (4.5, 45.5);
+    (1..400)
+        .step_by(2)
+        .map(|k| {
+            let k = f64::from(k);
+            let q = k * PI / 50.0;
+            let avg = ((q * lo).cos() - (q * hi).cos()) / (q * (hi - lo));
+            let tau = tau1 / (k * k);
+            let decay = tau / t_prod * ((-t_eq / tau).exp() - (-(t_eq + t_prod) / tau).exp());
+            4.0 / PI / k * avg * decay
+        })
+        .sum()
+}
+
+/// The table's paragraph on equilibration: each row's, the offset's relaxation time τ₁, the part
+/// of each nonzero theory offset left unrelaxed ([`unrelaxed_offset_fraction`]), and a warning
+/// where that part exceeds a third of the offset's error (the row then is not a measurement of
+/// the stationary offset).
+fn equilibration_note(o: &EquilibriumOptions, rows: &[MultiscaleRow]) -> String {
+    let tau1 = offset_relaxation_time(o.solute_diffusivity());
+    let t_prod = if o.quick { 250.0 } else { 800.0 };
+    let mut t = format!(
+        "\nEquilibration before sampling, then {t_prod} time units sampled; the fine − coarse \
+         offset relaxes from the uniform start on τ₁ = ρ(L_z/2π)²/D = {tau1:.0}:"
+    );
+    for r in rows {
+        let _ = write!(t, " {} φ̄ = {}: {}", r.scheme, r.phi_bar, r.equilibration);
+        if r.offset.2 != 0.0 {
+            let f = unrelaxed_offset_fraction(tau1, r.equilibration, t_prod);
+            let _ = write!(t, " ({:.2} % of its offset unrelaxed)", 100.0 * f);
+            if f * r.offset.2.abs() > r.offset.1 / 3.0 {
+                let _ = write!(
+                    t,
+                    " — **not equilibrated for the offset**: the unrelaxed {:.5} exceeds a third of \
+                     its error; raise --equilibration to ≥ {:.0}",
+                    f * r.offset.2,
+                    5.0 * tau1
+                );
+            }
+        }
+        t.push(';');
+    }
+    t.pop();
+    t.push_str(".\n");
+    t
+}
+
+/// The equilibration of a row, in time units: the paper's 200 (150 in the quick version) where
+/// the uniform start already has the stationary mean offset (0: `generic`/`binomial` and
+/// `paper`), and at least 5 τ₁ ([`offset_relaxation_time`]) for `generic`/`stirling`, whose
+/// offset must build up first. With 200 the unrelaxed slowest mode leaves the offset averaged
+/// over the following 800 time units ≈ 9 % short of the law's (26 % in the quick version):
+/// docs/validation.md derives this and measures it.
+pub fn equilibration_time(o: &EquilibriumOptions, scheme: &str, entropy: &str) -> f64 {
+    let paper: f64 = if o.quick { 150.0 } else { 200.0 };
+    o.equilibration.unwrap_or_else(|| {
+        if (scheme, entropy) == ("generic", "stirling") {
+            paper.max((5.0 * offset_relaxation_time(o.solute_diffusivity()) / 50.0).ceil() * 50.0)
+        } else {
+            paper
+        }
+    })
 }
 
 /// The (scheme, entropy) pairs of the rows, and the φ̄ they run at: `generic`/`binomial` (exact
@@ -128,6 +238,8 @@ pub struct MultiscaleRow {
     pub temperature: Vec<(f64, f64)>,
     /// Mean fine and coarse counts per bin.
     pub counts: Vec<(f64, f64)>,
+    /// The equilibration before sampling, in time units ([`equilibration_time`]).
+    pub equilibration: f64,
     /// Splits and merges per unit time.
     pub splits_per_time: f64,
     /// Merges per unit time.
@@ -163,8 +275,11 @@ pub struct MultiscaleReport {
 }
 
 const LZ: f64 = 100.0;
+/// The fluid's density (`fluid.eos.density`).
+const RHO0: f64 = 0.8;
 const BINS: usize = 20;
-const DT: f64 = 0.02;
+/// The paper's time step (Sec. V).
+pub const DT: f64 = 0.02;
 
 /// The case's configuration, `equilibration` steps and then `steps` sampled ones.
 fn case_text(
@@ -197,13 +312,13 @@ fn case_text(
 lengths = [{w}, {w}, {LZ}]
 [fluid]
 temperature = 1.0
-diffusivity = 1.0
+diffusivity = {diffusivity}
 shear_viscosity = 1.9
 bulk_viscosity = 0.9
 [fluid.eos]
 kind = "linear"
 sound_speed = 5.0
-density = 0.8
+density = {RHO0}
 background_pressure = 0.0
 [concentration]
 scheme = "{scheme}"
@@ -230,7 +345,7 @@ split_placement = "{placement}"
 {lattices}
 [run]
 motion = "moving"
-dt = {DT}
+dt = {dt}
 equilibration_steps = {equilibration}
 steps = {steps}
 sample_every = 1
@@ -239,7 +354,9 @@ seed = {seed}
         split = o.split,
         placement = o.placement,
         grad_h = o.grad_h,
-        rounds = rounds_line(o.fixed_point_iterations)
+        rounds = rounds_line(o.fixed_point_iterations),
+        dt = o.time_step(),
+        diffusivity = o.solute_diffusivity(),
     )
 }
 
@@ -269,13 +386,11 @@ fn equilibrium_case(
 ) -> Result<MultiscaleRow, ValidateError> {
     let partner = if antithetic { ", antithetic" } else { "" };
     let label = format!("multiscale {scheme}/{entropy} φ̄ = {phi_bar}{partner}");
-    let (t_eq, t_prod) = if o.quick {
-        (150.0, 250.0)
-    } else {
-        (200.0, 800.0)
-    };
-    let n_eq = (t_eq / DT).round() as u64;
-    let n_prod = (t_prod / DT).round() as u64;
+    let t_eq = equilibration_time(o, scheme, entropy);
+    let t_prod = if o.quick { 250.0 } else { 800.0 };
+    let dt = o.time_step();
+    let n_eq = (t_eq / dt).round() as u64;
+    let n_prod = (t_prod / dt).round() as u64;
     let text = case_text(
         o,
         scheme,
@@ -314,7 +429,7 @@ fn equilibrium_case(
     let mut bins_n = [0.0; BINS];
     let mut bins_counts = vec![(0.0, 0.0); BINS];
     let mut bins_t: Vec<Vec<f64>> = vec![Vec::new(); BINS];
-    let every = (0.5 / DT).round() as u64;
+    let every = ((0.5 / dt).round() as u64).max(1);
     let mut samples = 0.0;
     // The state after production step k + 1 (k = 0, 1, …) for k a multiple of `every`.
     advance(&mut run, &label, n_prod, &mut |sim, done| {
@@ -465,6 +580,7 @@ fn equilibrium_case(
             .iter()
             .map(|c| (c.0 / samples, c.1 / samples))
             .collect(),
+        equilibration: t_eq,
         splits_per_time: (c1.splits - c0.splits) as f64 / time,
         merges_per_time: (c1.merges - c0.merges) as f64 / time,
         conservation,
@@ -741,11 +857,13 @@ pub fn multiscale_equilibrium(
         .collect();
     let pass = verdict != Verdict::Fail;
     let mut t = format!(
-        "Multiscale equilibrium (paper Sec. V), box {w}×{w}×100, fine m = 100 | coarse m = {}, split n = {}, variable h, p_b = 0, Δt = {DT}, {} replicas per row (errors from their scatter)\n\n\
+        "Multiscale equilibrium (paper Sec. V), box {w}×{w}×100, fine m = 100 | coarse m = {}, split n = {}, variable h, p_b = 0, Δt = {}, D = {}, {} replicas per row (errors from their scatter)\n\n\
          {}| scheme | φ̄ | fine ⟨φ⟩ | coarse ⟨φ⟩ | fine − coarse (theory) | var fine / theory − 1 | var coarse / theory − 1 | (Eq. 31: fine, coarse) | max \\|ρ dev\\| | T range | splits, merges per t | pass |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|\n",
         100 * o.split,
         o.split,
+        o.time_step(),
+        o.solute_diffusivity(),
         reps,
         if o.antithetic {
             "Each replica is the average of a run and its antithetic partner (`concentration.antithetic = true`: \
@@ -811,6 +929,7 @@ pub fn multiscale_equilibrium(
         q(3),
         100.0 * crate::verdict::FAMILY_ALPHA
     );
+    let _ = write!(t, "{}", equilibration_note(o, &rows));
     let groups: Vec<&[Check]> = checks
         .iter()
         .flat_map(|g| g.iter().map(|c| c.as_slice()))
@@ -968,7 +1087,89 @@ mod tests {
             schemes,
             phis: Vec::new(),
             antithetic: false,
+            dt: None,
+            equilibration: None,
+            diffusivity: None,
         }
+    }
+
+    #[test]
+    fn the_offset_relaxes_on_the_slowest_mode_and_the_stirling_rows_wait_five_times_it() {
+        let tau1 = offset_relaxation_time(1.0);
+        assert!((tau1 - 0.8 * (50.0 / std::f64::consts::PI).powi(2)).abs() < 1e-9);
+        // At the start the whole offset is missing; long after, none of it.
+        assert!((unrelaxed_offset_fraction(tau1, 0.0, 1e-9) - 1.0).abs() < 0.01);
+        assert!(unrelaxed_offset_fraction(tau1, 5000.0, 800.0) < 1e-9);
+        // Against the Fickian equation solved on its own (explicit finite differences on the
+        // periodic 100, the square-wave start, the bulk zones' means sampled over the
+        // production): the paper's 200 + 800 and the quick 150 + 250.
+        let fd = |t_eq: f64, t_prod: f64| {
+            let (cells, d) = (200usize, 1.0 / RHO0);
+            let dz = LZ / cells as f64;
+            let dt = 0.2 * dz * dz / d;
+            let z = |j: usize| (j as f64 + 0.5) * dz;
+            let fine = |zz: f64| (4.5..54.5).contains(&zz);
+            let mut u: Vec<f64> = (0..cells)
+                .map(|j| if fine(z(j)) { -0.5 } else { 0.5 })
+                .collect();
+            let bulk = |j: usize, want_fine: bool| {
+                let zz = z(j);
+                if want_fine {
+                    (9.0..50.0).contains(&zz)
+                } else {
+                    zz > 59.0
+                }
+            };
+            let region = |u: &[f64], f: bool| {
+                let sel: Vec<f64> = (0..cells).filter(|&j| bulk(j, f)).map(|j| u[j]).collect();
+                sel.iter().sum::<f64>() / sel.len() as f64
+            };
+            let (mut t, mut acc, mut n, mut step) = (0.0, 0.0, 0.0, 0u64);
+            while t < t_eq + t_prod {
+                step += 1;
+                let next: Vec<f64> = (0..cells)
+                    .map(|j| {
+                        let (l, r) = (u[(j + cells - 1) % cells], u[(j + 1) % cells]);
+                        u[j] + d * dt / (dz * dz) * (l - 2.0 * u[j] + r)
+                    })
+                    .collect();
+                u = next;
+                t += dt;
+                if t > t_eq && step.is_multiple_of(4) {
+                    acc += region(&u, true) - region(&u, false);
+                    n += 1.0;
+                }
+            }
+            -acc / n
+        };
+        for (t_eq, t_prod, want) in [(200.0, 800.0, 0.088), (150.0, 250.0, 0.26)] {
+            let f = unrelaxed_offset_fraction(tau1, t_eq, t_prod);
+            assert!((f - want).abs() < 0.002, "{t_eq} + {t_prod}: {f}");
+            let g = fd(t_eq, t_prod);
+            assert!(
+                (f - g).abs() < 0.02 * f,
+                "{t_eq} + {t_prod}: series {f}, FD {g}"
+            );
+        }
+        // The rows: the paper's start for the exact-mean rows, ≥ 5 τ₁ for generic/stirling.
+        let o = options(false, [true; 3], 0);
+        assert_eq!(equilibration_time(&o, "generic", "binomial"), 200.0);
+        assert_eq!(equilibration_time(&o, "paper", "stirling"), 200.0);
+        assert_eq!(equilibration_time(&o, "generic", "stirling"), 1050.0);
+        assert_eq!(
+            equilibration_time(&options(true, [true; 3], 0), "paper", "stirling"),
+            150.0
+        );
+        let slow = EquilibriumOptions {
+            diffusivity: Some(0.5),
+            ..o.clone()
+        };
+        assert_eq!(equilibration_time(&slow, "generic", "stirling"), 2050.0);
+        let given = EquilibriumOptions {
+            equilibration: Some(300.0),
+            ..o
+        };
+        assert_eq!(equilibration_time(&given, "generic", "stirling"), 300.0);
     }
 
     #[test]
@@ -1036,6 +1237,7 @@ mod tests {
             phi: vec![0.4 + off, 0.4 - off],
             temperature: vec![(t, 0.01), (t, 0.01)],
             counts: vec![(40.0, 0.0), (0.0, 20.0)],
+            equilibration: 200.0,
             splits_per_time: 0.2,
             merges_per_time: 0.2,
             conservation: (0.0, 1e-16, 2e-15),
