@@ -125,6 +125,12 @@ pub fn unrelaxed_offset_fraction(tau1: f64, t_eq: f64, t_prod: f64) -> f64 {
         .sum()
 }
 
+/// 5 τ₁ ([`offset_relaxation_time`]) rounded up to a multiple of 50 time units: the part of the
+/// offset left then is ≈ 0.1 % ([`unrelaxed_offset_fraction`]).
+fn five_relaxation_times(o: &EquilibriumOptions) -> f64 {
+    (5.0 * offset_relaxation_time(o.solute_diffusivity()) / 50.0).ceil() * 50.0
+}
+
 /// The table's paragraph on equilibration: each row's, the offset's relaxation time τ₁, the part
 /// of each nonzero theory offset left unrelaxed ([`unrelaxed_offset_fraction`]), and a warning
 /// where that part exceeds a third of the offset's error (the row then is not a measurement of
@@ -147,7 +153,7 @@ fn equilibration_note(o: &EquilibriumOptions, rows: &[MultiscaleRow]) -> String 
                     " — **not equilibrated for the offset**: the unrelaxed {:.5} exceeds a third of \
                      its error; raise --equilibration to ≥ {:.0}",
                     f * r.offset.2,
-                    5.0 * tau1
+                    five_relaxation_times(o)
                 );
             }
         }
@@ -168,7 +174,7 @@ pub fn equilibration_time(o: &EquilibriumOptions, scheme: &str, entropy: &str) -
     let paper: f64 = if o.quick { 150.0 } else { 200.0 };
     o.equilibration.unwrap_or_else(|| {
         if (scheme, entropy) == ("generic", "stirling") {
-            paper.max((5.0 * offset_relaxation_time(o.solute_diffusivity()) / 50.0).ceil() * 50.0)
+            paper.max(five_relaxation_times(o))
         } else {
             paper
         }
