@@ -179,48 +179,58 @@ fn parse_phi(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A number for an option: parsed, and kept if `within` holds, else refused with `outside(x)`;
+/// `example` completes the message for text that is not a number.
+fn parse_number(
+    s: &str,
+    example: &str,
+    within: impl Fn(f64) -> bool,
+    outside: impl Fn(f64) -> String,
+) -> Result<f64, String> {
+    let x: f64 = s
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number; give {example}"))?;
+    if within(x) { Ok(x) } else { Err(outside(x)) }
+}
+
 /// A `--dt` value: a time step in (0, 0.02], the paper's step being the largest these boxes
 /// are known to run stably at.
 fn parse_time_step(s: &str) -> Result<f64, String> {
-    let x: f64 = s
-        .parse()
-        .map_err(|_| format!("`{s}` is not a number; give a time step such as 0.01"))?;
-    if x > 0.0 && x <= 0.02 {
-        Ok(x)
-    } else {
-        Err(format!(
-            "Δt = {x} is outside (0, 0.02]; give a time step such as 0.01 (the paper's is 0.02)"
-        ))
-    }
+    parse_number(
+        s,
+        "a time step such as 0.01",
+        |x| x > 0.0 && x <= 0.02,
+        |x| {
+            format!(
+                "Δt = {x} is outside (0, 0.02]; give a time step such as 0.01 (the paper's is 0.02)"
+            )
+        },
+    )
 }
 
 /// A `--diffusivity` value: D in (0, 4], above which the explicit solute step at Δt = 0.02 is
 /// not known to be stable.
 fn parse_diffusivity(s: &str) -> Result<f64, String> {
-    let x: f64 = s
-        .parse()
-        .map_err(|_| format!("`{s}` is not a number; give a diffusivity such as 2"))?;
-    if x > 0.0 && x <= 4.0 {
-        Ok(x)
-    } else {
-        Err(format!(
-            "D = {x} is outside (0, 4]; give a diffusivity such as 2 (the paper's is 1)"
-        ))
-    }
+    parse_number(
+        s,
+        "a diffusivity such as 2",
+        |x| x > 0.0 && x <= 4.0,
+        |x| format!("D = {x} is outside (0, 4]; give a diffusivity such as 2 (the paper's is 1)"),
+    )
 }
 
 /// An `--equilibration` value: a time in [0, 10⁵].
 fn parse_equilibration(s: &str) -> Result<f64, String> {
-    let x: f64 = s
-        .parse()
-        .map_err(|_| format!("`{s}` is not a number; give a time such as 1000"))?;
-    if (0.0..=1e5).contains(&x) {
-        Ok(x)
-    } else {
-        Err(format!(
-            "an equilibration of {x} time units is outside [0, 100000]; give a time such as 1000"
-        ))
-    }
+    parse_number(
+        s,
+        "a time such as 1000",
+        |x| (0.0..=1e5).contains(&x),
+        |x| {
+            format!(
+                "an equilibration of {x} time units is outside [0, 100000]; give a time such as 1000"
+            )
+        },
+    )
 }
 
 /// The `--placement` value as a `'static` name (clap has checked it).
