@@ -5,7 +5,7 @@
 mod logging;
 
 use anyhow::{Result, bail};
-use clap::{Parser, Subcommand};
+use clap::{Parser, Subcommand, ValueEnum};
 use mesomix_run::session;
 use mesomix_validate as validate;
 use run_command::{RunArgs, SILENT, default_threads, error_chain, load, run_loaded};
@@ -142,6 +142,13 @@ enum Command {
         /// times the offset's relaxation time ρ(L_z/2π)²/D, 1050 at D = 1].
         #[arg(long, value_name = "T", value_parser = parse_equilibration)]
         equilibration: Option<f64>,
+        /// multiscale-equilibrium only: how φ is advanced, `run.solute_integrator` [default:
+        /// `split`, Euler–Maruyama after each momentum step, whose O(Δt) bias raises every
+        /// variance by kΔt/2]. `groot_warren` (φ at the velocity points, λ = ½) samples the
+        /// stationary variance of every linear solute mode exactly at any stable Δt
+        /// (docs/validation.md): a variance excess that remains with it is not the time step.
+        #[arg(long, value_name = "INTEGRATOR", value_enum)]
+        solute_integrator: Option<SoluteIntegratorArg>,
         /// multiscale-diffusion only: a run of seconds (target t = 20 only) that checks the
         /// plumbing, not the acceptance (used by the tests).
         #[arg(long, conflicts_with = "quick")]
@@ -231,6 +238,17 @@ fn parse_equilibration(s: &str) -> Result<f64, String> {
             )
         },
     )
+}
+
+/// A `--solute-integrator` value (`run.solute_integrator`'s names).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SoluteIntegratorArg {
+    /// Euler–Maruyama after each momentum step (the default).
+    #[value(name = "split")]
+    Split,
+    /// φ at the velocity points (MODEL §7).
+    #[value(name = "groot_warren")]
+    GrootWarren,
 }
 
 /// The `--placement` value as a `'static` name (clap has checked it).
@@ -357,6 +375,7 @@ fn real_main() -> Result<ExitCode> {
             dt,
             diffusivity,
             equilibration,
+            solute_integrator,
             masses,
         } => {
             let grad_h = !no_grad_h;
@@ -393,12 +412,14 @@ fn real_main() -> Result<ExitCode> {
                 ("--dt", dt.is_some()),
                 ("--diffusivity", diffusivity.is_some()),
                 ("--equilibration", equilibration.is_some()),
+                ("--solute-integrator", solute_integrator.is_some()),
             ] {
                 if given && name != "multiscale-equilibrium" {
                     anyhow::bail!(
                         "{flag} does not apply to `validate {name}`: only multiscale-equilibrium \
-                         takes it (other runs set `run.dt`, `fluid.diffusivity` and \
-                         `run.equilibration_steps` in a configuration)"
+                         takes it (other runs set `run.dt`, `fluid.diffusivity`, \
+                         `run.equilibration_steps` and `run.solute_integrator` in a \
+                         configuration)"
                     );
                 }
             }
@@ -479,6 +500,8 @@ fn real_main() -> Result<ExitCode> {
                         dt,
                         equilibration,
                         diffusivity,
+                        groot_warren_solute: solute_integrator
+                            == Some(SoluteIntegratorArg::GrootWarren),
                     };
                     let report =
                         validate::multiscale::multiscale_equilibrium(&o, threads, &out, &|m| {

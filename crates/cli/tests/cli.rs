@@ -236,6 +236,19 @@ fn unusable_counts_lengths_seeds_masses_and_outputs_are_refused() {
             ][..],
             "outside [0, 100000]; give a time such as 1000",
         ),
+        (
+            &["validate", "fig1", "--solute-integrator", "groot_warren"][..],
+            "--solute-integrator does not apply to `validate fig1`: only multiscale-equilibrium",
+        ),
+        (
+            &[
+                "validate",
+                "multiscale-equilibrium",
+                "--solute-integrator",
+                "verlet",
+            ][..],
+            "invalid value 'verlet' for '--solute-integrator <INTEGRATOR>'",
+        ),
     ] {
         let out = mesomix()
             .args(args)

@@ -72,6 +72,11 @@ pub struct EquilibriumOptions {
     /// changing it measures how a deviation scales with the solute's relaxation rate against the
     /// rate of split and merge events (which D does not change).
     pub diffusivity: Option<f64>,
+    /// `run.solute_integrator = "groot_warren"` instead of the default `"split"`: φ at the
+    /// velocity points (MODEL §7, λ = ½), whose stationary variance of a linear solute mode is
+    /// exact at any stable Δt where the split Euler–Maruyama step's is high by kΔt/2
+    /// ([`time_step_bias`]).
+    pub groot_warren_solute: bool,
 }
 
 impl EquilibriumOptions {
@@ -83,6 +88,15 @@ impl EquilibriumOptions {
     /// The solute diffusivity of the runs.
     pub fn solute_diffusivity(&self) -> f64 {
         self.diffusivity.unwrap_or(1.0)
+    }
+
+    /// The `run.solute_integrator` of the runs.
+    pub fn solute_integrator(&self) -> &'static str {
+        if self.groot_warren_solute {
+            "groot_warren"
+        } else {
+            "split"
+        }
     }
 }
 
@@ -144,7 +158,8 @@ fn equilibration_note(o: &EquilibriumOptions, rows: &[MultiscaleRow]) -> String 
     );
     for r in rows {
         let _ = write!(t, " {} φ̄ = {}: {}", r.scheme, r.phi_bar, r.equilibration);
-        if r.offset.2 != 0.0 {
+        // (A 0 theory offset can come back from the replicas' average as ~1e-17.)
+        if r.offset.2.abs() > 1e-9 {
             let f = unrelaxed_offset_fraction(tau1, r.equilibration, t_prod);
             let _ = write!(t, " ({:.2} % of its offset unrelaxed)", 100.0 * f);
             if f * r.offset.2.abs() > r.offset.1 / 3.0 {
@@ -162,6 +177,50 @@ fn equilibration_note(o: &EquilibriumOptions, rows: &[MultiscaleRow]) -> String 
     t.pop();
     t.push_str(".\n");
     t
+}
+
+/// The local relaxation rate k of a particle of mass `mass` in the Sec. V fluid at diffusivity D,
+/// k ≈ 0.2 D (m/100)^(−2/3): the diagonal of the linear solute operator, ∝ D/(ρh²) with h ∝ m^(1/3)
+/// at the lattices' density, 0.2 measured for m = 100 (h = 6) and 0.125 for m = 200 (h = 7.5) on
+/// the fixed lattices of Fig. 1 (`validate::fig1`; docs/validation.md's Δt sweep of m = 100:
+/// 0.17–0.19).
+pub fn local_relaxation_rate(mass: f64, diffusivity: f64) -> f64 {
+    0.2 * diffusivity * (mass / 100.0).powf(-2.0 / 3.0)
+}
+
+/// The time-step part of a region's variance deviation: kΔt/2 for the `split` Euler–Maruyama
+/// step (its stationary variance of a mode of rate λ is σ²/(2λ − λ²Δt)), averaged over the modes
+/// with k = [`local_relaxation_rate`] the operator's diagonal; 0 for `groot_warren` at λ = ½,
+/// which samples each linear mode's variance exactly. (With y = φ + ½Δt R the Groot–Warren
+/// recursion is y′ = (1 − kΔt) y + σ√Δt ξ, Euler–Maruyama's, and φ′ = (1 − kΔt/2) y + ½σ√Δt ξ,
+/// the two independent; so var φ = (1 − kΔt/2)² σ²/(2k − k²Δt) + σ²Δt/4 = σ²/(2k).)
+pub fn time_step_bias(o: &EquilibriumOptions, mass: f64) -> f64 {
+    if o.groot_warren_solute {
+        0.0
+    } else {
+        0.5 * local_relaxation_rate(mass, o.solute_diffusivity()) * o.time_step()
+    }
+}
+
+/// The table's line on the time step: which solute integrator ran and the part of each region's
+/// variance deviation it is expected to contribute ([`time_step_bias`]; not subtracted).
+fn time_step_note(o: &EquilibriumOptions) -> String {
+    let coarse = 100.0 * f64::from(o.split);
+    let (f, c) = (time_step_bias(o, 100.0), time_step_bias(o, coarse));
+    if o.groot_warren_solute {
+        "\nSolute integrator `groot_warren` (φ at the velocity points, λ = ½): no time-step \
+         part in the variances (each linear mode's is exact at any stable Δt).\n"
+            .to_owned()
+    } else {
+        format!(
+            "\nSolute integrator `split` (Euler–Maruyama after each momentum step, Δt = {}): its \
+             O(Δt) bias kΔt/2 is expected in the variances, +{:.2} % fine and +{:.2} % coarse \
+             (k ≈ 0.2 D (m/100)^(−2/3)), not subtracted; `--solute-integrator groot_warren` has none.\n",
+            o.time_step(),
+            100.0 * f,
+            100.0 * c
+        )
+    }
 }
 
 /// The equilibration of a row, in time units: the paper's 200 (150 in the quick version) where
@@ -232,6 +291,9 @@ pub struct MultiscaleRow {
     pub seeds: Vec<u64>,
     /// Fine minus coarse mean φ of each replica, in the order of `seeds`.
     pub offset_replicas: Vec<f64>,
+    /// The fine and the coarse variance ⟨(φ − φ̄)²⟩ of each replica, in the order of `seeds`
+    /// (for comparisons between runs of the same seeds: their motion is the same).
+    pub variance_replicas: Vec<(f64, f64)>,
     /// Bin centres along z.
     pub z: Vec<f64>,
     /// Mean density per bin / overall mean − 1.
@@ -269,6 +331,8 @@ pub struct MultiscaleRow {
 pub struct MultiscaleReport {
     /// Split factor.
     pub split: u32,
+    /// `run.solute_integrator` of the runs: "split" or "groot_warren".
+    pub solute_integrator: &'static str,
     /// Each replica the average of a run and its antithetic partner.
     pub antithetic: bool,
     /// Cases.
@@ -356,6 +420,7 @@ equilibration_steps = {equilibration}
 steps = {steps}
 sample_every = 1
 seed = {seed}
+solute_integrator = "{integrator}"
 "#,
         split = o.split,
         placement = o.placement,
@@ -363,6 +428,7 @@ seed = {seed}
         rounds = rounds_line(o.fixed_point_iterations),
         dt = o.time_step(),
         diffusivity = o.solute_diffusivity(),
+        integrator = o.solute_integrator(),
     )
 }
 
@@ -573,6 +639,7 @@ fn equilibrium_case(
         offset: (off, off_err, off_theory),
         seeds: vec![seed],
         offset_replicas: vec![off],
+        variance_replicas: vec![(fine_r.variance.0, coarse_r.variance.0)],
         fine: fine_r,
         coarse: coarse_r,
         z,
@@ -612,11 +679,13 @@ fn pair_average(a: &MultiscaleRow, b: &MultiscaleRow) -> MultiscaleRow {
         ..ra.clone()
     };
     let offset = mid(a.offset.0, b.offset.0);
+    let (fine, coarse) = (region(&a.fine, &b.fine), region(&a.coarse, &b.coarse));
     MultiscaleRow {
-        fine: region(&a.fine, &b.fine),
-        coarse: region(&a.coarse, &b.coarse),
         offset: (offset, a.offset.1, a.offset.2),
         offset_replicas: vec![offset],
+        variance_replicas: vec![(fine.variance.0, coarse.variance.0)],
+        fine,
+        coarse,
         phi: a.phi.iter().zip(&b.phi).map(|(&x, &y)| mid(x, y)).collect(),
         conservation: worst(a.conservation, b.conservation),
         ..a.clone()
@@ -652,6 +721,10 @@ fn combine(reps: &[MultiscaleRow]) -> MultiscaleRow {
     out.offset = (off.0, off.1, pick(&|r| r.offset.2).0);
     out.seeds = reps.iter().flat_map(|r| r.seeds.iter().copied()).collect();
     out.offset_replicas = reps.iter().map(|r| r.offset.0).collect();
+    out.variance_replicas = reps
+        .iter()
+        .map(|r| (r.fine.variance.0, r.coarse.variance.0))
+        .collect();
     let nb = out.z.len();
     out.density_dev = (0..nb).map(|b| pick(&|r| r.density_dev[b]).0).collect();
     out.h = (0..nb).map(|b| pick(&|r| r.h[b]).0).collect();
@@ -936,6 +1009,7 @@ pub fn multiscale_equilibrium(
         100.0 * crate::verdict::FAMILY_ALPHA
     );
     let _ = write!(t, "{}", equilibration_note(o, &rows));
+    let _ = write!(t, "{}", time_step_note(o));
     let groups: Vec<&[Check]> = checks
         .iter()
         .flat_map(|g| g.iter().map(|c| c.as_slice()))
@@ -955,6 +1029,7 @@ pub fn multiscale_equilibrium(
     );
     let report = MultiscaleReport {
         split: o.split,
+        solute_integrator: o.solute_integrator(),
         antithetic: o.antithetic,
         rows,
         pass,
@@ -1096,7 +1171,28 @@ mod tests {
             dt: None,
             equilibration: None,
             diffusivity: None,
+            groot_warren_solute: false,
         }
+    }
+
+    #[test]
+    fn the_table_names_the_solute_integrator_and_the_time_step_part_it_expects() {
+        let mut o = options(false, [true; 3], 0);
+        // Euler–Maruyama's kΔt/2 at Δt = 0.02: k = 0.2 (m = 100) and 0.2 × 2^(−2/3) (m = 200).
+        assert!((time_step_bias(&o, 100.0) - 0.002).abs() < 1e-12);
+        assert!((time_step_bias(&o, 200.0) - 0.002 * 0.5f64.powf(2.0 / 3.0)).abs() < 1e-12);
+        assert!(time_step_note(&o).contains("+0.20 % fine and +0.13 % coarse"));
+        let text = case_text(&o, "generic", "binomial", 0.5, 1, false, (1, 1));
+        assert!(text.contains("solute_integrator = \"split\""), "{text}");
+        o.groot_warren_solute = true;
+        assert_eq!(time_step_bias(&o, 200.0), 0.0);
+        assert!(time_step_note(&o).contains("no time-step part"));
+        let text = case_text(&o, "generic", "binomial", 0.5, 1, false, (1, 1));
+        assert!(
+            text.contains("solute_integrator = \"groot_warren\""),
+            "{text}"
+        );
+        case_config("groot_warren", &text).expect("the case with groot_warren is a valid input");
     }
 
     #[test]
@@ -1237,6 +1333,7 @@ mod tests {
             offset: (off, 2e-4, 0.0),
             seeds: vec![202],
             offset_replicas: vec![off],
+            variance_replicas: vec![(0.0024 + off, 0.0012)],
             z: vec![2.5, 7.5],
             density_dev: vec![0.001, -0.001],
             h: vec![6.0, 7.5],

@@ -171,3 +171,127 @@ impl GrootWarren {
             .reduce(|| false, |a, b| a | b)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::noise::{Purpose, Stream, normals4};
+
+    /// One step of `n` independent Ornstein–Uhlenbeck modes dφ = −kφ dt + σ dW (σ² = 2k: the
+    /// stationary variance 1) through the engine's drift and kick, the rate R′ = −kφ̃ + σξ/√Δt
+    /// evaluated at the prediction as the solute pass does (noise as increment / Δt).
+    fn ou_step(gw: &GrootWarren, k: f64, step: u64, phi: &mut [f64], rate: &mut Vec<f64>) {
+        let n = phi.len();
+        let kind = vec![Kind::Fluid; n];
+        let (mut pos, vel, acc) = (vec![[0.0; 3]; n], vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
+        let (mut vel_pred, mut phi_pred) = (vec![[0.0; 3]; n], vec![0.0; n]);
+        let drift = Drift {
+            kind: &kind,
+            pos: &mut pos,
+            vel: &vel,
+            phi,
+            acc: &acc,
+            rate,
+            vel_pred: &mut vel_pred,
+            phi_pred: &mut phi_pred,
+            checked: n,
+        };
+        assert!(gw.drift(drift, f64::INFINITY).is_none());
+        let stream = Stream::new(7, Purpose::Solute, step);
+        let s = (2.0 * k / gw.dt).sqrt();
+        let rate_new: Vec<f64> = (0..n)
+            .map(|i| -k * phi_pred[i] + s * normals4(stream.particle_words(i as u64, 0))[0])
+            .collect();
+        let mut vel = vel;
+        let kick = Kick {
+            kind: &kind,
+            vel: &mut vel,
+            phi,
+            acc_old: &acc,
+            acc_new: &acc,
+            rate_old: rate,
+            rate_new: &rate_new,
+            solute: true,
+        };
+        assert!(!gw.kick(kick, |_, _, _| true));
+        *rate = rate_new;
+    }
+
+    /// The stationary variance of `n` modes over `steps` steps after `burn` (mean of φ² over
+    /// modes and steps) and its standard error (the modes independent; each mode's φ² series
+    /// correlated over ~1/(kΔt) steps, taken into account by blocks of 64 steps).
+    fn stationary_variance(
+        mut step: impl FnMut(u64, &mut [f64], &mut Vec<f64>),
+        n: usize,
+        burn: u64,
+        steps: u64,
+    ) -> (f64, f64) {
+        let (mut phi, mut rate) = (vec![0.0; n], vec![0.0; n]);
+        for t in 0..burn {
+            step(t, &mut phi, &mut rate);
+        }
+        let mut blocks = Vec::new();
+        let mut acc = 0.0;
+        for t in 0..steps {
+            step(burn + t, &mut phi, &mut rate);
+            acc += phi.iter().map(|x| x * x).sum::<f64>() / n as f64;
+            if (t + 1) % 64 == 0 {
+                blocks.push(acc / 64.0);
+                acc = 0.0;
+            }
+        }
+        let m = blocks.iter().sum::<f64>() / blocks.len() as f64;
+        let v = blocks.iter().map(|b| (b - m).powi(2)).sum::<f64>() / (blocks.len() - 1) as f64;
+        (m, (v / blocks.len() as f64).sqrt())
+    }
+
+    /// docs/validation.md, "the time step's part of the variances": with λ = ½ the
+    /// Groot–Warren solute step samples a linear mode's stationary variance exactly at any stable
+    /// Δt (y = φ + ½Δt R follows Euler–Maruyama's y′ = (1 − kΔt) y + σ√Δt ξ, and
+    /// φ′ = (1 − kΔt/2) y + ½σ√Δt ξ: var φ = σ²/(2k)), where Euler–Maruyama's is
+    /// 1/(1 − kΔt/2) of it and λ = 0.65's is low. At kΔt = 0.5 those are 4/3 and 40/43
+    /// (the recursion's Lyapunov equation), each measured here to ~0.2 % (5σ tolerances).
+    #[test]
+    fn with_lambda_one_half_the_solute_step_samples_an_ou_mode_s_variance_exactly() {
+        let (k, dt, n) = (1.0, 0.5, 2048);
+        let gw = |lambda| GrootWarren { dt, lambda };
+        let (half, sd) = stationary_variance(
+            |t, phi, rate| ou_step(&gw(0.5), k, t, phi, rate),
+            n,
+            200,
+            4096,
+        );
+        assert!((half - 1.0).abs() < 5.0 * sd, "λ = ½: {half} ± {sd}");
+        assert!(sd < 0.003, "σ = {sd}: the test would not see a 1 % bias");
+        // The same noise through Euler–Maruyama: 1/(1 − kΔt/2) = 4/3.
+        let s = (2.0 * k / dt).sqrt();
+        let (em, sd_em) = stationary_variance(
+            |t, phi, _| {
+                let stream = Stream::new(7, Purpose::Solute, t);
+                for (i, x) in phi.iter_mut().enumerate() {
+                    let xi = normals4(stream.particle_words(i as u64, 0))[0];
+                    *x += dt * (-k * *x + s * xi);
+                }
+            },
+            n,
+            200,
+            4096,
+        );
+        assert!(
+            (em - 4.0 / 3.0).abs() < 5.0 * sd_em,
+            "Euler–Maruyama: {em} ± {sd_em}"
+        );
+        // λ = 0.65 (Groot & Warren's DPD value): low. The stationary covariance of its (φ, R)
+        // recursion (the discrete Lyapunov equation) at kΔt = 0.5 has var φ = 40/43 of σ²/(2k).
+        let (gw65, sd65) = stationary_variance(
+            |t, phi, rate| ou_step(&gw(0.65), k, t, phi, rate),
+            n,
+            200,
+            4096,
+        );
+        assert!(
+            (gw65 - 40.0 / 43.0).abs() < 5.0 * sd65,
+            "λ = 0.65: {gw65} ± {sd65}"
+        );
+    }
+}
