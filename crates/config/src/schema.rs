@@ -1116,7 +1116,11 @@ pub(crate) const KEYS: &[KeyDesc] = &[
         doc: "How φ is advanced when particles move: `split` (after each momentum step, \
               Euler–Maruyama at the new positions, with the Brownian-bridge sub-steps of \
               `concentration.bounds`) or `groot_warren` (φ at the velocity points, MODEL §7; \
-              a φ outside [0, 1] stops the run).",
+              a φ outside [0, 1] stops the run). With the default λ = 0.5 `groot_warren` samples \
+              the stationary variance of every linear solute mode without time-step bias, where \
+              `split` is high by kΔt/2 (k the particle's solute relaxation rate; measured in the \
+              paper's Sec. V fluid at Δt = 0.02: +0.17 % at m = 100, +0.13 % at m = 200); \
+              docs/validation.md derives and measures both.",
         hint: "",
     },
     KeyDesc {
