@@ -180,12 +180,12 @@ fn equilibration_note(o: &EquilibriumOptions, rows: &[MultiscaleRow]) -> String 
 }
 
 /// The local relaxation rate k of a particle of mass `mass` in the Sec. V fluid at diffusivity D,
-/// k ≈ 0.2 D (m/100)^(−2/3): the diagonal of the linear solute operator, ∝ D/(ρh²) with h ∝ m^(1/3)
-/// at the lattices' density, 0.2 measured for m = 100 (h = 6) and 0.125 for m = 200 (h = 7.5) on
-/// the fixed lattices of Fig. 1 (`validate::fig1`; docs/validation.md's Δt sweep of m = 100:
-/// 0.17–0.19).
+/// k ≈ 0.167 D (m/100)^(−2/3): the diagonal of the linear solute operator, ∝ D/(ρh²) with h ∝ m^(1/3)
+/// at the lattices' density. Measured in this box (docs/validation.md, split − groot_warren on the
+/// same seeds, W = 25): 0.167 ± 0.010 at m = 100 and 0.129 ± 0.016 at m = 200 (the law: 0.105,
+/// 1.5σ); the fixed m = 100 lattice's Δt sweep gives 0.17–0.19.
 pub fn local_relaxation_rate(mass: f64, diffusivity: f64) -> f64 {
-    0.2 * diffusivity * (mass / 100.0).powf(-2.0 / 3.0)
+    0.167 * diffusivity * (mass / 100.0).powf(-2.0 / 3.0)
 }
 
 /// The time-step part of a region's variance deviation: kΔt/2 for the `split` Euler–Maruyama
@@ -215,7 +215,7 @@ fn time_step_note(o: &EquilibriumOptions) -> String {
         format!(
             "\nSolute integrator `split` (Euler–Maruyama after each momentum step, Δt = {}): its \
              O(Δt) bias kΔt/2 is expected in the variances, +{:.2} % fine and +{:.2} % coarse \
-             (k ≈ 0.2 D (m/100)^(−2/3)), not subtracted; `--solute-integrator groot_warren` has none.\n",
+             (k ≈ 0.167 D (m/100)^(−2/3), measured), not subtracted; `--solute-integrator groot_warren` has none.\n",
             o.time_step(),
             100.0 * f,
             100.0 * c
@@ -1178,10 +1178,10 @@ mod tests {
     #[test]
     fn the_table_names_the_solute_integrator_and_the_time_step_part_it_expects() {
         let mut o = options(false, [true; 3], 0);
-        // Euler–Maruyama's kΔt/2 at Δt = 0.02: k = 0.2 (m = 100) and 0.2 × 2^(−2/3) (m = 200).
-        assert!((time_step_bias(&o, 100.0) - 0.002).abs() < 1e-12);
-        assert!((time_step_bias(&o, 200.0) - 0.002 * 0.5f64.powf(2.0 / 3.0)).abs() < 1e-12);
-        assert!(time_step_note(&o).contains("+0.20 % fine and +0.13 % coarse"));
+        // Euler–Maruyama's kΔt/2 at Δt = 0.02: k = 0.167 (m = 100) and 0.167 × 2^(−2/3) (m = 200).
+        assert!((time_step_bias(&o, 100.0) - 0.00167).abs() < 1e-12);
+        assert!((time_step_bias(&o, 200.0) - 0.00167 * 0.5f64.powf(2.0 / 3.0)).abs() < 1e-12);
+        assert!(time_step_note(&o).contains("+0.17 % fine and +0.11 % coarse"));
         let text = case_text(&o, "generic", "binomial", 0.5, 1, false, (1, 1));
         assert!(text.contains("solute_integrator = \"split\""), "{text}");
         o.groot_warren_solute = true;
