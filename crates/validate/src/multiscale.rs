@@ -215,7 +215,8 @@ fn time_step_note(o: &EquilibriumOptions) -> String {
         format!(
             "\nSolute integrator `split` (Euler–Maruyama after each momentum step, Δt = {}): its \
              O(Δt) bias kΔt/2 is expected in the variances, +{:.2} % fine and +{:.2} % coarse \
-             (k ≈ 0.167 D (m/100)^(−2/3), measured), not subtracted; `--solute-integrator groot_warren` has none.\n",
+             (k ≈ 0.167 D (m/100)^(−2/3), measured), not subtracted; `--solute-integrator \
+             groot_warren` has none.\n",
             o.time_step(),
             100.0 * f,
             100.0 * c
