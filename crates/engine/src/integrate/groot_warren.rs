@@ -176,6 +176,7 @@ impl GrootWarren {
 mod tests {
     use super::*;
     use crate::noise::{Purpose, Stream, normals4};
+    use crate::stats::monotone_sequence_stderr;
 
     /// One step of `n` independent Ornstein–Uhlenbeck modes dφ = −kφ dt + σ dW (σ² = 2k: the
     /// stationary variance 1) through the engine's drift and kick, the rate R′ = −kφ̃ + σξ/√Δt
@@ -218,8 +219,8 @@ mod tests {
     }
 
     /// The stationary variance of `n` modes over `steps` steps after `burn` (mean of φ² over
-    /// modes and steps) and its standard error (the modes independent; each mode's φ² series
-    /// correlated over ~1/(kΔt) steps, taken into account by blocks of 64 steps).
+    /// modes and steps) and its standard error (the per-step mean over the independent modes is
+    /// a series correlated over ~1/(kΔt) steps: [`monotone_sequence_stderr`]).
     fn stationary_variance(
         mut step: impl FnMut(u64, &mut [f64], &mut Vec<f64>),
         n: usize,
@@ -230,19 +231,14 @@ mod tests {
         for t in 0..burn {
             step(t, &mut phi, &mut rate);
         }
-        let mut blocks = Vec::new();
-        let mut acc = 0.0;
-        for t in 0..steps {
-            step(burn + t, &mut phi, &mut rate);
-            acc += phi.iter().map(|x| x * x).sum::<f64>() / n as f64;
-            if (t + 1) % 64 == 0 {
-                blocks.push(acc / 64.0);
-                acc = 0.0;
-            }
-        }
-        let m = blocks.iter().sum::<f64>() / blocks.len() as f64;
-        let v = blocks.iter().map(|b| (b - m).powi(2)).sum::<f64>() / (blocks.len() - 1) as f64;
-        (m, (v / blocks.len() as f64).sqrt())
+        let series: Vec<f64> = (0..steps)
+            .map(|t| {
+                step(burn + t, &mut phi, &mut rate);
+                phi.iter().map(|x| x * x).sum::<f64>() / n as f64
+            })
+            .collect();
+        let mean = series.iter().sum::<f64>() / series.len() as f64;
+        (mean, monotone_sequence_stderr(&series).0)
     }
 
     /// docs/validation.md, "the time step's part of the variances": with λ = ½ the
